@@ -1,0 +1,51 @@
+"""meshfix: repair broken triangle meshes with generalized winding numbers and Harnack tracing.
+
+Public names are imported lazily so that ``import meshfix`` stays light and
+heavy back ends (Embree, numba kernels) load only when used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("meshfix")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0+unknown"
+
+# public name -> module that defines it
+_EXPORTS = {
+    "MeshError": "meshfix.errors",
+    "Mesh": "meshfix.mesh",
+    "read_mesh": "meshfix.io",
+    "write_mesh": "meshfix.io",
+    "diagnose": "meshfix.diagnostics",
+    "Diagnostics": "meshfix.diagnostics",
+    "winding_number": "meshfix.winding",
+    "singular_edges": "meshfix.winding",
+    "fill_solid_angle": "meshfix.winding",
+    "fill_solid_angle_gradient": "meshfix.winding",
+    "orient": "meshfix.winding.orient",
+    "Hits": "meshfix.trace",
+    "HarnackTracer": "meshfix.trace",
+    "harnack_trace": "meshfix.trace",
+    "trace_mesh": "meshfix.trace",
+    "render": "meshfix.trace",
+    "repair": "meshfix.repair",
+    "Repair": "meshfix.repair",
+    "run_batch": "meshfix.batch",
+}
+
+__all__ = ["__version__", *_EXPORTS]
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'meshfix' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+def __dir__():
+    return sorted(__all__)

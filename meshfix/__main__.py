@@ -1,0 +1,5 @@
+import sys
+
+from meshfix.cli import main
+
+sys.exit(main())

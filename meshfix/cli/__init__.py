@@ -1,0 +1,84 @@
+"""The ``meshfix`` command line: one module per subcommand, each calling the public library.
+
+Every expected error (:class:`meshfix.MeshError`, an unreadable path, ...)
+becomes one line on stderr and a nonzero exit code, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from meshfix import __version__
+from meshfix.errors import MeshError
+
+# (name, module): each module defines add_parser(subparsers) that sets a `run` default.
+SUBCOMMANDS = (
+    ("info", "meshfix.cli.info"),
+    ("winding", "meshfix.cli.winding"),
+    ("render", "meshfix.cli.render"),
+    ("repair", "meshfix.cli.repair"),
+    ("compare", "meshfix.cli.compare"),
+    ("batch", "meshfix.cli.batch"),
+)
+
+EXIT_ERROR = 1
+EXIT_INTERRUPTED = 130
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, as for every other error
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="meshfix",
+        description=(
+            "Repair broken triangle meshes into watertight manifolds. Inside and outside come "
+            "from the generalized winding number; its 1/2 level set is found exactly by "
+            "Harnack tracing and extracted with a certificate."
+        ),
+        epilog="Run 'meshfix COMMAND --help' for each command's options.",
+    )
+    parser.add_argument("--version", action="version", version=f"meshfix {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name, module in SUBCOMMANDS:
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            if exc.name != module:
+                raise
+            continue  # a subcommand still being built is simply not offered
+        mod.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "run", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.run(args) or 0)
+    except KeyboardInterrupt:
+        print("meshfix: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except MeshError as exc:
+        print(f"meshfix: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_ERROR
+    except (OSError, MemoryError) as exc:
+        print(f"meshfix: error: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_ERROR
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return " ".join(text.split())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
