@@ -1,15 +1,17 @@
 """Reading and writing meshes: every format through one door, writes atomic.
 
-OBJ and OFF are parsed here so that UV or normal seams never split vertices
-and polygons are fan-triangulated in file order. PLY, STL, GLB/glTF and 3MF go
-through trimesh with ``process=False``; scenes are flattened with their node
-transforms. Vertices with bit-identical coordinates are then welded (STL files
-are soups until welded).
+OBJ, OFF, STL and PLY are parsed here (PLY with trimesh's own header and body
+parsers) so that UV or normal seams never split vertices, polygons are
+fan-triangulated in file order and counted, and a corrupt file always gives a
+clear message. GLB/glTF and 3MF go through trimesh with ``process=False``;
+scenes are flattened with their node transforms. Vertices with bit-identical
+coordinates are then welded (STL files are soups until welded).
 """
 
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 from pathlib import Path
 
@@ -20,6 +22,7 @@ from meshfix.mesh import Mesh
 
 READ_FORMATS = ("obj", "off", "ply", "stl", "glb", "gltf", "3mf")
 WRITE_FORMATS = ("obj", "off", "ply", "stl", "glb")
+TEXT_FORMATS = ("obj", "off", "gltf")
 DEFAULT_MAX_FACES = 20_000_000
 """Inputs with more triangles than this are refused before they fill memory."""
 
@@ -40,6 +43,8 @@ def read_mesh(path, *, weld: bool = True, max_faces: int | None = DEFAULT_MAX_FA
     Returns
     -------
     Mesh
+        ``V (n, 3) float64``, ``F (m, 3) int64``. Polygons are fan-triangulated
+        (``Mesh.polygons_triangulated`` counts them); degenerate faces are kept.
 
     Raises
     ------
@@ -50,47 +55,59 @@ def read_mesh(path, *, weld: bool = True, max_faces: int | None = DEFAULT_MAX_FA
     Example
     -------
     >>> mesh = read_mesh("examples/torus_holes.obj")  # doctest: +SKIP
-    >>> mesh.F.shape  # doctest: +SKIP
-    (1150, 3)
+    >>> mesh.F.shape, mesh.welded_vertices  # doctest: +SKIP
+    ((2238, 3), 0)
     """
+    if max_faces is not None and max_faces < 1:
+        raise MeshError(f"max_faces must be a positive number of faces, got {max_faces}")
     p = Path(path)
-    if not p.exists():
-        raise MeshError(f"{p}: no such file")
-    if p.is_dir():
-        raise MeshError(f"{p}: is a directory, not a mesh file")
     fmt = p.suffix.lower().lstrip(".")
+    st = _stat(p)
     if fmt not in READ_FORMATS:
-        raise MeshError(
-            f"{p}: unknown mesh format '.{fmt}' (readable: {', '.join(READ_FORMATS)})"
-        )
-    if max_faces is not None:
-        _check_size(p, fmt, max_faces)
+        shown = f"'.{fmt}'" if fmt else "(no extension)"
+        raise MeshError(f"{p}: unknown mesh format {shown} (readable: {', '.join(READ_FORMATS)})")
+    if st.st_size == 0:
+        raise MeshError(f"{p}: empty file")
     try:
+        if fmt in TEXT_FORMATS:
+            _refuse_binary(p, fmt)
         if fmt == "obj":
-            V, polys = _read_obj(p)
+            V, polys = _read_obj(p, max_faces)
         elif fmt == "off":
-            V, polys = _read_off(p)
+            V, polys = _read_off(p, max_faces)
+        elif fmt == "stl":
+            V, polys = _read_stl(p, max_faces)
+        elif fmt == "ply":
+            V, polys = _read_ply(p, max_faces)
         else:
             V, polys = _read_trimesh(p, fmt)
     except MeshError:
         raise
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MeshError(f"{p}: cannot read: {exc}") from None
-    except Exception as exc:  # noqa: BLE001 - a corrupt file can make a parser raise anything
-        raise MeshError(f"{p}: corrupt or unsupported {fmt.upper()} file ({type(exc).__name__}: {exc})") from None
+    except PermissionError:
+        raise MeshError(f"{p}: cannot read: permission denied") from None
+    except OSError as exc:
+        raise MeshError(f"{p}: cannot read: {exc.strerror or exc}") from None
+    except Exception as exc:  # a corrupt file can make a third-party parser raise anything
+        raise MeshError(
+            f"{p}: corrupt or unsupported {fmt.upper()} file ({type(exc).__name__}: {exc})"
+        ) from None
 
+    V = np.asarray(V, dtype=np.float64).reshape(-1, 3)
     F, n_polygons = _triangulate(polys, p)
-    if len(F) == 0 or len(V) == 0:
+    if len(V) == 0:
+        raise MeshError(f"{p}: empty mesh (no vertices)")
+    if len(F) == 0:
         raise MeshError(f"{p}: empty mesh (no faces)")
     if max_faces is not None and len(F) > max_faces:
-        raise MeshError(f"{p}: {len(F)} faces is more than the limit of {max_faces} (see --max-faces)")
-    V = np.asarray(V, dtype=np.float64)
+        raise MeshError(_too_many(p, len(F), max_faces))
     if not np.isfinite(V).all():
         bad = int((~np.isfinite(V)).any(axis=1).sum())
         raise MeshError(f"{p}: {bad} vertices have NaN or inf coordinates")
-    if F.min() < 0 or F.max() >= len(V):
+    if F.min() < 0:
+        raise MeshError(f"{p}: negative vertex index {F.min()} in faces")
+    if F.max() >= len(V):
         raise MeshError(
-            f"{p}: face indices out of range [0, {len(V)}): min {F.min()}, max {F.max()}"
+            f"{p}: face refers to vertex {F.max()} but there are only {len(V)} vertices"
         )
     welded = 0
     if weld:
@@ -109,6 +126,9 @@ def read_mesh(path, *, weld: bool = True, max_faces: int | None = DEFAULT_MAX_FA
 def weld_vertices(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     """Merge vertices with bit-identical coordinates.
 
+    ``-0.0`` and ``0.0`` count as the same coordinate; nothing else within any
+    tolerance is merged.
+
     Parameters
     ----------
     V : (n, 3) float64
@@ -117,13 +137,20 @@ def weld_vertices(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     Returns
     -------
     V : (n', 3) float64
-        Unique vertices in order of first use.
+        Unique vertices in order of first appearance in the input ``V``.
     F : (m, 3) int64
         Faces re-indexed into the new ``V``.
     welded : int
         ``n - n'``.
+
+    Example
+    -------
+    >>> V, F, k = weld_vertices([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 0, 0]], [[0, 1, 2], [3, 2, 1]])
+    >>> F.tolist(), k
+    ([[0, 1, 2], [1, 2, 1]], 1)
     """
-    V = np.ascontiguousarray(V, dtype=np.float64) + 0.0  # folds -0.0 into 0.0
+    V = np.ascontiguousarray(V, dtype=np.float64).reshape(-1, 3) + 0.0  # folds -0.0 into 0.0
+    F = np.asarray(F, dtype=np.int64)
     keys = V.view(np.dtype((np.void, V.dtype.itemsize * 3))).ravel()
     _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
     order = np.argsort(first)  # keep vertices in the order they first appear
@@ -188,6 +215,8 @@ def atomic_write_bytes(path, data: bytes) -> None:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        # mkstemp makes the file private (0600); give it the mode a plain open() would
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, p)
     except BaseException:
         try:
@@ -197,73 +226,108 @@ def atomic_write_bytes(path, data: bytes) -> None:
         raise
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+# --- checks -----------------------------------------------------------------
+
+
+def _stat(p: Path) -> os.stat_result:
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        raise MeshError(f"{p}: no such file") from None
+    except PermissionError:
+        raise MeshError(f"{p}: cannot access: permission denied") from None
+    except OSError as exc:
+        raise MeshError(f"{p}: cannot access: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise MeshError(f"{p}: is a directory, not a mesh file")
+    if not stat.S_ISREG(st.st_mode):
+        # a FIFO or device would block or never end
+        raise MeshError(f"{p}: not a regular file")
+    return st
+
+
+def _too_many(p: Path, n: int | None, max_faces: int) -> str:
+    """Message for too many faces; ``n`` None when parsing stopped at the limit."""
+    count = "more faces than" if n is None else f"{n} faces is more than"
+    return f"{p}: {count} the limit of {max_faces} (raise it with --max-faces)"
+
+
+def _refuse_binary(p: Path, fmt: str) -> None:
+    with open(p, "rb") as fh:
+        head = fh.read(4096)
+    if b"\0" in head:
+        raise MeshError(f"{p}: corrupt {fmt.upper()} file (binary data in a text format)")
+
+
 # --- readers ----------------------------------------------------------------
 
 
-def _check_size(p: Path, fmt: str, max_faces: int) -> None:
-    """Refuse files that are plainly too large before parsing them."""
-    size = p.stat().st_size
-    if size == 0:
-        raise MeshError(f"{p}: empty file")
-    if fmt == "stl":
-        with open(p, "rb") as fh:
-            head = fh.read(84)
-        if len(head) == 84 and not head[:5].lower().startswith(b"solid"):
-            n = int(np.frombuffer(head[80:84], dtype="<u4")[0])
-            if n > max_faces:
-                raise MeshError(
-                    f"{p}: {n} faces is more than the limit of {max_faces} (see --max-faces)"
-                )
-    # The smallest text triangle takes about 20 bytes; a file that must hold
-    # more triangles than the limit is refused before it is parsed.
-    if size > 50 * 20 * max_faces:
-        raise MeshError(f"{p}: {size / 2**30:.1f} GiB is too large for --max-faces {max_faces}")
+def _obj_index(token: str, n: int, p: Path, lineno: int) -> int:
+    try:
+        i = int(token.split("/", 1)[0])
+    except ValueError:
+        raise MeshError(f"{p}:{lineno}: bad face index {token!r}") from None
+    if i > 0:
+        return i - 1
+    if i == 0:
+        raise MeshError(f"{p}:{lineno}: face index 0 (OBJ indices start at 1)")
+    if n + i < 0:
+        # negative OBJ indices count back from the last vertex read so far
+        raise MeshError(f"{p}:{lineno}: negative face index {i} points before the first vertex")
+    return n + i
 
 
-def _parse_index(token: str, n: int) -> int:
-    i = int(token.split("/", 1)[0])
-    # OBJ indices are 1-based; negative ones count back from the last vertex.
-    return i - 1 if i > 0 else n + i if i < 0 else -(10**12)
-
-
-def _read_obj(p: Path) -> tuple[np.ndarray, list[list[int]]]:
+def _read_obj(p: Path, max_faces: int | None) -> tuple[np.ndarray, list[list[int]]]:
+    """Positions and polygons from ``v`` and ``f`` lines; ``vt``/``vn`` indices are ignored."""
     verts: list[list[float]] = []
     polys: list[list[int]] = []
+    n_tris = 0
     with open(p, encoding="utf-8", errors="replace") as fh:
         for lineno, line in enumerate(fh, 1):
-            if line.startswith("v "):
-                parts = line.split()
+            parts = line.split()
+            if not parts:
+                continue
+            if parts[0] == "v":
                 if len(parts) < 4:
                     raise MeshError(f"{p}:{lineno}: vertex needs 3 coordinates")
                 try:
                     verts.append([float(parts[1]), float(parts[2]), float(parts[3])])
                 except ValueError:
                     raise MeshError(f"{p}:{lineno}: bad vertex coordinates") from None
-            elif line.startswith("f "):
-                try:
-                    polys.append([_parse_index(t, len(verts)) for t in line.split()[1:]])
-                except ValueError:
-                    raise MeshError(f"{p}:{lineno}: bad face index") from None
-    if not verts:
-        raise MeshError(f"{p}: empty mesh (no vertices)")
-    return np.array(verts, dtype=np.float64), polys
+            elif parts[0] == "f":
+                n = len(verts)
+                polys.append([_obj_index(t, n, p, lineno) for t in parts[1:]])
+                n_tris += max(len(parts) - 3, 1)
+                if max_faces is not None and n_tris > max_faces:
+                    raise MeshError(_too_many(p, None, max_faces))
+    return np.array(verts, dtype=np.float64).reshape(-1, 3), polys
 
 
-def _read_off(p: Path) -> tuple[np.ndarray, list[list[int]]]:
+def _read_off(p: Path, max_faces: int | None) -> tuple[np.ndarray, list[list[int]]]:
     with open(p, encoding="utf-8", errors="replace") as fh:
         tokens_lines = [ln.split("#", 1)[0].split() for ln in fh]
     lines = [t for t in tokens_lines if t]
     if not lines:
-        raise MeshError(f"{p}: empty file")
+        raise MeshError(f"{p}: empty mesh (no OFF header)")
     head = lines[0]
     if not head[0].upper().endswith("OFF"):
         raise MeshError(f"{p}: not an OFF file (missing OFF header)")
-    counts = head[1:] if len(head) > 1 else lines[1]
+    counts = head[1:] if len(head) > 1 else (lines[1] if len(lines) > 1 else [])
     start = 1 if len(head) > 1 else 2
     try:
         nv, nf = int(counts[0]), int(counts[1])
     except (IndexError, ValueError):
         raise MeshError(f"{p}: bad OFF header counts") from None
+    if nv < 0 or nf < 0:
+        raise MeshError(f"{p}: bad OFF header counts ({nv} vertices, {nf} faces)")
+    if max_faces is not None and nf > max_faces:
+        raise MeshError(_too_many(p, nf, max_faces))
     body = lines[start:]
     if len(body) < nv + nf:
         raise MeshError(f"{p}: truncated OFF file: header says {nv} vertices and {nf} faces")
@@ -272,36 +336,119 @@ def _read_off(p: Path) -> tuple[np.ndarray, list[list[int]]]:
         polys = []
         for ln in body[nv : nv + nf]:
             k = int(ln[0])
+            if len(ln) < 1 + k:
+                raise MeshError(f"{p}: OFF face says {k} corners but lists {len(ln) - 1}")
             polys.append([int(x) for x in ln[1 : 1 + k]])
     except ValueError:
         raise MeshError(f"{p}: bad number in OFF body") from None
-    if V.shape != (nv, 3):
+    if nv and V.shape != (nv, 3):
         raise MeshError(f"{p}: OFF vertices need 3 coordinates")
-    return V, polys
+    return V.reshape(-1, 3), polys
+
+
+def _read_stl(p: Path, max_faces: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """A binary STL is recognised by its exact size (84 + 50 n bytes), else ASCII."""
+    size = p.stat().st_size
+    with open(p, "rb") as fh:
+        head = fh.read(84)
+    n = int(np.frombuffer(head[80:84], dtype="<u4")[0]) if len(head) == 84 else -1
+    if n >= 0 and size == 84 + 50 * n:
+        if max_faces is not None and n > max_faces:
+            raise MeshError(_too_many(p, n, max_faces))
+        rec = np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
+        data = np.fromfile(p, dtype=rec, count=n, offset=84)
+        V = data["v"].reshape(-1, 3).astype(np.float64)
+        return V, np.arange(len(V), dtype=np.int64).reshape(-1, 3)
+    if not head.lstrip()[:5].lower() == b"solid":
+        raise MeshError(
+            f"{p}: corrupt STL file: not ASCII, and a binary STL of {n} triangles would be "
+            f"{84 + 50 * max(n, 0)} bytes, not {size}"
+        )
+    coords: list[list[str]] = []
+    with open(p, encoding="ascii", errors="replace") as fh:
+        for lineno, line in enumerate(fh, 1):
+            parts = line.split()
+            if parts and parts[0].lower() == "vertex":
+                if len(parts) != 4:
+                    raise MeshError(f"{p}:{lineno}: ASCII STL vertex needs 3 coordinates")
+                coords.append(parts[1:])
+                if max_faces is not None and len(coords) > 3 * max_faces:
+                    raise MeshError(_too_many(p, None, max_faces))
+    if len(coords) % 3:
+        raise MeshError(f"{p}: corrupt ASCII STL: {len(coords)} vertices is not a multiple of 3")
+    try:
+        V = np.array(coords, dtype=np.float64).reshape(-1, 3)
+    except ValueError:
+        raise MeshError(f"{p}: corrupt ASCII STL: bad vertex coordinates") from None
+    return V, np.arange(len(V), dtype=np.int64).reshape(-1, 3)
+
+
+def _read_ply(p: Path, max_faces: int | None):
+    """PLY through trimesh's parsers, skipping its loader, which splits UV seams and reorders polygons."""
+    from trimesh.exchange import ply
+
+    with open(p, "rb") as fh:
+        elements, is_ascii, _ = ply._parse_header(fh)
+        n = int(elements.get("face", {}).get("length", 0))
+        if max_faces is not None and n > max_faces:
+            # polygons give at least one triangle each: refuse before reading the body
+            raise MeshError(_too_many(p, n, max_faces))
+        (ply._ply_ascii if is_ascii else ply._ply_binary)(elements, fh)
+    if "vertex" not in elements:
+        raise MeshError(f"{p}: PLY file has no vertex element")
+    vdata = elements["vertex"]["data"]
+    try:
+        V = np.stack([np.asarray(vdata[k], dtype=np.float64) for k in "xyz"], axis=1)
+    except (KeyError, ValueError):
+        raise MeshError(f"{p}: PLY vertices lack x, y, z properties") from None
+    if "face" not in elements:
+        return V, []
+    fdata = elements["face"]["data"]
+    for name in ("vertex_indices", "vertex_index"):
+        if isinstance(fdata, dict) and name in fdata:
+            faces = fdata[name]
+            break
+        if isinstance(fdata, np.ndarray) and fdata.dtype.names and name in fdata.dtype.names:
+            faces = fdata[name]["f1"]
+            break
+    else:
+        raise MeshError(f"{p}: PLY faces lack a vertex_indices property")
+    if isinstance(faces, np.ndarray) and faces.dtype != object:
+        return V, faces.astype(np.int64).reshape(len(faces), -1)
+    return V, [list(map(int, f)) for f in faces]
 
 
 def _read_trimesh(p: Path, fmt: str) -> tuple[np.ndarray, np.ndarray]:
     import trimesh
 
+    if fmt not in trimesh.available_formats():
+        raise MeshError(f"{p}: reading {fmt.upper()} needs extra packages: pip install lxml networkx")
     loaded = trimesh.load(str(p), file_type=fmt, process=False, force="scene")
     meshes = []
     for node in loaded.graph.nodes_geometry:
         transform, name = loaded.graph[node]
         geom = loaded.geometry[name]
         if isinstance(geom, trimesh.Trimesh) and len(geom.faces):
-            meshes.append(geom.copy().apply_transform(transform))
+            V = np.asarray(geom.vertices, dtype=np.float64)
+            V = V @ transform[:3, :3].T + transform[:3, 3]
+            meshes.append((V, np.asarray(geom.faces, dtype=np.int64)))
     if not meshes:
-        raise MeshError(f"{p}: empty mesh (no triangles)")
-    offsets = np.cumsum([0] + [len(m.vertices) for m in meshes])
-    V = np.concatenate([np.asarray(m.vertices, dtype=np.float64) for m in meshes])
-    F = np.concatenate([np.asarray(m.faces, dtype=np.int64) + o for m, o in zip(meshes, offsets)])
+        return np.zeros((0, 3)), []
+    offsets = np.cumsum([0] + [len(V) for V, _ in meshes])
+    V = np.concatenate([V for V, _ in meshes])
+    F = np.concatenate([F + o for (_, F), o in zip(meshes, offsets)])
     return V, F
 
 
 def _triangulate(polys, p: Path) -> tuple[np.ndarray, int]:
-    """Fan-triangulate polygons; returns (m, 3) int64 and the polygon count."""
+    """Fan-triangulate polygons in file order; returns (m, 3) int64 and the polygon count."""
     if isinstance(polys, np.ndarray):
-        return polys.astype(np.int64).reshape(-1, 3), 0
+        k = polys.shape[1] if polys.ndim == 2 else 3
+        if k < 3:
+            raise MeshError(f"{p}: faces have only {k} corners")
+        fan = np.stack([np.zeros(k - 2, int), np.arange(1, k - 1), np.arange(2, k)], 1)  # (k-2, 3)
+        tris = polys.reshape(-1, k)[:, fan].reshape(-1, 3)
+        return tris.astype(np.int64), len(polys) if k > 3 else 0
     tris: list[list[int]] = []
     n_polygons = 0
     for poly in polys:

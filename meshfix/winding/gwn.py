@@ -48,7 +48,15 @@ def winding_number(V, F, Q, *, method: str = "fast") -> np.ndarray:
     if method == "fast":
         import igl
 
-        return np.asarray(igl.fast_winding_number(V, F, Q), dtype=np.float64)
+        # libigl's fast winding number works in single precision (it returns the
+        # same values for V rounded to float32), so points near the surface of a
+        # mesh far from the origin land on the wrong side. w is invariant under
+        # translation and uniform scaling: evaluate in a centred, unit-size frame.
+        center = 0.5 * (V.min(axis=0) + V.max(axis=0))
+        size = float(np.ptp(V, axis=0).max()) or 1.0
+        return np.asarray(
+            igl.fast_winding_number((V - center) / size, F, (Q - center) / size), dtype=np.float64
+        )
     import igl
 
     return np.asarray(igl.winding_number(V, F, Q), dtype=np.float64)

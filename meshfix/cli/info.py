@@ -1,0 +1,81 @@
+"""``meshfix info MESH``: what is broken in a mesh, as a table or as JSON."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from rich.table import Table
+
+from meshfix.cli._common import stderr, stdout
+from meshfix.diagnostics import SELF_INTERSECTION_BACKEND, diagnose
+from meshfix.io import DEFAULT_MAX_FACES, read_mesh
+
+# (key, label, is a defect when nonzero / false)
+ROWS = (
+    ("faces", "faces", False),
+    ("vertices", "vertices", False),
+    ("welded_vertices", "welded vertices", False),
+    ("components", "components", False),
+    ("boundary_edges", "boundary edges", True),
+    ("boundary_loops", "boundary loops (holes)", True),
+    ("nonmanifold_edges", "non-manifold edges", True),
+    ("nonmanifold_vertices", "non-manifold vertices", True),
+    ("duplicate_faces", "duplicate faces", True),
+    ("degenerate_faces", "degenerate faces", True),
+    ("misoriented_edges", "misoriented edges", True),
+    ("watertight", "watertight", True),
+    ("winding_consistent", "winding consistent", True),
+    ("signed_volume", "signed volume", False),
+    ("self_intersecting_faces", f"self-intersecting faces ({SELF_INTERSECTION_BACKEND})", True),
+)
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "info",
+        help="count the defects of a mesh",
+        description=(
+            "Read a mesh and count what is broken: holes, non-manifold edges and vertices, "
+            "duplicate and degenerate faces, misoriented edges, self-intersections."
+        ),
+    )
+    p.add_argument("mesh", metavar="MESH", help="OBJ, OFF, PLY, STL, GLB/glTF or 3MF file")
+    p.add_argument("--json", action="store_true", help="print the counts as JSON")
+    p.add_argument(
+        "--no-weld", action="store_true", help="keep vertices with identical coordinates apart"
+    )
+    p.add_argument(
+        "--max-faces",
+        type=int,
+        default=DEFAULT_MAX_FACES,
+        metavar="N",
+        help=f"refuse meshes with more than N triangles (default {DEFAULT_MAX_FACES})",
+    )
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    mesh = read_mesh(args.mesh, weld=not args.no_weld, max_faces=args.max_faces)
+    d = diagnose(mesh).to_dict()
+    note = f"{mesh.polygons_triangulated} polygons were fan-triangulated"
+    if args.json:
+        print(json.dumps(d, indent=2))
+        if mesh.polygons_triangulated:
+            stderr.print(f"meshfix: note: {note}")
+        return 0
+    table = Table(title=Path(args.mesh).name, title_justify="left")
+    table.add_column("property")
+    table.add_column("value", justify="right")
+    for key, label, defect in ROWS:
+        value = d[key]
+        bad = defect and (value is False or (type(value) is int and value > 0))
+        text = "-" if value is None else f"{value:.6g}" if isinstance(value, float) else str(value)
+        table.add_row(label, f"[red]{text}[/red]" if bad else text)
+    lo, hi = d["bbox"]
+    table.add_row("bbox min", " ".join(f"{x:.6g}" for x in lo))
+    table.add_row("bbox max", " ".join(f"{x:.6g}" for x in hi))
+    if mesh.polygons_triangulated:
+        table.caption = note
+    stdout.print(table)
+    return 0

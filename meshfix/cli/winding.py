@@ -1,0 +1,127 @@
+"""``meshfix winding MESH --points Q -o W.npy``: generalized winding numbers at query points."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from meshfix._validate import as_points
+from meshfix.cli._common import stdout
+from meshfix.errors import MeshError
+from meshfix.io import DEFAULT_MAX_FACES, atomic_write_bytes, read_mesh
+from meshfix.winding import winding_number
+from meshfix.winding.gwn import METHODS
+
+POINT_FORMATS = ("npy", "csv", "txt")
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "winding",
+        help="winding numbers of a mesh at query points",
+        description=(
+            "Evaluate the generalized winding number w of MESH (Jacobson et al. 2013) at the "
+            "points of Q (one x y z per row) and save w as a (k,) float64 .npy file. w is about "
+            "1 inside a closed outward-oriented mesh and 0 outside, and degrades gracefully "
+            "for meshes with holes."
+        ),
+    )
+    p.add_argument("mesh", metavar="MESH", help="OBJ, OFF, PLY, STL, GLB/glTF or 3MF file")
+    p.add_argument(
+        "--points", required=True, metavar="Q", help="query points: .npy (k, 3), or .csv / .txt"
+    )
+    p.add_argument("-o", "--output", required=True, metavar="W.npy", help="output .npy file")
+    p.add_argument(
+        "--method",
+        choices=METHODS,
+        default="fast",
+        help="fast: libigl fast winding number (Barill et al. 2018); exact: direct sum",
+    )
+    p.add_argument(
+        "--no-weld", action="store_true", help="keep vertices with identical coordinates apart"
+    )
+    p.add_argument(
+        "--max-faces",
+        type=int,
+        default=DEFAULT_MAX_FACES,
+        metavar="N",
+        help=f"refuse meshes with more than N triangles (default {DEFAULT_MAX_FACES})",
+    )
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    out = Path(args.output)
+    if out.suffix.lower() != ".npy":
+        raise MeshError(f"{out}: the output must be a .npy file")
+    if not out.parent.is_dir():
+        raise MeshError(f"{out.parent}: output folder does not exist")
+    for given in (args.mesh, args.points):
+        if out.exists() and Path(given).exists() and out.resolve() == Path(given).resolve():
+            raise MeshError(f"{out}: refusing to overwrite an input file")
+    mesh = read_mesh(args.mesh, weld=not args.no_weld, max_faces=args.max_faces)
+    Q = read_points(args.points)
+    W = winding_number(mesh.V, mesh.F, Q, method=args.method)
+    buf = io.BytesIO()
+    np.save(buf, W, allow_pickle=False)
+    atomic_write_bytes(out, buf.getvalue())
+    stdout.print(
+        f"{out}: {len(W)} winding numbers ({args.method}), range [{W.min():.4g}, {W.max():.4g}], "
+        f"{int((W > 0.5).sum())} inside (w > 1/2)",
+        soft_wrap=True,
+    )
+    return 0
+
+
+def read_points(path) -> np.ndarray:
+    """Query points from a .npy (k, 3) array, or a .csv / whitespace .txt table of x y z rows.
+
+    Returns
+    -------
+    Q : (k, 3) float64, k >= 1
+    """
+    p = Path(path)
+    fmt = p.suffix.lower().lstrip(".")
+    if not p.exists():
+        raise MeshError(f"{p}: no such points file")
+    if p.is_dir():
+        raise MeshError(f"{p}: is a directory, not a points file")
+    if fmt not in POINT_FORMATS:
+        raise MeshError(f"{p}: unknown points format '.{fmt}' (readable: {', '.join(POINT_FORMATS)})")
+    try:
+        if fmt == "npy":
+            Q = np.load(p, allow_pickle=False)
+        else:
+            Q = _read_table(p, "," if fmt == "csv" else None)
+    except (ValueError, EOFError) as exc:
+        raise MeshError(f"{p}: corrupt {fmt} points file ({_first_line(exc)})") from None
+    except PermissionError:
+        raise MeshError(f"{p}: cannot read: permission denied") from None
+    Q = as_points(Q, name=f"{p}: points")
+    if len(Q) == 0:
+        raise MeshError(f"{p}: no points")
+    return Q
+
+
+def _read_table(p: Path, delimiter: str | None) -> np.ndarray:
+    with open(p, encoding="utf-8", errors="replace") as fh:
+        lines = [ln for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
+    if lines and not _numeric(lines[0], delimiter):
+        lines = lines[1:]  # a header row such as "x,y,z"
+    if not lines:
+        return np.zeros((0, 3))
+    return np.loadtxt(lines, delimiter=delimiter, ndmin=2, dtype=np.float64)
+
+
+def _numeric(line: str, delimiter: str | None) -> bool:
+    try:
+        [float(t) for t in line.split(delimiter)]
+    except ValueError:
+        return False
+    return True
+
+
+def _first_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:200]

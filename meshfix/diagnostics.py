@@ -1,0 +1,239 @@
+"""Diagnostics of a triangle mesh: what is broken, counted so each number can be checked.
+
+Every count is over the faces as given (after welding, when the mesh was read
+with welding on). Edges are undirected vertex pairs; an edge's *uses* are the
+face sides that run along it, so a face side from a vertex to itself (in a
+degenerate face) is not an edge.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.csgraph
+
+from meshfix._validate import as_mesh
+from meshfix.mesh import Mesh
+from meshfix.winding.singular import edge_components, singular_edges
+
+SELF_INTERSECTION_BACKEND = "pymeshlab"
+"""Who counts self-intersecting faces: pymeshlab's compute_selection_by_self_intersections_per_face."""
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    """The defects of one mesh; :meth:`to_dict` gives the JSON of ``meshfix info --json``.
+
+    Attributes
+    ----------
+    faces : int
+        Triangles as read (polygons already fan-triangulated).
+    vertices : int
+        Vertices (after welding, if the mesh was welded).
+    welded_vertices : int
+        Vertices merged on reading because their coordinates were bit-identical.
+    components : int
+        Groups of faces connected through shared vertices.
+    boundary_edges : int
+        Edges used by exactly one face.
+    boundary_loops : int
+        Connected components of the graph of boundary edges.
+    nonmanifold_edges : int
+        Edges used by three or more faces.
+    nonmanifold_vertices : int
+        Vertices whose faces form more than one fan, i.e. are not connected to
+        each other through edges at that vertex (pinch points, like libigl's
+        ``is_vertex_manifold``; vertices on non-manifold edges are not counted
+        for that reason alone).
+    duplicate_faces : int
+        Extra copies of a vertex triple, in any order (k copies count k − 1).
+    degenerate_faces : int
+        Faces with a repeated vertex index.
+    misoriented_edges : int
+        Edges with exactly two faces that traverse them in the same direction.
+    watertight : bool
+        Every edge is used by exactly two faces (and there is at least one edge).
+    winding_consistent : bool
+        On every edge used by two or more faces the directions pair up (as many
+        a→b as b→a), so the only singular edges are boundary edges.
+    signed_volume : float or None
+        Σ det(a, b, c)/6 over the faces, i.e. ∫ w dx, reported only when the mesh
+        is closed as a cycle: no singular edges (DESIGN.md §1), so it does not
+        depend on the origin. None otherwise.
+    bbox : ((3,), (3,)) floats
+        Min and max corners.
+    self_intersecting_faces : int or None
+        Faces that pymeshlab's ``compute_selection_by_self_intersections_per_face``
+        selects (faces crossing another face, counted once each); None when
+        skipped.
+    """
+
+    faces: int
+    vertices: int
+    welded_vertices: int
+    components: int
+    boundary_edges: int
+    boundary_loops: int
+    nonmanifold_edges: int
+    nonmanifold_vertices: int
+    duplicate_faces: int
+    degenerate_faces: int
+    misoriented_edges: int
+    watertight: bool
+    winding_consistent: bool
+    signed_volume: float | None
+    bbox: tuple
+    self_intersecting_faces: int | None
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready values, with ``bbox`` as ``[[xmin, ymin, zmin], [xmax, ymax, zmax]]``."""
+        d = asdict(self)
+        d["bbox"] = [list(map(float, c)) for c in self.bbox]
+        return d
+
+
+def diagnose(mesh_or_V, F=None, *, self_intersections: bool = True) -> Diagnostics:
+    """Count the defects of a triangle mesh.
+
+    Parameters
+    ----------
+    mesh_or_V : Mesh or (n, 3) float64
+        A :class:`meshfix.mesh.Mesh` (its ``welded_vertices`` is reported), or
+        the vertex array ``V`` together with ``F``.
+    F : (m, 3) int64, optional
+        Faces, when ``mesh_or_V`` is an array.
+    self_intersections : bool
+        Count self-intersecting faces with pymeshlab (the slowest step: about
+        0.2 s at 70k faces). When False the count is None.
+
+    Returns
+    -------
+    Diagnostics
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> V, F = synthetic.cube()
+    >>> d = diagnose(V, F[2:])            # one side removed
+    >>> d.boundary_edges, d.boundary_loops, d.watertight
+    (4, 1, False)
+    """
+    if isinstance(mesh_or_V, Mesh):
+        V, F, welded = mesh_or_V.V, mesh_or_V.F, mesh_or_V.welded_vertices
+    else:
+        V, F = as_mesh(mesh_or_V, F)
+        welded = 0
+    n, m = len(V), len(F)
+
+    degenerate = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])  # (m,)
+    S = np.ascontiguousarray(np.sort(F, axis=1))  # (m, 3) vertex triples in any order
+    duplicates = m - len(np.unique(S.view(np.dtype((np.void, 24))).ravel()))
+
+    sides = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2) directed face sides
+    proper = sides[:, 0] != sides[:, 1]
+    sides = sides[proper]
+    lo, hi = sides.min(axis=1), sides.max(axis=1)
+    _, edge_of_side, uses = np.unique(lo * n + hi, return_inverse=True, return_counts=True)
+    edge_of_side = edge_of_side.ravel()
+    forward = np.bincount(edge_of_side, weights=sides[:, 0] < sides[:, 1], minlength=len(uses))
+
+    boundary = uses == 1
+    E_boundary = np.stack([lo, hi], 1)[_first_side(edge_of_side, len(uses))][boundary]
+    n_loops, _ = edge_components(E_boundary, n)
+    misoriented = int(((uses == 2) & ((forward == 0) | (forward == 2))).sum())
+    paired = (uses < 2) | (2 * forward == uses)
+    closed = len(singular_edges(F)[0]) == 0
+
+    if closed:
+        a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+        volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+    else:
+        volume = None
+    lo_corner, hi_corner = V.min(axis=0), V.max(axis=0)
+    return Diagnostics(
+        faces=m,
+        vertices=n,
+        welded_vertices=int(welded),
+        components=_face_components(F, n),
+        boundary_edges=int(boundary.sum()),
+        boundary_loops=int(n_loops),
+        nonmanifold_edges=int((uses >= 3).sum()),
+        nonmanifold_vertices=_nonmanifold_vertices(F, sides, edge_of_side, proper),
+        duplicate_faces=int(duplicates),
+        degenerate_faces=int(degenerate.sum()),
+        misoriented_edges=misoriented,
+        watertight=bool(len(uses) > 0 and (uses == 2).all()),
+        winding_consistent=bool(paired.all()),
+        signed_volume=volume,
+        bbox=(tuple(map(float, lo_corner)), tuple(map(float, hi_corner))),
+        self_intersecting_faces=count_self_intersections(V, F) if self_intersections else None,
+    )
+
+
+def count_self_intersections(V, F) -> int:
+    """Number of faces that cross another face, by pymeshlab.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+
+    Returns
+    -------
+    int
+        Faces selected by ``compute_selection_by_self_intersections_per_face``.
+    """
+    import pymeshlab
+
+    V, F = as_mesh(V, F)
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, face_matrix=F.astype(np.int32)))
+    ms.compute_selection_by_self_intersections_per_face()
+    return int(ms.current_mesh().selected_face_number())
+
+
+def _first_side(edge_of_side: np.ndarray, n_edges: int) -> np.ndarray:
+    """(n_edges,) index of one face side along each edge."""
+    first = np.empty(n_edges, dtype=np.int64)
+    first[edge_of_side[::-1]] = np.arange(len(edge_of_side))[::-1]
+    return first
+
+
+def _face_components(F: np.ndarray, n: int) -> int:
+    # faces sharing a vertex are linked through that vertex: label vertices, count used labels
+    rows = np.repeat(F[:, 0], 2)
+    cols = F[:, 1:].ravel()
+    A = scipy.sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    _, label = scipy.sparse.csgraph.connected_components(A, directed=False)
+    return len(np.unique(label[F[:, 0]]))
+
+
+def _nonmanifold_vertices(F, sides, edge_of_side, proper) -> int:
+    """Vertices whose corners fall into more than one fan.
+
+    A corner is a (face, vertex) slot. Two corners at the same vertex are in
+    the same fan when their faces share an edge at that vertex.
+    """
+    m = len(F)
+    side_index = np.flatnonzero(proper)  # which of the 3m slots each side is
+    tail = side_index  # corner 3f+i is the side's start vertex
+    head = 3 * (side_index // 3) + (side_index % 3 + 1) % 3  # corner of its end vertex
+    first = _first_side(edge_of_side, edge_of_side.max() + 1 if len(edge_of_side) else 0)
+    ref = first[edge_of_side]  # a reference side of the same edge
+    same = sides[:, 0] == sides[ref, 0]
+    ref_tail, ref_head = tail[ref], head[ref]
+    a = np.concatenate([tail, head])
+    b = np.concatenate([np.where(same, ref_tail, ref_head), np.where(same, ref_head, ref_tail)])
+    # corners of one vertex inside a degenerate face are one fan
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        rep = np.flatnonzero(F[:, i] == F[:, j])
+        a = np.concatenate([a, 3 * rep + i])
+        b = np.concatenate([b, 3 * rep + j])
+    A = scipy.sparse.coo_matrix((np.ones(len(a)), (a, b)), shape=(3 * m, 3 * m))
+    _, fan = scipy.sparse.csgraph.connected_components(A, directed=False)
+    vertex = F.ravel()  # (3m,) vertex of each corner
+    pairs = np.unique(vertex * (3 * m) + fan)  # distinct (vertex, fan) pairs
+    fans_per_vertex = np.bincount(pairs // (3 * m))
+    return int((fans_per_vertex > 1).sum())

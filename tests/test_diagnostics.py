@@ -1,0 +1,252 @@
+"""meshfix.diagnostics: each count against a known answer or an independent computation."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from meshfix import synthetic
+from meshfix.diagnostics import Diagnostics, diagnose
+from meshfix.io import read_mesh
+from meshfix.mesh import Mesh
+from tests.conftest import shared_files, shared_mesh
+
+KEYS = [
+    "faces", "vertices", "welded_vertices", "components", "boundary_edges", "boundary_loops",
+    "nonmanifold_edges", "nonmanifold_vertices", "duplicate_faces", "degenerate_faces",
+    "misoriented_edges", "watertight", "winding_consistent", "signed_volume", "bbox",
+    "self_intersecting_faces",
+]  # fmt: skip
+
+
+def _python_counts(F) -> dict:
+    """Edge and face counts by plain Python dictionaries, independent of the numpy code."""
+    directed = Counter()
+    for f in F.tolist():
+        for a, b in ((f[0], f[1]), (f[1], f[2]), (f[2], f[0])):
+            if a != b:
+                directed[a, b] += 1
+    undirected = Counter()
+    for (a, b), c in directed.items():
+        undirected[min(a, b), max(a, b)] += c
+    misoriented = sum(
+        1 for (a, b), c in undirected.items() if c == 2 and (directed[a, b] == 2 or directed[b, a] == 2)
+    )
+    paired = all(directed[a, b] == directed[b, a] for (a, b), c in undirected.items() if c >= 2)
+    return {
+        "boundary_edges": sum(c == 1 for c in undirected.values()),
+        "nonmanifold_edges": sum(c >= 3 for c in undirected.values()),
+        "misoriented_edges": misoriented,
+        "duplicate_faces": len(F) - len({tuple(sorted(f)) for f in F.tolist()}),
+        "degenerate_faces": sum(len(set(f)) < 3 for f in F.tolist()),
+        "winding_consistent": paired,
+        "watertight": all(c == 2 for c in undirected.values()),
+    }
+
+
+def test_to_dict_has_exactly_the_issue_keys(cube):
+    """The JSON keys are exactly those of issue 2 §4, and the dict is JSON-serialisable."""
+    d = diagnose(*cube).to_dict()
+    assert list(d) == KEYS
+    assert json.loads(json.dumps(d)) == d
+
+
+def test_closed_cube(cube):
+    """A closed cube: watertight, consistent, volume 1, nothing broken, no self-intersection."""
+    d = diagnose(*cube)
+    assert (d.faces, d.vertices, d.components) == (12, 8, 1)
+    assert d.watertight and d.winding_consistent
+    assert d.signed_volume == pytest.approx(1.0)
+    assert d.boundary_edges == d.boundary_loops == d.nonmanifold_edges == 0
+    assert d.self_intersecting_faces == 0
+    assert d.bbox == ((-0.5, -0.5, -0.5), (0.5, 0.5, 0.5))
+
+
+def test_open_cube(open_cube):
+    """One side removed: 4 boundary edges in 1 loop; not closed so no volume."""
+    d = diagnose(*open_cube)
+    assert (d.boundary_edges, d.boundary_loops) == (4, 1)
+    assert not d.watertight and d.winding_consistent
+    assert d.signed_volume is None
+
+
+def test_holey_sphere_loops_match_libigl(holey_sphere):
+    """Boundary loops equal igl.boundary_loop_all; boundary edges equal the loops' total length."""
+    import igl
+
+    V, F = holey_sphere
+    d = diagnose(V, F)
+    loops = igl.boundary_loop_all(F)
+    assert d.boundary_loops == len(loops) == 2
+    assert d.boundary_edges == sum(len(lp) for lp in loops)
+
+
+def test_soup_is_all_boundary(sphere_soup):
+    """An unwelded soup of m faces: m components, 3m boundary edges in m loops."""
+    V, F = sphere_soup
+    d = diagnose(V, F)
+    m = len(F)
+    assert (d.components, d.boundary_edges, d.boundary_loops) == (m, 3 * m, m)
+
+
+def test_welded_count_comes_from_the_mesh(tmp_path, sphere):
+    """diagnose(Mesh) reports the vertices welded on reading."""
+    from meshfix.io import write_mesh
+
+    path = write_mesh(tmp_path / "s.stl", sphere)
+    d = diagnose(read_mesh(path))
+    assert d.welded_vertices == 3 * len(sphere[1]) - len(sphere[0])
+    assert d.watertight
+
+
+def test_flipped_patch(flipped_patch):
+    """Flipping a patch makes every edge on its rim misoriented; the mesh stays watertight."""
+    V, F = flipped_patch
+    sphere_F = synthetic.icosphere(3)[1]
+    flipped = (F != sphere_F).any(axis=1)  # flip_patch reverses rows in place
+    rim = _python_counts(F[flipped])["boundary_edges"]  # edges used once inside the patch
+    d = diagnose(V, F)
+    assert rim > 0
+    assert d.misoriented_edges == rim
+    assert d.watertight and not d.winding_consistent
+    assert d.signed_volume is None
+
+
+def test_inverted_sphere_has_negative_volume(sphere, inverted_sphere):
+    """Reversing every face negates the signed volume and keeps it consistent."""
+    v = diagnose(*sphere).signed_volume
+    d = diagnose(*inverted_sphere)
+    assert d.winding_consistent and d.watertight
+    assert d.signed_volume == pytest.approx(-v)
+    assert 0.95 * 4 / 3 * np.pi < v < 4 / 3 * np.pi
+
+
+def test_doubled_sphere(sphere, doubled_sphere):
+    """Every face twice: m duplicates, every edge non-manifold, closed as a cycle with twice the volume."""
+    d = diagnose(*doubled_sphere)
+    m = len(sphere[1])
+    assert d.duplicate_faces == m
+    assert d.nonmanifold_edges == 3 * m // 2
+    assert not d.watertight and d.winding_consistent
+    assert d.signed_volume == pytest.approx(2 * diagnose(*sphere).signed_volume)
+
+
+def test_duplicates_in_any_order():
+    """Rotated and reversed copies of a face are duplicates; k copies count k − 1."""
+    V = np.eye(3)
+    d = diagnose(V, [[0, 1, 2], [1, 2, 0], [2, 1, 0], [0, 1, 2]])
+    assert d.duplicate_faces == 3
+
+
+def test_bowtie_vertex_and_nonmanifold_edge():
+    """Two triangles touching at one vertex: one non-manifold vertex; three faces on an edge: one non-manifold edge."""
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0], [0, 0, 1]], float)
+    bowtie = diagnose(V, [[0, 1, 2], [0, 3, 4]])
+    assert bowtie.nonmanifold_vertices == 1
+    assert bowtie.components == 1
+    fin = diagnose(V, [[0, 1, 2], [1, 0, 4], [0, 1, 5]])
+    assert fin.nonmanifold_edges == 1
+    assert fin.nonmanifold_vertices == 0
+
+
+def test_degenerate_faces_counted_not_dropped():
+    """A face with a repeated index is counted; its zero-length side is not an edge."""
+    V = np.eye(3)
+    d = diagnose(V, [[0, 1, 2], [0, 0, 1]])
+    assert d.degenerate_faces == 1
+    assert d.faces == 2
+    assert d.boundary_edges == 2  # 1-2 and 2-0; edge 0-1 is used by both faces
+
+
+def test_overlapping_spheres_self_intersect(overlapping_spheres, sphere):
+    """Two overlapping spheres have self-intersecting faces (pymeshlab); one sphere has none."""
+    assert diagnose(*overlapping_spheres).self_intersecting_faces > 0
+    assert diagnose(*sphere).self_intersecting_faces == 0
+    assert diagnose(*sphere, self_intersections=False).self_intersecting_faces is None
+
+
+def test_diagnostics_is_frozen(cube):
+    """Diagnostics is immutable."""
+    d = diagnose(*cube)
+    assert isinstance(d, Diagnostics)
+    with pytest.raises(AttributeError):
+        d.faces = 0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_random_soups_match_python_counts(seed):
+    """On random small face sets (duplicates, degenerates, fins) numpy counts equal plain Python ones."""
+    rng = np.random.default_rng(seed)
+    V = rng.random((12, 3))
+    F = rng.integers(0, 12, (60, 3))
+    d = diagnose(V, F, self_intersections=False).to_dict()
+    for key, value in _python_counts(F).items():
+        assert d[key] == value, key
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize("rel", shared_files("clean") + shared_files("broken"))
+def test_shared_counts_match_independent(rel):
+    """On every shared mesh each count equals plain Python, libigl or trimesh computed independently."""
+    import igl
+    import trimesh
+
+    m = read_mesh(shared_mesh(rel))
+    d = diagnose(m, self_intersections=False)
+    V, F = m.V, m.F
+    for key, value in _python_counts(F).items():
+        assert getattr(d, key) == value, key
+    used = np.unique(F)
+    assert d.components == len(np.unique(igl.vertex_components(F)[used]))
+    assert d.faces == len(F) and d.vertices == len(V)
+    np.testing.assert_array_equal(d.bbox, [V.min(0), V.max(0)])
+    if d.degenerate_faces == 0:
+        assert d.nonmanifold_vertices == int((~igl.is_vertex_manifold(F)[used]).sum())
+        tm = trimesh.Trimesh(V, F, process=False)
+        assert d.watertight == tm.is_watertight
+        if d.nonmanifold_edges == 0:
+            assert d.winding_consistent == tm.is_winding_consistent
+    if d.nonmanifold_edges == 0 and d.nonmanifold_vertices == 0:
+        assert d.boundary_loops == len(igl.boundary_loop_all(F))
+    if d.signed_volume is not None:
+        vol = trimesh.Trimesh(V, F, process=False).volume
+        assert d.signed_volume == pytest.approx(vol, rel=1e-9)
+
+
+@pytest.mark.shared
+def test_shared_bunny_holes():
+    """The issue's check: broken/stanford_bunny_res1_holes.obj has 223 boundary edges in 5 loops."""
+    d = diagnose(read_mesh(shared_mesh("broken/stanford_bunny_res1_holes.obj")))
+    assert (d.boundary_edges, d.boundary_loops) == (223, 5)
+    assert d.self_intersecting_faces == 0
+
+
+@pytest.mark.shared
+def test_shared_self_intersections():
+    """A known self-intersecting file has some; its clean counterpart of the same kind has none."""
+    bad = diagnose(read_mesh(shared_mesh("broken/self_intersectA_manifold.obj")))
+    good = diagnose(read_mesh(shared_mesh("clean/spot.obj")))
+    assert bad.watertight and bad.self_intersecting_faces > 0
+    assert good.self_intersecting_faces == 0
+
+
+def test_mesh_and_arrays_agree(cube):
+    """diagnose(Mesh) and diagnose(V, F) give the same counts."""
+    assert diagnose(Mesh(*cube)) == diagnose(*cube)
+
+
+def test_examples_have_their_advertised_defects():
+    """The bundled torus has 3 holes and a flipped patch; the spheres STL is a self-intersecting soup."""
+    from pathlib import Path
+
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    torus = diagnose(read_mesh(examples / "torus_holes.obj"))
+    assert torus.boundary_loops == 3 and torus.misoriented_edges > 0 and torus.components == 1
+    assert 1000 <= torus.faces <= 3000
+    soup = diagnose(read_mesh(examples / "spheres_soup.stl"))
+    assert soup.welded_vertices == 3 * soup.faces - soup.vertices
+    assert soup.components == 2 and soup.watertight and soup.self_intersecting_faces > 0
+    assert diagnose(read_mesh(examples / "spheres_soup.stl", weld=False)).components == soup.faces

@@ -1,0 +1,138 @@
+"""Fill solid angle (cone trick) and its Biot–Savart gradient against libigl and finite differences."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from meshfix import synthetic
+from meshfix.io import read_mesh
+from meshfix.winding import (
+    boundary,
+    fill_solid_angle,
+    fill_solid_angle_gradient,
+    singular_edges,
+    winding_number,
+)
+from tests.conftest import shared_mesh
+
+FOUR_PI = 4 * np.pi
+
+
+def _circular_gap(a, b):
+    """|a − b| on the circle of length 4π."""
+    d = np.mod(a - b, FOUR_PI)
+    return np.minimum(d, FOUR_PI - d)
+
+
+def _queries(V, k, rng, pad=0.3):
+    lo, hi = V.min(0), V.max(0)
+    ext = hi - lo
+    return rng.uniform(lo - pad * ext, hi + pad * ext, (k, 3))
+
+
+def _broken_meshes():
+    sphere = synthetic.icosphere(3)
+    holey = synthetic.remove_faces(*sphere, [[1, 0, 0], [0, 0, 1]], 0.3)
+    return {
+        "holey_sphere": holey,
+        "open_cube": (synthetic.cube()[0], synthetic.cube()[1][2:]),
+        "holey_flipped": synthetic.flip_patch(*holey, [0, 1, 0], 0.5),
+        "holey_soup": synthetic.soup(*holey),
+        "holey_torus": synthetic.with_holes(*synthetic.torus(n_major=24, n_minor=12), n_holes=3, radius=0.3),
+        "doubled_holey": synthetic.duplicated_faces(*holey, fraction=0.6),
+        "overlap_holey": synthetic.with_holes(*synthetic.overlapping_spheres(subdivisions=2), n_holes=4, radius=0.3),
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize("name", list(_broken_meshes()))
+def test_fill_equals_gwn_mod_4pi(name, rng):
+    """Ω from the singular edges alone equals 4π·w mod 4π from libigl's exact sum, to 1e-6."""
+    V, F = _broken_meshes()[name]
+    E, m = singular_edges(F)
+    assert len(E) > 0
+    Q = _queries(V, 400, rng)
+    omega = fill_solid_angle(V, E, m, Q)
+    w = winding_number(V, F, Q, method="exact")
+    assert ((omega >= 0) & (omega < FOUR_PI)).all()
+    assert _circular_gap(omega, FOUR_PI * w).max() < 1e-6
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e4])
+@pytest.mark.parametrize("far", [False, True])
+def test_fill_at_any_scale_and_offset(scale, far, rng):
+    """The identity holds for tiny, huge and far-away meshes (relative to their size)."""
+    V, F = _broken_meshes()["holey_sphere"]
+    V = V * scale + (1e4 * scale * np.array([1.0, -2.0, 3.0]) if far else 0.0)
+    E, m = singular_edges(F)
+    Q = _queries(V, 200, rng)
+    gap = _circular_gap(fill_solid_angle(V, E, m, Q), FOUR_PI * winding_number(V, F, Q, method="exact"))
+    assert gap.max() < 1e-6
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize(
+    "rel", ["broken/stanford_bunny_res1_holes.obj", "broken/plane_holes.obj", "broken/thingi10k_52863_holes.stl"]
+)
+def test_fill_equals_gwn_on_shared(rel, rng):
+    """The cone identity on real meshes with holes (the bunny's 223 edges in 5 loops, ...)."""
+    mesh = read_mesh(shared_mesh(rel))
+    E, m = singular_edges(mesh.F)
+    Q = _queries(mesh.V, 300, rng, pad=0.1)
+    w = winding_number(mesh.V, mesh.F, Q, method="exact")
+    assert _circular_gap(fill_solid_angle(mesh.V, E, m, Q), FOUR_PI * w).max() < 1e-6
+
+
+@pytest.mark.parametrize("name", ["holey_sphere", "holey_flipped", "holey_torus", "doubled_holey"])
+def test_gradient_matches_central_differences(name, rng):
+    """∇Ω by Biot–Savart equals central differences of 4π·w (libigl exact) away from the mesh."""
+    V, F = _broken_meshes()[name]
+    E, m = singular_edges(F)
+    Q = _queries(V, 400, rng)
+    from scipy.spatial import cKDTree
+
+    size = np.ptp(V, axis=0).max()
+    samples = V[F].mean(axis=1)
+    Q = Q[cKDTree(np.concatenate([V, samples])).query(Q)[0] > 0.1 * size][:60]
+    assert len(Q) >= 20
+    h = 1e-5 * size
+    G = fill_solid_angle_gradient(V, E, m, Q)
+    fd = np.zeros_like(G)
+    for axis in range(3):
+        step = np.zeros(3)
+        step[axis] = h
+        plus = winding_number(V, F, Q + step, method="exact")
+        minus = winding_number(V, F, Q - step, method="exact")
+        fd[:, axis] = FOUR_PI * (plus - minus) / (2 * h)
+    scale = np.linalg.norm(G, axis=1, keepdims=True) + 1e-3
+    assert (np.abs(G - fd) / scale).max() < 1e-5
+
+
+def test_gradient_of_boundary_object_is_the_same(holey_sphere, rng):
+    """Boundary.gradient and fill_solid_angle_gradient agree exactly."""
+    V, F = holey_sphere
+    E, m = singular_edges(F)
+    Q = _queries(V, 50, rng)
+    np.testing.assert_array_equal(boundary(V, E, m).gradient(Q), fill_solid_angle_gradient(V, E, m, Q))
+
+
+def test_area_bound_is_an_upper_bound(holey_sphere, rng):
+    """|Ω_C| ≤ Σ A_i/(|x−c_i|−r_i)²: the bound is never below the distance of Ω from 0 on the circle."""
+    V, F = holey_sphere
+    E, m = singular_edges(F)
+    b = boundary(V, E, m)
+    Q = _queries(V, 2000, rng, pad=2.0)
+    bound = b.area_bound(Q)
+    omega = b.solid_angle(Q)
+    assert np.isfinite(bound).any()
+    assert (_circular_gap(omega, 0.0) <= bound + 1e-12).all()
+    assert b.n_loops == 2 and b.n_edges == len(E)
+
+
+def test_closed_mesh_fill_is_zero(sphere, rng):
+    """No singular edges: Ω ≡ 0 everywhere, gradient 0."""
+    V, F = sphere
+    E, m = singular_edges(F)
+    Q = _queries(V, 20, rng)
+    assert (fill_solid_angle(V, E, m, Q) == 0).all()
+    assert (fill_solid_angle_gradient(V, E, m, Q) == 0).all()
