@@ -1,0 +1,341 @@
+"""Repair many files: a local process pool by default, or an existing Dask cluster.
+
+:func:`run_batch` expands the inputs, gives each a safe output name under
+OUTDIR, skips what an earlier run finished (``resume=True``), runs every other
+file in a child process of its own (see :mod:`meshfix.batch.jobs`) and appends
+one JSON line per file to the report as soon as that file ends.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from meshfix.batch.inputs import expand_inputs, output_names, resolve_output
+from meshfix.batch.jobs import (
+    DEFAULT_MAX_MEMORY,
+    DEFAULT_TIMEOUT,
+    Job,
+    Limits,
+    Settings,
+    remove_temp_files,
+    run_isolated,
+)
+from meshfix.batch.state import (
+    REPORT_NAME,
+    ReportWriter,
+    file_sha256,
+    finished_records,
+    settings_sha256,
+)
+from meshfix.errors import MeshError
+from meshfix.io import DEFAULT_MAX_FACES, WRITE_FORMATS
+
+__all__ = [
+    "DEFAULT_MAX_MEMORY",
+    "DEFAULT_TIMEOUT",
+    "REPORT_NAME",
+    "BatchResult",
+    "Job",
+    "Limits",
+    "Settings",
+    "run_batch",
+    "run_isolated",
+]
+
+METHODS = ("harnack", "mc")
+LOCK_NAME = ".meshfix-batch.lock"
+"""Lock file in OUTDIR: one batch at a time may write there."""
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What a batch did.
+
+    Attributes
+    ----------
+    records : tuple of dict
+        One record per input, in input order (the same objects as the report lines).
+    outdir : Path
+    report : Path
+        The JSON-lines report.
+    elapsed : float
+        Wall time of the batch in seconds.
+    """
+
+    records: tuple
+    outdir: Path
+    report: Path
+    elapsed: float
+
+    def count(self, status: str) -> int:
+        """How many records have this status (``"ok"``, ``"failed"`` or ``"skipped"``)."""
+        return sum(r["status"] == status for r in self.records)
+
+    @property
+    def ok(self) -> int:
+        return self.count("ok")
+
+    @property
+    def failed(self) -> int:
+        return self.count("failed")
+
+    @property
+    def skipped(self) -> int:
+        return self.count("skipped")
+
+    @property
+    def failures(self) -> list[dict]:
+        return [r for r in self.records if r["status"] == "failed"]
+
+    def totals(self) -> dict:
+        """Sums over finished files: faces in and out, certified outputs, seconds spent per file."""
+        done = [r for r in self.records if r["status"] in ("ok", "skipped")]
+        ran = [r for r in self.records if r["status"] in ("ok", "failed")]
+        return {
+            "files": len(self.records),
+            "ok": self.ok,
+            "failed": self.failed,
+            "skipped": self.skipped,
+            "certified": sum(bool(r.get("certified")) for r in done),
+            "input_faces": sum(int(r.get("input_faces") or 0) for r in done),
+            "output_faces": sum(int(r.get("output_faces") or 0) for r in done),
+            "file_seconds": sum(float((r.get("timings") or {}).get("total") or 0.0) for r in ran),
+            "elapsed": self.elapsed,
+        }
+
+
+def run_batch(
+    inputs: Sequence,
+    outdir,
+    *,
+    jobs: int = 1,
+    resume: bool = False,
+    format: str = "ply",
+    report=None,
+    scheduler: str | None = None,
+    timeout: float | None = DEFAULT_TIMEOUT,
+    max_memory: int | None = DEFAULT_MAX_MEMORY,
+    resolution: int = 256,
+    method: str = "harnack",
+    target_faces: int | None = None,
+    max_faces: int | None = DEFAULT_MAX_FACES,
+    weld: bool = True,
+    progress: Callable[[str, float, float], None] | None = None,
+    _worker=None,
+) -> BatchResult:
+    """Repair every input file into OUTDIR, each in its own child process.
+
+    Parameters
+    ----------
+    inputs : sequence of str or Path
+        Files, directories (searched recursively) or glob patterns.
+    outdir : str or Path
+        Created if needed. Outputs go only here, named after their inputs
+        (folder structure kept below a directory input), never over an input.
+    jobs : int
+        Files repaired at once on the local pool (ignored with ``scheduler``).
+    resume : bool
+        Skip inputs that the report shows finished with the same content
+        hash and settings and whose output still exists; append to the report.
+        Without it the report starts afresh.
+    format : {"ply", "obj", "stl", "off", "glb"}
+        Output format.
+    report : str, Path or None
+        JSON-lines report (default ``OUTDIR/meshfix-batch.jsonl``).
+    scheduler : str or None
+        Address of a running dask.distributed scheduler to submit to instead
+        of the local pool.
+    timeout : float or None
+        Seconds per file before its child is killed.
+    max_memory : int or None
+        Address-space limit per child in bytes (``RLIMIT_AS``).
+    resolution, method, target_faces : passed to :func:`meshfix.repair.repair`.
+    max_faces : int or None
+        Inputs with more triangles fail without being parsed in full.
+    weld : bool
+        Weld bit-identical vertices on reading.
+    progress : callable or None
+        ``progress(stage, done, total)``: stage ``"hashing"``, then ``"repairing"``.
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    MeshError
+        For bad options, inputs that do not exist, no mesh files at all, an
+        OUTDIR that another batch is using, or an unreachable scheduler. A
+        single bad file never raises: it is recorded as failed.
+
+    Example
+    -------
+    >>> res = run_batch(["scans/"], "repaired", jobs=2, method="mc", resolution=96)  # doctest: +SKIP
+    >>> res.ok, res.failed, res.skipped  # doctest: +SKIP
+    (41, 2, 0)
+    """
+    t_start = time.perf_counter()
+    settings, limits = _check_options(
+        jobs, format, timeout, max_memory, resolution, method, target_faces, max_faces, weld
+    )
+    out = Path(outdir)
+    if out.exists() and not out.is_dir():
+        raise MeshError(f"{out}: exists and is not a folder")
+    files = expand_inputs(inputs, exclude=out)
+    if not files:
+        raise MeshError("no mesh files found in the inputs")
+    with contextlib.ExitStack() as stack:
+        client = None
+        if scheduler is not None:
+            from meshfix.batch.dask import connect
+
+            # Connect before anything is written, so that a bad address leaves no trace.
+            client = stack.enter_context(connect(scheduler))
+        out.mkdir(parents=True, exist_ok=True)
+        stack.enter_context(_OutdirLock(out))
+        input_paths = {f.path for f in files}
+        rels = output_names(files, fmt=format, outdir=out)
+        outputs = [resolve_output(out, rel, input_paths) for rel in rels]
+        report_path = Path(report) if report is not None else out / REPORT_NAME
+        if report_path.resolve() in input_paths or report_path.resolve() in set(outputs):
+            raise MeshError(f"{report_path}: the report cannot be an input or an output file")
+        s_hash = settings_sha256(settings.as_dict())
+        finished = finished_records(report_path) if resume else {}
+
+        records: dict[int, dict] = {}
+        todo: list[Job] = []
+        with ReportWriter(report_path, append=resume) as writer:
+
+            def record(index: int, rec: dict) -> None:
+                writer.write(rec)
+                records[index] = rec
+
+            for i, (f, target) in enumerate(zip(files, outputs)):
+                if progress is not None:
+                    progress("hashing", i, len(files))
+                remove_temp_files(target)  # left by a run that was killed mid-write
+                try:
+                    digest, size = file_sha256(f.path), f.path.stat().st_size
+                except OSError as exc:
+                    record(i, _unreadable(f.path, s_hash, exc))
+                    continue
+                job = Job(i, str(f.path), str(target), digest, size, s_hash)
+                prev = finished.get((digest, s_hash, str(target)))
+                if prev is not None and target.is_file():
+                    record(i, _skipped(job, prev))
+                else:
+                    todo.append(job)
+            if progress is not None:
+                progress("hashing", len(files), len(files))
+
+            index_of = {job.input: job.index for job in todo}
+            done = 0
+
+            def on_record(rec: dict) -> None:
+                nonlocal done
+                record(index_of[rec["input"]], rec)
+                done += 1
+                if progress is not None:
+                    progress("repairing", done, len(todo))
+
+            if progress is not None:
+                progress("repairing", 0, len(todo))
+            if todo and client is not None:
+                from meshfix.batch.dask import run_dask
+
+                run_dask(todo, settings, limits, client=client, on_record=on_record, worker=_worker)
+            elif todo:
+                from meshfix.batch.local import run_local
+
+                run_local(todo, settings, limits, workers=jobs, on_record=on_record, worker=_worker)
+    return BatchResult(
+        records=tuple(records[i] for i in sorted(records)),
+        outdir=out,
+        report=report_path,
+        elapsed=time.perf_counter() - t_start,
+    )
+
+
+def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_faces, max_faces, weld):
+    if int(jobs) < 1:
+        raise MeshError(f"jobs must be at least 1, got {jobs}")
+    if fmt not in WRITE_FORMATS:
+        raise MeshError(f"format must be one of {', '.join(WRITE_FORMATS)}, got '{fmt}'")
+    if method not in METHODS:
+        raise MeshError(f"method must be one of {', '.join(METHODS)}, got '{method}'")
+    if int(resolution) < 2:
+        raise MeshError(f"resolution must be at least 2, got {resolution}")
+    if timeout is not None and not timeout > 0:
+        raise MeshError(f"timeout must be positive, got {timeout}")
+    if max_memory is not None and not max_memory > 0:
+        raise MeshError(f"max_memory must be positive, got {max_memory}")
+    if target_faces is not None and int(target_faces) < 4:
+        raise MeshError(f"target_faces must be at least 4, got {target_faces}")
+    if max_faces is not None and int(max_faces) < 1:
+        raise MeshError(f"max_faces must be at least 1, got {max_faces}")
+    settings = Settings(
+        resolution=int(resolution),
+        method=method,
+        target_faces=None if target_faces is None else int(target_faces),
+        max_faces=None if max_faces is None else int(max_faces),
+        weld=bool(weld),
+        format=fmt,
+    )
+    return settings, Limits(timeout=timeout, max_memory=None if max_memory is None else int(max_memory))
+
+
+class _OutdirLock:
+    """An exclusive ``flock`` on OUTDIR's lock file, so two batches never clean each other's temp files."""
+
+    def __init__(self, outdir: Path):
+        self.path = outdir / LOCK_NAME
+
+    def __enter__(self):
+        self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(self.fd)
+            raise MeshError(f"{self.path.parent}: another meshfix batch is writing here") from None
+        return self
+
+    def __exit__(self, *exc):
+        fcntl.flock(self.fd, fcntl.LOCK_UN)
+        os.close(self.fd)
+
+
+def _skipped(job: Job, prev: dict) -> dict:
+    keep = ("input_faces", "input_vertices", "output_faces", "output_vertices", "certified", "certificate", "repair")
+    return {
+        "input": job.input,
+        "output": job.output,
+        "status": "skipped",
+        "error": None,
+        "error_kind": None,
+        "input_sha256": job.input_sha256,
+        "input_bytes": job.input_bytes,
+        "settings_sha256": job.settings_sha256,
+        **{k: prev.get(k) for k in keep},
+        "timings": {},
+        "finished_at": prev.get("finished_at"),
+    }
+
+
+def _unreadable(path: Path, s_hash: str, exc: OSError) -> dict:
+    return {
+        "input": str(path),
+        "output": None,
+        "status": "failed",
+        "error": f"{path}: cannot read: {exc.strerror or exc}",
+        "error_kind": "input",
+        "input_sha256": None,
+        "input_bytes": None,
+        "settings_sha256": s_hash,
+        "timings": {},
+    }

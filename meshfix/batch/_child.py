@@ -1,0 +1,29 @@
+"""Entry point of a batch child started as ``python -m meshfix.batch._child``.
+
+Reads two pickles from stdin (the parent's ``sys.path``, then
+``(worker, job, settings, max_memory)``) and writes the pickled outcome to the
+original stdout. Anything the libraries print goes to stderr instead, so it
+cannot corrupt the outcome.
+"""
+
+import os
+import pickle
+import sys
+
+
+def main() -> None:
+    result = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
+    stdin = sys.stdin.buffer
+    sys.path[:] = pickle.load(stdin)
+    from meshfix.batch.jobs import prepare_child, run_worker
+
+    worker, job, settings, max_memory = pickle.load(stdin)
+    prepare_child(max_memory, result.fileno())
+    outcome = run_worker(worker, job, settings, max_memory)
+    result.write(pickle.dumps(outcome))
+    result.flush()
+
+
+if __name__ == "__main__":
+    main()

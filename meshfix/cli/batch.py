@@ -1,0 +1,136 @@
+"""``meshfix batch``: repair many files on a local process pool or an existing Dask cluster."""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import sys
+import threading
+
+from rich.table import Table
+
+from meshfix.batch import DEFAULT_MAX_MEMORY, DEFAULT_TIMEOUT, REPORT_NAME, run_batch
+from meshfix.cli._common import add_quiet, progress_bar, stdout
+from meshfix.io import DEFAULT_MAX_FACES, WRITE_FORMATS
+
+EXIT_FAILED = 1
+EXIT_INTERRUPTED = 130
+FAILURES_SHOWN = 20
+"""Failed files listed under the summary; the report has them all."""
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "batch",
+        help="repair many files, on a local process pool or a Dask cluster",
+        description=(
+            "Repair every input into OUTDIR. Each file runs in a child process of its own, so "
+            "a file that cannot be read, crashes, runs past --timeout or exhausts --max-memory "
+            "is recorded as failed and the batch goes on. One JSON line per file goes to the "
+            f"report (default OUTDIR/{REPORT_NAME}) as soon as it ends; --resume skips files "
+            "finished with the same content and settings. Exit code 1 if any file failed."
+        ),
+    )
+    p.add_argument("inputs", nargs="+", metavar="INPUT",
+                   help="mesh files, directories (searched recursively) or quoted glob patterns")
+    p.add_argument("-o", "--outdir", required=True, metavar="OUTDIR",
+                   help="output folder (created); outputs keep the folder structure of directory inputs")
+    p.add_argument("-j", "--jobs", type=int, default=1, metavar="N",
+                   help="files repaired at once on the local pool (default: 1)")
+    p.add_argument("--resume", action="store_true",
+                   help="skip files the report shows finished with the same input and settings")
+    p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="S",
+                   help=f"seconds per file before it is killed (default: {DEFAULT_TIMEOUT:g}; 0: none)")
+    p.add_argument("--max-memory", type=float, default=DEFAULT_MAX_MEMORY / 2**30, metavar="GB",
+                   help=f"address-space limit per file in GiB (default: {DEFAULT_MAX_MEMORY / 2**30:g}; 0: none)")
+    p.add_argument("--format", choices=WRITE_FORMATS, default="ply", help="output format (default: ply)")
+    p.add_argument("--report", metavar="PATH", help=f"JSON-lines report (default: OUTDIR/{REPORT_NAME})")
+    p.add_argument("--dask-scheduler", metavar="ADDRESS",
+                   help="submit to a running dask.distributed scheduler, e.g. tcp://127.0.0.1:8786 "
+                        "(inputs and OUTDIR must be on a file system the workers share)")
+    g = p.add_argument_group("repair options")
+    g.add_argument("--resolution", type=int, default=256, metavar="N", help="grid cells along the longest side (default: 256)")
+    g.add_argument("--method", choices=("harnack", "mc"), default="harnack",
+                   help="harnack: sparse certified extraction; mc: dense marching cubes (default: harnack)")
+    g.add_argument("--target-faces", type=int, metavar="N", help="decimate each result to about N faces")
+    g.add_argument("--max-faces", type=int, default=DEFAULT_MAX_FACES, metavar="N",
+                   help=f"refuse inputs with more triangles (default: {DEFAULT_MAX_FACES})")
+    g.add_argument("--no-weld", action="store_true", help="do not weld bit-identical vertices on reading")
+    add_quiet(p)
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    with progress_bar(args.quiet) as progress, _terminate_as_interrupt():
+        try:
+            result = run_batch(
+                args.inputs,
+                args.outdir,
+                jobs=args.jobs,
+                resume=args.resume,
+                format=args.format,
+                report=args.report,
+                scheduler=args.dask_scheduler,
+                timeout=args.timeout or None,
+                max_memory=int(args.max_memory * 2**30) or None,
+                resolution=args.resolution,
+                method=args.method,
+                target_faces=args.target_faces,
+                max_faces=args.max_faces,
+                weld=not args.no_weld,
+                progress=progress,
+            )
+        except KeyboardInterrupt:
+            print("meshfix: interrupted; finished files are in the report, rerun with --resume "
+                  "to continue", file=sys.stderr)
+            return EXIT_INTERRUPTED
+    _print_summary(result)
+    return EXIT_FAILED if result.failed else 0
+
+
+def _print_summary(result) -> None:
+    t = result.totals()
+    table = Table(title="meshfix batch", show_header=False, title_justify="left")
+    table.add_column("", style="bold")
+    table.add_column("", justify="right")
+    table.add_row("ok", str(t["ok"]))
+    table.add_row("failed", f"[red]{t['failed']}[/red]" if t["failed"] else "0")
+    table.add_row("skipped", f"{t['skipped']} (finished earlier)" if t["skipped"] else "0")
+    table.add_row("files", str(t["files"]))
+    table.add_row("certified", f"{t['certified']} of {t['ok'] + t['skipped']} outputs")
+    table.add_row("faces in", f"{t['input_faces']:,}")
+    table.add_row("faces out", f"{t['output_faces']:,}")
+    table.add_row("time", f"{t['elapsed']:.1f} s wall, {t['file_seconds']:.1f} s summed over files")
+    ran = t["ok"] + t["failed"]
+    if ran and t["elapsed"] > 0:
+        table.add_row("rate", f"{60 * ran / t['elapsed']:.1f} files/min")
+    table.add_row("report", str(result.report))
+    stdout.print(table)
+    failures = result.failures
+    if failures:
+        ft = Table(title=f"{len(failures)} failed", title_justify="left")
+        ft.add_column("input", overflow="fold")
+        ft.add_column("kind")
+        ft.add_column("error", overflow="fold")
+        for rec in failures[:FAILURES_SHOWN]:
+            ft.add_row(rec["input"], rec.get("error_kind") or "", " ".join(str(rec.get("error")).split()))
+        stdout.print(ft)
+        if len(failures) > FAILURES_SHOWN:
+            stdout.print(f"... and {len(failures) - FAILURES_SHOWN} more in {result.report}")
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """Treat SIGTERM (``kill``) like Ctrl-C, so children are stopped and the report closed."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

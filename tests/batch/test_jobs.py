@@ -1,0 +1,141 @@
+"""Isolation of one batch job: crash, hang, memory exhaustion, cancellation, both child kinds."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from meshfix import synthetic
+from meshfix.batch.jobs import Job, Limits, Settings, run_isolated
+from meshfix.io import read_mesh, write_mesh
+from tests.batch import workers
+
+MODES = ["fork", "subprocess"]
+
+
+def _job(tmp_path: Path, name: str, mesh=None) -> Job:
+    src = tmp_path / "in" / name
+    src.parent.mkdir(parents=True, exist_ok=True)
+    write_mesh(src, mesh or synthetic.cube())
+    return Job(0, str(src), str(tmp_path / "out" / (src.stem + ".ply")), "h", src.stat().st_size, "s")
+
+
+def _no_temp_files(folder: Path) -> bool:
+    return not [p for p in folder.rglob(".*") if p.suffix == ".tmp"]
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_ok_job_writes_output(tmp_path, mode):
+    """A job that succeeds returns status ok with its worker's fields, and its output holds the mesh."""
+    job = _job(tmp_path, "cube.obj")
+    rec = run_isolated(job, Settings(), Limits(timeout=60), worker=workers.copy_worker, mode=mode)
+    assert rec["status"] == "ok", rec
+    assert rec["error"] is None and rec["output"] == job.output
+    assert rec["output_faces"] == 12
+    assert read_mesh(job.output).F.shape == (12, 3)
+    assert rec["timings"]["total"] > 0
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_abort_is_a_recorded_crash(tmp_path, mode):
+    """A child killed by SIGABRT (as by a native segfault) becomes a 'crash' record; the caller lives on."""
+    job = _job(tmp_path, "abort.obj")
+    rec = run_isolated(job, Settings(), Limits(timeout=60), worker=workers.copy_worker, mode=mode)
+    assert rec["status"] == "failed" and rec["error_kind"] == "crash"
+    assert "SIGABRT" in rec["error"]
+    assert rec["output"] is None and not Path(job.output).exists()
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_hang_is_killed_at_timeout(tmp_path, mode):
+    """A child that runs past the timeout is killed and recorded as 'timeout', well before it would end."""
+    job = _job(tmp_path, "hang.obj")
+    t0 = time.monotonic()
+    rec = run_isolated(job, Settings(), Limits(timeout=1.0), worker=workers.copy_worker, mode=mode)
+    assert rec["status"] == "failed" and rec["error_kind"] == "timeout"
+    assert time.monotonic() - t0 < 60  # the worker sleeps 600 s
+    assert not Path(job.output).exists()
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_memory_limit_is_enforced(tmp_path, mode):
+    """With --max-memory below what the worker asks for, the child gets MemoryError, recorded as 'memory'."""
+    job = _job(tmp_path, "hog.obj")
+    limit = int(2.5 * 2**30)
+    assert workers.HOG_BYTES > limit
+    rec = run_isolated(job, Settings(), Limits(timeout=60, max_memory=limit), worker=workers.copy_worker, mode=mode)
+    assert rec["status"] == "failed" and rec["error_kind"] == "memory", rec
+    assert "2.5 GiB" in rec["error"]
+
+
+def test_cancel_kills_running_child(tmp_path):
+    """Setting the cancel event ends a running child promptly with status 'cancelled'."""
+    job = _job(tmp_path, "hang.obj")
+    cancel = threading.Event()
+    threading.Timer(0.5, cancel.set).start()
+    t0 = time.monotonic()
+    rec = run_isolated(job, Settings(), Limits(timeout=None), worker=workers.copy_worker, cancel=cancel)
+    assert rec["status"] == "cancelled"
+    assert time.monotonic() - t0 < 30
+
+
+def test_temp_files_of_a_dead_writer_are_removed(tmp_path):
+    """A child that dies after starting its write leaves no temp file and no final file behind."""
+    job = _job(tmp_path, "abort.obj")
+    out = Path(job.output)
+    out.parent.mkdir(parents=True)
+    (out.parent / f".{out.name}.abc123.tmp").write_bytes(b"half")
+    rec = run_isolated(job, Settings(), Limits(timeout=60), worker=workers.copy_worker)
+    assert rec["status"] == "failed"
+    assert _no_temp_files(out.parent) and not out.exists()
+
+
+def test_real_repair_job_is_watertight(tmp_path, holey_sphere):
+    """The default worker repairs a sphere with holes (method mc, 24 cells) into a closed output: every edge has two faces."""
+    job = _job(tmp_path, "holey.obj", holey_sphere)
+    rec = run_isolated(job, Settings(method="mc", resolution=24), Limits(timeout=120))
+    assert rec["status"] == "ok", rec
+    assert rec["certified"] is True and rec["certificate"]["ok"] is True
+    assert rec["input_faces"] == len(holey_sphere[1])
+    F = read_mesh(job.output).F
+    assert rec["output_faces"] == len(F)
+    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(E, axis=0, return_counts=True)
+    assert (counts == 2).all()
+    assert set(rec["timings"]) >= {"read", "repair", "write", "total"}
+
+
+def test_unreadable_input_is_an_input_failure(tmp_path):
+    """A corrupt file fails in the read stage: error_kind 'input', message naming the file."""
+    src = tmp_path / "bad.off"
+    src.write_text("OFF\n3 1 0\n0 0 0\n")
+    job = Job(0, str(src), str(tmp_path / "out" / "bad.ply"), "h", 1, "s")
+    rec = run_isolated(job, Settings(method="mc", resolution=24), Limits(timeout=60))
+    assert rec["status"] == "failed" and rec["error_kind"] == "input"
+    assert "bad.off" in rec["error"]
+
+
+def test_harnack_repair_job(tmp_path, holey_sphere):
+    """With the default method (harnack, sparse certified extraction) the job also yields a certified closed output."""
+    job = _job(tmp_path, "holey.obj", holey_sphere)
+    rec = run_isolated(job, Settings(method="harnack", resolution=24), Limits(timeout=120))
+    assert rec["status"] == "ok", rec
+    assert rec["certified"] is True and rec["repair"]["method"] == "harnack"
+    F = read_mesh(job.output).F
+    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(E, axis=0, return_counts=True)
+    assert (counts == 2).all()
+
+
+def test_empty_repair_result_is_a_repair_failure(tmp_path):
+    """An input that reads but encloses nothing (one triangle) fails in the repair stage and writes no file."""
+    src = tmp_path / "one.obj"
+    src.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    job = Job(0, str(src), str(tmp_path / "out" / "one.ply"), "h", 1, "s")
+    rec = run_isolated(job, Settings(method="mc", resolution=24), Limits(timeout=60))
+    assert rec["status"] == "failed" and rec["error_kind"] == "repair"
+    assert "empty mesh" in rec["error"] and not Path(job.output).exists()

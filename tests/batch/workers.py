@@ -1,0 +1,51 @@
+"""Stand-in job workers injected through ``run_batch(_worker=...)`` in tests.
+
+They run in the batch's child processes, so they must be importable by name.
+Each picks its behaviour from the input's file name, so one batch can mix
+files that crash, hang, exhaust memory and succeed.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from meshfix.io import read_mesh, write_mesh
+
+HOG_BYTES = 3 * 2**30
+"""What the memory hog asks for; tests cap the child well below it."""
+
+
+def copy_worker(job, settings):
+    """Read and write the mesh unchanged (no repair), or misbehave on request by name."""
+    name = Path(job.input).name
+    if "abort" in name:
+        os.abort()  # like a segfault in native code: the process dies without a word
+    if "hang" in name:
+        time.sleep(600)
+    if "hog" in name:
+        a = np.ones(HOG_BYTES // 8)
+        return {"hog": float(a[-1])}
+    mesh = read_mesh(job.input, weld=settings.weld, max_faces=settings.max_faces)
+    write_mesh(job.output, (mesh.V, mesh.F))
+    return {"input_faces": len(mesh.F), "output_faces": len(mesh.F), "timings": {}}
+
+
+def slow_worker(job, settings):
+    """Leave a half-written temp file beside the output, wait, then write the output."""
+    out = Path(job.output)
+    (out.parent / f".{out.name}.partial.tmp").write_bytes(b"half")
+    time.sleep(float(os.environ.get("MESHFIX_TEST_DELAY", "0.6")))
+    result = copy_worker(job, settings)
+    (out.parent / f".{out.name}.partial.tmp").unlink()
+    return result
+
+
+def noop_worker(job, settings):
+    """Do nothing: measures the cost of a child alone."""
+    import sys
+
+    return {"modules": len(sys.modules), "trimesh": "trimesh" in sys.modules, "repair": "meshfix.repair" in sys.modules}
