@@ -365,15 +365,20 @@ def _read_stl(p: Path, max_faces: int | None) -> tuple[np.ndarray, np.ndarray]:
             f"{84 + 50 * max(n, 0)} bytes, not {size}"
         )
     coords: list[list[str]] = []
+    ended = False
     with open(p, encoding="ascii", errors="replace") as fh:
         for lineno, line in enumerate(fh, 1):
             parts = line.split()
-            if parts and parts[0].lower() == "vertex":
+            if parts and parts[0].lower() == "endsolid":
+                ended = True
+            elif parts and parts[0].lower() == "vertex":
                 if len(parts) != 4:
                     raise MeshError(f"{p}:{lineno}: ASCII STL vertex needs 3 coordinates")
                 coords.append(parts[1:])
                 if max_faces is not None and len(coords) > 3 * max_faces:
                     raise MeshError(_too_many(p, None, max_faces))
+    if not ended:
+        raise MeshError(f"{p}: truncated ASCII STL: no 'endsolid' line")
     if len(coords) % 3:
         raise MeshError(f"{p}: corrupt ASCII STL: {len(coords)} vertices is not a multiple of 3")
     try:

@@ -63,6 +63,11 @@ def _truncated_ply():
     return trimesh.Trimesh(*synthetic.cube(), process=False).export(file_type="ply")[:300]
 
 
+def _truncated_ascii_stl():
+    text = trimesh.Trimesh(*synthetic.cube(), process=False).export(file_type="stl_ascii")
+    return text[: text.index("endfacet") + len("endfacet")]
+
+
 def _out_of_range_ply():
     return (
         "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
@@ -86,6 +91,7 @@ CASES = [
     ("corrupt-ply", _write("g.ply", b"\x01\x02" * 500), "corrupt", []),
     ("truncated-ply", _write("t.ply", _truncated_ply()), "corrupt", []),
     ("corrupt-stl", _write("g.stl", b"\x01\x02" * 500), "corrupt STL", []),
+    ("truncated-ascii-stl", _write("t.stl", _truncated_ascii_stl()), "truncated ASCII STL", []),
     ("corrupt-glb", _write("g.glb", b"\x01\x02" * 500), "corrupt", []),
     ("binary-obj", _write("b.obj", b"v 0 0 0\n\x00\x01\x02garbage"), "corrupt OBJ", []),
     ("bad-float-obj", _write("f.obj", "v 0 zero 0\n"), "bad vertex coordinates", []),
