@@ -1,0 +1,119 @@
+"""``meshfix render``, in-process through main() (meshio style)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from meshfix import synthetic
+from meshfix.cli import main
+from meshfix.io import write_mesh
+from meshfix.trace.render import BACKGROUND, FILL_COLOR
+
+
+@pytest.fixture
+def holey_obj(tmp_path):
+    V, F = synthetic.remove_faces(*synthetic.icosphere(3), [[0.6, 0.6, 0.53]], 0.45)
+    p = tmp_path / "holey.obj"
+    write_mesh(p, (V, F))
+    return p
+
+
+def _orange(img):
+    a = np.asarray(img).astype(int)
+    target = (np.asarray(FILL_COLOR) * 255).astype(int)
+    # orange at any brightness: red well above blue, hue of the fill colour
+    return (a[..., 0] > 80) & (a[..., 0] - a[..., 2] > 60) & (np.abs(a[..., 1] * target[0] - a[..., 0] * target[1]) < 40 * target[0])
+
+
+def test_render_mesh_with_fills(holey_obj, tmp_path, capsys):
+    """A PNG of the requested size, background around the object, fills in orange, a one-line summary."""
+    out = tmp_path / "img.png"
+    depth = tmp_path / "d.npy"
+    rc = main(["render", str(holey_obj), "-o", str(out), "--size", "64x48", "--view", "45,30",
+               "--highlight-fills", "--depth", str(depth), "-q"])
+    assert rc == 0
+    img = Image.open(out)
+    assert img.size == (64, 48) and img.mode == "RGB"
+    a = np.asarray(img)
+    assert (a[0, 0] == BACKGROUND).all()
+    assert _orange(img).sum() > 20
+    directions = np.load(depth)
+    assert directions.shape == (48, 64) and np.isinf(directions[0, 0]) and np.isfinite(directions).sum() > 300
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 1 and "hit" in lines[0] and "fills" in lines[0] and "steps mean" in lines[0]
+
+
+def test_render_without_highlight_has_no_orange(holey_obj, tmp_path):
+    """Fills are drawn in the face colour unless --highlight-fills is given."""
+    out = tmp_path / "img.png"
+    assert main(["render", str(holey_obj), "-o", str(out), "--size", "64x48", "--view", "45,30", "-q"]) == 0
+    assert _orange(Image.open(out)).sum() == 0
+
+
+def test_render_stats_json(holey_obj, tmp_path, capsys):
+    """--stats prints the summary, the termination reasons and the orientation report as JSON."""
+    import json
+
+    out = tmp_path / "img.png"
+    assert main(["render", str(holey_obj), "-o", str(out), "--size", "32x24", "--stats", "-q"]) == 0
+    text = capsys.readouterr().out
+    stats = json.loads(text[text.index("{"):])
+    assert stats["rays"] == 32 * 24 and sum(stats["reasons"].values()) == 32 * 24
+    assert "orientation" in stats
+
+
+@pytest.mark.parametrize("spec", ["gyroid", "sph:2,1"])
+def test_render_functions(spec, tmp_path, capsys):
+    """Harmonic functions render with some pixels hit and some background."""
+    out = tmp_path / "f.png"
+    assert main(["render", "--function", spec, "-o", str(out), "--size", "40x30", "-q"]) == 0
+    a = np.asarray(Image.open(out))
+    bg = (a == BACKGROUND).all(axis=2)
+    assert 0.05 < 1 - bg.mean() < 0.95
+    assert spec in capsys.readouterr().out
+
+
+def test_render_polygon_and_points(tmp_path):
+    """polygon:FILE and points:FILE read loops and oriented points."""
+    th = np.linspace(0, 2 * np.pi, 30, endpoint=False)
+    loops = tmp_path / "loop.txt"
+    loops.write_text("\n".join(f"{np.cos(t)} {np.sin(t)} {0.3 * np.sin(2 * t)}" for t in th) + "\n")
+    assert main(["render", "--function", f"polygon:{loops}", "-o", str(tmp_path / "p.png"),
+                 "--size", "32x24", "-q"]) == 0
+    import trimesh
+
+    s = trimesh.creation.icosphere(1)
+    pts = tmp_path / "pts.txt"
+    np.savetxt(pts, np.hstack([s.triangles_center, s.face_normals, s.area_faces[:, None]]))
+    assert main(["render", "--function", f"points:{pts}", "-o", str(tmp_path / "q.png"),
+                 "--size", "32x24", "-q"]) == 0
+    a = np.asarray(Image.open(tmp_path / "q.png"))
+    assert (a != BACKGROUND).any(axis=2).sum() > 50
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["--size", "12by4"], "--size"),
+    (["--view", "a,b"], "--view"),
+    (["--function", "sph:9"], "sph"),
+    (["--function", "nope"], "--function must be one of"),
+    (["--depth", "d.txt"], ".npy"),
+])
+def test_bad_input_is_one_line_and_no_output(argv, msg, holey_obj, tmp_path, capsys):
+    """Bad options: exit 1, one stderr line naming the problem, no PNG written."""
+    out = tmp_path / "x.png"
+    args = ["render"] + ([] if "--function" in argv else [str(holey_obj)]) + ["-o", str(out), "-q"] + argv
+    assert main(args) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("meshfix: error:") and msg in err[0]
+    assert not out.exists()
+
+
+def test_missing_mesh_and_wrong_suffix(tmp_path, capsys):
+    """A missing file or a non-PNG output is one error line and no file."""
+    assert main(["render", str(tmp_path / "none.obj"), "-o", str(tmp_path / "x.png"), "-q"]) == 1
+    assert "no such file" in capsys.readouterr().err
+    assert main(["render", "--function", "gyroid", "-o", str(tmp_path / "x.jpg"), "-q"]) == 1
+    assert ".png" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
