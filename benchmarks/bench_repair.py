@@ -1,0 +1,182 @@
+"""Repair every shared mesh and every generated defect with four tools; time, certificate, distances.
+
+Tools: meshfix (sparse certified extraction, ``method="harnack"``), libigl
+winding numbers + dense marching cubes (``method="mc"``, same grid), pymeshfix,
+and pymeshlab's close-holes filter. Every output goes through the same
+certificate (:func:`meshfix.extract.certify.certify`). Distances are Chamfer /
+Hausdorff as fractions of the reference's bbox diagonal, to the clean mesh where
+one exists, otherwise to the input surface ("vs input").
+
+Run: ``python benchmarks/bench_repair.py [--resolution 128] [--hi 256]``.
+Writes benchmarks/results/bench_repair.json and .md. The machine is shared with
+other jobs, so absolute times are noisy; ratios come from the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _cases import PAIRS, generated, shared
+
+from meshfix import synthetic
+from meshfix.extract.certify import certify
+from meshfix.extract.metrics import surface_distance
+from meshfix.repair import repair
+
+RESULTS = Path(__file__).resolve().parent / "results"
+SAMPLES = 50_000
+HI_CASES = [*PAIRS, "gen/spot_4_holes"]
+
+
+def run_meshfix(V, F, n, method):
+    r = repair(V, F, resolution=n, method=method)
+    return r.V, r.F, {"extract_seconds": r.report["timings"]["extract"]}
+
+
+def run_pymeshfix(V, F, n):
+    import pymeshfix
+
+    mf = pymeshfix.MeshFix(V, F)
+    mf.repair()
+    return np.asarray(mf.points, np.float64), np.asarray(mf.faces, np.int64), {}
+
+
+def run_pymeshlab(V, F, n):
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, face_matrix=F.astype(np.int32)))
+    ms.meshing_close_holes(maxholesize=1_000_000)
+    m = ms.current_mesh()
+    return np.asarray(m.vertex_matrix(), np.float64), np.asarray(m.face_matrix(), np.int64), {}
+
+
+TOOLS = {
+    "meshfix": lambda V, F, n: run_meshfix(V, F, n, "harnack"),
+    "libigl_mc": lambda V, F, n: run_meshfix(V, F, n, "mc"),
+    "pymeshfix": run_pymeshfix,
+    "pymeshlab_close_holes": run_pymeshlab,
+}
+
+
+def measure(tool, V, F, ref, n):
+    t = time.perf_counter()
+    try:
+        VO, FO, extra = TOOLS[tool](V, F, n)
+    except Exception as exc:
+        return {"tool": tool, "error": " ".join(f"{type(exc).__name__}: {exc}".split())[:200]}
+    seconds = time.perf_counter() - t
+    row = {"tool": tool, "seconds": round(seconds, 4), "faces": len(FO), **extra}
+    cert = certify(VO, FO)
+    row["certified"] = cert["ok"]
+    row["failed"] = cert["failed"]
+    row["shells"] = cert["checks"]["components"].get("shells")
+    if len(FO):
+        target = ref if ref is not None else (V, F)
+        d = surface_distance(VO, FO, *target, samples=SAMPLES)
+        row["chamfer"], row["hausdorff"] = d.chamfer, d.hausdorff
+    return row
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--resolution", type=int, default=128)
+    ap.add_argument("--hi", type=int, default=256, help="resolution of the few high-resolution points")
+    ap.add_argument("--only", help="substring filter on case names")
+    args = ap.parse_args(argv)
+    # warm the numba caches so the first case does not pay for loading them
+    repair(*synthetic.with_holes(*synthetic.icosphere(2)), resolution=16)
+    cases = generated() + shared()
+    if args.only:
+        cases = [c for c in cases if args.only in c[0]]
+    rows = []
+    floors = {}
+    for name, V, F, ref in cases:
+        if name in PAIRS:
+            # the broken input is itself this far from the clean reference (holes included):
+            # no method that stays on the input surface can do better
+            d = surface_distance(V, F, *ref, samples=SAMPLES)
+            floors[name] = {"chamfer": d.chamfer, "hausdorff": d.hausdorff}
+        against = "input" if ref is None else ("itself" if name.startswith("clean/") else "reference")
+        for n in sorted({args.resolution, args.hi} if name in HI_CASES else {args.resolution}):
+            for tool in TOOLS:
+                if n != args.resolution and tool not in ("meshfix", "libigl_mc"):
+                    continue
+                row = {"case": name, "resolution": n, "faces_in": len(F), "distance_to": against,
+                       **measure(tool, V, F, ref, n)}
+                rows.append(row)
+                print(json.dumps(row), flush=True)
+    result = {
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                    "note": "2 shared cores; other jobs were running; compare ratios within this run"},
+        "resolution": args.resolution, "hi_resolution": args.hi, "samples": SAMPLES,
+        "input_to_reference": floors,
+        "rows": rows, "summary": summarize(rows, args.resolution, args.hi),
+    }
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "bench_repair.json").write_text(json.dumps(result, indent=2) + "\n")
+    (RESULTS / "bench_repair.md").write_text(markdown(result))
+    print(json.dumps(result["summary"], indent=2))
+
+
+def _get(rows, case, n, tool):
+    for r in rows:
+        if r["case"] == case and r["resolution"] == n and r["tool"] == tool:
+            return r
+    return None
+
+
+def summarize(rows, n, hi):
+    out = {"certified": {}, "pairs": {}, "spot_4_holes": {}}
+    for tool in TOOLS:
+        rs = [r for r in rows if r["tool"] == tool and r["resolution"] == n]
+        out["certified"][tool] = f"{sum(bool(r.get('certified')) for r in rs)}/{len(rs)}"
+    for case in HI_CASES:
+        for res in (n, hi):
+            a, b = _get(rows, case, res, "meshfix"), _get(rows, case, res, "libigl_mc")
+            if a and b and "chamfer" in a and "chamfer" in b:
+                key = "spot_4_holes" if "spot" in case else "pairs"
+                out[key][f"{case}@{res}"] = {
+                    "chamfer_meshfix": a["chamfer"], "chamfer_mc": b["chamfer"],
+                    "chamfer_ratio": a["chamfer"] / b["chamfer"],
+                    "seconds_meshfix": a["seconds"], "seconds_mc": b["seconds"],
+                    "time_ratio": a["seconds"] / b["seconds"],
+                    "extract_time_ratio": a["extract_seconds"] / b["extract_seconds"],
+                }
+    return out
+
+
+def markdown(result):
+    lines = ["# bench_repair", "",
+             f"Grid resolution N={result['resolution']} (and N={result['hi_resolution']} for the pairs and "
+             "spot). Distances: Chamfer / Hausdorff as fractions of the reference's bbox diagonal; "
+             "`distance_to` says against what. `cert` is meshfix's certificate applied to every tool's "
+             "output. Times in seconds on a shared 2-core machine.", "",
+             "| case | N | tool | time | faces | cert | failed checks | shells | Chamfer | Hausdorff | vs |",
+             "|---|---:|---|---:|---:|---|---|---:|---:|---:|---|"]
+    for r in result["rows"]:
+        if "error" in r:
+            lines.append(f"| {r['case']} | {r['resolution']} | {r['tool']} | - | - | error | {r['error'][:80]} | | | | |")
+            continue
+        ch = f"{r['chamfer']:.2e}" if "chamfer" in r else "-"
+        hd = f"{r['hausdorff']:.2e}" if "hausdorff" in r else "-"
+        lines.append(f"| {r['case']} | {r['resolution']} | {r['tool']} | {r['seconds']:.2f} | {r['faces']} | "
+                     f"{'yes' if r['certified'] else 'no'} | {', '.join(r['failed'])} | {r['shells']} | {ch} | {hd} "
+                     f"| {r['distance_to']} |")
+    lines += ["", "## Broken input vs its clean reference (the floor for any method on the input surface)", "",
+              "```json", json.dumps(result["input_to_reference"], indent=2), "```"]
+    lines += ["", "## Summary", "", "```json", json.dumps(result["summary"], indent=2), "```", ""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()

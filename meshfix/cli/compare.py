@@ -1,0 +1,159 @@
+"""``meshfix compare IN``: both extraction methods at several resolutions, as a table and a plot."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from rich.table import Table
+
+from meshfix.cli._common import add_quiet, progress_bar, stdout
+from meshfix.errors import MeshError
+from meshfix.extract.metrics import surface_distance
+from meshfix.io import DEFAULT_MAX_FACES, atomic_write_bytes, read_mesh
+from meshfix.repair import METHODS, repair
+
+DEFAULT_RESOLUTIONS = "64,128,256"
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "compare",
+        help="compare the sparse extraction with dense marching cubes",
+        description=(
+            "Repair IN with both methods (harnack: sparse, exact crossings; mc: dense libigl "
+            "marching cubes) at each resolution. Reports time, faces and the certificate, and "
+            "Chamfer / Hausdorff distances (fractions of the reference's bbox diagonal) to "
+            "--reference, or to the input surface when no reference is given. Writes "
+            "compare.md, compare.json and compare.png into DIR."
+        ),
+    )
+    p.add_argument("input", metavar="IN", help="the broken mesh")
+    p.add_argument("--reference", metavar="CLEAN", help="ground-truth mesh for the distances")
+    p.add_argument("--resolutions", default=DEFAULT_RESOLUTIONS, metavar="N,N,...",
+                   help=f"comma-separated grid resolutions (default {DEFAULT_RESOLUTIONS})")
+    p.add_argument("--methods", default=",".join(METHODS), metavar="M,M",
+                   help="which methods to run (default harnack,mc)")
+    p.add_argument("-o", "--output", metavar="DIR", help="output folder (default ./compare-<IN stem>)")
+    p.add_argument("--samples", type=int, default=100_000, metavar="K",
+                   help="points sampled per surface for the distances (default 100000)")
+    p.add_argument("--max-faces", type=int, default=DEFAULT_MAX_FACES, metavar="N",
+                   help=f"refuse inputs with more than N triangles (default {DEFAULT_MAX_FACES})")
+    add_quiet(p)
+    p.set_defaults(run=run)
+
+
+def _resolutions(text: str) -> list[int]:
+    try:
+        out = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise MeshError(f"--resolutions must be integers separated by commas, got {text!r}") from None
+    if not out or min(out) < 4:
+        raise MeshError(f"--resolutions must be integers >= 4, got {text!r}")
+    return sorted(set(out))
+
+
+def run(args) -> int:
+    resolutions = _resolutions(args.resolutions)
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    if not methods or any(m not in METHODS for m in methods):
+        raise MeshError(f"--methods must be a comma-separated subset of {','.join(METHODS)}, got {args.methods!r}")
+    if args.samples < 100:
+        raise MeshError(f"--samples must be >= 100, got {args.samples}")
+    mesh = read_mesh(args.input, max_faces=args.max_faces)
+    ref = read_mesh(args.reference, max_faces=args.max_faces) if args.reference else mesh
+    out = Path(args.output) if args.output else Path(f"compare-{Path(args.input).stem}")
+    if out.exists() and not out.is_dir():
+        raise MeshError(f"{out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    with progress_bar(args.quiet) as progress:
+        for n in resolutions:
+            for method in methods:
+                t = time.perf_counter()
+                try:
+                    r = repair(mesh.V, mesh.F, resolution=n, method=method, progress=progress)
+                except MeshError as exc:  # e.g. dense marching cubes refusing a huge grid
+                    rows.append({"resolution": n, "method": method, "error": str(exc)})
+                    continue
+                seconds = time.perf_counter() - t
+                d = surface_distance(r.V, r.F, ref.V, ref.F, samples=args.samples)
+                rows.append({
+                    "resolution": n, "method": method, "seconds": seconds,
+                    "extract_seconds": r.report["timings"]["extract"], "faces": len(r.F),
+                    "certified": r.certified, "failed": r.report["certificate"]["failed"],
+                    "chamfer": d.chamfer, "hausdorff": d.hausdorff,
+                })
+    against = "reference" if args.reference else "input"
+    result = {"input": str(args.input), "reference": args.reference, "distances_against": against,
+              "rows": rows}
+    md = markdown(result)
+    atomic_write_bytes(out / "compare.md", md.encode())
+    atomic_write_bytes(out / "compare.json", (json.dumps(result, indent=2) + "\n").encode())
+    plot(result, out / "compare.png")
+    table = Table(title=f"{Path(args.input).name}: distances to the {against}", title_justify="left")
+    for col in ("N", "method", "time s", "extract s", "faces", "certified", "Chamfer", "Hausdorff"):
+        table.add_column(col, justify="left" if col == "method" else "right")
+    for row in rows:
+        if "error" in row:
+            table.add_row(str(row["resolution"]), row["method"], "-", "-", "-", "-", "-", row["error"][:40])
+            continue
+        table.add_row(str(row["resolution"]), row["method"], f"{row['seconds']:.2f}",
+                      f"{row['extract_seconds']:.2f}", str(row["faces"]),
+                      "yes" if row["certified"] else "NO: " + ",".join(row["failed"]),
+                      f"{row['chamfer']:.2e}", f"{row['hausdorff']:.2e}")
+    stdout.print(table)
+    stdout.print(f"wrote {out / 'compare.md'}, {out / 'compare.json'}, {out / 'compare.png'}",
+                 markup=False, soft_wrap=True)
+    return 0
+
+
+def markdown(result: dict) -> str:
+    """The comparison as a markdown table."""
+    lines = [f"# meshfix compare: {Path(result['input']).name}", "",
+             f"Distances are to the {result['distances_against']}, as fractions of its bounding-box diagonal.",
+             "", "| N | method | time (s) | extract (s) | faces | certified | Chamfer | Hausdorff |",
+             "|---:|---|---:|---:|---:|---|---:|---:|"]
+    for r in result["rows"]:
+        if "error" in r:
+            lines.append(f"| {r['resolution']} | {r['method']} | - | - | - | - | - | {r['error']} |")
+            continue
+        cert = "yes" if r["certified"] else "no: " + ", ".join(r["failed"])
+        lines.append(f"| {r['resolution']} | {r['method']} | {r['seconds']:.2f} | {r['extract_seconds']:.2f} "
+                     f"| {r['faces']} | {cert} | {r['chamfer']:.2e} | {r['hausdorff']:.2e} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(result: dict, path: Path) -> None:
+    """Error and time against resolution, log-log, one line per method (matplotlib, Agg)."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_e, ax_t) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    for method, style, color in (("harnack", "o-", "C0"), ("mc", "s--", "C1")):
+        rows = [r for r in result["rows"] if r["method"] == method and "error" not in r]
+        if not rows:
+            continue
+        n = [r["resolution"] for r in rows]
+        label = {"harnack": "meshfix (sparse, exact crossings)", "mc": "libigl marching cubes (dense)"}[method]
+        ax_e.plot(n, [r["chamfer"] for r in rows], style, color=color, label=f"{label}: Chamfer")
+        ax_e.plot(n, [r["hausdorff"] for r in rows], style, color=color, alpha=0.35, label=f"{label}: Hausdorff")
+        ax_t.plot(n, [r["seconds"] for r in rows], style, color=color, label=label)
+    for ax in (ax_e, ax_t):
+        ax.set_xscale("log", base=2)
+        ax.set_yscale("log")
+        ax.set_xlabel("resolution N (cells along the longest side)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    ax_e.set_ylabel(f"distance to the {result['distances_against']} / bbox diagonal")
+    ax_t.set_ylabel("repair time (s)")
+    fig.suptitle(Path(result["input"]).name)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())

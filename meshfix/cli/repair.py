@@ -1,0 +1,90 @@
+"""``meshfix repair IN -o OUT``: a watertight, manifold, outward mesh with a certificate."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from meshfix.cli._common import add_quiet, progress_bar, stderr, stdout
+from meshfix.errors import MeshError
+from meshfix.io import DEFAULT_MAX_FACES, WRITE_FORMATS, atomic_write_bytes, read_mesh, write_mesh
+from meshfix.mesh import Mesh
+from meshfix.repair import DEFAULT_RESOLUTION, METHODS, repair
+
+EXIT_UNCERTIFIED = 3
+"""Exit code when the result fails its certificate (no mesh is written)."""
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "repair",
+        help="repair a mesh into a certified watertight manifold",
+        description=(
+            "Orient the faces, extract the 1/2 level set of the generalized winding number "
+            "(sparse, with exact crossings: --method harnack; or dense marching cubes: "
+            "--method mc) and certify the result: closed 2-manifold edges, no degenerate "
+            "face, manifold3d status NoError, outward with positive volume. A mesh that "
+            "fails a check is not written and the exit code is 3."
+        ),
+    )
+    p.add_argument("input", metavar="IN", help="OBJ, OFF, PLY, STL, GLB/glTF or 3MF file")
+    p.add_argument("-o", "--output", required=True, metavar="OUT",
+                   help=f"repaired mesh ({', '.join('.' + f for f in WRITE_FORMATS)})")
+    p.add_argument("--resolution", type=int, default=DEFAULT_RESOLUTION, metavar="N",
+                   help=f"grid cells along the longest side (default {DEFAULT_RESOLUTION})")
+    p.add_argument("--method", choices=METHODS, default="harnack",
+                   help="harnack: sparse certified extraction (default); mc: dense marching cubes")
+    p.add_argument("--report", metavar="JSON", help="write the full report (certificate, timings, ...) here")
+    p.add_argument("--target-faces", type=int, metavar="K",
+                   help="decimate to about K faces (topology kept) and certify again")
+    p.add_argument("--no-weld", action="store_true",
+                   help="keep vertices with identical coordinates apart when reading")
+    p.add_argument("--max-faces", type=int, default=DEFAULT_MAX_FACES, metavar="N",
+                   help=f"refuse inputs with more than N triangles (default {DEFAULT_MAX_FACES})")
+    add_quiet(p)
+    p.set_defaults(run=run)
+
+
+def check_output_path(out: Path, source: Path) -> None:
+    """Fail before any work when OUT cannot be written."""
+    fmt = out.suffix.lower().lstrip(".")
+    if fmt not in WRITE_FORMATS:
+        raise MeshError(f"{out}: cannot write format '.{fmt}' (writable: {', '.join(WRITE_FORMATS)})")
+    if not out.parent.exists():
+        raise MeshError(f"{out.parent}: output folder does not exist")
+    if out.exists() and out.resolve() == source.resolve():
+        raise MeshError(f"{out}: refusing to overwrite the input file")
+
+
+def run(args) -> int:
+    src, out = Path(args.input), Path(args.output)
+    check_output_path(out, src)
+    if args.report and Path(args.report).resolve() in (src.resolve(), out.resolve()):
+        raise MeshError(f"{args.report}: the report must not overwrite the input or the output")
+    mesh = read_mesh(src, weld=not args.no_weld, max_faces=args.max_faces)
+    with progress_bar(args.quiet) as progress:
+        r = repair(mesh.V, mesh.F, resolution=args.resolution, method=args.method,
+                   target_faces=args.target_faces, progress=progress)
+    report = dict(r.report, source=str(src), output_path=str(out) if r.certified else None)
+    if args.report:
+        # the report is written either way: it says which check failed
+        atomic_write_bytes(Path(args.report), (json.dumps(report, indent=2) + "\n").encode())
+    cert = r.report["certificate"]
+    if not r.certified:
+        stderr.print(f"meshfix: error: certificate failed: {', '.join(cert['failed'])}; "
+                     f"{out} was not written", markup=False, soft_wrap=True)
+        return EXIT_UNCERTIFIED
+    write_mesh(out, Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path))
+    stdout.print(summary(r.report, out), markup=False, soft_wrap=True)
+    return 0
+
+
+def summary(report: dict, out) -> str:
+    """The one-line summary: faces, holes filled, components, time, certificate."""
+    o = report["output"]
+    n_in = len(report["components"])
+    kept = sum(c["fate"] == "on surface" for c in report["components"])
+    return (f"{out}: {o['faces']} faces, {o['holes_filled']} holes filled, "
+            f"{n_in} input components -> {o['shells']} shells ({kept} on surface), "
+            f"{report['timings']['total']:.2f} s, certificate "
+            f"{'ok' if report['certificate']['ok'] else 'FAILED'} ({report['method']}, N={report['grid']['resolution']})")

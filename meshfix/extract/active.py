@@ -1,0 +1,310 @@
+"""Sparse active cells: cells a face overlaps, plus cells a fill surface may cross.
+
+A cell can hold part of the level set w = 1/2 only if a face of the mesh
+overlaps it (w jumps there) or if the angle-valued winding number Ω mod 4π can
+equal 2π inside it (a fill surface, DESIGN.md §1). The second possibility is
+ruled out, coarse blocks first, by either of two certificates over the ball
+around a block (DESIGN.md §3, §2):
+
+- the area bound ``Σ_i A_i / (|x − c_i| − r_i − r)² < 2π`` on the cones, which
+  is rigorous: |Ω_C| < 2π means Ω ≢ 2π (mod 4π);
+- the Harnack safe radius of (Ω − 2π) mod 4π at the block's centre
+  (Gillespie et al. 2024), with lower bound ``−4π·HARNACK_SAFETY``;
+- a slope bound, which is rigorous: by Biot–Savart |∇Ω| ≤ Σ_e m_e·|e| / (d_e − r)²
+  on the ball, so Ω stays off 2π (mod 4π) while its distance to it exceeds
+  r times that bound. Near ∂M it clears cells about 5× closer to the curve than
+  Harnack's radius does (ρ ≈ 0.1·R there).
+
+Cells overlapping a face are found by a triangle–box separating-axis test
+(Akenine-Möller 2001) over the columns of the face's dominant axis, so a big
+face costs its area in cells, never its bounding box.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from meshfix.extract.grid import Grid
+
+TWO_PI = 2.0 * np.pi
+FOUR_PI = 4.0 * np.pi
+
+AREA_MARGIN = 1e-3
+"""A block is fill-free by the area bound when the bound is below 2π·(1 - AREA_MARGIN)."""
+
+HARNACK_SAFETY = 1.0
+"""k in the Harnack lower bound c = -4π·k (DESIGN.md §2); larger is more conservative."""
+
+BOX_INFLATE = 1e-7
+"""Cells are inflated by this fraction of h in the overlap test, so round-off never drops a face."""
+
+
+# --- faces ------------------------------------------------------------------
+
+
+def face_cells(V, F, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
+    """Every (face, cell) pair where the triangle overlaps the closed (slightly inflated) cell.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    grid : Grid
+
+    Returns
+    -------
+    face : (p,) int64
+    cell : (p,) int64
+        Linear cell index of each pair. Zero-area faces carry no solid angle and are skipped.
+    """
+    T = np.ascontiguousarray(V[F], dtype=np.float64)  # (m, 3, 3)
+    shape = np.asarray(grid.shape, dtype=np.int64)
+    counts = _face_cells(T, grid.origin, grid.h, shape, np.zeros(0, np.int64), np.zeros(0, np.int64), False)
+    total = int(counts.sum())
+    off = np.zeros(len(F) + 1, np.int64)
+    np.cumsum(counts, out=off[1:])
+    cell = np.empty(total, np.int64)
+    _face_cells(T, grid.origin, grid.h, shape, off, cell, True)
+    face = np.repeat(np.arange(len(F), dtype=np.int64), counts)
+    return face, cell
+
+
+@numba.njit(cache=True, inline="always")
+def _axis_test(px, py, pz, a0, a1, a2, b0, b1, b2, c0, c1, c2, e):  # pragma: no cover - compiled
+    p0 = px * a0 + py * a1 + pz * a2
+    p1 = px * b0 + py * b1 + pz * b2
+    p2 = px * c0 + py * c1 + pz * c2
+    r = e * (abs(px) + abs(py) + abs(pz))
+    return not (min(p0, min(p1, p2)) > r or max(p0, max(p1, p2)) < -r)
+
+
+@numba.njit(cache=True)
+def _tri_box(T, t, cx, cy, cz, e):  # pragma: no cover - compiled
+    """Separating-axis test of triangle T[t] against the cube of centre c and half-size e."""
+    a0, a1, a2 = T[t, 0, 0] - cx, T[t, 0, 1] - cy, T[t, 0, 2] - cz
+    b0, b1, b2 = T[t, 1, 0] - cx, T[t, 1, 1] - cy, T[t, 1, 2] - cz
+    c0, c1, c2 = T[t, 2, 0] - cx, T[t, 2, 1] - cy, T[t, 2, 2] - cz
+    if min(a0, min(b0, c0)) > e or max(a0, max(b0, c0)) < -e:
+        return False
+    if min(a1, min(b1, c1)) > e or max(a1, max(b1, c1)) < -e:
+        return False
+    if min(a2, min(b2, c2)) > e or max(a2, max(b2, c2)) < -e:
+        return False
+    f00, f01, f02 = b0 - a0, b1 - a1, b2 - a2
+    f10, f11, f12 = c0 - b0, c1 - b1, c2 - b2
+    f20, f21, f22 = a0 - c0, a1 - c1, a2 - c2
+    n0 = f01 * f12 - f02 * f11
+    n1 = f02 * f10 - f00 * f12
+    n2 = f00 * f11 - f01 * f10
+    if abs(n0 * a0 + n1 * a1 + n2 * a2) > e * (abs(n0) + abs(n1) + abs(n2)):
+        return False
+    # the nine axes e_i × f_j
+    for fx, fy, fz in ((f00, f01, f02), (f10, f11, f12), (f20, f21, f22)):
+        if not _axis_test(0.0, -fz, fy, a0, a1, a2, b0, b1, b2, c0, c1, c2, e):
+            return False
+        if not _axis_test(fz, 0.0, -fx, a0, a1, a2, b0, b1, b2, c0, c1, c2, e):
+            return False
+        if not _axis_test(-fy, fx, 0.0, a0, a1, a2, b0, b1, b2, c0, c1, c2, e):
+            return False
+    return True
+
+
+@numba.njit(parallel=True, cache=True)
+def _face_cells(T, origin, h, shape, off, out, write):  # pragma: no cover - compiled
+    m = T.shape[0]
+    counts = np.zeros(m, np.int64)
+    e = 0.5 * h * (1.0 + BOX_INFLATE)
+    for t in numba.prange(m):
+        u0 = T[t, 1, 0] - T[t, 0, 0]
+        u1 = T[t, 1, 1] - T[t, 0, 1]
+        u2 = T[t, 1, 2] - T[t, 0, 2]
+        v0 = T[t, 2, 0] - T[t, 0, 0]
+        v1 = T[t, 2, 1] - T[t, 0, 1]
+        v2 = T[t, 2, 2] - T[t, 0, 2]
+        nrm = np.array([u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0])
+        if nrm[0] == 0.0 and nrm[1] == 0.0 and nrm[2] == 0.0:
+            continue
+        lo = np.empty(3, np.int64)
+        hi = np.empty(3, np.int64)
+        for k in range(3):
+            mn = (min(T[t, 0, k], min(T[t, 1, k], T[t, 2, k])) - origin[k]) / h
+            mx = (max(T[t, 0, k], max(T[t, 1, k], T[t, 2, k])) - origin[k]) / h
+            lo[k] = max(int(np.floor(mn - BOX_INFLATE)), 0)
+            hi[k] = min(int(np.floor(mx + BOX_INFLATE)), shape[k] - 1)
+        # walk the columns along the dominant normal axis: cost ~ area / h²
+        z = np.argmax(np.abs(nrm))
+        x = (z + 1) % 3
+        y = (z + 2) % 3
+        pos = off[t] if write else 0
+        n = 0
+        idx = np.empty(3, np.int64)
+        for i in range(lo[x], hi[x] + 1):
+            for j in range(lo[y], hi[y] + 1):
+                # range of the plane over the column's square, in cells along z
+                zmin, zmax = np.inf, -np.inf
+                for di in range(2):
+                    for dj in range(2):
+                        px = origin[x] + (i + di) * h
+                        py = origin[y] + (j + dj) * h
+                        pz = T[t, 0, z] - (nrm[x] * (px - T[t, 0, x]) + nrm[y] * (py - T[t, 0, y])) / nrm[z]
+                        zmin = min(zmin, pz)
+                        zmax = max(zmax, pz)
+                k0 = max(lo[z], int(np.floor((zmin - origin[z]) / h)) - 1)
+                k1 = min(hi[z], int(np.floor((zmax - origin[z]) / h)) + 1)
+                for k in range(k0, k1 + 1):
+                    idx[x] = i
+                    idx[y] = j
+                    idx[z] = k
+                    cx = origin[0] + (idx[0] + 0.5) * h
+                    cy = origin[1] + (idx[1] + 0.5) * h
+                    cz = origin[2] + (idx[2] + 0.5) * h
+                    if _tri_box(T, t, cx, cy, cz, e):
+                        if write:
+                            out[pos + n] = idx[0] + shape[0] * (idx[1] + shape[1] * idx[2])
+                        n += 1
+        counts[t] = n
+    return counts
+
+
+# --- fills ------------------------------------------------------------------
+
+
+def harnack_radius(omega, R, *, safety: float = HARNACK_SAFETY) -> np.ndarray:
+    """Radius of the ball around x in which (Ω − 2π) mod 4π cannot reach 0 or 4π.
+
+    Parameters
+    ----------
+    omega : (k,) float64
+        Ω mod 4π at the centres.
+    R : (k,) float64
+        A lower bound on the distance to the singular edges (where Ω is harmonic).
+    safety : float
+        k in the lower bound c = −4π·k.
+
+    Returns
+    -------
+    rho : (k,) float64
+        ``min(ρ(a₋), ρ(a₊))`` with ``ρ(a) = (R/2)·|a + 2 − √(a² + 8a)|`` (DESIGN.md §2).
+    """
+    val = np.mod(np.asarray(omega) - TWO_PI, FOUR_PI)
+    c = -FOUR_PI * safety
+    a_lo = (val - c) / (0.0 - c)
+    a_hi = (val - c) / (FOUR_PI - c)
+
+    def step(a):
+        return 0.5 * R * np.abs(a + 2.0 - np.sqrt(a * a + 8.0 * a))
+
+    return np.minimum(step(a_lo), step(a_hi))
+
+
+@numba.njit(parallel=True, cache=True)
+def segment_distance(Q, A, B):  # pragma: no cover - compiled
+    """(k,) float64 distance from each point of Q to the nearest segment A[e]–B[e]."""
+    out = np.empty(Q.shape[0])
+    for i in numba.prange(Q.shape[0]):
+        best = np.inf
+        for e in range(A.shape[0]):
+            d0, d1, d2 = B[e, 0] - A[e, 0], B[e, 1] - A[e, 1], B[e, 2] - A[e, 2]
+            q0, q1, q2 = Q[i, 0] - A[e, 0], Q[i, 1] - A[e, 1], Q[i, 2] - A[e, 2]
+            dd = d0 * d0 + d1 * d1 + d2 * d2
+            s = 0.0 if dd == 0.0 else min(max((q0 * d0 + q1 * d1 + q2 * d2) / dd, 0.0), 1.0)
+            r0, r1, r2 = q0 - s * d0, q1 - s * d1, q2 - s * d2
+            best = min(best, r0 * r0 + r1 * r1 + r2 * r2)
+        out[i] = np.sqrt(best)
+    return out
+
+
+@numba.njit(parallel=True, cache=True)
+def segment_distance_and_slope(Q, r, A, B, m):  # pragma: no cover - compiled
+    """Distance from Q to the nearest segment, and a bound on |∇Ω| over the ball B(Q, r).
+
+    By Biot–Savart, segment e adds at most ``m_e·|e| / dist(y, e)²`` to |∇Ω(y)|, and
+    dist(y, e) ≥ dist(Q, e) − r on the ball. Returns (k,) distances and (k,) bounds
+    (inf where the ball reaches a segment).
+    """
+    k = Q.shape[0]
+    dist = np.empty(k)
+    slope = np.empty(k)
+    for i in numba.prange(k):
+        best = np.inf
+        g = 0.0
+        for e in range(A.shape[0]):
+            d0, d1, d2 = B[e, 0] - A[e, 0], B[e, 1] - A[e, 1], B[e, 2] - A[e, 2]
+            q0, q1, q2 = Q[i, 0] - A[e, 0], Q[i, 1] - A[e, 1], Q[i, 2] - A[e, 2]
+            dd = d0 * d0 + d1 * d1 + d2 * d2
+            s = 0.0 if dd == 0.0 else min(max((q0 * d0 + q1 * d1 + q2 * d2) / dd, 0.0), 1.0)
+            r0, r1, r2 = q0 - s * d0, q1 - s * d1, q2 - s * d2
+            de = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+            best = min(best, de)
+            gap = de - r[i]
+            if gap <= 0.0:
+                g = np.inf
+            else:
+                g += abs(m[e]) * np.sqrt(dd) / (gap * gap)
+        dist[i] = best
+        slope[i] = g
+    return dist, slope
+
+
+def fill_cells(boundary, grid: Grid, *, safety: float = HARNACK_SAFETY, progress=None) -> tuple[np.ndarray, dict]:
+    """Cells that no certificate clears of fill surfaces, found coarse to fine.
+
+    Parameters
+    ----------
+    boundary : meshfix.winding.Boundary or None
+        The singular edges with their cones; None or empty for a closed mesh.
+    grid : Grid
+
+    Returns
+    -------
+    cells : (k,) int64
+        Sorted linear indices of the uncleared cells.
+    stats : dict
+        Blocks tested and cleared per certificate.
+    """
+    stats = {"blocks_tested": 0, "cleared_area_bound": 0, "cleared_harnack": 0, "cleared_slope_bound": 0,
+             "levels": 0}
+    if boundary is None or boundary.n_edges == 0:
+        return np.zeros(0, np.int64), stats
+    shape = np.asarray(grid.shape)
+    level = max(int(np.ceil(np.log2(shape.max()))) - 2, 0)
+    size = 1 << level
+    nb = -(-shape // size)
+    blocks = np.stack(np.meshgrid(*[np.arange(n) for n in nb], indexing="ij"), -1).reshape(-1, 3)
+    children = np.stack(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij"), -1).reshape(-1, 3)
+    stats["levels"] = level + 1
+    top = level
+    while True:
+        size = 1 << level
+        lo = blocks * size
+        hi = np.minimum(lo + size, shape)
+        centre = grid.origin + grid.h * 0.5 * (lo + hi)
+        radius = 0.5 * grid.h * np.linalg.norm(hi - lo, axis=1)
+        stats["blocks_tested"] += len(blocks)
+        cleared = boundary.area_bound(centre, radius) < TWO_PI * (1.0 - AREA_MARGIN)
+        stats["cleared_area_bound"] += int(cleared.sum())
+        rest = np.flatnonzero(~cleared)
+        if len(rest):
+            R, G = segment_distance_and_slope(centre[rest], radius[rest], boundary.A, boundary.B,
+                                              boundary.m)
+            near = R > radius[rest]
+            idx = rest[near]
+            if len(idx):
+                om = boundary.solid_angle(centre[idx])
+                rho = harnack_radius(om, R[near], safety=safety)
+                val = np.mod(om - TWO_PI, FOUR_PI)
+                gap = np.minimum(val, FOUR_PI - val)  # how far Ω is from 2π (mod 4π)
+                lip = gap > radius[idx] * G[near]
+                ok = (rho >= radius[idx]) | lip
+                cleared[idx[ok]] = True
+                stats["cleared_harnack"] += int((ok & ~lip).sum())
+                stats["cleared_slope_bound"] += int(lip.sum())
+        if progress is not None:
+            progress("active cells", top - level + 1, top + 1)
+        keep = blocks[~cleared]
+        if level == 0:
+            return np.sort(grid.cell_index(keep)), stats
+        blocks = (keep[:, None, :] * 2 + children[None, :, :]).reshape(-1, 3)
+        blocks = blocks[(blocks * (size // 2) < shape).all(axis=1)]
+        level -= 1

@@ -1,0 +1,121 @@
+"""The extraction grid: a regular lattice of cubic cells over a padded bounding box.
+
+Corners are numbered x fastest, ``c = i + j·(nx+1) + k·(nx+1)·(ny+1)``, which is
+the order ``igl.marching_cubes`` expects for a dense grid; cells are numbered the
+same way with ``nx, ny``. Both the dense baseline and the sparse extraction use
+the same grid, so their outputs are directly comparable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from meshfix.errors import MeshError
+
+PAD_CELLS = 2
+"""Empty cells added on every side, so the outermost corners are outside the shape."""
+
+ORIGIN_JITTER = np.array([0.3183098861837907, 0.2718281828459045, 0.1414213562373095])
+"""Fraction of a cell the lattice is shifted by, so that axis-aligned input faces
+(cubes, CAD parts) do not pass exactly through grid corners."""
+
+# the 8 corners of a cell in igl.marching_cubes order, as (di, dj, dk)
+CELL_CORNERS = np.array(
+    [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]],
+    dtype=np.int64,
+)
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A lattice of ``shape`` cubic cells of side ``h`` whose first corner is ``origin``.
+
+    Attributes
+    ----------
+    origin : (3,) float64
+    h : float
+        Cell size: the longest side of the input's bounding box over ``resolution``.
+    shape : (3,) int64
+        Cells along x, y, z (corners are ``shape + 1``).
+    resolution : int
+        The requested number of cells along the longest side (before padding).
+    """
+
+    origin: np.ndarray
+    h: float
+    shape: np.ndarray
+    resolution: int
+
+    @property
+    def corner_shape(self) -> np.ndarray:
+        return self.shape + 1
+
+    @property
+    def n_corners(self) -> int:
+        return int(np.prod(self.corner_shape))
+
+    @property
+    def n_cells(self) -> int:
+        return int(np.prod(self.shape))
+
+    def corner_index(self, ijk) -> np.ndarray:
+        """Linear index of integer corner coordinates ``ijk`` (k, 3) int64."""
+        ijk = np.asarray(ijk, dtype=np.int64)
+        cx, cy, _ = self.corner_shape
+        return ijk[..., 0] + cx * (ijk[..., 1] + cy * ijk[..., 2])
+
+    def corner_ijk(self, index) -> np.ndarray:
+        """Integer corner coordinates (k, 3) int64 of linear corner indices."""
+        index = np.asarray(index, dtype=np.int64)
+        cx, cy, _ = self.corner_shape
+        return np.stack([index % cx, (index // cx) % cy, index // (cx * cy)], axis=-1)
+
+    def cell_index(self, ijk) -> np.ndarray:
+        ijk = np.asarray(ijk, dtype=np.int64)
+        nx, ny, _ = self.shape
+        return ijk[..., 0] + nx * (ijk[..., 1] + ny * ijk[..., 2])
+
+    def cell_ijk(self, index) -> np.ndarray:
+        index = np.asarray(index, dtype=np.int64)
+        nx, ny, _ = self.shape
+        return np.stack([index % nx, (index // nx) % ny, index // (nx * ny)], axis=-1)
+
+    def corner_position(self, ijk) -> np.ndarray:
+        """(k, 3) float64 positions of integer corner coordinates."""
+        return self.origin + self.h * np.asarray(ijk, dtype=np.float64)
+
+    def cell_corners(self, cells) -> np.ndarray:
+        """(k, 8) int64 linear corner indices of cells, in igl.marching_cubes order."""
+        ijk = self.cell_ijk(cells)  # (k, 3)
+        return self.corner_index(ijk[:, None, :] + CELL_CORNERS[None, :, :])
+
+
+def make_grid(V, resolution: int) -> Grid:
+    """The grid with ``resolution`` cells along the longest side of the bounding box of ``V``.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    resolution : int
+        At least 4.
+
+    Example
+    -------
+    >>> g = make_grid(np.array([[0.0, 0, 0], [1, 2, 1]]), 32)
+    >>> g.h, g.shape.tolist()
+    (0.0625, [21, 37, 21])
+    """
+    if int(resolution) != resolution or resolution < 4:
+        raise MeshError(f"resolution must be an integer >= 4, got {resolution!r}")
+    resolution = int(resolution)
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    extent = hi - lo
+    longest = float(extent.max())
+    if not longest > 0:
+        raise MeshError("the mesh has zero extent: all vertices coincide")
+    h = longest / resolution
+    origin = lo - (PAD_CELLS + ORIGIN_JITTER) * h
+    shape = np.ceil((hi - origin) / h).astype(np.int64) + PAD_CELLS
+    return Grid(origin=origin, h=h, shape=shape, resolution=resolution)

@@ -1,0 +1,249 @@
+"""Repair a broken triangle mesh into a certified watertight, manifold, outward solid.
+
+The pipeline (DESIGN.md §4–§5, issue 4):
+
+1. orient the faces consistently and outward (:func:`meshfix.winding.orient.orient`);
+2. extract the level set w = 1/2 of the generalized winding number on a grid of
+   ``resolution`` cells along the longest side, either densely with libigl
+   marching cubes (``method="mc"``, the baseline) or sparsely with exact
+   crossings (``method="harnack"``, :func:`meshfix.extract.sparse.extract_sparse`);
+3. optionally decimate (pymeshlab quadric collapse, topology preserved);
+4. certify the result (:func:`meshfix.extract.certify.certify`).
+
+Nested shells and overlaps become their union w > 1/2; every input component
+is accounted for in ``report["components"]``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from meshfix._validate import as_mesh
+from meshfix.errors import MeshError
+from meshfix.extract.certify import certify, face_components
+from meshfix.extract.grid import make_grid
+from meshfix.winding import edge_components, singular_edges, winding_number
+from meshfix.winding.orient import orient
+
+METHODS = ("harnack", "mc")
+DEFAULT_RESOLUTION = 256
+
+ON_SURFACE_CELLS = 2.0
+"""An input face lies on the output when an output vertex is within this many cells of it."""
+
+COMPONENT_SAMPLES = 64
+"""Face centroids sampled per input component to say what became of it."""
+
+
+@dataclass(frozen=True)
+class Repair:
+    """A repaired mesh and the record of how it was made.
+
+    Attributes
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        Closed, oriented outward.
+    report : dict
+        JSON-serializable: ``input``, ``orientation``, ``grid``, ``extraction``,
+        ``output``, ``components``, ``certificate``, ``timings``, ``method``.
+    """
+
+    V: np.ndarray
+    F: np.ndarray
+    report: dict
+
+    @property
+    def certified(self) -> bool:
+        """True when every check of the certificate passed."""
+        return bool(self.report["certificate"]["ok"])
+
+
+def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = "harnack",
+           target_faces: int | None = None, progress=None) -> Repair:
+    """Repair (V, F) into a watertight manifold lying on the input surface where it exists.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        Any triangle soup: holes, flipped or duplicated faces, overlaps, inner shells.
+    resolution : int
+        Grid cells along the longest side of the bounding box.
+    method : {"harnack", "mc"}
+        ``"harnack"``: sparse certified extraction with exact crossings (O(N²)).
+        ``"mc"``: dense libigl winding numbers + marching cubes (O(N³), the baseline).
+    target_faces : int, optional
+        Decimate the result to about this many faces, keeping its topology, and certify again.
+    progress : callable, optional
+        ``progress(stage, done, total)``.
+
+    Returns
+    -------
+    Repair
+
+    References
+    ----------
+    Jacobson, Kavan, Sorkine-Hornung, "Robust inside-outside segmentation using
+    generalized winding numbers", SIGGRAPH 2013. Gillespie, Yang, Botsch, Crane,
+    "Ray tracing harmonic functions", SIGGRAPH 2024.
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> V, F = synthetic.with_holes(*synthetic.icosphere(3))
+    >>> r = repair(V, F, resolution=32, method="mc")
+    >>> r.certified
+    True
+    """
+    if method not in METHODS:
+        raise MeshError(f"method must be one of {METHODS}, got {method!r}")
+    if target_faces is not None and (int(target_faces) != target_faces or target_faces < 4):
+        raise MeshError(f"target_faces must be an integer >= 4, got {target_faces!r}")
+    V, F = as_mesh(V, F)
+    timings: dict[str, float] = {}
+    t_all = time.perf_counter()
+
+    t = time.perf_counter()
+    _tick(progress, "orient", 0)
+    o = orient(V, F)
+    Fo = o.F
+    _tick(progress, "orient", 1)
+    timings["orient"] = time.perf_counter() - t
+
+    if len(Fo) == 0:
+        raise MeshError(f"nothing to repair: all {len(F)} faces are degenerate (a repeated corner)")
+    used = np.unique(Fo)
+    grid = make_grid(V[used], resolution)
+    E, _ = singular_edges(Fo)
+    n_loops, _ = edge_components(E)
+    report_input = {"faces": len(F), "vertices": len(V), "boundary_edges": len(E),
+                    "holes": int(n_loops)}
+
+    t = time.perf_counter()
+    if method == "mc":
+        from meshfix.extract.mc import marching_cubes_dense
+
+        VO, FO, stats = marching_cubes_dense(V, Fo, grid, progress=progress)
+    else:
+        from meshfix.extract.sparse import extract_sparse
+
+        VO, FO, stats = extract_sparse(V, Fo, grid, progress=progress)
+    timings["extract"] = time.perf_counter() - t
+    for k, v in stats.pop("timings", {}).items():
+        timings[f"extract.{k}"] = v
+
+    VO, FO = _compact(VO, FO)
+    t = time.perf_counter()
+    # before any decimation: its vertices are no longer a cell apart
+    components = _component_fates(V, Fo, VO, FO, grid.h)
+    timings["components"] = time.perf_counter() - t
+    decimated = None
+    if target_faces is not None and len(FO) > target_faces:
+        t = time.perf_counter()
+        _tick(progress, "decimate", 0)
+        before = len(FO)
+        VO, FO = decimate(VO, FO, int(target_faces))
+        decimated = {"target_faces": int(target_faces), "faces_before": int(before),
+                     "faces_after": len(FO)}
+        _tick(progress, "decimate", 1)
+        timings["decimate"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    _tick(progress, "certify", 0)
+    cert = certify(VO, FO)
+    _tick(progress, "certify", 1)
+    timings["certify"] = time.perf_counter() - t
+
+    timings["total"] = time.perf_counter() - t_all
+
+    shells = cert["checks"]["components"].get("shells", 0)
+    report = {
+        "method": method,
+        "input": report_input,
+        "orientation": o.report,
+        "grid": {"resolution": grid.resolution, "h": grid.h, "shape": grid.shape.tolist(),
+                 "origin": grid.origin.tolist()},
+        "extraction": stats,
+        "output": {"faces": len(FO), "vertices": len(VO), "shells": int(shells),
+                   "holes_filled": int(n_loops) if cert["ok"] else 0, "decimation": decimated},
+        "components": components,
+        "certificate": cert,
+        "timings": timings,
+    }
+    return Repair(V=VO, F=FO, report=report)
+
+
+def decimate(V, F, target_faces: int) -> tuple[np.ndarray, np.ndarray]:
+    """Quadric edge collapse to about ``target_faces`` faces, preserving topology (pymeshlab)."""
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, face_matrix=F.astype(np.int32)))
+    ms.meshing_decimation_quadric_edge_collapse(targetfacenum=int(target_faces), preservetopology=True,
+                                                preservenormal=True, optimalplacement=True,
+                                                autoclean=True)
+    m = ms.current_mesh()
+    return _compact(np.asarray(m.vertex_matrix(), np.float64), np.asarray(m.face_matrix(), np.int64))
+
+
+def _compact(V, F):
+    """Drop unreferenced vertices."""
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    if len(F) == 0:
+        return np.zeros((0, 3)), F
+    used, inv = np.unique(F, return_inverse=True)
+    return np.ascontiguousarray(V[used], np.float64), inv.reshape(-1, 3).astype(np.int64)
+
+
+def _component_fates(V, Fo, VO, FO, h: float) -> list[dict]:
+    """For each connected component of the oriented input: does it lie on the output, inside it, or neither."""
+    count, label = face_components(Fo, len(V))
+    if count == 0:
+        return []
+    order = np.argsort(label, kind="stable")
+    starts = np.searchsorted(label[order], np.arange(count + 1))
+    picks, owner = [], []
+    for c in range(count):
+        faces = order[starts[c] : starts[c + 1]]
+        k = min(COMPONENT_SAMPLES, len(faces))
+        sel = faces[np.linspace(0, len(faces) - 1, k).round().astype(np.int64)]
+        picks.append(sel)
+        owner.append(np.full(len(sel), c))
+    picks, owner = np.concatenate(picks), np.concatenate(owner)
+    X = V[Fo[picks]].mean(axis=1)  # (s, 3) sampled centroids
+    inside = np.zeros(len(X), bool)
+    if len(FO):
+        from scipy.spatial import cKDTree
+
+        # output vertices are at most a cell apart, so the nearest one stands for the surface
+        d, _ = cKDTree(VO).query(X)
+        on = d <= ON_SURFACE_CELLS * h
+        off = np.flatnonzero(~on)
+        if len(off):
+            inside[off] = winding_number(VO, FO, X[off], method="fast") > 0.5
+    else:
+        on = np.zeros(len(X), bool)
+    n = np.bincount(owner, minlength=count)
+    f_on = np.bincount(owner, weights=on, minlength=count) / n
+    f_in = np.bincount(owner, weights=inside & ~on, minlength=count) / n
+    sizes = np.diff(starts)
+    out = []
+    for c in range(count):
+        if f_on[c] >= 0.5:
+            fate = "on surface"
+        elif f_on[c] + f_in[c] >= 0.5:
+            fate = "inside union" if f_in[c] > f_on[c] else "partly inside union"
+        else:
+            fate = "lost"
+        out.append({"component": c, "faces": int(sizes[c]), "on_surface": round(float(f_on[c]), 3),
+                    "inside": round(float(f_in[c]), 3), "fate": fate})
+    return out
+
+
+def _tick(progress, stage: str, done: float, total: float = 1.0) -> None:
+    if progress is not None:
+        progress(stage, done, total)
