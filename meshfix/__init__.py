@@ -20,6 +20,7 @@ _EXPORTS = {
     "Mesh": "meshfix.mesh",
     "read_mesh": "meshfix.io",
     "write_mesh": "meshfix.io",
+    "read_points": "meshfix.points",
     "diagnose": "meshfix.diagnostics",
     "Diagnostics": "meshfix.diagnostics",
     "winding_number": "meshfix.winding",

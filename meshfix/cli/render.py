@@ -11,6 +11,7 @@ import numpy as np
 from meshfix.cli._common import add_quiet, progress_bar, stderr, stdout
 from meshfix.errors import MeshError
 from meshfix.io import DEFAULT_MAX_FACES, atomic_write_bytes, read_mesh
+from meshfix.points import read_oriented_points
 from meshfix.trace import (
     DipoleSum,
     Gyroid,
@@ -30,7 +31,6 @@ FUNCTIONS = "polygon:FILE | sph:L,M | points:FILE | gyroid"
 RENDER_MAX_STEPS = 2000
 """Fewer steps than the library default: a render stays fast, and the few rays that run out
 (near critical points or hole rims) are counted in the summary line."""
-MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".glb", ".gltf", ".3mf")
 
 
 def add_parser(subparsers) -> None:
@@ -120,29 +120,8 @@ def parse_function(spec: str):
     if kind == "polygon" and arg:
         return polygon_solid_angle(read_loops(arg))
     if kind == "points" and arg:
-        return _read_points(Path(arg))
+        return DipoleSum(*read_oriented_points(arg))
     raise MeshError(f"--function must be one of {FUNCTIONS}, got {spec!r}")
-
-
-def _read_points(p: Path) -> DipoleSum:
-    """Oriented points: a mesh (face centroids, normals, areas) or rows x y z nx ny nz [area]."""
-    if not p.is_file():
-        raise MeshError(f"{p}: no such file")
-    if p.suffix.lower() in MESH_SUFFIXES:
-        m = read_mesh(p)
-        T = m.V[m.F]  # (f, 3, 3)
-        N = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
-        A = 0.5 * np.linalg.norm(N, axis=1)
-        keep = A > 0
-        return DipoleSum(T[keep].mean(axis=1), N[keep], A[keep])
-    try:
-        X = np.load(p) if p.suffix.lower() == ".npy" else np.loadtxt(p, ndmin=2)
-    except (ValueError, OSError) as exc:
-        raise MeshError(f"{p}: cannot read oriented points: {exc}") from None
-    X = np.asarray(X, dtype=np.float64)
-    if X.ndim != 2 or X.shape[1] not in (6, 7):
-        raise MeshError(f"{p}: oriented points need 6 or 7 columns (x y z nx ny nz [area]), got {X.shape}")
-    return DipoleSum(X[:, :3], X[:, 3:6], X[:, 6] if X.shape[1] == 7 else None)
 
 
 def run(args) -> int:

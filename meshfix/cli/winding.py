@@ -7,14 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
-from meshfix._validate import as_points
 from meshfix.cli._common import stdout
 from meshfix.errors import MeshError
 from meshfix.io import DEFAULT_MAX_FACES, atomic_write_bytes, read_mesh
+from meshfix.points import read_points
 from meshfix.winding import winding_number
 from meshfix.winding.gwn import METHODS
-
-POINT_FORMATS = ("npy", "csv", "txt")
 
 
 def add_parser(subparsers) -> None:
@@ -73,55 +71,3 @@ def run(args) -> int:
         soft_wrap=True,
     )
     return 0
-
-
-def read_points(path) -> np.ndarray:
-    """Query points from a .npy (k, 3) array, or a .csv / whitespace .txt table of x y z rows.
-
-    Returns
-    -------
-    Q : (k, 3) float64, k >= 1
-    """
-    p = Path(path)
-    fmt = p.suffix.lower().lstrip(".")
-    if not p.exists():
-        raise MeshError(f"{p}: no such points file")
-    if p.is_dir():
-        raise MeshError(f"{p}: is a directory, not a points file")
-    if fmt not in POINT_FORMATS:
-        raise MeshError(f"{p}: unknown points format '.{fmt}' (readable: {', '.join(POINT_FORMATS)})")
-    try:
-        if fmt == "npy":
-            Q = np.load(p, allow_pickle=False)
-        else:
-            Q = _read_table(p, "," if fmt == "csv" else None)
-    except (ValueError, EOFError) as exc:
-        raise MeshError(f"{p}: corrupt {fmt} points file ({_first_line(exc)})") from None
-    except PermissionError:
-        raise MeshError(f"{p}: cannot read: permission denied") from None
-    Q = as_points(Q, name=f"{p}: points")
-    if len(Q) == 0:
-        raise MeshError(f"{p}: no points")
-    return Q
-
-
-def _read_table(p: Path, delimiter: str | None) -> np.ndarray:
-    with open(p, encoding="utf-8", errors="replace") as fh:
-        lines = [ln for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
-    if lines and not _numeric(lines[0], delimiter):
-        lines = lines[1:]  # a header row such as "x,y,z"
-    if not lines:
-        return np.zeros((0, 3))
-    return np.loadtxt(lines, delimiter=delimiter, ndmin=2, dtype=np.float64)
-
-
-def _numeric(line: str, delimiter: str | None) -> bool:
-    try:
-        [float(t) for t in line.split(delimiter)]
-    except ValueError:
-        return False
-    return True
-
-
-def _first_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())[:200]
