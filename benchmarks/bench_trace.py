@@ -8,7 +8,9 @@ marching, each scored against a brute-force reference (dense sampling plus
 bisection): misses (reference hits, method does not), false hits (method
 hits where the reference does not, or more than 1e-4 of the diagonal away).
 
-Part 2: ``trace_mesh`` on the holey Stanford bunny at 512x512, against
+Part 2: ``trace_mesh`` on the holey Stanford bunny at 512x512, with the
+certified Lipschitz step (the default) and Harnack-only (``lipschitz=False``),
+both scored on a pixel subset against brute force, and against
 - the reference unit: ONE batched ``igl.fast_winding_number`` call over
   512*512 points (what any method that looks at w per pixel pays once);
 - a naive wavefront: march every ray with a fixed step and call libigl's fast
@@ -44,6 +46,7 @@ from meshfix.trace import (  # noqa: E402
     Gyroid,
     MeshTracer,
     SphericalHarmonic,
+    brute_force_mesh,
     brute_force_trace,
     harnack_trace,
     orbit_camera,
@@ -113,6 +116,9 @@ def part1(size):
             "sphere tracing (sampled L)": functools.partial(sphere_trace, *rays, lipschitz=L),
             "ray marching (diag/200)": functools.partial(ray_march, *rays, step=diag / 200),
         }
+        if isinstance(fn, FillSolidAngle):  # the solid angle also has the Lipschitz step: show both
+            methods["harnack (Harnack-only, lipschitz=False)"] = functools.partial(harnack_trace, *rays,
+                                                                                 lipschitz=False)
         harnack_trace(fn, origins[:4], directions[:4])  # compile outside the timings
         entry = {"scene": name, "rays": len(origins), "reference_hits": int(ref.hit.sum()),
                  "reference_seconds": round(t_ref, 3), "lipschitz_used": L, "methods": {}}
@@ -169,9 +175,42 @@ def part2(size):
     V, F = m.V, orient(m.V, m.F).F
     cam = orbit_camera(np.stack([V.min(0), V.max(0)]), size=(size, size), view=(-60, -30), up="y")
     origins, directions = cam.rays()
-    MeshTracer(V, F).trace(origins[:64], directions[:64])  # compile kernels outside the timings
-    tracer, t_setup = _timed(lambda: MeshTracer(V, F))
-    hits, t_trace = _timed(lambda: tracer.trace(origins, directions))
+    # brute-force reference on every 32nd pixel in each direction
+    ref_sub = (np.arange(size)[::32][:, None] * size + np.arange(size)[::32][None]).ravel()
+    t_ref = brute_force_mesh(V, F, origins[ref_sub], directions[ref_sub], samples=1000)
+    diag = float(np.linalg.norm(V.max(0) - V.min(0)))
+    modes = {}
+    for lip in (False, True):
+        MeshTracer(V, F, lipschitz=lip).trace(origins[:64], directions[:64])  # compile outside the timings
+        load = os.getloadavg()[0]
+        tracer, t_setup = _timed(lambda lip=lip: MeshTracer(V, F, lipschitz=lip))
+        hits, t_trace = _timed(lambda tracer=tracer: tracer.trace(origins, directions))
+        h = hits
+        ok = h.hit[ref_sub] == np.isfinite(t_ref)
+        both = h.hit[ref_sub] & np.isfinite(t_ref)
+        ok[both] &= np.abs(h.t[ref_sub][both] - t_ref[both]) <= TOL * diag
+        s = h.summary()
+        modes["lipschitz" if lip else "harnack_only"] = {
+            "seconds": round(t_setup + t_trace, 3), "setup_seconds": round(t_setup, 3),
+            "trace_seconds": round(t_trace, 3), "mean_steps": s["mean_steps"], "max_steps": s["max_steps"],
+            "total_steps": int(h.steps.sum()), "hit_fraction": s["hit_fraction"],
+            "fill_fraction": s["fill_fraction"], "ran_out_of_steps": s["max_steps_misses"],
+            "brute_force_subset_rays": len(ref_sub),
+            "brute_force_agree_fraction": float(ok.mean()),
+            "brute_force_misses": int((np.isfinite(t_ref) & ~h.hit[ref_sub]).sum()),
+            "load_average_1min_before": load,
+            "hits": h,
+        }
+    off, on = modes["harnack_only"].pop("hits"), modes["lipschitz"].pop("hits")
+    both = on.hit & off.hit
+    modes["lipschitz_vs_harnack_only"] = {
+        "same_hit_mask_fraction": float((on.hit == off.hit).mean()),
+        "same_kind_fraction": float((on.kind == off.kind).mean()),
+        "max_depth_difference_over_diag": float(np.abs(on.t[both] - off.t[both]).max() / diag),
+        "steps_ratio": round(float(off.steps.sum() / max(on.steps.sum(), 1)), 2),
+        "time_ratio": round(modes["harnack_only"]["seconds"] / modes["lipschitz"]["seconds"], 2),
+    }
+    hits, t_setup, t_trace = on, modes["lipschitz"]["setup_seconds"], modes["lipschitz"]["trace_seconds"]
     lo, hi = V.min(0), V.max(0)
     b0, b1 = clip_to_box(origins, directions, lo, hi)
     mid = np.where(b1 > b0, 0.5 * (b0 + b1), 1.0)
@@ -179,7 +218,6 @@ def part2(size):
     _, t_unit = _timed(lambda: igl.fast_winding_number(V, F, Q))
     # naive wavefront on every 8th pixel in each direction, extrapolated by its per-call cost model
     sub = (np.arange(size)[::8][:, None] * size + np.arange(size)[::8][None]).ravel()
-    diag = float(np.linalg.norm(hi - lo))
     step = diag / 256
     (t_naive_hit, calls, points), t_naive_sub = _timed(
         lambda: _naive_wavefront(V, F, origins[sub], directions[sub], b0[sub], b1[sub], step))
@@ -203,6 +241,7 @@ def part2(size):
         "mean_steps": s["mean_steps"],
         "max_steps": s["max_steps"],
         "ran_out_of_steps": s["max_steps_misses"],
+        "modes": modes,
         "reference_unit_seconds": round(t_unit, 3),
         "reference_unit_note": "one igl.fast_winding_number call over 512*512 points (mid-box along each ray)",
         "ratio_to_reference_unit": round(total / t_unit, 2),
@@ -246,11 +285,14 @@ def part3(n):
     origins = np.round((c + rng.uniform(-3, 3, (n, 3)) * r[:, None]) / h) * h
     axis = rng.integers(0, 3, n)
     Dv = np.eye(3)[axis] * h
-    harnack_trace(fn, origins[:16], Dv[:16], tmax=h)
-    hits, dt = _timed(lambda: harnack_trace(fn, origins, Dv, tmax=h))
-    return {"segments": n, "edge_length": h, "seconds": round(dt, 3),
-            "segments_per_second": round(n / dt, 1), "crossings": int(hits.hit.sum()),
+    out = {"segments": n, "edge_length": h}
+    for lip in (True, False):
+        harnack_trace(fn, origins[:16], Dv[:16], tmax=h, lipschitz=lip)
+        hits, dt = _timed(lambda lip=lip: harnack_trace(fn, origins, Dv, tmax=h, lipschitz=lip))
+        out["lipschitz" if lip else "harnack_only"] = {
+            "seconds": round(dt, 3), "segments_per_second": round(n / dt, 1), "crossings": int(hits.hit.sum()),
             "mean_steps": float(hits.steps.mean()), "max_steps": int(hits.steps.max())}
+    return out
 
 
 def main():

@@ -22,6 +22,7 @@ import numpy as np
 
 from meshfix._validate import as_points
 from meshfix.errors import MeshError
+from meshfix.trace.fill_kernel import fill_points
 from meshfix.winding import Boundary, boundary
 
 FOUR_PI = 4.0 * np.pi
@@ -86,6 +87,10 @@ class FillSolidAngle:
         self._P = np.ascontiguousarray(P if k else np.zeros((0, 3)))
         self._ia, self._ib = inv[:k].copy(), inv[k:].copy()
         self._comp = np.ascontiguousarray(b.component, dtype=np.int64)
+        self._m = np.ascontiguousarray(b.m, dtype=np.float64)
+        self._L = np.linalg.norm(self._P[self._ib] - self._P[self._ia], axis=1) if k else np.zeros(0)
+        with np.errstate(divide="ignore"):
+            self._inv_L2 = np.where(self._L > 0, 1.0 / self._L**2, 0.0)
         self._Zc = np.ascontiguousarray(b.centers)
 
     def value_radius(self, X):
@@ -93,8 +98,7 @@ class FillSolidAngle:
         X = as_points(X, "X")
         if self.boundary.n_edges == 0:
             return np.zeros(len(X)), np.full(len(X), np.inf)
-        om, R = _solid_angle_radius(X, self._P, self._ia, self._ib, self._Zc, self._comp,
-                                    self.boundary.m)
+        om, R, _r, _g = fill_points(self, X)
         return np.mod(om, FOUR_PI), R
 
     def evaluate(self, X):
@@ -118,6 +122,19 @@ class FillSolidAngle:
 
     def lower_bound(self, X, R):
         return np.full(len(X), -FOUR_PI)
+
+    def lipschitz_radius(self, X):
+        """Radius (k,) of a ball around each point that no fill enters, by a Biot–Savart bound on |∇Ω|.
+
+        See :mod:`meshfix.trace.fill_kernel` for the derivation. Also returns
+        G0 (k,), the bound on |∇Ω| at the points themselves that it rests on:
+        |∇Ω| <= G0/(1 − f)² on B(X, f·R) for 0 <= f < 1.
+        """
+        X = as_points(X, "X")
+        if self.boundary.n_edges == 0:
+            return np.full(len(X), np.inf), np.zeros(len(X))
+        _om, _R, r, g = fill_points(self, X)
+        return r, g
 
     def skip_radius(self, X):
         """Radius (k,) of a ball around each point that no fill enters, by the area bound of §3."""
@@ -509,48 +526,6 @@ def _dual(py):
     return run
 
 
-
-def _solid_angle_radius_py(Q, P, ia, ib, Zc, comp, m):  # pragma: no cover - compiled
-    """Cone solid angle Σ m·Ω(a, b, z) and exact distance to the segments a→b."""
-    n, nv, nc = Q.shape[0], P.shape[0], Zc.shape[0]
-    om = np.zeros(n)
-    R = np.zeros(n)
-    for i in numba.prange(n):
-        x0, x1, x2 = Q[i, 0], Q[i, 1], Q[i, 2]
-        lv = np.empty(nv)
-        for v in range(nv):
-            a0, a1, a2 = P[v, 0] - x0, P[v, 1] - x1, P[v, 2] - x2
-            lv[v] = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-        lz = np.empty(nc)
-        for c in range(nc):
-            a0, a1, a2 = Zc[c, 0] - x0, Zc[c, 1] - x1, Zc[c, 2] - x2
-            lz[c] = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-        s = 0.0
-        d2min = np.inf
-        for e in range(ia.shape[0]):
-            p, q, c = ia[e], ib[e], comp[e]
-            a0, a1, a2 = P[p, 0] - x0, P[p, 1] - x1, P[p, 2] - x2
-            b0, b1, b2 = P[q, 0] - x0, P[q, 1] - x1, P[q, 2] - x2
-            c0, c1, c2 = Zc[c, 0] - x0, Zc[c, 1] - x1, Zc[c, 2] - x2
-            la, lb, lc = lv[p], lv[q], lz[c]
-            det = (a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1 + (a0 * b1 - a1 * b0) * c2
-            ab = a0 * b0 + a1 * b1 + a2 * b2
-            bc = b0 * c0 + b1 * c1 + b2 * c2
-            ca = c0 * a0 + c1 * a1 + c2 * a2
-            s += m[e] * 2.0 * np.arctan2(det, la * lb * lc + ab * lc + bc * la + ca * lb)
-            # distance from x (the origin of these vectors) to the segment a→b
-            e0, e1, e2 = b0 - a0, b1 - a1, b2 - a2
-            ee = e0 * e0 + e1 * e1 + e2 * e2
-            u = 0.0
-            if ee > 0.0:
-                u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) / ee))
-            p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
-            d2min = min(d2min, p0 * p0 + p1 * p1 + p2 * p2)
-        om[i] = s
-        R[i] = np.sqrt(d2min)
-    return om, R
-
-
 def _biot_savart_py(Q, A, B, m):  # pragma: no cover - compiled
     """∇Ω = Σ m (v×w)(|v|+|w|) / (|v||w|(|v||w| + v·w)), v = a − x, w = b − x (DESIGN.md §1)."""
     out = np.zeros((Q.shape[0], 3))
@@ -658,7 +633,6 @@ def _dipole_bound_py(Q, R, P, A):  # pragma: no cover - compiled
     return out
 
 
-_solid_angle_radius = _dual(_solid_angle_radius_py)
 _biot_savart = _dual(_biot_savart_py)
 _area_skip = _dual(_area_skip_py)
 _dipole_kernel = _dual(_dipole_kernel_py)

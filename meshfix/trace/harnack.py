@@ -293,6 +293,11 @@ class HarnackTracer:
         For angle-valued functions the lower bound is c = -period·safety (the
         paper proves safety 1 only for one simple curve over a convex set);
         for real-valued ones it scales ``fn.lower_bound``.
+    lipschitz : bool
+        For :class:`~meshfix.trace.functions.FillSolidAngle` at its level 2π,
+        also step by the Biot–Savart bound on |∇Ω| and take the larger of the
+        certified radii (:mod:`meshfix.trace.fill_kernel`); False gives the
+        Harnack-only march.
     compiled : bool
         For :class:`~meshfix.trace.functions.FillSolidAngle`, run the same
         algorithm as one numba loop per ray (:mod:`meshfix.trace.fill_kernel`)
@@ -308,7 +313,7 @@ class HarnackTracer:
     """
 
     def __init__(self, fn, *, level=None, epsilon=DEFAULT_EPSILON, max_steps=DEFAULT_MAX_STEPS,
-                 overstep=True, termination="gradient", safety=1.0, compiled=True):
+                 overstep=True, termination="gradient", safety=1.0, lipschitz=True, compiled=True):
         for attr in ("dim", "period", "value", "gradient", "radius", "bounds"):
             if not hasattr(fn, attr):
                 raise MeshError(f"fn is not a harmonic function: it has no {attr!r}")
@@ -334,6 +339,7 @@ class HarnackTracer:
         self.termination = termination
         self.safety = float(safety)
         self.compiled = bool(compiled)
+        self.lipschitz = bool(lipschitz)
 
     def _evaluate(self, X):
         fn = self.fn
@@ -403,7 +409,8 @@ class HarnackTracer:
         th, rs, st = march_fill(self.fn, origins[idx], directions[idx], t[idx], tend[idx], eps=self.eps_abs,
                                 skip_min=self.skip_min, safety=self.safety, max_steps=self.max_steps,
                                 overstep=self.overstep,
-                                gradient_termination=self.termination == "gradient")
+                                gradient_termination=self.termination == "gradient",
+                                lipschitz=self.lipschitz)
         t_hit = np.full(k, np.inf)
         reason = np.full(k, REASON_CULLED, dtype=np.int64)
         steps = np.zeros(k, dtype=np.int64)
@@ -437,6 +444,7 @@ class HarnackTracer:
         spec = np.zeros(len(idx), dtype=bool)  # this iteration evaluates a speculative point
         has_skip = hasattr(fn, "skip_radius")
         lazy = hasattr(fn, "value_radius")
+        lip = self.lipschitz and self._is_fill()
         done_count = k - len(idx)
         it = 0
         while len(idx):
@@ -464,6 +472,8 @@ class HarnackTracer:
                     f, G[ev], R[ev] = self._evaluate(Xe)
                 r_ev, gap[ev] = _safe_radius(fn, f, R[ev], Xe, self.level, self.safety)
                 rho[ev] = np.maximum(r_ev, rho[ev])
+                if lip:  # the Biot–Savart radius, certified on its own: keep the larger
+                    rho[ev] = np.maximum(rho[ev], fn.lipschitz_radius(Xe)[0])
                 if lazy:
                     # |∇f| <= d·(f − c)/R for f − c > 0 harmonic on B(x, R): the gradient
                     # is needed only where that bound could meet the termination test
@@ -496,8 +506,10 @@ class HarnackTracer:
                 kind[j] = KIND_LEVEL
                 reason[j] = np.where(at_level[stop], REASON_LEVEL, REASON_BOUNDARY)
             alive = ~(stop | out)
-            rprev = np.where(go, rho, rprev)
             spec = go & self.overstep if self.overstep else np.zeros_like(go)
+            if lip:  # as in fill_kernel: speculate only while the steps shrink by less than 0.75
+                spec &= rho >= OVERSTEP * rprev
+            rprev = np.where(go, rho, rprev)
             # after a rejected speculation, evaluate at the committed point next
             spec = np.where(reject, False, spec)
             tc = np.where(go, tnext, tc)
@@ -510,7 +522,7 @@ class HarnackTracer:
 
 def harnack_trace(fn, origins, directions, *, level=None, tmax=np.inf, tmin=0.0,
                   epsilon=DEFAULT_EPSILON, max_steps=DEFAULT_MAX_STEPS, overstep=True,
-                  termination="gradient", safety=1.0, progress=None) -> Hits:
+                  termination="gradient", safety=1.0, lipschitz=True, progress=None) -> Hits:
     """Trace rays to a level set of a harmonic function, in one call.
 
     Builds a :class:`HarnackTracer` and calls :meth:`HarnackTracer.trace`;
@@ -530,5 +542,5 @@ def harnack_trace(fn, origins, directions, *, level=None, tmax=np.inf, tmin=0.0,
     True
     """
     tracer = HarnackTracer(fn, level=level, epsilon=epsilon, max_steps=max_steps,
-                           overstep=overstep, termination=termination, safety=safety)
+                           overstep=overstep, termination=termination, safety=safety, lipschitz=lipschitz)
     return tracer.trace(origins, directions, tmax=tmax, tmin=tmin, progress=progress)

@@ -22,7 +22,7 @@ import numpy as np
 
 from meshfix._validate import as_mesh
 from meshfix.errors import MeshError
-from meshfix.trace.embree import CONTINUE_EPSILON, FaceScene, weld_positions
+from meshfix.trace.embree import CONTINUE_EPSILON, FaceScene
 from meshfix.trace.functions import FillSolidAngle
 from meshfix.trace.harnack import (
     DEFAULT_MAX_STEPS,
@@ -51,6 +51,8 @@ MAX_ROUNDS = 512
 """Surfaces (faces, fills, boundary curves) one ray may pass before it is a miss."""
 ESCAPE_TRIES = 12
 """Doublings of the step used to leave a fill level that is passed through."""
+EXACT_BAND_POINTS = 2
+"""Up to this many distinct ray origins, their band comes from the exact winding number."""
 FOUR_PI = 4.0 * np.pi
 
 
@@ -68,29 +70,43 @@ class MeshTracer:
         Harnack iterations per ray and segment.
     safety : float
         Safety factor k of the fill function's lower bound c = −4πk.
+    lipschitz : bool
+        Also step by the certified Biot–Savart bound on |∇Ω| (much faster near
+        hole rims); False gives the Harnack-only march.
     """
 
-    def __init__(self, V, F, *, epsilon=MESH_EPSILON, max_steps=DEFAULT_MAX_STEPS, safety=1.0):
+    def __init__(self, V, F, *, epsilon=MESH_EPSILON, max_steps=DEFAULT_MAX_STEPS, safety=1.0, lipschitz=True):
         V, F = as_mesh(V, F)
         self.V, self.F = V, F
         self.scene = FaceScene(V, F)
-        Vw, Fw = weld_positions(V, F)
-        E, m = singular_edges(Fw)
-        self.boundary = boundary(Vw, E, m)
+        # the scene's welded vertices and merged faces (net multiplicity) have the same
+        # singular edges as the welded soup: merging only drops pairs that cancel
+        E, m = singular_edges(np.repeat(self.scene.F, self.scene.mult, axis=0))
+        self.boundary = boundary(self.scene.V, E, m)
         lo, hi = V.min(axis=0), V.max(axis=0)
         self.bounds = np.stack([lo, hi])
         self.scale = float(np.linalg.norm(hi - lo)) or 1.0
         self.fill = FillSolidAngle(self.boundary, bounds=self.bounds)
-        self.tracer = HarnackTracer(self.fill, epsilon=epsilon, max_steps=max_steps, safety=safety)
+        self.tracer = HarnackTracer(self.fill, epsilon=epsilon, max_steps=max_steps, safety=safety,
+                                    lipschitz=lipschitz)
         self.eps_abs = self.tracer.eps_abs
 
     def band(self, X, winding=None):
         """Band round(w) (k,) int64 at points X, exact given libigl's fast w to within ±½."""
         X = np.asarray(X, dtype=np.float64).reshape(-1, 3)
-        Xu, inv = np.unique(X, axis=0, return_inverse=True)
-        inv = inv.reshape(-1)
+        if len(X) and (X == X[0]).all():
+            # one eye point (a pinhole camera): sorting 10⁵ identical rows costs more than the query
+            Xu, inv = X[:1], np.zeros(len(X), dtype=np.int64)
+        else:
+            Xu, inv = np.unique(X, axis=0, return_inverse=True)
+            inv = inv.reshape(-1)
         if winding is None:
-            w = winding_number(self.V, self.F, Xu, method="fast")
+            # libigl's fast method rebuilds its tree on every call (0.1 s at 69k faces); a few
+            # points are cheaper summed exactly in numpy, O(faces) each
+            if len(Xu) <= EXACT_BAND_POINTS:
+                w = np.array([_winding_exact(self.V, self.F, x) for x in Xu])
+            else:
+                w = winding_number(self.V, self.F, Xu, method="fast")
         else:
             given = np.asarray(winding, dtype=np.float64).reshape(-1)
             if given.shape != (len(X),):
@@ -254,8 +270,18 @@ class MeshTracer:
         return tn, n, ev
 
 
+def _winding_exact(V, F, x):
+    """w(x) (float) of the soup (V, F) by the van Oosterom–Strackee formula (DESIGN.md §1)."""
+    a, b, c = (V[F[:, j]] - x for j in range(3))
+    la, lb, lc = (np.linalg.norm(u, axis=1) for u in (a, b, c))
+    det = np.einsum("ij,ij->i", a, np.cross(b, c))
+    den = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", b, c) * la
+           + np.einsum("ij,ij->i", c, a) * lb)
+    return float(2.0 * np.arctan2(det, den).sum() / FOUR_PI)
+
+
 def trace_mesh(V, F, origins, directions, *, tmax=np.inf, epsilon=MESH_EPSILON,
-               max_steps=DEFAULT_MAX_STEPS, safety=1.0, winding=None, progress=None) -> Hits:
+               max_steps=DEFAULT_MAX_STEPS, safety=1.0, lipschitz=True, winding=None, progress=None) -> Hits:
     """First point on the 1/2 level set of the real winding number of (V, F) along each ray.
 
     Hybrid tracing (DESIGN.md §3, after Gillespie et al. 2024): Embree finds
@@ -272,6 +298,8 @@ def trace_mesh(V, F, origins, directions, *, tmax=np.inf, epsilon=MESH_EPSILON,
     tmax : float or (k,) float64
     epsilon : float
         Tolerance relative to the bounding-box diagonal of V.
+    lipschitz : bool
+        Also step by the Biot–Savart bound on |∇Ω| (see :class:`MeshTracer`).
     winding : (k,) float64, optional
         w at the origins, if already known.
 
@@ -288,5 +316,5 @@ def trace_mesh(V, F, origins, directions, *, tmax=np.inf, epsilon=MESH_EPSILON,
     >>> hits.kind.tolist()                       # the hole's fill, then a face
     [1, 0]
     """
-    return MeshTracer(V, F, epsilon=epsilon, max_steps=max_steps, safety=safety).trace(
+    return MeshTracer(V, F, epsilon=epsilon, max_steps=max_steps, safety=safety, lipschitz=lipschitz).trace(
         origins, directions, tmax=tmax, winding=winding, progress=progress)

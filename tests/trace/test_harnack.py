@@ -129,15 +129,23 @@ def test_accepted_hits_lie_on_the_level_set(name):
 
 @pytest.mark.parametrize("safety", [1.0, 2.0, 4.0])
 def test_solid_angle_safety_factor_against_brute_force(safety):
-    """c = −4πk: k >= 1 agrees with brute force; larger k only costs steps."""
+    """c = −4πk: k >= 1 agrees with brute force, with and without the Lipschitz step.
+
+    Larger k only costs steps: strictly for the Harnack-only march, and never
+    fewer with the Lipschitz step (which does not depend on k) added.
+    """
     fn = FUNCTIONS["polygon"]()
     origins, directions = _rays(fn)
     ref = brute_force_trace(fn, origins, directions, samples=4000)
-    hits = harnack_trace(fn, origins, directions, safety=safety, max_steps=20000)
-    assert _agreement(fn, hits, ref) >= AGREE_FRACTION
-    if safety > 1:
-        base = harnack_trace(fn, origins, directions, safety=1.0, max_steps=20000)
-        assert hits.steps.sum() > base.steps.sum()
+    for lipschitz in (True, False):
+        hits = harnack_trace(fn, origins, directions, safety=safety, max_steps=20000, lipschitz=lipschitz)
+        assert _agreement(fn, hits, ref) >= AGREE_FRACTION
+        if safety > 1:
+            base = harnack_trace(fn, origins, directions, safety=1.0, max_steps=20000, lipschitz=lipschitz)
+            if lipschitz:
+                assert hits.steps.sum() >= base.steps.sum()
+            else:
+                assert hits.steps.sum() > base.steps.sum()
 
 
 def test_overstepping_keeps_hits_and_saves_steps():
