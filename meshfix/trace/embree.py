@@ -16,6 +16,7 @@ import numpy as np
 
 from meshfix._validate import as_mesh
 from meshfix.errors import MeshError
+from meshfix.io import weld_vertices
 
 CONTINUE_EPSILON = 2e-6
 """Multi-hit restarts this far (relative to the scene scale) past the last hit.
@@ -38,8 +39,8 @@ def _embree():
 
 def weld_positions(V, F):
     """Merge bit-identical vertex positions; returns (V', F') with F' indexing V'."""
-    Vu, inv = np.unique(V, axis=0, return_inverse=True)
-    return Vu, inv.reshape(-1)[F]
+    Vu, Fu, _ = weld_vertices(V, F)
+    return Vu, Fu
 
 
 def merge_coincident_faces(F):
@@ -66,7 +67,9 @@ def merge_coincident_faces(F):
     r = np.argmin(F, axis=1)
     rolled = np.stack([F[np.arange(len(F)), (r + i) % 3] for i in range(3)], axis=1)
     sign = np.where(rolled[:, 1] == S[:, 1], 1, -1)
-    keys, inv = np.unique(S, axis=0, return_inverse=True)
+    rows = np.ascontiguousarray(S).view(np.dtype((np.void, 3 * S.itemsize))).ravel()
+    _, first, inv = np.unique(rows, return_index=True, return_inverse=True)  # 1-D: far faster than axis=0
+    keys = S[first]
     net = np.bincount(inv.reshape(-1), weights=sign, minlength=len(keys)).astype(np.int64)
     nz = net != 0
     Fu = keys[nz]
