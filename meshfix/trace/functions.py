@@ -115,7 +115,7 @@ class FillSolidAngle:
         b = self.boundary
         if b.n_edges == 0:
             return np.zeros((len(X), 3))
-        return _biot_savart(X, b.A, b.B, b.m)
+        return b.gradient(X)
 
     def radius(self, X):
         return self.value_radius(X)[1]
@@ -526,30 +526,6 @@ def _dual(py):
     return run
 
 
-def _biot_savart_py(Q, A, B, m):  # pragma: no cover - compiled
-    """∇Ω = Σ m (v×w)(|v|+|w|) / (|v||w|(|v||w| + v·w)), v = a − x, w = b − x (DESIGN.md §1)."""
-    out = np.zeros((Q.shape[0], 3))
-    for i in numba.prange(Q.shape[0]):
-        x0, x1, x2 = Q[i, 0], Q[i, 1], Q[i, 2]
-        g0 = g1 = g2 = 0.0
-        for e in range(A.shape[0]):
-            v0, v1, v2 = A[e, 0] - x0, A[e, 1] - x1, A[e, 2] - x2
-            w0, w1, w2 = B[e, 0] - x0, B[e, 1] - x1, B[e, 2] - x2
-            lv = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-            lw = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-            den = lv * lw * (lv * lw + v0 * w0 + v1 * w1 + v2 * w2)
-            if den <= 0.0:
-                continue
-            k = m[e] * (lv + lw) / den
-            g0 += k * (v1 * w2 - v2 * w1)
-            g1 += k * (v2 * w0 - v0 * w2)
-            g2 += k * (v0 * w1 - v1 * w0)
-        out[i, 0] = g0
-        out[i, 1] = g1
-        out[i, 2] = g2
-    return out
-
-
 def _area_skip_py(Q, centers, radii, areas, target):  # pragma: no cover - compiled
     """Largest r (found by bisection) with Σ A_i / (|x − c_i| − r_i − r)² < target."""
     n = Q.shape[0]
@@ -633,7 +609,6 @@ def _dipole_bound_py(Q, R, P, A):  # pragma: no cover - compiled
     return out
 
 
-_biot_savart = _dual(_biot_savart_py)
 _area_skip = _dual(_area_skip_py)
 _dipole_kernel = _dual(_dipole_kernel_py)
 _dipole_bound = _dual(_dipole_bound_py)
