@@ -85,5 +85,5 @@ def inner_shell(subdivisions: int = 3):
 
 def duplicated_faces(V, F, fraction: float = 1.0):
     """Append a copy of the first ``fraction`` of the faces."""
-    k = int(round(fraction * len(F)))
+    k = round(fraction * len(F))
     return V, np.concatenate([F, F[:k]])

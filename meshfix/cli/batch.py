@@ -10,8 +10,14 @@ import threading
 from rich.table import Table
 
 from meshfix.batch import DEFAULT_MAX_MEMORY, DEFAULT_TIMEOUT, REPORT_NAME, run_batch
-from meshfix.cli._common import add_quiet, progress_bar, stdout
-from meshfix.io import DEFAULT_MAX_FACES, WRITE_FORMATS
+from meshfix.cli._common import (
+    add_quiet,
+    add_read_options,
+    add_repair_options,
+    progress_bar,
+    stdout,
+)
+from meshfix.io import WRITE_FORMATS
 
 EXIT_FAILED = 1
 EXIT_INTERRUPTED = 130
@@ -49,13 +55,8 @@ def add_parser(subparsers) -> None:
                    help="submit to a running dask.distributed scheduler, e.g. tcp://127.0.0.1:8786 "
                         "(inputs and OUTDIR must be on a file system the workers share)")
     g = p.add_argument_group("repair options")
-    g.add_argument("--resolution", type=int, default=256, metavar="N", help="grid cells along the longest side (default: 256)")
-    g.add_argument("--method", choices=("harnack", "mc"), default="harnack",
-                   help="harnack: sparse certified extraction; mc: dense marching cubes (default: harnack)")
-    g.add_argument("--target-faces", type=int, metavar="N", help="decimate each result to about N faces")
-    g.add_argument("--max-faces", type=int, default=DEFAULT_MAX_FACES, metavar="N",
-                   help=f"refuse inputs with more triangles (default: {DEFAULT_MAX_FACES})")
-    g.add_argument("--no-weld", action="store_true", help="do not weld bit-identical vertices on reading")
+    add_repair_options(g)
+    add_read_options(g)
     add_quiet(p)
     p.set_defaults(run=run)
 

@@ -8,10 +8,16 @@ from pathlib import Path
 
 from rich.table import Table
 
-from meshfix.cli._common import add_quiet, progress_bar, stdout
+from meshfix.cli._common import (
+    add_quiet,
+    add_read_options,
+    progress_bar,
+    read_input,
+    stdout,
+)
 from meshfix.errors import MeshError
 from meshfix.extract.metrics import surface_distance
-from meshfix.io import DEFAULT_MAX_FACES, atomic_write_bytes, read_mesh
+from meshfix.io import atomic_write_bytes
 from meshfix.repair import METHODS, repair
 
 DEFAULT_RESOLUTIONS = "64,128,256"
@@ -38,8 +44,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("-o", "--output", metavar="DIR", help="output folder (default ./compare-<IN stem>)")
     p.add_argument("--samples", type=int, default=100_000, metavar="K",
                    help="points sampled per surface for the distances (default 100000)")
-    p.add_argument("--max-faces", type=int, default=DEFAULT_MAX_FACES, metavar="N",
-                   help=f"refuse inputs with more than N triangles (default {DEFAULT_MAX_FACES})")
+    add_read_options(p, weld=False)
     add_quiet(p)
     p.set_defaults(run=run)
 
@@ -61,8 +66,8 @@ def run(args) -> int:
         raise MeshError(f"--methods must be a comma-separated subset of {','.join(METHODS)}, got {args.methods!r}")
     if args.samples < 100:
         raise MeshError(f"--samples must be >= 100, got {args.samples}")
-    mesh = read_mesh(args.input, max_faces=args.max_faces)
-    ref = read_mesh(args.reference, max_faces=args.max_faces) if args.reference else mesh
+    mesh = read_input(args.input, args)
+    ref = read_input(args.reference, args) if args.reference else mesh
     out = Path(args.output) if args.output else Path(f"compare-{Path(args.input).stem}")
     if out.exists() and not out.is_dir():
         raise MeshError(f"{out}: exists and is not a folder")

@@ -7,9 +7,8 @@ from pathlib import Path
 
 from rich.table import Table
 
-from meshfix.cli._common import stderr, stdout
+from meshfix.cli._common import add_read_options, read_input, stderr, stdout
 from meshfix.diagnostics import SELF_INTERSECTION_BACKEND, diagnose
-from meshfix.io import DEFAULT_MAX_FACES, read_mesh
 
 # (key, label, is a defect when nonzero / false)
 ROWS = (
@@ -42,21 +41,12 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("mesh", metavar="MESH", help="OBJ, OFF, PLY, STL, GLB/glTF or 3MF file")
     p.add_argument("--json", action="store_true", help="print the counts as JSON")
-    p.add_argument(
-        "--no-weld", action="store_true", help="keep vertices with identical coordinates apart"
-    )
-    p.add_argument(
-        "--max-faces",
-        type=int,
-        default=DEFAULT_MAX_FACES,
-        metavar="N",
-        help=f"refuse meshes with more than N triangles (default {DEFAULT_MAX_FACES})",
-    )
+    add_read_options(p)
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
-    mesh = read_mesh(args.mesh, weld=not args.no_weld, max_faces=args.max_faces)
+    mesh = read_input(args.mesh, args)
     d = diagnose(mesh).to_dict()
     note = f"{mesh.polygons_triangulated} polygons were fan-triangulated"
     if args.json:

@@ -8,9 +8,16 @@ from pathlib import Path
 
 import numpy as np
 
-from meshfix.cli._common import add_quiet, progress_bar, stderr, stdout
+from meshfix.cli._common import (
+    add_quiet,
+    add_read_options,
+    progress_bar,
+    read_input,
+    stderr,
+    stdout,
+)
 from meshfix.errors import MeshError
-from meshfix.io import DEFAULT_MAX_FACES, atomic_write_bytes, read_mesh
+from meshfix.io import atomic_write_bytes
 from meshfix.points import read_oriented_points
 from meshfix.trace import (
     DipoleSum,
@@ -68,8 +75,7 @@ def add_parser(subparsers) -> None:
                         f"the library default is {DEFAULT_MAX_STEPS})")
     p.add_argument("--no-orient", action="store_true",
                    help="skip the orientation pre-pass (render the raw winding number)")
-    p.add_argument("--max-faces", type=int, default=DEFAULT_MAX_FACES, metavar="N",
-                   help=f"refuse meshes with more than N triangles (default {DEFAULT_MAX_FACES})")
+    add_read_options(p, weld=False)
     add_quiet(p)
     p.set_defaults(run=run)
 
@@ -146,7 +152,7 @@ def run(args) -> int:
             r = render_function(fn, camera, level=args.level, epsilon=args.epsilon,
                                 max_steps=args.max_steps, progress=progress)
     else:
-        mesh = read_mesh(args.mesh, max_faces=args.max_faces)
+        mesh = read_input(args.mesh, args)
         name = Path(args.mesh).name
         F = mesh.F
         if not args.no_orient:

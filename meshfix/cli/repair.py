@@ -5,11 +5,19 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from meshfix.cli._common import add_quiet, progress_bar, stderr, stdout
+from meshfix.cli._common import (
+    add_quiet,
+    add_read_options,
+    add_repair_options,
+    progress_bar,
+    read_input,
+    stderr,
+    stdout,
+)
 from meshfix.errors import MeshError
-from meshfix.io import DEFAULT_MAX_FACES, WRITE_FORMATS, atomic_write_bytes, read_mesh, write_mesh
+from meshfix.io import WRITE_FORMATS, atomic_write_bytes, write_mesh
 from meshfix.mesh import Mesh
-from meshfix.repair import DEFAULT_RESOLUTION, METHODS, repair
+from meshfix.repair import repair
 
 EXIT_UNCERTIFIED = 3
 """Exit code when the result fails its certificate (no mesh is written)."""
@@ -30,17 +38,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("input", metavar="IN", help="OBJ, OFF, PLY, STL, GLB/glTF or 3MF file")
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help=f"repaired mesh ({', '.join('.' + f for f in WRITE_FORMATS)})")
-    p.add_argument("--resolution", type=int, default=DEFAULT_RESOLUTION, metavar="N",
-                   help=f"grid cells along the longest side (default {DEFAULT_RESOLUTION})")
-    p.add_argument("--method", choices=METHODS, default="harnack",
-                   help="harnack: sparse certified extraction (default); mc: dense marching cubes")
+    add_repair_options(p)
     p.add_argument("--report", metavar="JSON", help="write the full report (certificate, timings, ...) here")
-    p.add_argument("--target-faces", type=int, metavar="K",
-                   help="decimate to about K faces (topology kept) and certify again")
-    p.add_argument("--no-weld", action="store_true",
-                   help="keep vertices with identical coordinates apart when reading")
-    p.add_argument("--max-faces", type=int, default=DEFAULT_MAX_FACES, metavar="N",
-                   help=f"refuse inputs with more than N triangles (default {DEFAULT_MAX_FACES})")
+    add_read_options(p)
     add_quiet(p)
     p.set_defaults(run=run)
 
@@ -61,7 +61,7 @@ def run(args) -> int:
     check_output_path(out, src)
     if args.report and Path(args.report).resolve() in (src.resolve(), out.resolve()):
         raise MeshError(f"{args.report}: the report must not overwrite the input or the output")
-    mesh = read_mesh(src, weld=not args.no_weld, max_faces=args.max_faces)
+    mesh = read_input(src, args)
     with progress_bar(args.quiet) as progress:
         r = repair(mesh.V, mesh.F, resolution=args.resolution, method=args.method,
                    target_faces=args.target_faces, progress=progress)

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from meshfix.cli._common import stdout
+from meshfix.cli._common import add_read_options, read_input, stdout
 from meshfix.errors import MeshError
-from meshfix.io import DEFAULT_MAX_FACES, atomic_write_bytes, read_mesh
+from meshfix.io import atomic_write_bytes
 from meshfix.points import read_points
 from meshfix.winding import winding_number
 from meshfix.winding.gwn import METHODS
@@ -37,16 +37,7 @@ def add_parser(subparsers) -> None:
         default="fast",
         help="fast: libigl fast winding number (Barill et al. 2018); exact: direct sum",
     )
-    p.add_argument(
-        "--no-weld", action="store_true", help="keep vertices with identical coordinates apart"
-    )
-    p.add_argument(
-        "--max-faces",
-        type=int,
-        default=DEFAULT_MAX_FACES,
-        metavar="N",
-        help=f"refuse meshes with more than N triangles (default {DEFAULT_MAX_FACES})",
-    )
+    add_read_options(p)
     p.set_defaults(run=run)
 
 
@@ -59,7 +50,7 @@ def run(args) -> int:
     for given in (args.mesh, args.points):
         if out.exists() and Path(given).exists() and out.resolve() == Path(given).resolve():
             raise MeshError(f"{out}: refusing to overwrite an input file")
-    mesh = read_mesh(args.mesh, weld=not args.no_weld, max_faces=args.max_faces)
+    mesh = read_input(args.mesh, args)
     Q = read_points(args.points)
     W = winding_number(mesh.V, mesh.F, Q, method=args.method)
     buf = io.BytesIO()
