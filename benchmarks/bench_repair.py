@@ -8,7 +8,9 @@ Hausdorff as fractions of the reference's bbox diagonal, to the clean mesh where
 one exists, otherwise to the input surface ("vs input").
 
 Run: ``python benchmarks/bench_repair.py [--resolution 128] [--hi 256]``.
-Writes benchmarks/results/bench_repair.json and .md. The machine is shared with
+Writes benchmarks/results/bench_repair.json and .md. With ``--speed`` it only times
+meshfix against marching cubes at ``--hi`` on spot with 4 holes, the holey bunny and
+Thingi10K 52863 (end to end, both certified), into bench_repair_speed.json / .md. The machine is shared with
 other jobs, so absolute times are noisy; ratios come from the same run.
 """
 
@@ -87,14 +89,77 @@ def measure(tool, V, F, ref, n):
     return row
 
 
+SPEED_CASES = ("gen/spot_4_holes", "broken/stanford_bunny_res1_holes.obj", "broken/thingi10k_52863_holes.stl")
+
+
+def speed(cases, n, repeat):
+    """End-to-end repair time of meshfix against dense marching cubes at one N, same run.
+
+    Each case: meshfix ``repeat`` times (the median is the figure;
+    every time is kept), then marching cubes once, both certified; the 1-minute load
+    average is recorded around each run.
+    """
+    rows = []
+    for name, V, F, _ in cases:
+        row = {"case": name, "resolution": n, "faces_in": len(F)}
+        # meshfix first: the load average then shows other jobs, not this run's own dense pass
+        for method, times in (("harnack", repeat), ("mc", 1)):
+            runs = []
+            for _ in range(times):
+                load = os.getloadavg()[0]
+                t = time.perf_counter()
+                r = repair(V, F, resolution=n, method=method)
+                runs.append({"seconds": time.perf_counter() - t, "load_before": load,
+                             "load_after": os.getloadavg()[0], "certified": r.certified,
+                             "timings": r.report["timings"], "faces": len(r.F)})
+            mid = sorted(runs, key=lambda x: x["seconds"])[len(runs) // 2]
+            row[method] = {"seconds": mid["seconds"], "extract_seconds": mid["timings"]["extract"],
+                           "certify_seconds": mid["timings"]["certify"], "certified": all(x["certified"] for x in runs),
+                           "faces": mid["faces"], "all_seconds": [x["seconds"] for x in runs],
+                           "load": [[x["load_before"], x["load_after"]] for x in runs], "timings": mid["timings"]}
+        row["time_ratio"] = row["harnack"]["seconds"] / row["mc"]["seconds"]
+        row["extract_time_ratio"] = row["harnack"]["extract_seconds"] / row["mc"]["extract_seconds"]
+        rows.append(row)
+        print(json.dumps({k: v for k, v in row.items() if k not in ("mc", "harnack")} | {
+            "harnack_s": row["harnack"]["all_seconds"], "mc_s": row["mc"]["seconds"]}), flush=True)
+    result = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                          "note": "2 shared cores; load averages recorded per run; ratios from this run"},
+              "resolution": n, "repeat": repeat, "rows": rows}
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "bench_repair_speed.json").write_text(json.dumps(result, indent=2) + "\n")
+    lines = ["# bench_repair --speed", "", f"End-to-end `meshfix.repair` at N={n}: sparse certified extraction "
+             f"(`harnack`, median of {repeat}) against dense libigl marching cubes (`mc`, once), both certified, "
+             "same run, shared 2-core machine.", "",
+             "| case | mc s | harnack s (all runs) | ratio | extract ratio | certified | load (1 min) |",
+             "|---|---:|---:|---:|---:|---|---|"]
+    for r in rows:
+        h, m = r["harnack"], r["mc"]
+        runs = ", ".join(f"{x:.2f}" for x in h["all_seconds"])
+        load = max(max(p) for p in h["load"] + m["load"])
+        lines.append(f"| {r['case']} | {m['seconds']:.2f} | {h['seconds']:.2f} ({runs}) | {r['time_ratio']:.3f} | "
+                     f"{r['extract_time_ratio']:.3f} | {'yes' if h['certified'] and m['certified'] else 'no'} | "
+                     f"max {load:.2f} |")
+    (RESULTS / "bench_repair_speed.md").write_text("\n".join(lines) + "\n")
+    return result
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--resolution", type=int, default=128)
     ap.add_argument("--hi", type=int, default=256, help="resolution of the few high-resolution points")
     ap.add_argument("--only", help="substring filter on case names")
+    ap.add_argument("--speed", action="store_true",
+                    help="only time meshfix against marching cubes at --hi on the speed cases "
+                         "(writes bench_repair_speed.json/.md, leaves bench_repair.json alone)")
+    ap.add_argument("--repeat", type=int, default=3, help="meshfix runs per case with --speed")
     args = ap.parse_args(argv)
     # warm the numba caches so the first case does not pay for loading them
     repair(*synthetic.with_holes(*synthetic.icosphere(2)), resolution=16)
+    if args.speed:
+        names = [c for c in SPEED_CASES if not args.only or args.only in c]
+        pool = [c for c in generated() if c[0] in names] + [c for c in shared() if c[0] in names]
+        speed(sorted(pool, key=lambda c: names.index(c[0])), args.hi, args.repeat)
+        return
     cases = generated() + shared()
     if args.only:
         cases = [c for c in cases if args.only in c[0]]

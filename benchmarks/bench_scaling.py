@@ -7,7 +7,9 @@ separate run); libigl dense marching cubes at N = 64, 128, 256 in the same run
 as the baseline (N = 512 dense would need about 5.5 GiB, over this machine's
 per-job budget). The log-log slope is a least-squares fit of log(time) on log(N).
 
-Run: ``python benchmarks/bench_scaling.py``; writes benchmarks/results/bench_scaling.json / .md.
+Run: ``python benchmarks/bench_scaling.py [--spot-only]`` (``--spot-only`` skips the bunny);
+writes benchmarks/results/bench_scaling.json / .md. For the end-to-end N = 256 comparison
+alone, ``python benchmarks/bench_repair.py --speed``.
 """
 
 from __future__ import annotations

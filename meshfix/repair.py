@@ -191,12 +191,17 @@ def decimate(V, F, target_faces: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _compact(V, F):
-    """Drop unreferenced vertices."""
+    """Drop unreferenced vertices, keeping the order of the rest."""
     F = np.asarray(F, np.int64).reshape(-1, 3)
     if len(F) == 0:
         return np.zeros((0, 3)), F
-    used, inv = np.unique(F, return_inverse=True)
-    return np.ascontiguousarray(V[used], np.float64), inv.reshape(-1, 3).astype(np.int64)
+    V = np.ascontiguousarray(V, np.float64)
+    # a count and a prefix sum, not a sort: the new index of a used vertex is its rank among them
+    used = np.bincount(F.ravel(), minlength=len(V)) > 0  # (n,) bool
+    if used.all():
+        return V, np.ascontiguousarray(F)
+    new = np.cumsum(used) - 1
+    return V[used], new[F]
 
 
 def _component_fates(V, Fo, VO, FO, h: float) -> list[dict]:
@@ -220,7 +225,8 @@ def _component_fates(V, Fo, VO, FO, h: float) -> list[dict]:
         from scipy.spatial import cKDTree
 
         # output vertices are at most a cell apart, so the nearest one stands for the surface
-        d, _ = cKDTree(VO).query(X)
+        # a sliding-midpoint tree builds twice as fast as the median one, same exact distances
+        d, _ = cKDTree(VO, leafsize=64, balanced_tree=False, compact_nodes=False).query(X)
         on = d <= ON_SURFACE_CELLS * h
         off = np.flatnonzero(~on)
         if len(off):

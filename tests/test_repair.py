@@ -194,3 +194,18 @@ def test_shared_pairs_third_of_mc_chamfer(broken, clean):
     d = {m: surface_distance(*(lambda r: (r.V, r.F))(repair(b.V, b.F, resolution=64, method=m)),
                              c.V, c.F, samples=20000).chamfer for m in ("harnack", "mc")}
     assert d["harnack"] * 3 <= d["mc"]
+
+
+def test_compact_drops_unused_vertices_in_order(rng):
+    """_compact keeps the used vertices in their order and renumbers faces to match, as
+    np.unique with return_inverse would; a mesh with every vertex used is returned as is."""
+    from meshfix.repair import _compact
+
+    V = rng.normal(size=(50, 3))
+    F = rng.choice(np.arange(0, 50, 3), size=(20, 3))  # every third vertex at most
+    VC, FC = _compact(V, F)
+    used, inv = np.unique(F, return_inverse=True)
+    assert np.array_equal(VC, V[used]) and np.array_equal(FC, inv.reshape(-1, 3))
+    assert np.array_equal(VC[FC], V[F])
+    V2, F2 = _compact(VC, FC)
+    assert np.array_equal(V2, VC) and np.array_equal(F2, FC)

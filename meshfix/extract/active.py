@@ -26,6 +26,7 @@ import numba
 import numpy as np
 
 from meshfix.extract.grid import Grid
+from meshfix.extract.threads import solid_angle, threads_for
 
 TWO_PI = 2.0 * np.pi
 FOUR_PI = 4.0 * np.pi
@@ -282,16 +283,18 @@ def fill_cells(boundary, grid: Grid, *, safety: float = HARNACK_SAFETY, progress
         centre = grid.origin + grid.h * 0.5 * (lo + hi)
         radius = 0.5 * grid.h * np.linalg.norm(hi - lo, axis=1)
         stats["blocks_tested"] += len(blocks)
-        cleared = boundary.area_bound(centre, radius) < TWO_PI * (1.0 - AREA_MARGIN)
+        with threads_for(len(blocks) * max(boundary.n_loops, boundary.n_edges)):
+            cleared = boundary.area_bound(centre, radius) < TWO_PI * (1.0 - AREA_MARGIN)
         stats["cleared_area_bound"] += int(cleared.sum())
         rest = np.flatnonzero(~cleared)
         if len(rest):
-            R, G = segment_distance_and_slope(centre[rest], radius[rest], boundary.A, boundary.B,
-                                              boundary.m)
+            with threads_for(len(rest) * boundary.n_edges):
+                R, G = segment_distance_and_slope(centre[rest], radius[rest], boundary.A, boundary.B,
+                                                  boundary.m)
             near = R > radius[rest]
             idx = rest[near]
             if len(idx):
-                om = boundary.solid_angle(centre[idx])
+                om = solid_angle(boundary, centre[idx])
                 rho = harnack_radius(om, R[near], safety=safety)
                 val = np.mod(om - TWO_PI, FOUR_PI)
                 gap = np.minimum(val, FOUR_PI - val)  # how far Ω is from 2π (mod 4π)

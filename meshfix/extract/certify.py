@@ -4,42 +4,122 @@ Each check is recorded with its details, so a failure names what failed. The
 checks follow issue 4 §4: closed 2-manifold edges with opposite orientation,
 no degenerate face, manifold3d's own validation, outward orientation with
 positive volume, and the count of shells.
+
+The mesh-sized passes (half-edge pairing, shells, areas and volumes) are
+compiled loops over the faces, linear in their number; only a failed edge check
+pays for the detailed counts.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
-import scipy.sparse
-import scipy.sparse.csgraph
+
+from meshfix.errors import MeshError
 
 DEGENERATE_AREA = 1e-14
 """A face is degenerate when its area is below this fraction of the squared bbox diagonal
 (or when two of its corners are the same vertex)."""
+
+SMALL_BUCKET = 32
+"""Half-edge buckets up to this size are insertion-sorted in place (an implementation detail)."""
 
 CHECKS = ("nonempty", "edges_two_faces_opposite", "no_degenerate_faces", "manifold3d",
           "outward_positive_volume", "components")
 
 
 def face_components(F, n_vertices: int) -> tuple[int, np.ndarray]:
-    """Connected components of faces that share a vertex: (count, (m,) int64 label)."""
-    m = len(F)
-    if m == 0:
+    """Connected components of faces that share a vertex.
+
+    Parameters
+    ----------
+    F : (m, 3) int
+    n_vertices : int
+        Every index of F is below it.
+
+    Returns
+    -------
+    count : int
+    label : (m,) int64
+        Components numbered in the order of their first face.
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> V, F = synthetic.concatenate(synthetic.icosphere(1), synthetic.icosphere(1, center=(3, 0, 0)))
+    >>> face_components(F, len(V))[0]
+    2
+    """
+    F = np.ascontiguousarray(F, dtype=np.int64).reshape(-1, 3)
+    if len(F) == 0:
         return 0, np.zeros(0, np.int64)
-    rows = np.repeat(np.arange(m), 3)
-    A = scipy.sparse.coo_matrix((np.ones(3 * m), (rows, F.ravel())), shape=(m, n_vertices)).tocsr()
-    _, vlabel = scipy.sparse.csgraph.connected_components(
-        scipy.sparse.bmat([[None, A], [A.T, None]]), directed=False
-    )
-    _, face_label = np.unique(vlabel[:m], return_inverse=True)
-    return int(face_label.max()) + 1, face_label.ravel().astype(np.int64)
+    count, label = _face_components(F, int(n_vertices))
+    return int(count), label
+
+
+@numba.njit(cache=True)
+def _find(parent, x):  # pragma: no cover - compiled
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]  # path halving keeps the trees shallow
+        x = parent[x]
+    return x
+
+
+@numba.njit(cache=True)
+def _face_components(F, n):  # pragma: no cover - compiled
+    # union-find on the n vertices (faces join their three corners), not on the
+    # (m + n)-node face-vertex graph
+    parent = np.arange(n)
+    for f in range(F.shape[0]):
+        r0 = _find(parent, F[f, 0])
+        for j in (1, 2):
+            r = _find(parent, F[f, j])
+            if r != r0:
+                lo, hi = min(r, r0), max(r, r0)
+                parent[hi] = lo
+                r0 = lo
+    root_label = -np.ones(n, np.int64)
+    label = np.empty(F.shape[0], np.int64)
+    count = 0
+    for f in range(F.shape[0]):
+        r = _find(parent, F[f, 0])
+        if root_label[r] < 0:
+            root_label[r] = count
+            count += 1
+        label[f] = root_label[r]
+    return count, label
 
 
 def signed_volumes(V, F, labels, count) -> np.ndarray:
     """(count,) float64 signed volume enclosed by each labelled group of faces."""
-    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    o = V.mean(axis=0)  # origin near the mesh keeps the sum well conditioned
-    det = np.einsum("ij,ij->i", a - o, np.cross(b - o, c - o)) / 6.0  # (m,)
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    F = np.ascontiguousarray(F, dtype=np.int64).reshape(-1, 3)
+    _, det = _face_measures(V, F, V.mean(axis=0))
     return np.bincount(labels, weights=det, minlength=count)
+
+
+@numba.njit(cache=True)
+def _face_measures(V, F, o):  # pragma: no cover - compiled
+    """Area and signed tetrahedron volume (against origin o) of each face.
+
+    With N = (b − a) × (c − a), the area is |N|/2 and the volume is (a − o)·N / 6,
+    which equals (a − o)·((b − o) × (c − o)) / 6 since (a − o) is orthogonal to
+    (a − o) × anything; so one cross product serves both. An origin near the mesh
+    keeps the sum well conditioned.
+    """
+    m = F.shape[0]
+    area = np.empty(m)
+    det = np.empty(m)
+    for f in range(m):
+        a, b, c = F[f, 0], F[f, 1], F[f, 2]
+        u0, u1, u2 = V[b, 0] - V[a, 0], V[b, 1] - V[a, 1], V[b, 2] - V[a, 2]
+        v0, v1, v2 = V[c, 0] - V[a, 0], V[c, 1] - V[a, 1], V[c, 2] - V[a, 2]
+        n0 = u1 * v2 - u2 * v1
+        n1 = u2 * v0 - u0 * v2
+        n2 = u0 * v1 - u1 * v0
+        area[f] = 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        det[f] = ((V[a, 0] - o[0]) * n0 + (V[a, 1] - o[1]) * n1 + (V[a, 2] - o[2]) * n2) / 6.0
+    return area, det
 
 
 def certify(V, F) -> dict:
@@ -64,8 +144,8 @@ def certify(V, F) -> dict:
     >>> certify(*synthetic.cube())["checks"]["components"]["shells"]
     1
     """
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
+    V = np.ascontiguousarray(V, dtype=np.float64).reshape(-1, 3)
+    F = np.ascontiguousarray(F, dtype=np.int64).reshape(-1, 3)
     checks: dict[str, dict] = {}
     checks["nonempty"] = {"ok": bool(len(F) > 0 and len(V) > 0), "faces": len(F),
                           "vertices": len(V)}
@@ -73,11 +153,14 @@ def certify(V, F) -> dict:
         for name in CHECKS[1:]:
             checks[name] = {"ok": False, "reason": "empty mesh"}
         return _finish(checks)
+    lo, hi = int(F.min()), int(F.max())
+    if lo < 0 or hi >= len(V):
+        raise MeshError(f"F indexes vertices {lo}..{hi}, but V has {len(V)} rows")
 
     checks["edges_two_faces_opposite"] = _edge_check(F, len(V))
 
     diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
-    area = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+    area, det = _face_measures(V, F, V.mean(axis=0))
     repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
     tiny = area <= DEGENERATE_AREA * diag * diag
     bad = repeated | tiny
@@ -87,7 +170,7 @@ def certify(V, F) -> dict:
     checks["manifold3d"] = _manifold3d_check(V, F)
 
     count, labels = face_components(F, len(V))
-    vols = signed_volumes(V, F, labels, count)
+    vols = np.bincount(labels, weights=det, minlength=count)
     total = float(vols.sum())
     outer = int(np.argmax(np.abs(vols)))
     checks["outward_positive_volume"] = {
@@ -106,6 +189,91 @@ def _finish(checks: dict) -> dict:
 
 
 def _edge_check(F, n: int) -> dict:
+    """Every edge is used by exactly two faces, in opposite directions.
+
+    The fast test (:func:`_half_edges_paired`) decides; the per-edge counts of
+    :func:`_edge_counts` are computed only to explain a failure.
+    """
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    if _half_edges_paired(F, n):
+        return {"ok": True, "edges": 3 * len(F) // 2, "edges_not_two_faces": 0,
+                "edges_same_direction": 0, "boundary_edges": 0}
+    out = _edge_counts(F, n)
+    # the two tests are equivalent (see _half_edges_paired); a failure must show in the counts
+    out["ok"] = False
+    return out
+
+
+@numba.njit(cache=True)
+def _half_edges_paired(F, n):  # pragma: no cover - compiled
+    """True iff every undirected edge carries exactly one half-edge a→b and one b→a.
+
+    Let H be the multiset of directed half-edges (a, b) of the faces. Claim:
+    (i) no half-edge has a = b, (ii) no half-edge occurs twice in H, and
+    (iii) the reverse (b, a) of every half-edge is in H, hold together exactly
+    when every edge {a, b} is used by exactly two faces in opposite directions.
+    Proof. Fix an edge {a, b}, a ≠ b, with p copies of (a, b) and q of (b, a)
+    in H, p + q ≥ 1. By (ii) p, q ≤ 1; by (iii) p ≥ 1 ⇒ q ≥ 1 and q ≥ 1 ⇒ p ≥ 1,
+    so p = q = 1: two half-edges in opposite directions, from two different faces
+    because a face with three distinct corners has three distinct edges. A
+    half-edge (a, a) is not on any such edge, so (i) is needed too. Conversely, if
+    every edge has exactly one half-edge each way, (i)–(iii) hold. ∎
+    The counting method of :func:`_edge_counts` (the reference) fails a half-edge
+    (a, a) as well: its edge is used once, or twice but never "once forward".
+
+    The half-edges are bucketed by their start vertex (a counting sort, O(m)),
+    each bucket sorted (O(d log d) for a vertex of degree d), then (ii) is a scan
+    for equal neighbours and (iii) a binary search in the bucket of b.
+    """
+    m = F.shape[0]
+    ptr = np.zeros(n + 1, np.int64)
+    for f in range(m):
+        for j in range(3):
+            ptr[F[f, j] + 1] += 1
+    for v in range(n):
+        ptr[v + 1] += ptr[v]
+    fill = ptr[:-1].copy()
+    dst = np.empty(3 * m, np.int64)
+    for f in range(m):
+        for j in range(3):
+            a = F[f, j]
+            b = F[f, (j + 1) % 3]
+            if a == b:
+                return False  # (i)
+            dst[fill[a]] = b
+            fill[a] += 1
+    for v in range(n):
+        s, e = ptr[v], ptr[v + 1]
+        if e - s > SMALL_BUCKET:
+            dst[s:e] = np.sort(dst[s:e])
+        else:  # typical degrees are ~6: insertion sort in place, no allocation
+            for i in range(s + 1, e):
+                x = dst[i]
+                k = i - 1
+                while k >= s and dst[k] > x:
+                    dst[k + 1] = dst[k]
+                    k -= 1
+                dst[k + 1] = x
+        for i in range(s + 1, e):
+            if dst[i] == dst[i - 1]:
+                return False  # (ii)
+    for a in range(n):
+        for i in range(ptr[a], ptr[a + 1]):
+            b = dst[i]
+            lo, hi = ptr[b], ptr[b + 1]
+            while lo < hi:  # first entry >= a in b's sorted bucket
+                mid = (lo + hi) // 2
+                if dst[mid] < a:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            if lo == ptr[b + 1] or dst[lo] != a:
+                return False  # (iii)
+    return True
+
+
+def _edge_counts(F, n: int) -> dict:
+    """Per-edge face counts and directions: the reference method, and the details of a failure."""
     D = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2) directed half-edges
     lo, hi = D.min(axis=1), D.max(axis=1)
     key = lo * n + hi

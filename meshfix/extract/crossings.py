@@ -23,6 +23,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from meshfix.extract.threads import solid_angle
+
 FOUR_PI = 4.0 * np.pi
 TWO_PI = 2.0 * np.pi
 
@@ -267,7 +269,7 @@ def bisect_fill(boundary, P0, axis, h, t_lo, t_hi, om_lo, lift_lo, base, *, iter
     def g(t, idx):
         X = P0[idx].copy()
         X[np.arange(len(idx)), axis[idx]] += h * t
-        d = boundary.solid_angle(X) - om_ref[idx]
+        d = solid_angle(boundary, X) - om_ref[idx]
         d -= FOUR_PI * np.floor((d + TWO_PI) / FOUR_PI)
         return base[idx] + (lift_ref[idx] + d) / FOUR_PI - 0.5
 

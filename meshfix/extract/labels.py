@@ -26,13 +26,14 @@ import numpy as np
 
 from meshfix.extract import crossings as xing
 from meshfix.extract.grid import Grid
+from meshfix.extract.threads import solid_angle
 from meshfix.winding import winding_number
 
 FOUR_PI = 4.0 * np.pi
 TWO_PI = 2.0 * np.pi
 
 
-def scanline_labels(V, F, grid: Grid, corners, active, is_fill, cell_ptr, cell_faces, T, bnd,
+def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, cell_ptr, cell_faces, T, bnd,
                     edge_cells) -> tuple[np.ndarray, dict]:
     """Winding-number labels at the sorted active corners.
 
@@ -43,14 +44,16 @@ def scanline_labels(V, F, grid: Grid, corners, active, is_fill, cell_ptr, cell_f
     grid : Grid
     corners : (c,) int64
         Sorted linear corner indices of the active cells.
-    active : (a,) int64
-        Sorted active cells; ``is_fill`` (a,) bool marks those not cleared of fills.
+    GI : (a, 8) int64
+        Rows in ``corners`` of each active cell's corners; ``is_fill`` (a,) bool marks the
+        cells not cleared of fills.
     cell_ptr, cell_faces : int64
         Faces overlapping each active cell (CSR).
     T : (m, 3, 3) float64
     bnd : Boundary or None
     edge_cells : callable
-        ``edge_cells(corner, axis) -> (rank, all_fill)`` for edges given by their lower corner.
+        ``edge_cells(start, axis) -> (rank, all_fill)`` for edges given by the row in
+        ``corners`` of their lower end (:func:`meshfix.extract.cells.edge_cells`).
 
     Returns
     -------
@@ -65,7 +68,7 @@ def scanline_labels(V, F, grid: Grid, corners, active, is_fill, cell_ptr, cell_f
     nxt = np.flatnonzero((corners[1:] == corners[:-1] + 1) & (i_coord[:-1] < cx - 1))  # edge p -> p+1
     dK = np.zeros(c, np.int64)  # dK[p + 1]: change from corner p to p + 1
     bad = np.zeros(c, bool)
-    rank, fill_edge = edge_cells(corners[nxt], np.zeros(len(nxt), np.int64))
+    rank, fill_edge = edge_cells(nxt, np.zeros(len(nxt), np.int64))
     P0 = grid.corner_position(grid.corner_ijk(corners[nxt]))
     axis = np.zeros(len(nxt), np.int64)
     has = rank >= 0
@@ -81,11 +84,10 @@ def scanline_labels(V, F, grid: Grid, corners, active, is_fill, cell_ptr, cell_f
     fill_corner = np.zeros(c, bool)
     n_fill_edges = 0
     if bnd is not None and is_fill.any():
-        fc = np.unique(grid.cell_corners(active[is_fill]))
-        fill_corner[np.searchsorted(corners, fc)] = True
+        fill_corner[GI[is_fill].ravel()] = True
         Qc = grid.corner_position(grid.corner_ijk(corners[fill_corner]))
         om_c = np.zeros(c)
-        om_c[fill_corner] = bnd.solid_angle(Qc)
+        om_c[fill_corner] = solid_angle(bnd, Qc)
         phi[fill_corner] = np.mod(om_c[fill_corner] / FOUR_PI - 0.5, 1.0)
         fe = np.flatnonzero(has & fill_edge)
         n_fill_edges = len(fe)
@@ -144,7 +146,7 @@ def _lift_change(bnd, P0, h, om_a, om_b):
         Q[:, 0] += h * np.tile(tt, len(todo))
         om = np.empty((len(todo), ns))
         om[:, 0], om[:, -1] = om_a[todo], om_b[todo]
-        om[:, 1:-1] = bnd.solid_angle(Q).reshape(len(todo), ns - 2)
+        om[:, 1:-1] = solid_angle(bnd, Q).reshape(len(todo), ns - 2)
         d = np.diff(om, axis=1)
         d -= FOUR_PI * np.floor((d + TWO_PI) / FOUR_PI)
         good = np.abs(d).max(axis=1) <= xing.MAX_LIFT_STEP / 2

@@ -57,3 +57,128 @@ def test_empty_fails():
     """An empty mesh fails, naming every check."""
     c = certify(np.zeros((0, 3)), np.zeros((0, 3), np.int64))
     assert not c["ok"] and c["failed"] == list(CHECKS)
+
+
+# --- the fast edge check and shell count against their reference methods -----------------
+
+
+def _face_components_bipartite(F, n):
+    """The reference: components of the face–vertex graph, numbered by first face (scipy)."""
+    import scipy.sparse
+    import scipy.sparse.csgraph
+
+    m = len(F)
+    A = scipy.sparse.coo_matrix((np.ones(3 * m), (np.repeat(np.arange(m), 3), F.ravel())),
+                                shape=(m, n)).tocsr()
+    _, lab = scipy.sparse.csgraph.connected_components(scipy.sparse.bmat([[None, A], [A.T, None]]),
+                                                       directed=False)
+    _, first = np.unique(lab[:m], return_index=True)
+    order = np.argsort(first)  # renumber components by their first face
+    rename = np.empty(len(order), np.int64)
+    rename[order] = np.arange(len(order))
+    _, inv = np.unique(lab[:m], return_inverse=True)
+    return len(order), rename[inv.ravel()]
+
+
+def _mutations(rng):
+    """Closed meshes and each kind of edge defect, several random draws of each."""
+    S = synthetic.icosphere(2)
+    two = synthetic.concatenate(S, synthetic.icosphere(1, center=(3, 0, 0)), synthetic.torus(n_major=12, n_minor=6))
+    out = [("closed", *S), ("closed_three_shells", *two), ("cube", *synthetic.cube())]
+    for k in range(4):
+        V, F = two
+        drop = rng.choice(len(F), size=1 + k, replace=False)
+        out.append(("boundary", V, np.delete(F, drop, axis=0)))
+        flip = F.copy()
+        sel = rng.choice(len(F), size=1 + k, replace=False)
+        flip[sel] = flip[sel, ::-1]
+        out.append(("same_direction", V, flip))
+        dup = np.concatenate([F, F[rng.choice(len(F), size=1 + k, replace=False)]])
+        out.append(("duplicate_face", V, dup))
+        f = F[rng.integers(len(F))]
+        fin = np.concatenate([F, [[f[0], f[1], rng.integers(len(V))]]])  # a third face on an edge
+        out.append(("non_manifold_edge", V, fin))
+        rep = F.copy()
+        j = rng.integers(len(F))
+        rep[j, 1] = rep[j, 0]  # a face (a, a, c)
+        out.append(("repeated_corner", V, rep))
+        perm = rng.permutation(len(F))
+        out.append(("closed_shuffled", V, np.roll(F[perm], rng.integers(3), axis=1)))
+    return out
+
+
+def test_fast_edge_check_agrees_with_counting(rng):
+    """The half-edge pairing test passes exactly when every edge has two faces in opposite
+    directions by the per-edge counts, on closed meshes and on every kind of defect."""
+    from meshfix.extract.certify import _edge_check, _edge_counts, _half_edges_paired
+
+    seen = set()
+    for kind, V, F in _mutations(rng):
+        F = np.ascontiguousarray(F, np.int64)
+        fast = bool(_half_edges_paired(F, len(V)))
+        ref = _edge_counts(F, len(V))
+        assert fast == ref["ok"], kind
+        assert fast == (kind.startswith("closed") or kind == "cube"), kind
+        assert _edge_check(F, len(V))["ok"] == ref["ok"]
+        if not fast:  # a failure reports the reference's detailed counts
+            assert _edge_check(F, len(V)) == ref
+        seen.add((kind, fast))
+    assert {k for k, ok in seen if not ok} == {"boundary", "same_direction", "duplicate_face",
+                                                "non_manifold_edge", "repeated_corner"}
+
+
+def test_fast_edge_check_high_degree_vertex():
+    """A fan with a vertex of degree 200 (above the insertion-sort bucket size) is checked
+    the same way: the closed double cone passes, and with one face flipped it fails."""
+    from meshfix.extract.certify import _edge_counts, _half_edges_paired
+
+    k = 200
+    ring = np.stack([np.cos(np.linspace(0, 2 * np.pi, k, endpoint=False)),
+                     np.sin(np.linspace(0, 2 * np.pi, k, endpoint=False)), np.zeros(k)], 1)
+    V = np.concatenate([ring, [[0, 0, 1], [0, 0, -1]]])
+    i = np.arange(k)
+    F = np.concatenate([np.stack([i, (i + 1) % k, np.full(k, k)], 1),
+                        np.stack([(i + 1) % k, i, np.full(k, k + 1)], 1)])
+    assert _half_edges_paired(F, len(V)) and _edge_counts(F, len(V))["ok"]
+    assert certify(V, F)["ok"]
+    F[5] = F[5, ::-1]
+    assert not _half_edges_paired(F, len(V)) and not _edge_counts(F, len(V))["ok"]
+
+
+def test_face_components_match_bipartite_graph(rng):
+    """Union-find shells equal the face–vertex graph's components, numbered by first face,
+    on closed, broken and soup meshes (a soup's faces each form their own shell)."""
+    from meshfix.extract.certify import face_components
+
+    cases = [(V, F) for _, V, F in _mutations(rng)]
+    cases.append(synthetic.soup(*synthetic.icosphere(1)))
+    for V, F in cases:
+        F = np.ascontiguousarray(F, np.int64)
+        count, label = face_components(F, len(V))
+        ref_count, ref_label = _face_components_bipartite(F, len(V))
+        assert count == ref_count and np.array_equal(label, ref_label)
+    V, F = synthetic.soup(*synthetic.icosphere(1))
+    assert face_components(F, len(V))[0] == len(F)
+
+
+def test_volumes_match_cross_product_formula(rng):
+    """The one-cross-product volume equals Σ a·(b × c)/6 per shell (the divergence theorem)."""
+    from meshfix.extract.certify import face_components, signed_volumes
+
+    V, F = synthetic.concatenate(synthetic.icosphere(2), synthetic.icosphere(2, radius=0.5, center=(3, 0, 0)))
+    V = V + rng.normal(scale=1e-3, size=V.shape)
+    count, label = face_components(F, len(V))
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    ref = np.bincount(label, weights=np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0, minlength=count)
+    assert np.allclose(signed_volumes(V, F, label, count), ref, rtol=1e-12, atol=0)
+
+
+def test_out_of_range_faces_are_a_clear_error(sphere):
+    """A face index beyond V is a MeshError, not a crash in compiled code."""
+    import pytest
+
+    from meshfix.errors import MeshError
+
+    V, F = sphere
+    with pytest.raises(MeshError, match="V has"):
+        certify(V[:10], F)

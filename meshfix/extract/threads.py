@@ -1,0 +1,49 @@
+"""One thread for small compiled batches: waking the OpenMP team costs more than it saves.
+
+The fill certificate, the corner lifts and the fill crossings call numba
+``parallel=True`` kernels (:mod:`meshfix.winding.fill`, :mod:`meshfix.extract.active`)
+dozens of times on batches of a few thousand points. Each parallel region
+waits for every worker, and on a 2-core machine shared with other processes a
+worker is often descheduled: measured on spot with 4 holes at N = 256, the 24
+such calls of :func:`meshfix.extract.active.fill_cells` took 0.18 s on 2
+threads and 0.015 s on one. Large batches (face–cell overlaps, big boundaries)
+keep every thread.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+import numba
+
+PARALLEL_MIN_WORK = 1_000_000
+"""Kernel work (points times boundary edges) below which a batch runs on one thread."""
+
+
+@contextmanager
+def threads_for(work: int):
+    """Run the enclosed numba kernels on one thread when ``work`` < :data:`PARALLEL_MIN_WORK`.
+
+    numba's thread count is thread-local and restored on exit, so nothing leaks.
+
+    Example
+    -------
+    >>> with threads_for(10):
+    ...     numba.get_num_threads()
+    1
+    """
+    if work >= PARALLEL_MIN_WORK:
+        yield
+        return
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
+
+
+def solid_angle(bnd, Q):
+    """``bnd.solid_angle(Q)`` with the thread count suited to its size."""
+    with threads_for(len(Q) * bnd.n_edges):
+        return bnd.solid_angle(Q)
