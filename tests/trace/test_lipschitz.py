@@ -10,8 +10,8 @@ from meshfix.io import read_mesh
 from meshfix.trace import FillSolidAngle, harnack_trace, polygon_solid_angle, trace_mesh
 from meshfix.trace.baselines import brute_force_mesh, brute_force_trace
 from meshfix.trace.camera import orbit_camera
-from meshfix.trace.functions import _biot_savart
 from meshfix.winding import boundary, singular_edges
+from meshfix.winding.fill import _biot_savart
 from tests.conftest import shared_mesh
 
 AGREE_FRACTION = 0.995
