@@ -145,6 +145,24 @@ class FillSolidAngle:
         return _area_skip(X, b.centers, b.radii, b.areas, self.skip_target)
 
 
+    def segment_clear(self, origins, directions, t0, t1):
+        """(k,) bool: True where the area bound of §3 clears the whole segment [t0, t1].
+
+        Every point y of the segment is at least as far from a loop's center c_i as
+        the segment's closest point, so Σ A_i / (dist(segment, c_i) − r_i)² < 2π
+        bounds |Ω_C(y)| below 2π all along it: no fill crosses it, and the ray needs
+        no step at all. One O(loops) test replaces the skip steps of most rays.
+        """
+        b = self.boundary
+        if b.n_edges == 0:
+            return np.ones(len(origins), dtype=bool)
+        return _segment_clear(np.ascontiguousarray(origins, dtype=np.float64),
+                              np.ascontiguousarray(directions, dtype=np.float64),
+                              np.ascontiguousarray(t0, dtype=np.float64),
+                              np.ascontiguousarray(t1, dtype=np.float64),
+                              b.centers, b.radii, b.areas, self.skip_target)
+
+
 def polygon_solid_angle(loops, *, bounds=None) -> FillSolidAngle:
     """The solid angle of closed polygons or of a balanced curve network.
 
@@ -526,6 +544,31 @@ def _dual(py):
     return run
 
 
+def _segment_clear_py(Q, D, t0, t1, centers, radii, areas, target):  # pragma: no cover - compiled
+    """Per ray: Σ A_i / (dist([t0, t1], c_i) − r_i)² < target."""
+    n = Q.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    for i in numba.prange(n):
+        dd = D[i, 0] * D[i, 0] + D[i, 1] * D[i, 1] + D[i, 2] * D[i, 2]
+        s = 0.0
+        for c in range(centers.shape[0]):
+            e0 = centers[c, 0] - Q[i, 0]
+            e1 = centers[c, 1] - Q[i, 1]
+            e2 = centers[c, 2] - Q[i, 2]
+            tc = (e0 * D[i, 0] + e1 * D[i, 1] + e2 * D[i, 2]) / dd if dd > 0.0 else t0[i]
+            tc = min(max(tc, t0[i]), t1[i])
+            d0 = e0 - tc * D[i, 0]
+            d1 = e1 - tc * D[i, 1]
+            d2 = e2 - tc * D[i, 2]
+            g = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[c]
+            if g <= 0.0:
+                s = np.inf
+                break
+            s += areas[c] / (g * g)
+        out[i] = s < target
+    return out
+
+
 def _area_skip_py(Q, centers, radii, areas, target):  # pragma: no cover - compiled
     """Largest r (found by bisection) with Σ A_i / (|x − c_i| − r_i − r)² < target."""
     n = Q.shape[0]
@@ -610,5 +653,6 @@ def _dipole_bound_py(Q, R, P, A):  # pragma: no cover - compiled
 
 
 _area_skip = _dual(_area_skip_py)
+_segment_clear = _dual(_segment_clear_py)
 _dipole_kernel = _dual(_dipole_kernel_py)
 _dipole_bound = _dual(_dipole_bound_py)

@@ -391,9 +391,13 @@ class HarnackTracer:
             b0, b1 = np.maximum(b0, i0), np.minimum(b1, i1)
         t = np.maximum(T0, b0)
         tend = np.minimum(T1, b1)
+        culled = ~(t <= tend)
+        if hasattr(self.fn, "segment_clear") and (~culled).any():
+            live = np.flatnonzero(~culled)
+            culled[live[self.fn.segment_clear(origins[live], directions[live], t[live], tend[live])]] = True
         if self.compiled and self._is_fill():
-            return self._march_compiled(origins, directions, t, tend, culled=t > tend, progress=progress)
-        return self._march(origins, directions, t, tend, culled=t > tend, progress=progress)
+            return self._march_compiled(origins, directions, t, tend, culled=culled, progress=progress)
+        return self._march(origins, directions, t, tend, culled=culled, progress=progress)
 
     def _is_fill(self):
         from meshfix.trace.functions import FillSolidAngle
