@@ -200,23 +200,6 @@ def harnack_radius(omega, R, *, safety: float = HARNACK_SAFETY) -> np.ndarray:
 
 
 @numba.njit(parallel=True, cache=True)
-def segment_distance(Q, A, B):  # pragma: no cover - compiled
-    """(k,) float64 distance from each point of Q to the nearest segment A[e]–B[e]."""
-    out = np.empty(Q.shape[0])
-    for i in numba.prange(Q.shape[0]):
-        best = np.inf
-        for e in range(A.shape[0]):
-            d0, d1, d2 = B[e, 0] - A[e, 0], B[e, 1] - A[e, 1], B[e, 2] - A[e, 2]
-            q0, q1, q2 = Q[i, 0] - A[e, 0], Q[i, 1] - A[e, 1], Q[i, 2] - A[e, 2]
-            dd = d0 * d0 + d1 * d1 + d2 * d2
-            s = 0.0 if dd == 0.0 else min(max((q0 * d0 + q1 * d1 + q2 * d2) / dd, 0.0), 1.0)
-            r0, r1, r2 = q0 - s * d0, q1 - s * d1, q2 - s * d2
-            best = min(best, r0 * r0 + r1 * r1 + r2 * r2)
-        out[i] = np.sqrt(best)
-    return out
-
-
-@numba.njit(parallel=True, cache=True)
 def segment_distance_and_slope(Q, r, A, B, m):  # pragma: no cover - compiled
     """Distance from Q to the nearest segment, and a bound on |∇Ω| over the ball B(Q, r).
 
