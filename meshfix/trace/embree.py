@@ -12,6 +12,7 @@ with its reverse, which is dropped).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from meshfix._validate import as_mesh
@@ -63,12 +64,16 @@ def merge_coincident_faces(F):
     keep = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])
     F = F[keep]
     S = np.sort(F, axis=1)  # (m, 3)
-    # an even permutation of the sorted triple keeps the orientation
+    # the orientation is kept iff (F0, F1, F2) is an even permutation of the sorted triple:
+    # the rotations that start at the smallest index, i.e. the successor of the minimum is S1
     r = np.argmin(F, axis=1)
-    rolled = np.stack([F[np.arange(len(F)), (r + i) % 3] for i in range(3)], axis=1)
-    sign = np.where(rolled[:, 1] == S[:, 1], 1, -1)
-    rows = np.ascontiguousarray(S).view(np.dtype((np.void, 3 * S.itemsize))).ravel()
-    _, first, inv = np.unique(rows, return_index=True, return_inverse=True)  # 1-D: far faster than axis=0
+    sign = np.where(F[np.arange(len(F)), (r + 1) % 3] == S[:, 1], 1, -1)
+    n = int(S[:, 2].max()) + 1 if len(S) else 1
+    if n <= 2**21:  # n³ < 2⁶³: one int64 key per face sorts far faster than rows
+        rows = (S[:, 0] * n + S[:, 1]) * n + S[:, 2]
+    else:
+        rows = np.ascontiguousarray(S).view(np.dtype((np.void, 3 * S.itemsize))).ravel()
+    _, first, inv = np.unique(rows, return_index=True, return_inverse=True)
     keys = S[first]
     net = np.bincount(inv.reshape(-1), weights=sign, minlength=len(keys)).astype(np.int64)
     nz = net != 0
@@ -122,7 +127,9 @@ class FaceScene:
         self._scene = None
         if len(Fu):
             self._scene = rtcore_scene.EmbreeScene()
-            TriangleMesh(self._scene, np.ascontiguousarray((T - self.center).astype(np.float32)))
+            # indexed, not a (u, 3, 3) soup: embreex copies element by element, and this is half the copies
+            TriangleMesh(self._scene, np.ascontiguousarray((Vw - self.center).astype(np.float32)),
+                         np.ascontiguousarray(Fu, dtype=np.int64))
 
     def first_hit(self, origins, directions, *, tmin=0.0, tmax=np.inf):
         """Nearest face hit in (tmin, tmax] along each ray.
@@ -154,30 +161,12 @@ class FaceScene:
         for _ in range(8):  # re-cast the rare rays whose refined hit fell behind tmin
             if len(todo) == 0:
                 break
-            Os = origins[todo] + start[todo, None] * directions[todo]  # float64 restart points
-            O32 = (Os - self.center).astype(np.float32)
-            D32 = directions[todo].astype(np.float32)
-            span = tmax[todo] - start[todo]
-            dist = np.where(np.isfinite(span), span * (1 + 1e-6) + 1e-6 * self.scale, 1e37)
-            res = self._scene.run(O32, D32, dists=dist.astype(np.float32), output=1)
+            O32, D32, dist = _cast_rays(origins, directions, todo, start, tmax, self.center, self.scale)
+            res = self._scene.run(O32, D32, dists=dist, output=1)
             prim = np.asarray(res["primID"], dtype=np.int64)
-            hit = prim >= 0
-            j, p = todo[hit], prim[hit]
-            # float64 refinement on the reported triangle
-            n = self.normals[p]
-            dn = np.einsum("ij,ij->i", directions[j], n)
-            tf32 = start[j] + np.asarray(res["tfar"], dtype=np.float64)[hit]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t64 = np.einsum("ij,ij->i", self._P0[p] - origins[j], n) / dn
-            t64 = np.where(np.abs(dn) > 1e-12, t64, tf32)
-            t64 = np.where(np.abs(t64 - tf32) <= 1e-3 * self.scale + 1e-3 * np.abs(tf32), t64, tf32)
-            ok = (t64 > tmin[j]) & (t64 <= tmax[j])
-            behind = t64 <= tmin[j]
-            t[j[ok]] = t64[ok]
-            face[j[ok]] = p[ok]
-            # refined hits that land at or before tmin: step past them and cast again
-            redo = j[behind]
-            start[redo] = np.maximum(start[redo], tf32[behind]) + CONTINUE_EPSILON * self.scale
+            tfar = np.asarray(res["tfar"], dtype=np.float64)
+            redo = _refine_hits(origins, directions, todo, start, tmin, tmax, prim, tfar, self._P0, self.normals,
+                                self.scale, CONTINUE_EPSILON * self.scale, t, face)
             todo = redo[start[redo] < tmax[redo]]
         return t, face
 
@@ -217,3 +206,55 @@ class FaceScene:
         face = np.concatenate(faces) if faces else np.zeros(0, np.int64)
         order = np.lexsort((t, ray))
         return ray[order], t[order], face[order]
+
+
+@numba.njit(cache=True)
+def _cast_rays(origins, directions, todo, start, tmax, center, scale):  # pragma: no cover - compiled
+    """float32 restart points (recentred), directions and search distances of the rays ``todo``."""
+    k = len(todo)
+    O32 = np.empty((k, 3), dtype=np.float32)
+    D32 = np.empty((k, 3), dtype=np.float32)
+    dist = np.empty(k, dtype=np.float32)
+    for r in range(k):
+        i = todo[r]
+        for j in range(3):
+            O32[r, j] = origins[i, j] + start[i] * directions[i, j] - center[j]  # float64 restart point
+            D32[r, j] = directions[i, j]
+        span = tmax[i] - start[i]
+        dist[r] = span * (1 + 1e-6) + 1e-6 * scale if np.isfinite(span) else 1e37
+    return O32, D32, dist
+
+
+@numba.njit(cache=True)
+def _refine_hits(origins, directions, todo, start, tmin, tmax, prim, tfar, P0, normals, scale, step,
+                 t, face):  # pragma: no cover - compiled
+    """Refine Embree's float32 hits in float64 on their triangles; fill ``t``/``face``, return rays to re-cast.
+
+    The refined t is the ray–plane intersection, kept unless it disagrees with
+    Embree's by more than 1e-3 (of the scale and of t): then the float32 one
+    is kept. Hits that land at or before tmin are stepped past and re-cast.
+    """
+    redo = np.empty(len(todo), dtype=np.int64)
+    nr = 0
+    for r in range(len(todo)):
+        p = prim[r]
+        if p < 0:
+            continue
+        i = todo[r]
+        tf32 = start[i] + tfar[r]
+        dn = 0.0
+        num = 0.0
+        for j in range(3):
+            dn += directions[i, j] * normals[p, j]
+            num += (P0[p, j] - origins[i, j]) * normals[p, j]
+        t64 = num / dn if abs(dn) > 1e-12 else tf32
+        if not abs(t64 - tf32) <= 1e-3 * scale + 1e-3 * abs(tf32):
+            t64 = tf32
+        if t64 <= tmin[i]:
+            start[i] = max(start[i], tf32) + step
+            redo[nr] = i
+            nr += 1
+        elif t64 <= tmax[i]:
+            t[i] = t64
+            face[i] = p
+    return redo[:nr]

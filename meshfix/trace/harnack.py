@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
+import numba
 import numpy as np
 
 from meshfix._validate import as_points
@@ -240,15 +241,31 @@ def _safe_radius(fn, f, R, X, level, safety):
 
 def clip_to_box(origins, directions, lo, hi):
     """Entry and exit distances (k,) of rays through the box [lo, hi] (t0 > t1 for a miss)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / directions
-        ta = (lo - origins) * inv
-        tb = (hi - origins) * inv
-    ta = np.where(np.isnan(ta), -np.inf, ta)
-    tb = np.where(np.isnan(tb), np.inf, tb)
-    t0 = np.minimum(ta, tb).max(axis=1)
-    t1 = np.maximum(ta, tb).min(axis=1)
-    return np.maximum(t0, 0.0), t1
+    origins = np.ascontiguousarray(origins, dtype=np.float64).reshape(-1, 3)
+    directions = np.ascontiguousarray(directions, dtype=np.float64).reshape(-1, 3)
+    lo = np.ascontiguousarray(lo, dtype=np.float64).reshape(3)
+    hi = np.ascontiguousarray(hi, dtype=np.float64).reshape(3)
+    return _clip(origins, directions, lo, hi)
+
+
+@numba.njit(cache=True)
+def _clip(origins, directions, lo, hi):  # pragma: no cover - compiled
+    k = origins.shape[0]
+    t0 = np.empty(k)
+    t1 = np.empty(k)
+    for i in range(k):
+        a, b = 0.0, np.inf
+        for j in range(3):
+            d = directions[i, j]
+            if d != 0.0:
+                ta = (lo[j] - origins[i, j]) / d
+                tb = (hi[j] - origins[i, j]) / d
+                a = max(a, min(ta, tb))
+                b = min(b, max(ta, tb))
+            elif not (lo[j] <= origins[i, j] <= hi[j]):
+                b = -np.inf  # parallel to the slab and outside it
+        t0[i], t1[i] = a, b
+    return t0, t1
 
 
 def as_rays(origins, directions):
@@ -389,10 +406,26 @@ class HarnackTracer:
         if hasattr(self.fn, "interval"):
             i0, i1 = self.fn.interval(origins, directions)
             b0, b1 = np.maximum(b0, i0), np.minimum(b1, i1)
-        t = np.maximum(T0, b0)
-        tend = np.minimum(T1, b1)
+        return self.trace_segments(origins, directions, np.maximum(T0, b0), np.minimum(T1, b1), progress=progress)
+
+    def trace_segments(self, origins, directions, t0, t1, *, progress=None) -> Hits:
+        """Trace rays on given segments [t0, t1], with no validation and no clipping.
+
+        For callers that have already validated and clipped their rays (as
+        :class:`~meshfix.trace.mesh_trace.MeshTracer` does on every round);
+        :meth:`trace` is this after :func:`as_rays` and the clip to ``fn.bounds``.
+
+        Parameters
+        ----------
+        origins, directions : (k, 3) float64
+            Directions of unit length.
+        t0, t1 : (k,) float64
+            Rays with ``t0 > t1`` (or NaN) are culled.
+        """
+        t = np.asarray(t0, dtype=np.float64)
+        tend = np.asarray(t1, dtype=np.float64)
         culled = ~(t <= tend)
-        if hasattr(self.fn, "segment_clear") and (~culled).any():
+        if hasattr(self.fn, "segment_clear") and not culled.all():
             live = np.flatnonzero(~culled)
             culled[live[self.fn.segment_clear(origins[live], directions[live], t[live], tend[live])]] = True
         if self.compiled and self._is_fill():

@@ -172,7 +172,7 @@ class MeshTracer:
                 tf[j], face[j] = self.scene.first_hit(origins[idx[j]], directions[idx[j]], tmin=t[j], tmax=tend[idx[j]])
                 steps[idx[j]] += 1
             seg_end = np.minimum(tf, tend[idx])
-            h = self.tracer.trace(origins[idx], directions[idx], tmin=t, tmax=seg_end)
+            h = self.tracer.trace_segments(origins[idx], directions[idx], t, seg_end)
             steps[idx] += h.steps
             done = np.zeros(len(idx), dtype=bool)
             # fill hits: accept at the 1/2 level, otherwise pass through and update the band

@@ -36,7 +36,7 @@ def winding_number(V, F, Q, *, method: str = "fast") -> np.ndarray:
     -------
     >>> import trimesh
     >>> s = trimesh.creation.icosphere()
-    >>> winding_number(s.vertices, s.faces, [[0, 0, 0], [3, 0, 0]]).round(3)
+    >>> winding_number(s.vertices, s.faces, [[0, 0, 0], [3, 0, 0]]).round(2)   # fast: ±1e-3
     array([1., 0.])
     """
     if method not in METHODS:

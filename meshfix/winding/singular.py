@@ -23,7 +23,8 @@ def singular_edges(F) -> tuple[np.ndarray, np.ndarray]:
     Returns
     -------
     E : (k, 2) int64
-        Each singular edge, oriented so that its multiplicity is positive.
+        Each singular edge, oriented so that its multiplicity is positive, in
+        order of (smaller vertex, larger vertex).
     multiplicity : (k,) int64
         The net multiplicity, >= 1.
 
@@ -31,21 +32,26 @@ def singular_edges(F) -> tuple[np.ndarray, np.ndarray]:
     -------
     >>> E, m = singular_edges([[0, 1, 2]])
     >>> E.tolist(), m.tolist()
-    ([[0, 1], [1, 2], [2, 0]], [1, 1, 1])
+    ([[0, 1], [2, 0], [1, 2]], [1, 1, 1])
     """
     F = np.asarray(F)
     n = int(F.max()) + 1 if F.size else 0
     F = as_faces(F, max(n, 1))
-    D = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2) directed edges
-    D = D[D[:, 0] != D[:, 1]]
-    lo = D.min(axis=1)
-    hi = D.max(axis=1)
-    sign = np.where(D[:, 0] < D[:, 1], 1, -1)
-    keys, inverse = np.unique(lo * n + hi, return_inverse=True)
-    net = np.bincount(inverse.ravel(), weights=sign, minlength=len(keys)).astype(np.int64)
-    keep = net != 0
-    a = keys[keep] // n
-    b = keys[keep] % n
+    a, b = F.ravel(), F[:, [1, 2, 0]].ravel()  # the directed edges a→b
+    # one sorted int64 per directed edge: the undirected key (lo·n + hi) times 2, plus 1 if lo→hi;
+    # a plain sort (no argsort) then groups each edge's two directions next to each other
+    key = np.sort((np.minimum(a, b) * n + np.maximum(a, b)) * 2 + (a < b), kind="stable")
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])  # runs of equal (edge, direction)
+    run_key = key[starts]
+    run_len = np.diff(np.r_[starts, len(key)])
+    signed = np.where(run_key & 1, run_len, -run_len)
+    edge = run_key >> 1
+    first = np.flatnonzero(np.r_[True, edge[1:] != edge[:-1]])  # each edge has one or two runs
+    net = np.add.reduceat(signed, first)
+    keys = edge[first]
+    a, b = keys // n, keys % n
+    keep = (net != 0) & (a != b)  # a degenerate edge a→a bounds nothing
+    a, b = a[keep], b[keep]
     m = net[keep]
     E = np.where((m > 0)[:, None], np.stack([a, b], 1), np.stack([b, a], 1))
     return E.astype(np.int64), np.abs(m)
