@@ -59,6 +59,7 @@ from meshfix.winding import boundary, singular_edges  # noqa: E402
 BUNNY = ROOT.parent / "shared" / "meshes" / "broken" / "stanford_bunny_res1_holes.obj"
 OUT = ROOT / "benchmarks" / "results" / "bench_trace.json"
 TOL = 1e-4  # agreement tolerance, fraction of the scene diagonal
+REPEATS = 3  # trace_mesh and the reference unit: median of this many runs
 
 
 def scenes():
@@ -179,12 +180,18 @@ def part2(size):
     ref_sub = (np.arange(size)[::32][:, None] * size + np.arange(size)[::32][None]).ravel()
     t_ref = brute_force_mesh(V, F, origins[ref_sub], directions[ref_sub], samples=1000)
     diag = float(np.linalg.norm(V.max(0) - V.min(0)))
+    # load the compiled kernels (serial and parallel variants) outside the timings: a 128² image
+    warm = orbit_camera(np.stack([V.min(0), V.max(0)]), size=(128, 128), view=(-60, -30), up="y").rays()
     modes = {}
     for lip in (False, True):
-        MeshTracer(V, F, lipschitz=lip).trace(origins[:64], directions[:64])  # compile outside the timings
+        MeshTracer(V, F, lipschitz=lip).trace(*warm)
         load = os.getloadavg()[0]
-        tracer, t_setup = _timed(lambda lip=lip: MeshTracer(V, F, lipschitz=lip))
-        hits, t_trace = _timed(lambda tracer=tracer: tracer.trace(origins, directions))
+        runs = []
+        for _ in range(REPEATS):  # the median of REPEATS runs, each with its own setup
+            tracer, t_setup = _timed(lambda lip=lip: MeshTracer(V, F, lipschitz=lip))
+            hits, t_trace = _timed(lambda tracer=tracer: tracer.trace(origins, directions))
+            runs.append((t_setup + t_trace, t_setup, t_trace))
+        _total, t_setup, t_trace = sorted(runs)[len(runs) // 2]
         h = hits
         ok = h.hit[ref_sub] == np.isfinite(t_ref)
         both = h.hit[ref_sub] & np.isfinite(t_ref)
@@ -192,7 +199,8 @@ def part2(size):
         s = h.summary()
         modes["lipschitz" if lip else "harnack_only"] = {
             "seconds": round(t_setup + t_trace, 3), "setup_seconds": round(t_setup, 3),
-            "trace_seconds": round(t_trace, 3), "mean_steps": s["mean_steps"], "max_steps": s["max_steps"],
+            "trace_seconds": round(t_trace, 3), "all_runs_seconds": [round(r[0], 3) for r in runs],
+            "mean_steps": s["mean_steps"], "max_steps": s["max_steps"],
             "total_steps": int(h.steps.sum()), "hit_fraction": s["hit_fraction"],
             "fill_fraction": s["fill_fraction"], "ran_out_of_steps": s["max_steps_misses"],
             "brute_force_subset_rays": len(ref_sub),
@@ -215,7 +223,8 @@ def part2(size):
     b0, b1 = clip_to_box(origins, directions, lo, hi)
     mid = np.where(b1 > b0, 0.5 * (b0 + b1), 1.0)
     Q = origins + mid[:, None] * directions
-    _, t_unit = _timed(lambda: igl.fast_winding_number(V, F, Q))
+    unit_runs = sorted(_timed(lambda: igl.fast_winding_number(V, F, Q))[1] for _ in range(REPEATS))
+    t_unit = unit_runs[len(unit_runs) // 2]
     # naive wavefront on every 8th pixel in each direction, extrapolated by its per-call cost model
     sub = (np.arange(size)[::8][:, None] * size + np.arange(size)[::8][None]).ravel()
     step = diag / 256
@@ -243,7 +252,9 @@ def part2(size):
         "ran_out_of_steps": s["max_steps_misses"],
         "modes": modes,
         "reference_unit_seconds": round(t_unit, 3),
-        "reference_unit_note": "one igl.fast_winding_number call over 512*512 points (mid-box along each ray)",
+        "reference_unit_all_runs_seconds": [round(t, 3) for t in unit_runs],
+        "reference_unit_note": ("one igl.fast_winding_number call over 512*512 points (mid-box along each "
+                                f"ray); trace_mesh and it are each the median of {REPEATS} runs"),
         "ratio_to_reference_unit": round(total / t_unit, 2),
         "naive_wavefront": {
             "note": ("fixed step diag/256, one igl.fast_winding_number call per step over all active "

@@ -47,11 +47,39 @@ With it, overstepping speculates only while the radii shrink by less than
 there were mostly rejected (each rejection costs an evaluation). Speculated
 points are still kept only when certified, so this changes the cost only.
 
+**The second-order (Taylor) step.** Near a level the Lipschitz step is about
+gap/G₀ while the level is gap/|s| away along the ray (s = ∇Ω·d, the slope), so
+rays that approach a fill at a slant converge only linearly. Differentiating
+the Biot–Savart integrand once more, ∂(r/|r|³)/∂y = −(I − 3r̂r̂ᵀ)/|r|³ has
+norm 2/|r|³, so ‖∇²Ω_e(y)‖ ≤ 2|m_e| ∫_e dl/|p − y|³, and the integral is at
+most L_e/d³ and at most 2/d² (foot inside: ∫ dl/(d² + l²)^{3/2} over the
+line is 2/d²; outside, the half-line gives 1/(d²(1 + cos φ)) ≤ 1/d²). With
+H₀ = Σ_e 2|m_e|·min(L_e/d_e³, 2/d_e²), summed in the same pass as G₀,
+|d²Ω/dt²| ≤ M_f = H₀/(1 − f)³ on B(x, fR), so for 0 ≤ τ ≤ fR
+
+    val + s·τ − M_f·τ²/2  ≤  val(τ)  ≤  val + s·τ + M_f·τ²/2,
+
+and no level is reached before the first root of either bound against 0 or
+4π (taken in its cancellation-free form, capped at fR, best of f = 1/8..7/8).
+It converges quadratically onto a level. The step is one-sided: it certifies
+[t, t + τ] along the ray, not a ball. So a speculated point is checked with
+the step backwards (slope −s), and the gradient for it is computed only where
+Ω is within TAYLOR_GAP of a level; there it also serves the termination test.
+The tracer takes the largest of the certified steps: area-bound skip,
+Harnack, Lipschitz, Taylor.
+
 **Ω mod 4π as a phase.** Σ_e m_e·2·atan2(y_e, x_e) mod 4π is twice the argument
-of Π_e (x_e + i·y_e)^{m_e}, so the edge loop multiplies complex numbers (two
-independent products, renormalized by powers of two so they never underflow)
-and calls atan2 once per point instead of once per edge. Edges with |m_e| ≠ 1
-keep their own atan2.
+of Π_e (x_e + i·y_e)^{m_e}, so the edge loop multiplies complex numbers and
+calls atan2 once per point instead of once per edge; edges with |m_e| ≠ 1 keep
+their own atan2.
+
+**One vectorized pass.** The edges are stored as a structure of arrays
+(:func:`edge_table`, padded to VECTOR_PAD) and one branch-free loop
+(:func:`_edge_pass`) computes every edge's phase factor (divided by
+|x_e| + |y_e|, which leaves its argument alone), its squared distance and its
+G₀ and H₀ terms; LLVM vectorizes it (about 3 ns per edge against 16 for the
+branchy scalar loop). The phase product then runs over the stored factors in
+four independent chains.
 """
 
 from __future__ import annotations
@@ -66,9 +94,11 @@ TWO_PI = 2.0 * np.pi
 _LEVEL, _BOUNDARY, _TMAX, _MAX_STEPS = 0, 1, 3, 5
 
 LIPSCHITZ_MARGIN = 1.0 - 1e-6
-"""The Lipschitz step is shortened by this factor, a margin against rounding."""
+"""The Lipschitz and Taylor steps are shortened by this factor, a margin against rounding."""
 GRADIENT_BOUND_MARGIN = 1.0 + 1e-6
 """Slack on the bounds |∇Ω(x)| <= G0 and <= 3(val + 4πk)/R when they skip the gradient."""
+TAYLOR_GAP = np.pi
+"""The gradient (for the second-order step) is computed where Ω is within this of a level."""
 _BIG, _TINY = 2.0**200, 2.0**-200  # rescaling of the phase products (exact: powers of two)
 
 
@@ -138,6 +168,184 @@ def _value_radius(x0, x1, x2, P, ia, ib, Zc, comp, m, Le, ie, lv, lz):
     return om, np.sqrt(d2min), g0
 
 
+# --- the edge table: one vectorized pass over the curves' edges --------------------------
+
+# rows of the edge table
+_AX, _AY, _AZ, _EX, _EY, _EZ, _ZX, _ZY, _ZZ, _SIGN, _ABS_M, _LEN, _INV_L2 = range(13)
+EDGE_ROWS = 13
+VECTOR_PAD = 32
+"""The table is padded to a multiple of this many edges: LLVM vectorizes the pass 8 wide and
+unrolls it 4 times, so shorter tails would run scalar."""
+_FAST = {"reassoc", "contract"}  # sums in any order, fused multiply-adds; no assumption about inf/NaN
+
+
+def edge_table(A, B, Z, m):
+    """Structure-of-arrays table of the edges, for :func:`_edge_pass` and :func:`_edge_gradient`.
+
+    Parameters
+    ----------
+    A, B : (k, 3) float64
+        Start and end of each edge.
+    Z : (k, 3) float64
+        The cone apex of each edge's component.
+    m : (k,) float64
+        Multiplicities.
+
+    Returns
+    -------
+    T : (EDGE_ROWS, k') float64
+        Rows _AX.._INV_L2: start, direction (end − start), apex, sign and |m|,
+        length and 1/length² (0 for a zero-length edge). Edges with |m| = 1
+        come first, then the others, then padding with |m| = 0 up to a multiple
+        of VECTOR_PAD.
+    n_unit, n_real : int
+        Edges with |m| = 1, and all real edges.
+    """
+    A, B, Z = (np.asarray(X, dtype=np.float64).reshape(-1, 3) for X in (A, B, Z))
+    m = np.asarray(m, dtype=np.float64).reshape(-1)
+    E = B - A
+    unit = np.abs(m) == 1.0
+    order = np.concatenate([np.flatnonzero(unit), np.flatnonzero(~unit)])
+    k = len(order)
+    T = np.zeros((EDGE_ROWS, k + (-k) % VECTOR_PAD))
+    T[_SIGN] = 1.0
+    if k:
+        L = np.linalg.norm(E, axis=1)
+        for row, col in ((_AX, A[:, 0]), (_AY, A[:, 1]), (_AZ, A[:, 2]), (_EX, E[:, 0]), (_EY, E[:, 1]),
+                         (_EZ, E[:, 2]), (_ZX, Z[:, 0]), (_ZY, Z[:, 1]), (_ZZ, Z[:, 2]),
+                         (_SIGN, np.where(m < 0, -1.0, 1.0)), (_ABS_M, np.abs(m)), (_LEN, L)):
+            T[row, :k] = col[order]
+        with np.errstate(divide="ignore"):
+            T[_INV_L2, :k] = np.where(L > 0, 1.0 / L**2, 0.0)[order]
+        # padding: copies of the first edge with |m| = 0 (finite everywhere the real edges are)
+        T[:_SIGN, k:] = T[:_SIGN, :1]
+    return np.ascontiguousarray(T), int(unit.sum()), k
+
+
+@numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _edge_pass(x0, x1, x2, T, S):  # pragma: no cover - compiled
+    """Per edge: the phase factor of Ω (normalized), d² to the segment; the sums G0 and H0.
+
+    Writes S[0], S[1] (the factor x_e + i·y_e of the edge's cone triangle, van
+    Oosterom–Strackee, with the sign of m in y and divided by |x_e| + |y_e|:
+    a positive scale leaves its argument alone) and S[2] = d_e². Returns
+    G0 = Σ|m|·min(L/d², 2/d) >= |∇Ω| and H0 = Σ 2|m|·min(L/d³, 2/d²) >= ‖∇²Ω‖
+    (module docstring). Branch-free, so that LLVM vectorizes it.
+    """
+    g0 = 0.0
+    h0 = 0.0
+    for e in range(T.shape[1]):
+        a0, a1, a2 = T[_AX, e] - x0, T[_AY, e] - x1, T[_AZ, e] - x2
+        e0, e1, e2 = T[_EX, e], T[_EY, e], T[_EZ, e]
+        c0, c1, c2 = T[_ZX, e] - x0, T[_ZY, e] - x1, T[_ZZ, e] - x2
+        b0, b1, b2 = a0 + e0, a1 + e1, a2 + e2
+        la = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        lb = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+        lc = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        det = (a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1 + (a0 * b1 - a1 * b0) * c2
+        ab = a0 * b0 + a1 * b1 + a2 * b2
+        bc = b0 * c0 + b1 * c1 + b2 * c2
+        ca = c0 * a0 + c1 * a1 + c2 * a2
+        xr = la * lb * lc + ab * lc + bc * la + ca * lb
+        yi = det * T[_SIGN, e]
+        nrm = abs(xr) + abs(yi)
+        S[0, e] = xr / nrm if nrm > 0.0 else 1.0  # atan2(0, 0) = 0: a factor 1
+        S[1, e] = yi / nrm if nrm > 0.0 else 0.0
+        u = -(a0 * e0 + a1 * e1 + a2 * e2) * T[_INV_L2, e]
+        u = u if u > 0.0 else 0.0
+        u = u if u < 1.0 else 1.0
+        p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
+        d2 = p0 * p0 + p1 * p1 + p2 * p2
+        S[2, e] = d2
+        d = np.sqrt(d2)
+        L = T[_LEN, e]
+        am = T[_ABS_M, e]
+        g1, g2 = L / d2, 2.0 / d
+        h1, h2 = 2.0 * L / (d2 * d), 4.0 / d2
+        g0 += am * (g1 if g1 < g2 else g2) if am > 0.0 else 0.0
+        h0 += am * (h1 if h1 < h2 else h2) if am > 0.0 else 0.0
+    return g0, h0
+
+
+@numba.njit(cache=True)
+def _value_bounds(x0, x1, x2, T, n_unit, n_real, S):  # pragma: no cover - compiled
+    """Ω mod 4π in (−2π, 2π] (plus 2π·k where |m| ≠ 1), the distance R to the curves, G0 and H0.
+
+    The phase product runs in four independent chains; every factor has
+    modulus in [1/√2, 1], so renormalizing each chain every 32 factors keeps
+    it far from underflow.
+    """
+    g0, h0 = _edge_pass(x0, x1, x2, T, S)
+    d2min = np.inf
+    for e in range(n_real):
+        d2min = min(d2min, S[2, e])
+    zr = np.ones(4)
+    zi = np.zeros(4)
+    e = 0
+    while e < n_unit:
+        stop = min(e + 128, n_unit)
+        while e + 4 <= stop:
+            for j in range(4):
+                xr, yi = S[0, e + j], S[1, e + j]
+                zr[j], zi[j] = zr[j] * xr - zi[j] * yi, zr[j] * yi + zi[j] * xr
+            e += 4
+        while e < stop:
+            xr, yi = S[0, e], S[1, e]
+            zr[0], zi[0] = zr[0] * xr - zi[0] * yi, zr[0] * yi + zi[0] * xr
+            e += 1
+        for j in range(4):
+            t = abs(zr[j]) + abs(zi[j])
+            zr[j], zi[j] = zr[j] / t, zi[j] / t
+    ar, ai = zr[0] * zr[1] - zi[0] * zi[1], zr[0] * zi[1] + zi[0] * zr[1]
+    br, bi = zr[2] * zr[3] - zi[2] * zi[3], zr[2] * zi[3] + zi[2] * zr[3]
+    om = 2.0 * np.arctan2(ar * bi + ai * br, ar * br - ai * bi)
+    for e in range(n_unit, n_real):
+        om += T[_ABS_M, e] * 2.0 * np.arctan2(S[1, e], S[0, e])
+    return om, np.sqrt(d2min), g0, h0
+
+
+@numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _edge_gradient(x0, x1, x2, T):  # pragma: no cover - compiled
+    """∇Ω (3 floats) by Biot–Savart over the edge table (branch-free, vectorized)."""
+    g0 = g1 = g2 = 0.0
+    for e in range(T.shape[1]):
+        v0, v1, v2 = T[_AX, e] - x0, T[_AY, e] - x1, T[_AZ, e] - x2
+        w0, w1, w2 = v0 + T[_EX, e], v1 + T[_EY, e], v2 + T[_EZ, e]
+        a = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        b = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        den = a * b * (a * b + v0 * w0 + v1 * w1 + v2 * w2)
+        k = T[_SIGN, e] * T[_ABS_M, e] * (a + b) / den if den > 0.0 else 0.0
+        g0 += k * (v1 * w2 - v2 * w1)
+        g1 += k * (v2 * w0 - v0 * w2)
+        g2 += k * (v0 * w1 - v1 * w0)
+    return g0, g1, g2
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _taylor_step(R, val, s, h0):  # pragma: no cover - compiled
+    """Largest certified step from the value, the slope s along the ray and H0 (module docstring).
+
+    On B(x, fR) the second derivative along the ray is at most M = H0/(1 − f)³,
+    so val + s·τ ∓ M·τ²/2 bounds the value; the step is the first τ where the
+    bounds reach 0 or 4π, capped at fR, maximized over a few f.
+    """
+    if not (R > 0.0 and h0 > 0.0):
+        return 0.0
+    lo, hi = val, FOUR_PI - val
+    if not (lo > 0.0 and hi > 0.0):
+        return 0.0
+    best = 0.0
+    for i in range(1, 8):
+        f = i / 8.0
+        M = h0 / (1.0 - f) ** 3
+        q1, q2 = np.sqrt(s * s + 2.0 * M * lo), np.sqrt(s * s + 2.0 * M * hi)
+        # the positive roots of lo + sτ − Mτ²/2 and hi − sτ − Mτ²/2, each in its cancellation-free form
+        t1 = (s + q1) / M if s > 0.0 else 2.0 * lo / (q1 - s)
+        t2 = (q2 - s) / M if s < 0.0 else 2.0 * hi / (q2 + s)
+        best = max(best, min(f * R, t1, t2))
+    return LIPSCHITZ_MARGIN * best
+
+
 @numba.njit(cache=True, inline="always")
 def _lipschitz_step(R, gap, g0):
     """max over f in [0, 1) of min(fR, gap·(1 − f)²/G0), shortened by LIPSCHITZ_MARGIN (module docstring)."""
@@ -203,7 +411,7 @@ def _skip(x0, x1, x2, centers, radii, areas, target):
     return lo
 
 
-def _march_py(origins, directions, T0, T1, P, ia, ib, Zc, comp, m, Le, ie, centers, radii, areas, target,
+def _march_py(origins, directions, T0, T1, ET, n_unit, n_real, centers, radii, areas, target,
               eps, skip_min, safety, max_steps, overstep, gradient_termination, lipschitz):  # pragma: no cover
     k = origins.shape[0]
     t_hit = np.full(k, np.inf)
@@ -211,11 +419,11 @@ def _march_py(origins, directions, T0, T1, P, ia, ib, Zc, comp, m, Le, ie, cente
     steps = np.zeros(k, dtype=np.int64)
     shift = FOUR_PI * safety
     for i in numba.prange(k):
-        lv = np.empty(P.shape[0])
-        lz = np.empty(Zc.shape[0])
+        S = np.empty((3, ET.shape[1]))
         t = T0[i]
         if not t <= T1[i]:
             continue
+        d0, d1, d2 = directions[i, 0], directions[i, 1], directions[i, 2]
         rprev = 0.0
         spec = False
         n = 0
@@ -224,9 +432,9 @@ def _march_py(origins, directions, T0, T1, P, ia, ib, Zc, comp, m, Le, ie, cente
                 reason[i] = _MAX_STEPS
                 break
             te = t + 0.75 * rprev if spec else t
-            x0 = origins[i, 0] + te * directions[i, 0]
-            x1 = origins[i, 1] + te * directions[i, 1]
-            x2 = origins[i, 2] + te * directions[i, 2]
+            x0 = origins[i, 0] + te * d0
+            x1 = origins[i, 1] + te * d1
+            x2 = origins[i, 2] + te * d2
             n += 1
             rho = _skip(x0, x1, x2, centers, radii, areas, target)
             need = max(skip_min, 0.75 * rprev) if spec else skip_min
@@ -235,17 +443,28 @@ def _march_py(origins, directions, T0, T1, P, ia, ib, Zc, comp, m, Le, ie, cente
             R = np.inf
             val = 0.0
             g0 = np.inf
+            gnorm = -1.0  # not computed
             if rho < need:
                 evaluated = True
-                om, R, g0 = _value_radius(x0, x1, x2, P, ia, ib, Zc, comp, m, Le, ie, lv, lz)
+                om, R, g0, h0 = _value_bounds(x0, x1, x2, ET, n_unit, n_real, S)
                 val = (om - TWO_PI) % FOUR_PI
                 s = min(_s3((val + shift) / shift), _s3((val + shift) / (FOUR_PI + shift)))
                 rho = max(rho, R * s)
                 gap = min(val, FOUR_PI - val)
                 if lipschitz:
                     rho = max(rho, _lipschitz_step(R, gap, g0))
-            if spec and rho < 0.75 * rprev:
-                spec = False  # the speculative ball does not cover back: evaluate at t
+            back = rho  # the radii so far are balls: they certify backwards too
+            if evaluated and lipschitz and gap < TAYLOR_GAP:
+                # the second-order step is one-sided: forwards for the step, backwards
+                # (slope −s) to check a speculation
+                gx, gy, gz = _edge_gradient(x0, x1, x2, ET)
+                gnorm = np.sqrt(gx * gx + gy * gy + gz * gz)
+                slope = gx * d0 + gy * d1 + gz * d2
+                if spec:
+                    back = max(rho, _taylor_step(R, val, -slope, h0))
+                rho = max(rho, _taylor_step(R, val, slope, h0))
+            if spec and back < 0.75 * rprev:
+                spec = False  # the speculative point's certificate does not cover back: evaluate at t
                 continue
             t = te
             if evaluated:
@@ -257,7 +476,10 @@ def _march_py(origins, directions, T0, T1, P, ia, ib, Zc, comp, m, Le, ie, cente
                         bound = min(bound, g0)
                     cap = eps * bound * GRADIENT_BOUND_MARGIN if R > 0.0 else np.inf
                     if gap <= cap:
-                        stop = gap <= eps * _gradient_norm(x0, x1, x2, P, ia, ib, m, lv)
+                        if gnorm < 0.0:
+                            gx, gy, gz = _edge_gradient(x0, x1, x2, ET)
+                            gnorm = np.sqrt(gx * gx + gy * gy + gz * gz)
+                        stop = gap <= eps * gnorm
                 else:
                     stop = gap <= eps
                 if stop:
@@ -272,7 +494,7 @@ def _march_py(origins, directions, T0, T1, P, ia, ib, Zc, comp, m, Le, ie, cente
             if tn > T1[i]:
                 break
             t = tn
-            # Lipschitz radii shrink geometrically towards a level, where a speculation would
+            # certified radii shrink geometrically towards a level, where a speculation would
             # mostly be rejected: speculate only while the steps shrink by less than 0.75
             spec = overstep and (not lipschitz or rho >= 0.75 * rprev)
             rprev = rho
@@ -306,7 +528,7 @@ def march_fill(fn, origins, directions, t0, t1, *, eps, skip_min, safety, max_st
     t, reason, steps = run(
         np.ascontiguousarray(origins[perm]), np.ascontiguousarray(directions[perm]),
         np.ascontiguousarray(t0[perm], dtype=np.float64), np.ascontiguousarray(t1[perm], dtype=np.float64),
-        fn._P, fn._ia, fn._ib, fn._Zc, fn._comp, fn._m, fn._L, fn._inv_L2,
+        fn._edges, fn._n_unit, fn._n_real,
         np.ascontiguousarray(b.centers), np.ascontiguousarray(b.radii), np.ascontiguousarray(b.areas),
         fn.skip_target, float(eps), float(skip_min), float(safety), int(max_steps), bool(overstep),
         bool(gradient_termination), bool(lipschitz),
@@ -316,33 +538,63 @@ def march_fill(fn, origins, directions, t0, t1, *, eps, skip_min, safety, max_st
     return out_t, out_r, out_s
 
 
-def _points_py(Q, P, ia, ib, Zc, comp, m, Le, ie):  # pragma: no cover - compiled
-    """Per point: Ω (mod 4π up to 4π·integer), R, the Lipschitz radius and G0, as the march computes them."""
+def _points_py(Q, D, ET, n_unit, n_real):  # pragma: no cover - compiled
+    """Per point: Ω (mod 4π up to 4π·integer), R, the Lipschitz radius, G0, H0 and the Taylor
+    radius along D (0 where D is zero or the gap is not below TAYLOR_GAP), as the march computes them."""
     k = Q.shape[0]
     om = np.zeros(k)
     R = np.zeros(k)
     r = np.zeros(k)
     g = np.zeros(k)
+    h = np.zeros(k)
+    rt = np.zeros(k)
     for i in numba.prange(k):
-        lv = np.empty(P.shape[0])
-        lz = np.empty(Zc.shape[0])
-        o, d, g0 = _value_radius(Q[i, 0], Q[i, 1], Q[i, 2], P, ia, ib, Zc, comp, m, Le, ie, lv, lz)
+        S = np.empty((3, ET.shape[1]))
+        o, d, g0, h0 = _value_bounds(Q[i, 0], Q[i, 1], Q[i, 2], ET, n_unit, n_real, S)
         val = (o - TWO_PI) % FOUR_PI
-        om[i], R[i], g[i] = o, d, g0
-        r[i] = _lipschitz_step(d, min(val, FOUR_PI - val), g0)
-    return om, R, r, g
+        gap = min(val, FOUR_PI - val)
+        om[i], R[i], g[i], h[i] = o, d, g0, h0
+        r[i] = _lipschitz_step(d, gap, g0)
+        if gap < TAYLOR_GAP and (D[i, 0] != 0.0 or D[i, 1] != 0.0 or D[i, 2] != 0.0):
+            gx, gy, gz = _edge_gradient(Q[i, 0], Q[i, 1], Q[i, 2], ET)
+            rt[i] = _taylor_step(d, val, gx * D[i, 0] + gy * D[i, 1] + gz * D[i, 2], h0)
+    return om, R, r, g, h, rt
 
 
 _points_par = numba.njit(parallel=True, cache=True)(_points_py)
 _points_ser = numba.njit(parallel=False, cache=True)(_points_py)
 
 
-def fill_points(fn, X):
-    """Ω (k,), the distance R (k,), the Lipschitz radius (k,) and G0 >= |∇Ω| (k,) at points X (k, 3).
+def fill_points(fn, X, D=None):
+    """Ω, R, the Lipschitz radius, G0 >= |∇Ω|, H0 >= ‖∇²Ω‖ and the Taylor radius along D, at X (k, 3).
 
     The same numbers as the compiled march (bit for bit); Ω is reduced mod 4π
-    by the caller. ``fn`` is a FillSolidAngle with at least one edge.
+    by the caller. ``fn`` is a FillSolidAngle with at least one edge; ``D``
+    (k, 3) are unit ray directions (omitted: no Taylor radius, 0).
+
+    Returns
+    -------
+    om, R, r_lipschitz, G0, H0, r_taylor : (k,) float64 each
     """
     X = np.ascontiguousarray(X, dtype=np.float64).reshape(-1, 3)
+    D = np.zeros_like(X) if D is None else np.ascontiguousarray(D, dtype=np.float64).reshape(-1, 3)
     run = _points_par if len(X) >= 1024 else _points_ser
-    return run(X, fn._P, fn._ia, fn._ib, fn._Zc, fn._comp, fn._m, fn._L, fn._inv_L2)
+    return run(X, D, fn._edges, fn._n_unit, fn._n_real)
+
+
+def _gradients_py(Q, ET):  # pragma: no cover - compiled
+    G = np.empty((Q.shape[0], 3))
+    for i in numba.prange(Q.shape[0]):
+        G[i, 0], G[i, 1], G[i, 2] = _edge_gradient(Q[i, 0], Q[i, 1], Q[i, 2], ET)
+    return G
+
+
+_gradients_par = numba.njit(parallel=True, cache=True)(_gradients_py)
+_gradients_ser = numba.njit(parallel=False, cache=True)(_gradients_py)
+
+
+def fill_gradient(fn, X):
+    """∇Ω (k, 3) at points X (k, 3) by Biot–Savart, as the compiled march computes it."""
+    X = np.ascontiguousarray(X, dtype=np.float64).reshape(-1, 3)
+    run = _gradients_par if len(X) >= 1024 else _gradients_ser
+    return run(X, fn._edges)

@@ -22,7 +22,7 @@ import numpy as np
 
 from meshfix._validate import as_points
 from meshfix.errors import MeshError
-from meshfix.trace.fill_kernel import fill_points
+from meshfix.trace.fill_kernel import edge_table, fill_gradient, fill_points
 from meshfix.winding import Boundary, boundary
 
 FOUR_PI = 4.0 * np.pi
@@ -80,25 +80,15 @@ class FillSolidAngle:
             box = np.zeros((2, 3))
         self.curve_bounds = box
         self.bounds = box if bounds is None else np.asarray(bounds, dtype=np.float64).reshape(2, 3)
-        # corners shared by consecutive edges: one distance per corner, not two per edge
-        k = b.n_edges
-        P, inv = np.unique(np.concatenate([b.A, b.B]), axis=0, return_inverse=True)
-        inv = inv.reshape(-1).astype(np.int64)
-        self._P = np.ascontiguousarray(P if k else np.zeros((0, 3)))
-        self._ia, self._ib = inv[:k].copy(), inv[k:].copy()
-        self._comp = np.ascontiguousarray(b.component, dtype=np.int64)
-        self._m = np.ascontiguousarray(b.m, dtype=np.float64)
-        self._L = np.linalg.norm(self._P[self._ib] - self._P[self._ia], axis=1) if k else np.zeros(0)
-        with np.errstate(divide="ignore"):
-            self._inv_L2 = np.where(self._L > 0, 1.0 / self._L**2, 0.0)
-        self._Zc = np.ascontiguousarray(b.centers)
+        # the apex of each component's cone: the centre of its bounding sphere
+        self._edges, self._n_unit, self._n_real = edge_table(b.A, b.B, b.centers[b.component], b.m)
 
     def value_radius(self, X):
         """Ω mod 4π (k,) and the exact distance to the curves (k,), without the gradient."""
         X = as_points(X, "X")
         if self.boundary.n_edges == 0:
             return np.zeros(len(X)), np.full(len(X), np.inf)
-        om, R, _r, _g = fill_points(self, X)
+        om, R, _r, _g, _h, _rt = fill_points(self, X)
         return np.mod(om, FOUR_PI), R
 
     def evaluate(self, X):
@@ -112,10 +102,9 @@ class FillSolidAngle:
     def gradient(self, X):
         """∇Ω (k, 3) by the Biot–Savart integral over the curves."""
         X = as_points(X, "X")
-        b = self.boundary
-        if b.n_edges == 0:
+        if self.boundary.n_edges == 0:
             return np.zeros((len(X), 3))
-        return b.gradient(X)
+        return fill_gradient(self, X)
 
     def radius(self, X):
         return self.value_radius(X)[1]
@@ -133,8 +122,22 @@ class FillSolidAngle:
         X = as_points(X, "X")
         if self.boundary.n_edges == 0:
             return np.full(len(X), np.inf), np.zeros(len(X))
-        _om, _R, r, g = fill_points(self, X)
+        _om, _R, r, g, _h, _rt = fill_points(self, X)
         return r, g
+
+    def taylor_radius(self, X, D):
+        """Length (k,) of a certified step from X along unit directions D, by the second-order bound.
+
+        On B(X, fR), |d²Ω/dt²| <= H0/(1 − f)³ (Biot–Savart, see
+        :mod:`meshfix.trace.fill_kernel`), so Ω(t) stays between
+        Ω(0) + s·t ∓ H0·t²/(2(1 − f)³), s = ∇Ω·D, and cannot reach a level before
+        the returned length. It is one-sided (it certifies [0, r] along D only)
+        and 0 where Ω is not within TAYLOR_GAP of a level.
+        """
+        X = as_points(X, "X")
+        if self.boundary.n_edges == 0:
+            return np.full(len(X), np.inf)
+        return fill_points(self, X, D)[5]
 
     def skip_radius(self, X):
         """Radius (k,) of a ball around each point that no fill enters, by the area bound of §3."""

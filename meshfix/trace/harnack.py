@@ -312,8 +312,9 @@ class HarnackTracer:
         for real-valued ones it scales ``fn.lower_bound``.
     lipschitz : bool
         For :class:`~meshfix.trace.functions.FillSolidAngle` at its level 2π,
-        also step by the Biot–Savart bound on |∇Ω| and take the larger of the
-        certified radii (:mod:`meshfix.trace.fill_kernel`); False gives the
+        also step by the Biot–Savart bounds on |∇Ω| (a ball) and on |∇²Ω|
+        (a second-order step along the ray) and take the largest of the
+        certified steps (:mod:`meshfix.trace.fill_kernel`); False gives the
         Harnack-only march.
     compiled : bool
         For :class:`~meshfix.trace.functions.FillSolidAngle`, run the same
@@ -466,6 +467,8 @@ class HarnackTracer:
         return Hits(t=t_hit, position=pos, normal=nrm, steps=steps, kind=kind, reason=reason)
 
     def _march(self, origins, directions, t, tend, *, culled, progress=None) -> Hits:
+        from meshfix.trace.fill_kernel import TAYLOR_GAP
+
         fn, eps = self.fn, self.eps_abs
         k = len(origins)
         t_hit = np.full(k, np.inf)
@@ -518,8 +521,18 @@ class HarnackTracer:
                     need = gap[ev] <= self._gradient_cap(f, R[ev], Xe)
                     if need.any():
                         G[ge[need]] = fn.gradient(Xe[need])
-            # a speculative point is kept only if its ball covers back to the committed point
-            reject = spec & (rho < OVERSTEP * rprev)
+            back = rho.copy()  # the radii so far are balls: they certify backwards too
+            if lip:
+                # the one-sided second-order step (as in fill_kernel): forwards for the step,
+                # backwards to check a speculation
+                near = np.flatnonzero(gap < TAYLOR_GAP)
+                if len(near):
+                    Dn = directions[idx[near]]
+                    back[near] = np.where(spec[near], np.maximum(rho[near], fn.taylor_radius(X[near], -Dn)),
+                                          rho[near])
+                    rho[near] = np.maximum(rho[near], fn.taylor_radius(X[near], Dn))
+            # a speculative point is kept only if its certificate covers back to the committed point
+            reject = spec & (back < OVERSTEP * rprev)
             keep = ~reject
             tc = np.where(keep, te, tc)
             gnorm = np.linalg.norm(G, axis=1)

@@ -71,8 +71,9 @@ class MeshTracer:
     safety : float
         Safety factor k of the fill function's lower bound c = −4πk.
     lipschitz : bool
-        Also step by the certified Biot–Savart bound on |∇Ω| (much faster near
-        hole rims); False gives the Harnack-only march.
+        Also step by the certified Biot–Savart bounds on |∇Ω| and |∇²Ω| (much
+        faster near hole rims and on slanted fills); False gives the
+        Harnack-only march.
     """
 
     def __init__(self, V, F, *, epsilon=MESH_EPSILON, max_steps=DEFAULT_MAX_STEPS, safety=1.0, lipschitz=True):
@@ -299,7 +300,7 @@ def trace_mesh(V, F, origins, directions, *, tmax=np.inf, epsilon=MESH_EPSILON,
     epsilon : float
         Tolerance relative to the bounding-box diagonal of V.
     lipschitz : bool
-        Also step by the Biot–Savart bound on |∇Ω| (see :class:`MeshTracer`).
+        Also step by the Biot–Savart bounds (see :class:`MeshTracer`).
     winding : (k,) float64, optional
         w at the origins, if already known.
 

@@ -10,8 +10,8 @@ from meshfix.io import read_mesh
 from meshfix.trace import FillSolidAngle, harnack_trace, polygon_solid_angle, trace_mesh
 from meshfix.trace.baselines import brute_force_mesh, brute_force_trace
 from meshfix.trace.camera import orbit_camera
+from meshfix.trace.fill_kernel import _edge_gradient, edge_table, fill_points
 from meshfix.winding import boundary, singular_edges
-from meshfix.winding.fill import _biot_savart
 from tests.conftest import shared_mesh
 
 AGREE_FRACTION = 0.995
@@ -54,6 +54,12 @@ def _ball_samples(rng, x, r, n):
     return x + r * s[:, None] * u
 
 
+def _segment_gradient(Y, A, B, m):
+    """The tracer's Biot–Savart term of one segment A→B with multiplicity m, at points Y."""
+    T, _nu, _nr = edge_table(A, B, A, np.array([m]))
+    return np.array([_edge_gradient(y[0], y[1], y[2], T) for y in Y])
+
+
 def test_edge_bound_covers_the_biot_savart_term():
     """For one segment, |m ∫ dl × (p−y)/|p−y|³| <= |m|·min(L/d², 2/d), d = distance to the segment.
 
@@ -68,7 +74,7 @@ def test_edge_bound_covers_the_biot_savart_term():
     # the closed form (cos α₂ − cos α₁)/h of the integral, evaluated without cancellation
     exact = np.abs((1 - Y[:, 0]) / np.linalg.norm(Y - B, axis=1) + Y[:, 0] / np.linalg.norm(Y, axis=1)) / h
     for m in (1.0, -2.0):
-        G = np.linalg.norm(_biot_savart(Y, A, B, np.array([m])), axis=1)
+        G = np.linalg.norm(_segment_gradient(Y, A, B, m), axis=1)
         # the library's Biot–Savart term is that integral (up to its rounding next to the segment)
         np.testing.assert_allclose(G, abs(m) * exact, rtol=1e-6)
         bound = abs(m) * np.minimum(1.0 / d**2, 2.0 / d)
@@ -91,6 +97,66 @@ def test_gradient_bound_holds_on_sampled_balls(name):
         Y = np.concatenate([_ball_samples(rng, x, f * r, 64) for x, r in zip(X, R)])
         G = np.linalg.norm(fn.gradient(Y), axis=1).reshape(len(X), 64).max(axis=1)
         assert (G <= G0 / (1 - f) ** 2 * (1 + 1e-6)).all()
+
+
+def test_edge_hessian_bound_covers_the_biot_savart_derivative():
+    """For one segment, ‖∇(Biot–Savart term)‖₂ <= 2|m|·min(L/d³, 2/d²) (finite differences), near and far."""
+    rng = np.random.default_rng(5)
+    A, B = np.array([[0.0, 0.0, 0.0]]), np.array([[1.0, 0.0, 0.0]])
+    Y = np.concatenate([rng.uniform(-2, 3, (400, 3)), rng.uniform(-0.01, 1.01, (200, 3)) * [1, 1e-2, 1e-2]])
+    u = np.clip(Y[:, 0], 0, 1)
+    d = np.linalg.norm(Y - np.stack([u, 0 * u, 0 * u], 1), axis=1)
+    h = 1e-5 * d
+    ratio = []
+    for m in (1.0, -2.0):
+        H = np.stack([(_segment_gradient(Y + h[:, None] * e, A, B, m) - _segment_gradient(Y - h[:, None] * e, A, B, m))
+                      / (2 * h[:, None]) for e in np.eye(3)], axis=2)
+        norm = np.linalg.norm(H, ord=2, axis=(1, 2))
+        bound = 2 * abs(m) * np.minimum(1.0 / d**3, 2.0 / d**2)
+        ratio.append(norm / bound)
+    ratio = np.concatenate(ratio)
+    assert ratio.max() <= 1 + 1e-4  # finite differences are good to ~1e-8 here
+    assert ratio.max() > 0.5  # and the bound is not vacuous
+
+
+@pytest.mark.parametrize("name", sorted(FILLS))
+def test_hessian_bound_holds_on_sampled_balls(name):
+    """‖∇²Ω‖₂ sampled in B(x, fR) (finite differences of ∇Ω) never exceeds H0/(1 − f)³."""
+    fn = FILLS[name]()
+    rng = np.random.default_rng(6)
+    X = _near_curve_points(fn, rng, 150)
+    _om, R, _r, _g, H0, _rt = fill_points(fn, X)
+    for f in (0.0, 0.5, 0.9):
+        Y = np.concatenate([_ball_samples(rng, x, f * r, 16) for x, r in zip(X, R)])
+        h = 1e-5 * np.repeat((1 - f) * R, 16)
+        H = np.stack([(fn.gradient(Y + h[:, None] * e) - fn.gradient(Y - h[:, None] * e)) / (2 * h[:, None])
+                      for e in np.eye(3)], axis=2)
+        norm = np.linalg.norm(H, ord=2, axis=(1, 2)).reshape(len(X), 16).max(axis=1)
+        assert (norm <= H0 / (1 - f) ** 3 * (1 + 1e-4)).all()
+
+
+@pytest.mark.parametrize("name", sorted(FILLS))
+def test_taylor_step_crosses_no_level(name):
+    """Along the certified second-order step, Ω (unwrapped from dense samples) stays strictly inside (0, 4π)."""
+    fn = FILLS[name]()
+    rng = np.random.default_rng(7)
+    X = _near_curve_points(fn, rng, 600)
+    D = rng.normal(size=X.shape)
+    D /= np.linalg.norm(D, axis=1)[:, None]
+    val = np.mod(fn.value(X) - 2 * np.pi, FOUR_PI)
+    near = np.minimum(val, FOUR_PI - val) < np.pi  # where the tracer takes this step
+    X, D, val = X[near], D[near], val[near]
+    r = fn.taylor_radius(X, D)
+    r_lip, _G0 = fn.lipschitz_radius(X)
+    assert len(X) > 100 and (r > 0).all()
+    s = np.linspace(0, 1, 400)
+    Y = X[:, None] + (r[:, None] * s)[:, :, None] * D[:, None]
+    vy = np.mod(fn.value(Y.reshape(-1, 3)) - 2 * np.pi, FOUR_PI).reshape(len(X), len(s))
+    vy[:, 0] = val
+    unwrapped = np.unwrap(vy, period=FOUR_PI, axis=1)
+    assert (unwrapped > 0).all() and (unwrapped < FOUR_PI).all()
+    # and it is the useful one where the ray heads for the level: longer than the Lipschitz ball
+    assert np.median(r / r_lip) > 1.0
 
 
 @pytest.mark.parametrize("name", sorted(FILLS))
