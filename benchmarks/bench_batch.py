@@ -1,9 +1,11 @@
 """Files per minute of ``meshfix batch`` over ../shared/meshes/broken: 1 and 2 local workers, and Dask.
 
-Baseline: the same batch with one local worker, measured in the same run;
-the other runs are reported as a ratio to it. Also measures what the
-isolation costs per file (a worker that does nothing, in a forked child and
-in a fresh interpreter).
+Baseline: the same batch with one local worker and a fresh process per file
+(``isolation="fresh"``), measured in the same run; the other runs are
+reported as a ratio to it. Each runner is measured with warm children (the
+default) and with fresh processes. Also measures what the isolation costs per
+file (a worker that does nothing) in a warm child, a forked child and a fresh
+interpreter.
 
 Usage::
 
@@ -57,14 +59,14 @@ def _run(name: str, inputs, outdir: Path, **kw) -> dict:
 
 
 def _overhead(tmp: Path) -> dict:
-    """Seconds per file of the isolation alone, in both child kinds."""
+    """Seconds per file of the isolation alone, in each kind of child."""
     from tests.batch import workers
 
     src = tmp / "noop.obj"
     src.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     job = Job(0, str(src), str(tmp / "noop_out" / "noop.ply"), "h", 1, "s")
     out = {}
-    for mode in ("fork", "subprocess"):
+    for mode in ("warm", "fork", "subprocess"):
         run_isolated(job, Settings(), Limits(), worker=workers.noop_worker, mode=mode)  # warm up
         t0 = time.perf_counter()
         for _ in range(OVERHEAD_FILES):
@@ -92,24 +94,30 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmpdir:
         tmp = Path(tmpdir)
         overhead = _overhead(tmp)
-        runs.append(_run("local, 1 worker", inputs, tmp / "l1", jobs=1, **common))
-        runs.append(_run("local, 2 workers", inputs, tmp / "l2", jobs=2, **common))
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, protocol="tcp",
-                          host="127.0.0.1", dashboard_address=None) as cluster:
-            runs.append(_run("dask LocalCluster, 2 worker processes x 1 thread", inputs, tmp / "d2",
-                             scheduler=cluster.scheduler_address, **common))
+        runs.append(_run("local, 1 worker, fresh processes", inputs, tmp / "l1f", jobs=1, isolation="fresh",
+                         **common))
+        runs.append(_run("local, 1 worker, warm children", inputs, tmp / "l1", jobs=1, **common))
+        runs.append(_run("local, 2 workers, fresh processes", inputs, tmp / "l2f", jobs=2, isolation="fresh",
+                         **common))
+        runs.append(_run("local, 2 workers, warm children", inputs, tmp / "l2", jobs=2, **common))
+        for isolation, label in (("fresh", "fresh interpreters"), ("warm", "warm children")):
+            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, protocol="tcp",
+                              host="127.0.0.1", dashboard_address=None) as cluster:
+                runs.append(_run(f"dask LocalCluster, 2 worker processes x 1 thread, {label}", inputs,
+                                 tmp / f"d2{isolation}", scheduler=cluster.scheduler_address,
+                                 isolation=isolation, **common))
         with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp",
                           host="127.0.0.1", dashboard_address=None) as cluster:
-            runs.append(_run("dask LocalCluster, 1 in-process worker x 2 threads", inputs, tmp / "d1",
-                             scheduler=cluster.scheduler_address, **common))
+            runs.append(_run("dask LocalCluster, 1 in-process worker x 2 threads, warm children", inputs,
+                             tmp / "d1", scheduler=cluster.scheduler_address, **common))
     base = runs[0]["files_per_min"]
     for r in runs:
-        r["ratio_to_local_1"] = round(r["files_per_min"] / base, 3) if base else None
+        r["ratio_to_baseline"] = round(r["files_per_min"] / base, 3) if base else None
     result = {
         "benchmark": "meshfix batch files per minute",
         "inputs": f"{BROKEN} ({runs[0]['files']} files)",
         "settings": common,
-        "baseline": "local, 1 worker (same run)",
+        "baseline": "local, 1 worker, fresh processes (same run)",
         "runs": runs,
         "isolation_overhead_s_per_file": overhead,
         "machine": {
@@ -118,19 +126,19 @@ def main() -> int:
             "platform": platform.platform(),
             "loadavg_before": [round(x, 2) for x in load_before],
             "loadavg_after": [round(x, 2) for x in os.getloadavg()],
-            "note": "2 cores shared with three other helpers running tests and benchmarks during "
-                    "this run; figures are noisy and a lower bound on an idle machine.",
+            "note": "the load averages before and after are those of the whole machine",
         },
         "notes": [
-            "Dask worker processes are daemonic, so each file there runs in a fresh interpreter "
-            "(python -m meshfix.batch._child) and pays its imports; local runs and the in-process "
-            "Dask worker fork warm children from a forkserver.",
+            "warm children (meshfix.batch.warm) run the files one after another and are replaced "
+            "after a crash, timeout or memory failure; fresh processes are forked from a forkserver "
+            "locally (each still loads numba's kernels) and are fresh interpreters in Dask worker "
+            "processes, which are daemonic and may not fork.",
         ],
     }
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(result, indent=2, ensure_ascii=False) + "\n")
     for r in runs:
-        print(f"{r['name']:<55} {r['files_per_min']:7.2f} files/min  x{r['ratio_to_local_1']}  "
+        print(f"{r['name']:<55} {r['files_per_min']:7.2f} files/min  x{r['ratio_to_baseline']}  "
               f"ok {r['ok']} failed {r['failed']}  cpu {r['cpu_s_total']} s  peak {r['peak_rss_mib_max']} MiB")
     print(f"isolation overhead per file: {overhead}")
     print(f"wrote {OUT}")

@@ -20,6 +20,7 @@ from meshfix.batch.inputs import expand_inputs, output_names, resolve_output
 from meshfix.batch.jobs import (
     DEFAULT_MAX_MEMORY,
     DEFAULT_TIMEOUT,
+    ISOLATION_MODES,
     Job,
     Limits,
     Settings,
@@ -39,6 +40,7 @@ from meshfix.io import DEFAULT_MAX_FACES, WRITE_FORMATS
 __all__ = [
     "DEFAULT_MAX_MEMORY",
     "DEFAULT_TIMEOUT",
+    "ISOLATION_MODES",
     "REPORT_NAME",
     "BatchResult",
     "Job",
@@ -126,6 +128,7 @@ def run_batch(
     target_faces: int | None = None,
     max_faces: int | None = DEFAULT_MAX_FACES,
     weld: bool = True,
+    isolation: str = "warm",
     progress: Callable[[str, float, float], None] | None = None,
     _worker=None,
 ) -> BatchResult:
@@ -160,6 +163,11 @@ def run_batch(
         Inputs with more triangles fail without being parsed in full.
     weld : bool
         Weld bit-identical vertices on reading.
+    isolation : {"warm", "fresh"}
+        ``"warm"``: long-lived children run the files one after another and
+        are replaced after any crash, timeout or memory failure, so no file
+        pays the start-up; ``"fresh"``: a new process per file (see
+        :mod:`meshfix.batch.jobs`).
     progress : callable or None
         ``progress(stage, done, total)``: stage ``"hashing"``, then ``"repairing"``.
 
@@ -184,6 +192,8 @@ def run_batch(
     settings, limits = _check_options(
         jobs, format, timeout, max_memory, resolution, method, target_faces, max_faces, weld
     )
+    if isolation not in ISOLATION_MODES:
+        raise MeshError(f"isolation must be one of {', '.join(ISOLATION_MODES)}, got {isolation!r}")
     out = Path(outdir)
     if out.exists() and not out.is_dir():
         raise MeshError(f"{out}: exists and is not a folder")
@@ -249,11 +259,13 @@ def run_batch(
             if todo and client is not None:
                 from meshfix.batch.dask import run_dask
 
-                run_dask(todo, settings, limits, client=client, on_record=on_record, worker=_worker)
+                run_dask(todo, settings, limits, client=client, on_record=on_record, worker=_worker,
+                         mode=isolation)
             elif todo:
                 from meshfix.batch.local import run_local
 
-                run_local(todo, settings, limits, workers=jobs, on_record=on_record, worker=_worker)
+                run_local(todo, settings, limits, workers=jobs, on_record=on_record, worker=_worker,
+                          mode=isolation)
     return BatchResult(
         records=tuple(records[i] for i in sorted(records)),
         outdir=out,

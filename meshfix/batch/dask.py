@@ -48,6 +48,7 @@ def run_dask(
     client,
     on_record: Callable[[dict], None],
     worker=None,
+    mode: str = "warm",
 ) -> None:
     """Submit ``jobs`` through ``client`` (from :func:`connect`); call ``on_record`` as each ends.
 
@@ -68,6 +69,7 @@ def run_dask(
             settings,
             limits,
             worker=worker,
+            mode=mode,
             key=f"meshfix-batch-{run_id}-{job.index}",
             pure=False,
             retries=0,

@@ -1,19 +1,28 @@
 """One batch job: read, repair and write one file, in a child process of its own.
 
-Each file runs in a fresh child so that whatever happens to it (a segfault in
-native code, an endless loop, memory running out) ends that child only. The
-parent waits with the timeout, kills the child when it runs over, and turns
-every outcome into one record.
+Each file runs in a child process so that whatever happens to it (a segfault
+in native code, an endless loop, memory running out) ends that child and that
+file only. The parent waits with the timeout, kills the child when it runs
+over, and turns every outcome into one record.
 
-Two ways to start the child, chosen by :func:`run_isolated`:
+Three kinds of child, chosen by :func:`run_isolated` (``--isolation`` in the CLI):
 
-* ``"fork"``: a multiprocessing *forkserver* that has already imported
-  meshfix.repair, so a child costs a fork instead of a ~1 s interpreter start,
-  and the child never inherits the parent's threads (rich's refresh thread,
-  a Dask client's event loop).
-* ``"subprocess"``: ``python -m meshfix.batch._child``, for callers that
-  multiprocessing refuses to give children, such as Dask worker processes
-  (they are daemonic).
+* ``"warm"`` (the default): long-lived ``python -m meshfix.batch._warm``
+  children that run files one after another (:mod:`meshfix.batch.warm`). A
+  crash, a timeout or a memory failure still ends only that file, and its
+  child is replaced; no file pays the start-up (interpreter, imports, numba
+  kernels), which is most of the time of a small file. They are plain
+  subprocesses, so they also work in Dask worker processes, which are
+  daemonic and may not fork.
+* ``"fork"``: a new child per file from a multiprocessing *forkserver* that
+  has already imported meshfix.repair (the child still loads numba's kernels,
+  about 0.3 s), and that never inherits the parent's threads (rich's refresh
+  thread, a Dask client's event loop).
+* ``"subprocess"``: a fresh ``python -m meshfix.batch._child`` per file
+  (about a second), where forking is not allowed.
+
+``"fresh"`` means a new process per file: ``"fork"``, or ``"subprocess"`` in
+a daemonic process.
 
 The child lowers its own ``RLIMIT_AS`` to the memory limit, ignores Ctrl-C
 (the parent handles it once, for the whole batch) and asks the kernel to kill
@@ -48,6 +57,11 @@ DEFAULT_TIMEOUT = 600.0
 
 DEFAULT_MAX_MEMORY = 4 * 2**30
 """Address-space limit of one child in bytes (``RLIMIT_AS``): 4 GiB."""
+
+ISOLATION_MODES = ("warm", "fresh")
+"""How batch files are isolated: ``warm`` children run one file after another and are replaced
+after any crash, timeout or memory failure (no per-file start-up cost); ``fresh`` gives every
+file a new process (the strictest isolation, at 0.3-1 s per file)."""
 
 POLL_SECONDS = 0.1
 """How often a waiting parent checks for cancellation."""
@@ -189,7 +203,7 @@ def run_isolated(
     *,
     worker=None,
     cancel: threading.Event | None = None,
-    mode: str = "auto",
+    mode: str = "warm",
 ) -> dict:
     """Run one job in a child process and return its record; never raises for the job's sake.
 
@@ -203,9 +217,12 @@ def run_isolated(
         :func:`repair_file`). It must be importable by name (picklable).
     cancel : threading.Event or None
         When set, the child is killed and the record has status ``"cancelled"``.
-    mode : {"auto", "fork", "subprocess"}
-        How to start the child; ``"auto"`` uses the forkserver unless this
-        process is daemonic (a Dask worker process), which may not fork children.
+    mode : {"warm", "fresh", "fork", "subprocess"}
+        How to run the child (see ISOLATION_MODES): ``"warm"`` reuses this
+        thread's warm child (:mod:`meshfix.batch.warm`); ``"fresh"`` starts
+        a new process for this file, by the forkserver unless this process is
+        daemonic (a Dask worker process), which may not fork children: then as
+        a fresh interpreter.
 
     Returns
     -------
@@ -224,13 +241,16 @@ def run_isolated(
     ('ok', 5120)
     """
     worker = worker or repair_file
-    if mode == "auto":
+    if mode == "fresh":
         mode = "subprocess" if multiprocessing.current_process().daemon else "fork"
-    if mode not in ("fork", "subprocess"):
-        raise ValueError(f"mode must be 'auto', 'fork' or 'subprocess', got {mode!r}")
+    if mode not in ("fork", "warm", "subprocess"):
+        raise ValueError(f"mode must be one of {', '.join(ISOLATION_MODES)}, fork or subprocess, got {mode!r}")
     Path(job.output).parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    run = _run_forkserver if mode == "fork" else _run_subprocess
+    if mode == "warm":
+        from meshfix.batch.warm import run_warm as run
+    else:
+        run = _run_forkserver if mode == "fork" else _run_subprocess
     outcome = run(worker, job, settings, limits, cancel)
     if outcome["status"] != "ok":
         remove_temp_files(Path(job.output))
@@ -315,8 +335,13 @@ def _exit_when_reader_gone(fd: int) -> None:
                 os._exit(EXIT_ORPHANED)
 
 
-def run_worker(worker, job: Job, settings: Settings, max_memory: int | None) -> dict:
-    """Call the worker and turn its result or exception into an outcome dict."""
+def run_worker(worker, job: Job, settings: Settings, max_memory: int | None, *, per_job: bool = False) -> dict:
+    """Call the worker and turn its result or exception into an outcome dict.
+
+    ``per_job``: the child runs many jobs (:mod:`meshfix.batch.warm`), so its
+    resources are measured from the start of this one.
+    """
+    start = _job_start() if per_job else None
     try:
         fields = worker(job, settings)
     except JobError as exc:
@@ -326,13 +351,47 @@ def run_worker(worker, job: Job, settings: Settings, max_memory: int | None) -> 
         return {"status": "failed", "error_kind": "memory", "error": f"out of memory{limit}"}
     except Exception as exc:  # reported in the record; the batch goes on
         return {"status": "failed", "error_kind": "error", "error": f"{type(exc).__name__}: {exc}"}
-    return {"status": "ok", **fields, "resources": _resources()}
+    return {"status": "ok", **fields, "resources": _resources(start)}
 
 
-def _resources() -> dict:
-    """CPU seconds and peak resident memory of this child (both start afresh at fork)."""
+def _job_start() -> tuple[float, bool]:
+    """CPU seconds so far, and whether the kernel's peak-RSS mark could be reset for a new job."""
     ru = resource.getrusage(resource.RUSAGE_SELF)
-    return {"cpu_s": ru.ru_utime + ru.ru_stime, "peak_rss_mib": ru.ru_maxrss / 1024}
+    try:
+        with open("/proc/self/clear_refs", "w") as f:  # "5": reset the peak resident set size
+            f.write("5")
+        reset = True
+    except OSError:
+        reset = False
+    return ru.ru_utime + ru.ru_stime, reset
+
+
+def _peak_rss_kib() -> float | None:
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return float(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _resources(start: tuple[float, bool] | None = None) -> dict:
+    """CPU seconds and peak resident memory of this child (both start afresh at fork), or of this job.
+
+    For a job in a long-lived child (``start`` from :func:`_job_start`) the
+    CPU time is the difference, and the peak is the one since the reset (the
+    child's whole-life peak where the reset is not available).
+    """
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    cpu, peak = ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024
+    if start is not None:
+        cpu -= start[0]
+        hwm = _peak_rss_kib() if start[1] else None
+        if hwm is not None:
+            peak = hwm / 1024
+    return {"cpu_s": cpu, "peak_rss_mib": peak}
 
 
 def _fork_child(conn, worker, job, settings, max_memory) -> None:

@@ -24,6 +24,7 @@ def run_local(
     workers: int,
     on_record: Callable[[dict], None],
     worker=None,
+    mode: str = "warm",
 ) -> None:
     """Run ``jobs`` on a pool of ``workers`` child processes, calling ``on_record`` as each ends.
 
@@ -41,7 +42,8 @@ def run_local(
                 # Submit lazily so that an interrupt leaves nothing queued behind it.
                 while pending and len(running) < max(1, workers):
                     job = pending.pop()
-                    fut = pool.submit(run_isolated, job, settings, limits, worker=worker, cancel=cancel)
+                    fut = pool.submit(run_isolated, job, settings, limits, worker=worker, cancel=cancel,
+                                      mode=mode)
                     running[fut] = job
                 done, _ = wait(running, return_when=FIRST_COMPLETED)
                 for fut in done:

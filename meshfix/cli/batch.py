@@ -9,7 +9,13 @@ import threading
 
 from rich.table import Table
 
-from meshfix.batch import DEFAULT_MAX_MEMORY, DEFAULT_TIMEOUT, REPORT_NAME, run_batch
+from meshfix.batch import (
+    DEFAULT_MAX_MEMORY,
+    DEFAULT_TIMEOUT,
+    ISOLATION_MODES,
+    REPORT_NAME,
+    run_batch,
+)
 from meshfix.cli._common import (
     add_quiet,
     add_read_options,
@@ -30,7 +36,7 @@ def add_parser(subparsers) -> None:
         "batch",
         help="repair many files, on a local process pool or a Dask cluster",
         description=(
-            "Repair every input into OUTDIR. Each file runs in a child process of its own, so "
+            "Repair every input into OUTDIR. Each file runs isolated in a child process, so "
             "a file that cannot be read, crashes, runs past --timeout or exhausts --max-memory "
             "is recorded as failed and the batch goes on. One JSON line per file goes to the "
             f"report (default OUTDIR/{REPORT_NAME}) as soon as it ends; --resume skips files "
@@ -49,6 +55,10 @@ def add_parser(subparsers) -> None:
                    help=f"seconds per file before it is killed (default: {DEFAULT_TIMEOUT:g}; 0: none)")
     p.add_argument("--max-memory", type=float, default=DEFAULT_MAX_MEMORY / 2**30, metavar="GB",
                    help=f"address-space limit per file in GiB (default: {DEFAULT_MAX_MEMORY / 2**30:g}; 0: none)")
+    p.add_argument("--isolation", choices=ISOLATION_MODES, default="warm",
+                   help="warm (default): long-lived child processes repair the files one after another "
+                        "and are replaced after any crash, timeout or memory failure, so no file pays "
+                        "the start-up; fresh: a new process for every file (slower by 0.3-1 s per file)")
     p.add_argument("--format", choices=WRITE_FORMATS, default="ply", help="output format (default: ply)")
     p.add_argument("--report", metavar="PATH", help=f"JSON-lines report (default: OUTDIR/{REPORT_NAME})")
     p.add_argument("--dask-scheduler", metavar="ADDRESS",
@@ -79,6 +89,7 @@ def run(args) -> int:
                 target_faces=args.target_faces,
                 max_faces=args.max_faces,
                 weld=not args.no_weld,
+                isolation=args.isolation,
                 progress=progress,
             )
         except KeyboardInterrupt:

@@ -14,7 +14,7 @@ from meshfix.batch.jobs import Job, Limits, Settings, run_isolated
 from meshfix.io import read_mesh, write_mesh
 from tests.batch import workers
 
-MODES = ["fork", "subprocess"]
+MODES = ["fork", "warm", "subprocess"]
 
 
 def _job(tmp_path: Path, name: str, mesh=None) -> Job:
@@ -139,3 +139,46 @@ def test_empty_repair_result_is_a_repair_failure(tmp_path):
     rec = run_isolated(job, Settings(method="mc", resolution=24), Limits(timeout=60))
     assert rec["status"] == "failed" and rec["error_kind"] == "repair"
     assert "empty mesh" in rec["error"] and not Path(job.output).exists()
+
+
+def test_warm_child_runs_jobs_one_after_another(tmp_path):
+    """In warm mode a thread's jobs share one child (same pid); resources are per job, not cumulative."""
+    a, b = _job(tmp_path, "spin.obj"), _job(tmp_path, "quick.obj")
+    ra = run_isolated(a, Settings(), Limits(timeout=60), worker=workers.pid_worker, mode="warm")
+    rb = run_isolated(b, Settings(), Limits(timeout=60), worker=workers.pid_worker, mode="warm")
+    assert ra["status"] == rb["status"] == "ok"
+    assert ra["pid"] == rb["pid"]
+    assert ra["resources"]["cpu_s"] >= 0.5
+    assert rb["resources"]["cpu_s"] < 0.25  # the spin of the first job is not counted again
+
+
+@pytest.mark.parametrize("bad", ["abort.obj", "hog.obj", "hang.obj"])
+def test_warm_child_is_replaced_after_a_failure(tmp_path, bad):
+    """After a crash, a memory failure or a timeout, the next job runs in a new child and succeeds."""
+    limits = Limits(timeout=2.0, max_memory=int(2.5 * 2**30))
+    first = run_isolated(_job(tmp_path, "first.obj"), Settings(), limits, worker=workers.pid_worker, mode="warm")
+    rec = run_isolated(_job(tmp_path, bad), Settings(), limits, worker=workers.copy_worker, mode="warm")
+    after = run_isolated(_job(tmp_path, "after.obj"), Settings(), limits, worker=workers.pid_worker, mode="warm")
+    assert rec["status"] == "failed"
+    assert rec["error_kind"] == {"abort.obj": "crash", "hog.obj": "memory", "hang.obj": "timeout"}[bad]
+    assert after["status"] == "ok" and after["pid"] != first["pid"]
+
+
+def test_warm_children_of_other_threads_are_not_shared(tmp_path):
+    """A thread never gets another thread's idle child: a child dies with the thread that started it."""
+    pids = {}
+
+    def run(name):
+        rec = run_isolated(_job(tmp_path, name + ".obj"), Settings(), Limits(timeout=60),
+                           worker=workers.pid_worker, mode="warm")
+        pids[name] = (rec["status"], rec.get("pid"))
+
+    for name in ("t1", "t2"):  # one after the other: t1's child is idle (then gone) when t2 starts
+        t = threading.Thread(target=run, args=(name,))
+        t.start()
+        t.join()
+    run("main")
+    run("main again")
+    assert [s for s, _ in pids.values()] == ["ok"] * 4
+    assert len({pids["t1"][1], pids["t2"][1], pids["main"][1]}) == 3
+    assert pids["main again"][1] == pids["main"][1]

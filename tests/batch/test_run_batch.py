@@ -110,7 +110,8 @@ def test_dask_crash_isolation(tmp_path):
     assert kinds == {"abort.obj": "crash", "hang.obj": "timeout", "hog.obj": "memory", "fine.obj": None}
 
 
-def test_local_crash_isolation(tmp_path):
+@pytest.mark.parametrize("isolation", ["warm", "fresh"])
+def test_local_crash_isolation(tmp_path, isolation):
     """A file whose worker aborts, hangs or exhausts memory fails alone; files around it finish."""
     d = tmp_path / "in"
     d.mkdir()
@@ -118,7 +119,7 @@ def test_local_crash_isolation(tmp_path):
     for name in names:
         write_mesh(d / name, synthetic.cube())
     res = run_batch([d], tmp_path / "out", jobs=2, timeout=2, max_memory=int(2.5 * 2**30),
-                    _worker=workers.copy_worker)
+                    isolation=isolation, _worker=workers.copy_worker)
     kinds = {Path(r["input"]).name: r["error_kind"] for r in res.records}
     assert kinds == {"a_fine.obj": None, "abort.obj": "crash", "hang.obj": "timeout", "hog.obj": "memory",
                      "z_fine.obj": None}
@@ -287,7 +288,7 @@ def test_second_batch_on_same_outdir_is_refused(tmp_path, cube):
 @pytest.mark.parametrize(
     "kwargs, match",
     [({"jobs": 0}, "jobs"), ({"format": "xyz"}, "format"), ({"method": "magic"}, "method"),
-     ({"timeout": 0}, "timeout"), ({"resolution": 1}, "resolution")],
+     ({"timeout": 0}, "timeout"), ({"resolution": 1}, "resolution"), ({"isolation": "none"}, "isolation")],
 )
 def test_bad_options_raise_before_work(tmp_path, cube, kwargs, match):
     """Bad options raise MeshError and create no OUTDIR."""
@@ -298,21 +299,23 @@ def test_bad_options_raise_before_work(tmp_path, cube, kwargs, match):
 
 
 @pytest.mark.slow
-def test_dask_worker_processes_use_fresh_interpreters(tmp_path):
-    """Dask worker processes are daemonic and may not fork children; jobs there still run isolated (fresh interpreters): a crash fails one file only."""
+@pytest.mark.parametrize("isolation", ["warm", "fresh"])
+def test_dask_worker_processes_isolate_files(tmp_path, isolation):
+    """Dask worker processes are daemonic and may not fork; files there still run isolated (warm children, or fresh interpreters): a crash fails one file only."""
     from distributed import LocalCluster
 
     d = tmp_path / "in"
     d.mkdir()
-    for name in ("abort.obj", "fine.obj"):
+    names = ["abort.obj", "fine.obj"] + [f"more{i}.obj" for i in range(4)]
+    for name in names:
         write_mesh(d / name, synthetic.cube())
     with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, protocol="tcp", host="127.0.0.1",
                       dashboard_address=None) as cluster:
         res = run_batch([d], tmp_path / "out", scheduler=cluster.scheduler_address, timeout=60,
-                        _worker=workers.copy_worker)
+                        isolation=isolation, _worker=workers.copy_worker)
     kinds = {Path(r["input"]).name: (r["status"], r["error_kind"]) for r in res.records}
-    assert kinds == {"abort.obj": ("failed", "crash"), "fine.obj": ("ok", None)}
-    assert (tmp_path / "out" / "fine.ply").is_file()
+    assert kinds == {name: ("failed", "crash") if name == "abort.obj" else ("ok", None) for name in names}
+    assert all((tmp_path / "out" / (Path(n).stem + ".ply")).is_file() for n in names if n != "abort.obj")
 
 
 def test_progress_reports_every_file(tmp_path, cube):

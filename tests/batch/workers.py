@@ -49,3 +49,12 @@ def noop_worker(job, settings):
     import sys
 
     return {"modules": len(sys.modules), "trimesh": "trimesh" in sys.modules, "repair": "meshfix.repair" in sys.modules}
+
+
+def pid_worker(job, settings):
+    """Report the child's process id, and burn CPU for a while if the name asks for it."""
+    if "spin" in Path(job.input).name:
+        t = time.process_time()
+        while time.process_time() - t < 0.5:
+            pass
+    return {"pid": os.getpid()}

@@ -42,6 +42,17 @@ def test_batch_ok_exit_zero_and_summary(folder, tmp_path, capsys):
     assert _row(text, "faces out") == f"{faces:,}"
 
 
+def test_isolation_fresh_gives_the_same_outputs(folder, tmp_path, capsys):
+    """--isolation fresh (a new process per file) repairs the same files into the same meshes as warm."""
+    out = {}
+    for isolation in ("warm", "fresh"):
+        d = tmp_path / isolation
+        assert main(["batch", str(folder), "-o", str(d), "--isolation", isolation, *FAST]) == 0
+        out[isolation] = {p.name: read_mesh(p).F.shape for p in d.glob("*.ply")}
+    capsys.readouterr()
+    assert out["warm"] == out["fresh"] and len(out["warm"]) == 2
+
+
 def test_batch_with_failures_exits_nonzero(folder, tmp_path, capsys):
     """A corrupt, an empty and an oversized file fail: exit 1, summary says 3 failed and names them; the good ones still finish."""
     (folder / "corrupt.stl").write_bytes(b"\x00" * 90)
@@ -98,6 +109,9 @@ def test_argument_errors_exit_2(folder, capsys):
     assert exc.value.code == 2
     with pytest.raises(SystemExit) as exc:
         main(["batch", str(folder), "-o", "x", "--format", "xyz"])
+    assert exc.value.code == 2
+    with pytest.raises(SystemExit) as exc:
+        main(["batch", str(folder), "-o", "x", "--isolation", "none"])
     assert exc.value.code == 2
 
 

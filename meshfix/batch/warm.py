@@ -1,0 +1,210 @@
+"""Warm children: long-lived interpreters that run batch jobs one after another.
+
+A new process per file costs time before any work: a fork from the batch
+forkserver still loads numba's kernels (about 0.3 s), and a fresh
+interpreter, which is all a daemonic Dask worker process may start, also
+pays the imports (about a second). For the small files that fill most data
+sets that is most of the time. A warm child pays it once. It is a plain
+subprocess (allowed anywhere), started with the memory limit already set, and
+it reads jobs from a pipe and answers each with its outcome.
+
+Isolation stays per file where it matters:
+
+* a crash, a timeout or a cancellation kills that child only; the job is
+  recorded as failed and the next job gets a new child;
+* after any failure other than a clean input, repair or write error (memory
+  exhaustion, an unexpected exception) the child is retired, so no job runs
+  in a process that a failure may have left in a bad state;
+* a child is retired after RECYCLE_AFTER jobs, which bounds what slow leaks
+  can accumulate.
+
+CPU time and peak memory are reported per job: the CPU time as a difference
+of ``getrusage``, the peak by resetting the kernel's high-water mark
+(``/proc/self/clear_refs``) at the start of each job.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import pickle
+import select
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+RECYCLE_AFTER = 200
+"""Jobs one warm child runs before it is replaced by a fresh one."""
+
+REUSE_AFTER = frozenset({None, "input", "repair", "write"})
+"""Error kinds after which a child is kept: it handled them and is unharmed."""
+
+_HEADER = struct.Struct("<Q")  # the length of each pickled message
+
+
+def send_message(stream, obj) -> None:
+    """Write one length-prefixed pickle to a binary stream and flush it."""
+    data = pickle.dumps(obj)
+    stream.write(_HEADER.pack(len(data)) + data)
+    stream.flush()
+
+
+def read_message(stream):
+    """Read one message written by :func:`send_message`; None at end of stream."""
+    head = stream.read(_HEADER.size)
+    if len(head) < _HEADER.size:
+        return None
+    n = _HEADER.unpack(head)[0]
+    data = stream.read(n)
+    if len(data) < n:
+        return None
+    return pickle.loads(data)
+
+
+class WarmChild:
+    """One warm interpreter (``python -m meshfix.batch._warm``) with its memory limit set."""
+
+    def __init__(self, max_memory: int | None):
+        self.max_memory = max_memory
+        self.jobs = 0
+        self._err = tempfile.TemporaryFile()  # a file, not a pipe: chatty libraries never block the child
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "meshfix.batch._warm"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=self._err,
+        )
+        self._buf = b""
+        try:
+            send_message(self.proc.stdin, (list(sys.path), max_memory))
+        except OSError:  # it died at once; run() reports how
+            pass
+
+    @property
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def run(self, worker, job, settings, limits, cancel) -> tuple[dict, bool]:
+        """Run one job; returns ``(outcome, reusable)``.
+
+        The outcome is what :func:`meshfix.batch.jobs.run_worker` returns in
+        the child, or a crash, timeout or cancellation made up here.
+        """
+        from meshfix.batch.jobs import POLL_SECONDS, _timed_out
+
+        self.jobs += 1
+        err_start = os.fstat(self._err.fileno()).st_size
+        try:
+            send_message(self.proc.stdin, (worker, job, settings))
+        except OSError:  # the child is gone (it died while idle, or at start)
+            return self._crash(limits, err_start), False
+        deadline = None if limits.timeout is None else time.monotonic() + limits.timeout
+        fd = self.proc.stdout.fileno()
+        while True:
+            wait = POLL_SECONDS if deadline is None else min(POLL_SECONDS, deadline - time.monotonic())
+            ready, _, _ = select.select([fd], [], [], max(wait, 0))
+            if ready:
+                chunk = os.read(fd, 1 << 20)
+                if not chunk:  # end of stream: the child died before it answered
+                    return self._crash(limits, err_start), False
+                self._buf += chunk
+                outcome = self._take_message()
+                if outcome is not None:
+                    return outcome, outcome.get("error_kind") in REUSE_AFTER and self.jobs < RECYCLE_AFTER
+                continue
+            if cancel is not None and cancel.is_set():
+                self.close()
+                return {"status": "cancelled", "error_kind": "cancelled", "error": "batch interrupted"}, False
+            if deadline is not None and time.monotonic() >= deadline:
+                self.close()
+                return _timed_out(limits), False
+
+    def _take_message(self):
+        if len(self._buf) < _HEADER.size:
+            return None
+        n = _HEADER.unpack(self._buf[:_HEADER.size])[0]
+        if len(self._buf) < _HEADER.size + n:
+            return None
+        data, self._buf = self._buf[_HEADER.size:_HEADER.size + n], self._buf[_HEADER.size + n:]
+        return pickle.loads(data)
+
+    def _crash(self, limits, err_start) -> dict:
+        from meshfix.batch.jobs import STDERR_TAIL, _died
+
+        try:
+            code = self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.close()
+            code = self.proc.returncode
+        outcome = _died(code, limits)
+        self._err.seek(err_start)
+        tail = self._err.read().decode(errors="replace").strip()[-STDERR_TAIL:]
+        if tail:
+            outcome["stderr"] = tail
+        self._err.close()
+        return outcome
+
+    def close(self) -> None:
+        """Kill the child (if it still runs) and release its pipes."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGKILL)
+        self.proc.wait()
+        for stream in (self.proc.stdin, self.proc.stdout):
+            try:
+                stream.close()
+            except OSError:
+                pass
+        if not self._err.closed:
+            self._err.close()
+
+
+_LOCAL = threading.local()  # each thread's own children, by key
+_ALL: set = set()  # every child that may still run, for close_all()
+_LOCK = threading.Lock()
+
+
+def run_warm(worker, job, settings, limits, cancel) -> dict:
+    """Run one job in this thread's warm child (starting one if it has none that lives).
+
+    Children belong to the thread that started them: the kernel kills a child
+    when that thread ends (``PR_SET_PDEATHSIG`` in
+    :func:`~meshfix.batch.jobs.prepare_child`), so no other thread may lend
+    it a job. As many children run as threads call this (a Dask worker's
+    thread count).
+    """
+    key = (limits.max_memory, sys.executable, tuple(sys.path))
+    children = _LOCAL.__dict__.setdefault("children", {})
+    child = children.pop(key, None)
+    if child is not None and not child.alive:
+        _retire(child)
+        child = None
+    if child is None:
+        child = WarmChild(limits.max_memory)
+        with _LOCK:
+            _ALL.add(child)
+    outcome, reusable = child.run(worker, job, settings, limits, cancel)
+    if reusable and child.alive:
+        children[key] = child
+    else:
+        _retire(child)
+    return outcome
+
+
+def _retire(child: WarmChild) -> None:
+    child.close()
+    with _LOCK:
+        _ALL.discard(child)
+
+
+@atexit.register
+def close_all() -> None:
+    """Stop every warm child of this process (they also exit when it dies)."""
+    with _LOCK:
+        children = list(_ALL)
+        _ALL.clear()
+    for child in children:
+        child.close()
