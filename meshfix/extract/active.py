@@ -3,17 +3,22 @@
 A cell can hold part of the level set w = 1/2 only if a face of the mesh
 overlaps it (w jumps there) or if the angle-valued winding number Ω mod 4π can
 equal 2π inside it (a fill surface, DESIGN.md §1). The second possibility is
-ruled out, coarse blocks first, by either of two certificates over the ball
+ruled out, coarse blocks first, by any of three certificates over the ball
 around a block (DESIGN.md §3, §2):
 
 - the area bound ``Σ_i A_i / (|x − c_i| − r_i − r)² < 2π`` on the cones, which
   is rigorous: |Ω_C| < 2π means Ω ≢ 2π (mod 4π);
 - the Harnack safe radius of (Ω − 2π) mod 4π at the block's centre
   (Gillespie et al. 2024), with lower bound ``−4π·HARNACK_SAFETY``;
-- a slope bound, which is rigorous: by Biot–Savart |∇Ω| ≤ Σ_e m_e·|e| / (d_e − r)²
-  on the ball, so Ω stays off 2π (mod 4π) while its distance to it exceeds
-  r times that bound. Near ∂M it clears cells about 5× closer to the curve than
-  Harnack's radius does (ρ ≈ 0.1·R there).
+- a slope bound, which is rigorous: by Biot–Savart
+  |∇Ω| ≤ Σ_e |m_e|·min(|e|/g², 2/g), g = d_e − r, on the ball
+  (:meth:`meshfix.winding.Boundary.ball_bounds`), so Ω stays off 2π (mod 4π)
+  while its distance to it exceeds r times that bound. Near ∂M it clears cells
+  about 5× closer to the curve than Harnack's radius does (ρ ≈ 0.1·R there);
+  the 2/g term matters next to long edges, where |e|/g² alone is far too big
+  (on thingi10k 52863 at N = 256 it clears 96% of the cells |e|/g² left), and
+  opposite collinear edges (T-junction cracks) cancel in it
+  (:mod:`meshfix.winding.cracks`; 44k → 13k fill cells there).
 
 Cells overlapping a face are found by a triangle–box separating-axis test
 (Akenine-Möller 2001) over the columns of the face's dominant axis, so a big
@@ -26,13 +31,16 @@ import numba
 import numpy as np
 
 from meshfix.extract.grid import Grid
-from meshfix.extract.threads import solid_angle, threads_for
+from meshfix.extract.threads import threads_for
 
 TWO_PI = 2.0 * np.pi
 FOUR_PI = 4.0 * np.pi
 
 AREA_MARGIN = 1e-3
 """A block is fill-free by the area bound when the bound is below 2π·(1 - AREA_MARGIN)."""
+
+SLOPE_MARGIN = 1.0 + 1e-9
+"""The slope bound clears a ball when Ω's distance to 2π exceeds r·bound times this (rounding)."""
 
 HARNACK_SAFETY = 1.0
 """k in the Harnack lower bound c = -4π·k (DESIGN.md §2); larger is more conservative."""
@@ -199,38 +207,6 @@ def harnack_radius(omega, R, *, safety: float = HARNACK_SAFETY) -> np.ndarray:
     return np.minimum(step(a_lo), step(a_hi))
 
 
-@numba.njit(parallel=True, cache=True)
-def segment_distance_and_slope(Q, r, A, B, m):  # pragma: no cover - compiled
-    """Distance from Q to the nearest segment, and a bound on |∇Ω| over the ball B(Q, r).
-
-    By Biot–Savart, segment e adds at most ``m_e·|e| / dist(y, e)²`` to |∇Ω(y)|, and
-    dist(y, e) ≥ dist(Q, e) − r on the ball. Returns (k,) distances and (k,) bounds
-    (inf where the ball reaches a segment).
-    """
-    k = Q.shape[0]
-    dist = np.empty(k)
-    slope = np.empty(k)
-    for i in numba.prange(k):
-        best = np.inf
-        g = 0.0
-        for e in range(A.shape[0]):
-            d0, d1, d2 = B[e, 0] - A[e, 0], B[e, 1] - A[e, 1], B[e, 2] - A[e, 2]
-            q0, q1, q2 = Q[i, 0] - A[e, 0], Q[i, 1] - A[e, 1], Q[i, 2] - A[e, 2]
-            dd = d0 * d0 + d1 * d1 + d2 * d2
-            s = 0.0 if dd == 0.0 else min(max((q0 * d0 + q1 * d1 + q2 * d2) / dd, 0.0), 1.0)
-            r0, r1, r2 = q0 - s * d0, q1 - s * d1, q2 - s * d2
-            de = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-            best = min(best, de)
-            gap = de - r[i]
-            if gap <= 0.0:
-                g = np.inf
-            else:
-                g += abs(m[e]) * np.sqrt(dd) / (gap * gap)
-        dist[i] = best
-        slope[i] = g
-    return dist, slope
-
-
 def fill_cells(boundary, grid: Grid, *, safety: float = HARNACK_SAFETY, progress=None) -> tuple[np.ndarray, dict]:
     """Cells that no certificate clears of fill surfaces, found coarse to fine.
 
@@ -272,16 +248,15 @@ def fill_cells(boundary, grid: Grid, *, safety: float = HARNACK_SAFETY, progress
         rest = np.flatnonzero(~cleared)
         if len(rest):
             with threads_for(len(rest) * boundary.n_edges):
-                R, G = segment_distance_and_slope(centre[rest], radius[rest], boundary.A, boundary.B,
-                                                  boundary.m)
-            near = R > radius[rest]
+                bb = boundary.ball_bounds(centre[rest], radius[rest])
+            near = bb.distance > radius[rest]
             idx = rest[near]
             if len(idx):
-                om = solid_angle(boundary, centre[idx])
-                rho = harnack_radius(om, R[near], safety=safety)
+                om, R, G = bb.omega[near], bb.distance[near], bb.slope[near]
+                rho = harnack_radius(om, R, safety=safety)
                 val = np.mod(om - TWO_PI, FOUR_PI)
                 gap = np.minimum(val, FOUR_PI - val)  # how far Ω is from 2π (mod 4π)
-                lip = gap > radius[idx] * G[near]
+                lip = gap > radius[idx] * G * SLOPE_MARGIN
                 ok = (rho >= radius[idx]) | lip
                 cleared[idx[ok]] = True
                 stats["cleared_harnack"] += int((ok & ~lip).sum())

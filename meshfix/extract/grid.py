@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from meshfix.errors import MeshError
@@ -86,10 +87,28 @@ class Grid:
         """(k, 3) float64 positions of integer corner coordinates."""
         return self.origin + self.h * np.asarray(ijk, dtype=np.float64)
 
+    def corner_points(self, index) -> np.ndarray:
+        """(k, 3) float64 positions of linear corner indices: ``corner_position(corner_ijk(index))``
+        in one compiled pass, with the same rounding."""
+        index = np.ascontiguousarray(index, dtype=np.int64).reshape(-1)
+        cx, cy, _ = (int(c) for c in self.corner_shape)
+        return _corner_points(index, cx, cy, np.asarray(self.origin, dtype=np.float64), float(self.h))
+
     def cell_corners(self, cells) -> np.ndarray:
         """(k, 8) int64 linear corner indices of cells, in igl.marching_cubes order."""
         ijk = self.cell_ijk(cells)  # (k, 3)
         return self.corner_index(ijk[:, None, :] + CELL_CORNERS[None, :, :])
+
+
+@numba.njit(cache=True)
+def _corner_points(index, cx, cy, origin, h):  # pragma: no cover - compiled
+    out = np.empty((index.shape[0], 3))
+    for n in range(index.shape[0]):
+        c = index[n]
+        out[n, 0] = origin[0] + h * float(c % cx)
+        out[n, 1] = origin[1] + h * float((c // cx) % cy)
+        out[n, 2] = origin[2] + h * float(c // (cx * cy))
+    return out
 
 
 def make_grid(V, resolution: int) -> Grid:

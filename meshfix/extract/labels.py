@@ -69,7 +69,7 @@ def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, cell_ptr, cell_faces
     dK = np.zeros(c, np.int64)  # dK[p + 1]: change from corner p to p + 1
     bad = np.zeros(c, bool)
     rank, fill_edge = edge_cells(nxt, np.zeros(len(nxt), np.int64))
-    P0 = grid.corner_position(grid.corner_ijk(corners[nxt]))
+    P0 = grid.corner_points(corners[nxt])
     axis = np.zeros(len(nxt), np.int64)
     has = rank >= 0
     off, _t, s, grazing = xing.edge_hits(P0[has], axis[has], grid.h, rank[has], cell_ptr, cell_faces, T)
@@ -85,7 +85,7 @@ def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, cell_ptr, cell_faces
     n_fill_edges = 0
     if bnd is not None and is_fill.any():
         fill_corner[GI[is_fill].ravel()] = True
-        Qc = grid.corner_position(grid.corner_ijk(corners[fill_corner]))
+        Qc = grid.corner_points(corners[fill_corner])
         om_c = np.zeros(c)
         om_c[fill_corner] = solid_angle(bnd, Qc)
         phi[fill_corner] = np.mod(om_c[fill_corner] / FOUR_PI - 0.5, 1.0)
@@ -120,7 +120,7 @@ def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, cell_ptr, cell_faces
     W[fill_corner] = K[fill_corner] + 0.5 + phi[fill_corner]
     fb = np.flatnonzero(unknown)
     if len(fb):
-        W[fb] = winding_number(V, F, grid.corner_position(grid.corner_ijk(corners[fb])), method="exact")
+        W[fb] = winding_number(V, F, grid.corner_points(corners[fb]), method="exact")
     stats = {
         "method": "scanline",
         "lines": len(starts),

@@ -104,7 +104,7 @@ def extract_sparse(V, F, grid: Grid, *, safety: float = HARNACK_SAFETY, progress
     tick("labels", 0)
     corners, GI = active_corners(grid, active)  # (c,) sorted corners; (a, 8) rows of them
     table = corner_cells(GI, len(corners))
-    GV = grid.corner_position(grid.corner_ijk(corners))
+    GV = grid.corner_points(corners)
     lap("labels.corners")
     T = np.ascontiguousarray(V[F], dtype=np.float64)
 

@@ -13,6 +13,7 @@ from meshfix.extract.mc import dense_bytes, marching_cubes_dense
 from meshfix.extract.sparse import extract_sparse
 from meshfix.winding import boundary, singular_edges, winding_number
 from meshfix.winding.orient import orient
+from tests.winding.test_fill_cracks import cracked_sphere
 
 
 def _mesh(name):
@@ -21,6 +22,8 @@ def _mesh(name):
         "open_cube": (lambda V, F: (V, F[~(V[F][:, :, 2] == 0.5).all(axis=1)]))(*synthetic.cube()),
         "overlap": synthetic.overlapping_spheres(subdivisions=2),
         "torus_holes": synthetic.with_holes(*synthetic.torus(), n_holes=2, radius=0.3),
+        "cracked": cracked_sphere(),  # 2 holes and ~60 T-junction cracks
+        "cracked_slivers": cracked_sphere(offset=1e-6),
     }[name]
     return V, orient(V, F).F
 
@@ -55,7 +58,7 @@ def test_face_cells_match_brute_force():
     assert got == want
 
 
-@pytest.mark.parametrize("name", ["holey", "open_cube", "torus_holes"])
+@pytest.mark.parametrize("name", ["holey", "open_cube", "torus_holes", "cracked", "cracked_slivers"])
 def test_fill_certificate_against_sampling(name):
     """No cell the certificate clears holds a point where the fill surface passes (Ω ≡ 2π): checked
     by sampling Ω on a fine lattice in every cleared cell next to an uncleared one and looking for
@@ -84,7 +87,7 @@ def test_fill_certificate_against_sampling(name):
     assert flagged[crosses].all()
 
 
-@pytest.mark.parametrize("name", ["holey", "open_cube", "overlap", "torus_holes"])
+@pytest.mark.parametrize("name", ["holey", "open_cube", "overlap", "torus_holes", "cracked", "cracked_slivers"])
 def test_scanline_labels_match_exact_winding(name):
     """Every corner label from scanline counting equals w > 1/2 from libigl's exact sum."""
     V, F = _mesh(name)
@@ -109,7 +112,7 @@ def test_scanline_labels_match_exact_winding(name):
     assert np.array_equal(captured["W"] > 0.5, exact > 0.5)
 
 
-@pytest.mark.parametrize("name", ["holey", "open_cube", "overlap", "torus_holes"])
+@pytest.mark.parametrize("name", ["holey", "open_cube", "overlap", "torus_holes", "cracked", "cracked_slivers"])
 def test_same_topology_as_dense_mc(name):
     """Sparse output has the same number of faces as dense marching cubes on the same grid (same
     labels wherever the surface is), is certified, and its vertices are closer to the input."""
@@ -153,3 +156,13 @@ def test_no_dense_allocation():
         tracemalloc.stop()
     assert peaks[1] / peaks[0] < 5.5
     assert peaks[1] < dense_bytes(g) / 2
+
+
+def test_corner_points_equal_corner_position():
+    """Grid.corner_points(index) is bitwise corner_position(corner_ijk(index)), for any corner."""
+    V, _ = synthetic.torus()
+    g = make_grid(V * 7.3 + 1e3, 37)
+    idx = np.random.default_rng(0).integers(0, g.n_corners, 5000)
+    idx[:2] = [0, g.n_corners - 1]
+    np.testing.assert_array_equal(g.corner_points(idx), g.corner_position(g.corner_ijk(idx)))
+    assert g.corner_points(np.zeros(0, np.int64)).shape == (0, 3)

@@ -14,6 +14,7 @@ from meshfix.winding import (
     singular_edges,
     winding_number,
 )
+from meshfix.winding.fill import PRODUCT_BLOCK
 from tests.conftest import shared_mesh
 
 FOUR_PI = 4 * np.pi
@@ -136,3 +137,89 @@ def test_closed_mesh_fill_is_zero(sphere, rng):
     Q = _queries(V, 20, rng)
     assert (fill_solid_angle(V, E, m, Q) == 0).all()
     assert (fill_solid_angle_gradient(V, E, m, Q) == 0).all()
+
+
+def _per_edge_solid_angle(b, Q):
+    """Reference: Σ_e m_e·2·atan2(det, x) per edge (Van Oosterom–Strackee), the sum the phase kernel replaces."""
+    a, c, z = b.A[None] - Q[:, None], b.B[None] - Q[:, None], b.Z[None] - Q[:, None]  # (q, k, 3)
+    la, lc, lz = (np.linalg.norm(v, axis=2) for v in (a, c, z))
+    det = np.einsum("qki,qki->qk", a, np.cross(c, z))
+    x = la * lc * lz + (a * c).sum(2) * lz + (c * z).sum(2) * la + (z * a).sum(2) * lc
+    return (b.m * 2.0 * np.arctan2(det, x)).sum(axis=1)
+
+
+@pytest.mark.parametrize("name", ["holey_sphere", "doubled_holey", "holey_torus", "overlap_holey", "holey_soup"])
+@pytest.mark.parametrize("scale, offset", [(1.0, 0.0), (1e-3, 0.0), (1e4, 1e8)])
+def test_phase_kernel_equals_per_edge_sum(name, scale, offset, rng):
+    """The complex-product kernel equals the per-edge atan2 sum to 1e-12 mod 4π, with multiplicity-2
+    edges (doubled_holey), thousands of edges (holey_soup: many rescaled product blocks), tiny, huge
+    and far-away meshes, and points on the mesh's own vertices."""
+    V, F = _broken_meshes()[name]
+    V = V * scale + offset
+    E, m = singular_edges(F)
+    b = boundary(V, E, m)
+    Q = np.concatenate([_queries(V, 500, rng), V[:50]])
+    got = b.solid_angle(Q)
+    assert ((got >= 0) & (got < FOUR_PI)).all()
+    assert _circular_gap(got, _per_edge_solid_angle(b, Q)).max() < 1e-12
+    if name == "doubled_holey":
+        assert (m > 1).any()
+    if name == "holey_soup":
+        assert b.n_edges > 8 * PRODUCT_BLOCK
+
+
+def _segment_distance(Y, A, B):
+    """(q, k) distance from each point to each segment, by projection."""
+    e = B - A
+    t = np.clip(np.einsum("qki,ki->qk", Y[:, None] - A[None], e) / (e * e).sum(1), 0.0, 1.0)
+    return np.linalg.norm(Y[:, None] - (A[None] + t[..., None] * e[None]), axis=2)
+
+
+@pytest.mark.parametrize("name", ["holey_sphere", "open_cube", "doubled_holey"])
+def test_ball_bounds_slope_bounds_sampled_gradient(name, rng):
+    """Over random balls near and far from ∂M, |∇Ω| sampled inside never exceeds ball_bounds.slope;
+    omega equals solid_angle and distance equals the brute-force distance to the segments."""
+    V, F = _broken_meshes()[name]
+    E, m = singular_edges(F)
+    b = boundary(V, E, m)
+    size = np.ptp(V, axis=0).max()
+    e = rng.integers(0, b.n_edges, 150)
+    on = b.A[e] + rng.uniform(0, 1, (150, 1)) * (b.B[e] - b.A[e])
+    u = rng.normal(size=(150, 3))
+    X = np.concatenate([on + size * 10 ** rng.uniform(-3, 0, (150, 1)) * u / np.linalg.norm(u, axis=1)[:, None],
+                        _queries(V, 50, rng)])
+    d = _segment_distance(X, b.A, b.B).min(axis=1)
+    r = d * rng.choice([0.0, 0.3, 0.7, 0.95], len(X))
+    bb = b.ball_bounds(X, r)
+    np.testing.assert_array_equal(bb.omega, b.solid_angle(X))
+    np.testing.assert_allclose(bb.distance, d, rtol=1e-12, atol=1e-15 * size)
+    n = 64
+    w = rng.normal(size=(len(X), n, 3))
+    w /= np.linalg.norm(w, axis=2)[..., None]
+    s = np.where(np.arange(n) < n // 2, 1.0, rng.uniform(0, 1, n) ** (1 / 3))  # half on the sphere
+    Y = (X[:, None] + r[:, None, None] * s[None, :, None] * w).reshape(-1, 3)
+    G = np.linalg.norm(b.gradient(Y), axis=1).reshape(len(X), n).max(axis=1)
+    assert np.isfinite(bb.slope).all()
+    assert (G <= bb.slope * (1 + 1e-9)).all()
+    # no cracks here: the bound is Σ|m|·min(L/g², 2/g) per edge, below Σ|m|·L/g², and not vacuous
+    assert b._slope_chain.groups == 0
+    L = np.linalg.norm(b.B - b.A, axis=1)
+    loose = (np.abs(b.m) * L / (_segment_distance(X, b.A, b.B) - r[:, None]) ** 2).sum(axis=1)
+    assert (bb.slope <= loose * (1 + 1e-12)).all()
+    assert (G / bb.slope).max() > 0.3
+
+
+def test_ball_bounds_touching_an_edge_is_inf(holey_sphere):
+    """A ball that reaches ∂M gets slope = inf (no certificate)."""
+    V, F = holey_sphere
+    b = boundary(V, *singular_edges(F))
+    x = 0.5 * (b.A[:1] + b.B[:1]) + 1e-3
+    bb = b.ball_bounds(x, 1.0)
+    assert bb.slope[0] == np.inf and bb.distance[0] < 1.0
+
+
+def test_ball_bounds_of_closed_mesh(sphere):
+    """No singular edges: Ω = 0, the curves are infinitely far and the slope bound is 0."""
+    V, F = sphere
+    bb = boundary(V, *singular_edges(F)).ball_bounds(V[:5], 0.5)
+    assert (bb.omega == 0).all() and (bb.distance == np.inf).all() and (bb.slope == 0).all()
