@@ -99,73 +99,11 @@ GRADIENT_BOUND_MARGIN = 1.0 + 1e-6
 """Slack on the bounds |∇Ω(x)| <= G0 and <= 3(val + 4πk)/R when they skip the gradient."""
 TAYLOR_GAP = np.pi
 """The gradient (for the second-order step) is computed where Ω is within this of a level."""
-_BIG, _TINY = 2.0**200, 2.0**-200  # rescaling of the phase products (exact: powers of two)
 
 
 @numba.njit(cache=True, inline="always")
 def _s3(a):
     return 0.5 * abs(a + 2.0 - np.sqrt(a * a + 8.0 * a))
-
-
-@numba.njit(cache=True)
-def _value_radius(x0, x1, x2, P, ia, ib, Zc, comp, m, Le, ie, lv, lz):
-    """Ω mod 4π in (−2π, 2π] (plus 2π·k for |m| ≠ 1), the distance R to the curves, and G0.
-
-    ``Le``, ``ie`` are the edge lengths and 1/L² (0 for a zero-length edge);
-    ``lv``, ``lz`` are scratch (corner and apex distances, kept for _gradient_norm).
-    """
-    for v in range(P.shape[0]):
-        a0, a1, a2 = P[v, 0] - x0, P[v, 1] - x1, P[v, 2] - x2
-        lv[v] = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-    for c in range(Zc.shape[0]):
-        a0, a1, a2 = Zc[c, 0] - x0, Zc[c, 1] - x1, Zc[c, 2] - x2
-        lz[c] = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-    # two independent phase products (even and odd edges) halve the dependency chain
-    ur, ui, vr, vi = 1.0, 0.0, 1.0, 0.0
-    extra = 0.0
-    d2min = np.inf
-    g0 = 0.0
-    for e in range(ia.shape[0]):
-        p, q, c = ia[e], ib[e], comp[e]
-        a0, a1, a2 = P[p, 0] - x0, P[p, 1] - x1, P[p, 2] - x2
-        b0, b1, b2 = P[q, 0] - x0, P[q, 1] - x1, P[q, 2] - x2
-        c0, c1, c2 = Zc[c, 0] - x0, Zc[c, 1] - x1, Zc[c, 2] - x2
-        la, lb, lc = lv[p], lv[q], lz[c]
-        det = (a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1 + (a0 * b1 - a1 * b0) * c2
-        ab = a0 * b0 + a1 * b1 + a2 * b2
-        bc = b0 * c0 + b1 * c1 + b2 * c2
-        ca = c0 * a0 + c1 * a1 + c2 * a2
-        xr = la * lb * lc + ab * lc + bc * la + ca * lb
-        me = m[e]
-        if me == 1.0 or me == -1.0:
-            yi = det * me
-            if xr != 0.0 or yi != 0.0:  # atan2(0, 0) = 0: a factor 1
-                if e & 1:
-                    vr, vi = vr * xr - vi * yi, vr * yi + vi * xr
-                    t = abs(vr) + abs(vi)
-                    if t < _TINY:
-                        vr, vi = vr * _BIG, vi * _BIG
-                    elif t > _BIG:
-                        vr, vi = vr * _TINY, vi * _TINY
-                else:
-                    ur, ui = ur * xr - ui * yi, ur * yi + ui * xr
-                    t = abs(ur) + abs(ui)
-                    if t < _TINY:
-                        ur, ui = ur * _BIG, ui * _BIG
-                    elif t > _BIG:
-                        ur, ui = ur * _TINY, ui * _TINY
-        else:
-            extra += me * 2.0 * np.arctan2(det, xr)
-        e0, e1, e2 = b0 - a0, b1 - a1, b2 - a2
-        u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * ie[e]))
-        p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
-        d2 = p0 * p0 + p1 * p1 + p2 * p2
-        d2min = min(d2min, d2)
-        # Biot–Savart bound |m|·min(L/d², 2/d); L/d² is the smaller while L² <= 4d²
-        L = Le[e]
-        g0 += abs(me) * (L / d2 if L * L <= 4.0 * d2 else 2.0 / np.sqrt(d2))
-    om = 2.0 * np.arctan2(ur * vi + ui * vr, ur * vr - ui * vi) + extra
-    return om, np.sqrt(d2min), g0
 
 
 # --- the edge table: one vectorized pass over the curves' edges --------------------------
@@ -358,25 +296,6 @@ def _lipschitz_step(R, gap, g0):
         f = (2.0 * q + 1.0 - np.sqrt(4.0 * q + 1.0)) / (2.0 * q)
     f = min(f, 1.0 - 1e-9)
     return LIPSCHITZ_MARGIN * min(f * R, gap * (1.0 - f) ** 2 / g0)
-
-
-@numba.njit(cache=True)
-def _gradient_norm(x0, x1, x2, P, ia, ib, m, lv):
-    """|∇Ω| by Biot–Savart; reuses the corner distances ``lv`` of the last _value_radius."""
-    g0 = g1 = g2 = 0.0
-    for e in range(ia.shape[0]):
-        p, q = ia[e], ib[e]
-        v0, v1, v2 = P[p, 0] - x0, P[p, 1] - x1, P[p, 2] - x2
-        w0, w1, w2 = P[q, 0] - x0, P[q, 1] - x1, P[q, 2] - x2
-        a, b = lv[p], lv[q]
-        den = a * b * (a * b + v0 * w0 + v1 * w1 + v2 * w2)
-        if den <= 0.0:
-            continue
-        k = m[e] * (a + b) / den
-        g0 += k * (v1 * w2 - v2 * w1)
-        g1 += k * (v2 * w0 - v0 * w2)
-        g2 += k * (v0 * w1 - v1 * w0)
-    return np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
 
 
 @numba.njit(cache=True)

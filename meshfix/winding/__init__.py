@@ -1,6 +1,7 @@
 """Inside and outside: the generalized winding number and its angle-valued view."""
 
 from meshfix.winding.fill import (
+    BallBounds,
     Boundary,
     boundary,
     fill_solid_angle,
@@ -10,6 +11,7 @@ from meshfix.winding.gwn import winding_number
 from meshfix.winding.singular import edge_components, singular_edges
 
 __all__ = [
+    "BallBounds",
     "Boundary",
     "boundary",
     "edge_components",
