@@ -104,10 +104,11 @@ class WarmChild:
             return self._crash(limits, err_start), False
         deadline = None if limits.timeout is None else time.monotonic() + limits.timeout
         fd = self.proc.stdout.fileno()
+        poll = select.poll()  # not select.select: a Dask worker may hold more than 1024 descriptors
+        poll.register(fd, select.POLLIN)
         while True:
             wait = POLL_SECONDS if deadline is None else min(POLL_SECONDS, deadline - time.monotonic())
-            ready, _, _ = select.select([fd], [], [], max(wait, 0))
-            if ready:
+            if poll.poll(max(wait, 0.0) * 1000.0):  # readable, or the child hung up
                 chunk = os.read(fd, 1 << 20)
                 if not chunk:  # end of stream: the child died before it answered
                     return self._crash(limits, err_start), False
