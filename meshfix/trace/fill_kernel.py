@@ -68,24 +68,20 @@ the step backwards (slope −s), and the gradient for it is computed only where
 The tracer takes the largest of the certified steps: area-bound skip,
 Harnack, Lipschitz, Taylor.
 
-**Ω mod 4π as a phase.** Σ_e m_e·2·atan2(y_e, x_e) mod 4π is twice the argument
-of Π_e (x_e + i·y_e)^{m_e}, so the edge loop multiplies complex numbers and
-calls atan2 once per point instead of once per edge; edges with |m_e| ≠ 1 keep
-their own atan2.
-
-**One vectorized pass.** The edges are stored as a structure of arrays
-(:func:`edge_table`, padded to VECTOR_PAD) and one branch-free loop
-(:func:`_edge_pass`) computes every edge's phase factor (divided by
-|x_e| + |y_e|, which leaves its argument alone), its squared distance and its
-G₀ and H₀ terms; LLVM vectorizes it (about 3 ns per edge against 16 for the
-branchy scalar loop). The phase product then runs over the stored factors in
-four independent chains.
+**Ω mod 4π, and one evaluation.** Ω comes from :mod:`meshfix.winding.fill`'s
+kernels (the phase product over the cone triangles, one atan2 per point, over
+the structure-of-arrays rows of ``Boundary._soa``), which LLVM vectorizes.
+The tracer adds one more vectorized pass over the squared distances to the
+edges for R, G₀ and H₀ (:func:`_value_bounds`), and its own Biot–Savart
+gradient (:func:`_edge_gradient`).
 """
 
 from __future__ import annotations
 
 import numba
 import numpy as np
+
+from meshfix.winding.fill import _distances, _phase, _triangles
 
 FOUR_PI = 4.0 * np.pi
 TWO_PI = 2.0 * np.pi
@@ -106,153 +102,60 @@ def _s3(a):
     return 0.5 * abs(a + 2.0 - np.sqrt(a * a + 8.0 * a))
 
 
-# --- the edge table: one vectorized pass over the curves' edges --------------------------
+# --- one evaluation: Ω from meshfix.winding's kernels, then the tracer's bounds -----------
 
-# rows of the edge table
-_AX, _AY, _AZ, _EX, _EY, _EZ, _ZX, _ZY, _ZZ, _SIGN, _ABS_M, _LEN, _INV_L2 = range(13)
-EDGE_ROWS = 13
-VECTOR_PAD = 32
-"""The table is padded to a multiple of this many edges: LLVM vectorizes the pass 8 wide and
-unrolls it 4 times, so shorter tails would run scalar."""
 _FAST = {"reassoc", "contract"}  # sums in any order, fused multiply-adds; no assumption about inf/NaN
-
-
-def edge_table(A, B, Z, m):
-    """Structure-of-arrays table of the edges, for :func:`_edge_pass` and :func:`_edge_gradient`.
-
-    Parameters
-    ----------
-    A, B : (k, 3) float64
-        Start and end of each edge.
-    Z : (k, 3) float64
-        The cone apex of each edge's component.
-    m : (k,) float64
-        Multiplicities.
-
-    Returns
-    -------
-    T : (EDGE_ROWS, k') float64
-        Rows _AX.._INV_L2: start, direction (end − start), apex, sign and |m|,
-        length and 1/length² (0 for a zero-length edge). Edges with |m| = 1
-        come first, then the others, then padding with |m| = 0 up to a multiple
-        of VECTOR_PAD.
-    n_unit, n_real : int
-        Edges with |m| = 1, and all real edges.
-    """
-    A, B, Z = (np.asarray(X, dtype=np.float64).reshape(-1, 3) for X in (A, B, Z))
-    m = np.asarray(m, dtype=np.float64).reshape(-1)
-    E = B - A
-    unit = np.abs(m) == 1.0
-    order = np.concatenate([np.flatnonzero(unit), np.flatnonzero(~unit)])
-    k = len(order)
-    T = np.zeros((EDGE_ROWS, k + (-k) % VECTOR_PAD))
-    T[_SIGN] = 1.0
-    if k:
-        L = np.linalg.norm(E, axis=1)
-        for row, col in ((_AX, A[:, 0]), (_AY, A[:, 1]), (_AZ, A[:, 2]), (_EX, E[:, 0]), (_EY, E[:, 1]),
-                         (_EZ, E[:, 2]), (_ZX, Z[:, 0]), (_ZY, Z[:, 1]), (_ZZ, Z[:, 2]),
-                         (_SIGN, np.where(m < 0, -1.0, 1.0)), (_ABS_M, np.abs(m)), (_LEN, L)):
-            T[row, :k] = col[order]
-        with np.errstate(divide="ignore"):
-            T[_INV_L2, :k] = np.where(L > 0, 1.0 / L**2, 0.0)[order]
-        # padding: copies of the first edge with |m| = 0 (finite everywhere the real edges are)
-        T[:_SIGN, k:] = T[:_SIGN, :1]
-    return np.ascontiguousarray(T), int(unit.sum()), k
+_L_ROW = 9  # the edge lengths in Boundary._soa (rows A, B, Z, L, 1/L²)
 
 
 @numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
-def _edge_pass(x0, x1, x2, T, S):  # pragma: no cover - compiled
-    """Per edge: the phase factor of Ω (normalized), d² to the segment; the sums G0 and H0.
-
-    Writes S[0], S[1] (the factor x_e + i·y_e of the edge's cone triangle, van
-    Oosterom–Strackee, with the sign of m in y and divided by |x_e| + |y_e|:
-    a positive scale leaves its argument alone) and S[2] = d_e². Returns
-    G0 = Σ|m|·min(L/d², 2/d) >= |∇Ω| and H0 = Σ 2|m|·min(L/d³, 2/d²) >= ‖∇²Ω‖
-    (module docstring). Branch-free, so that LLVM vectorizes it.
-    """
+def _slope_sums(d2, L, am):  # pragma: no cover - compiled
+    """G0 = Σ|m|·min(L/d², 2/d) >= |∇Ω| and H0 = Σ 2|m|·min(L/d³, 2/d²) >= ‖∇²Ω‖ (module
+    docstring), from the squared distances d2 to each edge. Branch-free, so that LLVM vectorizes it."""
     g0 = 0.0
     h0 = 0.0
-    for e in range(T.shape[1]):
-        a0, a1, a2 = T[_AX, e] - x0, T[_AY, e] - x1, T[_AZ, e] - x2
-        e0, e1, e2 = T[_EX, e], T[_EY, e], T[_EZ, e]
-        c0, c1, c2 = T[_ZX, e] - x0, T[_ZY, e] - x1, T[_ZZ, e] - x2
-        b0, b1, b2 = a0 + e0, a1 + e1, a2 + e2
-        la = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-        lb = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
-        lc = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-        det = (a1 * b2 - a2 * b1) * c0 + (a2 * b0 - a0 * b2) * c1 + (a0 * b1 - a1 * b0) * c2
-        ab = a0 * b0 + a1 * b1 + a2 * b2
-        bc = b0 * c0 + b1 * c1 + b2 * c2
-        ca = c0 * a0 + c1 * a1 + c2 * a2
-        xr = la * lb * lc + ab * lc + bc * la + ca * lb
-        yi = det * T[_SIGN, e]
-        nrm = abs(xr) + abs(yi)
-        S[0, e] = xr / nrm if nrm > 0.0 else 1.0  # atan2(0, 0) = 0: a factor 1
-        S[1, e] = yi / nrm if nrm > 0.0 else 0.0
-        u = -(a0 * e0 + a1 * e1 + a2 * e2) * T[_INV_L2, e]
-        u = u if u > 0.0 else 0.0
-        u = u if u < 1.0 else 1.0
-        p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
-        d2 = p0 * p0 + p1 * p1 + p2 * p2
-        S[2, e] = d2
-        d = np.sqrt(d2)
-        L = T[_LEN, e]
-        am = T[_ABS_M, e]
-        g1, g2 = L / d2, 2.0 / d
-        h1, h2 = 2.0 * L / (d2 * d), 4.0 / d2
-        g0 += am * (g1 if g1 < g2 else g2) if am > 0.0 else 0.0
-        h0 += am * (h1 if h1 < h2 else h2) if am > 0.0 else 0.0
+    for e in range(d2.shape[0]):
+        d = np.sqrt(d2[e])
+        g1, g2 = L[e] / d2[e], 2.0 / d
+        h1, h2 = 2.0 * L[e] / (d2[e] * d), 4.0 / d2[e]
+        g0 += am[e] * (g1 if g1 < g2 else g2)
+        h0 += am[e] * (h1 if h1 < h2 else h2)
     return g0, h0
 
 
-@numba.njit(cache=True)
-def _value_bounds(x0, x1, x2, T, n_unit, n_real, S):  # pragma: no cover - compiled
-    """Ω mod 4π in (−2π, 2π] (plus 2π·k where |m| ≠ 1), the distance R to the curves, G0 and H0.
+@numba.njit(cache=True, error_model="numpy")  # no division checks: the inlined loops vectorize
+def _value_bounds(x0, x1, x2, S, m, am, W):  # pragma: no cover - compiled
+    """Ω mod 4π in [0, 4π), the distance R to the curves, G0 and H0 at x.
 
-    The phase product runs in four independent chains; every factor has
-    modulus in [1/√2, 1], so renormalizing each chain every 32 factors keeps
-    it far from underflow.
+    Ω is :mod:`meshfix.winding.fill`'s phase product over the cone triangles
+    of ``S`` (``Boundary._soa``). ``W`` is per-thread scratch from
+    :func:`_scratch`: separate arrays, which LLVM can tell do not overlap (rows
+    of one array it cannot, and then it does not vectorize).
     """
-    g0, h0 = _edge_pass(x0, x1, x2, T, S)
-    d2min = np.inf
-    for e in range(n_real):
-        d2min = min(d2min, S[2, e])
-    zr = np.ones(4)
-    zi = np.zeros(4)
-    e = 0
-    while e < n_unit:
-        stop = min(e + 128, n_unit)
-        while e + 4 <= stop:
-            for j in range(4):
-                xr, yi = S[0, e + j], S[1, e + j]
-                zr[j], zi[j] = zr[j] * xr - zi[j] * yi, zr[j] * yi + zi[j] * xr
-            e += 4
-        while e < stop:
-            xr, yi = S[0, e], S[1, e]
-            zr[0], zi[0] = zr[0] * xr - zi[0] * yi, zr[0] * yi + zi[0] * xr
-            e += 1
-        for j in range(4):
-            t = abs(zr[j]) + abs(zi[j])
-            zr[j], zi[j] = zr[j] / t, zi[j] / t
-    ar, ai = zr[0] * zr[1] - zi[0] * zi[1], zr[0] * zi[1] + zi[0] * zr[1]
-    br, bi = zr[2] * zr[3] - zi[2] * zi[3], zr[2] * zi[3] + zi[2] * zr[3]
-    om = 2.0 * np.arctan2(ar * bi + ai * br, ar * br - ai * bi)
-    for e in range(n_unit, n_real):
-        om += T[_ABS_M, e] * 2.0 * np.arctan2(S[1, e], S[0, e])
-    return om, np.sqrt(d2min), g0, h0
+    D, X, U, V, d2 = W
+    own = _triangles(x0, x1, x2, S, m, D, X, U, V)
+    om = _phase(D, X, U, V, m, own)
+    _distances(x0, x1, x2, S, d2)
+    g0, h0 = _slope_sums(d2, S[_L_ROW], am)
+    return om, np.sqrt(d2.min()), g0, h0
+
+
+@numba.njit(cache=True)
+def _scratch(k):  # pragma: no cover - compiled
+    return np.empty(k), np.empty(k), np.empty(k), np.empty(k), np.empty(k)
 
 
 @numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
-def _edge_gradient(x0, x1, x2, T):  # pragma: no cover - compiled
-    """∇Ω (3 floats) by Biot–Savart over the edge table (branch-free, vectorized)."""
+def _edge_gradient(x0, x1, x2, S, m):  # pragma: no cover - compiled
+    """∇Ω (3 floats) by Biot–Savart over the edges of ``S`` (branch-free, vectorized)."""
     g0 = g1 = g2 = 0.0
-    for e in range(T.shape[1]):
-        v0, v1, v2 = T[_AX, e] - x0, T[_AY, e] - x1, T[_AZ, e] - x2
-        w0, w1, w2 = v0 + T[_EX, e], v1 + T[_EY, e], v2 + T[_EZ, e]
+    for e in range(S.shape[1]):
+        v0, v1, v2 = S[0, e] - x0, S[1, e] - x1, S[2, e] - x2
+        w0, w1, w2 = S[3, e] - x0, S[4, e] - x1, S[5, e] - x2
         a = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
         b = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
         den = a * b * (a * b + v0 * w0 + v1 * w1 + v2 * w2)
-        k = T[_SIGN, e] * T[_ABS_M, e] * (a + b) / den if den > 0.0 else 0.0
+        k = m[e] * (a + b) / den if den > 0.0 else 0.0
         g0 += k * (v1 * w2 - v2 * w1)
         g1 += k * (v2 * w0 - v0 * w2)
         g2 += k * (v0 * w1 - v1 * w0)
@@ -330,7 +233,7 @@ def _skip(x0, x1, x2, centers, radii, areas, target):
     return lo
 
 
-def _march_py(origins, directions, T0, T1, ET, n_unit, n_real, centers, radii, areas, target,
+def _march_py(origins, directions, T0, T1, S, m, am, centers, radii, areas, target,
               eps, skip_min, safety, max_steps, overstep, gradient_termination, lipschitz):  # pragma: no cover
     k = origins.shape[0]
     t_hit = np.full(k, np.inf)
@@ -338,7 +241,7 @@ def _march_py(origins, directions, T0, T1, ET, n_unit, n_real, centers, radii, a
     steps = np.zeros(k, dtype=np.int64)
     shift = FOUR_PI * safety
     for i in numba.prange(k):
-        S = np.empty((3, ET.shape[1]))
+        W = _scratch(S.shape[1])
         t = T0[i]
         if not t <= T1[i]:
             continue
@@ -365,7 +268,7 @@ def _march_py(origins, directions, T0, T1, ET, n_unit, n_real, centers, radii, a
             gnorm = -1.0  # not computed
             if rho < need:
                 evaluated = True
-                om, R, g0, h0 = _value_bounds(x0, x1, x2, ET, n_unit, n_real, S)
+                om, R, g0, h0 = _value_bounds(x0, x1, x2, S, m, am, W)
                 val = (om - TWO_PI) % FOUR_PI
                 s = min(_s3((val + shift) / shift), _s3((val + shift) / (FOUR_PI + shift)))
                 rho = max(rho, R * s)
@@ -376,7 +279,7 @@ def _march_py(origins, directions, T0, T1, ET, n_unit, n_real, centers, radii, a
             if evaluated and lipschitz and gap < TAYLOR_GAP:
                 # the second-order step is one-sided: forwards for the step, backwards
                 # (slope −s) to check a speculation
-                gx, gy, gz = _edge_gradient(x0, x1, x2, ET)
+                gx, gy, gz = _edge_gradient(x0, x1, x2, S, m)
                 gnorm = np.sqrt(gx * gx + gy * gy + gz * gz)
                 slope = gx * d0 + gy * d1 + gz * d2
                 if spec:
@@ -396,7 +299,7 @@ def _march_py(origins, directions, T0, T1, ET, n_unit, n_real, centers, radii, a
                     cap = eps * bound * GRADIENT_BOUND_MARGIN if R > 0.0 else np.inf
                     if gap <= cap:
                         if gnorm < 0.0:
-                            gx, gy, gz = _edge_gradient(x0, x1, x2, ET)
+                            gx, gy, gz = _edge_gradient(x0, x1, x2, S, m)
                             gnorm = np.sqrt(gx * gx + gy * gy + gz * gz)
                         stop = gap <= eps * gnorm
                 else:
@@ -447,7 +350,7 @@ def march_fill(fn, origins, directions, t0, t1, *, eps, skip_min, safety, max_st
     t, reason, steps = run(
         np.ascontiguousarray(origins[perm]), np.ascontiguousarray(directions[perm]),
         np.ascontiguousarray(t0[perm], dtype=np.float64), np.ascontiguousarray(t1[perm], dtype=np.float64),
-        fn._edges, fn._n_unit, fn._n_real,
+        fn._soa, fn._m, fn._abs_m,
         np.ascontiguousarray(b.centers), np.ascontiguousarray(b.radii), np.ascontiguousarray(b.areas),
         fn.skip_target, float(eps), float(skip_min), float(safety), int(max_steps), bool(overstep),
         bool(gradient_termination), bool(lipschitz),
@@ -457,7 +360,7 @@ def march_fill(fn, origins, directions, t0, t1, *, eps, skip_min, safety, max_st
     return out_t, out_r, out_s
 
 
-def _points_py(Q, D, ET, n_unit, n_real):  # pragma: no cover - compiled
+def _points_py(Q, D, S, m, am):  # pragma: no cover - compiled
     """Per point: Ω (mod 4π up to 4π·integer), R, the Lipschitz radius, G0, H0 and the Taylor
     radius along D (0 where D is zero or the gap is not below TAYLOR_GAP), as the march computes them."""
     k = Q.shape[0]
@@ -468,14 +371,14 @@ def _points_py(Q, D, ET, n_unit, n_real):  # pragma: no cover - compiled
     h = np.zeros(k)
     rt = np.zeros(k)
     for i in numba.prange(k):
-        S = np.empty((3, ET.shape[1]))
-        o, d, g0, h0 = _value_bounds(Q[i, 0], Q[i, 1], Q[i, 2], ET, n_unit, n_real, S)
+        W = _scratch(S.shape[1])
+        o, d, g0, h0 = _value_bounds(Q[i, 0], Q[i, 1], Q[i, 2], S, m, am, W)
         val = (o - TWO_PI) % FOUR_PI
         gap = min(val, FOUR_PI - val)
         om[i], R[i], g[i], h[i] = o, d, g0, h0
         r[i] = _lipschitz_step(d, gap, g0)
         if gap < TAYLOR_GAP and (D[i, 0] != 0.0 or D[i, 1] != 0.0 or D[i, 2] != 0.0):
-            gx, gy, gz = _edge_gradient(Q[i, 0], Q[i, 1], Q[i, 2], ET)
+            gx, gy, gz = _edge_gradient(Q[i, 0], Q[i, 1], Q[i, 2], S, m)
             rt[i] = _taylor_step(d, val, gx * D[i, 0] + gy * D[i, 1] + gz * D[i, 2], h0)
     return om, R, r, g, h, rt
 
@@ -498,13 +401,13 @@ def fill_points(fn, X, D=None):
     X = np.ascontiguousarray(X, dtype=np.float64).reshape(-1, 3)
     D = np.zeros_like(X) if D is None else np.ascontiguousarray(D, dtype=np.float64).reshape(-1, 3)
     run = _points_par if len(X) >= 1024 else _points_ser
-    return run(X, D, fn._edges, fn._n_unit, fn._n_real)
+    return run(X, D, fn._soa, fn._m, fn._abs_m)
 
 
-def _gradients_py(Q, ET):  # pragma: no cover - compiled
+def _gradients_py(Q, S, m):  # pragma: no cover - compiled
     G = np.empty((Q.shape[0], 3))
     for i in numba.prange(Q.shape[0]):
-        G[i, 0], G[i, 1], G[i, 2] = _edge_gradient(Q[i, 0], Q[i, 1], Q[i, 2], ET)
+        G[i, 0], G[i, 1], G[i, 2] = _edge_gradient(Q[i, 0], Q[i, 1], Q[i, 2], S, m)
     return G
 
 
@@ -516,4 +419,4 @@ def fill_gradient(fn, X):
     """∇Ω (k, 3) at points X (k, 3) by Biot–Savart, as the compiled march computes it."""
     X = np.ascontiguousarray(X, dtype=np.float64).reshape(-1, 3)
     run = _gradients_par if len(X) >= 1024 else _gradients_ser
-    return run(X, fn._edges)
+    return run(X, fn._soa, fn._m)

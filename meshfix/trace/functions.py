@@ -22,7 +22,7 @@ import numpy as np
 
 from meshfix._validate import as_points
 from meshfix.errors import MeshError
-from meshfix.trace.fill_kernel import edge_table, fill_gradient, fill_points
+from meshfix.trace.fill_kernel import fill_gradient, fill_points
 from meshfix.winding import Boundary, boundary
 
 FOUR_PI = 4.0 * np.pi
@@ -80,8 +80,10 @@ class FillSolidAngle:
             box = np.zeros((2, 3))
         self.curve_bounds = box
         self.bounds = box if bounds is None else np.asarray(bounds, dtype=np.float64).reshape(2, 3)
-        # the apex of each component's cone: the centre of its bounding sphere
-        self._edges, self._n_unit, self._n_real = edge_table(b.A, b.B, b.centers[b.component], b.m)
+        # the compiled kernels' layout of the edges (meshfix.winding.fill)
+        self._soa = b._soa
+        self._m = np.ascontiguousarray(b.m, dtype=np.float64)
+        self._abs_m = np.abs(self._m)
 
     def value_radius(self, X):
         """Ω mod 4π (k,) and the exact distance to the curves (k,), without the gradient."""

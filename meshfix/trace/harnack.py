@@ -140,6 +140,15 @@ class Hits:
     kind: np.ndarray
     reason: np.ndarray
 
+    @classmethod
+    def misses(cls, k: int, culled=None) -> Hits:
+        """k rays that hit nothing yet (reason tmax, or culled where ``culled``), to be filled in."""
+        reason = np.full(k, REASON_TMAX, dtype=np.int64)
+        if culled is not None:
+            reason[culled] = REASON_CULLED
+        return cls(t=np.full(k, np.inf), position=np.full((k, 3), np.nan), normal=np.full((k, 3), np.nan),
+                   steps=np.zeros(k, dtype=np.int64), kind=np.full(k, KIND_MISS, dtype=np.int64), reason=reason)
+
     @property
     def hit(self) -> np.ndarray:
         """(k,) bool: rays that hit something."""
@@ -471,13 +480,9 @@ class HarnackTracer:
 
         fn, eps = self.fn, self.eps_abs
         k = len(origins)
-        t_hit = np.full(k, np.inf)
-        pos = np.full((k, 3), np.nan)
-        nrm = np.full((k, 3), np.nan)
-        steps = np.zeros(k, dtype=np.int64)
-        kind = np.full(k, KIND_MISS, dtype=np.int64)
-        reason = np.full(k, REASON_TMAX, dtype=np.int64)
-        reason[culled] = REASON_CULLED
+        result = Hits.misses(k, culled)
+        t_hit, pos, nrm = result.t, result.position, result.normal
+        steps, kind, reason = result.steps, result.kind, result.reason
         idx = np.flatnonzero(~culled)  # active rays
         tc = t[idx].copy()  # committed t
         rprev = np.zeros(len(idx))
@@ -567,7 +572,7 @@ class HarnackTracer:
             if progress is not None:
                 done_count = k - len(idx)
                 progress("trace", done_count, k)
-        return Hits(t=t_hit, position=pos, normal=nrm, steps=steps, kind=kind, reason=reason)
+        return result
 
 
 def harnack_trace(fn, origins, directions, *, level=None, tmax=np.inf, tmin=0.0,

@@ -28,13 +28,10 @@ from meshfix.trace.harnack import (
     DEFAULT_MAX_STEPS,
     KIND_FACE,
     KIND_FILL,
-    KIND_MISS,
     REASON_BOUNDARY,
-    REASON_CULLED,
     REASON_FACE,
     REASON_LEVEL,
     REASON_MAX_STEPS,
-    REASON_TMAX,
     HarnackTracer,
     Hits,
     _as_tmax,
@@ -146,18 +143,14 @@ class MeshTracer:
         tend = np.minimum(T1, b1)
         t = b0.copy()
         culled = t > tend
-        t_hit = np.full(k, np.inf)
-        pos = np.full((k, 3), np.nan)
-        nrm = np.full((k, 3), np.nan)
-        steps = np.zeros(k, dtype=np.int64)
-        kind = np.full(k, KIND_MISS, dtype=np.int64)
-        reason = np.full(k, REASON_TMAX, dtype=np.int64)
-        reason[culled] = REASON_CULLED
+        result = Hits.misses(k, culled)
+        t_hit, pos, nrm = result.t, result.position, result.normal
+        steps, kind, reason = result.steps, result.kind, result.reason
         idx = np.flatnonzero(~culled)
         if progress is not None:
             progress("trace", k - len(idx), k)
         if len(idx) == 0:
-            return Hits(t_hit, pos, nrm, steps, kind, reason)
+            return result
         # the band is constant outside the box, so it can be read at the origins
         n = self.band(origins[idx], None if winding is None else np.asarray(winding)[idx])
         t = t[idx]
@@ -240,7 +233,7 @@ class MeshTracer:
                 progress("trace", k - len(idx), k)
         else:
             reason[idx] = REASON_MAX_STEPS
-        return Hits(t=t_hit, position=pos, normal=nrm, steps=steps, kind=kind, reason=reason)
+        return result
 
     def _escape(self, origins, directions, t, n, below):
         """Step past a fill level that is not 1/2; returns the new t, band and evaluations."""

@@ -10,7 +10,7 @@ from meshfix.io import read_mesh
 from meshfix.trace import FillSolidAngle, harnack_trace, polygon_solid_angle, trace_mesh
 from meshfix.trace.baselines import brute_force_mesh, brute_force_trace
 from meshfix.trace.camera import orbit_camera
-from meshfix.trace.fill_kernel import _edge_gradient, edge_table, fill_points
+from meshfix.trace.fill_kernel import _edge_gradient, fill_points
 from meshfix.winding import boundary, singular_edges
 from tests.conftest import shared_mesh
 
@@ -56,8 +56,9 @@ def _ball_samples(rng, x, r, n):
 
 def _segment_gradient(Y, A, B, m):
     """The tracer's Biot–Savart term of one segment A→B with multiplicity m, at points Y."""
-    T, _nu, _nr = edge_table(A, B, A, np.array([m]))
-    return np.array([_edge_gradient(y[0], y[1], y[2], T) for y in Y])
+    L = np.linalg.norm(B - A, axis=1)
+    S = np.ascontiguousarray(np.concatenate([A.T, B.T, A.T, [L, 1.0 / L**2]]))  # Boundary._soa's rows
+    return np.array([_edge_gradient(y[0], y[1], y[2], S, np.array([m])) for y in Y])
 
 
 def test_edge_bound_covers_the_biot_savart_term():
