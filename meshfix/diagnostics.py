@@ -15,6 +15,7 @@ import scipy.sparse
 import scipy.sparse.csgraph
 
 from meshfix._validate import as_mesh
+from meshfix.extract.certify import DEGENERATE_AREA
 from meshfix.mesh import Mesh
 from meshfix.winding.singular import edge_components, singular_edges
 
@@ -50,18 +51,21 @@ class Diagnostics:
     duplicate_faces : int
         Extra copies of a vertex triple, in any order (k copies count k − 1).
     degenerate_faces : int
-        Faces with a repeated vertex index.
+        Faces with a repeated vertex index, or of area at most
+        :data:`meshfix.extract.certify.DEGENERATE_AREA` times the squared bbox
+        diagonal (collinear corners), the certificate's own test.
     misoriented_edges : int
         Edges with exactly two faces that traverse them in the same direction.
     watertight : bool
-        Every edge is used by exactly two faces (and there is at least one edge).
+        Every edge is used by exactly two faces, there is at least one edge, and no
+        face is degenerate (a zero-area face closes nothing).
     winding_consistent : bool
         On every edge used by two or more faces the directions pair up (as many
         a→b as b→a), so the only singular edges are boundary edges.
     signed_volume : float or None
         Σ det(a, b, c)/6 over the faces, i.e. ∫ w dx, reported only when the mesh
         is closed as a cycle: no singular edges (DESIGN.md §1), so it does not
-        depend on the origin. None otherwise.
+        depend on the origin. None otherwise, and None when it overflows float64.
     bbox : ((3,), (3,)) floats
         Min and max corners.
     self_intersecting_faces : int or None
@@ -88,7 +92,8 @@ class Diagnostics:
     self_intersecting_faces: int | None
 
     def to_dict(self) -> dict:
-        """Plain JSON-ready values, with ``bbox`` as ``[[xmin, ymin, zmin], [xmax, ymax, zmax]]``."""
+        """Plain JSON-ready values (strict JSON: no NaN or infinity), with ``bbox`` as
+        ``[[xmin, ymin, zmin], [xmax, ymax, zmax]]``."""
         d = asdict(self)
         d["bbox"] = [list(map(float, c)) for c in self.bbox]
         return d
@@ -127,7 +132,14 @@ def diagnose(mesh_or_V, F=None, *, self_intersections: bool = True) -> Diagnosti
         welded = 0
     n, m = len(V), len(F)
 
+    # a power of two keeps the arithmetic exact and far from overflow at any coordinate scale
+    scale = 2.0 ** -np.frexp(np.abs(V).max(initial=0.0))[1] if n else 1.0
+    Vs = V * scale  # (n, 3), |Vs| < 1
+    a, b, c = Vs[F[:, 0]], Vs[F[:, 1]], Vs[F[:, 2]]  # (m, 3) each
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)  # (m,) in scaled units
+    diag = float(np.linalg.norm(Vs.max(axis=0) - Vs.min(axis=0))) if n else 0.0
     degenerate = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])  # (m,)
+    degenerate |= area <= DEGENERATE_AREA * diag * diag
     S = np.ascontiguousarray(np.sort(F, axis=1))  # (m, 3) vertex triples in any order
     duplicates = m - len(np.unique(S.view(np.dtype((np.void, 24))).ravel()))
 
@@ -146,11 +158,12 @@ def diagnose(mesh_or_V, F=None, *, self_intersections: bool = True) -> Diagnosti
     paired = (uses < 2) | (2 * forward == uses)
     closed = len(singular_edges(F)[0]) == 0
 
+    volume = None
     if closed:
-        a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-        volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
-    else:
-        volume = None
+        with np.errstate(over="ignore", invalid="ignore"):
+            volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0 * np.float64(1 / scale) ** 3)
+        if not np.isfinite(volume):
+            volume = None
     lo_corner, hi_corner = V.min(axis=0), V.max(axis=0)
     return Diagnostics(
         faces=m,
@@ -164,7 +177,7 @@ def diagnose(mesh_or_V, F=None, *, self_intersections: bool = True) -> Diagnosti
         duplicate_faces=int(duplicates),
         degenerate_faces=int(degenerate.sum()),
         misoriented_edges=misoriented,
-        watertight=bool(len(uses) > 0 and (uses == 2).all()),
+        watertight=bool(len(uses) > 0 and (uses == 2).all() and not degenerate.any()),
         winding_consistent=bool(paired.all()),
         signed_volume=volume,
         bbox=(tuple(map(float, lo_corner)), tuple(map(float, hi_corner))),

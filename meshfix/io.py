@@ -17,12 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from meshfix.errors import MeshError
+from meshfix.errors import MeshError, OptionError
 from meshfix.mesh import Mesh
 
 READ_FORMATS = ("obj", "off", "ply", "stl", "glb", "gltf", "3mf")
 WRITE_FORMATS = ("obj", "off", "ply", "stl", "glb")
 TEXT_FORMATS = ("obj", "off", "gltf")
+FLOAT32_FORMATS = ("stl", "glb")
+"""Writable formats that store coordinates as float32 (the others keep float64 exactly)."""
 DEFAULT_MAX_FACES = 20_000_000
 """Inputs with more triangles than this are refused before they fill memory."""
 
@@ -59,7 +61,7 @@ def read_mesh(path, *, weld: bool = True, max_faces: int | None = DEFAULT_MAX_FA
     ((2238, 3), 0)
     """
     if max_faces is not None and max_faces < 1:
-        raise MeshError(f"max_faces must be a positive number of faces, got {max_faces}")
+        raise OptionError("max_faces", f"must be a positive number of faces, got {max_faces}")
     p = Path(path)
     fmt = p.suffix.lower().lstrip(".")
     st = _stat(p)
@@ -161,22 +163,29 @@ def weld_vertices(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     return V_new, F_new.astype(np.int64), len(V) - len(V_new)
 
 
-def write_mesh(path, mesh: Mesh | tuple) -> Path:
+def write_mesh(path, mesh: Mesh | tuple, *, certified: bool = False) -> Path:
     """Write a mesh atomically; the format comes from the extension.
 
     The data go to a temporary file in the same folder, which is then renamed
-    over ``path``, so a reader never sees a half-written file.
+    over ``path``, so a reader never sees a half-written file. OBJ, OFF and PLY
+    keep every float64 coordinate exactly (PLY as binary ``double``); STL and GLB
+    store float32 by format.
 
     Parameters
     ----------
     path : str or Path
         Destination ending in .obj, .off, .ply, .stl or .glb.
     mesh : Mesh or (V, F)
+    certified : bool
+        The mesh passed :func:`meshfix.extract.certify.certify`; the file must pass it
+        too. For a float32 format the rounded mesh is certified again, and the write is
+        refused when rounding broke it.
 
     Raises
     ------
     MeshError
-        For an unknown extension, or when ``path`` is the file ``mesh`` was read from.
+        For an unknown extension, when ``path`` is the file ``mesh`` was read from, or
+        when a certified mesh does not survive the format's float32 coordinates.
     """
     if not isinstance(mesh, Mesh):
         V, F = mesh
@@ -191,10 +200,14 @@ def write_mesh(path, mesh: Mesh | tuple) -> Path:
         raise MeshError(f"{p}: refusing to overwrite the input file")
     if not p.parent.exists():
         raise MeshError(f"{p.parent}: output folder does not exist")
+    if certified and fmt in FLOAT32_FORMATS:
+        _check_float32(p, mesh.V, mesh.F)
     if fmt == "off":
         data = _off_bytes(mesh.V, mesh.F)
     elif fmt == "obj":
         data = _obj_bytes(mesh.V, mesh.F)
+    elif fmt == "ply":
+        data = _ply_bytes(mesh.V, mesh.F)
     else:
         import trimesh
 
@@ -473,6 +486,34 @@ def _obj_bytes(V: np.ndarray, F: np.ndarray) -> bytes:
     lines += [f"v {x!r} {y!r} {z!r}" for x, y, z in V.tolist()]
     lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in F.tolist()]
     return ("\n".join(lines) + "\n").encode()
+
+
+def _ply_bytes(V: np.ndarray, F: np.ndarray) -> bytes:
+    """Binary little-endian PLY with double coordinates, so nothing is rounded."""
+    V = np.ascontiguousarray(V, dtype="<f8").reshape(-1, 3)
+    faces = np.empty(len(F), dtype=[("n", "u1"), ("v", "<i4", (3,))])
+    faces["n"] = 3
+    faces["v"] = F
+    header = ("ply\nformat binary_little_endian 1.0\ncomment written by meshfix\n"
+              f"element vertex {len(V)}\nproperty double x\nproperty double y\nproperty double z\n"
+              f"element face {len(F)}\nproperty list uchar int vertex_indices\nend_header\n")
+    return header.encode() + V.tobytes() + faces.tobytes()
+
+
+def _check_float32(p: Path, V: np.ndarray, F: np.ndarray) -> None:
+    """Refuse a float32 write that would break a certified mesh: certify it as rounded."""
+    from meshfix.extract.certify import certify
+
+    V32 = np.asarray(V, dtype=np.float32).astype(np.float64)
+    if np.array_equal(V32, V):
+        return
+    cert = certify(V32, F)
+    if not cert["ok"]:
+        raise MeshError(
+            f"{p}: the mesh does not survive .{p.suffix.lower().lstrip('.')}'s float32 coordinates "
+            f"(as rounded it fails: {', '.join(cert['failed'])}); write .ply, .obj or .off, which keep "
+            "float64, or move the mesh toward the origin"
+        )
 
 
 def _off_bytes(V: np.ndarray, F: np.ndarray) -> bytes:

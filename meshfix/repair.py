@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from meshfix._validate import as_mesh
-from meshfix.errors import MeshError
+from meshfix.errors import MeshError, OptionError
 from meshfix.extract.certify import certify, face_components
-from meshfix.extract.grid import make_grid
+from meshfix.extract.grid import check_resolution, make_grid
 from meshfix.winding import edge_components, singular_edges, winding_number
 from meshfix.winding.orient import orient
 
@@ -36,6 +36,19 @@ ON_SURFACE_CELLS = 2.0
 
 COMPONENT_SAMPLES = 64
 """Face centroids sampled per input component to say what became of it."""
+
+
+def check_options(*, resolution, method, target_faces) -> None:
+    """Raise :class:`~meshfix.errors.OptionError` unless :func:`repair` accepts these options.
+
+    The one place of these rules: :func:`repair` calls it, and so does
+    ``meshfix.batch.run_batch`` before any file runs.
+    """
+    if method not in METHODS:
+        raise OptionError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
+    check_resolution(resolution)
+    if target_faces is not None and (int(target_faces) != target_faces or target_faces < 4):
+        raise OptionError("target_faces", f"must be an integer >= 4, got {target_faces!r}")
 
 
 @dataclass(frozen=True)
@@ -99,10 +112,7 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = "harnack
     >>> r.certified
     True
     """
-    if method not in METHODS:
-        raise MeshError(f"method must be one of {METHODS}, got {method!r}")
-    if target_faces is not None and (int(target_faces) != target_faces or target_faces < 4):
-        raise MeshError(f"target_faces must be an integer >= 4, got {target_faces!r}")
+    check_options(resolution=resolution, method=method, target_faces=target_faces)
     V, F = as_mesh(V, F)
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
@@ -129,8 +139,10 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = "harnack
 
         VO, FO, stats = marching_cubes_dense(V, Fo, grid, progress=progress)
     else:
+        from meshfix.extract.budget import check_sparse_budget
         from meshfix.extract.sparse import extract_sparse
 
+        check_sparse_budget(V, Fo, grid)
         VO, FO, stats = extract_sparse(V, Fo, grid, progress=progress)
     timings["extract"] = time.perf_counter() - t
     for k, v in stats.pop("timings", {}).items():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from collections import Counter
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 
 from meshfix import synthetic
 from meshfix.diagnostics import Diagnostics, diagnose
+from meshfix.extract.certify import DEGENERATE_AREA
 from meshfix.io import read_mesh
 from meshfix.mesh import Mesh
 from tests.conftest import shared_files, shared_mesh
@@ -22,8 +24,21 @@ KEYS = [
 ]  # fmt: skip
 
 
-def _python_counts(F) -> dict:
+def _python_area(V, f) -> float:
+    a, b, c = (V[i] for i in f)
+    u = [b[k] - a[k] for k in range(3)]
+    v = [c[k] - a[k] for k in range(3)]
+    n = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+    return 0.5 * math.sqrt(sum(x * x for x in n))
+
+
+def _python_counts(V, F) -> dict:
     """Edge and face counts by plain Python dictionaries, independent of the numpy code."""
+    V = V.tolist()
+    lo = [min(p[k] for p in V) for k in range(3)]
+    hi = [max(p[k] for p in V) for k in range(3)]
+    diag2 = sum((hi[k] - lo[k]) ** 2 for k in range(3))
+    degenerate = sum(len(set(f)) < 3 or _python_area(V, f) <= DEGENERATE_AREA * diag2 for f in F.tolist())
     directed = Counter()
     for f in F.tolist():
         for a, b in ((f[0], f[1]), (f[1], f[2]), (f[2], f[0])):
@@ -41,9 +56,9 @@ def _python_counts(F) -> dict:
         "nonmanifold_edges": sum(c >= 3 for c in undirected.values()),
         "misoriented_edges": misoriented,
         "duplicate_faces": len(F) - len({tuple(sorted(f)) for f in F.tolist()}),
-        "degenerate_faces": sum(len(set(f)) < 3 for f in F.tolist()),
+        "degenerate_faces": degenerate,
         "winding_consistent": paired,
-        "watertight": all(c == 2 for c in undirected.values()),
+        "watertight": bool(undirected) and all(c == 2 for c in undirected.values()) and not degenerate,
     }
 
 
@@ -107,7 +122,7 @@ def test_flipped_patch(flipped_patch):
     V, F = flipped_patch
     sphere_F = synthetic.icosphere(3)[1]
     flipped = (F != sphere_F).any(axis=1)  # flip_patch reverses rows in place
-    rim = _python_counts(F[flipped])["boundary_edges"]  # edges used once inside the patch
+    rim = _python_counts(V, F[flipped])["boundary_edges"]  # edges used once inside the patch
     d = diagnose(V, F)
     assert rim > 0
     assert d.misoriented_edges == rim
@@ -183,7 +198,7 @@ def test_random_soups_match_python_counts(seed):
     V = rng.random((12, 3))
     F = rng.integers(0, 12, (60, 3))
     d = diagnose(V, F, self_intersections=False).to_dict()
-    for key, value in _python_counts(F).items():
+    for key, value in _python_counts(V, F).items():
         assert d[key] == value, key
 
 
@@ -197,7 +212,7 @@ def test_shared_counts_match_independent(rel):
     m = read_mesh(shared_mesh(rel))
     d = diagnose(m, self_intersections=False)
     V, F = m.V, m.F
-    for key, value in _python_counts(F).items():
+    for key, value in _python_counts(V, F).items():
         assert getattr(d, key) == value, key
     used = np.unique(F)
     assert d.components == len(np.unique(igl.vertex_components(F)[used]))
@@ -250,3 +265,29 @@ def test_examples_have_their_advertised_defects():
     assert soup.welded_vertices == 3 * soup.faces - soup.vertices
     assert soup.components == 2 and soup.watertight and soup.self_intersecting_faces > 0
     assert diagnose(read_mesh(examples / "spheres_soup.stl", weld=False)).components == soup.faces
+
+
+def test_zero_area_faces_are_degenerate_and_not_watertight():
+    """A collinear (zero-area) triangle is degenerate, and a closed-looking mesh made only of
+    such faces is not watertight."""
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]])
+    d = diagnose(V, np.array([[0, 1, 2], [0, 2, 1]]), self_intersections=False)
+    assert d.degenerate_faces == 2 and not d.watertight
+
+
+@pytest.mark.parametrize("scale", [1e-300, 1e-6, 1.0, 1e150, 1e300])
+def test_json_is_strict_at_any_scale(scale):
+    """`to_dict` is strict JSON (no NaN/inf) and raises no numpy warning at extreme scales;
+    the volume is reported where float64 holds it."""
+    import warnings
+
+    V, F = synthetic.cube()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        d = diagnose(V * scale, F, self_intersections=False)
+    json.dumps(d.to_dict(), allow_nan=False)
+    assert d.watertight and d.degenerate_faces == 0
+    if scale <= 1e100:
+        assert d.signed_volume == pytest.approx(scale**3, rel=1e-12)
+    else:
+        assert d.signed_volume is None

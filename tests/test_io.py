@@ -8,7 +8,7 @@ import trimesh
 
 from meshfix import synthetic
 from meshfix.errors import MeshError
-from meshfix.io import READ_FORMATS, read_mesh, weld_vertices, write_mesh
+from meshfix.io import FLOAT32_FORMATS, READ_FORMATS, read_mesh, weld_vertices, write_mesh
 from meshfix.mesh import Mesh
 from tests.conftest import shared_files, shared_mesh
 
@@ -27,7 +27,7 @@ def test_write_read_roundtrip(tmp_path, fmt):
     m = read_mesh(out)
     assert m.source_format == fmt
     assert m.F.shape == F.shape
-    if fmt in ("stl", "glb", "ply"):  # these store float32
+    if fmt in FLOAT32_FORMATS:  # PLY, OBJ and OFF keep float64 exactly
         V = V.astype(np.float32).astype(np.float64)
     np.testing.assert_array_equal(_face_geometry(m.V, m.F), _face_geometry(V, F))
     assert len(m.V) == len(V)  # STL soups weld back to the original vertex count

@@ -12,7 +12,7 @@ import os
 import sys
 
 from meshfix import __version__
-from meshfix.errors import MeshError
+from meshfix.errors import MeshError, OptionError
 
 # (name, module): each module defines add_parser(subparsers) that sets a `run` default.
 SUBCOMMANDS = (
@@ -25,12 +25,15 @@ SUBCOMMANDS = (
 )
 
 EXIT_ERROR = 1
+"""Exit code of every expected error: bad input, an unreadable or unwritable file, a bad option value."""
+EXIT_USAGE = 2
+"""Exit code of a command line that does not parse (an unknown flag, a missing argument)."""
 EXIT_INTERRUPTED = 130
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, as for every other error
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+    def error(self, message):  # one line, in the same form as every other error
+        self.exit(EXIT_USAGE, f"meshfix: error: {message} (see '{self.prog} --help')\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -73,6 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("meshfix: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except OptionError as exc:  # the library names the parameter; the user typed the flag
+        print(f"meshfix: error: {_one_line(exc.as_flag())}", file=sys.stderr)
+        return EXIT_ERROR
     except MeshError as exc:
         print(f"meshfix: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_ERROR

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Callable, Iterator
+import os
+import tempfile
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
 
 from rich.console import Console
 from rich.progress import (
@@ -14,6 +17,8 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
+
+from meshfix.errors import MeshError
 
 ProgressFn = Callable[[str, float, float], None]
 """The library's progress callback: ``progress(stage, done, total)``."""
@@ -83,3 +88,44 @@ def read_input(path, args):
     from meshfix.io import read_mesh
 
     return read_mesh(path, weld=not getattr(args, "no_weld", False), max_faces=args.max_faces)
+
+
+def check_writable(path, *, what: str = "output") -> Path:
+    """Fail before any work when a file cannot be written at ``path``.
+
+    The folder must exist and accept a new file (probed with a temporary file that is
+    removed at once: permissions alone do not tell, e.g. in /proc or on a read-only
+    mount), and ``path`` must not be a folder.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise MeshError(f"{p}: the {what} is a folder; name a file")
+    folder = p.parent
+    if not folder.is_dir():
+        raise MeshError(f"{folder}: {what} folder does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".probe", dir=folder)
+    except OSError as exc:
+        raise MeshError(f"{p}: cannot write the {what} there: {exc.strerror or exc}") from None
+    os.close(fd)
+    os.unlink(tmp)
+    return p
+
+
+def check_distinct(inputs: Iterable, outputs: Iterable) -> None:
+    """Fail when an output path is one of the inputs or repeats another output."""
+    ins = {_identity(p): p for p in inputs if p is not None}
+    seen: dict = {}
+    for out in outputs:
+        if out is None:
+            continue
+        key = _identity(out)
+        if key in ins:
+            raise MeshError(f"{out}: refusing to overwrite the input file {ins[key]}")
+        if key in seen:
+            raise MeshError(f"{out}: named as two outputs ({seen[key]} and {out})")
+        seen[key] = out
+
+
+def _identity(path) -> str:
+    return os.path.realpath(os.fspath(path))

@@ -50,7 +50,7 @@ def run(args) -> int:
     d = diagnose(mesh).to_dict()
     note = f"{mesh.polygons_triangulated} polygons were fan-triangulated"
     if args.json:
-        print(json.dumps(d, indent=2))
+        print(json.dumps(d, indent=2, allow_nan=False))
         if mesh.polygons_triangulated:
             stderr.print(f"meshfix: note: {note}")
         return 0

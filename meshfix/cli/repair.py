@@ -9,6 +9,8 @@ from meshfix.cli._common import (
     add_quiet,
     add_read_options,
     add_repair_options,
+    check_distinct,
+    check_writable,
     progress_bar,
     read_input,
     stderr,
@@ -39,7 +41,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help=f"repaired mesh ({', '.join('.' + f for f in WRITE_FORMATS)})")
     add_repair_options(p)
-    p.add_argument("--report", metavar="JSON", help="write the full report (certificate, timings, ...) here")
+    p.add_argument("--report", metavar="JSON",
+                   help="write the full report (certificate, timings, ...) here; it is written "
+                        "also when the certificate fails, and then names the failed checks")
     add_read_options(p)
     add_quiet(p)
     p.set_defaults(run=run)
@@ -50,31 +54,39 @@ def check_output_path(out: Path, source: Path) -> None:
     fmt = out.suffix.lower().lstrip(".")
     if fmt not in WRITE_FORMATS:
         raise MeshError(f"{out}: cannot write format '.{fmt}' (writable: {', '.join(WRITE_FORMATS)})")
-    if not out.parent.exists():
-        raise MeshError(f"{out.parent}: output folder does not exist")
-    if out.exists() and out.resolve() == source.resolve():
-        raise MeshError(f"{out}: refusing to overwrite the input file")
+    check_distinct([source], [out])
+    check_writable(out)
 
 
 def run(args) -> int:
     src, out = Path(args.input), Path(args.output)
     check_output_path(out, src)
-    if args.report and Path(args.report).resolve() in (src.resolve(), out.resolve()):
-        raise MeshError(f"{args.report}: the report must not overwrite the input or the output")
+    if args.report:
+        check_distinct([src], [out, args.report])
+        check_writable(args.report, what="report")
     mesh = read_input(src, args)
     with progress_bar(args.quiet) as progress:
         r = repair(mesh.V, mesh.F, resolution=args.resolution, method=args.method,
                    target_faces=args.target_faces, progress=progress)
-    report = dict(r.report, source=str(src), output_path=str(out) if r.certified else None)
+    write_error = None
+    if r.certified:
+        try:
+            write_mesh(out, Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path), certified=True)
+        except MeshError as exc:  # the format cannot hold the certified mesh
+            write_error = exc
+    written = r.certified and write_error is None
+    report = dict(r.report, source=str(src), output_path=str(out) if written else None,
+                  write_error=None if write_error is None else str(write_error))
     if args.report:
-        # the report is written either way: it says which check failed
+        # written either way: when the certificate fails it says which check
         atomic_write_bytes(Path(args.report), (json.dumps(report, indent=2) + "\n").encode())
+    if write_error is not None:
+        raise write_error
     cert = r.report["certificate"]
     if not r.certified:
         stderr.print(f"meshfix: error: certificate failed: {', '.join(cert['failed'])}; "
                      f"{out} was not written", markup=False, soft_wrap=True)
         return EXIT_UNCERTIFIED
-    write_mesh(out, Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path))
     stdout.print(summary(r.report, out), markup=False, soft_wrap=True)
     return 0
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from meshfix.cli._common import add_read_options, read_input, stdout
+from meshfix.cli._common import add_read_options, check_distinct, check_writable, read_input, stdout
 from meshfix.errors import MeshError
 from meshfix.io import atomic_write_bytes
 from meshfix.points import read_points
@@ -45,11 +45,8 @@ def run(args) -> int:
     out = Path(args.output)
     if out.suffix.lower() != ".npy":
         raise MeshError(f"{out}: the output must be a .npy file")
-    if not out.parent.is_dir():
-        raise MeshError(f"{out.parent}: output folder does not exist")
-    for given in (args.mesh, args.points):
-        if out.exists() and Path(given).exists() and out.resolve() == Path(given).resolve():
-            raise MeshError(f"{out}: refusing to overwrite an input file")
+    check_distinct([args.mesh, args.points], [out])
+    check_writable(out)
     mesh = read_input(args.mesh, args)
     Q = read_points(args.points)
     W = winding_number(mesh.V, mesh.F, Q, method=args.method)

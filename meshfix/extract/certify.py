@@ -292,14 +292,18 @@ def _manifold3d_check(V, F) -> dict:
         import manifold3d
     except ImportError:  # pragma: no cover - a declared dependency
         return {"ok": False, "status": "manifold3d not installed (pip install manifold3d)"}
-    # copies: nanobind wants writable arrays, and a Mesh's are read-only
-    mesh = manifold3d.Mesh64(np.array(V, np.float64, order="C"), np.array(F, np.uint64, order="C"))
-    solid = manifold3d.Manifold(mesh)
-    status = solid.status()
-    out = {"ok": status == manifold3d.Error.NoError, "status": status.name}
-    if out["ok"]:
-        out.update(volume=float(solid.volume()), genus=int(solid.genus()),
-                   faces_kept=int(solid.num_tri()))
+    try:
+        # copies: nanobind wants writable arrays, and a Mesh's are read-only
+        mesh = manifold3d.Mesh64(np.array(V, np.float64, order="C"), np.array(F, np.uint64, order="C"))
+        # manifold3d 3.x returns a status; 4.x raises ManifoldError("Not manifold") instead
+        solid = manifold3d.Manifold(mesh)
+        status = solid.status()
+        out = {"ok": status == manifold3d.Error.NoError, "status": status.name}
+        if out["ok"]:
+            out.update(volume=float(solid.volume()), genus=int(solid.genus()),
+                       faces_kept=int(solid.num_tri()))
+    except Exception as exc:  # any failure of the dependency inside the check fails the check
+        return {"ok": False, "status": f"{type(exc).__name__}: {' '.join(str(exc).split())}"}
         # manifold3d may drop degenerate triangles; it must keep every face to certify ours
         out["ok"] = out["faces_kept"] == len(F)
     return out

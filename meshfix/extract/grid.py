@@ -13,7 +13,19 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from meshfix.errors import MeshError
+from meshfix.errors import MeshError, OptionError
+
+MAX_RESOLUTION = 8192
+"""The largest accepted resolution: the cell count per axis must stay far below 2**21 for the
+int64 corner numbering, and no real input needs more (the sparse budget usually binds first)."""
+
+EXTENT_RANGE = (1e-100, 1e100)
+"""Accepted longest side of the bounding box: cell areas and volumes must neither underflow
+nor overflow float64, which bounds the scale far beyond any real mesh."""
+
+PRECISION_STEPS = 1024
+"""A cell must hold at least this many float64 steps of its coordinates, or crossings on its
+edges are not resolvable: the mesh is then too small for its distance from the origin."""
 
 PAD_CELLS = 2
 """Empty cells added on every side, so the outermost corners are outside the shape."""
@@ -111,6 +123,16 @@ def _corner_points(index, cx, cy, origin, h):  # pragma: no cover - compiled
     return out
 
 
+def check_resolution(resolution) -> None:
+    """Raise :class:`~meshfix.errors.OptionError` unless ``resolution`` is an integer in 4..MAX_RESOLUTION."""
+    try:
+        ok = not isinstance(resolution, bool) and int(resolution) == resolution
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok or not 4 <= resolution <= MAX_RESOLUTION:
+        raise OptionError("resolution", f"must be an integer from 4 to {MAX_RESOLUTION}, got {resolution!r}")
+
+
 def make_grid(V, resolution: int) -> Grid:
     """The grid with ``resolution`` cells along the longest side of the bounding box of ``V``.
 
@@ -126,15 +148,23 @@ def make_grid(V, resolution: int) -> Grid:
     >>> g.h, g.shape.tolist()
     (0.0625, [21, 37, 21])
     """
-    if int(resolution) != resolution or resolution < 4:
-        raise MeshError(f"resolution must be an integer >= 4, got {resolution!r}")
+    check_resolution(resolution)
     resolution = int(resolution)
     lo, hi = V.min(axis=0), V.max(axis=0)
     extent = hi - lo
     longest = float(extent.max())
     if not longest > 0:
         raise MeshError("the mesh has zero extent: all vertices coincide")
+    if not EXTENT_RANGE[0] <= longest <= EXTENT_RANGE[1]:
+        raise MeshError(f"the mesh's size {longest:.3g} is outside {EXTENT_RANGE[0]:g}..{EXTENT_RANGE[1]:g}: "
+                        "scale it first")
     h = longest / resolution
+    step = float(np.spacing(np.abs(np.concatenate([lo, hi])).max()))
+    if h < PRECISION_STEPS * step:
+        raise MeshError(f"the mesh (size {longest:.3g}) is too small for its distance from the origin "
+                        f"({np.abs(np.concatenate([lo, hi])).max():.3g}): float64 resolves only {step:.3g} there, "
+                        f"and a cell at resolution {resolution} is {h:.3g}; move it toward the origin or lower "
+                        "the resolution")
     origin = lo - (PAD_CELLS + ORIGIN_JITTER) * h
     shape = np.ceil((hi - origin) / h).astype(np.int64) + PAD_CELLS
     return Grid(origin=origin, h=h, shape=shape, resolution=resolution)
