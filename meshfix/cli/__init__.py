@@ -10,6 +10,7 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
 
 from meshfix import __version__
 from meshfix.errors import MeshError, OptionError
@@ -61,6 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    # numba probes TBB first and warns when an older TBB (e.g. one that embreex bundles) is
+    # loaded; it then uses another threading layer, so the warning says nothing to a user
+    warnings.filterwarnings("ignore", message="The TBB threading layer requires")
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "run", None):

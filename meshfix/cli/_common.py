@@ -31,11 +31,15 @@ stdout = Console(highlight=False)
 def progress_bar(quiet: bool = False) -> Iterator[ProgressFn | None]:
     """A rich progress bar on stderr, one task per stage, fed by the library's callback.
 
-    Yields ``None`` when ``quiet`` so that the library skips reporting.
+    Yields ``None`` when ``quiet`` so that the library skips reporting. Otherwise it
+    first says so when numba is about to compile meshfix's kernels, since that first
+    run sits silent for half a minute before any progress.
     """
     if quiet:
         yield None
         return
+    if kernels_need_compiling():
+        stderr.print("meshfix: compiling kernels (first run only, about 30 s)", markup=False)
     columns = (
         TextColumn("[bold]{task.description:<14}"),
         BarColumn(),
@@ -129,3 +133,30 @@ def check_distinct(inputs: Iterable, outputs: Iterable) -> None:
 
 def _identity(path) -> str:
     return os.path.realpath(os.fspath(path))
+
+
+def kernels_need_compiling() -> bool:
+    """True when some module's numba kernels are not in numba's on-disk cache yet.
+
+    Each module with ``cache=True`` kernels leaves an index file per kernel in its
+    ``__pycache__`` (or under ``NUMBA_CACHE_DIR``); a module without any means the first
+    call compiles (about 30 s for a repair on 2 cores, once per install).
+    """
+    import meshfix
+
+    root = Path(meshfix.__file__).parent
+    cache_dir = os.environ.get("NUMBA_CACHE_DIR")
+    for src in root.rglob("*.py"):
+        try:
+            text = src.read_text(encoding="utf-8")
+        except OSError:
+            continue
+        if "njit(" not in text or "cache=True" not in text:
+            continue
+        pattern = f"{src.stem}.*.nbi"
+        places = [src.parent / "__pycache__"]
+        if cache_dir:
+            places.append(Path(cache_dir))
+        if not any(any(p.rglob(pattern)) for p in places if p.is_dir()):
+            return True
+    return False

@@ -108,7 +108,7 @@ def test_bad_outputs(tmp_path, sphere_obj, capsys):
     for out, fragment in [
         (tmp_path / "w.txt", "must be a .npy file"),
         (tmp_path / "missing" / "w.npy", "output folder does not exist"),
-        (q, "refusing to overwrite an input file"),
+        (q, "refusing to overwrite the input file"),
     ]:
         code = main(["winding", str(sphere_obj), "--points", str(q), "-o", str(out)])
         _, err = capsys.readouterr()
