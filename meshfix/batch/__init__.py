@@ -3,7 +3,8 @@
 :func:`run_batch` expands the inputs, gives each a safe output name under
 OUTDIR, skips what an earlier run finished (``resume=True``), runs every other
 file in a child process of its own (see :mod:`meshfix.batch.jobs`) and appends
-one JSON line per file to the report as soon as that file ends.
+one JSON line per file to the report as soon as that file ends. The report
+keeps one line per input, its latest outcome (see :mod:`meshfix.batch.state`).
 """
 
 from __future__ import annotations
@@ -30,11 +31,13 @@ from meshfix.batch.jobs import (
 from meshfix.batch.state import (
     REPORT_NAME,
     ReportWriter,
+    compact_report,
     file_sha256,
     finished_records,
+    latest_records,
     settings_sha256,
 )
-from meshfix.errors import MeshError
+from meshfix.errors import MeshError, OptionError
 from meshfix.io import DEFAULT_MAX_FACES, WRITE_FORMATS
 
 __all__ = [
@@ -50,7 +53,12 @@ __all__ = [
     "run_isolated",
 ]
 
-METHODS = ("harnack", "mc")
+CHECK_MEMORY_BELOW = 2 * 2**30
+"""A ``max_memory`` under this many bytes is checked before any file runs on the local pool: one
+child is started without a limit to measure what it needs (about a second), and a limit below
+that is refused with one error line. (Every child also checks for itself; see
+``meshfix.batch.memory.limit_memory``.)"""
+
 LOCK_NAME = ".meshfix-batch.lock"
 """Lock file in OUTDIR: one batch at a time may write there."""
 
@@ -62,7 +70,10 @@ class BatchResult:
     Attributes
     ----------
     records : tuple of dict
-        One record per input, in input order (the same objects as the report lines).
+        One record per input, in input order. Files that ran have the record
+        written to the report; a file skipped by ``resume`` has a record with
+        status ``"skipped"`` that carries its earlier results (the report keeps
+        the earlier line).
     outdir : Path
     report : Path
         The JSON-lines report.
@@ -74,6 +85,18 @@ class BatchResult:
     outdir: Path
     report: Path
     elapsed: float
+
+    @classmethod
+    def from_report(cls, report) -> BatchResult:
+        """The latest record of every input in a report, e.g. one written by an earlier run.
+
+        ``outdir`` is the report's folder and ``elapsed`` the sum of the
+        records' total times.
+        """
+        p = Path(report)
+        records = tuple(latest_records(p).values())
+        elapsed = sum(float((r.get("timings") or {}).get("total") or 0.0) for r in records)
+        return cls(records=records, outdir=p.parent, report=p, elapsed=elapsed)
 
     def count(self, status: str) -> int:
         """How many records have this status (``"ok"``, ``"failed"`` or ``"skipped"``)."""
@@ -136,17 +159,21 @@ def run_batch(
 
     Parameters
     ----------
-    inputs : sequence of str or Path
-        Files, directories (searched recursively) or glob patterns.
+    inputs : str, Path or sequence of them
+        Files, directories (searched recursively) or glob patterns; a single
+        str or Path is one input. A broken symbolic link among them is
+        recorded as a failed input.
     outdir : str or Path
         Created if needed. Outputs go only here, named after their inputs
         (folder structure kept below a directory input), never over an input.
     jobs : int
         Files repaired at once on the local pool (ignored with ``scheduler``).
     resume : bool
-        Skip inputs that the report shows finished with the same content
-        hash and settings and whose output still exists; append to the report.
-        Without it the report starts afresh.
+        Skip inputs whose latest record in the report shows them finished
+        with the same content hash and settings and whose output still
+        exists; skipped inputs get no new line, the others replace their
+        earlier line (the report is compacted to one line per input at the
+        start and end of the run). Without it the report starts afresh.
     format : {"ply", "obj", "stl", "off", "glb"}
         Output format.
     report : str, Path or None
@@ -155,10 +182,18 @@ def run_batch(
         Address of a running dask.distributed scheduler to submit to instead
         of the local pool.
     timeout : float or None
-        Seconds per file before its child is killed.
+        Seconds the repair of one file may take (read, repair, write) before
+        its child is killed. A warm child's start-up is not counted; it has
+        its own bound, ``meshfix.batch.jobs.STARTUP_TIMEOUT``.
     max_memory : int or None
-        Address-space limit per child in bytes (``RLIMIT_AS``).
-    resolution, method, target_faces : passed to :func:`meshfix.repair.repair`.
+        Address-space limit per child in bytes (``RLIMIT_AS``), set once the
+        child has started. On the local pool a limit under
+        ``CHECK_MEMORY_BELOW`` is first compared with what a child measures
+        to need, and refused (MeshError) when below it; elsewhere a child
+        that cannot start under it fails its file with ``error_kind``
+        ``"memory"``.
+    resolution, method, target_faces : passed to :func:`meshfix.repair.repair`,
+        and checked up front by :func:`meshfix.repair.check_options`.
     max_faces : int or None
         Inputs with more triangles fail without being parsed in full.
     weld : bool
@@ -178,8 +213,10 @@ def run_batch(
     Raises
     ------
     MeshError
-        For bad options, inputs that do not exist, no mesh files at all, an
-        OUTDIR that another batch is using, or an unreachable scheduler. A
+        For bad options (a repair option that :func:`meshfix.repair.repair`
+        would refuse, a memory limit too low for a child to start), inputs
+        that do not exist, no mesh files at all, an OUTDIR that another batch
+        is using, or an unreachable scheduler. A
         single bad file never raises: it is recorded as failed.
 
     Example
@@ -189,17 +226,21 @@ def run_batch(
     (41, 2, 0)
     """
     t_start = time.perf_counter()
+    if isinstance(inputs, (str, os.PathLike)):
+        inputs = [inputs]  # one input, not a sequence of characters
     settings, limits = _check_options(
         jobs, format, timeout, max_memory, resolution, method, target_faces, max_faces, weld
     )
     if isolation not in ISOLATION_MODES:
-        raise MeshError(f"isolation must be one of {', '.join(ISOLATION_MODES)}, got {isolation!r}")
+        raise OptionError("isolation", f"must be one of {', '.join(ISOLATION_MODES)}, got {isolation!r}")
     out = Path(outdir)
     if out.exists() and not out.is_dir():
         raise MeshError(f"{out}: exists and is not a folder")
     files = expand_inputs(inputs, exclude=out)
     if not files:
         raise MeshError("no mesh files found in the inputs")
+    if scheduler is None and limits.max_memory is not None and limits.max_memory < CHECK_MEMORY_BELOW:
+        _check_startup_memory(limits.max_memory, _worker, settings)
     with contextlib.ExitStack() as stack:
         client = None
         if scheduler is not None:
@@ -216,29 +257,36 @@ def run_batch(
         if report_path.resolve() in input_paths or report_path.resolve() in set(outputs):
             raise MeshError(f"{report_path}: the report cannot be an input or an output file")
         s_hash = settings_sha256(settings.as_dict())
+        if resume:
+            compact_report(report_path)  # a killed run may have left more than one line per input
         finished = finished_records(report_path) if resume else {}
 
         records: dict[int, dict] = {}
         todo: list[Job] = []
         with ReportWriter(report_path, append=resume) as writer:
 
-            def record(index: int, rec: dict) -> None:
-                writer.write(rec)
+            def record(index: int, rec: dict, *, write: bool = True) -> None:
+                if write:
+                    writer.write(rec)
                 records[index] = rec
 
             for i, (f, target) in enumerate(zip(files, outputs)):
                 if progress is not None:
                     progress("hashing", i, len(files))
                 remove_temp_files(target)  # left by a run that was killed mid-write
+                if f.path.is_symlink() and not f.path.exists():
+                    record(i, _broken_link(f.path, s_hash))
+                    continue
                 try:
                     digest, size = file_sha256(f.path), f.path.stat().st_size
                 except OSError as exc:
                     record(i, _unreadable(f.path, s_hash, exc))
                     continue
                 job = Job(i, str(f.path), str(target), digest, size, s_hash)
-                prev = finished.get((digest, s_hash, str(target)))
-                if prev is not None and target.is_file():
-                    record(i, _skipped(job, prev))
+                prev = finished.get(job.input)
+                if (prev is not None and prev["input_sha256"] == digest and prev["settings_sha256"] == s_hash
+                        and prev["output"] == job.output and target.is_file()):
+                    record(i, _skipped(job, prev), write=False)  # its earlier line stays the record
                 else:
                     todo.append(job)
             if progress is not None:
@@ -266,6 +314,8 @@ def run_batch(
 
                 run_local(todo, settings, limits, workers=jobs, on_record=on_record, worker=_worker,
                           mode=isolation)
+        if resume:
+            compact_report(report_path)
     return BatchResult(
         records=tuple(records[i] for i in sorted(records)),
         outdir=out,
@@ -275,22 +325,20 @@ def run_batch(
 
 
 def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_faces, max_faces, weld):
+    from meshfix.repair import check_options
+
     if int(jobs) < 1:
-        raise MeshError(f"jobs must be at least 1, got {jobs}")
+        raise OptionError("jobs", f"must be at least 1, got {jobs}")
     if fmt not in WRITE_FORMATS:
-        raise MeshError(f"format must be one of {', '.join(WRITE_FORMATS)}, got '{fmt}'")
-    if method not in METHODS:
-        raise MeshError(f"method must be one of {', '.join(METHODS)}, got '{method}'")
-    if int(resolution) < 2:
-        raise MeshError(f"resolution must be at least 2, got {resolution}")
+        raise OptionError("format", f"must be one of {', '.join(WRITE_FORMATS)}, got '{fmt}'")
+    # The rules of meshfix.repair.repair itself, so that no option passes here and then fails every file.
+    check_options(resolution=resolution, method=method, target_faces=target_faces)
     if timeout is not None and not timeout > 0:
-        raise MeshError(f"timeout must be positive, got {timeout}")
+        raise OptionError("timeout", f"must be a positive number of seconds, got {timeout}")
     if max_memory is not None and not max_memory > 0:
-        raise MeshError(f"max_memory must be positive, got {max_memory}")
-    if target_faces is not None and int(target_faces) < 4:
-        raise MeshError(f"target_faces must be at least 4, got {target_faces}")
+        raise OptionError("max_memory", f"must be a positive number of bytes, got {max_memory}")
     if max_faces is not None and int(max_faces) < 1:
-        raise MeshError(f"max_faces must be at least 1, got {max_faces}")
+        raise OptionError("max_faces", f"must be at least 1, got {max_faces}")
     settings = Settings(
         resolution=int(resolution),
         method=method,
@@ -300,6 +348,15 @@ def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_fa
         format=fmt,
     )
     return settings, Limits(timeout=timeout, max_memory=None if max_memory is None else int(max_memory))
+
+
+def _check_startup_memory(max_memory: int, worker, settings: Settings) -> None:
+    from meshfix.batch.memory import too_low_to_start
+    from meshfix.batch.warm import startup_address_space
+
+    need = startup_address_space(worker, settings)
+    if need is not None and need >= max_memory:
+        raise MeshError(too_low_to_start(need, max_memory))
 
 
 class _OutdirLock:
@@ -339,6 +396,31 @@ def _skipped(job: Job, prev: dict) -> dict:
     }
 
 
+def _broken_link(path: Path, s_hash: str) -> dict:
+    try:
+        target = os.readlink(path)
+    except OSError:
+        target = "?"
+    return {
+        "input": str(path),
+        "output": None,
+        "status": "failed",
+        "error": f"{path}: broken symbolic link (its target {target} does not exist)",
+        "error_kind": "input",
+        "input_sha256": None,
+        "input_bytes": None,
+        "settings_sha256": s_hash,
+        "timings": {},
+        "finished_at": _now(),
+    }
+
+
+def _now() -> str:
+    from datetime import datetime, timezone
+
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
 def _unreadable(path: Path, s_hash: str, exc: OSError) -> dict:
     return {
         "input": str(path),
@@ -350,4 +432,5 @@ def _unreadable(path: Path, s_hash: str, exc: OSError) -> dict:
         "input_bytes": None,
         "settings_sha256": s_hash,
         "timings": {},
+        "finished_at": _now(),
     }

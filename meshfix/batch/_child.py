@@ -1,14 +1,22 @@
 """Entry point of a batch child started as ``python -m meshfix.batch._child``.
 
 Reads two pickles from stdin (the parent's ``sys.path``, then
-``(worker, job, settings, max_memory)``) and writes the pickled outcome to the
+``(worker, job, settings, max_memory)``), does the imports every job needs,
+sets the memory limit (or answers with a ``memory`` failure when the limit is
+below what the child already uses) and writes the pickled outcome to the
 original stdout. Anything the libraries print goes to stderr instead, so it
 cannot corrupt the outcome.
 """
 
+import contextlib
 import os
 import pickle
 import sys
+
+
+def _startup() -> None:
+    with contextlib.suppress(Exception):  # a broken import is reported by the job itself
+        import meshfix.batch._preload  # noqa: F401
 
 
 def main() -> None:
@@ -19,8 +27,8 @@ def main() -> None:
     from meshfix.batch.jobs import prepare_child, run_worker
 
     worker, job, settings, max_memory = pickle.load(stdin)
-    prepare_child(max_memory, result.fileno())
-    outcome = run_worker(worker, job, settings, max_memory)
+    failure = prepare_child(max_memory, result.fileno(), startup=_startup)
+    outcome = failure or run_worker(worker, job, settings, max_memory)
     result.write(pickle.dumps(outcome))
     result.flush()
 

@@ -38,7 +38,8 @@ class InputFile:
     Attributes
     ----------
     path : Path
-        The resolved input file.
+        The resolved input file; for a broken symbolic link, the link itself
+        (its folder resolved), which the batch records as a failed input.
     rel : PurePosixPath
         Its name relative to the directory or glob prefix it was found under
         (just the file name for an input given as a file). Not yet sanitized.
@@ -57,7 +58,9 @@ def expand_inputs(inputs, *, exclude=None) -> list[InputFile]:
         Files (kept whatever their extension, so that a bad one is reported),
         directories (searched recursively; only files with a readable mesh
         extension, see ``meshfix.io.READ_FORMATS``) or glob patterns (``**``
-        matches folders recursively).
+        matches folders recursively). Broken symbolic links are kept (named
+        ones always, found ones when their name has a mesh extension), so
+        that the batch records them as failed instead of passing over them.
     exclude : Path or None
         A folder whose contents are never picked up from directories or globs,
         typically OUTDIR, so that a rerun does not repair its own outputs.
@@ -82,7 +85,7 @@ def expand_inputs(inputs, *, exclude=None) -> list[InputFile]:
     out: list[InputFile] = []
 
     def add(path: Path, rel: PurePosixPath, explicit: bool) -> None:
-        resolved = path.resolve()
+        resolved = path.parent.resolve() / path.name if _is_broken_link(path) else path.resolve()
         if resolved in seen:
             return
         if not explicit and excluded is not None and resolved.is_relative_to(excluded):
@@ -93,7 +96,7 @@ def expand_inputs(inputs, *, exclude=None) -> list[InputFile]:
     for item in inputs:
         text = os.fspath(item)
         p = Path(text)
-        if p.is_file():
+        if p.is_file() or _is_broken_link(p):
             add(p, PurePosixPath(p.name), explicit=True)
         elif p.is_dir():
             for f in _walk_meshes(p):
@@ -101,7 +104,7 @@ def expand_inputs(inputs, *, exclude=None) -> list[InputFile]:
         elif glob.has_magic(text):
             base = _glob_base(text)
             matches = sorted(glob.glob(text, recursive=True))
-            files = [Path(m) for m in matches if Path(m).is_file() and _is_mesh(Path(m))]
+            files = [Path(m) for m in matches if _is_mesh(Path(m)) and (Path(m).is_file() or _is_broken_link(Path(m)))]
             if not files:
                 raise MeshError(f"{text}: the pattern matches no mesh files")
             for f in files:
@@ -192,6 +195,10 @@ def _is_mesh(p: Path) -> bool:
     return p.suffix.lower().lstrip(".") in READ_FORMATS
 
 
+def _is_broken_link(p: Path) -> bool:
+    return p.is_symlink() and not p.exists()
+
+
 def _walk_meshes(root: Path) -> list[Path]:
     found = []
     # os.walk does not follow symbolic links to folders, so a link loop cannot trap the walk.
@@ -199,7 +206,7 @@ def _walk_meshes(root: Path) -> list[Path]:
         dirnames.sort()
         for name in sorted(filenames):
             f = Path(dirpath) / name
-            if _is_mesh(f) and f.is_file():
+            if _is_mesh(f) and (f.is_file() or _is_broken_link(f)):
                 found.append(f)
     return found
 

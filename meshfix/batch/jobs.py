@@ -24,9 +24,15 @@ Three kinds of child, chosen by :func:`run_isolated` (``--isolation`` in the CLI
 ``"fresh"`` means a new process per file: ``"fork"``, or ``"subprocess"`` in
 a daemonic process.
 
-The child lowers its own ``RLIMIT_AS`` to the memory limit, ignores Ctrl-C
-(the parent handles it once, for the whole batch) and asks the kernel to kill
-it if its parent dies, so a killed batch leaves no orphans writing files.
+The child ignores Ctrl-C (the parent handles it once, for the whole batch),
+asks the kernel to kill it if its parent dies, so a killed batch leaves no
+orphans writing files, and lowers its own ``RLIMIT_AS`` to the memory limit
+once its start-up (interpreter and imports; in a warm child also the numba
+kernels) is done. If its address space after start-up is already at the limit,
+the limit is too low for it to start: it runs nothing and answers with a
+``memory`` failure that says so. Under a limit, a failure to load a shared
+library or a ``MemoryError`` during a job is a ``memory`` failure too, never a
+``repair`` one.
 """
 
 from __future__ import annotations
@@ -49,6 +55,7 @@ from dataclasses import asdict, dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
+from meshfix.batch.memory import limit_memory, memory_message, out_of_memory
 from meshfix.errors import MeshError
 from meshfix.io import DEFAULT_MAX_FACES
 
@@ -57,6 +64,11 @@ DEFAULT_TIMEOUT = 600.0
 
 DEFAULT_MAX_MEMORY = 4 * 2**30
 """Address-space limit of one child in bytes (``RLIMIT_AS``): 4 GiB."""
+
+STARTUP_TIMEOUT = 600.0
+"""Seconds a warm child may take to start (interpreter, imports, loading or, on a first run,
+compiling the numba kernels) before it is killed and its file fails with a ``timeout``. The
+start-up is not counted against the per-file timeout, which covers one file's repair only."""
 
 ISOLATION_MODES = ("warm", "fresh")
 """How batch files are isolated: ``warm`` children run one file after another and are replaced
@@ -167,13 +179,15 @@ def repair_file(job: Job, settings: Settings) -> dict:
     except MemoryError:
         raise
     except Exception as exc:  # any repair failure is this file's failure, not the batch's
+        if out_of_memory(exc):  # e.g. a library that could not be loaded under the limit
+            raise MemoryError(f"{type(exc).__name__}: {exc}") from None
         raise JobError("repair", f"{type(exc).__name__}: {exc}") from None
     t2 = time.perf_counter()
     if len(r.F) == 0:
         failed = ", ".join(r.report.get("certificate", {}).get("failed", [])) or "none"
         raise JobError("repair", f"repair produced an empty mesh (failed checks: {failed})")
     try:
-        write_mesh(job.output, (r.V, r.F))
+        write_mesh(job.output, (r.V, r.F), certified=r.certified)
     except (MeshError, OSError) as exc:
         raise JobError("write", f"{type(exc).__name__}: {exc}") from None
     t3 = time.perf_counter()
@@ -232,7 +246,8 @@ def run_isolated(
         ``timeout``, ``memory`` or ``error``), the job's paths and hashes, the
         worker's fields, ``resources`` (``cpu_s``, ``peak_rss_mib`` of the
         child, when it finished) and ``timings["total"]`` (seconds, wall time
-        in the parent).
+        in the parent, not counting a warm child's start-up, which is
+        ``timings["child_start"]`` when this job had to wait for one).
 
     Example
     -------
@@ -254,8 +269,11 @@ def run_isolated(
     outcome = run(worker, job, settings, limits, cancel)
     if outcome["status"] != "ok":
         remove_temp_files(Path(job.output))
+    child_start = outcome.pop("child_start", None)
     timings = dict(outcome.pop("timings", None) or {})
-    timings["total"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t0 - (child_start or 0.0)
+    if child_start is not None:
+        timings["child_start"] = child_start
     return {
         "input": job.input,
         "output": job.output if outcome["status"] == "ok" else None,
@@ -302,14 +320,23 @@ def remove_temp_files(output: Path) -> int:
 # --- inside the child -------------------------------------------------------
 
 
-def prepare_child(max_memory: int | None, result_fd: int | None = None) -> None:
-    """Set up a fresh child: die with the batch, ignore Ctrl-C, cap the address space.
+def prepare_child(max_memory: int | None, result_fd: int | None = None, *, startup=None) -> dict | None:
+    """Set up a fresh child: die with the batch, ignore Ctrl-C, start up, then cap the address space.
 
     ``result_fd`` is the write end of the pipe to the batch process. A
     forkserver child's parent is the forkserver, which outlives a killed
     batch while children run, so the child watches that pipe instead: when
     the batch dies, its read end closes and the child exits before it can
     write an output that no record will mention.
+
+    ``startup()`` (imports, kernels) runs before the limit is set, so that
+    what the child needs to start is measured rather than failed on.
+
+    Returns
+    -------
+    dict or None
+        None when the child is ready; otherwise the ``memory`` failure to
+        answer with, because ``max_memory`` is below what it already uses.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if result_fd is not None:
@@ -320,10 +347,9 @@ def prepare_child(max_memory: int | None, result_fd: int | None = None) -> None:
             libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
         except (OSError, AttributeError):  # best effort; the parent still kills on timeout
             pass
-    if max_memory is not None:
-        _soft, hard = resource.getrlimit(resource.RLIMIT_AS)
-        limit = int(max_memory) if hard == resource.RLIM_INFINITY else min(int(max_memory), hard)
-        resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    if startup is not None:
+        startup()
+    return limit_memory(max_memory)
 
 
 def _exit_when_reader_gone(fd: int) -> None:
@@ -346,10 +372,9 @@ def run_worker(worker, job: Job, settings: Settings, max_memory: int | None, *, 
         fields = worker(job, settings)
     except JobError as exc:
         return {"status": "failed", "error_kind": exc.kind, "error": str(exc)}
-    except MemoryError:
-        limit = f" (limit {max_memory / 2**30:.3g} GiB, see --max-memory)" if max_memory else ""
-        return {"status": "failed", "error_kind": "memory", "error": f"out of memory{limit}"}
     except Exception as exc:  # reported in the record; the batch goes on
+        if out_of_memory(exc):
+            return {"status": "failed", "error_kind": "memory", "error": memory_message(exc, max_memory)}
         return {"status": "failed", "error_kind": "error", "error": f"{type(exc).__name__}: {exc}"}
     return {"status": "ok", **fields, "resources": _resources(start)}
 
@@ -395,8 +420,8 @@ def _resources(start: tuple[float, bool] | None = None) -> dict:
 
 
 def _fork_child(conn, worker, job, settings, max_memory) -> None:
-    prepare_child(max_memory, conn.fileno())
-    conn.send(run_worker(worker, job, settings, max_memory))
+    failure = prepare_child(max_memory, conn.fileno())  # the forkserver did the imports
+    conn.send(failure or run_worker(worker, job, settings, max_memory))
     conn.close()
 
 

@@ -1,12 +1,22 @@
 """What a batch remembers: the JSON-lines report, content hashes and resume.
 
-The report has one JSON object per line and per input. Each line is written
-with a single ``write``, flushed and fsynced as soon as its file finishes, so
-a run killed at any moment keeps every finished record; at worst the last line
-is cut short, and the reader skips lines that do not parse.
+The report holds one JSON object per line, and **one line per input**: the
+latest outcome of that input's repair (``ok`` or ``failed``). Records are
+appended as files finish, each with a single ``write``, flushed and fsynced,
+so a run killed at any moment keeps every finished record; at worst the last
+line is cut short, and the reader skips lines that do not parse. A file that
+``--resume`` skips gets no new line: its earlier record still describes its
+output. When a run ends (and when a resumed run starts, in case the one before
+it was killed), the report is compacted atomically (a temporary file, then a
+rename) to the latest record per input, so an input that failed and was then
+repaired keeps only the record of its repair. Readers
+(:func:`latest_records`, ``--resume``, :meth:`meshfix.batch.BatchResult.from_report`)
+use the latest record per input in any case, so a report left with more lines
+by a killed run reads the same.
 
-``--resume`` trusts a record when the input's SHA-256, the settings hash and
-the output name all match and the output file still exists.
+``--resume`` trusts the latest record of an input when it finished, its
+SHA-256, settings hash and output name all match, no later record of another
+input names the same output, and the output file still exists.
 """
 
 from __future__ import annotations
@@ -126,21 +136,65 @@ def read_report(path) -> list[dict]:
     return records
 
 
-def finished_records(path) -> dict[tuple[str, str, str], dict]:
-    """Finished records of a report keyed by (input_sha256, settings_sha256, output).
+def latest_records(path) -> dict[str, dict]:
+    """The latest record of each input in a report, keyed by its ``input`` path.
 
-    Later records win, so the newest state of an input is the one kept.
+    Ordered by the position of each input's latest line. Records without an
+    ``input`` are ignored.
+
+    Example
+    -------
+    >>> latest_records("repaired/meshfix-batch.jsonl")["/data/a.obj"]["status"]  # doctest: +SKIP
+    'ok'
     """
-    done = {}
+    latest: dict[str, dict] = {}
     for rec in read_report(path):
-        key = (rec.get("input_sha256"), rec.get("settings_sha256"), rec.get("output"))
-        if None in key:
+        key = rec.get("input")
+        if not isinstance(key, str):
             continue
-        if rec.get("status") in FINISHED:
-            done[key] = rec
-        else:
-            done.pop(key, None)
+        latest.pop(key, None)  # re-insert, so the order follows the latest line
+        latest[key] = rec
+    return latest
+
+
+def finished_records(path) -> dict[str, dict]:
+    """The inputs whose latest record says their output is done, keyed by ``input``.
+
+    A record is left out when its status is not finished (``ok`` or
+    ``skipped``), when it lacks its hashes or output, or when a later record
+    of another input names the same output file (that file was overwritten).
+    """
+    latest = latest_records(path)
+    last_writer: dict[str, str] = {}
+    for inp, rec in latest.items():  # in order of the latest lines: later writers win
+        if rec.get("output"):
+            last_writer[rec["output"]] = inp
+    done = {}
+    for inp, rec in latest.items():
+        if rec.get("status") not in FINISHED:
+            continue
+        if None in (rec.get("input_sha256"), rec.get("settings_sha256"), rec.get("output")):
+            continue
+        if last_writer.get(rec["output"]) != inp:
+            continue
+        done[inp] = rec
     return done
+
+
+def compact_report(path) -> int:
+    """Rewrite a report atomically to the latest record per input; returns the number of lines kept.
+
+    Lines cut short by a kill are dropped. A missing report is left missing.
+    """
+    from meshfix.io import atomic_write_bytes
+
+    p = Path(path)
+    if not p.exists():
+        return 0
+    latest = latest_records(p)
+    data = "".join(json.dumps(jsonable(r), ensure_ascii=False, allow_nan=False) + "\n" for r in latest.values())
+    atomic_write_bytes(p, data.encode())
+    return len(latest)
 
 
 def _ends_with_newline(path: Path) -> bool:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import signal
 import sys
 import threading
@@ -16,6 +17,7 @@ from meshfix.batch import (
     REPORT_NAME,
     run_batch,
 )
+from meshfix.batch.jobs import STARTUP_TIMEOUT
 from meshfix.cli._common import (
     add_quiet,
     add_read_options,
@@ -23,6 +25,7 @@ from meshfix.cli._common import (
     progress_bar,
     stdout,
 )
+from meshfix.errors import MeshError
 from meshfix.io import WRITE_FORMATS
 
 EXIT_FAILED = 1
@@ -38,9 +41,12 @@ def add_parser(subparsers) -> None:
         description=(
             "Repair every input into OUTDIR. Each file runs isolated in a child process, so "
             "a file that cannot be read, crashes, runs past --timeout or exhausts --max-memory "
-            "is recorded as failed and the batch goes on. One JSON line per file goes to the "
-            f"report (default OUTDIR/{REPORT_NAME}) as soon as it ends; --resume skips files "
-            "finished with the same content and settings. Exit code 1 if any file failed."
+            "is recorded as failed and the batch goes on (a broken symbolic link too). The report "
+            f"(default OUTDIR/{REPORT_NAME}) holds one JSON line per input, its latest outcome: "
+            "each file's line is appended as soon as it ends. --resume skips files finished with the "
+            "same content and settings (they keep their line) and replaces the lines of the files it "
+            "runs again; the report is compacted to one line per input at the start and end of every "
+            "resumed run. Repair options are checked before any file runs. Exit code 1 if any file failed."
         ),
     )
     p.add_argument("inputs", nargs="+", metavar="INPUT",
@@ -50,11 +56,16 @@ def add_parser(subparsers) -> None:
     p.add_argument("-j", "--jobs", type=int, default=1, metavar="N",
                    help="files repaired at once on the local pool (default: 1)")
     p.add_argument("--resume", action="store_true",
-                   help="skip files the report shows finished with the same input and settings")
+                   help="skip files whose latest line in the report shows them finished with the same input "
+                        "and settings; the report keeps one line per input")
     p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="S",
-                   help=f"seconds per file before it is killed (default: {DEFAULT_TIMEOUT:g}; 0: none)")
+                   help=f"seconds the repair of one file may take before it is killed (default: "
+                        f"{DEFAULT_TIMEOUT:g}; 0: none). A warm child's start-up (interpreter, imports, "
+                        f"numba kernels) is not counted; it has its own bound of {STARTUP_TIMEOUT:g} s")
     p.add_argument("--max-memory", type=float, default=DEFAULT_MAX_MEMORY / 2**30, metavar="GB",
-                   help=f"address-space limit per file in GiB (default: {DEFAULT_MAX_MEMORY / 2**30:g}; 0: none)")
+                   help=f"address-space limit per child process in GiB (default: {DEFAULT_MAX_MEMORY / 2**30:g}; "
+                        "0: none). A child needs about 0.6-0.8 GiB just to start: a limit under 2 GiB is "
+                        "checked against that before any file runs")
     p.add_argument("--isolation", choices=ISOLATION_MODES, default="warm",
                    help="warm (default): long-lived child processes repair the files one after another "
                         "and are replaced after any crash, timeout or memory failure, so no file pays "
@@ -72,6 +83,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
+    timeout, max_memory = _limits(args)
     with progress_bar(args.quiet) as progress, _terminate_as_interrupt():
         try:
             result = run_batch(
@@ -82,8 +94,8 @@ def run(args) -> int:
                 format=args.format,
                 report=args.report,
                 scheduler=args.dask_scheduler,
-                timeout=args.timeout or None,
-                max_memory=int(args.max_memory * 2**30) or None,
+                timeout=timeout,
+                max_memory=max_memory,
                 resolution=args.resolution,
                 method=args.method,
                 target_faces=args.target_faces,
@@ -98,6 +110,18 @@ def run(args) -> int:
             return EXIT_INTERRUPTED
     _print_summary(result)
     return EXIT_FAILED if result.failed else 0
+
+
+def _limits(args) -> tuple[float | None, int | None]:
+    """--timeout in seconds and --max-memory in bytes (None: no limit), checked in the user's units."""
+    if not math.isfinite(args.timeout) or args.timeout < 0:
+        raise MeshError(f"--timeout must be a positive number of seconds (0: no limit), got {args.timeout:g}")
+    if not math.isfinite(args.max_memory) or args.max_memory < 0:
+        raise MeshError(f"--max-memory must be a positive number of GiB (0: no limit), got {args.max_memory:g}")
+    max_memory = int(args.max_memory * 2**30)
+    if args.max_memory > 0 and max_memory < 2**20:
+        raise MeshError(f"--max-memory {args.max_memory:g} GiB is below 1 MiB; give it in GiB, e.g. --max-memory 2")
+    return (args.timeout or None), (max_memory or None)
 
 
 def _print_summary(result) -> None:

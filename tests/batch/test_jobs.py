@@ -182,3 +182,76 @@ def test_warm_children_of_other_threads_are_not_shared(tmp_path):
     assert [s for s, _ in pids.values()] == ["ok"] * 4
     assert len({pids["t1"][1], pids["t2"][1], pids["main"][1]}) == 3
     assert pids["main again"][1] == pids["main"][1]
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_limit_too_low_to_start_is_a_memory_failure(tmp_path, mode):
+    """A --max-memory below what a child needs to start (256 MiB; it needs about 0.6 GiB) fails the file as 'memory', saying the limit is too low to start and naming --max-memory; nothing is written."""
+    job = _job(tmp_path, "cube.obj")
+    rec = run_isolated(job, Settings(), Limits(timeout=60, max_memory=2**28), worker=workers.copy_worker, mode=mode)
+    assert rec["status"] == "failed" and rec["error_kind"] == "memory", rec
+    assert "--max-memory 0.25 GiB is too low for a batch child to start" in rec["error"]
+    assert not Path(job.output).exists()
+
+
+def test_repeated_start_failure_is_not_retried(tmp_path):
+    """In warm mode, once a child could not start under a limit, later jobs with that limit fail the same way without a new child."""
+    from meshfix.batch import warm
+
+    limits = Limits(timeout=60, max_memory=2**28 + 4096)
+    before = set(warm._ALL)
+    first = run_isolated(_job(tmp_path, "a.obj"), Settings(), limits, worker=workers.copy_worker, mode="warm")
+    assert first["error_kind"] == "memory" and "child_start" in first["timings"]
+    second = run_isolated(_job(tmp_path, "b.obj"), Settings(), limits, worker=workers.copy_worker, mode="warm")
+    assert second["error_kind"] == "memory" and second["error"] == first["error"]
+    assert "child_start" not in second["timings"]  # no child was started for it
+    assert not warm._ALL - before
+
+
+def test_library_that_cannot_load_under_the_limit_is_a_memory_failure(tmp_path, monkeypatch):
+    """A repair whose shared libraries (pymeshlab's, for --target-faces) cannot be mapped under the address-space limit is a 'memory' failure naming --max-memory, not a 'repair' one."""
+    monkeypatch.setenv("MESHFIX_TEST_MARGIN_MIB", "16")
+    job = _job(tmp_path, "cube.obj")
+    settings = Settings(method="mc", resolution=8, target_faces=8)
+    rec = run_isolated(job, settings, Limits(timeout=60, max_memory=3 * 2**30),
+                       worker=workers.tight_repair_worker, mode="warm")
+    assert rec["status"] == "failed" and rec["error_kind"] == "memory", rec
+    assert "--max-memory 3 GiB is too low to run this file" in rec["error"]
+    assert "shared object" in rec["error"]
+
+
+def _slow_interpreter_start(tmp_path, monkeypatch, seconds: float) -> None:
+    """Make every new interpreter sleep in ``sitecustomize`` before it runs anything."""
+    import os
+
+    from meshfix.batch import warm
+
+    warm.close_all()  # this thread's children started earlier would be reused
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(f"import time\ntime.sleep({seconds})\n")
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(site), os.environ.get("PYTHONPATH")])))
+
+
+def test_warm_start_up_is_not_counted_against_the_timeout(tmp_path, monkeypatch):
+    """A warm child whose start-up takes over 2 s still runs a quick job under a 1 s --timeout: the timeout covers the job only; the start-up is reported as timings['child_start']."""
+    _slow_interpreter_start(tmp_path, monkeypatch, 2.0)
+    rec = run_isolated(_job(tmp_path, "quick.obj"), Settings(), Limits(timeout=1.0), worker=workers.noop_worker,
+                       mode="warm")
+    assert rec["status"] == "ok", rec
+    assert rec["timings"]["child_start"] >= 2.0
+
+
+def test_hung_start_up_is_caught_by_its_own_bound(tmp_path, monkeypatch):
+    """A start-up that runs past STARTUP_TIMEOUT (lowered to 1 s here) kills the child and fails the file as 'timeout', saying the child did not start."""
+    import meshfix.batch.jobs
+    from meshfix.batch import warm
+
+    monkeypatch.setattr(meshfix.batch.jobs, "STARTUP_TIMEOUT", 1.0)
+    _slow_interpreter_start(tmp_path, monkeypatch, 30.0)
+    before = set(warm._ALL)
+    rec = run_isolated(_job(tmp_path, "quick.obj"), Settings(), Limits(timeout=None), worker=workers.noop_worker,
+                       mode="warm")
+    assert rec["status"] == "failed" and rec["error_kind"] == "timeout", rec
+    assert "did not start within 1 s" in rec["error"]
+    assert not warm._ALL - before  # killed and retired

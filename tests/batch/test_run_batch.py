@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from meshfix import synthetic
-from meshfix.batch import run_batch
+from meshfix.batch import BatchResult, run_batch
 from meshfix.batch.state import file_sha256, read_report
 from meshfix.errors import MeshError
 from meshfix.io import read_mesh, write_mesh
@@ -197,13 +197,87 @@ def test_resume_skips_only_unchanged_work(tmp_path, sphere, cube):
 
     other = run_batch([d], out, resume=True, weld=False, _worker=workers.copy_worker)
     assert other.ok == 2 and other.skipped == 0
-    # The report accumulates across resumed runs: 2 + 2 + 2 + 2 + 2 records.
-    assert len(read_report(out / "meshfix-batch.jsonl")) == 10
+    # One line per input, its latest outcome, after five runs.
+    lines = read_report(out / "meshfix-batch.jsonl")
+    assert len(lines) == 2 and {r["status"] for r in lines} == {"ok"}
+    assert {r["finished_at"] for r in lines} <= {r["finished_at"] for r in other.records}
+
+
+def test_resume_keeps_one_line_per_input(tmp_path, sphere, cube):
+    """Resumed runs never grow the report: it holds one line per input, the latest outcome; a file that failed and is then fixed keeps only its ok line, and BatchResult.from_report reads the same state."""
+    d = tmp_path / "in"
+    d.mkdir()
+    for i in range(4):
+        write_mesh(d / f"m{i}.obj", synthetic.cube(size=1.0 + i))
+    (d / "bad.obj").write_text("v 0 0 0\nf 1 2 3\n")
+    out = tmp_path / "out"
+    report = out / "meshfix-batch.jsonl"
+    first = run_batch([d], out, _worker=workers.copy_worker)
+    assert (first.ok, first.failed) == (4, 1)
+    for _ in range(2):
+        again = run_batch([d], out, resume=True, _worker=workers.copy_worker)
+        assert (again.skipped, again.failed) == (4, 1)
+        assert len(report.read_text().splitlines()) == 5
+    write_mesh(d / "bad.obj", sphere)
+    fixed = run_batch([d], out, resume=True, _worker=workers.copy_worker)
+    assert (fixed.ok, fixed.skipped, fixed.failed) == (1, 4, 0)
+    lines = read_report(report)
+    assert len(lines) == 5 and [r["input"] for r in lines].count(str((d / "bad.obj").resolve())) == 1
+    assert all(r["status"] == "ok" for r in lines)
+    loaded = BatchResult.from_report(report)
+    assert (loaded.ok, loaded.failed, len(loaded.records)) == (5, 0, 5)
+
+
+def test_resume_compacts_a_report_left_by_killed_runs(tmp_path, cube):
+    """A report with several lines per input (as runs killed before their end leave it) is read by its latest line per input and compacted by the next resumed run."""
+    d = tmp_path / "in"
+    d.mkdir()
+    write_mesh(d / "a.obj", cube)
+    write_mesh(d / "b.obj", synthetic.cube(size=2.0))
+    out = tmp_path / "out"
+    run_batch([d], out, _worker=workers.copy_worker)
+    report = out / "meshfix-batch.jsonl"
+    lines = report.read_text().splitlines()
+    a_ok = next(json.loads(x) for x in lines if x.find("a.obj") >= 0)
+    a_failed = {**a_ok, "status": "failed", "error": "older failure", "error_kind": "repair", "output": None}
+    report.write_text("\n".join([json.dumps(a_failed), *lines, json.dumps(a_failed), json.dumps(a_ok)]) + "\n")
+    assert BatchResult.from_report(report).ok == 2
+    res = run_batch([d], out, resume=True, _worker=workers.copy_worker)
+    assert res.skipped == 2
+    assert sorted(Path(r["input"]).name for r in read_report(report)) == ["a.obj", "b.obj"]
+
+
+def test_single_path_is_one_input(tmp_path, cube):
+    """run_batch("file.obj") and run_batch(Path) take the path as one input, not as a sequence of characters."""
+    write_mesh(tmp_path / "c.obj", cube)
+    res = run_batch(str(tmp_path / "c.obj"), tmp_path / "out", _worker=workers.copy_worker)
+    assert [Path(r["input"]).name for r in res.records] == ["c.obj"] and res.ok == 1
+    again = run_batch(tmp_path / "c.obj", tmp_path / "out", resume=True, _worker=workers.copy_worker)
+    assert [Path(r["input"]).name for r in again.records] == ["c.obj"] and again.skipped == 1
+
+
+def test_broken_symlink_is_a_recorded_input_failure(tmp_path, cube):
+    """A broken symbolic link, found in a folder or named, is recorded as a failed input saying so, and counted; the good file beside it is repaired."""
+    d = tmp_path / "in"
+    d.mkdir()
+    write_mesh(d / "good.obj", cube)
+    (d / "gone.obj").symlink_to(tmp_path / "deleted.obj")
+    (tmp_path / "named.stl").symlink_to(tmp_path / "also-deleted.stl")
+    res = run_batch([d, tmp_path / "named.stl"], tmp_path / "out", _worker=workers.copy_worker)
+    by_name = {Path(r["input"]).name: r for r in res.records}
+    assert set(by_name) == {"good.obj", "gone.obj", "named.stl"}
+    assert by_name["good.obj"]["status"] == "ok"
+    for name in ("gone.obj", "named.stl"):
+        rec = by_name[name]
+        assert rec["status"] == "failed" and rec["error_kind"] == "input" and rec["output"] is None
+        assert "broken symbolic link" in rec["error"] and "deleted" in rec["error"]
+    assert (res.ok, res.failed) == (1, 2)
+    assert len(read_report(res.report)) == 3
 
 
 _KILL_SCRIPT = """
 import sys
-from meshfix.batch import run_batch
+from meshfix.batch import BatchResult, run_batch
 from tests.batch import workers
 run_batch([sys.argv[1]], sys.argv[2], jobs=1, resume=True, _worker=workers.slow_worker)
 """
@@ -288,10 +362,12 @@ def test_second_batch_on_same_outdir_is_refused(tmp_path, cube):
 @pytest.mark.parametrize(
     "kwargs, match",
     [({"jobs": 0}, "jobs"), ({"format": "xyz"}, "format"), ({"method": "magic"}, "method"),
-     ({"timeout": 0}, "timeout"), ({"resolution": 1}, "resolution"), ({"isolation": "none"}, "isolation")],
+     ({"timeout": 0}, "timeout"), ({"resolution": 1}, "resolution"), ({"isolation": "none"}, "isolation"),
+     ({"resolution": 3}, "resolution"), ({"resolution": 10**6}, "resolution"), ({"resolution": 64.5}, "resolution"),
+     ({"target_faces": 3}, "target_faces"), ({"max_memory": -1}, "max_memory")],
 )
 def test_bad_options_raise_before_work(tmp_path, cube, kwargs, match):
-    """Bad options raise MeshError and create no OUTDIR."""
+    """Bad options raise MeshError, by the same rules as meshfix.repair for the repair options, and create no OUTDIR."""
     write_mesh(tmp_path / "c.obj", cube)
     with pytest.raises(MeshError, match=match):
         run_batch([tmp_path / "c.obj"], tmp_path / "out", **kwargs)

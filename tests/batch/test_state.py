@@ -10,9 +10,11 @@ import pytest
 from meshfix.batch.jobs import Settings
 from meshfix.batch.state import (
     ReportWriter,
+    compact_report,
     file_sha256,
     finished_records,
     jsonable,
+    latest_records,
     read_report,
     settings_sha256,
 )
@@ -55,17 +57,46 @@ def test_fresh_report_replaces_old_lines(tmp_path):
 
 
 def test_finished_records_latest_state_wins(tmp_path):
-    """A later failure of the same key cancels an earlier success; skipped counts as finished."""
+    """Only an input's latest record counts: a later failure cancels an earlier success; skipped counts as finished; records without hashes are ignored."""
     p = tmp_path / "r.jsonl"
     with ReportWriter(p, append=False) as w:
-        w.write(_rec("ok", h="a"))
-        w.write(_rec("failed", h="a"))
-        w.write(_rec("ok", h="b"))
-        w.write(_rec("skipped", h="c"))
-        w.write(_rec("failed", h="d"))
-        w.write({"status": "ok"})  # no keys: ignored
+        w.write(_rec("ok", h="a", input="/i/a", out="/o/a.ply"))
+        w.write(_rec("failed", h="a", input="/i/a", out=None))
+        w.write(_rec("failed", h="b", input="/i/b", out=None))
+        w.write(_rec("ok", h="b", input="/i/b", out="/o/b.ply"))
+        w.write(_rec("skipped", h="c", input="/i/c", out="/o/c.ply"))
+        w.write(_rec("failed", h="d", input="/i/d", out=None))
+        w.write({"status": "ok", "input": "/i/e"})  # no hashes: ignored
     done = finished_records(p)
-    assert sorted(k[0] for k in done) == ["b", "c"]
+    assert sorted(done) == ["/i/b", "/i/c"]
+    assert done["/i/b"]["input_sha256"] == "b"
+
+
+def test_output_overwritten_by_another_input_is_not_finished(tmp_path):
+    """When a later record of another input names the same output file, the earlier input's output is gone: it is not finished."""
+    p = tmp_path / "r.jsonl"
+    with ReportWriter(p, append=False) as w:
+        w.write(_rec("ok", h="a", input="/i/x/m.obj", out="/o/m.ply"))
+        w.write(_rec("ok", h="b", input="/i/y/m.obj", out="/o/m.ply"))
+    assert sorted(finished_records(p)) == ["/i/y/m.obj"]
+
+
+def test_compaction_keeps_the_latest_record_per_input(tmp_path):
+    """compact_report rewrites the report to one line per input (its latest), drops cut lines, and keeps inputs of other runs."""
+    p = tmp_path / "r.jsonl"
+    with ReportWriter(p, append=False) as w:
+        w.write(_rec("failed", h="a", input="/i/a", error="first"))
+        w.write(_rec("ok", h="z", input="/i/other-run"))
+        w.write(_rec("ok", h="a", input="/i/a"))
+        w.write(_rec("failed", h="b", input="/i/b"))
+    with open(p, "a") as fh:
+        fh.write('{"input": "/i/b", "stat')  # cut by a kill
+    assert latest_records(p)["/i/a"]["status"] == "ok"
+    assert compact_report(p) == 3
+    recs = read_report(p)
+    assert [r["input"] for r in recs] == ["/i/other-run", "/i/a", "/i/b"]
+    assert [r["status"] for r in recs] == ["ok", "ok", "failed"]
+    assert p.read_text().endswith("\n") and not list(tmp_path.glob(".*.tmp"))
 
 
 @pytest.mark.parametrize(

@@ -58,3 +58,23 @@ def pid_worker(job, settings):
         while time.process_time() - t < 0.5:
             pass
     return {"pid": os.getpid()}
+
+
+
+
+def tight_repair_worker(job, settings):
+    """Repair once, so the kernels are loaded; then lower the child's limit to MESHFIX_TEST_MARGIN_MIB
+    above what it uses, and repair the job. A decimating repair (``target_faces``) must then fail
+    to load pymeshlab's shared libraries for lack of address space."""
+    import resource
+
+    from meshfix import synthetic
+    from meshfix.batch.jobs import repair_file
+    from meshfix.batch.memory import address_space
+    from meshfix.repair import repair
+
+    repair(*synthetic.cube(), resolution=settings.resolution, method=settings.method)
+    margin = int(float(os.environ.get("MESHFIX_TEST_MARGIN_MIB", "64")) * 2**20)
+    _soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    resource.setrlimit(resource.RLIMIT_AS, (address_space() + margin, hard))
+    return repair_file(job, settings)

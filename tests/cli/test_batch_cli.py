@@ -132,3 +132,67 @@ def test_batch_on_dask_cluster(folder, tmp_path, capsys):
     text = capsys.readouterr().out
     assert rc == 0 and _row(text, "ok") == "2"
     assert sorted(p.name for p in (tmp_path / "out").glob("*.ply")) == ["holey.ply", "open cube.ply"]
+
+
+@pytest.mark.parametrize("value", ["-1", "nan"])
+def test_bad_max_memory_is_told_in_gib(folder, tmp_path, capsys, value):
+    """--max-memory -1 (or nan) is one line naming the flag and its unit as the user typed it, never a count of bytes."""
+    rc = main(["batch", str(folder), "-o", str(tmp_path / "out"), "--max-memory", value, *FAST])
+    err = capsys.readouterr().err
+    assert rc == 1 and err.count("\n") == 1
+    assert err.startswith("meshfix: error: --max-memory must be a positive number of GiB")
+    assert f"got {value}" in err and "1073741824" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_negative_timeout_names_the_flag(folder, tmp_path, capsys):
+    """--timeout -1 is one line naming --timeout and seconds."""
+    rc = main(["batch", str(folder), "-o", str(tmp_path / "out"), "--timeout", "-1", *FAST])
+    err = capsys.readouterr().err
+    assert rc == 1 and "--timeout must be a positive number of seconds" in err
+
+
+@pytest.mark.parametrize("flags, flag", [(["--resolution", "3"], "--resolution"),
+                                         (["--target-faces", "2"], "--target-faces")])
+def test_repair_option_refused_before_any_file(folder, tmp_path, capsys, flags, flag):
+    """A repair option that meshfix repair would refuse (--resolution 3) is refused by batch up front: one line naming the flag, exit 1, no OUTDIR, no file run."""
+    argv = ["batch", str(folder), "-o", str(tmp_path / "out"), "--method", "mc", "-q", *flags]
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc == 1 and err.count("\n") == 1 and err.startswith(f"meshfix: error: {flag} must be")
+    assert not (tmp_path / "out").exists()
+
+
+def test_max_memory_too_low_to_start_is_refused_up_front(folder, tmp_path, capsys):
+    """--max-memory 0.25 (a child needs about 0.6 GiB to start) is one error line before any file, saying the limit is too low for a child to start and naming --max-memory; no OUTDIR, no records."""
+    rc = main(["batch", str(folder), "-o", str(tmp_path / "out"), "--max-memory", "0.25", *FAST])
+    err = capsys.readouterr().err
+    assert rc == 1 and err.count("\n") == 1
+    assert err.startswith("meshfix: error: --max-memory 0.25 GiB is too low for a batch child to start")
+    assert not (tmp_path / "out").exists()
+
+
+def _closed_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("address", ["junk", "closed"])
+def test_bad_scheduler_fails_with_one_line_and_no_stray_output(folder, tmp_path, address):
+    """`meshfix batch --dask-scheduler junk` (or a closed port on 127.0.0.1) exits 1 with one stderr line and nothing else: no 'Exception ignored in Client.__del__', no OUTDIR. The closed port is refused by the socket probe, not waited out."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    addr = "junk" if address == "junk" else f"tcp://127.0.0.1:{_closed_port()}"
+    exe = Path(sys.executable).with_name("meshfix")
+    proc = subprocess.run([str(exe), "batch", str(folder), "-o", str(tmp_path / "out"), "--dask-scheduler", addr,
+                           "-q"], capture_output=True, text=True, timeout=120)
+    lines = [x for x in proc.stderr.splitlines() if not x.startswith("meshfix: compiling")]
+    assert proc.returncode == 1 and proc.stdout == ""
+    assert len(lines) == 1 and lines[0].startswith(f"meshfix: error: cannot connect to Dask scheduler {addr}: ")
+    assert ("missing port number" if address == "junk" else "nothing listens on port") in lines[0]
+    assert not (tmp_path / "out").exists()
