@@ -11,6 +11,8 @@ import numpy as np
 from meshfix.cli._common import (
     add_quiet,
     add_read_options,
+    check_distinct,
+    check_writable,
     progress_bar,
     read_input,
     stderr,
@@ -22,19 +24,34 @@ from meshfix.points import read_oriented_points
 from meshfix.trace import (
     DipoleSum,
     Gyroid,
+    HypersphericalHarmonic,
     SphericalHarmonic,
     orbit_camera,
     polygon_solid_angle,
     read_loops,
     render_function,
     render_mesh,
+    riemann_surface,
     write_png,
 )
 from meshfix.trace.camera import DEFAULT_FOV, DEFAULT_VIEW
 from meshfix.trace.harnack import DEFAULT_EPSILON, DEFAULT_MAX_STEPS, REASONS
 from meshfix.trace.mesh_trace import MESH_EPSILON
 
-FUNCTIONS = "polygon:FILE | sph:L,M | points:FILE | gyroid"
+FUNCTIONS = "polygon:FILE | sph:L,M | hsph:L,M1,M2[,W] | riemann:NAME[:N][:re|im] | points:FILE | gyroid"
+RIEMANN_NAMES = "log, sqrt, root:N, pow:N, exp"
+FUNCTION_HELP = (
+    "render a harmonic function's level set instead of a mesh. "
+    "polygon:FILE: solid angle of closed loops (an OBJ's f/l lines, or blocks of 'x y z' lines); "
+    "sph:L,M: spherical harmonic r^l·Y_lm, 0 <= |M| <= L <= 16; "
+    "hsph:L,M1,M2[,W]: hyperspherical harmonic of R^4 (|M1| + |M2| <= L <= 16, L - |M1| - |M2| even), "
+    "sliced at w = W (default 0.3) and traced with the 4D step; "
+    f"riemann:NAME[:N][:re|im]: the Riemann surface z = Re or Im g(x + iy) for NAME in {RIEMANN_NAMES} "
+    "(e.g. riemann:log is the helicoid Im log, riemann:root:3:im, riemann:pow:4:re; roots have N sheets, "
+    "2 <= N <= 12, powers 1 <= N <= 16); "
+    "points:FILE: dipole sum of oriented points (rows x y z nx ny nz [area], or a mesh's faces); "
+    "gyroid: the gyroid as a slice of a 4D harmonic function"
+)
 RENDER_MAX_STEPS = 2000
 """Fewer steps than the library default: a render stays fast, and the few rays that run out
 (near critical points or hole rims) are counted in the summary line."""
@@ -54,7 +71,7 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("mesh", metavar="MESH", nargs="?", help="OBJ, OFF, PLY, STL, GLB/glTF or 3MF file")
     p.add_argument("-o", "--output", required=True, metavar="IMAGE.png", help="output PNG")
-    p.add_argument("--function", metavar="SPEC", help=f"render a harmonic function: {FUNCTIONS}")
+    p.add_argument("--function", metavar="SPEC", help=FUNCTION_HELP)
     p.add_argument("--size", default="800x600", metavar="WxH", help="image size (default 800x600)")
     p.add_argument("--view", default=f"{DEFAULT_VIEW[0]:g},{DEFAULT_VIEW[1]:g}", metavar="AZ,EL",
                    help="azimuth and elevation in degrees (default %(default)s; write "
@@ -65,7 +82,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--highlight-fills", action="store_true",
                    help="draw the fill surfaces over holes in orange")
     p.add_argument("--depth", metavar="DEPTH.npy", help="also save the (h, w) float64 depth (inf = miss)")
-    p.add_argument("--stats", action="store_true", help="print detailed statistics as JSON")
+    p.add_argument("--stats", action="store_true",
+                   help="print detailed statistics as JSON on stdout (stdout is then only the JSON; "
+                        "the summary line goes to stderr)")
     p.add_argument("--level", type=float, help="level of --function (default: its own)")
     p.add_argument("--epsilon", type=float, default=None,
                    help=f"tolerance relative to the scene diagonal (default {MESH_EPSILON:g} for "
@@ -106,23 +125,69 @@ def _check_output(path: str | None, suffix: str, flag: str) -> Path | None:
     p = Path(path)
     if p.suffix.lower() != suffix:
         raise MeshError(f"{p}: {flag} must be a {suffix} file")
-    if not p.parent.is_dir():
-        raise MeshError(f"{p.parent}: output folder does not exist")
-    return p
+    return check_writable(p, what=f"{flag} output")
 
 
-def parse_function(spec: str):
-    """Build a harmonic function from ``polygon:FILE``, ``sph:L,M``, ``points:FILE`` or ``gyroid``."""
+def _ints(arg: str, spec: str, form: str) -> list[int]:
+    try:
+        return [int(v) for v in arg.split(",")]
+    except ValueError:
+        raise MeshError(f"--function {form}, got {spec!r}") from None
+
+
+def function_inputs(spec: str | None) -> list[str]:
+    """The files that a ``--function`` spec reads (``polygon:FILE``, ``points:FILE``)."""
+    if not spec:
+        return []
     kind, _, arg = spec.partition(":")
+    return [arg] if kind.strip().lower() in ("polygon", "points") and arg else []
+
+
+def parse_riemann(spec: str, arg: str, *, level: float | None = None):
+    """``riemann:NAME[:N][:re|im]`` -> :class:`meshfix.trace.RiemannGraph` (its heights follow ``level``)."""
+    tok = [t.strip().lower() for t in arg.split(":")] if arg else []
+    part = tok.pop() if tok and tok[-1] in ("re", "im") else None
+    form = (f"riemann needs NAME[:N][:re|im] with NAME one of {RIEMANN_NAMES} "
+            "(e.g. riemann:log, riemann:root:3:im)")
+    if not tok or len(tok) > 2:
+        raise MeshError(f"--function {form}, got {spec!r}")
+    n = None
+    if len(tok) == 2:
+        try:
+            n = int(tok[1])
+        except ValueError:
+            raise MeshError(f"--function {form}, got {spec!r}") from None
+    return riemann_surface(tok[0], n=n, part=part, **({} if level is None else {"level": level}))
+
+
+def parse_function(spec: str, *, level: float | None = None):
+    """Build a harmonic function from a ``--function`` spec (see ``FUNCTIONS``).
+
+    ``level`` is the --level to trace; a Riemann surface is built at it (its sheets and
+    its box follow the level).
+    """
+    kind, _, arg = (spec or "").partition(":")
     kind = kind.strip().lower()
     if kind == "gyroid" and not arg:
         return Gyroid()
     if kind == "sph":
+        v = _ints(arg, spec, "sph needs integers L,M (e.g. sph:4,2)")
+        if len(v) != 2:
+            raise MeshError(f"--function sph needs integers L,M (e.g. sph:4,2), got {spec!r}")
+        return SphericalHarmonic(*v)
+    if kind == "hsph":
+        form = "hsph needs integers L,M1,M2 and an optional slice W (e.g. hsph:4,2,0 or hsph:4,2,0,0.5)"
+        parts = arg.split(",")
+        if len(parts) not in (3, 4):
+            raise MeshError(f"--function {form}, got {spec!r}")
+        v = _ints(",".join(parts[:3]), spec, form)
         try:
-            degree, order = (int(s) for s in arg.split(","))
+            w = float(parts[3]) if len(parts) == 4 else None
         except ValueError:
-            raise MeshError(f"--function sph needs integers L,M (e.g. sph:4,2), got {spec!r}") from None
-        return SphericalHarmonic(degree, order)
+            raise MeshError(f"--function {form}, got {spec!r}") from None
+        return HypersphericalHarmonic(*v, w=w)
+    if kind == "riemann":
+        return parse_riemann(spec, arg, level=level)
     if kind == "polygon" and arg:
         return polygon_solid_angle(read_loops(arg))
     if kind == "points" and arg:
@@ -133,6 +198,13 @@ def parse_function(spec: str):
 def run(args) -> int:
     size = _parse_size(args.size)
     view = _parse_view(args.view)
+    if (args.mesh is None) == (args.function is None):
+        raise MeshError("give either MESH or --function, not both (and not neither)")
+    if args.function is not None and not args.function.strip():
+        raise MeshError(f"--function is empty; give one of {FUNCTIONS}")
+    # every output is checked before any work: distinct from the inputs and from each
+    # other, and writable
+    check_distinct([args.mesh, *function_inputs(args.function)], [args.output, args.depth])
     out = _check_output(args.output, ".png", "-o")
     depth_path = _check_output(args.depth, ".npy", "--depth")
     if args.epsilon is None:
@@ -141,11 +213,9 @@ def run(args) -> int:
         raise MeshError(f"--epsilon must be > 0, got {args.epsilon}")
     if args.max_steps < 1:
         raise MeshError(f"--max-steps must be >= 1, got {args.max_steps}")
-    if (args.mesh is None) == (args.function is None):
-        raise MeshError("give either MESH or --function, not both (and not neither)")
     extra = {}
-    if args.function:
-        fn = parse_function(args.function)
+    if args.function is not None:
+        fn = parse_function(args.function, level=args.level)
         name = args.function
         camera = orbit_camera(fn.bounds, view=view, fov=args.fov, size=size, up=args.up)
         with progress_bar(args.quiet) as progress:
@@ -172,14 +242,15 @@ def run(args) -> int:
         np.save(buf, r.depth)
         atomic_write_bytes(depth_path, buf.getvalue())
     s = r.summary()
-    fills = "" if args.function else f"fills {100 * s['fill_fraction']:.1f}%, "
+    fills = "" if args.function is not None else f"fills {100 * s['fill_fraction']:.1f}%, "
     line = (
         f"{name}: {size[0]}x{size[1]}, hit {100 * s['hit_fraction']:.1f}% of pixels, {fills}"
         f"steps mean {s['mean_steps']:.1f} max {s['max_steps']}, {s['seconds']:.2f} s -> {out}"
     )
     if s["max_steps_misses"]:
         line += f" ({s['max_steps_misses']} rays ran out of steps)"
-    stdout.print(line, markup=False, soft_wrap=True)
+    # with --stats, stdout is only the JSON (a pipe into a JSON reader); the line goes to stderr
+    (stderr if args.stats else stdout).print(line, markup=False, soft_wrap=True)
     if args.stats:
         reasons = np.bincount(r.hits.reason, minlength=len(REASONS))
         s["reasons"] = {REASONS[i]: int(c) for i, c in enumerate(reasons)}

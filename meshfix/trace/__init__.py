@@ -31,8 +31,10 @@ from meshfix.trace.harnack import (
     harnack_step,
     harnack_trace,
 )
+from meshfix.trace.hyperspherical import HypersphericalHarmonic
 from meshfix.trace.mesh_trace import MeshTracer, trace_mesh
 from meshfix.trace.render import Rendering, render, render_function, render_mesh, shade, write_png
+from meshfix.trace.riemann import RiemannGraph, riemann_surface
 
 __all__ = [
     "KIND_FACE",
@@ -53,8 +55,10 @@ __all__ = [
     "HarmonicFunction",
     "HarnackTracer",
     "Hits",
+    "HypersphericalHarmonic",
     "MeshTracer",
     "Rendering",
+    "RiemannGraph",
     "SphericalHarmonic",
     "brute_force_mesh",
     "brute_force_trace",
@@ -67,6 +71,7 @@ __all__ = [
     "render",
     "render_function",
     "render_mesh",
+    "riemann_surface",
     "shade",
     "sphere_trace",
     "trace_mesh",

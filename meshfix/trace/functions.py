@@ -36,6 +36,14 @@ DIPOLE_RADIUS_FRACTION = 0.25
 """Dipole sums use R = ¼ of the distance to the nearest point (DESIGN.md §2)."""
 SPH_FIT_TOL = 1e-10
 """Largest residual accepted when fitting r^l·Y_lm's monomial coefficients."""
+SPH_MAX_DEGREE = 16
+"""Highest degree l of a spherical harmonic. Its (l+1)(l+2)/2 monomials set the cost of a step
+(the fit to SPH_FIT_TOL still holds at l = 24, not at 30), and above about l = 8 the loose bound
+c makes many rays near the nodal surfaces run out of steps: l = 16 is where a render stops
+being worth its time (800x600 with sph:24 took 15 min at 200 steps)."""
+EVAL_CHUNK = 1 << 21
+"""Spherical harmonics are evaluated in chunks of points so that a (monomials, points) array
+holds at most this many entries (16 MB), whatever the degree and the number of rays."""
 
 
 class FillSolidAngle:
@@ -314,6 +322,8 @@ class SphericalHarmonic:
     def __init__(self, l: int, m: int, *, radius: float = 1.0, level: float = 0.0):  # noqa: E741
         if int(l) != l or l < 0 or int(m) != m or abs(m) > l:
             raise MeshError(f"spherical harmonic needs integers l >= 0 and |m| <= l, got l={l}, m={m}")
+        if l > SPH_MAX_DEGREE:
+            raise MeshError(f"spherical harmonic degree l={l} is above the limit {SPH_MAX_DEGREE}")
         if not radius > 0:
             raise MeshError(f"radius must be > 0, got {radius}")
         self.l, self.m, self.r = int(l), int(m), float(radius)
@@ -347,9 +357,14 @@ class SphericalHarmonic:
         mon = P[E[:, 0], :, 0] * P[E[:, 1], :, 1] * P[E[:, 2], :, 2]  # (q, k)
         return coef @ mon
 
+    def _chunks(self, X):
+        step = max(1, EVAL_CHUNK // len(self._E))
+        return [X[i:i + step] for i in range(0, len(X), step)] if len(X) > step else [X]
+
     def value(self, X):
         X = as_points(X, "X")
-        return self._poly(self._powers(X), self._E, self._coef)
+        parts = [self._poly(self._powers(Xc), self._E, self._coef) for Xc in self._chunks(X)]
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
     def value_scipy(self, X):
         """r^l·Y_lm through scipy.special.sph_harm_y (the reference for the polynomial form)."""
@@ -370,12 +385,15 @@ class SphericalHarmonic:
 
     def gradient(self, X):
         X = as_points(X, "X")
-        P = self._powers(X)
         G = np.empty_like(X)
-        for i in range(3):
-            Ei = self._E.copy()
-            Ei[:, i] = np.maximum(Ei[:, i] - 1, 0)
-            G[:, i] = self._poly(P, Ei, self._coef * self._E[:, i])
+        start = 0
+        for Xc in self._chunks(X):
+            P = self._powers(Xc)
+            for i in range(3):
+                Ei = self._E.copy()
+                Ei[:, i] = np.maximum(Ei[:, i] - 1, 0)
+                G[start:start + len(Xc), i] = self._poly(P, Ei, self._coef * self._E[:, i])
+            start += len(Xc)
         return G
 
     def radius(self, X):

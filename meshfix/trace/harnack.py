@@ -96,6 +96,10 @@ class HarmonicFunction(Protocol):
     lower_bound(X, R) -> (k,) float64
         A lower bound c of f on B(X, R) (real-valued functions only; angle-
         valued ones use c = -period·safety).
+    safe_radius(f, R, X, level, safety) -> ((k,) float64, (k,) float64), optional
+        The certified step ρ and the gap to the nearest level, in place of the
+        step from ``lower_bound`` or ``period`` (for functions with several
+        sheets, :class:`meshfix.trace.riemann.RiemannGraph`).
     """
 
     dim: int
@@ -229,6 +233,10 @@ def harnack_step_bisect(a: float, dim: int, *, iters: int = 200) -> float:
 
 def _safe_radius(fn, f, R, X, level, safety):
     """Certified step ρ (k,) at points with values f and ball radii R, plus the level gap."""
+    if hasattr(fn, "safe_radius"):
+        # functions with several sheets or a lower bound relative to f(x) derive their own
+        # Harnack step (meshfix.trace.riemann)
+        return fn.safe_radius(f, R, X, level, safety)
     if fn.period is not None:
         P = float(fn.period)
         val = np.mod(f - level, P)  # in [0, P): targets 0 (below) and P (above)

@@ -58,13 +58,15 @@ def test_render_stats_json(holey_obj, tmp_path, capsys):
 
     out = tmp_path / "img.png"
     assert main(["render", str(holey_obj), "-o", str(out), "--size", "32x24", "--stats", "-q"]) == 0
-    text = capsys.readouterr().out
-    stats = json.loads(text[text.index("{"):])
+    cap = capsys.readouterr()
+    stats = json.loads(cap.out)  # stdout is only the JSON, even with -q
     assert stats["rays"] == 32 * 24 and sum(stats["reasons"].values()) == 32 * 24
     assert "orientation" in stats
+    assert "steps mean" in cap.err  # the summary line went to stderr
 
 
-@pytest.mark.parametrize("spec", ["gyroid", "sph:2,1"])
+@pytest.mark.parametrize("spec", ["gyroid", "sph:2,1", "riemann:log", "riemann:root:3:im", "riemann:pow:3",
+                                  "hsph:4,2,0", "hsph:3,-1,2,0.5"])
 def test_render_functions(spec, tmp_path, capsys):
     """Harmonic functions render with some pixels hit and some background."""
     out = tmp_path / "f.png"
@@ -98,6 +100,15 @@ def test_render_polygon_and_points(tmp_path):
     (["--view", "a,b"], "--view"),
     (["--function", "sph:9"], "sph"),
     (["--function", "nope"], "--function must be one of"),
+    (["--function", ""], "riemann:NAME"),
+    (["--function", " "], "hsph:L,M1,M2"),
+    (["--function", "sph:100,0"], "limit 16"),
+    (["--function", "riemann:tan"], "must be one of log"),
+    (["--function", "riemann:pow:1000000"], "pow:N"),
+    (["--function", "riemann:root:3:abs"], "riemann needs"),
+    (["--function", "hsph:3,1,1"], "even"),
+    (["--function", "hsph:200,0,0"], "limit"),
+    (["--function", "hsph:2,0"], "hsph needs"),
     (["--depth", "d.txt"], ".npy"),
 ])
 def test_bad_input_is_one_line_and_no_output(argv, msg, holey_obj, tmp_path, capsys):
@@ -117,3 +128,62 @@ def test_missing_mesh_and_wrong_suffix(tmp_path, capsys):
     assert main(["render", "--function", "gyroid", "-o", str(tmp_path / "x.jpg"), "-q"]) == 1
     assert ".png" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+
+
+def test_an_output_may_not_overwrite_an_input(tmp_path, capsys):
+    """--depth naming the point cloud (or -o naming the mesh) is refused before any work; the input is unchanged."""
+    import trimesh
+
+    s = trimesh.creation.icosphere(1)
+    pts = tmp_path / "pts.npy"
+    np.save(pts, np.hstack([s.triangles_center, s.face_normals, s.area_faces[:, None]]))
+    before = pts.read_bytes()
+    assert main(["render", "--function", f"points:{pts}", "-o", str(tmp_path / "a.png"), "--depth", str(pts),
+                 "--size", "16x12", "-q"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "refusing to overwrite the input" in err[0]
+    assert pts.read_bytes() == before and not (tmp_path / "a.png").exists()
+    loops = tmp_path / "loops.png"  # read_loops takes any suffix
+    loops.write_text("0 0 0\n1 0 0\n1 1 0.3\n0 1 0\n")
+    assert main(["render", "--function", f"polygon:{loops}", "-o", str(loops), "-q"]) == 1
+    assert "refusing to overwrite the input" in capsys.readouterr().err
+    assert loops.read_text().startswith("0 0 0")
+
+
+@pytest.mark.parametrize("which", ["dir", "proc", "nodir"])
+def test_unwritable_outputs_fail_before_rendering(which, holey_obj, tmp_path, capsys, monkeypatch):
+    """-o naming a folder, -o in /proc, --depth in a missing folder: one error line, and no tracing at all."""
+    import meshfix.cli.render as cli_render
+
+    def boom(*a, **k):
+        raise AssertionError("rendering started")
+
+    monkeypatch.setattr(cli_render, "render_mesh", boom)
+    monkeypatch.setattr(cli_render, "render_function", boom)
+    out = tmp_path / "img.png"
+    if which == "dir":
+        out.mkdir()
+        extra = []
+    elif which == "proc":
+        out = "/proc/meshfix-x.png"
+        extra = []
+    else:
+        extra = ["--depth", str(tmp_path / "nodir" / "d.npy")]
+    for argv in ([str(holey_obj)], ["--function", "gyroid"]):
+        assert main(["render", *argv, "-o", str(out), *extra, "-q"]) == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("meshfix: error:"), err
+    assert not (tmp_path / "nodir").exists()
+
+
+def test_riemann_spec_parsing():
+    """riemann:NAME[:N][:re|im] builds the named surface, at the --level given (its box follows the level)."""
+    from meshfix.cli.render import parse_function
+
+    f = parse_function("riemann:root:3:im", level=0.25)
+    assert (f.name, f.n, f.part, f.sheets, f.level) == ("root", 3, "im", 3, 0.25)
+    assert parse_function("riemann:log").period == pytest.approx(2 * np.pi)
+    assert parse_function("riemann:log:re").period is None
+    assert parse_function("riemann:SQRT").sheets == 2
+    g = parse_function("hsph:4,2,-2,0.5")
+    assert (g.l, g.m1, g.m2, g.w, g.dim) == (4, 2, -2, 0.5, 4)

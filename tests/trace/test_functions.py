@@ -202,3 +202,25 @@ def test_spherical_harmonic_polynomial_form_matches_scipy(degree, order, rng):
     fn = SphericalHarmonic(degree, order)
     X = rng.uniform(-1, 1, (500, 3))
     np.testing.assert_allclose(fn.value(X), fn.value_scipy(X), atol=1e-12)
+
+
+def test_spherical_harmonic_degree_limit_and_bounded_memory():
+    """Degrees above SPH_MAX_DEGREE are refused at once; at the limit, 100k evaluations peak under 60 MB."""
+    import tracemalloc
+
+    from meshfix.trace.functions import SPH_MAX_DEGREE
+
+    with pytest.raises(MeshError, match="limit"):
+        SphericalHarmonic(100, 0)
+    fn = SphericalHarmonic(SPH_MAX_DEGREE, 3)
+    X = np.random.default_rng(1).uniform(-0.5, 0.5, (100_000, 3))
+    tracemalloc.start()
+    try:
+        v, G = fn.value(X), fn.gradient(X)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert v.shape == (100_000,) and G.shape == (100_000, 3)
+    # unchunked, each (monomials, points) temporary alone is 153 × 100k × 8 B = 122 MB
+    assert peak < 60e6
+    np.testing.assert_allclose(v[:500], fn.value_scipy(X[:500]), atol=1e-10)
