@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _cases import spot_4_holes
 
 from meshfix import synthetic
-from meshfix.repair import repair
+from meshfix.pipeline import repair
 from meshfix.winding import boundary, singular_edges
 from meshfix.winding.orient import orient
 
@@ -37,7 +37,7 @@ def run(name, V, F, n):
     from meshfix.trace import harnack_trace
     from meshfix.trace.functions import FillSolidAngle
 
-    r = repair(V, F, resolution=n)
+    r = repair(V, F, resolution=n, method="harnack")
     g = r.report["grid"]
     h, origin = g["h"], np.asarray(g["origin"])
     Fo = orient(V, F).F
@@ -77,7 +77,7 @@ def run(name, V, F, n):
 
 
 def main():
-    repair(*synthetic.with_holes(*synthetic.icosphere(2)), resolution=16)
+    repair(*synthetic.with_holes(*synthetic.icosphere(2)), resolution=16, method="harnack")
     cases = [("holey_sphere", *synthetic.with_holes(*synthetic.icosphere(4), n_holes=3, radius=0.25), 128),
              ("spot_4_holes", *spot_4_holes()[:2], 256)]
     rows = [run(*c) for c in cases]

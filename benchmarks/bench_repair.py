@@ -5,7 +5,8 @@ winding numbers + dense marching cubes (``method="mc"``, same grid), pymeshfix,
 and pymeshlab's close-holes filter. Every output goes through the same
 certificate (:func:`meshfix.extract.certify.certify`). Distances are Chamfer /
 Hausdorff as fractions of the reference's bbox diagonal, to the clean mesh where
-one exists, otherwise to the input surface ("vs input").
+one exists, otherwise to the input surface ("vs input"). ``<1°`` and ``<0.1°`` are
+the shares of output triangles whose smallest angle is under 1° and 0.1°.
 
 Run: ``python benchmarks/bench_repair.py [--resolution 128] [--hi 256]``.
 Writes benchmarks/results/bench_repair.json and .md. With ``--speed`` it only times
@@ -32,7 +33,8 @@ from _cases import PAIRS, generated, shared
 from meshfix import synthetic
 from meshfix.extract.certify import certify
 from meshfix.extract.metrics import surface_distance
-from meshfix.repair import repair
+from meshfix.extract.needles import _min_angles
+from meshfix.pipeline import repair
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SAMPLES = 50_000
@@ -78,6 +80,10 @@ def measure(tool, V, F, ref, n):
         return {"tool": tool, "error": " ".join(f"{type(exc).__name__}: {exc}".split())[:200]}
     seconds = time.perf_counter() - t
     row = {"tool": tool, "seconds": round(seconds, 4), "faces": len(FO), **extra}
+    if len(FO):
+        ang = np.degrees(_min_angles(np.ascontiguousarray(VO, np.float64), np.ascontiguousarray(FO, np.int64)))
+        row["under_1deg"] = float((ang < 1.0).mean())
+        row["under_0.1deg"] = float((ang < 0.1).mean())
     cert = certify(VO, FO)
     row["certified"] = cert["ok"]
     row["failed"] = cert["failed"]
@@ -202,9 +208,22 @@ def _get(rows, case, n, tool):
 
 def summarize(rows, n, hi):
     out = {"certified": {}, "pairs": {}, "spot_4_holes": {}}
+    out["needles"] = {}
     for tool in TOOLS:
         rs = [r for r in rows if r["tool"] == tool and r["resolution"] == n]
         out["certified"][tool] = f"{sum(bool(r.get('certified')) for r in rs)}/{len(rs)}"
+        # faces under 1° / 0.1° summed over every case at N, as a share of all faces
+        tot = sum(r["faces"] for r in rs if "under_1deg" in r)
+        if tot:
+            out["needles"][tool] = {
+                "under_1deg": sum(r["under_1deg"] * r["faces"] for r in rs if "under_1deg" in r) / tot,
+                "under_0.1deg": sum(r["under_0.1deg"] * r["faces"] for r in rs if "under_1deg" in r) / tot,
+            }
+    if "meshfix" in out["needles"]:
+        out["needles"]["meshfix"]["cases_with_more_under_1deg_than_mc"] = [
+            r["case"] for r in rows if r["tool"] == "meshfix" and r["resolution"] == n and "under_1deg" in r
+            and (m := _get(rows, r["case"], n, "libigl_mc")) and "under_1deg" in m
+            and r["under_1deg"] > m["under_1deg"]]
     for case in HI_CASES:
         for res in (n, hi):
             a, b = _get(rows, case, res, "meshfix"), _get(rows, case, res, "libigl_mc")
@@ -216,6 +235,8 @@ def summarize(rows, n, hi):
                     "seconds_meshfix": a["seconds"], "seconds_mc": b["seconds"],
                     "time_ratio": a["seconds"] / b["seconds"],
                     "extract_time_ratio": a["extract_seconds"] / b["extract_seconds"],
+                    "under_1deg_meshfix": a.get("under_1deg"), "under_1deg_mc": b.get("under_1deg"),
+                    "under_0.1deg_meshfix": a.get("under_0.1deg"), "under_0.1deg_mc": b.get("under_0.1deg"),
                 }
     return out
 
@@ -226,17 +247,19 @@ def markdown(result):
              "spot). Distances: Chamfer / Hausdorff as fractions of the reference's bbox diagonal; "
              "`distance_to` says against what. `cert` is meshfix's certificate applied to every tool's "
              "output. Times in seconds on a shared 2-core machine.", "",
-             "| case | N | tool | time | faces | cert | failed checks | shells | Chamfer | Hausdorff | vs |",
-             "|---|---:|---|---:|---:|---|---|---:|---:|---:|---|"]
+             "| case | N | tool | time | faces | cert | failed checks | shells | Chamfer | Hausdorff | vs | <1° | <0.1° |",
+             "|---|---:|---|---:|---:|---|---|---:|---:|---:|---|---:|---:|"]
     for r in result["rows"]:
         if "error" in r:
-            lines.append(f"| {r['case']} | {r['resolution']} | {r['tool']} | - | - | error | {r['error'][:80]} | | | | |")
+            lines.append(f"| {r['case']} | {r['resolution']} | {r['tool']} | - | - | error | {r['error'][:80]} | | | | | | |")
             continue
         ch = f"{r['chamfer']:.2e}" if "chamfer" in r else "-"
         hd = f"{r['hausdorff']:.2e}" if "hausdorff" in r else "-"
+        a1 = f"{100 * r['under_1deg']:.3f}%" if "under_1deg" in r else "-"
+        a01 = f"{100 * r['under_0.1deg']:.4f}%" if "under_1deg" in r else "-"
         lines.append(f"| {r['case']} | {r['resolution']} | {r['tool']} | {r['seconds']:.2f} | {r['faces']} | "
                      f"{'yes' if r['certified'] else 'no'} | {', '.join(r['failed'])} | {r['shells']} | {ch} | {hd} "
-                     f"| {r['distance_to']} |")
+                     f"| {r['distance_to']} | {a1} | {a01} |")
     lines += ["", "## Broken input vs its clean reference (the floor for any method on the input surface)", "",
               "```json", json.dumps(result["input_to_reference"], indent=2), "```"]
     lines += ["", "## Summary", "", "```json", json.dumps(result["summary"], indent=2), "```", ""]

@@ -33,8 +33,8 @@ _EXPORTS = {
     "harnack_trace": "meshfix.trace",
     "trace_mesh": "meshfix.trace",
     "render": "meshfix.trace",
-    "repair": "meshfix.repair",
-    "Repair": "meshfix.repair",
+    "repair": "meshfix.pipeline",
+    "Repair": "meshfix.pipeline",
     "run_batch": "meshfix.batch",
 }
 

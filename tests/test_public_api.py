@@ -35,7 +35,9 @@ SCENARIOS = {
     "from-import first": "from meshfix import repair, Repair, render, orient\n"
                          "assert callable(repair) and isinstance(Repair, type)\nrepair_twice(); check_all()",
     "every submodule first": "for m in pkgutil.walk_packages(meshfix.__path__, 'meshfix.'):\n"
-                             "    importlib.import_module(m.name)\ncheck_all(); repair_twice(); check_all()",
+                             "    if not m.name.endswith('__main__'):  # that one runs the CLI\n"
+                             "        importlib.import_module(m.name)\n"
+                             "check_all(); repair_twice(); check_all()",
     "cli first": "import meshfix.cli.repair, meshfix.cli.render, meshfix.cli.batch\n"
                  "repair_twice(); check_all()",
 }
@@ -44,7 +46,7 @@ SCENARIOS = {
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
 def test_public_names_survive_any_import_order(scenario):
     """In a fresh interpreter, after the imports of the scenario, every name of __all__ is a
-    function or class (never a submodule that shadowed it), and meshfix.repair works on every call."""
+    function or class (never a submodule that shadowed it), and meshfix.pipeline works on every call."""
     code = textwrap.dedent(CHECK) + "\n" + SCENARIOS[scenario] + "\n"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -1,4 +1,4 @@
-"""meshfix.repair: certified watertight output for every hard case, on the input surface."""
+"""meshfix.pipeline: certified watertight output for every hard case, on the input surface."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from meshfix import synthetic
 from meshfix.errors import MeshError
 from meshfix.extract.metrics import surface_distance
-from meshfix.repair import Repair, repair
+from meshfix.pipeline import Repair, repair
 from meshfix.winding import winding_number
 
 N = 32
@@ -132,10 +132,19 @@ def test_decimation_recertified(holey_sphere):
 
 
 def test_progress_reported(sphere):
-    """The progress callback sees every stage, ending at done == total."""
+    """The progress callback sees every stage of the grid method, ending at done == total."""
     seen = {}
-    repair(*sphere, resolution=16, progress=lambda s, d, t: seen.__setitem__(s, (d, t)))
+    repair(*sphere, resolution=16, method="harnack", progress=lambda s, d, t: seen.__setitem__(s, (d, t)))
     for stage in ("orient", "active cells", "labels", "marching cubes", "crossings", "certify"):
+        assert seen[stage][0] == seen[stage][1]
+
+
+def test_progress_reported_exact(holey_sphere):
+    """The progress callback sees every stage of the exact method (the default, auto), ending at done == total."""
+    seen = {}
+    r = repair(*holey_sphere, progress=lambda s, d, t: seen.__setitem__(s, (d, t)))
+    assert r.report["chosen"] == "exact"
+    for stage in ("orient", "arrangement", "labels", "fill", "certify"):
         assert seen[stage][0] == seen[stage][1]
 
 
@@ -199,7 +208,7 @@ def test_shared_pairs_third_of_mc_chamfer(broken, clean):
 def test_compact_drops_unused_vertices_in_order(rng):
     """_compact keeps the used vertices in their order and renumbers faces to match, as
     np.unique with return_inverse would; a mesh with every vertex used is returned as is."""
-    from meshfix.repair import _compact
+    from meshfix.pipeline import _compact
 
     V = rng.normal(size=(50, 3))
     F = rng.choice(np.arange(0, 50, 3), size=(20, 3))  # every third vertex at most

@@ -7,7 +7,7 @@ from meshfix import synthetic
 from meshfix.errors import MeshError
 from meshfix.extract.certify import certify
 from meshfix.io import FLOAT32_FORMATS, WRITE_FORMATS, read_mesh, write_mesh
-from meshfix.repair import repair
+from meshfix.pipeline import repair
 
 # (scale, offset): from micrometre parts at the origin to UTM-like and far-away coordinates
 PLACEMENTS = [(1e-6, 0.0), (1.0, 0.0), (1e3, 1e3), (10.0, (5e5, 4e6, 100.0)), (1.0, 1e8)]

@@ -147,7 +147,7 @@ def run_batch(
     timeout: float | None = DEFAULT_TIMEOUT,
     max_memory: int | None = DEFAULT_MAX_MEMORY,
     resolution: int = 256,
-    method: str = "harnack",
+    method: str = "auto",  # meshfix.pipeline.DEFAULT_METHOD, not imported: batch stays light
     target_faces: int | None = None,
     max_faces: int | None = DEFAULT_MAX_FACES,
     weld: bool = True,
@@ -192,8 +192,8 @@ def run_batch(
         to need, and refused (MeshError) when below it; elsewhere a child
         that cannot start under it fails its file with ``error_kind``
         ``"memory"``.
-    resolution, method, target_faces : passed to :func:`meshfix.repair.repair`,
-        and checked up front by :func:`meshfix.repair.check_options`.
+    resolution, method, target_faces : passed to :func:`meshfix.pipeline.repair`,
+        and checked up front by :func:`meshfix.pipeline.check_options`.
     max_faces : int or None
         Inputs with more triangles fail without being parsed in full.
     weld : bool
@@ -213,7 +213,7 @@ def run_batch(
     Raises
     ------
     MeshError
-        For bad options (a repair option that :func:`meshfix.repair.repair`
+        For bad options (a repair option that :func:`meshfix.pipeline.repair`
         would refuse, a memory limit too low for a child to start), inputs
         that do not exist, no mesh files at all, an OUTDIR that another batch
         is using, or an unreachable scheduler. A
@@ -325,13 +325,13 @@ def run_batch(
 
 
 def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_faces, max_faces, weld):
-    from meshfix.repair import check_options
+    from meshfix.pipeline import check_options
 
     if int(jobs) < 1:
         raise OptionError("jobs", f"must be at least 1, got {jobs}")
     if fmt not in WRITE_FORMATS:
         raise OptionError("format", f"must be one of {', '.join(WRITE_FORMATS)}, got '{fmt}'")
-    # The rules of meshfix.repair.repair itself, so that no option passes here and then fails every file.
+    # The rules of meshfix.pipeline.repair itself, so that no option passes here and then fails every file.
     check_options(resolution=resolution, method=method, target_faces=target_faces)
     if timeout is not None and not timeout > 0:
         raise OptionError("timeout", f"must be a positive number of seconds, got {timeout}")

@@ -13,7 +13,7 @@ with contextlib.suppress(Exception):
     import trimesh  # noqa: F401 - meshfix.io imports it lazily for PLY, STL and GLB
 
 with contextlib.suppress(Exception):
-    import meshfix.repair  # noqa: F401
+    import meshfix.pipeline  # noqa: F401
 
 WARM_UP_RESOLUTION = 8
 """Grid of the small repair that loads the numba kernels in a warm child's start-up."""
@@ -29,7 +29,7 @@ def warm_up(settings) -> None:
     """
     with contextlib.suppress(Exception):
         from meshfix import synthetic
-        from meshfix.repair import repair
+        from meshfix.pipeline import repair
 
         V, F = synthetic.with_holes(*synthetic.icosphere(1))
         repair(V, F, resolution=WARM_UP_RESOLUTION, method=settings.method)

@@ -15,7 +15,7 @@ Three kinds of child, chosen by :func:`run_isolated` (``--isolation`` in the CLI
   subprocesses, so they also work in Dask worker processes, which are
   daemonic and may not fork.
 * ``"fork"``: a new child per file from a multiprocessing *forkserver* that
-  has already imported meshfix.repair (the child still loads numba's kernels,
+  has already imported meshfix.pipeline (the child still loads numba's kernels,
   about 0.3 s), and that never inherits the parent's threads (rich's refresh
   thread, a Dask client's event loop).
 * ``"subprocess"``: a fresh ``python -m meshfix.batch._child`` per file
@@ -93,7 +93,7 @@ class Settings:
 
     Attributes
     ----------
-    resolution, method, target_faces : passed to :func:`meshfix.repair.repair`.
+    resolution, method, target_faces : passed to :func:`meshfix.pipeline.repair`.
     max_faces : int or None
         Inputs with more triangles are refused (``meshfix.io.read_mesh``).
     weld : bool
@@ -103,7 +103,7 @@ class Settings:
     """
 
     resolution: int = 256
-    method: str = "harnack"
+    method: str = "auto"  # meshfix.pipeline.DEFAULT_METHOD
     target_faces: int | None = None
     max_faces: int | None = DEFAULT_MAX_FACES
     weld: bool = True
@@ -167,7 +167,7 @@ def repair_file(job: Job, settings: Settings) -> dict:
         raise JobError("input", str(exc)) from None
     t1 = time.perf_counter()
     try:
-        from meshfix.repair import repair
+        from meshfix.pipeline import repair
 
         r = repair(
             mesh.V,

@@ -76,13 +76,16 @@ def add_read_options(parser, *, weld: bool = True) -> None:
 
 def add_repair_options(parser) -> None:
     """The repair options that `repair` and `batch` share."""
-    from meshfix.repair import DEFAULT_RESOLUTION, METHODS
+    from meshfix.pipeline import DEFAULT_METHOD, DEFAULT_RESOLUTION, METHODS
 
     parser.add_argument("--resolution", type=int, default=DEFAULT_RESOLUTION, metavar="N",
-                        help=f"grid cells along the longest side (default {DEFAULT_RESOLUTION})")
-    parser.add_argument("--method", choices=METHODS, default=METHODS[0],
-                        help="harnack: sparse certified extraction with exact crossings (default); "
-                             "mc: dense libigl marching cubes, the baseline")
+                        help=f"grid cells along the longest side, for the grid methods (default {DEFAULT_RESOLUTION})")
+    parser.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
+                        help="exact: keep the input's own triangles where they bound the solid, "
+                             "exactly arranged, and fill the holes; auto: exact where it certifies, "
+                             "else harnack; harnack: sparse certified grid extraction with exact "
+                             "crossings; mc: dense libigl marching cubes, the baseline "
+                             f"(default {DEFAULT_METHOD})")
     parser.add_argument("--target-faces", type=int, metavar="K",
                         help="decimate to about K faces (topology kept) and certify again")
 

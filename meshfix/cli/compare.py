@@ -1,4 +1,4 @@
-"""``meshfix compare IN``: both extraction methods at several resolutions, as a table and a plot."""
+"""``meshfix compare IN``: the exact method and the grid methods at several resolutions, as a table and a plot."""
 
 from __future__ import annotations
 
@@ -11,6 +11,8 @@ from rich.table import Table
 from meshfix.cli._common import (
     add_quiet,
     add_read_options,
+    check_distinct,
+    check_writable,
     progress_bar,
     read_input,
     stdout,
@@ -18,29 +20,36 @@ from meshfix.cli._common import (
 from meshfix.errors import MeshError
 from meshfix.extract.metrics import surface_distance
 from meshfix.io import atomic_write_bytes
-from meshfix.repair import METHODS, repair
+from meshfix.pipeline import DEFAULT_RESOLUTION, repair
 
 DEFAULT_RESOLUTIONS = "64,128,256"
+
+COMPARE_METHODS = ("exact", "harnack", "mc")
+"""What ``--methods`` may list; exact has no grid, so it runs once, not per resolution."""
+
+DEFAULT_METHODS = "exact,harnack,mc"
 
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "compare",
-        help="compare the sparse extraction with dense marching cubes",
+        help="compare the exact method, the sparse extraction and dense marching cubes",
         description=(
-            "Repair IN with both methods (harnack: sparse, exact crossings; mc: dense libigl "
-            "marching cubes) at each resolution. Reports time, faces and the certificate, and "
+            "Repair IN with each method (exact: the input's own triangles plus hole fills, run "
+            "once; harnack: sparse grid extraction with exact crossings; mc: dense libigl "
+            "marching cubes; both at each resolution). Reports time, faces and the certificate, and "
             "Chamfer / Hausdorff distances (fractions of the reference's bbox diagonal) to "
             "--reference, or to the input surface when no reference is given. Writes "
-            "compare.md, compare.json and compare.png into DIR."
+            "compare.md, compare.json and compare.png (error and time against resolution, and "
+            "faces against error) into DIR."
         ),
     )
     p.add_argument("input", metavar="IN", help="the broken mesh")
     p.add_argument("--reference", metavar="CLEAN", help="ground-truth mesh for the distances")
     p.add_argument("--resolutions", default=DEFAULT_RESOLUTIONS, metavar="N,N,...",
                    help=f"comma-separated grid resolutions (default {DEFAULT_RESOLUTIONS})")
-    p.add_argument("--methods", default=",".join(METHODS), metavar="M,M",
-                   help="which methods to run (default harnack,mc)")
+    p.add_argument("--methods", default=DEFAULT_METHODS, metavar="M,M",
+                   help=f"which of {','.join(COMPARE_METHODS)} to run (default {DEFAULT_METHODS})")
     p.add_argument("-o", "--output", metavar="DIR", help="output folder (default ./compare-<IN stem>)")
     p.add_argument("--samples", type=int, default=100_000, metavar="K",
                    help="points sampled per surface for the distances (default 100000)")
@@ -62,8 +71,9 @@ def _resolutions(text: str) -> list[int]:
 def run(args) -> int:
     resolutions = _resolutions(args.resolutions)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    if not methods or any(m not in METHODS for m in methods):
-        raise MeshError(f"--methods must be a comma-separated subset of {','.join(METHODS)}, got {args.methods!r}")
+    if not methods or any(m not in COMPARE_METHODS for m in methods):
+        raise MeshError(f"--methods must be a comma-separated subset of {','.join(COMPARE_METHODS)}, "
+                        f"got {args.methods!r}")
     if args.samples < 100:
         raise MeshError(f"--samples must be >= 100, got {args.samples}")
     mesh = read_input(args.input, args)
@@ -71,29 +81,41 @@ def run(args) -> int:
     out = Path(args.output) if args.output else Path(f"compare-{Path(args.input).stem}")
     if out.exists() and not out.is_dir():
         raise MeshError(f"{out}: exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
+    check_distinct([args.input, args.reference], [out / "compare.md", out / "compare.json", out / "compare.png"])
+    if out.is_dir():
+        check_writable(out / "compare.md")
+    else:  # made when the results are in, so a failed run leaves no empty folder
+        check_writable(out, what="output folder")
     rows = []
     with progress_bar(args.quiet) as progress:
-        for n in resolutions:
-            for method in methods:
-                t = time.perf_counter()
-                try:
-                    r = repair(mesh.V, mesh.F, resolution=n, method=method, progress=progress)
-                except MeshError as exc:  # e.g. dense marching cubes refusing a huge grid
-                    rows.append({"resolution": n, "method": method, "error": str(exc)})
-                    continue
-                seconds = time.perf_counter() - t
-                d = surface_distance(r.V, r.F, ref.V, ref.F, samples=args.samples)
-                rows.append({
-                    "resolution": n, "method": method, "seconds": seconds,
-                    "extract_seconds": r.report["timings"]["extract"], "faces": len(r.F),
-                    "certified": r.certified, "failed": r.report["certificate"]["failed"],
-                    "chamfer": d.chamfer, "hausdorff": d.hausdorff,
-                })
+        runs = [(None, "exact")] if "exact" in methods else []
+        runs += [(n, m) for n in resolutions for m in methods if m != "exact"]
+        for n, method in runs:
+            t = time.perf_counter()
+            try:
+                r = repair(mesh.V, mesh.F, resolution=n or DEFAULT_RESOLUTION, method=method, progress=progress)
+            except MeshError as exc:  # e.g. dense marching cubes refusing a huge grid
+                rows.append({"resolution": n, "method": method, "error": str(exc)})
+                continue
+            seconds = time.perf_counter() - t
+            if len(r.F) == 0:  # e.g. a double-sided sheet: w = 0 everywhere
+                rows.append({"resolution": n, "method": method,
+                             "error": "the repair is empty: no point has w > 1/2"})
+                continue
+            d = surface_distance(r.V, r.F, ref.V, ref.F, samples=args.samples)
+            rows.append({
+                "resolution": n, "method": method, "seconds": seconds,
+                "extract_seconds": r.report["timings"].get("extract", seconds), "faces": len(r.F),
+                "certified": r.certified, "failed": r.report["certificate"]["failed"],
+                "chamfer": d.chamfer, "hausdorff": d.hausdorff,
+            })
+    if all("error" in row for row in rows):
+        raise MeshError(f"{args.input}: no method produced a mesh to compare ({rows[0]['error']})")
     against = "reference" if args.reference else "input"
     result = {"input": str(args.input), "reference": args.reference, "distances_against": against,
               "rows": rows}
     md = markdown(result)
+    out.mkdir(exist_ok=True)
     atomic_write_bytes(out / "compare.md", md.encode())
     atomic_write_bytes(out / "compare.json", (json.dumps(result, indent=2) + "\n").encode())
     plot(result, out / "compare.png")
@@ -102,9 +124,9 @@ def run(args) -> int:
         table.add_column(col, justify="left" if col == "method" else "right")
     for row in rows:
         if "error" in row:
-            table.add_row(str(row["resolution"]), row["method"], "-", "-", "-", "-", "-", row["error"][:40])
+            table.add_row(_n(row), row["method"], "-", "-", "-", "-", "-", row["error"][:40])
             continue
-        table.add_row(str(row["resolution"]), row["method"], f"{row['seconds']:.2f}",
+        table.add_row(_n(row), row["method"], f"{row['seconds']:.2f}",
                       f"{row['extract_seconds']:.2f}", str(row["faces"]),
                       "yes" if row["certified"] else "NO: " + ",".join(row["failed"]),
                       f"{row['chamfer']:.2e}", f"{row['hausdorff']:.2e}")
@@ -112,6 +134,11 @@ def run(args) -> int:
     stdout.print(f"wrote {out / 'compare.md'}, {out / 'compare.json'}, {out / 'compare.png'}",
                  markup=False, soft_wrap=True)
     return 0
+
+
+def _n(row: dict) -> str:
+    """The resolution column: the exact method has none."""
+    return "-" if row["resolution"] is None else str(row["resolution"])
 
 
 def markdown(result: dict) -> str:
@@ -122,16 +149,16 @@ def markdown(result: dict) -> str:
              "|---:|---|---:|---:|---:|---|---:|---:|"]
     for r in result["rows"]:
         if "error" in r:
-            lines.append(f"| {r['resolution']} | {r['method']} | - | - | - | - | - | {r['error']} |")
+            lines.append(f"| {_n(r)} | {r['method']} | - | - | - | - | - | {r['error']} |")
             continue
         cert = "yes" if r["certified"] else "no: " + ", ".join(r["failed"])
-        lines.append(f"| {r['resolution']} | {r['method']} | {r['seconds']:.2f} | {r['extract_seconds']:.2f} "
+        lines.append(f"| {_n(r)} | {r['method']} | {r['seconds']:.2f} | {r['extract_seconds']:.2f} "
                      f"| {r['faces']} | {cert} | {r['chamfer']:.2e} | {r['hausdorff']:.2e} |")
     return "\n".join(lines) + "\n"
 
 
 def plot(result: dict, path: Path) -> None:
-    """Error and time against resolution, log-log, one line per method (matplotlib, Agg)."""
+    """Error and time against resolution (exact as a level line), and faces against error (matplotlib, Agg)."""
     import io
 
     import matplotlib
@@ -139,13 +166,29 @@ def plot(result: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax_e, ax_t) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    fig, (ax_e, ax_t, ax_f) = plt.subplots(1, 3, figsize=(15, 4), constrained_layout=True)
+    floor = 1e-16  # an exact copy measures 0, which a log axis cannot show
+    labels = {"harnack": "meshfix harnack (sparse grid, exact crossings)", "mc": "libigl marching cubes (dense)",
+              "exact": "meshfix exact (input triangles + fills)"}
+    exact = [r for r in result["rows"] if r["method"] == "exact" and "error" not in r]
+    for r in exact:
+        ax_e.axhline(max(r["chamfer"], floor), color="C2", label=f"{labels['exact']}: Chamfer")
+        ax_e.axhline(max(r["hausdorff"], floor), color="C2", alpha=0.35, label=f"{labels['exact']}: Hausdorff")
+        ax_t.axhline(r["seconds"], color="C2", label=labels["exact"])
+    for method, style, color in (("exact", "D", "C2"), ("harnack", "o-", "C0"), ("mc", "s--", "C1")):
+        rows = [r for r in result["rows"] if r["method"] == method and "error" not in r]
+        if rows:
+            ax_f.plot([r["faces"] for r in rows], [max(r["chamfer"], floor) for r in rows], style, color=color,
+                      label=labels[method])
+            for r in rows:
+                if r["resolution"] is not None:
+                    ax_f.annotate(f"N={r['resolution']}", (r["faces"], max(r["chamfer"], floor)), fontsize=6)
     for method, style, color in (("harnack", "o-", "C0"), ("mc", "s--", "C1")):
         rows = [r for r in result["rows"] if r["method"] == method and "error" not in r]
         if not rows:
             continue
         n = [r["resolution"] for r in rows]
-        label = {"harnack": "meshfix (sparse, exact crossings)", "mc": "libigl marching cubes (dense)"}[method]
+        label = labels[method]
         ax_e.plot(n, [r["chamfer"] for r in rows], style, color=color, label=f"{label}: Chamfer")
         ax_e.plot(n, [r["hausdorff"] for r in rows], style, color=color, alpha=0.35, label=f"{label}: Hausdorff")
         ax_t.plot(n, [r["seconds"] for r in rows], style, color=color, label=label)
@@ -154,9 +197,17 @@ def plot(result: dict, path: Path) -> None:
         ax.set_yscale("log")
         ax.set_xlabel("resolution N (cells along the longest side)")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     ax_e.set_ylabel(f"distance to the {result['distances_against']} / bbox diagonal")
     ax_t.set_ylabel("repair time (s)")
+    ax_f.set_xscale("log")
+    ax_f.set_yscale("log")
+    ax_f.set_xlabel("faces out")
+    ax_f.set_ylabel(f"Chamfer to the {result['distances_against']} / bbox diagonal")
+    ax_f.grid(True, which="both", alpha=0.3)
+    if ax_f.get_legend_handles_labels()[0]:
+        ax_f.legend(fontsize=7)
     fig.suptitle(Path(result["input"]).name)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)

@@ -19,7 +19,7 @@ from meshfix.cli._common import (
 from meshfix.errors import MeshError
 from meshfix.io import WRITE_FORMATS, atomic_write_bytes, write_mesh
 from meshfix.mesh import Mesh
-from meshfix.repair import repair
+from meshfix.pipeline import check_options, repair
 
 EXIT_UNCERTIFIED = 3
 """Exit code when the result fails its certificate (no mesh is written)."""
@@ -30,17 +30,26 @@ def add_parser(subparsers) -> None:
         "repair",
         help="repair a mesh into a certified watertight manifold",
         description=(
-            "Orient the faces, extract the 1/2 level set of the generalized winding number "
+            "Orient the faces, then either keep the input's own triangles where they bound "
+            "the solid w > 1/2 of the generalized winding number and fill the holes on its "
+            "w = 1/2 surface (--method exact), or extract the 1/2 level set on a grid "
             "(sparse, with exact crossings: --method harnack; or dense marching cubes: "
-            "--method mc) and certify the result: closed 2-manifold edges, no degenerate "
-            "face, manifold3d status NoError, outward with positive volume. A mesh that "
-            "fails a check is not written and the exit code is 3."
+            "--method mc); --method auto is exact where that certifies, else harnack. "
+            "Then certify the result: closed 2-manifold edges, no degenerate face, "
+            "manifold3d status NoError, outward with positive volume, no two faces crossing. "
+            "A mesh that fails a check is not written and the exit code is 3."
         ),
     )
     p.add_argument("input", metavar="IN", help="OBJ, OFF, PLY, STL, GLB/glTF or 3MF file")
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help=f"repaired mesh ({', '.join('.' + f for f in WRITE_FORMATS)})")
     add_repair_options(p)
+    from meshfix.extract.exact.pipeline import DEFAULT_FILL, FILLS
+
+    p.add_argument("--fill", choices=FILLS, default=DEFAULT_FILL,
+                   help="hole fills of the exact method: sheet puts them on the w = 1/2 fill surface; "
+                        "fair starts from it and fairs them (Liepa 2003), tangent to the mesh around "
+                        f"(default {DEFAULT_FILL})")
     p.add_argument("--report", metavar="JSON",
                    help="write the full report (certificate, timings, ...) here; it is written "
                         "also when the certificate fails, and then names the failed checks")
@@ -60,6 +69,7 @@ def check_output_path(out: Path, source: Path) -> None:
 
 def run(args) -> int:
     src, out = Path(args.input), Path(args.output)
+    check_options(resolution=args.resolution, method=args.method, target_faces=args.target_faces)
     check_output_path(out, src)
     if args.report:
         check_distinct([src], [out, args.report])
@@ -67,7 +77,7 @@ def run(args) -> int:
     mesh = read_input(src, args)
     with progress_bar(args.quiet) as progress:
         r = repair(mesh.V, mesh.F, resolution=args.resolution, method=args.method,
-                   target_faces=args.target_faces, progress=progress)
+                   target_faces=args.target_faces, fill=args.fill, progress=progress)
     write_error = None
     if r.certified:
         try:
@@ -99,4 +109,19 @@ def summary(report: dict, out) -> str:
     return (f"{out}: {o['faces']} faces, {o['holes_filled']} holes filled, "
             f"{n_in} input components -> {o['shells']} shells ({kept} on surface), "
             f"{report['timings']['total']:.2f} s, certificate "
-            f"{'ok' if report['certificate']['ok'] else 'FAILED'} ({report['method']}, N={report['grid']['resolution']})")
+            f"{'ok' if report['certificate']['ok'] else 'FAILED'} ({_how(report)})")
+
+
+def _how(report: dict) -> str:
+    """Which method made the mesh: "harnack, N=256", "exact, 98.7% of the input kept", or the fallback."""
+    grid = report.get("grid")
+    if grid is not None:
+        how = f"{report.get('chosen', report['method'])}, N={grid['resolution']}"
+    else:
+        how = f"exact, {100 * report['kept']['share_of_input_area']:.1f}% of the input kept"
+    fallback = report.get("fallback")
+    if fallback:
+        how = f"auto: {how}; exact fell back: {fallback['reason']}"
+    elif report["method"] == "auto":
+        how = f"auto: {how}"
+    return how

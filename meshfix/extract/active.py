@@ -20,6 +20,12 @@ around a block (DESIGN.md §3, §2):
   opposite collinear edges (T-junction cracks) cancel in it
   (:mod:`meshfix.winding.cracks`; 44k → 13k fill cells there).
 
+With several boundary loops, every block first goes through a cheap pass of the
+same certificates on Ω known to ±ε: the clusters of loops near the block exactly,
+the far ones by their dipoles with certified remainders
+(:mod:`meshfix.winding.edge_tree`); only the blocks it leaves go through the exact
+pass over all edges.
+
 Cells overlapping a face are found by a triangle–box separating-axis test
 (Akenine-Möller 2001) over the columns of the face's dominant axis, so a big
 face costs its area in cells, never its bounding box.
@@ -32,6 +38,7 @@ import numpy as np
 
 from meshfix.extract.grid import Grid
 from meshfix.extract.threads import threads_for
+from meshfix.winding.edge_tree import near_far_bounds
 
 TWO_PI = 2.0 * np.pi
 FOUR_PI = 4.0 * np.pi
@@ -44,6 +51,19 @@ SLOPE_MARGIN = 1.0 + 1e-9
 
 HARNACK_SAFETY = 1.0
 """k in the Harnack lower bound c = -4π·k (DESIGN.md §2); larger is more conservative."""
+
+FAR_FIELD_REMAINDER = 0.25
+"""Far clusters may leave Ω uncertain by this much each in the first, cheap certificate pass; the
+blocks it does not clear go to the exact pass over all edges. (Measured on spot with 36 holes at
+N = 256: a second near/far pass with a tight remainder cleared almost nothing the exact pass would
+not, and skipping the exact pass left 21% more fill cells.)"""
+
+FAR_FIELD_MAX_NEAR = 0.3
+"""The near/far pass runs on a level only if a sample of its blocks keeps fewer than this fraction
+of the edges near (on spot with 56 holes at N = 256 it kept 46% and made the levels 1.7 times slower)."""
+
+FAR_FIELD_SAMPLE = 256
+"""Blocks sampled per level for that decision."""
 
 BOX_INFLATE = 1e-7
 """Cells are inflated by this fraction of h in the overlap test, so round-off never drops a face."""
@@ -179,7 +199,7 @@ def _face_cells(T, origin, h, shape, off, out, write):  # pragma: no cover - com
 # --- fills ------------------------------------------------------------------
 
 
-def harnack_radius(omega, R, *, safety: float = HARNACK_SAFETY) -> np.ndarray:
+def harnack_radius(omega, R, *, safety: float = HARNACK_SAFETY, eps=0.0) -> np.ndarray:
     """Radius of the ball around x in which (Ω − 2π) mod 4π cannot reach 0 or 4π.
 
     Parameters
@@ -190,24 +210,65 @@ def harnack_radius(omega, R, *, safety: float = HARNACK_SAFETY) -> np.ndarray:
         A lower bound on the distance to the singular edges (where Ω is harmonic).
     safety : float
         k in the lower bound c = −4π·k.
+    eps : float or (k,) float64
+        A bound on the error of ``omega`` (a far field known to ±ε, :mod:`meshfix.winding.edge_tree`):
+        the radius holds for every value within ε.
 
     Returns
     -------
     rho : (k,) float64
-        ``min(ρ(a₋), ρ(a₊))`` with ``ρ(a) = (R/2)·|a + 2 − √(a² + 8a)|`` (DESIGN.md §2).
+        ``min(ρ(a₋), ρ(a₊))`` with ``ρ(a) = (R/2)·|a + 2 − √(a² + 8a)|`` (DESIGN.md §2), for the value
+        ε closer to each target; 0 where a value within ε reaches one.
     """
     val = np.mod(np.asarray(omega) - TWO_PI, FOUR_PI)
+    eps = np.asarray(eps, dtype=np.float64)
     c = -FOUR_PI * safety
-    a_lo = (val - c) / (0.0 - c)
-    a_hi = (val - c) / (FOUR_PI - c)
+    a_lo = (val - eps - c) / (0.0 - c)
+    a_hi = (val + eps - c) / (FOUR_PI - c)
 
     def step(a):
         return 0.5 * R * np.abs(a + 2.0 - np.sqrt(a * a + 8.0 * a))
 
-    return np.minimum(step(a_lo), step(a_hi))
+    rho = np.minimum(step(a_lo), step(a_hi))
+    if np.any(eps > 0):
+        rho = np.where((val > eps) & (val < FOUR_PI - eps), rho, 0.0)
+    return rho
 
 
-def fill_cells(boundary, grid: Grid, *, safety: float = HARNACK_SAFETY, progress=None) -> tuple[np.ndarray, dict]:
+def _far_field_pays(clusters, centre, radius, n_edges, stats) -> bool:
+    """Whether the near/far pass evaluates few enough edges on this level to save time: measured on
+    an evenly spaced sample of the blocks (dense holes leave most clusters near, and then the
+    exact pass alone is faster)."""
+    take = np.unique(np.linspace(0, len(centre) - 1, min(len(centre), FAR_FIELD_SAMPLE)).astype(np.int64))
+    nf = near_far_bounds(clusters, centre[take], radius[take], far_remainder=FAR_FIELD_REMAINDER)
+    frac = float(nf.near_edges.mean()) / max(n_edges, 1)
+    pays = frac < FAR_FIELD_MAX_NEAR
+    stats["far_field_levels"] += int(pays)
+    return pays
+
+
+def _clear_near_far(clusters, centre, radius, safety, stats, far_remainder):
+    """Blocks cleared by the area bound, or by the slope or Harnack certificate on Ω known to ±ε
+    (exact near clusters, certified far dipoles: :mod:`meshfix.winding.edge_tree`)."""
+    nf = near_far_bounds(clusters, centre, radius, far_remainder=far_remainder)
+    cleared = nf.area_bound < TWO_PI * (1.0 - AREA_MARGIN)
+    stats["cleared_area_bound"] += int(cleared.sum())
+    stats["near_edges"] += int(nf.near_edges.sum())
+    idx = np.flatnonzero(~cleared & (nf.distance > radius))
+    if len(idx):
+        eps = nf.eps[idx] * (1.0 + 1e-9)
+        om, R, G = nf.omega[idx], nf.distance[idx], nf.slope[idx]
+        rho = harnack_radius(om, R, safety=safety, eps=eps)
+        val = np.mod(om - TWO_PI, FOUR_PI)
+        gap = np.minimum(val, FOUR_PI - val) - eps
+        ok = (gap > radius[idx] * G * SLOPE_MARGIN) | (rho >= radius[idx])
+        cleared[idx[ok]] = True
+        stats["cleared_far_field"] += int(ok.sum())
+    return cleared
+
+
+def fill_cells(boundary, grid: Grid, *, safety: float = HARNACK_SAFETY, far_field: bool = True,
+               progress=None) -> tuple[np.ndarray, dict]:
     """Cells that no certificate clears of fill surfaces, found coarse to fine.
 
     Parameters
@@ -215,6 +276,11 @@ def fill_cells(boundary, grid: Grid, *, safety: float = HARNACK_SAFETY, progress
     boundary : meshfix.winding.Boundary or None
         The singular edges with their cones; None or empty for a closed mesh.
     grid : Grid
+    safety : float
+        Harnack safety factor.
+    far_field : bool
+        With several loops, first try the cheap certificate on the near clusters with the far
+        ones bounded (:mod:`meshfix.winding.edge_tree`); False runs the exact pass alone.
 
     Returns
     -------
@@ -235,6 +301,15 @@ def fill_cells(boundary, grid: Grid, *, safety: float = HARNACK_SAFETY, progress
     children = np.stack(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij"), -1).reshape(-1, 3)
     stats["levels"] = level + 1
     top = level
+    # many loops: certify on the near clusters only, the far ones bounded (meshfix.winding.edge_tree)
+    clusters = boundary.clusters if far_field and boundary.n_loops > 1 else None
+    if clusters is not None and clusters.n_clusters == 1:
+        clusters = None
+    stats["clusters"] = 1 if clusters is None else clusters.n_clusters
+    stats["near_edges"] = 0  # edges the near/far pass evaluated, over all blocks
+    stats["cleared_far_field"] = 0
+    stats["exact_blocks"] = 0
+    stats["far_field_levels"] = 0
     while True:
         size = 1 << level
         lo = blocks * size
@@ -242,10 +317,14 @@ def fill_cells(boundary, grid: Grid, *, safety: float = HARNACK_SAFETY, progress
         centre = grid.origin + grid.h * 0.5 * (lo + hi)
         radius = 0.5 * grid.h * np.linalg.norm(hi - lo, axis=1)
         stats["blocks_tested"] += len(blocks)
-        with threads_for(len(blocks) * max(boundary.n_loops, boundary.n_edges)):
-            cleared = boundary.area_bound(centre, radius) < TWO_PI * (1.0 - AREA_MARGIN)
-        stats["cleared_area_bound"] += int(cleared.sum())
+        if clusters is not None and _far_field_pays(clusters, centre, radius, boundary.n_edges, stats):
+            cleared = _clear_near_far(clusters, centre, radius, safety, stats, FAR_FIELD_REMAINDER)
+        else:
+            with threads_for(len(blocks) * max(boundary.n_loops, boundary.n_edges)):
+                cleared = boundary.area_bound(centre, radius) < TWO_PI * (1.0 - AREA_MARGIN)
+            stats["cleared_area_bound"] += int(cleared.sum())
         rest = np.flatnonzero(~cleared)
+        stats["exact_blocks"] += len(rest)
         if len(rest):
             with threads_for(len(rest) * boundary.n_edges):
                 bb = boundary.ball_bounds(centre[rest], radius[rest])

@@ -25,7 +25,7 @@ SMALL_BUCKET = 32
 """Half-edge buckets up to this size are insertion-sorted in place (an implementation detail)."""
 
 CHECKS = ("nonempty", "edges_two_faces_opposite", "no_degenerate_faces", "manifold3d",
-          "outward_positive_volume", "components")
+          "outward_positive_volume", "components", "no_crossings")
 
 
 def face_components(F, n_vertices: int) -> tuple[int, np.ndarray]:
@@ -180,6 +180,9 @@ def certify(V, F) -> dict:
     }
     checks["components"] = {"ok": bool(count >= 1), "shells": int(count),
                             "cavities": int((vols < 0).sum())}
+    from meshfix.extract.intersections import crossing_check
+
+    checks["no_crossings"] = crossing_check(V, F)
     return _finish(checks)
 
 

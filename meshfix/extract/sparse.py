@@ -7,7 +7,9 @@ certificate clears of fill surfaces (:mod:`meshfix.extract.active`);
 on the explicit cell list gives the topology and E2V, the grid edge of each
 output vertex; (4) each vertex moves to the exact crossing of w = 1/2 along
 its edge (:mod:`meshfix.extract.crossings`), so it lies on the input surface
-where that exists, or on the fill surface Ω ≡ 2π (mod 4π) across holes.
+where that exists, or on the fill surface Ω ≡ 2π (mod 4π) across holes;
+(5) needles that crossings near grid corners make are collapsed, and caps
+flipped, without moving any vertex (:mod:`meshfix.extract.needles`).
 
 Every cell with a sign change is active, so the output is closed; nothing of
 size N³ is ever allocated.
@@ -24,6 +26,7 @@ from meshfix.extract.active import HARNACK_SAFETY, face_cells, fill_cells
 from meshfix.extract.cells import active_corners, corner_cells, edge_cells
 from meshfix.extract.grid import Grid
 from meshfix.extract.labels import scanline_labels
+from meshfix.extract.needles import remove_needles
 from meshfix.extract.threads import solid_angle
 from meshfix.winding import boundary, singular_edges
 
@@ -34,7 +37,7 @@ T_CLAMP = 1e-3
 vertices of neighbouring edges never coincide and no face degenerates."""
 
 
-def extract_sparse(V, F, grid: Grid, *, safety: float = HARNACK_SAFETY, progress=None):
+def extract_sparse(V, F, grid: Grid, *, safety: float = HARNACK_SAFETY, needles: bool = True, progress=None):
     """Extract the level set w = 1/2 of (V, F) on the active cells of ``grid``.
 
     Parameters
@@ -45,6 +48,9 @@ def extract_sparse(V, F, grid: Grid, *, safety: float = HARNACK_SAFETY, progress
     grid : Grid
     safety : float
         Harnack safety factor for the fill certificate (see :mod:`meshfix.extract.active`).
+    needles : bool
+        Collapse needles and flip caps afterwards (:func:`meshfix.extract.needles.remove_needles`);
+        no vertex moves, so each still lies on its crossing.
     progress : callable, optional
 
     Returns
@@ -187,6 +193,15 @@ def extract_sparse(V, F, grid: Grid, *, safety: float = HARNACK_SAFETY, progress
     timings["crossings"] = time.perf_counter() - t
     tick("crossings")
 
+    n_edges = len(VO)
+    nstats = None
+    if needles:
+        t = time.perf_counter()
+        tick("needles", 0)
+        VO, FO, nstats = remove_needles(VO, FO, grid.h)
+        timings["needles"] = time.perf_counter() - t
+        tick("needles")
+
     stats = {
         "active_cells": len(active),
         "face_cells": len(_dedupe(cell)),
@@ -195,12 +210,13 @@ def extract_sparse(V, F, grid: Grid, *, safety: float = HARNACK_SAFETY, progress
         "corners": len(corners),
         "labels": lstats,
         "queries": int(lstats["exact_corner_queries"]),
-        "edges": len(VO),
-        "face_crossings": int(len(VO) - n_fill_cross - ambiguous.sum()),
+        "edges": n_edges,
+        "face_crossings": int(n_edges - n_fill_cross - ambiguous.sum()),
         "fill_crossings": int(n_fill_cross),
         "ambiguous_edges": int(ambiguous.sum()),
         "grazing_edges": int(grazing.sum()),
         "dense_cells": int(grid.n_cells),
+        "needles": nstats,
         "timings": timings,
     }
     return VO, FO, stats

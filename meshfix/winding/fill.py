@@ -142,6 +142,14 @@ class Boundary:
         return _area_bound(Q, np.ascontiguousarray(r), self.centers, self.radii, self.areas)
 
     @cached_property
+    def clusters(self):
+        """The edges grouped into clusters with a bounding-sphere tree, for certified far-field
+        bounds (:func:`meshfix.winding.edge_tree.edge_clusters`); built on first use."""
+        from meshfix.winding.edge_tree import edge_clusters
+
+        return edge_clusters(self)
+
+    @cached_property
     def _slope_chain(self) -> SlopeChain:
         """The edges with opposite collinear ones cancelled, for the slope bound (:mod:`meshfix.winding.cracks`)."""
         return slope_chain(self.A, self.B, self.m)

@@ -367,7 +367,7 @@ def test_second_batch_on_same_outdir_is_refused(tmp_path, cube):
      ({"target_faces": 3}, "target_faces"), ({"max_memory": -1}, "max_memory")],
 )
 def test_bad_options_raise_before_work(tmp_path, cube, kwargs, match):
-    """Bad options raise MeshError, by the same rules as meshfix.repair for the repair options, and create no OUTDIR."""
+    """Bad options raise MeshError, by the same rules as meshfix.pipeline for the repair options, and create no OUTDIR."""
     write_mesh(tmp_path / "c.obj", cube)
     with pytest.raises(MeshError, match=match):
         run_batch([tmp_path / "c.obj"], tmp_path / "out", **kwargs)
@@ -409,3 +409,15 @@ def test_progress_reports_every_file(tmp_path, cube):
     assert ("hashing", 3, 3) in calls
     done = [c[1] for c in calls if c[0] == "repairing"]
     assert done == sorted(done)
+
+
+def test_batch_defaults_follow_repair():
+    """run_batch and its job Settings default to the same method and resolution as meshfix.pipeline."""
+    import inspect
+
+    from meshfix.batch.jobs import Settings
+    from meshfix.pipeline import DEFAULT_METHOD, DEFAULT_RESOLUTION
+
+    params = inspect.signature(run_batch).parameters
+    assert params["method"].default == Settings().method == DEFAULT_METHOD
+    assert params["resolution"].default == Settings().resolution == DEFAULT_RESOLUTION

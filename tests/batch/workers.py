@@ -48,7 +48,7 @@ def noop_worker(job, settings):
     """Do nothing: measures the cost of a child alone."""
     import sys
 
-    return {"modules": len(sys.modules), "trimesh": "trimesh" in sys.modules, "repair": "meshfix.repair" in sys.modules}
+    return {"modules": len(sys.modules), "trimesh": "trimesh" in sys.modules, "repair": "meshfix.pipeline" in sys.modules}
 
 
 def pid_worker(job, settings):
@@ -71,7 +71,7 @@ def tight_repair_worker(job, settings):
     from meshfix import synthetic
     from meshfix.batch.jobs import repair_file
     from meshfix.batch.memory import address_space
-    from meshfix.repair import repair
+    from meshfix.pipeline import repair
 
     repair(*synthetic.cube(), resolution=settings.resolution, method=settings.method)
     margin = int(float(os.environ.get("MESHFIX_TEST_MARGIN_MIB", "64")) * 2**20)

@@ -20,10 +20,10 @@ def test_compare_writes_table_and_plot(tmp_path, holey_sphere, sphere, capsys):
     assert code == 0
     result = json.loads((out / "compare.json").read_text())
     assert [(r["resolution"], r["method"]) for r in result["rows"]] == [
-        (16, "harnack"), (16, "mc"), (24, "harnack"), (24, "mc")]
+        (None, "exact"), (16, "harnack"), (16, "mc"), (24, "harnack"), (24, "mc")]
     assert all(r["certified"] and r["chamfer"] < 0.05 for r in result["rows"])
     md = (out / "compare.md").read_text()
-    assert md.count("\n| 16 |") == 2 and "Chamfer" in md
+    assert md.count("\n| 16 |") == 2 and md.count("\n| - | exact |") == 1 and "Chamfer" in md
     png = (out / "compare.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     assert "wrote" in capsys.readouterr().out

@@ -165,3 +165,14 @@ def test_manifold3d_exception_fails_its_check(monkeypatch):
     cert = certify(*synthetic.icosphere(2))
     assert cert["failed"] == ["manifold3d"]
     assert cert["checks"]["manifold3d"]["status"] == "RuntimeError: Not manifold"
+
+
+def test_compare_with_nothing_to_compare_is_one_line(tmp_path, capsys):
+    """A lone triangle bounds no solid, so every repair is empty: one line, exit 1, and no
+    output folder left behind (it used to raise ValueError from sample_surface)."""
+    src = tmp_path / "tri.obj"
+    write_mesh(src, (np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]])))
+    out = tmp_path / "cmp"
+    code = main(["compare", str(src), "-o", str(out), "--resolutions", "16", "--methods", "harnack,mc", "-q"])
+    assert code == 1 and "no method produced a mesh" in _one_error_line(capsys)
+    assert not out.exists()

@@ -44,18 +44,23 @@ def test_methods_and_decimation(tmp_path, holey_obj, method):
     assert len(read_mesh(out).F) <= 550
 
 
-def test_progress_bars_on_stderr(tmp_path, holey_obj, capsys):
-    """Without -q each stage shows a progress bar on stderr."""
-    assert main(["repair", str(holey_obj), "-o", str(tmp_path / "o.obj"), "--resolution", "16"]) == 0
+@pytest.mark.parametrize("method, stages", [
+    (None, ("orient", "arrangement", "labels", "fill", "certify")),  # the default, auto: exact here
+    ("harnack", ("orient", "labels", "crossings", "certify")),
+])
+def test_progress_bars_on_stderr(tmp_path, holey_obj, capsys, method, stages):
+    """Without -q each stage of the method that ran shows a progress bar on stderr."""
+    argv = ["repair", str(holey_obj), "-o", str(tmp_path / "o.obj"), "--resolution", "16"]
+    assert main(argv + (["--method", method] if method else [])) == 0
     err = capsys.readouterr().err
-    for stage in ("orient", "labels", "crossings", "certify"):
+    for stage in stages:
         assert stage in err
 
 
 def test_failed_certificate_writes_nothing(tmp_path, holey_obj, capsys, monkeypatch):
     """When a check fails the exit code is 3, stderr names the check and no mesh is written."""
     import meshfix.cli.repair as cli_repair
-    from meshfix import repair as repair_mod
+    from meshfix import pipeline as repair_mod
 
     real = repair_mod.repair
 

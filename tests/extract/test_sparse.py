@@ -24,6 +24,7 @@ def _mesh(name):
         "torus_holes": synthetic.with_holes(*synthetic.torus(), n_holes=2, radius=0.3),
         "cracked": cracked_sphere(),  # 2 holes and ~60 T-junction cracks
         "cracked_slivers": cracked_sphere(offset=1e-6),
+        "many_holes": synthetic.with_holes(*synthetic.icosphere(3), n_holes=12, radius=0.15),
     }[name]
     return V, orient(V, F).F
 
@@ -63,11 +64,42 @@ def test_fill_certificate_against_sampling(name):
     """No cell the certificate clears holds a point where the fill surface passes (Ω ≡ 2π): checked
     by sampling Ω on a fine lattice in every cleared cell next to an uncleared one and looking for
     a change of side of 2π without crossing 0 (mod 4π)."""
+    _check_fill_certificate(*_mesh(name))
+
+
+@pytest.mark.parametrize("name", ["torus_holes", "many_holes"])
+def test_far_field_certificate_against_sampling(name, monkeypatch):
+    """With the near/far pass forced on every level (exact near clusters, certified far dipoles),
+    the certificate still clears no cell the fill passes through, the pass does clear blocks, and
+    the extraction stays certified with labels equal to libigl's exact winding number."""
+    monkeypatch.setattr(act, "FAR_FIELD_MAX_NEAR", 2.0)
     V, F = _mesh(name)
+    stats = _check_fill_certificate(V, F)
+    assert stats["far_field_levels"] == stats["levels"] and stats["cleared_far_field"] > 0
+    g = make_grid(V, 20)
+    from meshfix.extract import sparse
+
+    captured = {}
+    real = sparse.scanline_labels
+
+    def spy(V_, F_, grid, corners, *args):
+        W, st_ = real(V_, F_, grid, corners, *args)
+        captured.update(W=W, corners=corners)
+        return W, st_
+
+    monkeypatch.setattr(sparse, "scanline_labels", spy)
+    VS, FS, st = extract_sparse(V, F, g)
+    assert certify(VS, FS)["ok"]
+    assert st["fill_certificate"]["cleared_far_field"] > 0
+    exact = winding_number(V, F, g.corner_position(g.corner_ijk(captured["corners"])), method="exact")
+    assert np.array_equal(captured["W"] > 0.5, exact > 0.5)
+
+
+def _check_fill_certificate(V, F):
     g = make_grid(V, 16)
     E, m = singular_edges(F)
     b = boundary(V, E, m)
-    fills, _ = act.fill_cells(b, g)
+    fills, stats = act.fill_cells(b, g)
     flagged = np.zeros(g.n_cells, bool)
     flagged[fills] = True
     # sample every cell on a 5³ lattice; the fill passes between two neighbouring samples when
@@ -85,6 +117,7 @@ def test_fill_certificate_against_sampling(name):
         crosses |= hit.reshape(len(cells), -1).any(axis=1)
     assert crosses.sum() > 10
     assert flagged[crosses].all()
+    return stats
 
 
 @pytest.mark.parametrize("name", ["holey", "open_cube", "overlap", "torus_holes", "cracked", "cracked_slivers"])
@@ -114,15 +147,21 @@ def test_scanline_labels_match_exact_winding(name):
 
 @pytest.mark.parametrize("name", ["holey", "open_cube", "overlap", "torus_holes", "cracked", "cracked_slivers"])
 def test_same_topology_as_dense_mc(name):
-    """Sparse output has the same number of faces as dense marching cubes on the same grid (same
-    labels wherever the surface is), is certified, and its vertices are closer to the input."""
+    """Before needle removal, sparse output has the same number of faces as dense marching cubes on
+    the same grid (same labels wherever the surface is); after it, the same shells and Euler
+    characteristic (collapses and flips keep the topology). All three are certified."""
     V, F = _mesh(name)
     g = make_grid(V, 24)
-    VS, FS, stats = extract_sparse(V, F, g)
+    VS, FS, stats = extract_sparse(V, F, g, needles=False)
     VD, FD, _ = marching_cubes_dense(V, F, g)
-    assert certify(VS, FS)["ok"] and certify(VD, FD)["ok"]
+    VN, FN, nstats = extract_sparse(V, F, g)
+    cd, cn = certify(VD, FD), certify(VN, FN)
+    assert certify(VS, FS)["ok"] and cd["ok"] and cn["ok"]
     assert len(FS) == len(FD)
     assert stats["active_cells"] < g.n_cells
+    assert cn["checks"]["components"]["shells"] == cd["checks"]["components"]["shells"]
+    assert len(np.unique(FN)) - len(FN) // 2 == len(np.unique(FD)) - len(FD) // 2  # χ = V − F/2
+    assert len(FN) == len(FS) - 2 * nstats["needles"]["collapses"]
 
 
 def test_fill_vertices_on_fill_surface():

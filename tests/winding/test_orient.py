@@ -102,3 +102,46 @@ def test_bad_input_raises():
     """Malformed faces raise MeshError, not a numpy error."""
     with pytest.raises(MeshError):
         orient(np.zeros((3, 3)), [[0, 1, 5]])
+
+
+def _cylinder_sheet(n=40, arc=2.0):
+    u, v = np.meshgrid(np.linspace(0, arc, n), np.linspace(0, 1, n), indexing="ij")
+    V = np.stack([np.cos(u), np.sin(u), v], -1).reshape(-1, 3)
+    i = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None, :]).ravel()
+    return V, np.concatenate([np.stack([i, i + n, i + 1], 1), np.stack([i + 1, i + n, i + n + 1], 1)])
+
+
+@pytest.mark.parametrize("case", ["holey", "holey_inverted", "sheet_out", "sheet_in", "flat_out", "flat_in"])
+def test_boundary_score_agrees_with_libigl(case, monkeypatch):
+    """The boundary-only winding score used for large open patches (cones over the holes for the
+    enclosed volume, Ω mod 4π from the boundary otherwise) orients every patch as libigl's winding
+    number does: holey spheres either way round, curved and flat open sheets either way round."""
+    import meshfix.winding.orient as om
+
+    V, F = {
+        "holey": lambda: synthetic.with_holes(*synthetic.icosphere(3)),
+        "holey_inverted": lambda: synthetic.invert(*synthetic.with_holes(*synthetic.icosphere(3))),
+        "sheet_out": lambda: _cylinder_sheet(),
+        "sheet_in": lambda: (lambda V, F: (V, F[:, ::-1]))(*_cylinder_sheet()),
+        "flat_out": lambda: _cylinder_sheet(arc=0.3),
+        "flat_in": lambda: (lambda V, F: (V, F[:, ::-1]))(*_cylinder_sheet(arc=0.3)),
+    }[case]()
+    want = om.orient(V, F)
+    monkeypatch.setattr(om, "LARGE_PATCH", 10)
+    got = om.orient(V, F)
+    assert np.array_equal(got.F, want.F)
+    assert got.report == want.report
+
+
+def test_weld_matches_numpy_unique_with_signed_zeros():
+    """Welding by one lexsort groups exactly the rows np.unique(axis=0) groups, -0.0 with 0.0
+    included, and each vertex maps to the first of its group."""
+    from meshfix.winding.orient import _first_of_equal_rows
+
+    rng = np.random.default_rng(5)
+    V = rng.integers(-2, 3, size=(500, 3)).astype(np.float64) * 0.5
+    V[rng.random(500) < 0.2, 0] *= -1.0  # some -0.0 among the zeros
+    rep, n = _first_of_equal_rows((V + 0.0).view(np.uint64))
+    _, first, inv = np.unique(V, axis=0, return_index=True, return_inverse=True)
+    assert n == len(first)
+    assert np.array_equal(rep, first[inv.ravel()])

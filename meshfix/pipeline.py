@@ -28,7 +28,11 @@ from meshfix.extract.grid import check_resolution, make_grid
 from meshfix.winding import edge_components, singular_edges, winding_number
 from meshfix.winding.orient import orient
 
-METHODS = ("harnack", "mc")
+METHODS = ("auto", "exact", "harnack", "mc")
+"""``auto``: exact where it certifies, else harnack; ``exact``: the input's own triangles plus
+hole fills (DESIGN.md §7); ``harnack``: sparse certified grid extraction; ``mc``: dense marching cubes."""
+
+DEFAULT_METHOD = "auto"
 DEFAULT_RESOLUTION = 256
 
 ON_SURFACE_CELLS = 2.0
@@ -75,8 +79,8 @@ class Repair:
         return bool(self.report["certificate"]["ok"])
 
 
-def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = "harnack",
-           target_faces: int | None = None, progress=None) -> Repair:
+def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_METHOD,
+           target_faces: int | None = None, fill: str | None = None, progress=None) -> Repair:
     """Repair (V, F) into a watertight manifold lying on the input surface where it exists.
 
     Parameters
@@ -86,11 +90,18 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = "harnack
         Any triangle soup: holes, flipped or duplicated faces, overlaps, inner shells.
     resolution : int
         Grid cells along the longest side of the bounding box.
-    method : {"harnack", "mc"}
+    method : {"auto", "exact", "harnack", "mc"}
+        ``"exact"``: keep the input's own triangles where they bound w > 1/2, exactly
+        arranged, and fill the holes (:mod:`meshfix.extract.exact`; no grid).
+        ``"auto"``: exact where it certifies, otherwise harnack, with the reason in
+        ``report["fallback"]``.
         ``"harnack"``: sparse certified extraction with exact crossings (O(N²)).
         ``"mc"``: dense libigl winding numbers + marching cubes (O(N³), the baseline).
     target_faces : int, optional
         Decimate the result to about this many faces, keeping its topology, and certify again.
+    fill : {"sheet", "fair"}, optional
+        Hole fills of the exact method (default
+        :data:`meshfix.extract.exact.pipeline.DEFAULT_FILL`); the grid methods ignore it.
     progress : callable, optional
         ``progress(stage, done, total)``.
 
@@ -114,6 +125,9 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = "harnack
     """
     check_options(resolution=resolution, method=method, target_faces=target_faces)
     V, F = as_mesh(V, F)
+    if method in ("exact", "auto"):
+        return _repair_exact_or_fallback(V, F, resolution=resolution, method=method,
+                                         target_faces=target_faces, fill=fill, progress=progress)
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
 
@@ -187,6 +201,34 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = "harnack
         "timings": timings,
     }
     return Repair(V=VO, F=FO, report=report)
+
+
+def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, progress) -> Repair:
+    """``exact`` (an error when it cannot produce a mesh), or ``auto`` (harnack when exact does not certify)."""
+    from meshfix.extract.exact.pipeline import DEFAULT_FILL, FILLS
+    from meshfix.extract.exact.repair import repair_exact
+
+    fill = DEFAULT_FILL if fill is None else fill
+    if fill not in FILLS:
+        raise OptionError("fill", f"must be one of {', '.join(FILLS)}, got {fill!r}")
+    t = time.perf_counter()
+    r, reason = repair_exact(V, F, fill=fill, target_faces=target_faces, progress=progress)
+    if method == "exact":
+        if r is None:
+            raise MeshError(f"the exact method cannot repair this mesh: {reason}")
+        return r
+    if r is not None and r.certified:
+        r.report["method"] = "auto"
+        r.report["chosen"] = "exact"
+        r.report["fallback"] = None
+        return r
+    spent = time.perf_counter() - t
+    g = repair(V, F, resolution=resolution, method="harnack", target_faces=target_faces, progress=progress)
+    report = dict(g.report, method="auto", chosen="harnack",
+                  fallback={"from": "exact", "to": "harnack", "reason": reason, "exact_seconds": spent})
+    report["timings"] = dict(g.report["timings"], exact_attempt=spent,
+                             total=g.report["timings"]["total"] + spent)
+    return Repair(V=g.V, F=g.F, report=report)
 
 
 def decimate(V, F, target_faces: int) -> tuple[np.ndarray, np.ndarray]:

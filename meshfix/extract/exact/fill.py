@@ -1,0 +1,605 @@
+"""Fill hole loops with patches on the w = 1/2 sheet (``sheet``) or faired (``fair``).
+
+Each loop gets a patch that shares the loop's vertices (DESIGN.md §7):
+
+1. a minimum-area triangulation (:mod:`~meshfix.extract.exact.triangulate`)
+   that uses no chord already in the mesh;
+2. refinement to the loop's mean edge length, Delaunay flips and Laplacian
+   smoothing (:mod:`~meshfix.extract.exact.refine`); smoothing *before*
+   projection is what keeps the projected patch free of folds;
+3. ``sheet``: each interior vertex moves along the patch normal onto the level
+   set Ω ≡ 2π (mod 4π) of the input's solid angle, i.e. w = 1/2, found by a
+   sampled search over ± half the loop's diameter and bisection on Ω − 2π, with
+   Newton steps along ∇Ω (Biot–Savart) where the search finds no crossing.
+   The cone apexes sit *off* each loop's plane: for a planar hole with its apex
+   at the centroid the sheet is the cone itself, where the kernel returns its wrap value;
+4. ``fair``: from the sheet's connectivity, the interior vertices solve the
+   bi-Laplacian (umbrella) system with the loop and the ring of kept vertices
+   around it fixed, which makes the fill tangent-continuous with the mesh
+   around it (Liepa 2003, "Filling holes in meshes", §3.3). Planar loops stay
+   on the sheet (their plane), and if the faired fills cross the ring around
+   them the sheet positions are kept (``fair_reverted``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
+
+from meshfix.errors import MeshError
+from meshfix.extract.exact.refine import refine_patch
+from meshfix.extract.exact.triangulate import min_area_triangulation
+from meshfix.extract.threads import threads_for
+from meshfix.winding.fill import Boundary, boundary
+
+SEARCH_SAMPLES = 32
+
+BRANCH_TOLERANCE = 0.25
+"""A projected vertex is on the w = 1/2 branch of Ω ≡ 2π when the real w there is within this of 1/2."""
+
+NEAR_SEARCH_DIVISOR = 8.0
+"""The first search along each normal covers ± (search radius / this); misses get the full radius."""
+"""Points along each vertex normal searched for a sign change of Ω - 2π."""
+
+BISECTIONS = 60
+"""Bisection steps on a bracketed crossing."""
+
+SHEET_TOLERANCE = 1e-8
+"""A projected vertex is on the sheet when |Ω - 2π| is below this (|w - 1/2| < 8e-10)."""
+
+NEWTON_STEPS = 30
+"""Newton steps along ∇Ω for vertices the normal search misses."""
+
+RELAX_NEWTON_STEPS = 8
+"""Newton steps along the normal that put a relaxed vertex (near the sheet already) back on it."""
+
+PLANAR_TOLERANCE = 1e-9
+"""``fair`` leaves a loop flat (on its sheet, which is then its plane) when the loop's thickness off its
+best-fit plane is below this fraction of its size: fairing a planar hole against tangent continuity
+with the walls around it (a box with its bottom missing) bulges it."""
+
+RELAX_ROUNDS = 2
+"""Rounds of flips, smoothing and re-projection on the sheet (:func:`relax_on_sheet`)."""
+
+RELAX_MAX_ROUNDS = 8
+"""More rounds are run, up to this many, while fills cross each other or the ring around them."""
+
+RELAX_SEARCH = 3.0
+"""The re-projection searches this many target edge lengths along the normal."""
+
+APEX_OFFSET = 1.0
+"""Each loop's cone apex sits this many loop radii off the loop's best-fit plane."""
+
+
+@dataclass(frozen=True)
+class Fills:
+    """Result of :func:`fill_loops`.
+
+    Attributes
+    ----------
+    V : (n + k, 3) float64
+        The mesh's vertices, then the fills' interior vertices.
+    F : (t, 3) int64
+        The fill triangles only, on V.
+    loop_of_face : (t,) int64
+        Which loop each fill triangle belongs to.
+    interior : (k,) int64
+        Indices into V of the fills' interior vertices.
+    report : dict
+    """
+
+    V: np.ndarray
+    F: np.ndarray
+    loop_of_face: np.ndarray
+    interior: np.ndarray
+    report: dict
+
+
+def sheet_boundary(V, E, m) -> Boundary:
+    """The cone construction over singular edges (E, m), with each apex off its loop's plane."""
+    b = boundary(V, E, m)
+    Z = b.Z.copy()
+    centers = b.centers.copy()
+    radii = b.radii.copy()
+    areas = b.areas.copy()
+    for c in range(b.n_loops):
+        sel = b.component == c
+        pts = np.concatenate([b.A[sel], b.B[sel]])
+        mid = pts.mean(axis=0)
+        _, _, vt = np.linalg.svd(pts - mid, full_matrices=False)
+        r = max(float(np.linalg.norm(pts - mid, axis=1).max()), 1e-300)
+        z = mid + APEX_OFFSET * r * vt[-1]
+        Z[sel] = z
+        centers[c] = z
+        radii[c] = float(np.linalg.norm(pts - z, axis=1).max())
+        areas[c] = float((b.m[sel] * 0.5 * np.linalg.norm(np.cross(b.A[sel] - z, b.B[sel] - z), axis=1)).sum())
+    return replace(b, Z=Z, centers=centers, radii=radii, areas=areas)
+
+
+def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
+    """Fill every loop of the face set (V, F).
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        The kept faces; each loop is a cycle of their singular edges.
+    loops : list of (k,) int64
+        From :func:`meshfix.extract.exact.holes.hole_loops`.
+    sheet : Boundary
+        The input's singular edges, whose Ω ≡ 2π level set the fills lie on.
+    mode : {"sheet", "fair"}
+
+    Returns
+    -------
+    Fills
+
+    Raises
+    ------
+    MeshError
+        When a loop cannot be triangulated or its vertices cannot be put on the sheet.
+    """
+    V = np.ascontiguousarray(V, np.float64)
+    n = len(V)
+    edges = _edge_set(F, n)
+    if not loops:
+        z = np.zeros((0, 3), np.int64)
+        return Fills(V=V, F=z, loop_of_face=np.zeros(0, np.int64), interior=np.zeros(0, np.int64),
+                     report={"loops": 0, "faces": 0, "interior_vertices": 0})
+    patches = [_patch(V, n, edges, [loop], [li]) for li, loop in enumerate(loops)]
+    VV, FF, interior, owner, group, radius, spacing, planar = _assemble(V, patches)
+    stats = {"annulus_fills": 0}
+    if len(interior):
+        X, st, ok = project_to_sheet(VV, FF, interior, sheet, radius, strict=False)
+        # Ω ≡ 2π (mod 4π) also holds where w = −1/2 or 3/2: check the real w of the kept faces
+        # (libigl's fast winding number is within ~3e-3, far below the 1/2 that tells the branches apart)
+        w_kept = _fast_winding(V, F)
+        w = w_kept(X[ok])
+        ok[np.flatnonzero(ok)[np.abs(w - 0.5) > BRANCH_TOLERANCE]] = False
+        stats["wrong_branch_vertices"] = int((np.abs(w - 0.5) > BRANCH_TOLERANCE).sum())
+        failed = np.unique(group[~ok])
+        if len(failed):
+            # a loop whose disk misses the sheet may bound, with another such loop, one annulus-shaped
+            # hole (a lid's gap, two sides of a slit): fill each such pair with a strip between them
+            paired = _pair_loops([loops[g] for g in failed], V)
+            if paired is None:
+                raise MeshError(f"{int((~ok).sum())} of {len(ok)} fill vertices could not be put on the "
+                                f"w = 1/2 sheet ({len(failed)} loops, no pairing into annuli)")
+            keep = [p for i, p in enumerate(patches) if i not in set(failed.tolist())]
+            for a, b in paired:
+                keep.append(_patch(V, n, edges, [loops[failed[a]], loops[failed[b]]],
+                                   [int(failed[a]), int(failed[b])]))
+            patches = keep
+            stats["annulus_fills"] = len(paired)
+            VV, FF, interior, owner, group, radius, spacing, planar = _assemble(V, patches)
+            X, st = project_to_sheet(VV, FF, interior, sheet, radius)
+        VV[interior] = X
+        stats.update(st)
+        VV, FF, rounds = relax_on_sheet(VV, FF, interior, sheet, RELAX_SEARCH * spacing, ring=_ring(F, FF, n),
+                                        kept=w_kept)
+        stats["relax_rounds"] = rounds
+        if mode == "fair":
+            stats["sheet_error_before_fairing"] = stats.pop("max_sheet_error")
+            curved = interior[~planar]
+            stats["faired_fills"] = sum(not p["planar"] for p in patches)
+            stats["flat_fills"] = sum(bool(p["planar"]) for p in patches)
+            if len(curved):
+                sheet_X = VV[curved].copy()
+                VV[curved] = fair(VV, F, FF, curved)
+                sub = np.concatenate([FF, _ring(F, FF, n)])
+                used = np.unique(sub)
+                local = np.zeros(len(VV), np.int64)
+                local[used] = np.arange(len(used))
+                from meshfix.extract.intersections import crossing_pairs
+
+                if len(crossing_pairs(VV[used], local[sub])):  # the faired fills cross: keep the sheet
+                    VV[curved] = sheet_X
+                    stats["fair_reverted"] = True
+    area = _areas(VV, FF)
+    per = np.bincount(np.repeat(np.arange(len(patches)), [len(p["T"]) for p in patches]), weights=area,
+                      minlength=len(patches))
+    big = int(np.argmax(per))
+    largest = {"faces": len(patches[big]["T"]), "area": float(per[big]),
+               "loop_vertices": len(patches[big]["fixed"])}
+    report = {"loops": len(loops), "faces": len(FF), "interior_vertices": len(interior),
+              "area": float(area.sum()), "largest": largest,
+              "min_angle_deg": float(np.degrees(_min_angles(VV, FF).min())) if len(FF) else None,
+              **stats}
+    return Fills(V=VV, F=FF, loop_of_face=owner, interior=interior, report=report)
+
+
+def _patch(V, n, edges, group, ids) -> dict:
+    """Triangulate and refine the fill of one loop (a disk) or of two loops (an annulus strip)."""
+    if len(group) == 1:
+        loop = group[0]
+        k = len(loop)
+        P = V[loop]
+        key = np.minimum.outer(loop, loop) * n + np.maximum.outer(loop, loop)
+        forbidden = np.isin(key, edges)
+        np.fill_diagonal(forbidden, False)
+        T = min_area_triangulation(P, forbidden)[:, ::-1]  # the fill uses the loop's edges backwards
+        fixed = loop
+        L = np.linalg.norm(P - np.roll(P, -1, axis=0), axis=1)
+    else:
+        A, B = group
+        fixed = np.concatenate([A, B])
+        P = V[fixed]
+        T = annulus_triangulation(V[A], V[B])
+        L = np.concatenate([np.linalg.norm(V[A] - np.roll(V[A], -1, axis=0), axis=1),
+                            np.linalg.norm(V[B] - np.roll(V[B], -1, axis=0), axis=1)])
+        k = len(fixed)
+    target = float(L.mean())
+    X, T = refine_patch(P, T, k, target)
+    sv = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
+    return {"X": X, "T": T, "fixed": fixed, "ids": ids, "target": target,
+            "radius": 0.5 * float(np.linalg.norm(P.max(axis=0) - P.min(axis=0))),
+            "planar": bool(sv[2] <= PLANAR_TOLERANCE * sv[0])}
+
+
+def _assemble(V, patches):
+    """The patches on one vertex array: (VV, FF, interior, owner, group, radius, spacing, planar)."""
+    n = len(V)
+    new_X, faces, owner, interior, group, radius, spacing, planar = [], [], [], [], [], [], [], []
+    nxt = n
+    for gi, p in enumerate(patches):
+        k = len(p["fixed"])
+        extra = len(p["X"]) - k
+        glob = np.concatenate([p["fixed"], nxt + np.arange(extra)])
+        new_X.append(p["X"][k:])
+        faces.append(glob[p["T"]])
+        owner.append(np.full(len(p["T"]), p["ids"][0]))
+        interior.append(glob[k:])
+        group.append(np.full(extra, gi))
+        radius.append(np.full(extra, p["radius"]))
+        spacing.append(np.full(extra, p["target"]))
+        planar.append(np.full(extra, p["planar"]))
+        nxt += extra
+    cat = np.concatenate
+    return (cat([V, *new_X]), cat(faces), cat(interior), cat(owner), cat(group), cat(radius),
+            cat(spacing), cat(planar).astype(bool))
+
+
+def _pair_loops(loops, V):
+    """Pair loops whose centroids are mutual nearest neighbours; None unless every loop is paired."""
+    if len(loops) % 2:
+        return None
+    C = np.array([V[loop].mean(axis=0) for loop in loops])
+    D = np.linalg.norm(C[:, None] - C[None], axis=2)
+    np.fill_diagonal(D, np.inf)
+    near = np.argmin(D, axis=1)
+    pairs = [(i, int(j)) for i, j in enumerate(near) if i < j and near[j] == i]
+    return pairs if 2 * len(pairs) == len(loops) else None
+
+
+def annulus_triangulation(PA, PB) -> np.ndarray:
+    """A strip of least area between two loops that bound one annulus-shaped hole.
+
+    Parameters
+    ----------
+    PA : (a, 3) float64
+    PB : (b, 3) float64
+        The two loops in the direction the kept faces use them.
+
+    Returns
+    -------
+    T : (a + b, 3) int64
+        Local indices (A's corners 0..a-1, then B's a..a+b-1), each loop's edges used backwards.
+
+    Notes
+    -----
+    The fill runs along A backwards and, as the other side of an annulus, along B forwards; each
+    step adds a triangle on the next edge of one of them (the lofting DP of Fuchs, Kedem and
+    Uselton 1977, with area as the cost), starting from the closest pair of corners.
+    """
+    a, b = len(PA), len(PB)
+    ia = np.arange(a)[::-1]  # A backwards
+    j0 = int(np.argmin(np.linalg.norm(PB - PA[ia[0]], axis=1)))
+    ib = (j0 + np.arange(b)) % b  # B forwards from the corner closest to A's start
+    QA, QB = PA[np.r_[ia, ia[0]]], PB[np.r_[ib, ib[0]]]
+
+    def area(p, q, r):
+        return 0.5 * float(np.linalg.norm(np.cross(q - p, r - p)))
+
+    cost = np.full((a + 1, b + 1), np.inf)
+    step = np.zeros((a + 1, b + 1), np.int8)
+    cost[0, 0] = 0.0
+    for i in range(a + 1):
+        for j in range(b + 1):
+            if i and cost[i - 1, j] + area(QA[i - 1], QA[i], QB[j]) < cost[i, j]:
+                cost[i, j] = cost[i - 1, j] + area(QA[i - 1], QA[i], QB[j])
+                step[i, j] = 1
+            if j and cost[i, j - 1] + area(QB[j], QB[j - 1], QA[i]) < cost[i, j]:
+                cost[i, j] = cost[i, j - 1] + area(QB[j], QB[j - 1], QA[i])
+                step[i, j] = 2
+    la = np.r_[ia, ia[0]]
+    lb = a + np.r_[ib, ib[0]]
+    T = []
+    i, j = a, b
+    while i or j:
+        if step[i, j] == 1:
+            T.append((la[i - 1], la[i], lb[j]))
+            i -= 1
+        else:
+            T.append((lb[j], lb[j - 1], la[i]))
+            j -= 1
+    return np.asarray(T[::-1], np.int64)
+
+
+def project_to_sheet(V, T, interior, sheet: Boundary, R, *, strict: bool = True):
+    """Move the vertices ``interior`` of the fill (V, T) along its normals onto Ω ≡ 2π.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    T : (t, 3) int64
+    interior : (k,) int64
+    sheet : Boundary
+    R : (k,) float64
+        Search radius along the normal (half the diameter of the vertex's loop).
+
+    Returns
+    -------
+    X : (k, 3) float64
+        The projected positions.
+    stats : dict
+        ``max_sheet_error`` (max |w − 1/2| over the projected vertices), ``newton_vertices``.
+
+    Raises
+    ------
+    MeshError
+        When a vertex ends off the sheet.
+    """
+    N = _vertex_normals(V, T)[interior]  # (k, 3)
+    R = np.asarray(R, np.float64)
+    # (Newton along the normal from the smoothed patch stalls: Ω is far from linear there)
+    # a close search first (fine samples near the patch, where the sheet is nearly always), then the
+    # full radius for the vertices it misses
+    out, stats = _search_to_sheet(V[interior], N, sheet, R / NEAR_SEARCH_DIVISOR, False)
+    miss = np.flatnonzero(~stats["off_sheet"])
+    if len(miss):
+        X2, st2 = _search_to_sheet(V[interior][miss], N[miss], sheet, R[miss], strict)
+        out[miss] = X2
+        stats["off_sheet"][miss] = st2["off_sheet"]
+        stats["newton_vertices"] = st2["newton_vertices"]
+        stats["searched_twice"] = len(miss)
+    err = np.abs(_omega(sheet, out) - 2 * np.pi)
+    ok = stats.pop("off_sheet")  # True where the vertex is on the sheet
+    stats["max_sheet_error"] = float(err[ok].max(initial=0.0) / (4 * np.pi))
+    return (out, stats) if strict else (out, stats, ok)
+
+
+def _search_to_sheet(X0, N, sheet: Boundary, R, strict: bool = True, *, along_gradient: bool = True):
+    """Sampled search along N over ±R for a crossing of Ω ≡ 2π, regula falsi, then Newton on ∇Ω."""
+    t = np.linspace(-1.0, 1.0, SEARCH_SAMPLES)
+    Q = X0[:, None, :] + (R[:, None] * t[None, :])[:, :, None] * N[:, None, :]  # (k, s, 3)
+    val = (_omega(sheet, Q.reshape(-1, 3)) - 2 * np.pi).reshape(len(X0), -1)  # in [-2π, 2π)
+    change = (np.sign(val[:, :-1]) != np.sign(val[:, 1:])) & (np.abs(val[:, :-1]) < np.pi) & (
+        np.abs(val[:, 1:]) < np.pi)
+    dist = np.where(change, np.abs(0.5 * (t[:-1] + t[1:])), np.inf)
+    j = np.argmin(dist, axis=1)
+    found = np.isfinite(dist[np.arange(len(X0)), j])
+    a = np.where(found, t[j], 0.0) * R
+    b = np.where(found, t[np.minimum(j + 1, len(t) - 1)], 0.0) * R
+    rows = np.arange(len(X0))
+    fa = val[rows, j]
+    fb = val[rows, np.minimum(j + 1, len(t) - 1)]
+    x = 0.5 * (a + b)
+    # Illinois regula falsi on the bracket [a, b]: superlinear, and it keeps the bracket
+    live = np.flatnonzero(found)
+    side = np.zeros(len(X0), np.int8)
+    for _ in range(BISECTIONS):
+        if len(live) == 0:
+            break
+        aa, bb, fA, fB = a[live], b[live], fa[live], fb[live]
+        denom = fB - fA
+        xm = np.where(np.abs(denom) > 0, bb - fB * (bb - aa) / np.where(denom == 0, 1, denom), 0.5 * (aa + bb))
+        xm = np.clip(xm, np.minimum(aa, bb), np.maximum(aa, bb))
+        fm = _omega(sheet, X0[live] + xm[:, None] * N[live]) - 2 * np.pi
+        x[live] = xm
+        same_a = np.sign(fm) == np.sign(fA)
+        a[live] = np.where(same_a, xm, aa)
+        fa[live] = np.where(same_a, fm, fA)
+        b[live] = np.where(same_a, bb, xm)
+        fb[live] = np.where(same_a, fB, fm)
+        # Illinois: halve the value kept at the end that did not move twice in a row
+        s_new = np.where(same_a, 1, -1).astype(np.int8)
+        stuck = side[live] == s_new
+        fb[live] = np.where(stuck & same_a, 0.5 * fb[live], fb[live])
+        fa[live] = np.where(stuck & ~same_a, 0.5 * fa[live], fa[live])
+        side[live] = s_new
+        done = (np.abs(fm) < 0.01 * SHEET_TOLERANCE) | (np.abs(b[live] - a[live]) < 1e-15 * (1 + np.abs(xm)) * R[live])
+        live = live[~done]
+    X = X0 + x[:, None] * N
+    miss = np.flatnonzero(~found)
+    if len(miss) and along_gradient:
+        # no crossing along the normal (it runs through a wrap of Ω): search along ∇Ω instead
+        G = _grad(sheet, X0[miss])
+        G /= np.maximum(np.linalg.norm(G, axis=1, keepdims=True), 1e-300)
+        Xg, st = _search_to_sheet(X0[miss], G, sheet, R[miss], False, along_gradient=False)
+        got = st["off_sheet"]
+        X[miss[got]] = Xg[got]
+        miss = miss[~got]
+    if len(miss):
+        Y = X0[miss].copy()
+        for _ in range(NEWTON_STEPS):
+            v = (_omega(sheet, Y) - 2 * np.pi + 2 * np.pi) % (4 * np.pi) - 2 * np.pi
+            g = _grad(sheet, Y)
+            d = (v / np.maximum((g * g).sum(axis=1), 1e-300))[:, None] * g
+            scale = np.minimum(1.0, R[miss] / np.maximum(np.linalg.norm(d, axis=1), 1e-300))
+            Y -= scale[:, None] * d  # never a step longer than the search radius
+        X[miss] = Y
+    err = np.abs(_omega(sheet, X) - 2 * np.pi)
+    bad = err > SHEET_TOLERANCE
+    if bad.any() and strict:
+        raise MeshError(f"{int(bad.sum())} of {len(X)} fill vertices could not be put on the w = 1/2 sheet")
+    return X, {"searched_vertices": len(X0), "newton_vertices": len(miss), "off_sheet": ~bad}
+
+
+def relax_on_sheet(V, T, interior, sheet: Boundary, R, *, ring=None, kept=None, rounds: int = RELAX_ROUNDS,
+                   max_rounds: int = RELAX_MAX_ROUNDS):
+    """Even out the fills on the sheet: Delaunay flips, a smoothing step, and a local re-projection.
+
+    The first projection moves each vertex along its own normal, by different
+    amounts; where the sheet bends away from the smoothed patch that leaves
+    uneven triangles and folds. Each round flips towards Delaunay (no fold
+    allowed), moves every interior vertex to the mean of its neighbours and puts
+    it back on the sheet within ``R`` of there (a vertex that Newton does not settle
+    there, or settles on another branch of Ω ≡ 2π by the real w of ``kept``, stays
+    where it was; ``kept`` is a callable giving that w at points). After ``rounds`` rounds it goes
+    on, up to ``max_rounds``, while the fills and the kept faces ``ring`` around
+    them cross (the exact test of :mod:`meshfix.extract.intersections`).
+
+    Returns
+    -------
+    V : (n, 3) float64
+    T : (t, 3) int64
+        The fill triangles, possibly flipped.
+    rounds : int
+        Rounds run.
+    """
+    from meshfix.extract.exact.refine import flip_patch, laplacian_smooth
+    from meshfix.extract.intersections import crossing_pairs
+
+    V = V.copy()
+    ring = np.zeros((0, 3), np.int64) if ring is None else ring
+    done = 0
+    for done in range(1, max_rounds + 1):
+        before = V[interior].copy()
+        T = flip_patch(V, T, interior)
+        moved = laplacian_smooth(V, T, None, 1, free=interior)
+        V[interior] = moved[interior]
+        N = _vertex_normals(V, T)[interior]
+        X, ok = _newton_along(V[interior], N, sheet, R, steps=RELAX_NEWTON_STEPS)
+        if kept is not None:  # a Newton step may land on the w = -1/2 or 3/2 branch: not a move
+            w = kept(X[ok])
+            ok[np.flatnonzero(ok)[np.abs(w - 0.5) > BRANCH_TOLERANCE]] = False
+        V[interior[ok]] = X[ok]
+        V[interior[~ok]] = before[~ok]  # the rest stay where they were, on the sheet
+        if done >= rounds:
+            sub = np.concatenate([T, ring])
+            used = np.unique(sub)
+            local = np.zeros(len(V), np.int64)
+            local[used] = np.arange(len(used))
+            if len(crossing_pairs(V[used], local[sub])) == 0:
+                break
+    return V, T, done
+
+
+def fair(V, F_kept, F_fill, interior) -> np.ndarray:
+    """Bi-Laplacian (umbrella) positions of the fills' interior vertices, loop and ring fixed.
+
+    Returns
+    -------
+    X : (k, 3) float64
+    """
+    n = len(V)
+    fill_v = np.unique(F_fill)
+    inner = np.zeros(n, bool)
+    inner[interior] = True
+    loop = fill_v[~inner[fill_v]]
+    on_loop = np.zeros(n, bool)
+    on_loop[loop] = True
+    ring = F_kept[on_loop[F_kept].any(axis=1)]  # kept faces around the loops
+    T = np.concatenate([F_fill, ring])
+    E = T[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    A = scipy.sparse.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n)).tocsr()
+    A = ((A + A.T) > 0).astype(np.float64)
+    deg = np.asarray(A.sum(axis=1)).ravel()
+    rows = np.flatnonzero(inner | on_loop)
+    L = (scipy.sparse.diags(1.0 / np.maximum(deg, 1)) @ A - scipy.sparse.eye(n)).tocsr()
+    Lr = scipy.sparse.csr_matrix((L[rows].data, L[rows].indices, L[rows].indptr), shape=(len(rows), n))
+    sel = scipy.sparse.csr_matrix((np.ones(len(rows)), (rows, np.arange(len(rows)))), shape=(n, len(rows)))
+    M = (L[interior] @ sel) @ Lr  # (k, n): the bi-Laplacian rows of the interior vertices
+    M = M.tocsc()
+    free = np.zeros(n, bool)
+    free[interior] = True
+    fixed = np.flatnonzero(~free)
+    Mi = M[:, interior]
+    rhs = -(M[:, fixed] @ V[fixed])
+    X = scipy.sparse.linalg.splu(Mi.tocsc()).solve(rhs)
+    return np.asarray(X)
+
+
+def _fast_winding(V, F):
+    """w of (V, F) at points, libigl's fast winding number with its tree built once (a callable)."""
+    import igl
+
+    bvh = igl.FastWindingNumberBVH()
+    bvh.init(np.ascontiguousarray(V, np.float64), np.ascontiguousarray(F, np.int64))
+
+    def w(Q):
+        Q = np.ascontiguousarray(Q, np.float64).reshape(-1, 3)
+        return np.asarray(bvh.winding_number(Q)) if len(Q) else np.zeros(0)
+
+    return w
+
+
+def _omega(sheet: Boundary, Q) -> np.ndarray:
+    """Ω mod 4π at Q, on one thread for small batches (:mod:`meshfix.extract.threads`)."""
+    with threads_for(len(Q) * sheet.n_edges):
+        return sheet.solid_angle(Q)
+
+
+def _grad(sheet: Boundary, Q) -> np.ndarray:
+    with threads_for(len(Q) * sheet.n_edges):
+        return sheet.gradient(Q)
+
+
+def _newton_along(X0, N, sheet: Boundary, R, steps: int = NEWTON_STEPS):
+    """Newton on t ↦ Ω(X0 + tN) − 2π from t = 0, |t| ≤ R; returns (X, converged)."""
+    t = np.zeros(len(X0))
+    ok = np.zeros(len(X0), bool)
+    live = np.arange(len(X0))
+    for _ in range(steps):
+        if len(live) == 0:
+            break
+        X = X0[live] + t[live, None] * N[live]
+        v = (_omega(sheet, X) + 2 * np.pi) % (4 * np.pi) - 2 * np.pi  # Ω − 2π, wrapped to [−2π, 2π)
+        conv = np.abs(v) < 0.01 * SHEET_TOLERANCE
+        ok[live[conv]] = True
+        live, v, X = live[~conv], v[~conv], X[~conv]
+        if len(live) == 0:
+            break
+        d = (_grad(sheet, X) * N[live]).sum(axis=1)
+        step = -v / np.where(np.abs(d) > 0, d, np.inf)
+        t[live] = np.clip(t[live] + step, -R[live], R[live])
+    return X0 + t[:, None] * N, ok
+
+
+def _ring(F_kept, F_fill, n) -> np.ndarray:
+    """The kept faces with a corner on a fill."""
+    on = np.zeros(n, bool)
+    fv = F_fill.ravel()
+    on[fv[fv < n]] = True
+    return F_kept[on[F_kept].any(axis=1)]
+
+
+def _edge_set(F, n) -> np.ndarray:
+    E = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    return np.unique(np.minimum(E[:, 0], E[:, 1]) * n + np.maximum(E[:, 0], E[:, 1]))
+
+
+def _areas(V, T) -> np.ndarray:
+    return 0.5 * np.linalg.norm(np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]]), axis=1)
+
+
+def _vertex_normals(V, T) -> np.ndarray:
+    Nf = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])  # area-weighted
+    N = np.zeros_like(V)
+    for j in range(3):
+        np.add.at(N, T[:, j], Nf)
+    return N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+
+
+def _min_angles(V, T) -> np.ndarray:
+    """(t,) smallest corner angle of each triangle, in radians."""
+    out = np.full(len(T), np.pi)
+    for j in range(3):
+        p, a, b = V[T[:, j]], V[T[:, (j + 1) % 3]], V[T[:, (j + 2) % 3]]
+        u, v = a - p, b - p
+        ang = np.arctan2(np.linalg.norm(np.cross(u, v), axis=1), (u * v).sum(axis=1))
+        out = np.minimum(out, ang)
+    return out

@@ -1,0 +1,97 @@
+"""Hole loops: the singular edges of the kept faces, walked into closed vertex cycles.
+
+An edge a→b with net multiplicity k is walked k times. Each vertex of the
+singular-edge graph has as many edges in as out (the boundary of a face set is
+a cycle), so walking unused out-edges always closes up; where several loops
+meet at a vertex the walk takes them one after another, and the cycle is then
+cut at its repeated vertices into simple loops.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from meshfix.errors import MeshError
+from meshfix.winding.singular import singular_edges
+
+
+def hole_loops(F) -> list[np.ndarray]:
+    """Simple closed loops of the singular edges of F, in the direction the faces use them.
+
+    Parameters
+    ----------
+    F : (m, 3) int64
+
+    Returns
+    -------
+    loops : list of (k,) int64
+        Vertex cycles v0 → v1 → ... → v(k-1) → v0; each edge vi → vi+1 is used by the
+        faces (net) in that direction, so a fill must use it backwards.
+
+    Raises
+    ------
+    MeshError
+        When the singular edges are not a union of cycles.
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> V, F = synthetic.cube()
+    >>> [len(loop) for loop in hole_loops(F[2:])]
+    [4]
+    """
+    if len(F) == 0:
+        return []
+    E, mult = singular_edges(F)
+    if len(E) == 0:
+        return []
+    E = np.repeat(E, mult, axis=0)
+    order = np.argsort(E[:, 0], kind="stable")
+    E = E[order]
+    starts = {}
+    heads = E[:, 0]
+    uniq, first, cnt = np.unique(heads, return_index=True, return_counts=True)
+    out_edges = {int(v): list(range(s, s + c)) for v, s, c in zip(uniq, first, cnt, strict=True)}
+    for v, lst in out_edges.items():
+        starts[v] = lst
+    indeg = np.bincount(E[:, 1], minlength=int(E.max()) + 1)
+    outdeg = np.bincount(E[:, 0], minlength=int(E.max()) + 1)
+    if (indeg != outdeg).any():
+        raise MeshError("the hole boundary is not a union of cycles (unbalanced vertex)")
+    used = np.zeros(len(E), bool)
+    loops: list[np.ndarray] = []
+    for e0 in range(len(E)):
+        if used[e0]:
+            continue
+        cycle = []
+        e = e0
+        while not used[e]:
+            used[e] = True
+            a, b = int(E[e, 0]), int(E[e, 1])
+            cycle.append(a)
+            nxt = [x for x in starts.get(b, []) if not used[x]]
+            if not nxt:
+                break
+            e = nxt[0]
+        loops.extend(_simple(np.asarray(cycle, np.int64)))
+    return loops
+
+
+def _simple(cycle: np.ndarray) -> list[np.ndarray]:
+    """Cut a closed walk at its repeated vertices into simple cycles."""
+    out = []
+    stack: list[int] = []
+    pos: dict[int, int] = {}
+    for v in [*cycle.tolist(), int(cycle[0])]:
+        if v in pos:
+            i = pos[v]
+            loop = stack[i:]
+            if len(loop) >= 2:
+                out.append(np.asarray(loop, np.int64))
+            for u in loop[1:]:
+                del pos[u]
+            del stack[i + 1 :]
+        else:
+            pos[v] = len(stack)
+            stack.append(v)
+    return [c for c in out if len(c) >= 2]

@@ -1,0 +1,214 @@
+"""Exact repair of an oriented mesh: its own triangles where they bound w > 1/2, plus hole fills.
+
+DESIGN.md §7: arrange the crossing faces exactly, label manifold patches by
+whether w straddles 1/2 across them, keep and orient those that do, split the
+kept non-manifold edges into sheets, and fill the hole loops that remain. The
+caller certifies the result (:func:`meshfix.pipeline.repair`); a step that
+cannot go on raises :class:`ExactError` with the reason, which ``auto`` puts
+in ``report["fallback"]``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from meshfix.errors import MeshError
+from meshfix.extract.exact.arrangement import arrange
+from meshfix.extract.exact.fill import fill_loops, sheet_boundary
+from meshfix.extract.exact.holes import hole_loops
+from meshfix.extract.exact.labels import label_faces
+from meshfix.extract.exact.sheets import split_sheets
+from meshfix.winding.singular import singular_edges
+
+FILLS = ("sheet", "fair")
+"""Hole fills: on the w = 1/2 sheet, or faired from it (Liepa 2003)."""
+
+DEFAULT_FILL = "fair"
+"""The default fill, chosen from benchmarks/results/bench_exact.md: Chamfer to the clean mesh against
+pymeshfix's, fair / sheet, was 0.89 / 1.37 on plane_holes, 1.08 / 1.02 on the bunny, 0.26 / 1.03 on spot
+with 4 holes and 0.16 / 1.9 on a generated holey sphere; cube_no_bottom (a planar hole, left flat by
+both) is exact either way."""
+
+
+class ExactError(MeshError):
+    """The exact method cannot produce a mesh for this input; ``stage`` names the step."""
+
+    def __init__(self, stage: str, message: str):
+        super().__init__(f"{stage}: {message}")
+        self.stage = stage
+
+
+@dataclass(frozen=True)
+class ExactResult:
+    """Result of :func:`exact_repair`.
+
+    Attributes
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        The kept faces first (``report["kept"]["faces"]`` of them), then the fills.
+    report : dict
+        ``arrangement``, ``labels``, ``sheets``, ``kept``, ``added``, ``timings``.
+    kept_input : (m_in,) bool
+        Which faces of the input F have a part among the kept faces.
+    fill_interior : (k,) int64
+        Indices into V of the fills' interior vertices.
+    """
+
+    V: np.ndarray
+    F: np.ndarray
+    report: dict
+    kept_input: np.ndarray
+    fill_interior: np.ndarray
+
+
+def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None) -> ExactResult:
+    """Keep the faces of (V, F) that bound w > 1/2, exactly, and fill what they leave open.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        Oriented (:func:`meshfix.winding.orient.orient`), welded, no repeated corner.
+    fill : {"sheet", "fair"}
+    progress : callable, optional
+        ``progress(stage, done, total)``.
+
+    Returns
+    -------
+    ExactResult
+
+    Raises
+    ------
+    ExactError
+        When a step cannot go on (an edge that cannot be paired, a loop that cannot be filled).
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> V, F = synthetic.cube()
+    >>> r = exact_repair(V, F[2:])  # two triangles gone: a 4-vertex loop, filled with a centre vertex
+    >>> len(r.F), r.report["kept"]["faces"]
+    (14, 10)
+    """
+    if fill not in FILLS:
+        raise MeshError(f"fill must be one of {FILLS}, got {fill!r}")
+    timings: dict[str, float] = {}
+    V = np.ascontiguousarray(V, np.float64)
+    F = np.ascontiguousarray(F, np.int64)
+    in_area = float(_areas(V, F).sum())
+
+    t = time.perf_counter()
+    _tick(progress, "arrangement", 0)
+    arr = arrange(V, F)
+    _tick(progress, "arrangement", 1)
+    timings["arrangement"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    _tick(progress, "labels", 0)
+    lab = label_faces(arr.V, arr.F, arr.mult)
+    Fk = arr.F[lab.keep]
+    Fk = np.where(lab.flip[lab.keep][:, None], Fk[:, ::-1], Fk)
+    _tick(progress, "labels", 1)
+    timings["labels"] = time.perf_counter() - t
+    if len(Fk) == 0:
+        raise ExactError("labels", "no input face bounds the solid w > 1/2")
+
+    t = time.perf_counter()
+    try:
+        Vs, Fs, sheets = split_sheets(arr.V, Fk)
+    except MeshError as exc:
+        raise ExactError("sheets", str(exc)) from None
+    timings["sheets"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    _tick(progress, "fill", 0)
+    try:
+        loops = hole_loops(Fs)
+    except MeshError as exc:
+        raise ExactError("holes", str(exc)) from None
+    E, m = singular_edges(arr.F if int(arr.mult.max(initial=1)) == 1 else np.repeat(arr.F, arr.mult, axis=0))
+    if loops and len(E) == 0:
+        raise ExactError("fill", f"the kept faces leave {len(loops)} loops open, but the input has no "
+                                   "boundary, so no w = 1/2 sheet spans them")
+    try:
+        fills = fill_loops(Vs, Fs, loops, sheet_boundary(arr.V, E, m) if len(E) else None, mode=fill)
+    except MeshError as exc:
+        raise ExactError("fill", str(exc)) from None
+    _tick(progress, "fill", 1)
+    timings["fill"] = time.perf_counter() - t
+
+    VO = fills.V
+    FO = np.concatenate([Fs, fills.F]) if len(fills.F) else Fs
+    kept_area = float(_areas(Vs, Fs).sum())
+    report = {
+        "arrangement": arr.report,
+        "labels": lab.report,
+        "sheets": sheets,
+        "kept": {"faces": len(Fs), "area": kept_area,
+                 "share_of_input_area": kept_area / in_area if in_area > 0 else 0.0,
+                 "input_faces_kept": len(np.unique(arr.birth[lab.keep])),
+                 "mixed_patches": len(lab.mixed)},
+        "added": {"fill": fill, "loops": len(loops), **fills.report},
+        "timings": timings,
+    }
+    kept_input = np.zeros(len(F), bool)
+    kept_input[arr.birth[lab.keep]] = True
+    return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, fill_interior=fills.interior)
+
+
+def _areas(V, F) -> np.ndarray:
+    return 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+
+
+def _tick(progress, stage: str, done: float, total: float = 1.0) -> None:
+    if progress is not None:
+        progress(stage, done, total)
+
+
+def exact_union(V, F, *, progress=None) -> ExactResult:
+    """The closed-input path: libigl's exact boolean union of (V, F) with itself (w > 0).
+
+    For a closed, outward input w is an integer and w > 1/2 is w >= 1, which is what
+    ``igl.copyleft.cgal.mesh_boolean(..., "union")`` extracts, from the same CGAL arrangement,
+    with its cells labelled by winding number. Where coplanar overlaps are triangulated
+    differently on their two faces, the per-patch vote of :func:`exact_repair` sees a jump of 2
+    across a face of multiplicity 1 and cannot decide; libigl's cell extraction can.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        Oriented and closed (no singular edge).
+
+    Returns
+    -------
+    ExactResult
+    """
+    import igl.copyleft.cgal
+
+    t = time.perf_counter()
+    _tick(progress, "arrangement", 0)
+    VO, FO, J = igl.copyleft.cgal.mesh_boolean(np.ascontiguousarray(V, np.float64), np.ascontiguousarray(F, np.int64),
+                                               np.zeros((0, 3)), np.zeros((0, 3), np.int64), "union")
+    _tick(progress, "arrangement", 1)
+    VO, FO, J = np.asarray(VO, np.float64), np.asarray(FO, np.int64), np.asarray(J, np.int64)
+    kept_input = np.zeros(len(F), bool)
+    kept_input[J[J < len(F)]] = True
+    in_area = float(_areas(V, F).sum())
+    kept_area = float(_areas(VO, FO).sum()) if len(FO) else 0.0
+    report = {
+        "arrangement": {"via": "igl.copyleft.cgal.mesh_boolean union", "faces_out": len(FO)},
+        "labels": {"via": "libigl cell winding numbers"},
+        "sheets": {"nonmanifold_edges": None, "split_vertices": None},
+        "kept": {"faces": len(FO), "area": kept_area,
+                 "share_of_input_area": kept_area / in_area if in_area > 0 else 0.0,
+                 "input_faces_kept": int(kept_input.sum()), "mixed_patches": 0},
+        "added": {"fill": None, "loops": 0, "faces": 0, "interior_vertices": 0, "area": 0.0,
+                  "largest": None, "min_angle_deg": None},
+        "timings": {"union": time.perf_counter() - t},
+    }
+    return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, fill_interior=np.zeros(0, np.int64))

@@ -1,0 +1,164 @@
+"""``meshfix.repair(..., method="exact")``: the exact pipeline with the grid method's report.
+
+:func:`repair_exact` runs :func:`~meshfix.extract.exact.pipeline.exact_repair`
+on the oriented input, optionally decimates, certifies, and builds the same
+report as the grid method (input, orientation, output, components and their
+fates, certificate, timings) plus what was kept of the input and what was
+added. It never raises for a mesh the pipeline cannot handle: it returns the
+reason instead, which ``method="auto"`` records when it falls back. A closed input
+whose labelled patches fail goes through libigl's exact boolean union instead
+(:func:`~meshfix.extract.exact.pipeline.exact_union`).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from meshfix.errors import MeshError
+from meshfix.extract.certify import certify, face_components
+from meshfix.extract.exact.pipeline import DEFAULT_FILL, ExactError, exact_repair, exact_union
+from meshfix.winding import edge_components, singular_edges, winding_number
+from meshfix.winding.orient import orient
+
+KEPT_SHARE = 0.5
+"""An input component is "on surface" when at least this share of its faces is kept."""
+
+
+def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = None, progress=None):
+    """Exact repair of a validated mesh, certified.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    fill : {"sheet", "fair"}
+    target_faces : int, optional
+    progress : callable, optional
+
+    Returns
+    -------
+    repair : meshfix.pipeline.Repair or None
+        None when the pipeline could not produce a mesh.
+    reason : str or None
+        Why not, or which certificate checks failed; None when certified.
+    """
+    from meshfix.pipeline import Repair, _compact, decimate
+
+    timings: dict[str, float] = {}
+    t_all = time.perf_counter()
+    t = time.perf_counter()
+    _tick(progress, "orient", 0)
+    o = orient(V, F)
+    Fo = o.F
+    _tick(progress, "orient", 1)
+    timings["orient"] = time.perf_counter() - t
+    if len(Fo) == 0:
+        raise MeshError(f"nothing to repair: all {len(F)} faces are degenerate (a repeated corner)")
+    E, _ = singular_edges(Fo)
+    n_loops, _ = edge_components(E)
+    report_input = {"faces": len(F), "vertices": len(V), "boundary_edges": len(E), "holes": int(n_loops)}
+    try:
+        res = exact_repair(V, Fo, fill=fill, progress=progress)
+    except ExactError as exc:
+        if len(E):
+            return None, str(exc)
+        first = str(exc)
+        res = exact_union(V, Fo, progress=progress)
+    else:
+        first = None
+        if len(E) == 0 and not certify(res.V, res.F)["ok"]:
+            first = "labelled patches did not certify"
+            res = exact_union(V, Fo, progress=progress)
+    if first is not None:  # the closed-input path ran
+        res.report["kept"]["first_attempt"] = first
+    for k, v in res.report.pop("timings").items():
+        timings[f"exact.{k}"] = v
+    VO, FO = res.V, res.F
+    n_kept = res.report["kept"]["faces"]
+    fill_vertices = res.fill_interior
+    VO, FO, fill_vertices = _compact_tracked(VO, FO, fill_vertices)
+    t = time.perf_counter()
+    components = _component_fates(V, Fo, res.kept_input, VO, FO)
+    timings["components"] = time.perf_counter() - t
+    decimated = None
+    if target_faces is not None and len(FO) > target_faces:
+        t = time.perf_counter()
+        before = len(FO)
+        VO, FO = decimate(VO, FO, int(target_faces))
+        VO, FO = _compact(VO, FO)
+        decimated = {"target_faces": int(target_faces), "faces_before": int(before), "faces_after": len(FO)}
+        timings["decimate"] = time.perf_counter() - t
+    t = time.perf_counter()
+    _tick(progress, "certify", 0)
+    cert = certify(VO, FO)
+    _tick(progress, "certify", 1)
+    timings["certify"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t_all
+    shells = cert["checks"]["components"].get("shells", 0)
+    added = res.report["added"]
+    report = {
+        "method": "exact",
+        "input": report_input,
+        "orientation": o.report,
+        "grid": None,
+        "extraction": {k: res.report[k] for k in ("arrangement", "labels", "sheets")},
+        "kept": res.report["kept"],
+        "added": added,
+        "output": {"faces": len(FO), "vertices": len(VO), "shells": int(shells),
+                   "holes_filled": int(added["loops"]) if cert["ok"] else 0, "decimation": decimated,
+                   "kept_faces": int(n_kept) if decimated is None else None,
+                   "fill_faces": int(added["faces"]) if decimated is None else None},
+        "components": components,
+        "certificate": cert,
+        "timings": timings,
+    }
+    r = Repair(V=VO, F=FO, report=report)
+    reason = None if cert["ok"] else "certificate failed: " + ", ".join(cert["failed"])
+    return r, reason
+
+
+def _compact_tracked(V, F, tracked):
+    """Drop unreferenced vertices; also renumber the vertex indices ``tracked``."""
+    used = np.bincount(F.ravel(), minlength=len(V)) > 0
+    new = np.cumsum(used) - 1
+    return V[used], new[F], new[tracked[used[tracked]]]
+
+
+def _component_fates(V, Fo, kept_input, VO, FO) -> list[dict]:
+    """For each component of the oriented input: kept on the output, inside it, or lost."""
+    count, label = face_components(Fo, len(V))
+    if count == 0:
+        return []
+    n = np.bincount(label, minlength=count)
+    kept = np.bincount(label, weights=kept_input, minlength=count) / n
+    inside = np.zeros(count)
+    rest = np.flatnonzero(~kept_input)
+    if len(rest) and len(FO):
+        # a few dropped faces per component are enough to say where they went
+        order = rest[np.argsort(label[rest], kind="stable")]
+        lab = label[order]
+        first = np.searchsorted(lab, np.arange(count))
+        rank = np.arange(len(order)) - first[lab]
+        pick = order[rank < 64]
+        X = V[Fo[pick]].mean(axis=1)
+        w = winding_number(VO, FO, X, method="fast")
+        inside = np.bincount(label[pick], weights=w > 0.5, minlength=count) / np.maximum(
+            np.bincount(label[pick], minlength=count), 1) * (1 - kept)
+    out = []
+    for c in range(count):
+        if kept[c] >= KEPT_SHARE:
+            fate = "on surface"
+        elif kept[c] + inside[c] >= 0.5:
+            fate = "inside union" if inside[c] > kept[c] else "partly inside union"
+        else:
+            fate = "lost"
+        out.append({"component": c, "faces": int(n[c]), "on_surface": round(float(kept[c]), 3),
+                    "inside": round(float(inside[c]), 3), "fate": fate})
+    return out
+
+
+def _tick(progress, stage: str, done: float, total: float = 1.0) -> None:
+    if progress is not None:
+        progress(stage, done, total)

@@ -1,0 +1,119 @@
+"""Split kept non-manifold edges and vertices into manifold sheets.
+
+Where the union touches itself along a curve, four (or 2k) kept faces share an
+edge; where it touches at a point, two fans share a vertex. Around such an
+edge the faces are sorted by angle; with every face oriented so that the solid
+is behind it, the solid lies on the clockwise side (about the edge's
+direction a→b) of a face that uses a→b and on the counter-clockwise side of
+one that uses b→a, so the faces alternate and each pairs with the neighbour
+that bounds the same solid wedge (DESIGN.md §7). Then every vertex gets one
+copy per fan of faces joined across its (manifold or paired) edges.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.csgraph
+
+
+def split_sheets(V, F) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Make an oriented, closed-or-open face set manifold by pairing faces around shared edges.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        Oriented so that the solid is behind each face.
+
+    Returns
+    -------
+    V : (n', 3) float64
+        Vertices, with one copy per sheet at split vertices (the first copy keeps the index).
+    F : (m, 3) int64
+        The same faces on the new vertices.
+    report : dict
+        ``nonmanifold_edges``, ``split_vertices``.
+
+    Faces around an edge that find no partner (an odd count, or two neighbours
+    the same way round) keep it as a boundary edge of their sheet.
+    """
+    m = len(F)
+    n = len(V)
+    if m == 0:
+        return V, F, {"nonmanifold_edges": 0, "split_vertices": 0}
+    D = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2) half-edges, half-edge h is corner h of its face
+    lo, hi = np.minimum(D[:, 0], D[:, 1]), np.maximum(D[:, 0], D[:, 1])
+    key = lo * n + hi
+    order = np.argsort(key, kind="stable")
+    _, start, count = np.unique(key[order], return_index=True, return_counts=True)
+    two = start[count == 2]
+    ha, hb = [order[two]], [order[two + 1]]
+    many = np.flatnonzero(count > 2)
+    for e in many:
+        hs = order[start[e] : start[e] + count[e]]
+        pa, pb = _pair_around_edge(V, F, D, hs)
+        ha.append(pa)
+        hb.append(pb)
+    ha, hb = np.concatenate(ha), np.concatenate(hb)
+    # half-edge h = 3f + j runs from corner j to corner j+1 of face f; the paired one runs back
+    fa, ja = ha // 3, ha % 3
+    fb, jb = hb // 3, hb % 3
+    c_a0, c_a1 = 3 * fa + ja, 3 * fa + (ja + 1) % 3
+    c_b0, c_b1 = 3 * fb + jb, 3 * fb + (jb + 1) % 3
+    same_dir = D[ha, 0] == D[hb, 0]
+    # corners of the same vertex: a's start with b's end when opposite (same when not)
+    u1 = np.where(same_dir, c_b0, c_b1)
+    u2 = np.where(same_dir, c_b1, c_b0)
+    rows = np.concatenate([c_a0, c_a1])
+    cols = np.concatenate([u1, u2])
+    G = scipy.sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(3 * m, 3 * m))
+    n_cls, cls = scipy.sparse.csgraph.connected_components(G, directed=False)
+    vert = F.ravel()  # (3m,) the vertex of each corner
+    # each corner class is one sheet of its vertex; the first class met per vertex keeps its index
+    first_corner = np.full(n_cls, -1, np.int64)
+    seen_order = np.argsort(cls, kind="stable")
+    cls_sorted = cls[seen_order]
+    firsts = np.flatnonzero(np.r_[True, cls_sorted[1:] != cls_sorted[:-1]])
+    first_corner[cls_sorted[firsts]] = seen_order[firsts]
+    cls_vertex = vert[first_corner]  # (n_cls,)
+    o = np.argsort(cls_vertex, kind="stable")
+    is_first = np.r_[True, cls_vertex[o][1:] != cls_vertex[o][:-1]]
+    new_index = np.empty(n_cls, np.int64)
+    new_index[o[is_first]] = cls_vertex[o[is_first]]
+    extra = o[~is_first]
+    new_index[extra] = n + np.arange(len(extra))
+    V2 = np.concatenate([V, V[cls_vertex[extra]]]) if len(extra) else V
+    F2 = new_index[cls].reshape(m, 3)
+    report = {"nonmanifold_edges": len(many), "split_vertices": len(extra)}
+    return V2, F2, report
+
+
+def _pair_around_edge(V, F, D, hs) -> tuple[np.ndarray, np.ndarray]:
+    """Pair the half-edges ``hs`` on one edge by the solid wedges between their faces."""
+    a = min(D[hs[0], 0], D[hs[0], 1])
+    b = max(D[hs[0], 0], D[hs[0], 1])
+    d = V[b] - V[a]
+    d = d / np.linalg.norm(d)
+    f = hs // 3
+    j = hs % 3
+    c = F[f, (j + 2) % 3]  # the third corner of each face
+    r = V[c] - V[a]
+    r = r - np.outer(r @ d, d)
+    e1 = r[0] / max(np.linalg.norm(r[0]), 1e-300)
+    e2 = np.cross(d, e1)
+    theta = np.arctan2(r @ e2, r @ e1)
+    k = len(hs)
+    o = np.argsort(theta, kind="stable")
+    fwd = D[hs[o], 0] == a  # uses a→b: its solid wedge is towards the previous face (clockwise)
+    pa, pb = [], []
+    paired = np.zeros(k, bool)
+    for i in range(k):
+        p = (i - 1) % k
+        if fwd[i] and not fwd[p] and not paired[p] and not paired[i]:
+            pa.append(hs[o[i]])
+            pb.append(hs[o[p]])
+            paired[i] = paired[p] = True
+    # faces left over (an odd edge: a fin, or the rim of a hole on a non-manifold edge) keep the
+    # edge as a boundary of their own sheet, to be filled like any hole
+    return np.asarray(pa, np.int64), np.asarray(pb, np.int64)

@@ -1,0 +1,231 @@
+"""The exact method (issue 10): the input's own triangles where they bound w > 1/2, plus hole fills."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from meshfix import synthetic
+from meshfix.extract.exact.holes import hole_loops
+from meshfix.extract.exact.triangulate import min_area_triangulation
+from meshfix.extract.intersections import crossing_pairs
+from meshfix.extract.metrics import sample_surface
+from meshfix.pipeline import repair
+from meshfix.winding import singular_edges, winding_number
+
+
+def _diag(V):
+    return float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+
+
+def _kept_share(V_in, F_in, r, rng, samples=4000):
+    """Share of sampled input points within 1e-7 of the diagonal of the output surface."""
+    import igl
+
+    P = sample_surface(V_in, F_in, samples, rng)
+    d = np.sqrt(igl.point_mesh_squared_distance(P, r.V, r.F)[0])
+    return float((d <= 1e-7 * _diag(V_in)).mean())
+
+
+def _check(r):
+    assert r.certified, r.report["certificate"]["failed"]
+    assert r.report["method"] == "exact"
+    assert r.report["certificate"]["checks"]["no_crossings"]["crossing_pairs"] == 0
+
+
+def _holey_torus():
+    V, F = synthetic.torus(n_major=40, n_minor=20)
+    return synthetic.remove_faces(V, F, [[1.35, 0, 0], [-1.0, 0, 0.35], [0, 0.65, 0]], 0.2)
+
+
+HOLE_ONLY = {
+    "holey_sphere": lambda: synthetic.remove_faces(*synthetic.icosphere(3), [[1, 0, 0], [0, 0, 1]], 0.3),
+    "open_cube": lambda: (synthetic.cube()[0], synthetic.cube()[1][2:]),
+    "holey_torus": _holey_torus,
+    "far_holey_sphere": lambda: (lambda V, F: (V * 1e3 + 1e5, F))(
+        *synthetic.with_holes(*synthetic.icosphere(3), n_holes=3, radius=0.3)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(HOLE_ONLY))
+def test_hole_only_keeps_input_and_fills_on_sheet(name, rng):
+    """Hole-only inputs: >= 98% of the input kept exactly, faces <= 1.3 in + 2 boundary edges,
+    fill interior vertices within 1e-9 of w = 1/2 (exact libigl w of the input), no crossings."""
+    V, F = HOLE_ONLY[name]()
+    r = repair(V, F, method="exact", fill="sheet")
+    _check(r)
+    assert _kept_share(V, F, r, rng) >= 0.98
+    n_boundary = len(singular_edges(F)[0])
+    assert len(r.F) <= 1.3 * len(F) + 2 * n_boundary
+    assert r.report["output"]["holes_filled"] == len(hole_loops(F))
+    kept = r.report["output"]["kept_faces"]
+    fill_faces = r.F[kept:]
+    interior = np.setdiff1d(np.unique(fill_faces), np.unique(r.F[:kept]))
+    assert len(interior) > 0
+    w = winding_number(V, F, r.V[interior], method="exact")
+    assert np.abs(w - 0.5).max() <= 1e-9
+    assert r.report["added"]["min_angle_deg"] > 1.0
+    assert len(crossing_pairs(r.V, r.F)) == 0
+
+
+def test_fair_fill_is_closer_to_the_sphere_than_the_sheet():
+    """On a sphere with holes, the faired fill (Liepa) lies closer to the missing sphere than the flat sheet."""
+    V, F = synthetic.remove_faces(*synthetic.icosphere(3), [[1, 0, 0]], 0.5)
+    err = {}
+    for fill in ("sheet", "fair"):
+        r = repair(V, F, method="exact", fill=fill)
+        _check(r)
+        kept = r.report["output"]["kept_faces"]
+        inner = np.setdiff1d(np.unique(r.F[kept:]), np.unique(r.F[:kept]))
+        err[fill] = float(np.abs(np.linalg.norm(r.V[inner], axis=1) - 1.0).mean())
+    assert err["fair"] < 0.5 * err["sheet"]
+
+
+def _manifold_union_volume(*meshes):
+    import manifold3d
+
+    solids = [manifold3d.Manifold(manifold3d.Mesh64(np.array(V, np.float64), np.array(F, np.uint64)))
+              for V, F in meshes]
+    u = solids[0]
+    for s in solids[1:]:
+        u = u + s
+    return float(u.volume())
+
+
+def _volume(r):
+    return r.report["certificate"]["checks"]["outward_positive_volume"]["volume"]
+
+
+def _on_input(r, V, F, rng):
+    """99th percentile of output-to-input distance, as a fraction of the diagonal."""
+    import igl
+
+    P = sample_surface(r.V, r.F, 4000, rng)
+    d = np.sqrt(igl.point_mesh_squared_distance(P, V, F)[0])
+    return float(np.percentile(d, 99)) / _diag(V)
+
+
+def test_overlapping_copies_exact_union(rng):
+    """Two overlapping spheres: the output lies on the input and has the volume of manifold3d's union."""
+    a, b = synthetic.icosphere(3), synthetic.icosphere(3, center=(0.8, 0, 0))
+    V, F = synthetic.concatenate(a, b)
+    r = repair(V, F, method="exact")
+    _check(r)
+    assert r.report["extraction"]["arrangement"]["crossing_pairs"] > 0
+    assert _volume(r) == pytest.approx(_manifold_union_volume(a, b), rel=1e-9)
+    assert _on_input(r, V, F, rng) <= 1e-7
+
+
+def test_inner_shell_dropped(inner_shell, rng):
+    """A sphere hiding a smaller one: the output is the outer sphere alone, its volume exact."""
+    r = repair(*inner_shell, method="exact")
+    _check(r)
+    outer = synthetic.icosphere(3)
+    assert len(r.F) == len(outer[1])
+    assert _volume(r) == pytest.approx(_manifold_union_volume(outer), rel=1e-12)
+    fates = sorted(c["fate"] for c in r.report["components"])
+    assert fates == ["inside union", "on surface"]
+
+
+def test_duplicated_faces_merged(sphere):
+    """Every face stored twice (w = 2 inside): the output is the sphere's own faces, once."""
+    V, F = sphere
+    r = repair(V, np.concatenate([F, F]), method="exact")
+    _check(r)
+    assert len(r.F) == len(F)
+    assert _volume(r) == pytest.approx(_manifold_union_volume(sphere), rel=1e-12)
+
+
+@pytest.mark.parametrize("case", ["flipped_patch", "inverted_sphere", "sphere_soup"])
+def test_orientation_and_soup_give_the_sphere(case, request, sphere):
+    """A flipped patch, an inverted sphere and an unwelded soup all come out as the outward sphere itself."""
+    V, F = request.getfixturevalue(case)
+    r = repair(V, F, method="exact")
+    _check(r)
+    assert len(r.F) == len(sphere[1])
+    assert _volume(r) == pytest.approx(_manifold_union_volume(sphere), rel=1e-12)
+
+
+def test_double_sided_sheet_path(sphere):
+    """A sphere stored with both orientations of every face: auto certifies, and says which path ran.
+
+    The orientation pass keeps one of each pair of reversed twins, so exact sees a closed sphere;
+    if it ever cannot, auto must fall back to harnack with a reason.
+    """
+    V, F = sphere
+    r = repair(V, np.concatenate([F, F[:, ::-1]]), method="auto", resolution=32)
+    assert r.certified
+    if r.report["chosen"] == "exact":
+        assert r.report["fallback"] is None and len(r.F) == len(F)
+    else:
+        assert r.report["fallback"]["reason"]
+
+
+def test_two_cubes_touching_along_an_edge_become_two_sheets():
+    """Two cubes sharing an edge: the edge's four faces are paired into two manifold sheets."""
+    a, b = synthetic.cube(), synthetic.cube(center=(1, 1, 0))
+    r = repair(*synthetic.concatenate(a, b), method="exact")
+    _check(r)
+    assert r.report["extraction"]["sheets"]["nonmanifold_edges"] == 1
+    assert r.report["certificate"]["checks"]["components"]["shells"] == 2
+    assert _volume(r) == pytest.approx(2.0, rel=1e-12)
+
+
+def test_auto_falls_back_with_reason(monkeypatch, holey_sphere):
+    """When exact cannot produce a mesh, auto returns the certified grid result and records why."""
+    import meshfix.extract.exact.repair as er
+
+    monkeypatch.setattr(er, "exact_repair", _raise_failure)
+    r = repair(*holey_sphere, method="auto", resolution=32)
+    assert r.certified and r.report["chosen"] == "harnack"
+    assert "fill: forced" in r.report["fallback"]["reason"]
+    with pytest.raises(Exception, match="forced"):
+        repair(*holey_sphere, method="exact")
+
+
+def _raise_failure(*args, **kwargs):
+    from meshfix.extract.exact.pipeline import ExactError
+
+    raise ExactError("fill", "forced for the test")
+
+
+def test_min_area_triangulation_of_a_planar_polygon():
+    """The DP triangulation of a convex planar polygon has the polygon's area, k - 2 triangles."""
+    th = np.linspace(0, 2 * np.pi, 13)[:-1]
+    P = np.c_[np.cos(th), np.sin(th), np.zeros_like(th)]
+    T = min_area_triangulation(P)
+    a = 0.5 * np.linalg.norm(np.cross(P[T[:, 1]] - P[T[:, 0]], P[T[:, 2]] - P[T[:, 0]]), axis=1).sum()
+    assert len(T) == 10 and a == pytest.approx(0.5 * 12 * np.sin(2 * np.pi / 12), rel=1e-12)
+
+
+def test_crossing_pairs_finds_the_crossing_and_ignores_neighbours():
+    """Two triangles through each other are one crossing pair; faces sharing an edge are not."""
+    V = np.array([[0, 0, 0], [2, 0, 0], [0, 2, 0], [0.5, 0.5, -1], [0.5, 0.5, 1], [1.5, 1.5, 0.5]], float)
+    assert crossing_pairs(V, [[0, 1, 2], [3, 4, 5]]).tolist() == [[0, 1]]
+    assert len(crossing_pairs(*synthetic.icosphere(2))) == 0
+
+
+def test_closed_input_union_path(monkeypatch):
+    """A closed input whose labelled patches cannot be used goes through libigl's exact boolean union:
+    certified, with manifold3d's union volume."""
+    import meshfix.extract.exact.repair as er
+
+    monkeypatch.setattr(er, "exact_repair", _raise_failure)
+    a, b = synthetic.icosphere(2), synthetic.icosphere(2, center=(0.7, 0.2, 0))
+    r = repair(*synthetic.concatenate(a, b), method="exact")
+    _check(r)
+    assert "forced" in r.report["kept"]["first_attempt"]
+    assert _volume(r) == pytest.approx(_manifold_union_volume(a, b), rel=1e-9)
+
+
+def test_band_hole_falls_back_under_auto():
+    """A sphere missing an equatorial band: disk fills on its two loops cross, so exact does not
+    certify (the crossing check says so) and auto returns the certified grid result with that reason."""
+    V, F = synthetic.icosphere(3)
+    F = F[np.abs(V[F].mean(axis=1)[:, 2]) > 0.12]
+    r = repair(V, F, method="auto", resolution=32)
+    assert r.certified
+    if r.report["chosen"] == "harnack":
+        assert "certificate failed" in r.report["fallback"]["reason"] or "sheet" in r.report["fallback"]["reason"]
+    else:  # should exact learn to fill the band as one annulus, it must certify with no crossing
+        assert r.report["certificate"]["checks"]["no_crossings"]["crossing_pairs"] == 0
