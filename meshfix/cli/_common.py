@@ -32,14 +32,12 @@ def progress_bar(quiet: bool = False) -> Iterator[ProgressFn | None]:
     """A rich progress bar on stderr, one task per stage, fed by the library's callback.
 
     Yields ``None`` when ``quiet`` so that the library skips reporting. Otherwise it
-    first says so when numba is about to compile meshfix's kernels, since that first
-    run sits silent for half a minute before any progress.
+    also says so when numba starts compiling meshfix's kernels, since that first run
+    sits for half a minute in one stage.
     """
     if quiet:
         yield None
         return
-    if kernels_need_compiling():
-        stderr.print("meshfix: compiling kernels (first run only, about 30 s)", markup=False)
     columns = (
         TextColumn("[bold]{task.description:<14}"),
         BarColumn(),
@@ -48,7 +46,10 @@ def progress_bar(quiet: bool = False) -> Iterator[ProgressFn | None]:
         TextColumn("eta"),
         TimeRemainingColumn(),
     )
-    with Progress(*columns, console=stderr, transient=False) as bar:
+    from numba.core import event
+
+    with Progress(*columns, console=stderr, transient=False) as bar, \
+            event.install_listener("numba:compile", _compile_note()):
         tasks: dict[str, int] = {}
 
         def report(stage: str, done: float, total: float) -> None:
@@ -57,6 +58,29 @@ def progress_bar(quiet: bool = False) -> Iterator[ProgressFn | None]:
             bar.update(tasks[stage], completed=done, total=max(total, 1))
 
         yield report
+
+
+COMPILE_NOTE = "meshfix: compiling kernels (first run after install only, about 35 s)"
+
+
+def _compile_note():
+    """A numba event listener that prints :data:`COMPILE_NOTE` once, when numba starts compiling
+    a kernel that is not in its on-disk cache ("numba:compile" fires for real compiles only,
+    not for cache loads), so that a slow first run says why."""
+    from numba.core import event
+
+    class CompileNote(event.Listener):
+        said = False
+
+        def on_start(self, ev):
+            if not self.said:
+                self.said = True
+                stderr.print(COMPILE_NOTE, markup=False)
+
+        def on_end(self, ev):
+            pass
+
+    return CompileNote()
 
 
 def add_quiet(parser) -> None:
@@ -137,29 +161,3 @@ def check_distinct(inputs: Iterable, outputs: Iterable) -> None:
 def _identity(path) -> str:
     return os.path.realpath(os.fspath(path))
 
-
-def kernels_need_compiling() -> bool:
-    """True when some module's numba kernels are not in numba's on-disk cache yet.
-
-    Each module with ``cache=True`` kernels leaves an index file per kernel in its
-    ``__pycache__`` (or under ``NUMBA_CACHE_DIR``); a module without any means the first
-    call compiles (about 30 s for a repair on 2 cores, once per install).
-    """
-    import meshfix
-
-    root = Path(meshfix.__file__).parent
-    cache_dir = os.environ.get("NUMBA_CACHE_DIR")
-    for src in root.rglob("*.py"):
-        try:
-            text = src.read_text(encoding="utf-8")
-        except OSError:
-            continue
-        if "njit(" not in text or "cache=True" not in text:
-            continue
-        pattern = f"{src.stem}.*.nbi"
-        places = [src.parent / "__pycache__"]
-        if cache_dir:
-            places.append(Path(cache_dir))
-        if not any(any(p.rglob(pattern)) for p in places if p.is_dir()):
-            return True
-    return False
