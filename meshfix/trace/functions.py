@@ -410,13 +410,22 @@ class SphericalHarmonic:
 
     def interval(self, origins, directions):
         """Entry and exit of the rays through the sphere |x| <= radius (unit directions)."""
-        b = np.einsum("ij,ij->i", origins, directions)
-        c = np.einsum("ij,ij->i", origins, origins) - self.r**2
-        disc = b * b - c
-        s = np.sqrt(np.maximum(disc, 0.0))
-        t0 = np.where(disc >= 0, -b - s, np.inf)
-        t1 = np.where(disc >= 0, -b + s, -np.inf)
-        return np.maximum(t0, 0.0), t1
+        return ball_interval(origins, directions, self.r)
+
+
+def ball_interval(origins, directions, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """Where rays with unit ``directions`` enter and leave the ball |x| <= r.
+
+    Returns ``(t0, t1)``, (k,) float64 each: ``t0`` clamped to 0 for origins inside,
+    and ``(inf, -inf)`` for rays that miss.
+    """
+    b = np.einsum("ij,ij->i", origins, directions)
+    c = np.einsum("ij,ij->i", origins, origins) - r * r
+    disc = b * b - c
+    s = np.sqrt(np.maximum(disc, 0.0))
+    t0 = np.where(disc >= 0, -b - s, np.inf)
+    t1 = np.where(disc >= 0, -b + s, -np.inf)
+    return np.maximum(t0, 0.0), t1
 
 
 class DipoleSum:

@@ -39,6 +39,7 @@ import numpy as np
 
 from meshfix._validate import as_points
 from meshfix.errors import MeshError
+from meshfix.trace.functions import ball_interval
 
 HSPH_MAX_DEGREE = 16
 """Highest degree l accepted: as for spherical harmonics, the bound c loosens like (1.25)^l, and
@@ -194,10 +195,4 @@ class HypersphericalHarmonic:
 
     def interval(self, origins, directions):
         """Entry and exit of the rays through the ball |x| <= radius (unit directions)."""
-        b = np.einsum("ij,ij->i", origins, directions)
-        c = np.einsum("ij,ij->i", origins, origins) - self.r**2
-        disc = b * b - c
-        s = np.sqrt(np.maximum(disc, 0.0))
-        t0 = np.where(disc >= 0, -b - s, np.inf)
-        t1 = np.where(disc >= 0, -b + s, -np.inf)
-        return np.maximum(t0, 0.0), t1
+        return ball_interval(origins, directions, self.r)
