@@ -100,10 +100,13 @@ def add_read_options(parser, *, weld: bool = True) -> None:
 
 def add_repair_options(parser) -> None:
     """The repair options that `repair` and `batch` share."""
+    from meshfix.extract.grid import MAX_RESOLUTION
     from meshfix.pipeline import DEFAULT_METHOD, DEFAULT_RESOLUTION, METHODS
 
     parser.add_argument("--resolution", type=int, default=DEFAULT_RESOLUTION, metavar="N",
-                        help=f"grid cells along the longest side, for the grid methods (default {DEFAULT_RESOLUTION})")
+                        help=f"grid cells along the longest side, for the grid methods and auto's "
+                             f"fallback: 4 to {MAX_RESOLUTION}, default {DEFAULT_RESOLUTION}; refused up "
+                             "front when the grid's memory estimate is over 8 GiB")
     parser.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
                         help="exact: keep the input's own triangles where they bound the solid, "
                              "exactly arranged, and fill the holes; auto: exact where it certifies, "

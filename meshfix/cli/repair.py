@@ -37,7 +37,10 @@ def add_parser(subparsers) -> None:
             "--method mc); --method auto is exact where that certifies, else harnack. "
             "Then certify the result: closed 2-manifold edges, no degenerate face, "
             "manifold3d status NoError, outward with positive volume, no two faces crossing. "
-            "A mesh that fails a check is not written and the exit code is 3."
+            "A mesh that fails a check is not written and the exit code is 3 (--report is still "
+            "written and names the check); any other error is one line and exit code 1, and a "
+            "command line that does not parse exits 2. Example: meshfix repair scan.stl -o "
+            "fixed.ply --report report.json"
         ),
     )
     p.add_argument("input", metavar="IN", help="OBJ, OFF, PLY, STL, GLB/glTF or 3MF file")
