@@ -247,7 +247,9 @@ def test_written_files_get_normal_permissions(tmp_path):
 
 
 def test_examples_are_reproducible(tmp_path):
-    """examples/make_examples.py regenerates the bundled files byte for byte."""
+    """examples/make_examples.py regenerates the bundled files: the same faces, and vertices equal
+    up to the last bits that libm and numpy's SIMD trigonometry may differ in across machines and
+    versions (float32 rounding for STL)."""
     import importlib.util
     from pathlib import Path
 
@@ -256,5 +258,8 @@ def test_examples_are_reproducible(tmp_path):
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     for name, make in (("torus_holes.obj", mod.torus_holes), ("spheres_soup.stl", mod.spheres_soup)):
-        fresh = write_mesh(tmp_path / name, make())
-        assert fresh.read_bytes() == (examples / name).read_bytes(), name
+        fresh = read_mesh(write_mesh(tmp_path / name, make()), weld=False)
+        bundled = read_mesh(examples / name, weld=False)
+        np.testing.assert_array_equal(fresh.F, bundled.F, err_msg=name)
+        atol = 1e-6 if name.endswith(".stl") else 1e-12
+        np.testing.assert_allclose(fresh.V, bundled.V, rtol=0, atol=atol, err_msg=name)
