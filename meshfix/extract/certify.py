@@ -122,13 +122,20 @@ def _face_measures(V, F, o):  # pragma: no cover - compiled
     return area, det
 
 
-def certify(V, F) -> dict:
+def certify(V, F, *, disjoint=None, disjoint_first: int = 0) -> dict:
     """Check that (V, F) is a closed, oriented 2-manifold enclosing positive volume.
 
     Parameters
     ----------
     V : (n, 3) float64
     F : (m, 3) int64
+    disjoint : meshfix.extract.intersections.Disjoint, optional
+        The faces ``F[disjoint_first : disjoint_first + k]`` (k = ``len(disjoint.corners)``),
+        already shown not to cross one another; the crossing check verifies the claim on (V, F)
+        and then skips only their mutual pairs
+        (:func:`~meshfix.extract.intersections.crossing_check`).
+    disjoint_first : int
+        Where those faces start in F.
 
     Returns
     -------
@@ -182,7 +189,7 @@ def certify(V, F) -> dict:
                             "cavities": int((vols < 0).sum())}
     from meshfix.extract.intersections import crossing_check
 
-    checks["no_crossings"] = crossing_check(V, F)
+    checks["no_crossings"] = crossing_check(V, F, disjoint=disjoint, first=disjoint_first)
     return _finish(checks)
 
 

@@ -8,14 +8,17 @@ each other across a shared edge, or that touch away from a shared corner.
 Sliver triangles that do not cross are *not* reported (pymeshlab's filter flags
 them, DESIGN.md §7 / issue 10).
 
-The test reads the mesh as indexed: faces that touch at coincident but distinct
-vertices (an unwelded soup) count as crossing. Weld first when that is not meant.
+The test reads the mesh as indexed: what two faces share is decided by their
+vertex indices, so weld first. (Measured: two faces that touch only at a
+coincident but distinct vertex or edge, not coplanar, are not reported.)
 
 Measured (2 cores): 0.03 s at 17k faces, 0.32 s at 69k faces (stanford bunny),
 about 2–3 s at 450k faces (a grid output at N=256).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -70,15 +73,109 @@ at N = 256 have 400k+ faces, where the exact test costs several times the extrac
 recorded as skipped."""
 
 
-def crossing_check(V, F, *, max_faces: int = CHECK_MAX_FACES) -> dict:
+BOX_TESTS = 50_000_000
+"""Above this many box tests (groups of unproven faces times proven faces) the check tests every pair."""
+
+
+@dataclass(frozen=True)
+class Disjoint:
+    """Faces already shown, by the exact test, not to cross one another.
+
+    Attributes
+    ----------
+    corners : (k, 3, 3) float64
+        The faces' corner coordinates, in their corner order, as they were tested: every pair of
+        them came out of :func:`crossing_pairs` on a welded mesh (bit-identical positions share one
+        index) with no crossing.
+    """
+
+    corners: np.ndarray
+
+
+def crossing_check(V, F, *, max_faces: int = CHECK_MAX_FACES, disjoint: Disjoint | None = None,
+                   first: int = 0) -> dict:
     """The certificate's entry: ``{"ok", "crossing_pairs", ...}``, or skipped above ``max_faces``.
 
     A skipped check is ``ok`` (nothing was found) and says ``"skipped"`` with the reason.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    max_faces : int
+    disjoint : Disjoint, optional
+        A proof that the faces ``F[first:first + k]`` (k = ``len(disjoint.corners)``) do not cross
+        one another. It is used only when it holds for the mesh as written, which is checked
+        here: (a) ``V[F[first:first + k]]`` equals ``disjoint.corners`` bit for bit, and (b) no two
+        distinct vertices used by those faces are at the same position. Then any two of them share
+        an index in (V, F) exactly when they shared one in the mesh that was tested (both are
+        welded), and the exact test, which depends only on the two faces' positions and shared
+        indices, gives the same answer for the pair as it did there: no crossing. So only the
+        pairs with at least one other face can cross; a pair can cross only where the faces'
+        bounding boxes overlap, so the exact test runs on the other faces plus the proven faces
+        whose box meets the box of a connected group of the other faces (a superset of every box
+        of the group), which covers every pair that could cross. Otherwise every pair is tested.
+    first : int
+        Where the proven faces start in F.
+
+    Returns
+    -------
+    dict
+        ``ok``, ``crossing_pairs`` (indices into F in ``first_pairs``), ``tested_faces``, and
+        ``proven_faces`` (how many faces' mutual pairs were taken from ``disjoint``).
     """
     if len(F) > max_faces:
         return {"ok": True, "skipped": f"{len(F)} faces > {max_faces}", "crossing_pairs": None}
-    pairs = crossing_pairs(V, F)
-    out = {"ok": len(pairs) == 0, "crossing_pairs": len(pairs)}
+    V = np.ascontiguousarray(V, np.float64).reshape(-1, 3)
+    F = np.ascontiguousarray(F, np.int64).reshape(-1, 3)
+    sub = _candidates(V, F, disjoint, first) if disjoint is not None else None
+    if sub is None:
+        pairs = crossing_pairs(V, F)
+        proven, tested = 0, len(F)
+    elif len(sub) < 2:
+        pairs = np.zeros((0, 2), np.int64)
+        proven, tested = len(disjoint.corners), len(sub)
+    else:
+        used = np.zeros(len(V), bool)
+        used[F[sub].ravel()] = True
+        new = np.cumsum(used) - 1  # renumbering the used vertices keeps which faces share an index
+        pairs = crossing_pairs(V[used], new[F[sub]])
+        pairs = np.sort(sub[pairs], axis=1) if len(pairs) else pairs
+        proven, tested = len(disjoint.corners), len(sub)
+    out = {"ok": len(pairs) == 0, "crossing_pairs": len(pairs), "tested_faces": int(tested),
+           "proven_faces": int(proven)}
     if len(pairs):
         out["first_pairs"] = pairs[:5].tolist()
     return out
+
+
+def _candidates(V, F, disjoint: Disjoint, first: int) -> np.ndarray | None:
+    """The faces to test given a proof (see :func:`crossing_check`), or None when it does not hold."""
+    k = len(disjoint.corners)
+    P = F[first : first + k]
+    if k == 0 or len(P) != k or not np.array_equal(V[P], disjoint.corners):
+        return None
+    ids = np.unique(P.ravel())
+    if len(np.unique(V[ids], axis=0)) != len(ids):
+        return None  # split vertices: index sharing differs from the tested mesh
+    proven = np.zeros(len(F), bool)
+    proven[first : first + k] = True
+    rest = np.flatnonzero(~proven)
+    if len(rest) == 0:
+        return np.zeros(0, np.int64)
+    from meshfix.extract.certify import face_components
+
+    count, label = face_components(F[rest], len(V))
+    if count * k > BOX_TESTS:
+        return None
+    T = V[F[rest]]  # (r, 3, 3)
+    lo = np.full((count, 3), np.inf)
+    hi = np.full((count, 3), -np.inf)
+    np.minimum.at(lo, label, T.min(axis=1))
+    np.maximum.at(hi, label, T.max(axis=1))
+    Q = V[P]
+    qlo, qhi = Q.min(axis=1), Q.max(axis=1)  # (k, 3)
+    near = np.zeros(k, bool)
+    for c in range(count):  # closed boxes: touching counts as meeting
+        near |= np.all((qlo <= hi[c]) & (qhi >= lo[c]), axis=1)
+    return np.concatenate([rest, first + np.flatnonzero(near)])

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-import scipy.sparse
 
 from meshfix._validate import as_mesh
 from meshfix.winding.gwn import winding_number
@@ -91,20 +90,13 @@ def orient(V, F) -> Orientation:
     # 1. weld by exact position: the first vertex of each coincident group represents it
     rep, n_unique = _first_of_equal_rows((V + 0.0).view(np.uint64))  # + 0.0: -0.0 welds with 0.0
     welded = int(len(V) - n_unique)
-    G = rep[F]  # (m, 3)
 
     # 2. drop repeated corners, merge duplicates and reversed twins
-    ok = (G[:, 0] != G[:, 1]) & (G[:, 1] != G[:, 2]) & (G[:, 2] != G[:, 0])
-    src = np.flatnonzero(ok)  # input face of each kept face
-    G = G[ok]
-    S = np.sort(G, axis=1)
-    u_first, u_inv = _unique_rows(S)
-    parity = _even_permutation(G, S)  # (m,) bool: same cyclic order as sorted
-    n_even = np.bincount(u_inv, weights=parity, minlength=len(u_first))
-    n_all = np.bincount(u_inv, minlength=len(u_first))
-    twins = int(((n_even > 0) & (n_even < n_all)).sum())
-    dupes = int((n_all - 1).sum()) - twins
-    keep = np.sort(u_first)
+    G, src = _welded_faces(rep, F)  # src: input face of each kept face
+    n_ok = len(G)
+    S, parity = _sorted_corners(G)  # parity: G is a cyclic rotation of its sorted corners S
+    first, _ = _first_of_equal_rows(S)  # each face's first face on the same corners
+    keep, twins, dupes = _merge_counts(first, parity)  # keep: the first of each, in face order
     G, src = G[keep], src[keep]
 
     # 3. consistent orientation per manifold patch
@@ -113,8 +105,8 @@ def orient(V, F) -> Orientation:
 
     # 4. outward per patch
     out_flip = np.zeros(n_patches, bool)
-    area = 0.5 * np.linalg.norm(np.cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]]), axis=1)
-    det = np.einsum("ij,ij->i", V[G[:, 0]] - V.mean(0), np.cross(V[G[:, 1]] - V.mean(0), V[G[:, 2]] - V.mean(0)))
+    centre = V.mean(0)
+    area, det = _area_and_det(V, G, centre)
     vol = np.bincount(patch, weights=det, minlength=n_patches) / 6.0
     out_flip[closed] = vol[closed] < 0
     ambiguous = 0
@@ -126,7 +118,7 @@ def orient(V, F) -> Orientation:
         starts = np.searchsorted(patch[order], np.arange(n_patches + 1))
         for p in open_ids:
             faces = order[starts[p] : starts[p + 1]]
-            score = _own_winding_score(V, G[faces], area[faces], det[faces], V.mean(0), open_face[faces])
+            score = _own_winding_score(V, G[faces], area[faces], det[faces], centre, open_face[faces])
             if score < -OPEN_SCORE / 2:
                 out_flip[p] = True
             elif score <= OPEN_SCORE / 2:
@@ -138,9 +130,9 @@ def orient(V, F) -> Orientation:
         "input_faces": int(m_in),
         "faces": len(G),
         "welded_vertices": welded,
-        "degenerate_dropped": int(m_in - ok.sum()),
-        "duplicates_removed": dupes,
-        "merged_twins": twins,
+        "degenerate_dropped": int(m_in - n_ok),
+        "duplicates_removed": int(dupes),
+        "merged_twins": int(twins),
         "patches": int(n_patches),
         "closed_patches": int(closed.sum()),
         "flipped_faces": int(final_flip.sum()),
@@ -152,46 +144,159 @@ def orient(V, F) -> Orientation:
     return Orientation(F=np.ascontiguousarray(G, dtype=np.int64), report=report)
 
 
-def _row_groups(K):
-    """Sort the rows of K (k, 3) with lexsort; returns the order and a mask of group starts in it."""
-    order = np.lexsort((K[:, 2], K[:, 1], K[:, 0]))
-    Ks = K[order]
-    new = np.ones(len(K), bool)
-    new[1:] = (Ks[1:] != Ks[:-1]).any(axis=1)
-    return order, new
-
-
 def _first_of_equal_rows(K):
-    """(k,) int64 index of the first row equal to each row of K, and the number of distinct rows.
+    """(k,) int64 index of the first row equal to each row of K (k, 3), and the number of distinct rows.
 
-    One lexsort of the three columns: ``np.unique(axis=0)`` sorts structured rows and measured 3×
-    slower (1.1M-face bunny)."""
+    K is compared bit for bit (pass ``(V + 0.0).view(np.uint64)`` or int64 rows viewed as uint64).
+    One pass over a hash table (:func:`_first_equal_kernel`): two lexsorts of the three columns
+    cost 2.5 s on the 4.4M-face bunny, ``np.unique(axis=0)`` 3× more."""
     if len(K) == 0:
         return np.zeros(0, np.int64), 0
-    order, new = _row_groups(K)
-    starts = np.flatnonzero(new)
-    first = np.minimum.reduceat(order, starts)  # lexsort is stable, but be explicit
-    rep = np.empty(len(K), np.int64)
-    rep[order] = first[np.cumsum(new) - 1]
-    return rep, len(starts)
+    K = np.ascontiguousarray(K).view(np.uint64).reshape(len(K), -1)
+    rep, n = _first_equal_kernel(K)
+    return rep, int(n)
 
 
-def _unique_rows(K):
-    """``np.unique(K, axis=0, return_index=True, return_inverse=True)[1:]`` for (k, 3) int64 rows."""
-    if len(K) == 0:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    order, new = _row_groups(K)
-    starts = np.flatnonzero(new)
-    inv = np.empty(len(K), np.int64)
-    inv[order] = np.cumsum(new) - 1
-    return np.minimum.reduceat(order, starts), inv
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_S30, _S27, _S31 = np.uint64(30), np.uint64(27), np.uint64(31)
 
 
-def _even_permutation(G, S) -> np.ndarray:
-    """True where face G is a cyclic rotation of its sorted corners S."""
-    return (G[:, 0] == S[:, 0]) & (G[:, 1] == S[:, 1]) | (G[:, 0] == S[:, 1]) & (G[:, 1] == S[:, 2]) | (
-        (G[:, 0] == S[:, 2]) & (G[:, 1] == S[:, 0])
-    )
+@numba.njit(cache=True)
+def _mix(x):  # pragma: no cover - compiled
+    """splitmix64's finalizer: every input bit reaches the high and the low bits."""
+    x = (x ^ (x >> _S30)) * _M1
+    x = (x ^ (x >> _S27)) * _M2
+    return x ^ (x >> _S31)
+
+
+@numba.njit(cache=True)
+def _first_equal_kernel(K):  # pragma: no cover - compiled
+    """Linear-probing hash table of row indices; rows are met in order, so a row's first equal
+    row is the one already in the table."""
+    k, d = K.shape
+    size = 1
+    while size < 2 * k:
+        size *= 2
+    mask = np.uint64(size - 1)
+    table = -np.ones(size, np.int64)
+    rep = np.empty(k, np.int64)
+    n = 0
+    for i in range(k):
+        h = np.uint64(0)
+        for c in range(d):
+            h = _mix(h ^ K[i, c])
+        slot = h & mask
+        while True:
+            j = table[slot]
+            if j < 0:
+                table[slot] = i
+                rep[i] = i
+                n += 1
+                break
+            same = True
+            for c in range(d):
+                if K[j, c] != K[i, c]:
+                    same = False
+                    break
+            if same:
+                rep[i] = j
+                break
+            slot = (slot + np.uint64(1)) & mask
+    return rep, n
+
+
+@numba.njit(cache=True)
+def _welded_faces(rep, F):  # pragma: no cover - compiled
+    """``rep[F]`` without the faces that have a repeated corner, and the input index of each."""
+    m = F.shape[0]
+    G = np.empty((m, 3), np.int64)
+    src = np.empty(m, np.int64)
+    k = 0
+    for f in range(m):
+        a, b, c = rep[F[f, 0]], rep[F[f, 1]], rep[F[f, 2]]
+        if a != b and b != c and c != a:
+            G[k, 0], G[k, 1], G[k, 2] = a, b, c
+            src[k] = f
+            k += 1
+    return G[:k].copy(), src[:k].copy()
+
+
+@numba.njit(cache=True)
+def _merge_counts(first, even):  # pragma: no cover - compiled
+    """The faces to keep (the first of each group on the same corners, in face order), the
+    groups holding both orientations (reversed twins, merged) and the other extra copies
+    (duplicates) from each face's group ``first`` and orientation ``even``."""
+    m = first.shape[0]
+    n_all = np.zeros(m, np.int64)
+    n_even = np.zeros(m, np.int64)
+    for f in range(m):
+        n_all[first[f]] += 1
+        if even[f]:
+            n_even[first[f]] += 1
+    keep = np.empty(m, np.int64)
+    k = twins = extra = 0
+    for f in range(m):
+        if first[f] == f:
+            keep[k] = f
+            k += 1
+            extra += n_all[f] - 1
+            if 0 < n_even[f] < n_all[f]:
+                twins += 1
+    return keep[:k], twins, extra - twins
+
+
+@numba.njit(cache=True)
+def _sorted_corners(G):  # pragma: no cover - compiled
+    """(m, 3) corners of each face in increasing order, and (m,) whether the face is a cyclic
+    rotation of them. The corners must be distinct."""
+    m = G.shape[0]
+    S = np.empty((m, 3), np.int64)
+    even = np.empty(m, np.bool_)
+    for f in range(m):
+        a, b, c = G[f, 0], G[f, 1], G[f, 2]
+        # the smallest corner first keeps the cyclic order; then the parity is b < c
+        if a <= b and a <= c:
+            x, y, z = a, b, c
+        elif b <= c:
+            x, y, z = b, c, a
+        else:
+            x, y, z = c, a, b
+        even[f] = y <= z
+        if y <= z:
+            S[f, 0], S[f, 1], S[f, 2] = x, y, z
+        else:
+            S[f, 0], S[f, 1], S[f, 2] = x, z, y
+    return S, even
+
+
+@numba.njit(cache=True)
+def _area_and_det(V, G, o):  # pragma: no cover - compiled
+    """(m,) face areas and (m,) 6× the signed volumes of the tetrahedra (o, a, b, c).
+
+    The same operations in the same order as ``0.5 * norm(cross(b - a, c - a))`` and
+    ``einsum("ij,ij->i", a - o, cross(b - o, c - o))`` (no fused multiply-adds; einsum's SIMD loop
+    adds the middle product last): the numpy values bit for bit where measured, without numpy's
+    (m, 3) temporaries (3 s on the 4.4M-face bunny)."""
+    m = G.shape[0]
+    area = np.empty(m)
+    det = np.empty(m)
+    for f in range(m):
+        i, j, k = G[f, 0], G[f, 1], G[f, 2]
+        u0, u1, u2 = V[j, 0] - V[i, 0], V[j, 1] - V[i, 1], V[j, 2] - V[i, 2]
+        v0, v1, v2 = V[k, 0] - V[i, 0], V[k, 1] - V[i, 1], V[k, 2] - V[i, 2]
+        c0 = u1 * v2 - u2 * v1
+        c1 = u2 * v0 - u0 * v2
+        c2 = u0 * v1 - u1 * v0
+        area[f] = 0.5 * np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        a0, a1, a2 = V[i, 0] - o[0], V[i, 1] - o[1], V[i, 2] - o[2]
+        u0, u1, u2 = V[j, 0] - o[0], V[j, 1] - o[1], V[j, 2] - o[2]
+        v0, v1, v2 = V[k, 0] - o[0], V[k, 1] - o[1], V[k, 2] - o[2]
+        c0 = u1 * v2 - u2 * v1
+        c1 = u2 * v0 - u0 * v2
+        c2 = u0 * v1 - u1 * v0
+        det[f] = (a0 * c0 + a2 * c2) + a1 * c1  # the order numpy's einsum sums in (measured)
+    return area, det
 
 
 def _orient_patches(G, n):
@@ -200,42 +305,90 @@ def _orient_patches(G, n):
     Returns per-face flip flags, patch labels, the patch count, how many patches
     are non-orientable, which patches are closed, and which faces have an edge that is not a
     manifold edge.
+
+    Pairing, adjacency and the walk are one compiled pass (:func:`_pair_and_walk`), linear in
+    the faces. The walk visits patches in face order and each face's neighbours in increasing
+    face order, as the sparse-matrix walk it replaced did, so the flips and patch labels are
+    the same (7.5 s of numpy on the 4.4M-face bunny before).
     """
     m = len(G)
-    D = G[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2) half-edges
-    face = np.repeat(np.arange(m), 3)
-    key = D.min(axis=1) * n + D.max(axis=1)
-    fwd = D[:, 0] < D[:, 1]
-    order = np.argsort(key, kind="stable")
-    k_sorted = key[order]
-    # runs of equal keys in the sorted array (np.unique would sort them again)
-    start = np.flatnonzero(np.concatenate([[True], k_sorted[1:] != k_sorted[:-1]])) if m else np.zeros(0, np.int64)
-    count = np.diff(np.append(start, len(k_sorted)))
-    two = start[count == 2]
-    a, b = order[two], order[two + 1]  # the two half-edges of each manifold edge
-    rel = (fwd[a] == fwd[b]).astype(np.int8)  # 1: the neighbour must be flipped relative to us
-    fa, fb = face[a], face[b]
-    A = scipy.sparse.coo_matrix(
-        (np.concatenate([rel, rel]) + 1, (np.concatenate([fa, fb]), np.concatenate([fb, fa]))),
-        shape=(m, m),
-    ).tocsr()
-    flip, patch, conflict = _bfs_parity(A.indptr, A.indices, A.data.astype(np.int8) - 1, m)
+    G = np.ascontiguousarray(G, dtype=np.int64)
+    flip, patch, conflict, open_face = _pair_and_walk(G, n)
     n_patches = int(patch.max()) + 1 if m else 0
-    # a patch is closed when every half-edge of it lies on a manifold edge
-    per_half = np.zeros(3 * m, bool)
-    per_half[order[start[count == 2]]] = True
-    per_half[order[start[count == 2] + 1]] = True
-    open_face = ~per_half.reshape(m, 3).all(axis=1)
     closed = np.bincount(patch, weights=open_face, minlength=n_patches) == 0
     return flip.astype(bool), patch, n_patches, int(conflict.sum()), closed, open_face
 
 
 @numba.njit(cache=True)
-def _bfs_parity(indptr, indices, rel, m):  # pragma: no cover - compiled
+def _pair_and_walk(G, n):  # pragma: no cover - compiled
+    """Pair the half-edges of manifold edges (edges of exactly two half-edges), then walk each
+    patch breadth-first, seeds in face order, neighbours in increasing face order.
+
+    The half-edges are bucketed by their smaller corner (a counting sort over the n vertices)
+    and matched by their larger one within each bucket: linear in the faces, where one sort of
+    the 3m edge keys cost 1.5 s at 4.4M faces. Two distinct faces share at most one edge here
+    (faces on the same three corners were merged before), so each face has at most three
+    neighbours, one per edge."""
+    m = G.shape[0]
+    start = np.zeros(n + 1, np.int64)
+    for f in range(m):
+        for c in range(3):
+            start[min(G[f, c], G[f, (c + 1) % 3]) + 1] += 1
+    for v in range(n):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    half = np.empty(3 * m, np.int64)  # half-edge ids 3f + c, by smaller corner
+    other = np.empty(3 * m, np.int64)  # their larger corner
+    for f in range(m):
+        for c in range(3):
+            a, b = G[f, c], G[f, (c + 1) % 3]
+            lo = min(a, b)
+            half[fill[lo]] = 3 * f + c
+            other[fill[lo]] = max(a, b)
+            fill[lo] += 1
+    nbr = -np.ones((m, 3), np.int64)
+    rel = np.zeros((m, 3), np.int8)
+    for v in range(n):
+        s0, s1 = start[v], start[v + 1]
+        if s1 - s0 < 2:
+            continue
+        # sort the bucket by larger corner: a Shell sort (gaps 3k + 1), an insertion sort on a
+        # vertex's few edges; np.argsort here would cost seconds of first-run compile
+        gap = 1
+        while gap < (s1 - s0) // 3:
+            gap = 3 * gap + 1
+        while gap > 0:
+            for i in range(s0 + gap, s1):
+                h, o = half[i], other[i]
+                q = i
+                while q >= s0 + gap and other[q - gap] > o:
+                    half[q], other[q] = half[q - gap], other[q - gap]
+                    q -= gap
+                half[q], other[q] = h, o
+            gap //= 3
+        i = s0
+        while i < s1:
+            j = i + 1
+            while j < s1 and other[j] == other[i]:
+                j += 1
+            if j - i == 2:
+                a, b = half[i], half[i + 1]
+                fa, ca, fb, cb = a // 3, a % 3, b // 3, b % 3
+                fwd_a = G[fa, ca] < G[fa, (ca + 1) % 3]
+                fwd_b = G[fb, cb] < G[fb, (cb + 1) % 3]
+                r = 1 if fwd_a == fwd_b else 0  # 1: the neighbour must be flipped relative to us
+                nbr[fa, ca], rel[fa, ca] = fb, r
+                nbr[fb, cb], rel[fb, cb] = fa, r
+            i = j
+    open_face = np.zeros(m, np.bool_)
+    for f in range(m):
+        open_face[f] = nbr[f, 0] < 0 or nbr[f, 1] < 0 or nbr[f, 2] < 0
     flip = np.zeros(m, np.int8)
     patch = -np.ones(m, np.int64)
     queue = np.empty(m, np.int64)
     conflict = np.zeros(m, np.int8)
+    gs = np.empty(3, np.int64)
+    rs = np.empty(3, np.int8)
     p = 0
     for s in range(m):
         if patch[s] >= 0:
@@ -246,9 +399,20 @@ def _bfs_parity(indptr, indices, rel, m):  # pragma: no cover - compiled
         while head < tail:
             f = queue[head]
             head += 1
-            for e in range(indptr[f], indptr[f + 1]):
-                g = indices[e]
-                want = flip[f] ^ rel[e]
+            c = 0
+            for e in range(3):  # the neighbours, in increasing face order (insertion sort of ≤ 3)
+                g = nbr[f, e]
+                if g < 0:
+                    continue
+                q = c
+                while q > 0 and gs[q - 1] > g:
+                    gs[q], rs[q] = gs[q - 1], rs[q - 1]
+                    q -= 1
+                gs[q], rs[q] = g, rel[f, e]
+                c += 1
+            for q in range(c):
+                g = gs[q]
+                want = flip[f] ^ rs[q]
                 if patch[g] < 0:
                     patch[g] = p
                     flip[g] = want
@@ -257,7 +421,7 @@ def _bfs_parity(indptr, indices, rel, m):  # pragma: no cover - compiled
                 elif flip[g] != want:
                     conflict[p] = 1
         p += 1
-    return flip, patch, conflict[:p]
+    return flip, patch, conflict[:p], open_face
 
 
 def _own_winding_score(V, Fp, area, det=None, origin=None, open_face=None) -> float:

@@ -145,3 +145,107 @@ def test_weld_matches_numpy_unique_with_signed_zeros():
     _, first, inv = np.unique(V, axis=0, return_index=True, return_inverse=True)
     assert n == len(first)
     assert np.array_equal(rep, first[inv.ravel()])
+
+
+def _reference_patches(G, n):
+    """The sparse-matrix walk the compiled one replaced (one argsort of the edge keys, a CSR
+    adjacency with sorted neighbours, breadth-first in face order), kept here as the oracle."""
+    import scipy.sparse
+
+    m = len(G)
+    D = G[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    face = np.repeat(np.arange(m), 3)
+    key = D.min(axis=1) * n + D.max(axis=1)
+    fwd = D[:, 0] < D[:, 1]
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    start = np.flatnonzero(np.concatenate([[True], ks[1:] != ks[:-1]]))
+    count = np.diff(np.append(start, len(ks)))
+    two = start[count == 2]
+    a, b = order[two], order[two + 1]
+    rel = (fwd[a] == fwd[b]).astype(np.int64)
+    fa, fb = face[a], face[b]
+    A = scipy.sparse.coo_matrix((np.concatenate([rel, rel]) + 1, (np.concatenate([fa, fb]), np.concatenate([fb, fa]))),
+                                shape=(m, m)).tocsr()
+    rel_csr = A.data.astype(np.int64) - 1
+    flip = np.zeros(m, np.int64)
+    patch = -np.ones(m, np.int64)
+    conflict = []
+    for s in range(m):
+        if patch[s] >= 0:
+            continue
+        p = len(conflict)
+        conflict.append(0)
+        patch[s], queue, head = p, [s], 0
+        while head < len(queue):
+            f = queue[head]
+            head += 1
+            for e in range(A.indptr[f], A.indptr[f + 1]):
+                g, want = A.indices[e], flip[f] ^ rel_csr[e]
+                if patch[g] < 0:
+                    patch[g], flip[g] = p, want
+                    queue.append(g)
+                elif flip[g] != want:
+                    conflict[p] = 1
+    per_half = np.zeros(3 * m, bool)
+    per_half[a] = per_half[b] = True
+    open_face = ~per_half.reshape(m, 3).all(axis=1)
+    closed = np.bincount(patch, weights=open_face, minlength=len(conflict)) == 0
+    return flip.astype(bool), patch, len(conflict), int(sum(conflict)), closed, open_face
+
+
+@pytest.mark.parametrize("case", ["flipped_patch", "inverted_part", "open_random_flips", "non_manifold", "moebius"])
+def test_compiled_walk_matches_reference(case):
+    """The compiled pairing and walk give the same flips, patch labels, conflicts, closed patches
+    and open faces as the sparse-matrix walk it replaced, on flipped patches, an inverted part,
+    open patches with random face flips, non-manifold edges (three faces on one edge, a fin) and
+    a non-orientable strip; and orient() then reports the same dedup counts as np.unique."""
+    from meshfix.winding.orient import _area_and_det, _orient_patches
+
+    rng = np.random.default_rng(11)
+    if case == "flipped_patch":
+        V, F = synthetic.flip_patch(*synthetic.icosphere(2), center=(1, 0, 0), radius=0.6)
+    elif case == "inverted_part":
+        V, F = synthetic.concatenate(synthetic.icosphere(2), synthetic.invert(*synthetic.icosphere(2, center=(3, 0, 0))))
+    elif case == "open_random_flips":
+        V, F = synthetic.with_holes(*synthetic.icosphere(3), n_holes=5, rng=rng)
+        F = F.copy()
+        pick = rng.random(len(F)) < 0.3
+        F[pick] = F[pick][:, ::-1]
+    elif case == "non_manifold":
+        V, F = synthetic.icosphere(2)
+        a, b = F[0, 0], F[0, 1]
+        V = np.concatenate([V, [[2.0, 0, 0], [0, 2.0, 0], [0, 0, 2.0]]])
+        n = len(V)
+        F = np.concatenate([F, [[a, b, n - 3], [b, a, n - 2], [a, n - 1, F[5, 2]]]])  # 4 faces on ab, a fin
+    else:
+        k = 30
+        t = np.linspace(0, 2 * np.pi, k, endpoint=False)
+        V = np.concatenate([np.stack([np.cos(t) * (1 + s * np.cos(t / 2)), np.sin(t) * (1 + s * np.cos(t / 2)),
+                                      s * np.sin(t / 2)], 1) for s in (-0.3, 0.3)])
+        i = np.arange(k)
+        j = (i + 1) % k
+        # the last quad joins bottom to top: a Möbius strip, non-orientable
+        top_j = np.where(j == 0, 0, k + j)
+        bot_j = np.where(j == 0, k, j)
+        F = np.concatenate([np.stack([i, bot_j, k + i], 1), np.stack([k + i, bot_j, top_j], 1)])
+    F = np.asarray(F, np.int64)
+    got = _orient_patches(F, len(V))
+    want = _reference_patches(F, len(V))
+    for g, w in zip(got, want):
+        assert np.array_equal(np.asarray(g), np.asarray(w))
+    if case == "moebius":
+        assert got[3] == 1
+    if case == "non_manifold":
+        assert not got[4].all()
+    c = V.mean(0)
+    area, det = _area_and_det(V, F, c)
+    P0, P1, P2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    assert np.allclose(area, 0.5 * np.linalg.norm(np.cross(P1 - P0, P2 - P0), axis=1), rtol=1e-14, atol=0)
+    assert np.allclose(det, np.einsum("ij,ij->i", P0 - c, np.cross(P1 - c, P2 - c)), rtol=1e-12, atol=1e-15)
+    # duplicates and reversed twins are counted as np.unique groups them
+    Fd = np.concatenate([F, F[:7], F[7:12, ::-1], F[12:14, [1, 2, 0]]])
+    o = orient(V, Fd)
+    _, inv = np.unique(np.sort(Fd, axis=1), axis=0, return_inverse=True)
+    assert o.report["duplicates_removed"] + o.report["merged_twins"] == len(Fd) - inv.max() - 1
+    assert o.report["merged_twins"] == 5

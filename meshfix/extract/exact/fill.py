@@ -218,7 +218,8 @@ def _patch(V, n, edges, group, ids) -> dict:
         k = len(loop)
         P = V[loop]
         key = np.minimum.outer(loop, loop) * n + np.maximum.outer(loop, loop)
-        forbidden = np.isin(key, edges)
+        at = np.minimum(np.searchsorted(edges, key), len(edges) - 1)  # edges is sorted (np.unique)
+        forbidden = edges[at] == key if len(edges) else np.zeros(key.shape, bool)
         np.fill_diagonal(forbidden, False)
         T = min_area_triangulation(P, forbidden)[:, ::-1]  # the fill uses the loop's edges backwards
         fixed = loop

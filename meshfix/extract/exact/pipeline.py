@@ -21,6 +21,7 @@ from meshfix.extract.exact.fill import fill_loops, sheet_boundary
 from meshfix.extract.exact.holes import hole_loops
 from meshfix.extract.exact.labels import label_faces
 from meshfix.extract.exact.sheets import split_sheets
+from meshfix.extract.intersections import Disjoint
 from meshfix.winding.singular import singular_edges
 
 FILLS = ("sheet", "fair")
@@ -56,6 +57,12 @@ class ExactResult:
         Which faces of the input F have a part among the kept faces.
     fill_interior : (k,) int64
         Indices into V of the fills' interior vertices.
+    disjoint : meshfix.extract.intersections.Disjoint or None
+        The kept faces' corners, when the arrangement's exact test found no crossing pair at all:
+        then the kept faces are input faces with the input's coordinates, welded, and no two of
+        them cross (the test covered every pair). The certificate reuses it for the kept faces'
+        mutual pairs after checking it against the mesh as written. None when anything was remeshed
+        (CGAL's new vertices are rounded to float64, which can make rounded faces cross).
     """
 
     V: np.ndarray
@@ -63,6 +70,7 @@ class ExactResult:
     report: dict
     kept_input: np.ndarray
     fill_interior: np.ndarray
+    disjoint: Disjoint | None = None
 
 
 def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None) -> ExactResult:
@@ -157,7 +165,11 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None) -> ExactResul
     }
     kept_input = np.zeros(len(F), bool)
     kept_input[arr.birth[lab.keep]] = True
-    return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, fill_interior=fills.interior)
+    proof = None
+    if arr.report["crossing_pairs"] == 0 and arr.report["faces_remeshed"] == 0:
+        proof = Disjoint(corners=arr.V[Fk])
+    return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, fill_interior=fills.interior,
+                       disjoint=proof)
 
 
 def _areas(V, F) -> np.ndarray:

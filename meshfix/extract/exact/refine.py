@@ -81,26 +81,31 @@ class _Patch:
         return (f1, f2, len(self.T) - 2, len(self.T) - 1)
 
     def try_flip(self, a, b) -> bool:
+        return self._flip(a, b) is not None
+
+    def _flip(self, a, b):
+        """Flip the interior edge a-b when that is Delaunay and does not fold; the opposite corners
+        (c, d) when it flipped, else None."""
         f1, f2 = self.he[(a, b)], self.he[(b, a)]
         c = self._third(self.T[f1], a, b)
         d = self._third(self.T[f2], a, b)
         if c == d or (c, d) in self.he or (d, c) in self.he:
-            return False
+            return None
         if c < self.n_loop and d < self.n_loop:
-            return False  # a chord between loop vertices would only be split again
+            return None  # a chord between loop vertices would only be split again
         Xa, Xb, Xc, Xd = self.X[a], self.X[b], self.X[c], self.X[d]
         if _angle(Xc, Xa, Xb) + _angle(Xd, Xa, Xb) <= math.pi + 1e-9:
-            return False
+            return None
         # the new triangles must not fold over each other
         n1 = _cross(_sub(Xd, Xa), _sub(Xc, Xa))
         n2 = _cross(_sub(Xb, Xd), _sub(Xc, Xd))
         if _dot(n1, n2) <= 0:
-            return False
+            return None
         del self.he[(a, b)]
         del self.he[(b, a)]
         self._set(f1, [a, d, c])
         self._set(f2, [d, b, c])
-        return True
+        return c, d
 
     def flip_all(self, edges=None, budget_per_edge: int = 4):
         """Lawson flips from a stack of edges (all interior ones by default); a flip pushes its four
@@ -112,10 +117,9 @@ class _Patch:
             budget -= 1
             if (a, b) not in self.he or (b, a) not in self.he:
                 continue
-            f1, f2 = self.he[(a, b)], self.he[(b, a)]
-            c = self._third(self.T[f1], a, b)
-            d = self._third(self.T[f2], a, b)
-            if self.try_flip(a, b):
+            cd = self._flip(a, b)
+            if cd is not None:
+                c, d = cd
                 stack.extend(((a, d), (d, b), (b, c), (c, a)))
 
     def edges_of(self, faces):

@@ -59,17 +59,20 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     E, _ = singular_edges(Fo)
     n_loops, _ = edge_components(E)
     report_input = {"faces": len(F), "vertices": len(V), "boundary_edges": len(E), "holes": int(n_loops)}
+    t = time.perf_counter()
     try:
         res = exact_repair(V, Fo, fill=fill, progress=progress)
     except ExactError as exc:
         if len(E):
             return None, str(exc)
         first = str(exc)
+        timings["exact.first_attempt"] = time.perf_counter() - t
         res = exact_union(V, Fo, progress=progress)
     else:
         first = None
-        if len(E) == 0 and not certify(res.V, res.F)["ok"]:
+        if len(E) == 0 and not certify(res.V, res.F, disjoint=res.disjoint)["ok"]:
             first = "labelled patches did not certify"
+            timings["exact.first_attempt"] = time.perf_counter() - t
             res = exact_union(V, Fo, progress=progress)
     if first is not None:  # the closed-input path ran
         res.report["kept"]["first_attempt"] = first
@@ -92,7 +95,8 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         timings["decimate"] = time.perf_counter() - t
     t = time.perf_counter()
     _tick(progress, "certify", 0)
-    cert = certify(VO, FO)
+    # the kept faces come first in FO (their order survives compaction); decimation moves them
+    cert = certify(VO, FO, disjoint=res.disjoint if decimated is None else None)
     _tick(progress, "certify", 1)
     timings["certify"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t_all
