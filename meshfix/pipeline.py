@@ -290,17 +290,23 @@ def _component_fates(V, Fo, VO, FO, h: float) -> list[dict]:
     n = np.bincount(owner, minlength=count)
     f_on = np.bincount(owner, weights=on, minlength=count) / n
     f_in = np.bincount(owner, weights=inside & ~on, minlength=count) / n
-    sizes = np.diff(starts)
+    return fate_records(np.diff(starts), f_on, f_in)
+
+
+def fate_records(faces, on_surface, inside) -> list[dict]:
+    """One record per input component: its faces, the shares of it on the output surface and
+    inside the output solid, and its fate ("on surface", "inside union", "partly inside union"
+    or "lost"), by majority."""
     out = []
-    for c in range(count):
-        if f_on[c] >= 0.5:
+    for c, (n, on, ins) in enumerate(zip(faces, on_surface, inside)):
+        if on >= 0.5:
             fate = "on surface"
-        elif f_on[c] + f_in[c] >= 0.5:
-            fate = "inside union" if f_in[c] > f_on[c] else "partly inside union"
+        elif on + ins >= 0.5:
+            fate = "inside union" if ins > on else "partly inside union"
         else:
             fate = "lost"
-        out.append({"component": c, "faces": int(sizes[c]), "on_surface": round(float(f_on[c]), 3),
-                    "inside": round(float(f_in[c]), 3), "fate": fate})
+        out.append({"component": c, "faces": int(n), "on_surface": round(float(on), 3),
+                    "inside": round(float(ins), 3), "fate": fate})
     return out
 
 

@@ -60,7 +60,7 @@ def progress_bar(quiet: bool = False) -> Iterator[ProgressFn | None]:
         yield report
 
 
-COMPILE_NOTE = "meshfix: compiling kernels (first run after install only, about 35 s)"
+COMPILE_NOTE = "meshfix: compiling kernels (first run after install only: 10 to 40 s)"
 
 
 def _compile_note():

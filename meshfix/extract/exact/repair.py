@@ -19,11 +19,9 @@ import numpy as np
 from meshfix.errors import MeshError
 from meshfix.extract.certify import certify, face_components
 from meshfix.extract.exact.pipeline import DEFAULT_FILL, ExactError, exact_repair, exact_union
+from meshfix.pipeline import Repair, _compact, _tick, decimate, fate_records
 from meshfix.winding import edge_components, singular_edges, winding_number
 from meshfix.winding.orient import orient
-
-KEPT_SHARE = 0.5
-"""An input component is "on surface" when at least this share of its faces is kept."""
 
 
 def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = None, progress=None):
@@ -44,7 +42,6 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     reason : str or None
         Why not, or which certificate checks failed; None when certified.
     """
-    from meshfix.pipeline import Repair, _compact, decimate
 
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
@@ -150,19 +147,4 @@ def _component_fates(V, Fo, kept_input, VO, FO) -> list[dict]:
         w = winding_number(VO, FO, X, method="fast")
         inside = np.bincount(label[pick], weights=w > 0.5, minlength=count) / np.maximum(
             np.bincount(label[pick], minlength=count), 1) * (1 - kept)
-    out = []
-    for c in range(count):
-        if kept[c] >= KEPT_SHARE:
-            fate = "on surface"
-        elif kept[c] + inside[c] >= 0.5:
-            fate = "inside union" if inside[c] > kept[c] else "partly inside union"
-        else:
-            fate = "lost"
-        out.append({"component": c, "faces": int(n[c]), "on_surface": round(float(kept[c]), 3),
-                    "inside": round(float(inside[c]), 3), "fate": fate})
-    return out
-
-
-def _tick(progress, stage: str, done: float, total: float = 1.0) -> None:
-    if progress is not None:
-        progress(stage, done, total)
+    return fate_records(n, kept, inside)
