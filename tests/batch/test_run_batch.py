@@ -328,7 +328,10 @@ def test_interrupt_through_console_script(tmp_path, cube, sig):
     """`meshfix batch` stopped with SIGTERM or Ctrl-C (SIGINT) exits 130, keeps finished records as JSON lines and leaves no temp files."""
     d = tmp_path / "in"
     d.mkdir()
-    for i in range(8):
+    # enough files that the rest cannot finish between the first record and the signal, even
+    # when the first file also paid the child's start-up and the others are fast
+    n_files = 40
+    for i in range(n_files):
         write_mesh(d / f"m{i}.obj", synthetic.icosphere(3, radius=1.0 + i))
     out = tmp_path / "out"
     exe = Path(sys.executable).with_name("meshfix")
@@ -345,7 +348,7 @@ def test_interrupt_through_console_script(tmp_path, cube, sig):
     assert b"--resume" in err and b"Traceback" not in err
     lines = (out / "meshfix-batch.jsonl").read_text().splitlines()
     assert all(json.loads(line)["status"] == "ok" for line in lines)
-    assert len(list(out.glob("*.ply"))) == len(lines) < 8
+    assert len(list(out.glob("*.ply"))) == len(lines) < n_files
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
 
 
