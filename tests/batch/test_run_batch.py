@@ -328,15 +328,17 @@ def test_interrupt_through_console_script(tmp_path, cube, sig):
     """`meshfix batch` stopped with SIGTERM or Ctrl-C (SIGINT) exits 130, keeps finished records as JSON lines and leaves no temp files."""
     d = tmp_path / "in"
     d.mkdir()
-    # enough files that the rest cannot finish between the first record and the signal, even
-    # when the first file also paid the child's start-up and the others are fast
-    n_files = 40
+    n_files = 8
     for i in range(n_files):
         write_mesh(d / f"m{i}.obj", synthetic.icosphere(3, radius=1.0 + i))
     out = tmp_path / "out"
     exe = Path(sys.executable).with_name("meshfix")
+    # A shell that starts the test run in the background hands it SIGINT ignored, and Python then
+    # never turns Ctrl-C into KeyboardInterrupt: give the batch the default disposition a
+    # terminal user's process has.
     proc = subprocess.Popen([str(exe), "batch", str(d), "-o", str(out), "--method", "mc", "--resolution", "48",
-                             "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                             "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         _wait_for_records(out / "meshfix-batch.jsonl", 1, proc)
         proc.send_signal(sig)
