@@ -24,7 +24,7 @@ import numpy as np
 from meshfix._validate import as_mesh
 from meshfix.errors import MeshError, OptionError
 from meshfix.extract.certify import certify, face_components
-from meshfix.extract.grid import check_resolution, make_grid
+from meshfix.extract.grid import check_extent, check_resolution, make_grid
 from meshfix.winding import edge_components, singular_edges, winding_number
 from meshfix.winding.orient import orient
 
@@ -125,6 +125,7 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_
     """
     check_options(resolution=resolution, method=method, target_faces=target_faces)
     V, F = as_mesh(V, F)
+    check_extent(V[np.unique(F)] if len(F) else V)
     if method in ("exact", "auto"):
         return _repair_exact_or_fallback(V, F, resolution=resolution, method=method,
                                          target_faces=target_faces, fill=fill, progress=progress)

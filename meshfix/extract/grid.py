@@ -133,6 +133,17 @@ def check_resolution(resolution) -> None:
         raise OptionError("resolution", f"must be an integer from 4 to {MAX_RESOLUTION}, got {resolution!r}")
 
 
+def check_extent(V) -> None:
+    """Raise :class:`~meshfix.errors.MeshError` unless the longest side of the bounding box of
+    ``V`` (n, 3) is within :data:`EXTENT_RANGE`, where areas and volumes stay in float64."""
+    longest = float((V.max(axis=0) - V.min(axis=0)).max()) if len(V) else 0.0
+    if not longest > 0:
+        raise MeshError("the mesh has zero extent: all vertices coincide")
+    if not EXTENT_RANGE[0] <= longest <= EXTENT_RANGE[1]:
+        raise MeshError(f"the mesh's size {longest:.3g} is outside {EXTENT_RANGE[0]:g}..{EXTENT_RANGE[1]:g}: "
+                        "scale it first")
+
+
 def make_grid(V, resolution: int) -> Grid:
     """The grid with ``resolution`` cells along the longest side of the bounding box of ``V``.
 
@@ -153,11 +164,7 @@ def make_grid(V, resolution: int) -> Grid:
     lo, hi = V.min(axis=0), V.max(axis=0)
     extent = hi - lo
     longest = float(extent.max())
-    if not longest > 0:
-        raise MeshError("the mesh has zero extent: all vertices coincide")
-    if not EXTENT_RANGE[0] <= longest <= EXTENT_RANGE[1]:
-        raise MeshError(f"the mesh's size {longest:.3g} is outside {EXTENT_RANGE[0]:g}..{EXTENT_RANGE[1]:g}: "
-                        "scale it first")
+    check_extent(V)
     h = longest / resolution
     step = float(np.spacing(np.abs(np.concatenate([lo, hi])).max()))
     if h < PRECISION_STEPS * step:

@@ -79,19 +79,27 @@ def test_sparse_budget_refuses_before_extracting(holey_obj, tmp_path, capsys):
     assert budget.SPARSE_MAX_BYTES <= 8 * 2**30
 
 
+@pytest.mark.parametrize("method", ["harnack", "auto"])
 @pytest.mark.parametrize("scale, offset, fragment", [
     (1e-300, 0.0, "outside"),                  # areas and volumes would underflow
     (1.0, 1e15, "too small for its distance"),  # float64 steps are 0.125 there
 ])
-def test_extreme_placements_are_one_line(tmp_path, capsys, scale, offset, fragment):
-    """A valid tetrahedron at 1e-300 scale (IndexError before) or 1e15 from the origin
-    (ManifoldError before): one line, exit 1, no output."""
+def test_extreme_placements_are_one_line(tmp_path, capsys, scale, offset, fragment, method):
+    """A valid tetrahedron at 1e-300 scale (IndexError before, and a casting error in the exact
+    labels) or 1e15 from the origin (ManifoldError before): with the grid method one line, exit 1,
+    no output; auto refuses the 1e-300 one the same way, and keeps the far tetrahedron exactly."""
     V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]) * scale + offset
     F = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
     src = tmp_path / "tet.obj"
     write_mesh(src, (V, F))
     out = tmp_path / "o.ply"
-    assert main(["repair", str(src), "-o", str(out), "--method", "harnack", "-q"]) == 1
+    code = main(["repair", str(src), "-o", str(out), "--method", method, "-q"])
+    if method == "auto" and offset:  # the exact method needs no grid: the input is the answer
+        from meshfix.io import read_mesh
+
+        assert code == 0 and np.array_equal(np.sort(read_mesh(out).V, axis=0), np.sort(V, axis=0))
+        return
+    assert code == 1
     assert fragment in _one_error_line(capsys)
     assert not out.exists()
 

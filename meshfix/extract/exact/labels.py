@@ -136,7 +136,7 @@ def label_faces(V, F, mult, *, samples: int = SAMPLES_PER_PATCH, offset: float =
     v_fwd = np.bincount(pp, weights=wt * fwd, minlength=n_p)
     v_rev = np.bincount(pp, weights=wt * rev, minlength=n_p)
     v_drop = np.bincount(pp, weights=wt * drop, minlength=n_p)
-    votes = np.stack([v_drop, v_fwd, v_rev], axis=1)  # (p, 3)
+    votes = np.stack([v_drop, v_fwd, v_rev], axis=1).astype(np.float64)  # (p, 3); int64 when nothing was sampled
     total = votes.sum(axis=1)
     winner = np.argmax(votes, axis=1)
     against = total - votes[np.arange(n_p), winner]
