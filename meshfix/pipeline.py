@@ -132,21 +132,10 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
 
-    t = time.perf_counter()
-    _tick(progress, "orient", 0)
-    o = orient(V, F)
-    Fo = o.F
-    _tick(progress, "orient", 1)
-    timings["orient"] = time.perf_counter() - t
-
-    if len(Fo) == 0:
-        raise MeshError(f"nothing to repair: all {len(F)} faces are degenerate (a repeated corner)")
+    o, report_input, timings["orient"] = orient_input(V, F, progress=progress)
+    Fo, n_loops = o.F, report_input["holes"]
     used = np.unique(Fo)
     grid = make_grid(V[used], resolution)
-    E, _ = singular_edges(Fo)
-    n_loops, _ = edge_components(E)
-    report_input = {"faces": len(F), "vertices": len(V), "boundary_edges": len(E),
-                    "holes": int(n_loops)}
 
     t = time.perf_counter()
     if method == "mc":
@@ -202,6 +191,31 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_
         "timings": timings,
     }
     return Repair(V=VO, F=FO, report=report)
+
+
+def orient_input(V, F, *, progress=None):
+    """The first step of every method: orient (V, F) and describe the input.
+
+    Returns
+    -------
+    o : meshfix.winding.orient.Orientation
+        ``o.F`` is the oriented faces.
+    report_input : dict
+        ``faces``, ``vertices``, ``boundary_edges``, ``holes`` (boundary loops after orienting).
+    seconds : float
+        Time spent orienting.
+    """
+    t = time.perf_counter()
+    _tick(progress, "orient", 0)
+    o = orient(V, F)
+    _tick(progress, "orient", 1)
+    seconds = time.perf_counter() - t
+    if len(o.F) == 0:
+        raise MeshError(f"nothing to repair: all {len(F)} faces are degenerate (a repeated corner)")
+    E, _ = singular_edges(o.F)
+    n_loops, _ = edge_components(E)
+    report_input = {"faces": len(F), "vertices": len(V), "boundary_edges": len(E), "holes": int(n_loops)}
+    return o, report_input, seconds
 
 
 def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, progress) -> Repair:

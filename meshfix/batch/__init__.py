@@ -401,18 +401,7 @@ def _broken_link(path: Path, s_hash: str) -> dict:
         target = os.readlink(path)
     except OSError:
         target = "?"
-    return {
-        "input": str(path),
-        "output": None,
-        "status": "failed",
-        "error": f"{path}: broken symbolic link (its target {target} does not exist)",
-        "error_kind": "input",
-        "input_sha256": None,
-        "input_bytes": None,
-        "settings_sha256": s_hash,
-        "timings": {},
-        "finished_at": _now(),
-    }
+    return _input_failure(path, s_hash, f"{path}: broken symbolic link (its target {target} does not exist)")
 
 
 def _now() -> str:
@@ -422,11 +411,16 @@ def _now() -> str:
 
 
 def _unreadable(path: Path, s_hash: str, exc: OSError) -> dict:
+    return _input_failure(path, s_hash, f"{path}: cannot read: {exc.strerror or exc}")
+
+
+def _input_failure(path: Path, s_hash: str, error: str) -> dict:
+    """The record of an input that could not even be read (kind ``input``)."""
     return {
         "input": str(path),
         "output": None,
         "status": "failed",
-        "error": f"{path}: cannot read: {exc.strerror or exc}",
+        "error": error,
         "error_kind": "input",
         "input_sha256": None,
         "input_bytes": None,

@@ -16,12 +16,10 @@ import time
 
 import numpy as np
 
-from meshfix.errors import MeshError
 from meshfix.extract.certify import certify, face_components
 from meshfix.extract.exact.pipeline import DEFAULT_FILL, ExactError, exact_repair, exact_union
-from meshfix.pipeline import Repair, _compact, _tick, decimate, fate_records
-from meshfix.winding import edge_components, singular_edges, winding_number
-from meshfix.winding.orient import orient
+from meshfix.pipeline import Repair, _compact, _tick, decimate, fate_records, orient_input
+from meshfix.winding import winding_number
 
 
 def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = None, progress=None):
@@ -45,29 +43,20 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
 
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
-    t = time.perf_counter()
-    _tick(progress, "orient", 0)
-    o = orient(V, F)
-    Fo = o.F
-    _tick(progress, "orient", 1)
-    timings["orient"] = time.perf_counter() - t
-    if len(Fo) == 0:
-        raise MeshError(f"nothing to repair: all {len(F)} faces are degenerate (a repeated corner)")
-    E, _ = singular_edges(Fo)
-    n_loops, _ = edge_components(E)
-    report_input = {"faces": len(F), "vertices": len(V), "boundary_edges": len(E), "holes": int(n_loops)}
+    o, report_input, timings["orient"] = orient_input(V, F, progress=progress)
+    Fo, closed = o.F, report_input["boundary_edges"] == 0
     t = time.perf_counter()
     try:
         res = exact_repair(V, Fo, fill=fill, progress=progress)
     except ExactError as exc:
-        if len(E):
+        if not closed:
             return None, str(exc)
         first = str(exc)
         timings["exact.first_attempt"] = time.perf_counter() - t
         res = exact_union(V, Fo, progress=progress)
     else:
         first = None
-        if len(E) == 0 and not certify(res.V, res.F, disjoint=res.disjoint)["ok"]:
+        if closed and not certify(res.V, res.F, disjoint=res.disjoint)["ok"]:
             first = "labelled patches did not certify"
             timings["exact.first_attempt"] = time.perf_counter() - t
             res = exact_union(V, Fo, progress=progress)
