@@ -13,7 +13,9 @@ alone, ``python benchmarks/bench_repair.py --speed``.
 
 Two more axes at a fixed N (default 256), each case against dense marching cubes at
 the same N in the same run, every run in a child process of its own so that its peak
-resident memory (``ru_maxrss``) is its own:
+resident memory (``ru_maxrss``) is its own. Each child first repairs the same case with
+the same method at N = 32 (``WARM_RESOLUTION``), untimed, so both methods are timed at
+steady state with their kernels loaded:
 
 - ``--axis holes``: spot with 4, 25, 50 and 100 hole centres punched (faces whose
   centroid is within 2% of the diagonal of a vertex picked with seed 0; overlapping
@@ -102,14 +104,17 @@ HOLE_RADIUS = 0.02
 UPSAMPLE = (0, 1, 2, 3)
 """igl.upsample subdivisions: 1, 4, 16 and 64 times the faces."""
 
+WARM_RESOLUTION = 32
+"""The child repairs its own case at this N first, with the same method, so that every numba
+kernel the timed run needs is loaded (or compiled) and both methods are timed at steady state."""
+
 _CHILD = r"""
 import json, resource, sys, time
 import numpy as np
-from meshfix import synthetic
 from meshfix.pipeline import repair
-repair(*synthetic.with_holes(*synthetic.icosphere(2)), resolution=16, method=sys.argv[3])  # warm caches
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 d = np.load(sys.argv[1])
+repair(d["V"], d["F"], resolution=int(sys.argv[4]), method=sys.argv[3])  # warm: same case, small N
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t = time.perf_counter()
 r = repair(d["V"], d["F"], resolution=int(sys.argv[2]), method=sys.argv[3])
 sec = time.perf_counter() - t
@@ -136,8 +141,8 @@ def _child_run(V, F, n, method, tmp):
 
     path = Path(tmp) / "case.npz"
     np.savez(path, V=V, F=F)
-    out = subprocess.run([sys.executable, "-c", _CHILD, str(path), str(n), method], capture_output=True,
-                         text=True, check=False)
+    out = subprocess.run([sys.executable, "-c", _CHILD, str(path), str(n), method, str(WARM_RESOLUTION)],
+                         capture_output=True, text=True, check=False)
     if out.returncode != 0:
         return {"error": out.stderr.strip().splitlines()[-1][:300] if out.stderr.strip() else f"exit {out.returncode}"}
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -196,14 +201,17 @@ def run_axis(axis, n, max_faces):
         if r1 and r64:
             targets["x64_over_x1_harnack"] = r64["harnack"]["seconds"] / r1["harnack"]["seconds"]
             targets["goal"] = "<= 10"
-    result = {"axis": axis, "resolution": n, "note": "shared 2-core machine; load varies; ratios from the same run; "
-              "each run in its own child process (peak RSS includes imports and the numba caches)",
+    result = {"axis": axis, "resolution": n, "warm_resolution": WARM_RESOLUTION,
+              "note": "shared 2-core machine; load varies; ratios from the same run; each run in its own child "
+              "process, warmed on the same case at warm_resolution first (peak RSS includes imports, the numba "
+              "caches and the warm-up)",
               "rows": rows, "fit": fit, "targets": targets}
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / f"bench_scaling_{axis}.json").write_text(json.dumps(result, indent=2) + "\n")
-    lines = [f"# bench_scaling --axis {axis}", "", f"`repair(method=...)` at N={n}, each run in a child process; "
-             "peak RSS is the child's maximum resident set (imports and numba caches included, about "
-             "the `before` figure).", "",
+    lines = [f"# bench_scaling --axis {axis}", "", f"`repair(method=...)` at N={n}, each run in a child process "
+             f"that first repairs the same case with the same method at N={WARM_RESOLUTION} (untimed), so "
+             "both methods are timed at steady state; peak RSS is the child's maximum resident set "
+             "(imports, numba caches and the warm-up included, about the `before` figure).", "",
              "| case | faces | boundary edges | loops | harnack s | mc s | ratio | harnack peak MiB | mc peak MiB | "
              "before MiB | certified (harnack, mc) | slow stages (harnack) |",
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|"]

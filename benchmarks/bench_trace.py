@@ -1,6 +1,7 @@
 """Benchmark Harnack tracing against its baselines, and hybrid mesh tracing against libigl.
 
-Run: ``python benchmarks/bench_trace.py [--quick]``; writes benchmarks/results/bench_trace.json.
+Run: ``python benchmarks/bench_trace.py [--quick] [--only PART]``; writes benchmarks/results/bench_trace.json
+(``--only`` runs one part and updates its entry in an existing file).
 
 Part 1 (same rays, same scenes): Harnack tracing vs sphere tracing (Lipschitz
 constant estimated from sampled gradients, as a user would) vs fixed-step ray
@@ -19,6 +20,17 @@ both scored on a pixel subset against brute force, and against
 
 Part 3: the repair workload: many short grid-edge segments through the fill
 function (``harnack_trace(FillSolidAngle(b), ..., tmax=edge_lengths)``).
+
+Part 4: many holes. spot with 50 and 100 hole centres punched (as
+``bench_scaling.py``'s ``spot_holes``: faces whose centroid is within 2% of the
+diagonal of a vertex picked with seed 0; skipped without ../shared) and an
+icosphere with 400 small holes, each rendered at 512x512 by ``trace_mesh``
+with the fill march's certificates from the cluster tree (``far_field=True``,
+the default; :mod:`meshfix.trace.far_field`) and with every singular edge
+summed at every step (``far_field=False``), in the same run: the time ratio,
+the same hits (mask, kind, depth), both against brute force on a pixel subset,
+and the fill march alone on each ray's first segment (box entry to the first
+face) with the edge terms it summed and its exact (all-edge) steps.
 
 The machine is shared with other jobs; the load average is recorded.
 """
@@ -57,6 +69,9 @@ from meshfix.trace import (  # noqa: E402
 from meshfix.winding import boundary, singular_edges  # noqa: E402
 
 BUNNY = ROOT.parent / "shared" / "meshes" / "broken" / "stanford_bunny_res1_holes.obj"
+SPOT = ROOT.parent / "shared" / "meshes" / "clean" / "spot.obj"
+HOLE_CENTRES = (50, 100)
+HOLE_RADIUS = 0.02  # of the diagonal, as in bench_scaling.py
 OUT = ROOT / "benchmarks" / "results" / "bench_trace.json"
 TOL = 1e-4  # agreement tolerance, fraction of the scene diagonal
 REPEATS = 3  # trace_mesh and the reference unit: median of this many runs
@@ -306,24 +321,149 @@ def part3(n):
     return out
 
 
+def spot_holes(centres, *, radius=HOLE_RADIUS, seed=0):
+    """spot.obj with the faces within ``radius``·diagonal of ``centres`` random vertices removed
+    (the same cases as bench_scaling.py's ``spot_holes``)."""
+    from meshfix.io import read_mesh
+
+    m = read_mesh(SPOT)
+    V, F = np.array(m.V), np.array(m.F)
+    diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    c = V[np.random.default_rng(seed).choice(len(V), centres, replace=False)]
+    return synthetic.remove_faces(V, F, c, radius * diag)
+
+
+def sphere_holes(n):
+    """An icosphere (5 subdivisions) with n round holes at evenly spread centres (a Fibonacci
+    lattice), radius 0.5/√n: n loops of a few edges each, the many-loop end of the ladder."""
+    i = np.arange(n) + 0.5
+    z = 1 - 2 * i / n
+    th = np.pi * (1 + 5**0.5) * i
+    c = np.stack([np.sqrt(1 - z * z) * np.cos(th), np.sqrt(1 - z * z) * np.sin(th), z], 1)
+    return synthetic.remove_faces(*synthetic.icosphere(5), c, 0.5 / np.sqrt(n))
+
+
+def part4(size):
+    """trace_mesh on spot with many holes: the cluster tree's certificates against the exact sums."""
+    from meshfix.trace.embree import FaceScene
+    from meshfix.trace.fill_kernel import march_fill
+    from meshfix.trace.harnack import clip_to_box
+    from meshfix.winding.orient import orient
+
+    cases = [("sphere_400_holes", *sphere_holes(400))]
+    if SPOT.exists():
+        cases = [(f"spot_{c}_centres", *spot_holes(c)) for c in HOLE_CENTRES] + cases
+    rows = []
+    for name, V, F in cases:
+        F = orient(V, F).F
+        diag = float(np.linalg.norm(V.max(0) - V.min(0)))
+        cam = orbit_camera(np.stack([V.min(0), V.max(0)]), size=(size, size), view=(30, 20))
+        origins, directions = cam.rays()
+        warm = orbit_camera(np.stack([V.min(0), V.max(0)]), size=(64, 64), view=(30, 20)).rays()
+        modes, hits = {}, {}
+        for ff in (False, True):  # compile and load both variants outside the timings
+            MeshTracer(V, F, far_field=ff).trace(*warm)
+        for ff in (False, True):
+            load = os.getloadavg()[0]
+            runs = []
+            for _ in range(REPEATS):  # each with its own setup (the tree is built on the first march)
+                t0 = time.perf_counter()
+                tracer = MeshTracer(V, F, far_field=ff)
+                h = tracer.trace(origins, directions)
+                runs.append(time.perf_counter() - t0)
+            hits[ff] = h
+            s = h.summary()
+            modes["tree" if ff else "exact"] = {
+                "seconds": round(sorted(runs)[len(runs) // 2], 3), "all_runs_seconds": [round(r, 3) for r in runs],
+                "total_steps": int(h.steps.sum()), "mean_steps": s["mean_steps"], "max_steps": s["max_steps"],
+                "hit_fraction": s["hit_fraction"], "fill_fraction": s["fill_fraction"],
+                "ran_out_of_steps": s["max_steps_misses"], "load_average_1min_before": load}
+        b = tracer.boundary
+        # the fill march alone, on each ray's first segment: box entry to the first face
+        lo, hi = V.min(0), V.max(0)
+        pad = 8 * tracer.eps_abs
+        b0, b1 = clip_to_box(origins, directions, lo - pad, hi + pad)
+        tf, _face = FaceScene(V, F).first_hit(origins, directions)
+        live = np.flatnonzero(b1 > b0)
+        seg = (origins[live], directions[live], b0[live], np.minimum(b1[live], tf[live]))
+        kw = dict(eps=tracer.eps_abs, skip_min=tracer.tracer.skip_min, safety=1.0, max_steps=tracer.tracer.max_steps,
+                  overstep=True, gradient_termination=True)
+        march = {}
+        for ff in (False, True):
+            march_fill(tracer.fill, *(a[:256] for a in seg), far_field=ff, **kw)
+            run = functools.partial(march_fill, tracer.fill, *seg, far_field=ff, **kw)
+            runs = sorted((_timed(run) for _ in range(REPEATS)), key=lambda r: r[1])
+            fm, dt = runs[len(runs) // 2]
+            march["tree" if ff else "exact"] = {
+                "seconds": round(dt, 3), "rays": len(live), "steps": int(fm.steps.sum()),
+                "edge_terms": int(fm.edge_terms.sum()), "exact_steps": int(fm.exact_steps.sum()),
+                "edge_terms_per_step": round(float(fm.edge_terms.sum() / max(fm.steps.sum(), 1)), 1),
+                "fill_hits": int(np.isfinite(fm.t).sum())}
+        march["time_ratio_exact_over_tree"] = round(march["exact"]["seconds"] / march["tree"]["seconds"], 2)
+        march["edge_terms_ratio_exact_over_tree"] = round(march["exact"]["edge_terms"] / max(march["tree"]["edge_terms"], 1), 2)
+        # agreement: with each other and with brute force on every 16th pixel in each direction
+        ht, he = hits[True], hits[False]
+        both = ht.hit & he.hit
+        sub = (np.arange(size)[::16][:, None] * size + np.arange(size)[::16][None]).ravel()
+        t_ref = brute_force_mesh(V, F, origins[sub], directions[sub], samples=1000)
+        agree = {}
+        for mode, h in (("tree", ht), ("exact", he)):
+            ok = h.hit[sub] == np.isfinite(t_ref)
+            bb = h.hit[sub] & np.isfinite(t_ref)
+            ok[bb] &= np.abs(h.t[sub][bb] - t_ref[bb]) <= TOL * diag
+            agree[mode] = {"brute_force_agree_fraction": float(ok.mean()),
+                           "brute_force_misses": int((np.isfinite(t_ref) & ~h.hit[sub]).sum())}
+        row = {
+            "case": name, "faces": len(F), "singular_edges": int(b.n_edges),
+            "loops": int(b.n_loops), "clusters": int(b.clusters.n_clusters), "size": [size, size],
+            "trace_mesh": modes,
+            "time_ratio_exact_over_tree": round(modes["exact"]["seconds"] / modes["tree"]["seconds"], 2),
+            "fill_march_first_segment": march,
+            "tree_vs_exact": {
+                "same_hit_mask_fraction": float((ht.hit == he.hit).mean()),
+                "same_kind_fraction": float((ht.kind == he.kind).mean()),
+                "depth_within_tol_fraction": float((np.abs(ht.t[both] - he.t[both]) <= TOL * diag).mean()),
+                "max_depth_difference_over_diag": float(np.abs(ht.t[both] - he.t[both]).max() / diag),
+            },
+            "brute_force_subset_rays": len(sub),
+            "brute_force": agree,
+        }
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    out = {"note": ("trace_mesh over a 512x512 camera, median of 3 runs each with its setup; 'tree' = "
+                    "far_field=True (default), 'exact' = far_field=False"), "cases": rows}
+    if not SPOT.exists():
+        out["skipped"] = f"the spot cases: {SPOT} not available"
+    return out
+
+
+PARTS = ("tracers", "bunny", "segments", "holes")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="smaller images (for a smoke run)")
+    ap.add_argument("--only", choices=PARTS, help="run one part and update its entry in an existing results file")
     args = ap.parse_args()
     size1 = (24, 18) if args.quick else (48, 36)
     size2 = 128 if args.quick else 512
+    run = set(PARTS) if args.only is None else {args.only}
+    res = json.loads(OUT.read_text()) if args.only and OUT.exists() else {}
     load0 = os.getloadavg()
-    res = {
-        "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
-                    "load_average_before": load0,
-                    "note": "shared with other jobs while running; timings vary with the load"},
-        "part1_tracers": part1(size1),
-    }
-    res["part2_trace_mesh_bunny"] = part2(size2)
-    print(json.dumps(res["part2_trace_mesh_bunny"], indent=1), flush=True)
-    res["part3_repair_segments"] = part3(20_000 if args.quick else 100_000)
-    print(json.dumps(res["part3_repair_segments"]), flush=True)
-    res["machine"]["load_average_after"] = os.getloadavg()
+    machine = "machine" if args.only is None else f"machine_{args.only}"  # the other parts keep theirs
+    res[machine] = {"python": platform.python_version(), "cpus": os.cpu_count(), "load_average_before": load0,
+                    "note": "shared with other jobs while running; timings vary with the load"}
+    if "tracers" in run:
+        res["part1_tracers"] = part1(size1)
+    if "bunny" in run:
+        res["part2_trace_mesh_bunny"] = part2(size2)
+        print(json.dumps(res["part2_trace_mesh_bunny"], indent=1), flush=True)
+    if "segments" in run:
+        res["part3_repair_segments"] = part3(20_000 if args.quick else 100_000)
+        print(json.dumps(res["part3_repair_segments"]), flush=True)
+    if "holes" in run:
+        res["part4_many_holes"] = part4(size2)
+    res[machine]["load_average_after"] = os.getloadavg()
     OUT.parent.mkdir(parents=True, exist_ok=True)
     tmp = OUT.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(res, indent=2))

@@ -125,16 +125,23 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_
     """
     check_options(resolution=resolution, method=method, target_faces=target_faces)
     V, F = as_mesh(V, F)
-    check_extent(V[np.unique(F)] if len(F) else V)
+    check_extent(V[_used_vertices(F, len(V))] if len(F) else V)
     if method in ("exact", "auto"):
         return _repair_exact_or_fallback(V, F, resolution=resolution, method=method,
                                          target_faces=target_faces, fill=fill, progress=progress)
+    return _repair_grid(V, F, resolution=resolution, method=method, target_faces=target_faces,
+                        progress=progress)
+
+
+def _repair_grid(V, F, *, resolution, method, target_faces, progress, oriented=None) -> Repair:
+    """The grid methods (``harnack``, ``mc``) on a validated mesh; ``oriented`` is
+    :func:`orient_input`'s result when the caller has it already (auto's fallback)."""
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
 
-    o, report_input, timings["orient"] = orient_input(V, F, progress=progress)
+    o, report_input, timings["orient"] = orient_input(V, F, progress=progress) if oriented is None else oriented
     Fo, n_loops = o.F, report_input["holes"]
-    used = np.unique(Fo)
+    used = _used_vertices(Fo, len(V))
     grid = make_grid(V[used], resolution)
 
     t = time.perf_counter()
@@ -174,7 +181,7 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_
     _tick(progress, "certify", 1)
     timings["certify"] = time.perf_counter() - t
 
-    timings["total"] = time.perf_counter() - t_all
+    timings["total"] = time.perf_counter() - t_all + (0.0 if oriented is None else timings["orient"])
 
     shells = cert["checks"]["components"].get("shells", 0)
     report = {
@@ -191,6 +198,11 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_
         "timings": timings,
     }
     return Repair(V=VO, F=FO, report=report)
+
+
+def _used_vertices(F, n):
+    """``np.unique(F)`` by a count, not a sort (which took 2.4 s at 4.4M faces)."""
+    return np.flatnonzero(np.bincount(F.ravel(), minlength=n))
 
 
 def orient_input(V, F, *, progress=None):
@@ -227,7 +239,8 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
     if fill not in FILLS:
         raise OptionError("fill", f"must be one of {', '.join(FILLS)}, got {fill!r}")
     t = time.perf_counter()
-    r, reason = repair_exact(V, F, fill=fill, target_faces=target_faces, progress=progress)
+    oriented = orient_input(V, F, progress=progress)  # once, for exact and for the fallback
+    r, reason = repair_exact(V, F, fill=fill, target_faces=target_faces, progress=progress, oriented=oriented)
     if method == "exact":
         if r is None:
             raise MeshError(f"the exact method cannot repair this mesh: {reason}")
@@ -237,8 +250,9 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
         r.report["chosen"] = "exact"
         r.report["fallback"] = None
         return r
-    spent = time.perf_counter() - t
-    g = repair(V, F, resolution=resolution, method="harnack", target_faces=target_faces, progress=progress)
+    spent = time.perf_counter() - t - oriented[2]  # the exact attempt; the orientation is the grid's too
+    g = _repair_grid(V, F, resolution=resolution, method="harnack", target_faces=target_faces, progress=progress,
+                     oriented=oriented)
     report = dict(g.report, method="auto", chosen="harnack",
                   fallback={"from": "exact", "to": "harnack", "reason": reason, "exact_seconds": spent})
     report["timings"] = dict(g.report["timings"], exact_attempt=spent,

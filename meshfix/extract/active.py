@@ -20,11 +20,13 @@ around a block (DESIGN.md §3, §2):
   opposite collinear edges (T-junction cracks) cancel in it
   (:mod:`meshfix.winding.cracks`; 44k → 13k fill cells there).
 
-With several boundary loops, every block first goes through a cheap pass of the
-same certificates on Ω known to ±ε: the clusters of loops near the block exactly,
-the far ones by their dipoles with certified remainders
-(:mod:`meshfix.winding.edge_tree`); only the blocks it leaves go through the exact
-pass over all edges.
+With several boundary loops, every block first goes through a pass of the same
+certificates on Ω known to ±ε: the clusters of loops near the block exactly, the
+far ones by their dipole or quadrupole expansions with certified remainders
+(:mod:`meshfix.winding.edge_tree`), at O(log L + near edges) a block. Of the
+blocks it leaves, only those an exact pass could still clear (:func:`_clear_near_far`)
+go through the exact pass over all edges; on spot with 50 hole centres at N = 256
+that is 4k of 255k blocks, against 276k of 283k with the exact pass alone.
 
 Cells overlapping a face are found by a triangle–box separating-axis test
 (Akenine-Möller 2001) over the columns of the face's dominant axis, so a big
@@ -32,6 +34,8 @@ face costs its area in cells, never its bounding box.
 """
 
 from __future__ import annotations
+
+import functools
 
 import numba
 import numpy as np
@@ -52,15 +56,18 @@ SLOPE_MARGIN = 1.0 + 1e-9
 HARNACK_SAFETY = 1.0
 """k in the Harnack lower bound c = -4π·k (DESIGN.md §2); larger is more conservative."""
 
-FAR_FIELD_REMAINDER = 0.25
-"""Far clusters may leave Ω uncertain by this much each in the first, cheap certificate pass; the
-blocks it does not clear go to the exact pass over all edges. (Measured on spot with 36 holes at
-N = 256: a second near/far pass with a tight remainder cleared almost nothing the exact pass would
-not, and skipping the exact pass left 21% more fill cells.)"""
+FAR_FIELD_REMAINDER = 0.02
+"""Far clusters (or subtrees) may leave Ω uncertain by this much each in the near/far pass; the
+blocks it does not clear and an exact pass still could go to the exact pass over all edges.
+(Measured on spot with 50 and 100 hole centres at N = 256, one thread: 0.25 left 28k and 129k
+blocks to the exact pass, 0.44 s and 2.4 s in all; 0.02 left 4k and 17k, 0.44 s and 1.9 s;
+0.01 left 2k and 10k, but its near/far pass cost more than that saved, 0.47 s and 2.1 s.)"""
 
 FAR_FIELD_MAX_NEAR = 0.3
 """The near/far pass runs on a level only if a sample of its blocks keeps fewer than this fraction
-of the edges near (on spot with 56 holes at N = 256 it kept 46% and made the levels 1.7 times slower)."""
+of the edges near (its cost per near edge is about 2.5 times the exact pass's per edge, whose long
+loops vectorize; with clusters of single loops, spot with 100 hole centres keeps 17% near at the
+finest level)."""
 
 FAR_FIELD_SAMPLE = 256
 """Blocks sampled per level for that decision."""
@@ -240,7 +247,8 @@ def _far_field_pays(clusters, centre, radius, n_edges, stats) -> bool:
     an evenly spaced sample of the blocks (dense holes leave most clusters near, and then the
     exact pass alone is faster)."""
     take = np.unique(np.linspace(0, len(centre) - 1, min(len(centre), FAR_FIELD_SAMPLE)).astype(np.int64))
-    nf = near_far_bounds(clusters, centre[take], radius[take], far_remainder=FAR_FIELD_REMAINDER)
+    with threads_for(len(take) * n_edges):  # one thread: waking the team costs more than 256 balls
+        nf = near_far_bounds(clusters, centre[take], radius[take], far_remainder=FAR_FIELD_REMAINDER)
     frac = float(nf.near_edges.mean()) / max(n_edges, 1)
     pays = frac < FAR_FIELD_MAX_NEAR
     stats["far_field_levels"] += int(pays)
@@ -249,22 +257,76 @@ def _far_field_pays(clusters, centre, radius, n_edges, stats) -> bool:
 
 def _clear_near_far(clusters, centre, radius, safety, stats, far_remainder):
     """Blocks cleared by the area bound, or by the slope or Harnack certificate on Ω known to ±ε
-    (exact near clusters, certified far dipoles: :mod:`meshfix.winding.edge_tree`)."""
-    nf = near_far_bounds(clusters, centre, radius, far_remainder=far_remainder)
+    (exact near clusters, certified far expansions: :mod:`meshfix.winding.edge_tree`), and the
+    blocks the exact pass could not clear either.
+
+    The exact pass clears a ball when Ω's distance to 2π exceeds r times the exact slope bound, or
+    when the Harnack radius at the exact distance reaches r. Its Ω is within ε of ω, its distance
+    at most the near edges' (:attr:`NearFarBounds.near_distance`), and its slope bound sums the
+    per-edge terms of every cluster, which the near clusters' part (:attr:`NearFarBounds.near_slope`)
+    estimates from below. A ball that fails both tests in those best cases is *hopeless* and gets
+    no exact pass (on spot with 50 hole centres at N = 256: 86,818 blocks skipped, of which the
+    exact pass would have cleared 8; 4,063 blocks left to it, against 276,212 without the near/far
+    pass). This is no certificate and needs none: leaving a block uncleared only keeps more fill
+    cells active.
+
+    Returns
+    -------
+    cleared, hopeless : (k,) bool
+    """
+    with threads_for(len(centre) * clusters.S.shape[1] // 4):
+        nf = near_far_bounds(clusters, centre, radius, far_remainder=far_remainder)
     cleared = nf.area_bound < TWO_PI * (1.0 - AREA_MARGIN)
     stats["cleared_area_bound"] += int(cleared.sum())
     stats["near_edges"] += int(nf.near_edges.sum())
-    idx = np.flatnonzero(~cleared & (nf.distance > radius))
+    hopeless = np.zeros(len(centre), bool)
+    idx = np.flatnonzero(~cleared)
     if len(idx):
         eps = nf.eps[idx] * (1.0 + 1e-9)
-        om, R, G = nf.omega[idx], nf.distance[idx], nf.slope[idx]
-        rho = harnack_radius(om, R, safety=safety, eps=eps)
+        om, r = nf.omega[idx], radius[idx]
         val = np.mod(om - TWO_PI, FOUR_PI)
-        gap = np.minimum(val, FOUR_PI - val) - eps
-        ok = (gap > radius[idx] * G * SLOPE_MARGIN) | (rho >= radius[idx])
+        gap = np.minimum(val, FOUR_PI - val)
+        reach = nf.distance[idx] > r
+        rho = harnack_radius(om, nf.distance[idx], safety=safety, eps=eps)
+        ok = reach & ((gap - eps > r * nf.slope[idx] * SLOPE_MARGIN) | (rho >= r))
         cleared[idx[ok]] = True
         stats["cleared_far_field"] += int(ok.sum())
-    return cleared
+        R_up = nf.near_distance[idx]
+        hope = (R_up > r) & (gap + eps > r * nf.near_slope[idx])
+        h = np.flatnonzero(~ok & ~hope & (R_up > r))
+        if len(h):
+            hope[h] = _harnack_radius_upper(val[h], eps[h], R_up[h], safety) >= r[h]
+        hopeless[idx[~ok & ~hope]] = True
+        stats["skipped_exact"] += int(hopeless.sum())
+    return cleared, hopeless
+
+
+@functools.lru_cache(maxsize=8)
+def _harnack_peak(safety):
+    """The shifted value in (0, 4π) where :func:`harnack_radius` peaks: its two radii, towards 0 and
+    towards 4π, rise and fall with the value, so the peak is where they meet (bisection)."""
+    c = -FOUR_PI * safety
+
+    def step(a):
+        return 0.5 * abs(a + 2.0 - np.sqrt(a * a + 8.0 * a))
+
+    lo, hi = 0.0, FOUR_PI
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if step((mid - c) / (0.0 - c)) < step((mid - c) / (FOUR_PI - c)):
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _harnack_radius_upper(val, eps, R, safety):
+    """Largest Harnack radius of :func:`harnack_radius` for a value within ε of ``val`` (mod 4π
+    shifted, in [0, 4π)) at distance R: the radius is unimodal in the value, so the largest is at
+    the point of [val − ε, val + ε] nearest its peak (with a little slack for rounding)."""
+    v = np.clip(_harnack_peak(float(safety)), val - eps, val + eps)
+    v = np.clip(v, 0.0, FOUR_PI)
+    return harnack_radius(v + TWO_PI, 1.0, safety=safety) * R * (1.0 + 1e-6)
 
 
 def fill_cells(boundary, grid: Grid, *, safety: float = HARNACK_SAFETY, far_field: bool = True,
@@ -310,6 +372,7 @@ def fill_cells(boundary, grid: Grid, *, safety: float = HARNACK_SAFETY, far_fiel
     stats["cleared_far_field"] = 0
     stats["exact_blocks"] = 0
     stats["far_field_levels"] = 0
+    stats["skipped_exact"] = 0
     while True:
         size = 1 << level
         lo = blocks * size
@@ -317,13 +380,14 @@ def fill_cells(boundary, grid: Grid, *, safety: float = HARNACK_SAFETY, far_fiel
         centre = grid.origin + grid.h * 0.5 * (lo + hi)
         radius = 0.5 * grid.h * np.linalg.norm(hi - lo, axis=1)
         stats["blocks_tested"] += len(blocks)
+        hopeless = None
         if clusters is not None and _far_field_pays(clusters, centre, radius, boundary.n_edges, stats):
-            cleared = _clear_near_far(clusters, centre, radius, safety, stats, FAR_FIELD_REMAINDER)
+            cleared, hopeless = _clear_near_far(clusters, centre, radius, safety, stats, FAR_FIELD_REMAINDER)
         else:
             with threads_for(len(blocks) * max(boundary.n_loops, boundary.n_edges)):
                 cleared = boundary.area_bound(centre, radius) < TWO_PI * (1.0 - AREA_MARGIN)
             stats["cleared_area_bound"] += int(cleared.sum())
-        rest = np.flatnonzero(~cleared)
+        rest = np.flatnonzero(~cleared if hopeless is None else ~(cleared | hopeless))
         stats["exact_blocks"] += len(rest)
         if len(rest):
             with threads_for(len(rest) * boundary.n_edges):

@@ -12,8 +12,10 @@ The test reads the mesh as indexed: what two faces share is decided by their
 vertex indices, so weld first. (Measured: two faces that touch only at a
 coincident but distinct vertex or edge, not coplanar, are not reported.)
 
-Measured (2 cores): 0.03 s at 17k faces, 0.32 s at 69k faces (stanford bunny),
-about 2–3 s at 450k faces (a grid output at N=256).
+Measured (2 cores), CGAL alone: 0.03 s at 17k faces, 0.32 s at 69k faces (stanford
+bunny), about 2–3 s at 450k faces (a grid output at N=256). A float filter
+(:mod:`meshfix.extract.crossing_filter`) first proves most pairs apart; CGAL then tests only the
+faces of the pairs left (3.9k of the bunny's 69k).
 """
 
 from __future__ import annotations
@@ -28,13 +30,17 @@ MAX_PAIRS = 2**31 - 1
 """CGAL's ``cutoff``: stop after this many intersecting pairs (effectively all of them)."""
 
 
-def crossing_pairs(V, F) -> np.ndarray:
+def crossing_pairs(V, F, *, filtered: bool = True) -> np.ndarray:
     """Pairs of faces of (V, F) that intersect beyond their shared vertices and edges.
 
     Parameters
     ----------
     V : (n, 3) float64
     F : (m, 3) int64
+    filtered : bool
+        Run the exact test only on the faces of the pairs that the float filter of
+        :mod:`meshfix.extract.crossing_filter` cannot prove apart (the same answer: the filter
+        only drops pairs that certainly do not cross); False tests every pair exactly.
 
     Returns
     -------
@@ -52,6 +58,18 @@ def crossing_pairs(V, F) -> np.ndarray:
     V, F = as_mesh(V, F)
     if len(F) < 2:
         return np.zeros((0, 2), np.int64)
+    if filtered:
+        from meshfix.extract.crossing_filter import undecided_faces
+
+        sub = undecided_faces(V, F)
+        if len(sub) < 2:
+            return np.zeros((0, 2), np.int64)
+        if len(sub) < len(F):
+            used = np.zeros(len(V), bool)
+            used[F[sub].ravel()] = True
+            new = np.cumsum(used) - 1  # renumbering the used vertices keeps which faces share an index
+            pairs = crossing_pairs(V[used], new[F[sub]], filtered=False)
+            return np.unique(np.sort(sub[pairs], axis=1), axis=0) if len(pairs) else pairs
     import igl.copyleft.cgal
 
     out = igl.copyleft.cgal.remesh_self_intersections(V, F, detect_only=True, cutoff=MAX_PAIRS)

@@ -10,8 +10,12 @@ without libigl"):
 - across any other edge, ΔK is the sum of its face jumps s = ±1;
 - across inactive stretches K is constant (no faces, no fills).
 
-At the fill corners the real value is ``w = K + 1/2 + φ``. Crossings are
-exact float64 tests (:func:`meshfix.extract.crossings.edge_hits`). A line whose
+At the fill corners the real value is ``w = K + 1/2 + φ``. The face jumps
+are counted by lines, not by edges (:func:`meshfix.extract.line_hits.line_jumps`):
+each face is tested once against each x-line its bounding box covers, with the
+float64 orientation tests of :func:`meshfix.extract.crossings.edge_hits`, and
+its sign goes to the edge holding the crossing, so the cost is the input's
+faces plus the crossings, not the edges times the faces per cell. A line whose
 walk touches a mesh edge or vertex, or cannot be lifted, is walked from both
 ends; the corners between its bad edges, and every corner of a line that does
 not return to K = −1, are labelled by ``igl.winding_number`` (exact) instead.
@@ -26,6 +30,7 @@ import numpy as np
 
 from meshfix.extract import crossings as xing
 from meshfix.extract.grid import Grid
+from meshfix.extract.line_hits import line_jumps
 from meshfix.extract.threads import solid_angle
 from meshfix.winding import winding_number
 
@@ -33,8 +38,7 @@ FOUR_PI = 4.0 * np.pi
 TWO_PI = 2.0 * np.pi
 
 
-def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, cell_ptr, cell_faces, T, bnd,
-                    edge_cells) -> tuple[np.ndarray, dict]:
+def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, bnd, edge_cells) -> tuple[np.ndarray, dict]:
     """Winding-number labels at the sorted active corners.
 
     Parameters
@@ -47,9 +51,6 @@ def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, cell_ptr, cell_faces
     GI : (a, 8) int64
         Rows in ``corners`` of each active cell's corners; ``is_fill`` (a,) bool marks the
         cells not cleared of fills.
-    cell_ptr, cell_faces : int64
-        Faces overlapping each active cell (CSR).
-    T : (m, 3, 3) float64
     bnd : Boundary or None
     edge_cells : callable
         ``edge_cells(start, axis) -> (rank, all_fill)`` for edges given by the row in
@@ -60,24 +61,37 @@ def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, cell_ptr, cell_faces
     W : (c,) float64
         ``K + 1`` at corners away from fills, the real w at fill corners; ``W > 1/2`` is the label.
     stats : dict
+        ``lines``, ``edges_walked``, ``fill_edges_lifted``, ``bad_edges``, ``inconsistent_lines``,
+        ``exact_corner_queries`` (corners labelled by libigl's exact sum), and the
+        ``face_line_crossings`` and ``stray_crossings`` of :func:`meshfix.extract.line_hits.line_jumps`.
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> from meshfix.extract.cells import active_corners, corner_cells, edge_cells
+    >>> from meshfix.extract.grid import make_grid
+    >>> V, F = synthetic.icosphere(2)
+    >>> g = make_grid(V, 8)
+    >>> active = np.arange(g.n_cells)  # every cell: no fill cells on a closed mesh
+    >>> corners, GI = active_corners(g, active)
+    >>> table, is_fill = corner_cells(GI, len(corners)), np.zeros(len(active), bool)
+    >>> W, st = scanline_labels(V, F, g, corners, GI, is_fill, None,
+    ...                         lambda s, a: edge_cells(g, corners, table, is_fill, s, a))
+    >>> exact = winding_number(V, F, g.corner_points(corners), method="exact")
+    >>> bool(np.array_equal(W > 0.5, exact > 0.5)), st["exact_corner_queries"]
+    (True, 0)
     """
     c = len(corners)
     cx = int(grid.corner_shape[0])
     i_coord = corners % cx
     line = corners // cx
     nxt = np.flatnonzero((corners[1:] == corners[:-1] + 1) & (i_coord[:-1] < cx - 1))  # edge p -> p+1
-    dK = np.zeros(c, np.int64)  # dK[p + 1]: change from corner p to p + 1
-    bad = np.zeros(c, bool)
     rank, fill_edge = edge_cells(nxt, np.zeros(len(nxt), np.int64))
-    P0 = grid.corner_points(corners[nxt])
-    axis = np.zeros(len(nxt), np.int64)
     has = rank >= 0
-    off, _t, s, grazing = xing.edge_hits(P0[has], axis[has], grid.h, rank[has], cell_ptr, cell_faces, T)
-    cs = np.concatenate([[0], np.cumsum(s)])
-    jumps = cs[off[1:]] - cs[off[:-1]]  # net face jumps per edge
-    hidx = np.flatnonzero(has)
-    dK[nxt[hidx] + 1] = jumps
-    bad[nxt[hidx] + 1] = grazing
+    walked = np.zeros(c, bool)
+    walked[nxt[has]] = True
+    # face jumps by lines: each face meets the lines its shadow covers once (meshfix.extract.line_hits)
+    dK, bad, broken_corner, hstats = line_jumps(V, F, grid, corners, walked)
 
     # corners of fill cells need Ω; fill edges need the lift of Ω along them
     phi = np.zeros(c)
@@ -93,7 +107,7 @@ def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, cell_ptr, cell_faces
         n_fill_edges = len(fe)
         if len(fe):
             p = nxt[fe]
-            dL, ok = _lift_change(bnd, P0[fe], grid.h, om_c[p], om_c[p + 1])
+            dL, ok = _lift_change(bnd, grid.corner_points(corners[p]), grid.h, om_c[p], om_c[p + 1])
             lifted = np.floor(phi[p] + dL / FOUR_PI).astype(np.int64)
             dK[p + 1] += lifted
             bad[p + 1] |= ~ok
@@ -114,7 +128,7 @@ def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, cell_ptr, cell_faces
     K = np.where(bad_before == 0, K_fwd, K_bwd)
     unknown = (bad_before > 0) & (bad_after > 0)
     broken_line = (nbad[ends] - nbad[starts] == 0) & ~line_consistent
-    unknown |= broken_line[seg]
+    unknown |= broken_line[seg] | broken_corner
 
     W = K + 1.0
     W[fill_corner] = K[fill_corner] + 0.5 + phi[fill_corner]
@@ -129,30 +143,45 @@ def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, cell_ptr, cell_faces
         "bad_edges": int(bad.sum()),
         "inconsistent_lines": int(broken_line.sum()),
         "exact_corner_queries": len(fb),
+        **hstats,
     }
     return W, stats
 
 
 def _lift_change(bnd, P0, h, om_a, om_b):
-    """ΔL of Ω mod 4π along +x edges whose end values are known, sampled finer where it turns fast."""
-    dL = np.zeros(len(P0))
-    ok = np.zeros(len(P0), bool)
-    todo = np.arange(len(P0))
-    for ns in (3, xing.FILL_SAMPLES, xing.FILL_SAMPLES_RETRY):
-        if not len(todo):
+    """ΔL of Ω mod 4π along +x edges whose end values are known, sampled finer where it turns fast.
+
+    Each edge starts as one interval; an interval whose wrapped change exceeds half of
+    :data:`meshfix.extract.crossings.MAX_LIFT_STEP` is halved at its midpoint, down to
+    1/(FILL_SAMPLES_RETRY − 1) of the edge (the finest spacing of the uniform retries this replaced,
+    which sampled all 127 interior points of every edge that passes near ∂M; halving only where Ω
+    turns fast takes a few per level). An edge with an interval still too steep there is not ``ok``.
+    """
+    n = len(P0)
+    dL = np.zeros(n)
+    ok = np.ones(n, bool)
+    levels = int(np.log2(xing.FILL_SAMPLES_RETRY - 1))
+    edge = np.arange(n)  # (k,) the open intervals: their edge, ends and Ω at the ends
+    t0, t1 = np.zeros(n), np.ones(n)
+    o0, o1 = np.asarray(om_a, dtype=np.float64), np.asarray(om_b, dtype=np.float64)
+    for level in range(levels):
+        if not len(edge):
             break
-        tt = np.linspace(0.0, 1.0, ns)[1:-1]
-        Q = np.repeat(P0[todo], ns - 2, axis=0)
-        Q[:, 0] += h * np.tile(tt, len(todo))
-        om = np.empty((len(todo), ns))
-        om[:, 0], om[:, -1] = om_a[todo], om_b[todo]
-        om[:, 1:-1] = solid_angle(bnd, Q).reshape(len(todo), ns - 2)
-        d = np.diff(om, axis=1)
+        tm = 0.5 * (t0 + t1)
+        Q = P0[edge].copy()
+        Q[:, 0] += h * tm
+        om = solid_angle(bnd, Q)
+        # the two halves of every interval, left then right
+        e2 = np.concatenate([edge, edge])
+        a, b = np.concatenate([t0, tm]), np.concatenate([tm, t1])
+        oa, ob = np.concatenate([o0, om]), np.concatenate([om, o1])
+        d = ob - oa
         d -= FOUR_PI * np.floor((d + TWO_PI) / FOUR_PI)
-        good = np.abs(d).max(axis=1) <= xing.MAX_LIFT_STEP / 2
-        dL[todo[good]] = d[good].sum(axis=1)
-        ok[todo[good]] = True
-        if ns == xing.FILL_SAMPLES_RETRY:
-            dL[todo[~good]] = d[~good].sum(axis=1)
-        todo = todo[~good]
+        done = np.abs(d) <= xing.MAX_LIFT_STEP / 2
+        if level == levels - 1:
+            done[:] = True
+            ok[e2[np.abs(d) > xing.MAX_LIFT_STEP / 2]] = False
+        dL += np.bincount(e2[done], weights=d[done], minlength=n)
+        keep = ~done
+        edge, t0, t1, o0, o1 = e2[keep], a[keep], b[keep], oa[keep], ob[keep]
     return dL, ok

@@ -112,13 +112,11 @@ def extract_sparse(V, F, grid: Grid, *, safety: float = HARNACK_SAFETY, needles:
     table = corner_cells(GI, len(corners))
     GV = grid.corner_points(corners)
     lap("labels.corners")
-    T = np.ascontiguousarray(V[F], dtype=np.float64)
 
     def edge_cells_of(start, axis):
         return edge_cells(grid, corners, table, is_fill, start, axis)
 
-    S, lstats = scanline_labels(V, F, grid, corners, GI, is_fill, cell_ptr, cell_faces, T, bnd,
-                                edge_cells_of)
+    S, lstats = scanline_labels(V, F, grid, corners, GI, is_fill, bnd, edge_cells_of)
     timings["labels"] = time.perf_counter() - t
     tick("labels")
 
@@ -149,6 +147,7 @@ def extract_sparse(V, F, grid: Grid, *, safety: float = HARNACK_SAFETY, needles:
     axis = np.argmax(np.abs(GV[eb] - P0), axis=1).astype(np.int64)
     rank_e, fill_edge = edge_cells_of(ea, axis)
     lap("crossings.edge_cells")
+    T = np.ascontiguousarray(V[F], dtype=np.float64)  # (m, 3, 3); the labels read V and F directly
     off, tc, sc, grazing = xing.edge_hits(P0, axis, grid.h, rank_e, cell_ptr, cell_faces, T)
     lap("crossings.edge_hits")
     w0, w1 = S[ea], S[eb]

@@ -74,17 +74,61 @@ the structure-of-arrays rows of ``Boundary._soa``), which LLVM vectorizes.
 The tracer adds one more vectorized pass over the squared distances to the
 edges for R, G₀ and H₀ (:func:`_value_bounds`), and its own Biot–Savart
 gradient (:func:`_edge_gradient`).
+
+**The tree path** (``far_field=True``; the default ``"auto"`` takes it from
+``TREE_MIN_LOOPS`` loops on). Each of the sums above
+costs O(|∂M|) per step. With many holes the march instead takes every step's
+certificates from the bounding-sphere tree over clusters of edges
+(:mod:`meshfix.trace.far_field`): the area-bound skip over a cut of the tree,
+then Ω̃ known to ±ε (near clusters exact, far subtrees by dipole plus
+quadrupole with a certified remainder), a distance bound R̃ ≤ R and slope and
+curvature bounds valid on B(x, fR̃), from which the Harnack, Lipschitz and
+Taylor steps are derived with the gap shrunk by ε (and the slope by ε_g). A
+step costs O(log L + near edges). Where ε itself blocks a certificate the tree
+is evaluated again closer (smaller per-node remainder); only where the shrunk
+gap is within reach of the termination test (or R̃ < ε) does the march
+evaluate exactly, with the same code as the exact path; so every hit passes
+|Ω − 2π| ≤ ε|∇Ω| with the exact Ω and ∇Ω, and every step in between is
+certified, so none passes a level (the first hit is still the first).
+``far_field=False`` sums every edge at every step, bit for bit as
+:meth:`meshfix.trace.HarnackTracer.trace`'s numpy wavefront.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
+from meshfix.trace.far_field import (
+    EPS_MARGIN,
+    EXACT_GAP_RATIO,
+    FAR_FRACTION,
+    FAR_REMAINDER_MAX,
+    FAR_REMAINDER_MIN,
+    REFINE_FACTOR,
+    REFINE_SHARE,
+    REFINE_TRIES,
+    empty_tree_arrays,
+    near_far_point,
+    near_gradient,
+    tree_arrays,
+    tree_scratch,
+    tree_skip,
+)
+from meshfix.trace.far_field import harnack_step as ff_harnack_step
+from meshfix.trace.far_field import lipschitz_step as ff_lipschitz_step
+from meshfix.trace.far_field import taylor_step as ff_taylor_step
 from meshfix.winding.fill import _distances, _phase, _triangles
 
 FOUR_PI = 4.0 * np.pi
 TWO_PI = 2.0 * np.pi
+
+TREE_MIN_LOOPS = 8
+"""``far_field="auto"`` uses the tree from this many boundary loops on. Measured (bench_trace part 4,
+low load): 36 loops (spot, 50 hole centres) 1.4x faster with the tree, 400 loops 4.7x; 5 loops (the
+bunny) up to 20% slower, since a shallow tree's traversal costs more than the few edges it saves."""
 
 # reason codes, as in meshfix.trace.harnack
 _LEVEL, _BOUNDARY, _TMAX, _MAX_STEPS = 0, 1, 3, 5
@@ -233,95 +277,165 @@ def _skip(x0, x1, x2, centers, radii, areas, target):
     return lo
 
 
+MARCH_CHUNK = 16
+"""Rays per task of the march: scratch is allocated once per chunk (the rays are shuffled, so
+chunks cost alike). numba's cache is keyed by this file alone: after editing
+:mod:`meshfix.trace.far_field` or :mod:`meshfix.winding.fill`, whose kernels the march inlines,
+delete ``__pycache__/fill_kernel.*.nb[ic]``."""
+
+
 def _march_py(origins, directions, T0, T1, S, m, am, centers, radii, areas, target,
-              eps, skip_min, safety, max_steps, overstep, gradient_termination, lipschitz):  # pragma: no cover
+              eps, skip_min, safety, max_steps, overstep, gradient_termination, lipschitz, tree, TA):  # pragma: no cover
     k = origins.shape[0]
     t_hit = np.full(k, np.inf)
     reason = np.full(k, _TMAX, dtype=np.int64)
     steps = np.zeros(k, dtype=np.int64)
+    work = np.zeros(k, dtype=np.int64)  # edges summed (near edges of tree steps, all edges of exact ones)
+    n_exact = np.zeros(k, dtype=np.int64)
     shift = FOUR_PI * safety
-    for i in numba.prange(k):
+    n_all = S.shape[1]
+    for c in numba.prange((k + MARCH_CHUNK - 1) // MARCH_CHUNK):
+        # scratch once per chunk of rays (an allocation per ray costs as much as a step)
         W = _scratch(S.shape[1])
-        t = T0[i]
-        if not t <= T1[i]:
-            continue
-        d0, d1, d2 = directions[i, 0], directions[i, 1], directions[i, 2]
-        rprev = 0.0
-        spec = False
-        n = 0
-        while True:
-            if n >= max_steps:
-                reason[i] = _MAX_STEPS
-                break
-            te = t + 0.75 * rprev if spec else t
-            x0 = origins[i, 0] + te * d0
-            x1 = origins[i, 1] + te * d1
-            x2 = origins[i, 2] + te * d2
-            n += 1
-            rho = _skip(x0, x1, x2, centers, radii, areas, target)
-            need = max(skip_min, 0.75 * rprev) if spec else skip_min
-            evaluated = False
-            gap = np.inf
-            R = np.inf
-            val = 0.0
-            g0 = np.inf
-            gnorm = -1.0  # not computed
-            if rho < need:
-                evaluated = True
-                om, R, g0, h0 = _value_bounds(x0, x1, x2, S, m, am, W)
-                val = (om - TWO_PI) % FOUR_PI
-                s = min(_s3((val + shift) / shift), _s3((val + shift) / (FOUR_PI + shift)))
-                rho = max(rho, R * s)
-                gap = min(val, FOUR_PI - val)
-                if lipschitz:
-                    rho = max(rho, _lipschitz_step(R, gap, g0))
-            back = rho  # the radii so far are balls: they certify backwards too
-            if evaluated and lipschitz and gap < TAYLOR_GAP:
-                # the second-order step is one-sided: forwards for the step, backwards
-                # (slope −s) to check a speculation
-                gx, gy, gz = _edge_gradient(x0, x1, x2, S, m)
-                gnorm = np.sqrt(gx * gx + gy * gy + gz * gz)
-                slope = gx * d0 + gy * d1 + gz * d2
-                if spec:
-                    back = max(rho, _taylor_step(R, val, -slope, h0))
-                rho = max(rho, _taylor_step(R, val, slope, h0))
-            if spec and back < 0.75 * rprev:
-                spec = False  # the speculative point's certificate does not cover back: evaluate at t
+        if tree:
+            TW = tree_scratch(TA[4].shape[0], TA[5].shape[0], TA[0].shape[1])
+        else:
+            TW = tree_scratch(1, 1, 1)
+        for i in range(c * MARCH_CHUNK, min(k, (c + 1) * MARCH_CHUNK)):
+            t = T0[i]
+            if not t <= T1[i]:
                 continue
-            t = te
-            if evaluated:
-                stop = False
-                if gradient_termination:
-                    # |∇Ω(x)| <= 3(val + 4πk)/R (Harnack) and <= G0 (Biot–Savart): below either, no stop
-                    bound = 3.0 * (val + shift) / R
-                    if lipschitz:
-                        bound = min(bound, g0)
-                    cap = eps * bound * GRADIENT_BOUND_MARGIN if R > 0.0 else np.inf
-                    if gap <= cap:
-                        if gnorm < 0.0:
+            d0, d1, d2 = directions[i, 0], directions[i, 1], directions[i, 2]
+            rprev = 0.0
+            spec = False
+            n = 0
+            last_gap = FAR_REMAINDER_MAX / FAR_FRACTION
+            while True:
+                if n >= max_steps:
+                    reason[i] = _MAX_STEPS
+                    break
+                te = t + 0.75 * rprev if spec else t
+                x0 = origins[i, 0] + te * d0
+                x1 = origins[i, 1] + te * d1
+                x2 = origins[i, 2] + te * d2
+                n += 1
+                if tree:
+                    rho = tree_skip(x0, x1, x2, TA[4], TA[5], TA[6], TA[7], TA[8], target, TW[0], TW[2], TW[3])
+                else:
+                    rho = _skip(x0, x1, x2, centers, radii, areas, target)
+                need = max(skip_min, 0.75 * rprev) if spec else skip_min
+                evaluated = False
+                exact = False
+                gap = np.inf
+                R = np.inf
+                val = 0.0
+                g0 = np.inf
+                h0 = 0.0
+                gnorm = -1.0  # not computed
+                back = rho  # the radii so far are balls: they certify backwards too
+                if rho < need:
+                    evaluated = True
+                    exact = True
+                    if tree:
+                        # Ω to ±ε from the tree; the step stays certified, and the exact sum is left
+                        # to the steps that may end (far_field module docstring)
+                        delta = min(FAR_REMAINDER_MAX, max(FAR_REMAINDER_MIN, FAR_FRACTION * last_gap))
+                        acc = TW[4]
+                        om, Rt, g0n, h0n, nn, ne = 0.0, 0.0, 0.0, 0.0, 0, 0
+                        ef, es, vt, gt, gl = 0.0, 0.0, 0.0, 0.0, 0.0
+                        for _attempt in range(REFINE_TRIES + 1):
+                            om, Rt, g0n, h0n, nn, ne = near_far_point(x0, x1, x2, TA, delta, TW)
+                            work[i] += ne
+                            ef, es = acc[4] * EPS_MARGIN, acc[5] * EPS_MARGIN
+                            vt = (om - TWO_PI) % FOUR_PI
+                            gt = min(vt, FOUR_PI - vt)
+                            last_gap = gt
+                            gl = gt - ef
+                            if gradient_termination:
+                                bound = 3.0 * (vt + ef + shift) / Rt
+                                if lipschitz:
+                                    bound = min(bound, g0n + acc[6])
+                                cap = eps * bound * GRADIENT_BOUND_MARGIN if Rt > 0.0 else np.inf
+                            else:
+                                cap = eps
+                            if gl > cap and Rt >= eps and gl >= EXACT_GAP_RATIO * ef:
+                                exact = False
+                                break
+                            if not ef > REFINE_SHARE * gt:
+                                break  # the level (or the curves) is within reach, not the error: exact
+                            delta *= REFINE_FACTOR  # the far field's summed error blocks it: closer
+                        if not exact:
+                            q = Rt / acc[8] if acc[8] < np.inf else 0.0
+                            rho = max(rho, ff_harnack_step(Rt, vt, ef, shift))
+                            if lipschitz:
+                                rho = max(rho, ff_lipschitz_step(Rt, gl, g0n, acc[6], q))
+                            back = rho
+                            if lipschitz and gt < TAYLOR_GAP:
+                                gx, gy, gz = near_gradient(x0, x1, x2, TA, TW[1], nn)
+                                work[i] += ne
+                                slope = (gx + acc[1]) * d0 + (gy + acc[2]) * d1 + (gz + acc[3]) * d2
+                                lo, hi = vt - ef, FOUR_PI - vt - ef
+                                if spec:
+                                    back = max(rho, ff_taylor_step(Rt, lo, hi, -slope - es, -slope + es, h0n, acc[7], q))
+                                rho = max(rho, ff_taylor_step(Rt, lo, hi, slope - es, slope + es, h0n, acc[7], q))
+                    if exact:
+                        n_exact[i] += 1
+                        work[i] += n_all
+                        om, R, g0, h0 = _value_bounds(x0, x1, x2, S, m, am, W)
+                        val = (om - TWO_PI) % FOUR_PI
+                        s = min(_s3((val + shift) / shift), _s3((val + shift) / (FOUR_PI + shift)))
+                        rho = max(rho, R * s)
+                        gap = min(val, FOUR_PI - val)
+                        last_gap = gap
+                        if lipschitz:
+                            rho = max(rho, _lipschitz_step(R, gap, g0))
+                        back = rho
+                        if lipschitz and gap < TAYLOR_GAP:
+                            # the second-order step is one-sided: forwards for the step, backwards
+                            # (slope −s) to check a speculation
                             gx, gy, gz = _edge_gradient(x0, x1, x2, S, m)
                             gnorm = np.sqrt(gx * gx + gy * gy + gz * gz)
-                        stop = gap <= eps * gnorm
-                else:
-                    stop = gap <= eps
-                if stop:
-                    t_hit[i] = t
-                    reason[i] = _LEVEL
+                            slope = gx * d0 + gy * d1 + gz * d2
+                            if spec:
+                                back = max(rho, _taylor_step(R, val, -slope, h0))
+                            rho = max(rho, _taylor_step(R, val, slope, h0))
+                if spec and back < 0.75 * rprev:
+                    spec = False  # the speculative point's certificate does not cover back: evaluate at t
+                    continue
+                t = te
+                if evaluated and exact:  # a tree step certified that neither test below can pass
+                    stop = False
+                    if gradient_termination:
+                        # |∇Ω(x)| <= 3(val + 4πk)/R (Harnack) and <= G0 (Biot–Savart): below either, no stop
+                        bound = 3.0 * (val + shift) / R
+                        if lipschitz:
+                            bound = min(bound, g0)
+                        cap = eps * bound * GRADIENT_BOUND_MARGIN if R > 0.0 else np.inf
+                        if gap <= cap:
+                            if gnorm < 0.0:
+                                gx, gy, gz = _edge_gradient(x0, x1, x2, S, m)
+                                gnorm = np.sqrt(gx * gx + gy * gy + gz * gz)
+                            stop = gap <= eps * gnorm
+                    else:
+                        stop = gap <= eps
+                    if stop:
+                        t_hit[i] = t
+                        reason[i] = _LEVEL
+                        break
+                    if R < eps:
+                        t_hit[i] = t
+                        reason[i] = _BOUNDARY
+                        break
+                tn = t + rho
+                if tn > T1[i]:
                     break
-                if R < eps:
-                    t_hit[i] = t
-                    reason[i] = _BOUNDARY
-                    break
-            tn = t + rho
-            if tn > T1[i]:
-                break
-            t = tn
-            # certified radii shrink geometrically towards a level, where a speculation would
-            # mostly be rejected: speculate only while the steps shrink by less than 0.75
-            spec = overstep and (not lipschitz or rho >= 0.75 * rprev)
-            rprev = rho
-        steps[i] = n
-    return t_hit, reason, steps
+                t = tn
+                # certified radii shrink geometrically towards a level, where a speculation would
+                # mostly be rejected: speculate only while the steps shrink by less than 0.75
+                spec = overstep and (not lipschitz or rho >= 0.75 * rprev)
+                rprev = rho
+            steps[i] = n
+    return t_hit, reason, steps, work, n_exact
 
 
 _march_par = numba.njit(parallel=True, cache=True)(_march_py)
@@ -330,34 +444,63 @@ PARALLEL_MIN = 64
 """Fewer rays than this are marched on one thread."""
 
 
+class FillMarch(NamedTuple):
+    """What :func:`march_fill` returns, per ray (all (k,)).
+
+    ``t`` float64 (inf = no hit), ``reason`` int64, ``steps`` int64 (iterations),
+    ``edge_terms`` int64 (edges summed: a tree step's near edges, an exact step's all),
+    ``exact_steps`` int64 (steps evaluated over every edge).
+    """
+
+    t: np.ndarray
+    reason: np.ndarray
+    steps: np.ndarray
+    edge_terms: np.ndarray
+    exact_steps: np.ndarray
+
+
 def march_fill(fn, origins, directions, t0, t1, *, eps, skip_min, safety, max_steps, overstep, gradient_termination,
-               lipschitz=True, rng_seed=0):
+               lipschitz=True, far_field="auto", tree=None, rng_seed=0) -> FillMarch:
     """Trace rays (k,) on [t0, t1] to Ω ≡ 2π (mod 4π) of a FillSolidAngle ``fn``.
 
     ``lipschitz=False`` gives the Harnack-only march (area-bound skips and Harnack steps).
+    ``far_field=True`` takes each step's certificates from the cluster tree
+    (:mod:`meshfix.trace.far_field`: O(log L + near edges)) and sums every edge only where a
+    step may end on the level or at the curves; ``False`` sums every edge at every step;
+    ``"auto"`` (the default) uses the tree from ``TREE_MIN_LOOPS`` loops on.
+    Both stop only where the exact Ω passes the same test. ``tree`` is
+    :func:`meshfix.trace.far_field.tree_arrays` of ``fn.boundary.clusters``, to reuse across
+    calls (built here when omitted).
 
     Returns
     -------
-    t : (k,) float64 (inf = no hit), reason : (k,) int64, steps : (k,) int64
+    FillMarch
     """
     b = fn.boundary
     k = len(origins)
     if b.n_edges == 0 or k == 0:
-        return np.full(k, np.inf), np.full(k, _TMAX, dtype=np.int64), np.zeros(k, dtype=np.int64)
+        z = np.zeros(k, dtype=np.int64)
+        return FillMarch(np.full(k, np.inf), np.full(k, _TMAX, dtype=np.int64), z, z.copy(), z.copy())
+    if far_field == "auto":
+        far_field = b.n_loops >= TREE_MIN_LOOPS
+    TA = (tree_arrays(b.clusters) if tree is None else tree) if far_field else empty_tree_arrays()
     # expensive rays cluster in space (near hole rims); shuffling balances the threads' chunks
     perm = np.random.default_rng(rng_seed).permutation(k)
     run = _march_par if k >= PARALLEL_MIN else _march_ser
-    t, reason, steps = run(
+    out = run(
         np.ascontiguousarray(origins[perm]), np.ascontiguousarray(directions[perm]),
         np.ascontiguousarray(t0[perm], dtype=np.float64), np.ascontiguousarray(t1[perm], dtype=np.float64),
         fn._soa, fn._m, fn._abs_m,
         np.ascontiguousarray(b.centers), np.ascontiguousarray(b.radii), np.ascontiguousarray(b.areas),
         fn.skip_target, float(eps), float(skip_min), float(safety), int(max_steps), bool(overstep),
-        bool(gradient_termination), bool(lipschitz),
+        bool(gradient_termination), bool(lipschitz), bool(far_field), TA,
     )
-    out_t, out_r, out_s = np.empty_like(t), np.empty_like(reason), np.empty_like(steps)
-    out_t[perm], out_r[perm], out_s[perm] = t, reason, steps
-    return out_t, out_r, out_s
+    res = []
+    for a in out:
+        r = np.empty_like(a)
+        r[perm] = a
+        res.append(r)
+    return FillMarch(*res)
 
 
 def _points_py(Q, D, S, m, am):  # pragma: no cover - compiled

@@ -337,6 +337,14 @@ class HarnackTracer:
         For :class:`~meshfix.trace.functions.FillSolidAngle`, run the same
         algorithm as one numba loop per ray (:mod:`meshfix.trace.fill_kernel`)
         instead of the numpy wavefront.
+    far_field : bool or "auto"
+        For the compiled solid-angle march: take each step's certificates from
+        the tree over the singular edges (:mod:`meshfix.trace.far_field`; a
+        step costs O(log L + near edges) for L clusters of edges) and sum every
+        edge only where a step may end; False sums every edge at every step;
+        "auto" (the default) uses the tree from
+        :data:`meshfix.trace.fill_kernel.TREE_MIN_LOOPS` loops on.
+        Hits pass the same exact test either way.
 
     Example
     -------
@@ -348,7 +356,8 @@ class HarnackTracer:
     """
 
     def __init__(self, fn, *, level=None, epsilon=DEFAULT_EPSILON, max_steps=DEFAULT_MAX_STEPS,
-                 overstep=True, termination="gradient", safety=1.0, lipschitz=True, compiled=True):
+                 overstep=True, termination="gradient", safety=1.0, lipschitz=True, compiled=True,
+                 far_field="auto"):
         for attr in ("dim", "period", "value", "gradient", "radius", "bounds"):
             if not hasattr(fn, attr):
                 raise MeshError(f"fn is not a harmonic function: it has no {attr!r}")
@@ -375,6 +384,13 @@ class HarnackTracer:
         self.safety = float(safety)
         self.compiled = bool(compiled)
         self.lipschitz = bool(lipschitz)
+        if far_field == "auto":
+            from meshfix.trace.fill_kernel import TREE_MIN_LOOPS
+
+            n_loops = self.fn.boundary.n_loops if hasattr(self.fn, "boundary") else 0
+            far_field = n_loops >= TREE_MIN_LOOPS
+        self.far_field = bool(far_field)
+        self._tree = None  # the far field's arrays, built on the first compiled fill march
 
     def _evaluate(self, X):
         fn = self.fn
@@ -461,15 +477,18 @@ class HarnackTracer:
 
         k = len(origins)
         idx = np.flatnonzero(~culled)
-        th, rs, st = march_fill(self.fn, origins[idx], directions[idx], t[idx], tend[idx], eps=self.eps_abs,
-                                skip_min=self.skip_min, safety=self.safety, max_steps=self.max_steps,
-                                overstep=self.overstep,
-                                gradient_termination=self.termination == "gradient",
-                                lipschitz=self.lipschitz)
+        if self.far_field and self._tree is None and self.fn.boundary.n_edges:
+            from meshfix.trace.far_field import tree_arrays
+
+            self._tree = tree_arrays(self.fn.boundary.clusters)  # once per tracer, not per batch
+        fm = march_fill(self.fn, origins[idx], directions[idx], t[idx], tend[idx], eps=self.eps_abs,
+                        skip_min=self.skip_min, safety=self.safety, max_steps=self.max_steps,
+                        overstep=self.overstep, gradient_termination=self.termination == "gradient",
+                        lipschitz=self.lipschitz, far_field=self.far_field, tree=self._tree)
         t_hit = np.full(k, np.inf)
         reason = np.full(k, REASON_CULLED, dtype=np.int64)
         steps = np.zeros(k, dtype=np.int64)
-        t_hit[idx], reason[idx], steps[idx] = th, rs, st
+        t_hit[idx], reason[idx], steps[idx] = fm.t, fm.reason, fm.steps
         hit = np.isfinite(t_hit)
         pos = np.full((k, 3), np.nan)
         nrm = np.full((k, 3), np.nan)
@@ -585,7 +604,7 @@ class HarnackTracer:
 
 def harnack_trace(fn, origins, directions, *, level=None, tmax=np.inf, tmin=0.0,
                   epsilon=DEFAULT_EPSILON, max_steps=DEFAULT_MAX_STEPS, overstep=True,
-                  termination="gradient", safety=1.0, lipschitz=True, progress=None) -> Hits:
+                  termination="gradient", safety=1.0, lipschitz=True, far_field="auto", progress=None) -> Hits:
     """Trace rays to a level set of a harmonic function, in one call.
 
     Builds a :class:`HarnackTracer` and calls :meth:`HarnackTracer.trace`;
@@ -605,5 +624,6 @@ def harnack_trace(fn, origins, directions, *, level=None, tmax=np.inf, tmin=0.0,
     True
     """
     tracer = HarnackTracer(fn, level=level, epsilon=epsilon, max_steps=max_steps,
-                           overstep=overstep, termination=termination, safety=safety, lipschitz=lipschitz)
+                           overstep=overstep, termination=termination, safety=safety, lipschitz=lipschitz,
+                           far_field=far_field)
     return tracer.trace(origins, directions, tmax=tmax, tmin=tmin, progress=progress)

@@ -71,9 +71,17 @@ class MeshTracer:
         Also step by the certified Biot–Savart bounds on |∇Ω| and |∇²Ω| (much
         faster near hole rims and on slanted fills); False gives the
         Harnack-only march.
+    far_field : bool or "auto"
+        Take the fill march's certificates from the tree over the singular
+        edges, O(log L + near edges) a step on meshes with many holes
+        (:mod:`meshfix.trace.far_field`); False sums every edge at every step;
+        "auto" (the default) uses the tree from
+        :data:`meshfix.trace.fill_kernel.TREE_MIN_LOOPS` loops on.
+        Fill hits pass the same exact test either way.
     """
 
-    def __init__(self, V, F, *, epsilon=MESH_EPSILON, max_steps=DEFAULT_MAX_STEPS, safety=1.0, lipschitz=True):
+    def __init__(self, V, F, *, epsilon=MESH_EPSILON, max_steps=DEFAULT_MAX_STEPS, safety=1.0, lipschitz=True,
+                 far_field="auto"):
         V, F = as_mesh(V, F)
         self.V, self.F = V, F
         self.scene = FaceScene(V, F)
@@ -86,7 +94,7 @@ class MeshTracer:
         self.scale = float(np.linalg.norm(hi - lo)) or 1.0
         self.fill = FillSolidAngle(self.boundary, bounds=self.bounds)
         self.tracer = HarnackTracer(self.fill, epsilon=epsilon, max_steps=max_steps, safety=safety,
-                                    lipschitz=lipschitz)
+                                    lipschitz=lipschitz, far_field=far_field)
         self.eps_abs = self.tracer.eps_abs
 
     def band(self, X, winding=None):
@@ -275,7 +283,8 @@ def _winding_exact(V, F, x):
 
 
 def trace_mesh(V, F, origins, directions, *, tmax=np.inf, epsilon=MESH_EPSILON,
-               max_steps=DEFAULT_MAX_STEPS, safety=1.0, lipschitz=True, winding=None, progress=None) -> Hits:
+               max_steps=DEFAULT_MAX_STEPS, safety=1.0, lipschitz=True, far_field="auto", winding=None,
+               progress=None) -> Hits:
     """First point on the 1/2 level set of the real winding number of (V, F) along each ray.
 
     Hybrid tracing (DESIGN.md §3, after Gillespie et al. 2024): Embree finds
@@ -294,6 +303,8 @@ def trace_mesh(V, F, origins, directions, *, tmax=np.inf, epsilon=MESH_EPSILON,
         Tolerance relative to the bounding-box diagonal of V.
     lipschitz : bool
         Also step by the Biot–Savart bounds (see :class:`MeshTracer`).
+    far_field : bool or "auto"
+        Certify the fill march's steps from the tree over the singular edges (see :class:`MeshTracer`).
     winding : (k,) float64, optional
         w at the origins, if already known.
 
@@ -310,5 +321,6 @@ def trace_mesh(V, F, origins, directions, *, tmax=np.inf, epsilon=MESH_EPSILON,
     >>> hits.kind.tolist()                       # the hole's fill, then a face
     [1, 0]
     """
-    return MeshTracer(V, F, epsilon=epsilon, max_steps=max_steps, safety=safety, lipschitz=lipschitz).trace(
+    return MeshTracer(V, F, epsilon=epsilon, max_steps=max_steps, safety=safety, lipschitz=lipschitz,
+                      far_field=far_field).trace(
         origins, directions, tmax=tmax, winding=winding, progress=progress)

@@ -107,7 +107,7 @@ def _shade_level_set(hits, camera):
 
 
 def render_mesh(V, F, camera: Camera, *, highlight_fills: bool = True, epsilon=MESH_EPSILON,
-                max_steps=DEFAULT_MAX_STEPS, progress=None) -> Rendering:
+                max_steps=DEFAULT_MAX_STEPS, far_field="auto", progress=None) -> Rendering:
     """Render the w > 1/2 surface of a (possibly broken) mesh.
 
     Parameters
@@ -117,6 +117,10 @@ def render_mesh(V, F, camera: Camera, *, highlight_fills: bool = True, epsilon=M
         Oriented faces (see :func:`meshfix.winding.orient.orient`).
     camera : Camera
     highlight_fills : bool
+    far_field : bool or "auto"
+        Certify the fill march's steps from the tree over the singular edges
+        (:class:`meshfix.trace.MeshTracer`); False sums every edge at every step; "auto" (the
+        default) from :data:`meshfix.trace.fill_kernel.TREE_MIN_LOOPS` loops on.
     progress : callable, optional
         ``progress("trace", done, total)``.
 
@@ -135,7 +139,8 @@ def render_mesh(V, F, camera: Camera, *, highlight_fills: bool = True, epsilon=M
     """
     origins, directions = camera.rays()
     t0 = time.perf_counter()
-    hits = trace_mesh(V, F, origins, directions, epsilon=epsilon, max_steps=max_steps, progress=progress)
+    hits = trace_mesh(V, F, origins, directions, epsilon=epsilon, max_steps=max_steps, far_field=far_field,
+                      progress=progress)
     dt = time.perf_counter() - t0
     img = shade(hits, camera, highlight_fills=highlight_fills)
     return Rendering(image=img, depth=hits.t.reshape(camera.height, camera.width), hits=hits,

@@ -3,9 +3,9 @@ boundary near a ball, not by all of ∂M.
 
 Every component of the singular-edge graph has its own cone C_i (apex at its
 vertex centroid, :func:`meshfix.winding.fill.boundary`), and Ω_C = Σ_i Ω_{C_i}
-(mod 4π). Components whose bounding spheres touch are merged into one
-*cluster* (cracks and reversed seams that cancel in the slope bound,
-:mod:`meshfix.winding.cracks`, then stay in one cluster). A cluster j has a
+(mod 4π). Components whose edges touch are merged into one *cluster* (cracks
+and reversed seams that cancel in the slope bound, :mod:`meshfix.winding.cracks`,
+then stay in one cluster); every other loop is a cluster of its own. A cluster j has a
 bounding sphere (c_j, r_j) holding its cones and an unsigned cone area
 A_j = Σ_e |m_e|·area(a_e, b_e, z_e). For a ball B(x, r) with
 G_j = |x − c_j| − r_j − r > 0, for every y in the ball (DESIGN.md §3)
@@ -16,21 +16,44 @@ the area bound of DESIGN.md §3. It decays too slowly to leave many clusters out
 so the far field is the cluster's **dipole**, as in Barill et al. 2018's fast
 winding numbers, but with a certified remainder. With the vector area
 a_j = ½ Σ_e m_e (a_e − z_e) × (b_e − z_e) (it depends on the loops only), the
-kernel k(p) = (p − y)/|p − y|³ and |Dk(p)| ≤ 2/|p − y|³,
+kernel k(p) = (p − y)/|p − y|³ and |Dk(p)| ≤ 2/|p − y|³, Taylor's theorem
+along [c_j, p] (whose points are at least G_j = |x − c_j| − r_j from x) gives
+|k(p) − k(c_j)| ≤ 2|p − c_j|/G_j³, so
 
-    Ω_{C_j}(x) = a_j·(c_j − x)/|c_j − x|³ + R_j,   |R_j| ≤ 2·A_j·r_j / G_j³,
+    Ω_{C_j}(x) = a_j·(c_j − x)/|c_j − x|³ + R_j,   |R_j| ≤ 2·I_j / G_j³,
     |∇Ω_{C_j}(y)| ≤ 2·A_j / (G_j − r)³  on B(x, r),
 
-with G_j = |x − c_j| − r_j (the second is the loop bound of
-:mod:`meshfix.winding.cracks`). A cluster, or a whole subtree of the
-bounding-sphere tree over the clusters (median splits of their centres, sums
-of areas and vector areas, spheres holding the children's), is *far* from a
-ball when its remainder bound is at most ``FAR_REMAINDER`` and the ball stays
-outside its sphere; then it costs O(1). The near clusters are evaluated
-exactly: Ω mod 4π by the phase product, the distance to their edges, and per
-cluster the smaller of the slope bound over its crack-cancelled chain and the
-loop bound 2·A_j/(G_j − r)³ above (next to a small loop at distance d ~ its
-radius ρ the per-edge sum ~2πρ/d² is loose by d/ρ against the loop's ~2πρ²/d³). So a ball costs
+with the first moment I_j = ∫_{C_j} |p − c_j| |dA| (the second bound is the
+loop bound of :mod:`meshfix.winding.cracks`). |p − c| is convex, so its mean
+over a cone triangle is at most the mean of its corners' and
+I_j ≤ Σ_e |m_e|·area_e·(|a_e − c_j| + |b_e − c_j| + |z_e − c_j|)/3, which is
+what is stored; it is about ⅔·A_j·r_j for a round hole. One order further, as
+in Barill et al.'s second-order expansion: the n-th derivative of 1/|u| along
+any direction is n!·P_n(cos θ)/|u|^{n+1} with |P_n| ≤ 1, and a symmetric
+tensor's norm is its largest value on one direction, so |D²k| ≤ 6/|u|⁴ and
+
+    Ω_{C_j}(x) = a_j·u/|u|³ + tr(M_j)/|u|³ − 3·uᵀM_j u/|u|⁵ + R'_j,   |R'_j| ≤ 3·I2_j / G_j⁴,
+
+with u = c_j − x, the quadrupole M_j = ∫ n ⊗ (p − c_j) dA = Σ_e (vector area
+of e's cone triangle) ⊗ (its centroid − c_j) (exact: n is constant on a
+triangle) and I2_j = ∫|p − c_j|²|dA|, exact per triangle as
+(α/12)(Σ|v_i|² + |Σv_i|²) for corners v_i relative to c_j. A far cluster takes
+whichever expansion has the smaller remainder bound.
+
+A cluster, or a whole subtree of the bounding-sphere tree
+over the clusters (median splits of their centres, sums of areas and vector
+areas, spheres holding the children's, moments about the node's centre), is
+*far* from a ball when its remainder bound is at most ``FAR_REMAINDER`` and
+the ball stays outside its sphere; then it costs O(1). The near clusters are
+evaluated exactly: Ω mod 4π by the phase product of
+:mod:`meshfix.winding.fill` (the same kernels, over each cluster's contiguous
+edges), and per cluster a distance and slope bound: where the ball is more
+than the cluster's radius outside its sphere (G_j − r > r_j) the loop bound
+2·A_j/(G_j − r)³ and the distance G_j, which need no loop over the edges (the
+loop bound is the smaller there: next to a small loop at distance d ~ its
+radius ρ the per-edge sum ~2πρ/d² is loose by d/ρ against the loop's ~2πρ²/d³);
+closer, the exact distance to its edges and the smaller of the slope bound
+over its crack-cancelled chain and the loop bound. So a ball costs
 O(log L + its near edges) for L clusters and the certificates of
 :mod:`meshfix.extract.active` use Ω(x) known to ±ε = Σ_far |R_j|, a distance
 bound min(near distance, far G_j) and a slope bound near + far.
@@ -50,18 +73,27 @@ import scipy.sparse
 import scipy.sparse.csgraph
 
 from meshfix.winding.cracks import slope_chain
-from meshfix.winding.fill import _FACTOR_MIN, PRODUCT_BLOCK
+from meshfix.winding.fill import (
+    CHUNK,
+    _cone_factors,
+    _mod_4pi,
+    _own_angles,
+    _product_angle,
+    _segment_distances,
+    _slope_sum,
+)
 
 FOUR_PI = 4.0 * np.pi
 
 FAR_REMAINDER = 0.01
-"""A cluster (or subtree) is far when its dipole remainder bound 2·A·r/G³ is at most this."""
+"""A cluster (or subtree) is far when its remainder bound, min(2·I₁/G³, 3·I₂/G⁴), is at most this."""
 
 LEAF_CLUSTERS = 4
 """Clusters per leaf of the tree."""
 
 TOUCH_SLACK = 1e-9
-"""Components whose spheres are closer than this fraction of the boundary's diagonal are merged."""
+"""Components with an edge end closer than this fraction of the boundary's diagonal to an edge of
+the other are merged into one cluster."""
 
 
 @dataclass(frozen=True)
@@ -88,6 +120,10 @@ class EdgeClusters:
         Children of a node, −1 for a leaf.
     node_center, node_radius, node_area, node_vec : (t, 3), (t,), (t,), (t, 3) float64
         A sphere holding every cone of the node, their total unsigned area and vector area.
+    moments, node_moments : (c, 11), (t, 11) float64, optional
+        Per cluster and node, about its centre c (module docstring): I₂ = ∫|p − c|²|dA| of its
+        cones, their 3 × 3 quadrupole M = ∫ n ⊗ (p − c) dA (row-major) and a bound on
+        I₁ = ∫|p − c||dA|. Without them A·r² and A·r stand in for I₂ and I₁, and M = 0.
     """
 
     S: np.ndarray
@@ -108,6 +144,8 @@ class EdgeClusters:
     node_radius: np.ndarray
     node_area: np.ndarray
     node_vec: np.ndarray
+    moments: np.ndarray | None = None
+    node_moments: np.ndarray | None = None
 
     @property
     def n_clusters(self) -> int:
@@ -115,13 +153,23 @@ class EdgeClusters:
 
     @cached_property
     def _packed(self) -> np.ndarray:
-        """(c, 8) rows centre, radius, area, vector area: the kernel's layout."""
-        return np.ascontiguousarray(np.column_stack([self.centers, self.radii, self.areas, self.vecs]))
+        """(c, 19) rows centre, radius, area, vector area, I₂, quadrupole, I₁: the kernel's layout."""
+        mom = _crude_moments(self.areas, self.radii) if self.moments is None else self.moments
+        return np.ascontiguousarray(np.column_stack([self.centers, self.radii, self.areas, self.vecs, mom]))
 
     @cached_property
     def _node_packed(self) -> np.ndarray:
+        mom = _crude_moments(self.node_area, self.node_radius) if self.node_moments is None else self.node_moments
         return np.ascontiguousarray(np.column_stack([self.node_center, self.node_radius, self.node_area,
-                                                     self.node_vec]))
+                                                     self.node_vec, mom]))
+
+
+def _crude_moments(area, radius):
+    """(n, 11) moments from the areas and radii alone: I₂ ≤ A·r², no quadrupole, I₁ ≤ A·r."""
+    out = np.zeros((len(area), 11))
+    out[:, 0] = area * radius * radius
+    out[:, 10] = area * radius
+    return out
 
 
 @dataclass(frozen=True)
@@ -143,6 +191,15 @@ class NearFarBounds:
         the ball is below it.
     near_edges : (k,) int64
         Edges evaluated for each ball.
+    near_slope : (k,) float64
+        The near clusters' part of ``slope``. It estimates from below the exact per-edge bound of
+        :meth:`meshfix.winding.Boundary.ball_bounds`, which sums the same chain terms over every
+        cluster (strictly below only where no cluster's loop bound stood in for its chain and no
+        edges of different clusters cancel), so a ball with ``min(ω, 4π − ω) + ε ≤ r·near_slope``
+        around 2π is not worth an exact pass. Not a certificate.
+    near_distance : (k,) float64
+        The distance from the centre to the near edges (inf if none): an *upper* bound on the
+        distance to ∂M.
     """
 
     omega: np.ndarray
@@ -151,6 +208,8 @@ class NearFarBounds:
     slope: np.ndarray
     area_bound: np.ndarray
     near_edges: np.ndarray
+    near_slope: np.ndarray | None = None
+    near_distance: np.ndarray | None = None
 
 
 def edge_clusters(bnd) -> EdgeClusters:
@@ -178,17 +237,8 @@ def edge_clusters(bnd) -> EdgeClusters:
     nc = bnd.n_loops
     P = np.concatenate([A, B])
     diag = float(np.linalg.norm(P.max(axis=0) - P.min(axis=0)))
-    # merge components whose spheres touch
-    c, r = bnd.centers, bnd.radii
-    gap = np.linalg.norm(c[:, None, :] - c[None, :, :], axis=2) - r[:, None] - r[None, :] if nc <= 4096 else None
-    if gap is not None:
-        i, j = np.nonzero(np.triu(gap <= TOUCH_SLACK * diag, 1))
-    else:  # many loops: candidate pairs from a k-d tree of the centres first
-        from scipy.spatial import cKDTree
-
-        pairs = cKDTree(c).query_pairs(2.0 * float(r.max()) + TOUCH_SLACK * diag, output_type="ndarray")
-        d = np.linalg.norm(c[pairs[:, 0]] - c[pairs[:, 1]], axis=1) - r[pairs[:, 0]] - r[pairs[:, 1]]
-        i, j = pairs[d <= TOUCH_SLACK * diag].T
+    # merge components whose edges touch (reversed seams, cracks across components)
+    i, j = _touching_components(A, B, comp, TOUCH_SLACK * diag)
     g = scipy.sparse.coo_matrix((np.ones(len(i)), (i, j)), shape=(nc, nc))
     n_cl, cl_of_comp = scipy.sparse.csgraph.connected_components(g, directed=False)
     cl = cl_of_comp[comp]  # (k,) cluster of each edge
@@ -242,12 +292,59 @@ def edge_clusters(bnd) -> EdgeClusters:
         nrad[n] = (np.linalg.norm(cc - ncen[n], axis=1) + rr).max() * (1 + 1e-12)
         narea[n] = areas[lo[n]:hi[n]].sum()
         nvec[n] = vecs[lo[n]:hi[n]].sum(axis=0)
+    # moments about each sphere's centre, per cone triangle with corners v_i (relative to c), area α
+    # and vector area α·n: ∫|p − c|² dA = (α/12)(Σ|v_i|² + |Σv_i|²) exactly (the trace of its second
+    # moment), ∫ n ⊗ (p − c) dA = α·n ⊗ (centroid − c) exactly (n is constant on it), and |p − c|
+    # is convex, so its mean is at most the mean of the corners' (module docstring)
+    As, Bs, Zs, ta, tv = A[eorder], B[eorder], Z[eorder], tri_area[eorder], tri_vec[eorder]
+
+    def moments(a, b, ctr):
+        va, vb, vz = As[a:b] - ctr, Bs[a:b] - ctr, Zs[a:b] - ctr
+        sv = va + vb + vz  # (n, 3)
+        out = np.empty(11)
+        out[0] = float((ta[a:b] / 12.0 * ((va * va).sum(1) + (vb * vb).sum(1) + (vz * vz).sum(1)
+                                          + (sv * sv).sum(1))).sum()) * (1 + 1e-12)
+        out[1:10] = np.einsum("ei,ej->ij", tv[a:b], sv / 3.0).reshape(-1)
+        dist = np.linalg.norm(va, axis=1) + np.linalg.norm(vb, axis=1) + np.linalg.norm(vz, axis=1)
+        out[10] = float((ta[a:b] * dist).sum()) / 3.0 * (1 + 1e-12)
+        return out
+
+    mom = np.array([moments(ptr[q], ptr[q + 1], centers[q]) for q in range(n_cl)]).reshape(-1, 11)
+    nmom = np.array([moments(ptr[lo[n]], ptr[hi[n]], ncen[n]) for n in range(t)]).reshape(-1, 11)
     return EdgeClusters(S=S, m=ms, ptr=ptr, centers=np.ascontiguousarray(centers), radii=radii, areas=areas,
                         vecs=np.ascontiguousarray(vecs),
                         seg_ptr=seg_ptr, segments=np.ascontiguousarray(np.concatenate(segs, axis=1)),
                         sl_ptr=sl_ptr, slivers=np.ascontiguousarray(np.concatenate(sls, axis=1)),
                         node_lo=lo, node_hi=hi, node_child=child, node_center=ncen, node_radius=nrad,
-                        node_area=narea, node_vec=nvec)
+                        node_area=narea, node_vec=nvec, moments=mom, node_moments=nmom)
+
+
+def _touching_components(A, B, comp, tol):
+    """Pairs (i, j) of components with an edge end within ``tol`` of an edge of the other.
+
+    Only these can cancel in a slope chain (:mod:`meshfix.winding.cracks`: opposite collinear
+    edges that overlap); loops that merely lie close stay separate clusters, which keeps the
+    clusters small where holes crowd (spot with 100 hole centres: 56 loops, whose bounding
+    spheres chained into clusters of up to 202 edges).
+    """
+    from scipy.spatial import cKDTree
+
+    if comp.max(initial=0) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    M = 0.5 * (A + B)  # (k, 3)
+    half = 0.5 * np.linalg.norm(B - A, axis=1)
+    P = np.concatenate([A, B])  # (2k, 3) edge ends
+    pc = np.concatenate([comp, comp])
+    cand = cKDTree(M).sparse_distance_matrix(cKDTree(P), float(half.max()) + tol, output_type="ndarray")
+    ej, pi = cand["i"].astype(np.int64), cand["j"].astype(np.int64)  # (p,) candidate edge, edge end
+    other = comp[ej] != pc[pi]
+    pi, ej = pi[other], ej[other]
+    d = B[ej] - A[ej]
+    L2 = np.einsum("ij,ij->i", d, d)
+    u = np.clip(np.einsum("ij,ij->i", P[pi] - A[ej], d) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    gap = np.linalg.norm(P[pi] - (A[ej] + u[:, None] * d), axis=1)
+    hit = gap <= tol
+    return pc[pi[hit]], comp[ej[hit]]
 
 
 def _build_tree(centers):
@@ -284,7 +381,8 @@ def near_far_bounds(clusters: EdgeClusters, Q, r, *, far_remainder: float = FAR_
     r : (k,) float64 or float
         Ball radii.
     far_remainder : float
-        Clusters and subtrees whose dipole remainder bound exceeds this are evaluated exactly.
+        Clusters and subtrees whose expansion remainder bound (the smaller of the dipole's and the
+        quadrupole's) exceeds this are evaluated exactly.
 
     Returns
     -------
@@ -293,25 +391,36 @@ def near_far_bounds(clusters: EdgeClusters, Q, r, *, far_remainder: float = FAR_
     Q = np.ascontiguousarray(Q, dtype=np.float64).reshape(-1, 3)
     r = np.ascontiguousarray(np.broadcast_to(np.asarray(r, dtype=np.float64), (len(Q),)))
     c = clusters
-    out = _near_far(Q, r, c.S, c.m, c.ptr, c._packed, c.seg_ptr, c.segments, c.sl_ptr, c.slivers, c.node_lo,
-                    c.node_hi, c.node_child, c._node_packed, float(far_remainder))
+    out = _near_far(Q, r, c.S, c.m, c.ptr, c._packed, c.seg_ptr, c.segments, c.sl_ptr, c.slivers,
+                    c.node_lo, c.node_hi, c.node_child, c._node_packed, float(far_remainder))
     return NearFarBounds(*out)
 
 
 @numba.njit(cache=True, inline="always")
 def _far(x0, x1, x2, rr, P, j, far_remainder, acc):  # pragma: no cover - compiled
-    """Add sphere j's far field (rows of P: centre, radius, area, vector area) to
-    acc = [dipole, remainder, slope, distance, area] if it is far; False if it is near."""
+    """Add sphere j's far field (rows of P: centre, radius, area, vector area, I₂, quadrupole, I₁)
+    to acc = [dipole (+ quadrupole), remainder, slope, distance, area] if it is far; False if it is
+    near. The expansion with the smaller remainder bound is used."""
     d0, d1, d2 = P[j, 0] - x0, P[j, 1] - x1, P[j, 2] - x2
     d = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     G = d - P[j, 3]
     Gb = G - rr
     if not (Gb > 0.0):
         return False
-    rem = 2.0 * P[j, 4] * P[j, 3] / (G * G * G)
-    if rem > far_remainder:
+    G2 = G * G
+    rem = 2.0 * P[j, 18] / (G2 * G)
+    rem2 = 3.0 * P[j, 8] / (G2 * G2)
+    if min(rem, rem2) > far_remainder:
         return False
-    acc[0] += (P[j, 5] * d0 + P[j, 6] * d1 + P[j, 7] * d2) / (d * d * d)
+    d3 = d * d * d
+    val = (P[j, 5] * d0 + P[j, 6] * d1 + P[j, 7] * d2) / d3
+    if rem2 < rem:  # the quadrupole term too: tr(M)/|u|³ − 3·uᵀMu/|u|⁵, u = c − x
+        uMu = (d0 * (P[j, 9] * d0 + P[j, 10] * d1 + P[j, 11] * d2)
+               + d1 * (P[j, 12] * d0 + P[j, 13] * d1 + P[j, 14] * d2)
+               + d2 * (P[j, 15] * d0 + P[j, 16] * d1 + P[j, 17] * d2))
+        val += (P[j, 9] + P[j, 13] + P[j, 17]) / d3 - 3.0 * uMu / (d3 * d * d)
+        rem = rem2
+    acc[0] += val
     acc[1] += rem
     acc[2] += 2.0 * P[j, 4] / (Gb * Gb * Gb)
     acc[3] = min(acc[3], G)
@@ -319,7 +428,7 @@ def _far(x0, x1, x2, rr, P, j, far_remainder, acc):  # pragma: no cover - compil
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(parallel=True, cache=True)
 def _near_far(Q, r, S, m, ptr, CP, seg_ptr, T, sl_ptr, SL, node_lo, node_hi, node_child, NP,
               far_remainder):  # pragma: no cover - compiled
     k = Q.shape[0]
@@ -329,131 +438,103 @@ def _near_far(Q, r, S, m, ptr, CP, seg_ptr, T, sl_ptr, SL, node_lo, node_hi, nod
     slope = np.zeros(k)
     area = np.zeros(k)
     n_near = np.zeros(k, np.int64)
-    stack = np.empty(128, np.int64)
-    near = np.empty(CP.shape[0], np.int64)
-    acc = np.zeros(5)
+    near_slope = np.zeros(k)
+    near_dist = np.full(k, np.inf)
     ke = S.shape[1]
-    U, W, d2, D, X = np.empty(ke), np.empty(ke), np.empty(ke), np.empty(ke), np.empty(ke)
-    for i in range(k):
-        x0, x1, x2, rr = Q[i, 0], Q[i, 1], Q[i, 2], r[i]
-        acc[0] = 0.0
-        acc[1] = 0.0
-        acc[2] = 0.0
-        acc[3] = np.inf
-        acc[4] = 0.0
-        nn = 0
-        top = 0
-        stack[0] = 0
-        while top >= 0:
-            nd = stack[top]
-            top -= 1
-            if _far(x0, x1, x2, rr, NP, nd, far_remainder, acc):
-                continue
-            if node_child[nd, 0] >= 0 and top + 2 < stack.shape[0]:
-                top += 1
-                stack[top] = node_child[nd, 1]
-                top += 1
-                stack[top] = node_child[nd, 0]
-                continue
-            for q in range(node_lo[nd], node_hi[nd]):
-                if not _far(x0, x1, x2, rr, CP, q, far_remainder, acc):
-                    near[nn] = q
-                    nn += 1
-                    d0, d1, d2_ = x0 - CP[q, 0], x1 - CP[q, 1], x2 - CP[q, 2]
-                    G = np.sqrt(d0 * d0 + d1 * d1 + d2_ * d2_) - CP[q, 3] - rr
-                    acc[4] += CP[q, 4] / (G * G) if G > 0.0 else np.inf
-        # the near clusters' cone factors, elementwise over each one's contiguous edges
-        # (fill.py, "Ω mod 4π as a phase"); edges with |m| != 1 or extreme factors take an atan2
-        ne = 0
-        own = 0
-        for t in range(nn):
-            q = near[t]
-            base = ne - ptr[q]
-            for e in range(ptr[q], ptr[q + 1]):
-                a0, a1, a2 = S[0, e] - x0, S[1, e] - x1, S[2, e] - x2
-                b0, b1, b2 = S[3, e] - x0, S[4, e] - x1, S[5, e] - x2
-                c0, c1, c2 = S[6, e] - x0, S[7, e] - x1, S[8, e] - x2
-                la = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-                lb = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
-                lc = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-                det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
-                xr = la * lb * lc + (a0 * b0 + a1 * b1 + a2 * b2) * lc + (b0 * c0 + b1 * c1 + b2 * c2) * la \
-                    + (c0 * a0 + c1 * a1 + c2 * a2) * lb
-                tt = abs(xr) + abs(det)
-                ok = (m[e] == 1.0 or m[e] == -1.0) and _FACTOR_MIN < tt < np.inf
-                s = 1.0 / tt if ok else 0.0
-                D[base + e] = det
-                X[base + e] = xr
-                U[base + e] = xr * s if ok else 1.0
-                W[base + e] = det * m[e] * s if ok else 0.0
-                own += 0 if ok else 1
-                e0, e1, e2 = S[3, e] - S[0, e], S[4, e] - S[1, e], S[5, e] - S[2, e]
-                u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * S[10, e]))
-                p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
-                d2[base + e] = p0 * p0 + p1 * p1 + p2 * p2
-            ne += ptr[q + 1] - ptr[q]
-        extra = 0.0
-        if own:
-            ne2 = 0
-            for t in range(nn):
-                q = near[t]
-                for e in range(ptr[q], ptr[q + 1]):
-                    j = ne2 + e - ptr[q]
-                    tt = abs(X[j]) + abs(D[j])
-                    if not ((m[e] == 1.0 or m[e] == -1.0) and _FACTOR_MIN < tt < np.inf):
-                        extra += m[e] * 2.0 * np.arctan2(D[j], X[j])
-                ne2 += ptr[q + 1] - ptr[q]
-        n_near[i] = ne
-        # four independent product chains, rescaled every PRODUCT_BLOCK factors
-        r0, i0, r1, i1, r2, i2, r3, i3 = 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0
-        best = np.inf
-        for start in range(0, ne, PRODUCT_BLOCK):
-            stop = min(ne, start + PRODUCT_BLOCK)
-            e = start
-            while e + 4 <= stop:
-                r0, i0 = r0 * U[e] - i0 * W[e], r0 * W[e] + i0 * U[e]
-                r1, i1 = r1 * U[e + 1] - i1 * W[e + 1], r1 * W[e + 1] + i1 * U[e + 1]
-                r2, i2 = r2 * U[e + 2] - i2 * W[e + 2], r2 * W[e + 2] + i2 * U[e + 2]
-                r3, i3 = r3 * U[e + 3] - i3 * W[e + 3], r3 * W[e + 3] + i3 * U[e + 3]
-                e += 4
-            while e < stop:
-                r0, i0 = r0 * U[e] - i0 * W[e], r0 * W[e] + i0 * U[e]
-                e += 1
-            s0, s1 = 1.0 / (abs(r0) + abs(i0)), 1.0 / (abs(r1) + abs(i1))
-            s2, s3 = 1.0 / (abs(r2) + abs(i2)), 1.0 / (abs(r3) + abs(i3))
-            r0, i0, r1, i1, r2, i2, r3, i3 = r0 * s0, i0 * s0, r1 * s1, i1 * s1, r2 * s2, i2 * s2, r3 * s3, i3 * s3
-            for e in range(start, stop):
-                best = min(best, d2[e])
-        ar, ai = r0 * r1 - i0 * i1, r0 * i1 + i0 * r1
-        br, bi = r2 * r3 - i2 * i3, r2 * i3 + i2 * r3
-        sl = acc[2]
-        for t in range(nn):
-            q = near[t]
-            sq = 0.0  # this cluster's per-edge slope bound, then the smaller of it and its loop bound
-            for e in range(seg_ptr[q], seg_ptr[q + 1]):
-                a0, a1, a2 = T[0, e] - x0, T[1, e] - x1, T[2, e] - x2
-                e0, e1, e2 = T[3, e] - T[0, e], T[4, e] - T[1, e], T[5, e] - T[2, e]
-                u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * T[7, e]))
-                p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
-                g = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2) - rr
-                tt = T[6, e] / (g * g) if T[6, e] <= 2.0 * g else 2.0 / g
-                sq += T[8, e] * tt if g > 0.0 else np.inf
-            for e in range(sl_ptr[q], sl_ptr[q + 1]):
-                a0, a1, a2 = SL[0, e] - x0, SL[1, e] - x1, SL[2, e] - x2
-                e0, e1, e2 = SL[3, e] - SL[0, e], SL[4, e] - SL[1, e], SL[5, e] - SL[2, e]
-                u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * SL[6, e]))
-                p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
-                g = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2) - SL[7, e] - rr
-                sq += (SL[8, e] / g + SL[9, e]) / (g * g) if g > 0.0 else np.inf
-            d0, d1, d2_ = x0 - CP[q, 0], x1 - CP[q, 1], x2 - CP[q, 2]
-            G = np.sqrt(d0 * d0 + d1 * d1 + d2_ * d2_) - CP[q, 3] - rr
-            if G > 0.0:
-                sq = min(sq, 2.0 * CP[q, 4] / (G * G * G))
-            sl += sq
-        eps[i] = acc[1]
-        area[i] = acc[4]
-        y = (2.0 * np.arctan2(ar * bi + ai * br, ar * br - ai * bi) + extra + acc[0]) % FOUR_PI
-        om[i] = 0.0 if y >= FOUR_PI else y
-        dist[i] = min(np.sqrt(best), acc[3])
-        slope[i] = sl
-    return om, eps, dist, slope, area, n_near
+    for c in numba.prange((k + CHUNK - 1) // CHUNK):
+        stack = np.empty(CP.shape[0] + 128, np.int64)
+        near = np.empty(CP.shape[0], np.int64)
+        acc = np.zeros(5)
+        D, X, U, W, d2 = np.empty(ke), np.empty(ke), np.empty(ke), np.empty(ke), np.empty(ke)
+        Gs = np.empty(max(T.shape[1], SL.shape[1]))
+        for i in range(c * CHUNK, min(k, (c + 1) * CHUNK)):
+            x0, x1, x2, rr = Q[i, 0], Q[i, 1], Q[i, 2], r[i]
+            nn = _near_clusters(x0, x1, x2, rr, CP, node_lo, node_hi, node_child, NP, far_remainder, stack,
+                                near, acc)
+            ne, extra, best, sn, far_d = _near_part(x0, x1, x2, rr, nn, near, acc[3], S, m, ptr, CP, seg_ptr,
+                                                    T, sl_ptr, SL, D, X, U, W, d2, Gs)
+            n_near[i] = ne
+            near_slope[i] = sn
+            eps[i] = acc[1]
+            area[i] = acc[4]
+            om[i] = _mod_4pi(_product_angle(U, W, ne) + extra + acc[0])
+            near_dist[i] = np.sqrt(best)
+            dist[i] = min(near_dist[i], far_d)
+            slope[i] = acc[2] + sn
+    return om, eps, dist, slope, area, n_near, near_slope, near_dist
+
+
+@numba.njit(cache=True, inline="always")
+def _near_part(x0, x1, x2, rr, nn, near, far_d, S, m, ptr, CP, seg_ptr, T, sl_ptr, SL, D, X, U, W, d2,
+               Gs):  # pragma: no cover - compiled
+    """The near clusters at x: their cone factors into U, W (and D, X), over runs of consecutive
+    clusters (tree order keeps neighbours together, :mod:`meshfix.winding.fill`, "Ω mod 4π as a
+    phase"); returns (edges, own angles, squared near distance, near slope bound, distance bound)."""
+    ne = 0
+    extra = 0.0
+    best = np.inf
+    sn = 0.0
+    t = 0
+    while t < nn:
+        u = t + 1
+        while u < nn and near[u] == near[u - 1] + 1:
+            u += 1
+        lo, hi = ptr[near[t]], ptr[near[u - 1] + 1]
+        if _cone_factors(x0, x1, x2, S, m, lo, hi, D, X, U, W, ne):
+            extra += _own_angles(D, X, m, lo, hi, ne)
+        ne += hi - lo
+        t = u
+    for t in range(nn):
+        q = near[t]
+        d0, d1, d2_ = x0 - CP[q, 0], x1 - CP[q, 1], x2 - CP[q, 2]
+        G = np.sqrt(d0 * d0 + d1 * d1 + d2_ * d2_) - CP[q, 3] - rr
+        if G > CP[q, 3]:
+            # the ball is a sphere radius away: the loop bound is the smaller (module docstring),
+            # and the edges are at least G + rr from the centre
+            sn += 2.0 * CP[q, 4] / (G * G * G)
+            far_d = min(far_d, G + rr)
+            continue
+        best = min(best, _segment_distances(x0, x1, x2, S, ptr[q], ptr[q + 1], d2, 0))
+        # this cluster's slope bound over its crack-cancelled chain, or its loop bound
+        sq = _slope_sum(x0, x1, x2, rr, T, seg_ptr[q], seg_ptr[q + 1], SL, sl_ptr[q], sl_ptr[q + 1], Gs)
+        if G > 0.0:
+            sq = min(sq, 2.0 * CP[q, 4] / (G * G * G))
+        sn += sq
+    return ne, extra, best, sn, far_d
+
+
+@numba.njit(cache=True, inline="always")
+def _near_clusters(x0, x1, x2, rr, CP, node_lo, node_hi, node_child, NP, far_remainder, stack, near,
+                   acc):  # pragma: no cover - compiled
+    """Walk the tree for the ball B(x, rr): far nodes and clusters go into acc (:func:`_far`), the
+    near clusters into ``near`` (returns their count, in tree order), whose area bounds go into
+    acc[4] too. (Starting each block's walk where its parent block's stopped, instead of at the
+    root, saved nothing measurable on spot with 50 and 100 hole centres: the near clusters' edges
+    cost the time, not the walk.)"""
+    acc[0] = 0.0
+    acc[1] = 0.0
+    acc[2] = 0.0
+    acc[3] = np.inf
+    acc[4] = 0.0
+    nn = 0
+    top = 0
+    stack[0] = 0
+    while top >= 0:
+        nd = stack[top]
+        top -= 1
+        if _far(x0, x1, x2, rr, NP, nd, far_remainder, acc):
+            continue
+        if node_child[nd, 0] >= 0 and top + 2 < stack.shape[0]:
+            top += 1
+            stack[top] = node_child[nd, 1]
+            top += 1
+            stack[top] = node_child[nd, 0]
+            continue
+        for q in range(node_lo[nd], node_hi[nd]):
+            if not _far(x0, x1, x2, rr, CP, q, far_remainder, acc):
+                near[nn] = q
+                nn += 1
+                d0, d1, d2 = x0 - CP[q, 0], x1 - CP[q, 1], x2 - CP[q, 2]
+                G = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - CP[q, 3] - rr
+                acc[4] += CP[q, 4] / (G * G) if G > 0.0 else np.inf
+    return nn

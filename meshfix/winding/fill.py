@@ -279,15 +279,17 @@ _FACTOR_MIN = 2.0**-1000
 
 
 @numba.njit(cache=True, inline="always")
-def _triangles(x0, x1, x2, S, m, D, X, U, W):  # pragma: no cover - compiled
-    """The cone triangles' factors at x: D, X get (y_e, x_e) with Ω_tri(a_e, b_e, z_e) =
-    2·atan2(y_e, x_e) (Van Oosterom and Strackee 1983); U + i·W gets (x_e + i·m_e·y_e) scaled by the
-    positive 1/(|x_e| + |y_e|), which keeps its argument, or 1 where that edge takes its own atan2
-    (|m_e| ≠ 1, or |x_e| + |y_e| below _FACTOR_MIN or inf). An elementwise loop over the rows of S, which LLVM vectorizes.
-    Returns the number of edges left to their own atan2."""
+def _cone_factors(x0, x1, x2, S, m, lo, hi, D, X, U, W, o):  # pragma: no cover - compiled
+    """The factors of the cone triangles of edges ``lo:hi`` of S at x, written from row ``o`` on
+    (edge e into ``o + e − lo``): D, X get (y_e, x_e) with Ω_tri(a_e, b_e, z_e) = 2·atan2(y_e, x_e)
+    (Van Oosterom and Strackee 1983); U + i·W gets (x_e + i·m_e·y_e) scaled by the positive
+    1/(|x_e| + |y_e|), which keeps its argument, or 1 where that edge takes its own atan2
+    (|m_e| ≠ 1, or |x_e| + |y_e| below _FACTOR_MIN or inf). An elementwise loop, which LLVM
+    vectorizes. Returns the number of edges left to their own atan2 (:func:`_own_angles`)."""
     Ax, Ay, Az, Bx, By, Bz, Zx, Zy, Zz = S[0], S[1], S[2], S[3], S[4], S[5], S[6], S[7], S[8]
     own = 0
-    for e in range(S.shape[1]):
+    for e in range(lo, hi):
+        j = o + e - lo
         a0, a1, a2 = Ax[e] - x0, Ay[e] - x1, Az[e] - x2
         b0, b1, b2 = Bx[e] - x0, By[e] - x1, Bz[e] - x2
         c0, c1, c2 = Zx[e] - x0, Zy[e] - x1, Zz[e] - x2
@@ -299,30 +301,34 @@ def _triangles(x0, x1, x2, S, m, D, X, U, W):  # pragma: no cover - compiled
         bc = b0 * c0 + b1 * c1 + b2 * c2
         ca = c0 * a0 + c1 * a1 + c2 * a2
         xr = la * lb * lc + ab * lc + bc * la + ca * lb
-        D[e] = det
-        X[e] = xr
+        D[j] = det
+        X[j] = xr
         t = abs(xr) + abs(det)
         ok = (m[e] == 1.0 or m[e] == -1.0) and _FACTOR_MIN < t < np.inf
         s = 1.0 / t if ok else 0.0
-        U[e] = xr * s if ok else 1.0
-        W[e] = det * m[e] * s if ok else 0.0
+        U[j] = xr * s if ok else 1.0
+        W[j] = det * m[e] * s if ok else 0.0
         own += 0 if ok else 1
     return own
 
 
 @numba.njit(cache=True, inline="always")
-def _mod_4pi(x):  # pragma: no cover - compiled
-    """x mod 4π in [0, 4π): a tiny negative x would round to 4π itself."""
-    y = x % FOUR_PI
-    return 0.0 if y >= FOUR_PI else y
+def _own_angles(D, X, m, lo, hi, o):  # pragma: no cover - compiled
+    """Σ m_e·2·atan2(y_e, x_e) over the edges ``lo:hi`` that :func:`_cone_factors` (same ``o``)
+    left out of the product."""
+    extra = 0.0
+    for e in range(lo, hi):
+        j = o + e - lo
+        t = abs(X[j]) + abs(D[j])
+        if not ((m[e] == 1.0 or m[e] == -1.0) and _FACTOR_MIN < t < np.inf):
+            extra += m[e] * 2.0 * np.arctan2(D[j], X[j])  # atan2(0, 0) = 0: nothing
+    return extra
 
 
 @numba.njit(cache=True, inline="always")
-def _phase(D, X, U, W, m, own):  # pragma: no cover - compiled
-    """Ω_C mod 4π from :func:`_triangles`: twice the argument of Π_e (U_e + i·W_e), plus the
-    ``own`` edges' m_e·2·atan2(y_e, x_e). Each normalized factor has modulus in [1/√2, 1], so a
-    chain of PRODUCT_BLOCK/4 of them stays above 2^-32 before it is rescaled."""
-    k = D.shape[0]
+def _product_angle(U, W, k):  # pragma: no cover - compiled
+    """2·arg Π_{e < k} (U_e + i·W_e), in (−2π, 2π]. Each normalized factor has modulus in
+    [1/√2, 1], so a chain of PRODUCT_BLOCK/4 of them stays above 2^-32 before it is rescaled."""
     r0, i0, r1, i1, r2, i2, r3, i3 = 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0
     for start in range(0, k, PRODUCT_BLOCK):
         stop = min(k, start + PRODUCT_BLOCK)
@@ -342,32 +348,60 @@ def _phase(D, X, U, W, m, own):  # pragma: no cover - compiled
         r0, i0, r1, i1, r2, i2, r3, i3 = r0 * s0, i0 * s0, r1 * s1, i1 * s1, r2 * s2, i2 * s2, r3 * s3, i3 * s3
     ar, ai = r0 * r1 - i0 * i1, r0 * i1 + i0 * r1
     br, bi = r2 * r3 - i2 * i3, r2 * i3 + i2 * r3
-    extra = 0.0
-    if own:
-        for e in range(k):
-            t = abs(X[e]) + abs(D[e])
-            if not ((m[e] == 1.0 or m[e] == -1.0) and _FACTOR_MIN < t < np.inf):
-                extra += m[e] * 2.0 * np.arctan2(D[e], X[e])  # atan2(0, 0) = 0: nothing
-    return _mod_4pi(2.0 * np.arctan2(ar * bi + ai * br, ar * br - ai * bi) + extra)
+    return 2.0 * np.arctan2(ar * bi + ai * br, ar * br - ai * bi)
+
+
+@numba.njit(cache=True, inline="always")
+def _triangles(x0, x1, x2, S, m, D, X, U, W):  # pragma: no cover - compiled
+    """:func:`_cone_factors` over every edge of S."""
+    return _cone_factors(x0, x1, x2, S, m, 0, S.shape[1], D, X, U, W, 0)
+
+
+@numba.njit(cache=True, inline="always")
+def _mod_4pi(x):  # pragma: no cover - compiled
+    """x mod 4π in [0, 4π): a tiny negative x would round to 4π itself."""
+    y = x % FOUR_PI
+    return 0.0 if y >= FOUR_PI else y
+
+
+@numba.njit(cache=True, inline="always")
+def _phase(D, X, U, W, m, own):  # pragma: no cover - compiled
+    """Ω_C mod 4π from :func:`_triangles`: twice the argument of Π_e (U_e + i·W_e), plus the
+    ``own`` edges' m_e·2·atan2(y_e, x_e)."""
+    k = D.shape[0]
+    extra = _own_angles(D, X, m, 0, k, 0) if own else 0.0
+    return _mod_4pi(_product_angle(U, W, k) + extra)
+
+
+@numba.njit(cache=True, inline="always")
+def _segment_distances(x0, x1, x2, S, lo, hi, d2, o):  # pragma: no cover - compiled
+    """Squared distance from x to the edges (segments) ``lo:hi`` of S into ``d2[o + e − lo]``
+    (elementwise); returns their minimum."""
+    Ax, Ay, Az, Bx, By, Bz, inv_l2 = S[0], S[1], S[2], S[3], S[4], S[5], S[10]
+    best = np.inf
+    for e in range(lo, hi):
+        a0, a1, a2 = Ax[e] - x0, Ay[e] - x1, Az[e] - x2
+        e0, e1, e2 = Bx[e] - Ax[e], By[e] - Ay[e], Bz[e] - Az[e]
+        u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * inv_l2[e]))
+        p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
+        q = p0 * p0 + p1 * p1 + p2 * p2
+        d2[o + e - lo] = q
+        best = min(best, q)
+    return best
 
 
 @numba.njit(cache=True, inline="always")
 def _distances(x0, x1, x2, S, d2):  # pragma: no cover - compiled
     """Squared distance from x to each edge (segment) of S into d2 (elementwise)."""
-    Ax, Ay, Az, Bx, By, Bz, inv_l2 = S[0], S[1], S[2], S[3], S[4], S[5], S[10]
-    for e in range(S.shape[1]):
-        a0, a1, a2 = Ax[e] - x0, Ay[e] - x1, Az[e] - x2
-        e0, e1, e2 = Bx[e] - Ax[e], By[e] - Ay[e], Bz[e] - Az[e]
-        u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * inv_l2[e]))
-        p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
-        d2[e] = p0 * p0 + p1 * p1 + p2 * p2
+    _segment_distances(x0, x1, x2, S, 0, S.shape[1], d2, 0)
 
 
 @numba.njit(cache=True, inline="always")
-def _segment_slopes(x0, x1, x2, r, T, G):  # pragma: no cover - compiled
-    """|m|·min(L/g², 2/g), g = d − r, for the segments of a SlopeChain into G (elementwise)."""
+def _segment_slopes(x0, x1, x2, r, T, lo, hi, G):  # pragma: no cover - compiled
+    """|m|·min(L/g², 2/g), g = d − r, for the segments ``lo:hi`` of a SlopeChain into
+    ``G[e − lo]`` (elementwise; inf where the ball reaches a segment)."""
     Ax, Ay, Az, Bx, By, Bz, L, inv_l2, am = T[0], T[1], T[2], T[3], T[4], T[5], T[6], T[7], T[8]
-    for e in range(T.shape[1]):
+    for e in range(lo, hi):
         a0, a1, a2 = Ax[e] - x0, Ay[e] - x1, Az[e] - x2
         e0, e1, e2 = Bx[e] - Ax[e], By[e] - Ay[e], Bz[e] - Az[e]
         u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * inv_l2[e]))
@@ -375,21 +409,37 @@ def _segment_slopes(x0, x1, x2, r, T, G):  # pragma: no cover - compiled
         g = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2) - r
         # L/g² is the smaller of the two while L <= 2g; a ball reaching the segment gets no bound
         t = L[e] / (g * g) if L[e] <= 2.0 * g else 2.0 / g
-        G[e] = am[e] * t if g > 0.0 else np.inf
+        G[e - lo] = am[e] * t if g > 0.0 else np.inf
 
 
 @numba.njit(cache=True, inline="always")
-def _sliver_slopes(x0, x1, x2, r, SL, H):  # pragma: no cover - compiled
-    """2|m|A/g³ + 2|m|δ/g², g = d − δ − r, for the slivers of a SlopeChain into H (elementwise)."""
+def _sliver_slopes(x0, x1, x2, r, SL, lo, hi, H):  # pragma: no cover - compiled
+    """2|m|A/g³ + 2|m|δ/g², g = d − δ − r, for the slivers ``lo:hi`` of a SlopeChain into
+    ``H[e − lo]`` (elementwise)."""
     Ax, Ay, Az, Bx, By, Bz, inv_l2, delta = SL[0], SL[1], SL[2], SL[3], SL[4], SL[5], SL[6], SL[7]
     w, wc = SL[8], SL[9]
-    for e in range(SL.shape[1]):
+    for e in range(lo, hi):
         a0, a1, a2 = Ax[e] - x0, Ay[e] - x1, Az[e] - x2
         e0, e1, e2 = Bx[e] - Ax[e], By[e] - Ay[e], Bz[e] - Az[e]
         u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * inv_l2[e]))
         p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
         g = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2) - delta[e] - r
-        H[e] = (w[e] / g + wc[e]) / (g * g) if g > 0.0 else np.inf
+        H[e - lo] = (w[e] / g + wc[e]) / (g * g) if g > 0.0 else np.inf
+
+
+@numba.njit(cache=True, inline="always")
+def _slope_sum(x0, x1, x2, r, T, t_lo, t_hi, SL, s_lo, s_hi, G):  # pragma: no cover - compiled
+    """The slope bound of the segments ``t_lo:t_hi`` and slivers ``s_lo:s_hi`` of a SlopeChain on
+    B(x, r) (module docstring, "Slope bound"), with G as scratch."""
+    _segment_slopes(x0, x1, x2, r, T, t_lo, t_hi, G)
+    total = 0.0
+    for e in range(t_hi - t_lo):
+        total += G[e]
+    if s_hi > s_lo:
+        _sliver_slopes(x0, x1, x2, r, SL, s_lo, s_hi, G)
+        for e in range(s_hi - s_lo):
+            total += G[e]
+    return total
 
 
 CHUNK = 256
@@ -417,16 +467,13 @@ def _ball_bounds(Q, r, S, m, T, SL):  # pragma: no cover - compiled
     slope = np.zeros(k)
     for c in numba.prange((k + CHUNK - 1) // CHUNK):
         D, X, U, W = np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1])
-        d2, G, H = np.empty(S.shape[1]), np.empty(T.shape[1]), np.empty(SL.shape[1])
+        d2, G = np.empty(S.shape[1]), np.empty(max(T.shape[1], SL.shape[1]))
         for i in range(c * CHUNK, min(k, (c + 1) * CHUNK)):
             x0, x1, x2 = Q[i, 0], Q[i, 1], Q[i, 2]
             own = _triangles(x0, x1, x2, S, m, D, X, U, W)
             om[i] = _phase(D, X, U, W, m, own)
-            _distances(x0, x1, x2, S, d2)
-            dist[i] = np.sqrt(d2.min())
-            _segment_slopes(x0, x1, x2, r[i], T, G)
-            _sliver_slopes(x0, x1, x2, r[i], SL, H)
-            slope[i] = G.sum() + H.sum()
+            dist[i] = np.sqrt(_segment_distances(x0, x1, x2, S, 0, S.shape[1], d2, 0))
+            slope[i] = _slope_sum(x0, x1, x2, r[i], T, 0, T.shape[1], SL, 0, SL.shape[1], G)
     return om, dist, slope
 
 

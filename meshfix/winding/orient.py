@@ -95,13 +95,14 @@ def orient(V, F) -> Orientation:
     G, src = _welded_faces(rep, F)  # src: input face of each kept face
     n_ok = len(G)
     S, parity = _sorted_corners(G)  # parity: G is a cyclic rotation of its sorted corners S
-    first, _ = _first_of_equal_rows(S)  # each face's first face on the same corners
+    first = _first_equal_faces(S, len(V))  # each face's first face on the same corners
     keep, twins, dupes = _merge_counts(first, parity)  # keep: the first of each, in face order
-    G, src = G[keep], src[keep]
+    if len(keep) < len(G):  # the gathers cost 0.2 s at 4.4M faces when nothing is merged
+        G, src = G[keep], src[keep]
 
     # 3. consistent orientation per manifold patch
     flip, patch, n_patches, conflicts, closed, open_face = _orient_patches(G, len(V))
-    G = np.where(flip[:, None], G[:, ::-1], G)
+    G = _reversed_where(G, flip)
 
     # 4. outward per patch
     out_flip = np.zeros(n_patches, bool)
@@ -114,17 +115,23 @@ def orient(V, F) -> Orientation:
     if len(open_ids):
         size = np.bincount(patch, minlength=n_patches)[open_ids]
         open_ids = open_ids[np.argsort(-size, kind="stable")][:MAX_OPEN_PATCHES]
-        order = np.argsort(patch, kind="stable")
-        starts = np.searchsorted(patch[order], np.arange(n_patches + 1))
+        if n_patches > 1:
+            order = np.argsort(patch, kind="stable")
+            starts = np.searchsorted(patch[order], np.arange(n_patches + 1))
         for p in open_ids:
-            faces = order[starts[p] : starts[p + 1]]
-            score = _own_winding_score(V, G[faces], area[faces], det[faces], centre, open_face[faces])
+            if n_patches == 1:  # its faces are all of them, in order: no gathers (0.3 s at 4.4M faces)
+                score = _own_winding_score(V, G, area, det, centre, open_face)
+            else:
+                faces = order[starts[p] : starts[p + 1]]
+                score = _own_winding_score(V, G[faces], area[faces], det[faces], centre, open_face[faces])
             if score < -OPEN_SCORE / 2:
                 out_flip[p] = True
             elif score <= OPEN_SCORE / 2:
                 ambiguous += 1
-    G = np.where(out_flip[patch][:, None], G[:, ::-1], G)
-    final_flip = flip ^ out_flip[patch]
+    final_flip = flip
+    if out_flip.any():
+        final_flip = flip ^ out_flip[patch]
+        G = _reversed_where(G, out_flip[patch])
     flipped_area = float(area[final_flip].sum())
     report = {
         "input_faces": int(m_in),
@@ -144,6 +151,13 @@ def orient(V, F) -> Orientation:
     return Orientation(F=np.ascontiguousarray(G, dtype=np.int64), report=report)
 
 
+def _reversed_where(G, flip):
+    """``np.where(flip[:, None], G[:, ::-1], G)``, and G itself when nothing flips (0.4 s at 4.4M faces)."""
+    if not flip.any():
+        return G
+    return np.where(flip[:, None], G[:, ::-1], G)
+
+
 def _first_of_equal_rows(K):
     """(k,) int64 index of the first row equal to each row of K (k, 3), and the number of distinct rows.
 
@@ -155,6 +169,56 @@ def _first_of_equal_rows(K):
     K = np.ascontiguousarray(K).view(np.uint64).reshape(len(K), -1)
     rep, n = _first_equal_kernel(K)
     return rep, int(n)
+
+
+BUCKET_MAX = 64
+"""Faces sharing a smallest corner are compared pairwise up to this many; a vertex that is the smallest
+corner of more faces (a fan's apex) sends the whole face list to the hash table instead."""
+
+
+def _first_equal_faces(S, n):
+    """(m,) int64 index of the first face on the same corners as each face of S (m, 3), sorted rows.
+
+    The faces are bucketed by their smallest corner (a counting sort over the n vertices), in face
+    order, and compared pairwise within each bucket: half the time of the hash table of
+    :func:`_first_of_equal_rows` on the 4.4M-face bunny, whose answer it equals."""
+    if len(S) == 0:
+        return np.zeros(0, np.int64)
+    first = _first_equal_kernel_buckets(np.ascontiguousarray(S, dtype=np.int64), int(n), BUCKET_MAX)
+    if len(first) != len(S):
+        first, _ = _first_of_equal_rows(S)
+    return first
+
+
+@numba.njit(cache=True)
+def _first_equal_kernel_buckets(S, n, big):  # pragma: no cover - compiled
+    """Empty when a bucket holds more than ``big`` faces."""
+    m = S.shape[0]
+    start = np.zeros(n + 1, np.int64)
+    for f in range(m):
+        start[S[f, 0] + 1] += 1
+    for v in range(n):
+        if start[v + 1] > big:
+            return np.empty(0, np.int64)
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    order = np.empty(m, np.int64)
+    for f in range(m):
+        order[fill[S[f, 0]]] = f
+        fill[S[f, 0]] += 1
+    first = np.empty(m, np.int64)
+    for v in range(n):
+        s0, s1 = start[v], start[v + 1]
+        for i in range(s0, s1):
+            f = order[i]
+            first[f] = f
+            b, c = S[f, 1], S[f, 2]
+            for q in range(s0, i):  # the bucket is in face order: the first match is the first face
+                g = order[q]
+                if S[g, 1] == b and S[g, 2] == c:
+                    first[f] = g
+                    break
+    return first
 
 
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -313,14 +377,16 @@ def _orient_patches(G, n):
     """
     m = len(G)
     G = np.ascontiguousarray(G, dtype=np.int64)
-    flip, patch, conflict, open_face = _pair_and_walk(G, n)
+    # int32 half-edge and neighbour tables where they fit: a quarter less time at 4.4M faces
+    small = 3 * m < 2**31 - 1 and n < 2**31 - 1
+    flip, patch, conflict, open_face = _pair_and_walk(G, n, np.zeros(0, np.int32 if small else np.int64))
     n_patches = int(patch.max()) + 1 if m else 0
     closed = np.bincount(patch, weights=open_face, minlength=n_patches) == 0
     return flip.astype(bool), patch, n_patches, int(conflict.sum()), closed, open_face
 
 
 @numba.njit(cache=True)
-def _pair_and_walk(G, n):  # pragma: no cover - compiled
+def _pair_and_walk(G, n, index):  # pragma: no cover - compiled
     """Pair the half-edges of manifold edges (edges of exactly two half-edges), then walk each
     patch breadth-first, seeds in face order, neighbours in increasing face order.
 
@@ -328,7 +394,8 @@ def _pair_and_walk(G, n):  # pragma: no cover - compiled
     and matched by their larger one within each bucket: linear in the faces, where one sort of
     the 3m edge keys cost 1.5 s at 4.4M faces. Two distinct faces share at most one edge here
     (faces on the same three corners were merged before), so each face has at most three
-    neighbours, one per edge."""
+    neighbours, one per edge. The tables of half-edges, neighbours and the queue take the integer
+    type of ``index`` (an empty array)."""
     m = G.shape[0]
     start = np.zeros(n + 1, np.int64)
     for f in range(m):
@@ -337,8 +404,8 @@ def _pair_and_walk(G, n):  # pragma: no cover - compiled
     for v in range(n):
         start[v + 1] += start[v]
     fill = start[:-1].copy()
-    half = np.empty(3 * m, np.int64)  # half-edge ids 3f + c, by smaller corner
-    other = np.empty(3 * m, np.int64)  # their larger corner
+    half = np.empty(3 * m, index.dtype)  # half-edge ids 3f + c, by smaller corner
+    other = np.empty(3 * m, index.dtype)  # their larger corner
     for f in range(m):
         for c in range(3):
             a, b = G[f, c], G[f, (c + 1) % 3]
@@ -346,7 +413,7 @@ def _pair_and_walk(G, n):  # pragma: no cover - compiled
             half[fill[lo]] = 3 * f + c
             other[fill[lo]] = max(a, b)
             fill[lo] += 1
-    nbr = -np.ones((m, 3), np.int64)
+    nbr = np.full((m, 3), -1, index.dtype)
     rel = np.zeros((m, 3), np.int8)
     for v in range(n):
         s0, s1 = start[v], start[v + 1]
@@ -385,7 +452,7 @@ def _pair_and_walk(G, n):  # pragma: no cover - compiled
         open_face[f] = nbr[f, 0] < 0 or nbr[f, 1] < 0 or nbr[f, 2] < 0
     flip = np.zeros(m, np.int8)
     patch = -np.ones(m, np.int64)
-    queue = np.empty(m, np.int64)
+    queue = np.empty(m, index.dtype)
     conflict = np.zeros(m, np.int8)
     gs = np.empty(3, np.int64)
     rs = np.empty(3, np.int8)

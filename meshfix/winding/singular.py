@@ -7,6 +7,7 @@ import scipy.sparse
 import scipy.sparse.csgraph
 
 from meshfix._validate import as_faces
+from meshfix.winding.net_edges import net_edges
 
 
 def singular_edges(F) -> tuple[np.ndarray, np.ndarray]:
@@ -37,24 +38,9 @@ def singular_edges(F) -> tuple[np.ndarray, np.ndarray]:
     F = np.asarray(F)
     n = int(F.max()) + 1 if F.size else 0
     F = as_faces(F, max(n, 1))
-    a, b = F.ravel(), F[:, [1, 2, 0]].ravel()  # the directed edges a→b
-    # one sorted int64 per directed edge: the undirected key (lo·n + hi) times 2, plus 1 if lo→hi;
-    # a plain sort (no argsort) then groups each edge's two directions next to each other
-    key = np.sort((np.minimum(a, b) * n + np.maximum(a, b)) * 2 + (a < b), kind="stable")
-    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])  # runs of equal (edge, direction)
-    run_key = key[starts]
-    run_len = np.diff(np.r_[starts, len(key)])
-    signed = np.where(run_key & 1, run_len, -run_len)
-    edge = run_key >> 1
-    first = np.flatnonzero(np.r_[True, edge[1:] != edge[:-1]])  # each edge has one or two runs
-    net = np.add.reduceat(signed, first)
-    keys = edge[first]
-    a, b = keys // n, keys % n
-    keep = (net != 0) & (a != b)  # a degenerate edge a→a bounds nothing
-    a, b = a[keep], b[keep]
-    m = net[keep]
-    E = np.where((m > 0)[:, None], np.stack([a, b], 1), np.stack([b, a], 1))
-    return E.astype(np.int64), np.abs(m)
+    # a counting sort by smaller corner (meshfix.winding.net_edges): linear, where one sort of the
+    # 3m directed edge keys cost 3.5 s at 4.4M faces
+    return net_edges(F, n)
 
 
 def edge_components(E: np.ndarray, n_vertices: int | None = None) -> tuple[int, np.ndarray]:

@@ -220,7 +220,8 @@ def test_closed_input_union_path(monkeypatch):
 
 def test_band_hole_falls_back_under_auto():
     """A sphere missing an equatorial band: disk fills on its two loops cross, so exact does not
-    certify (the crossing check says so) and auto returns the certified grid result with that reason."""
+    certify (the crossing check says so) and auto returns the certified grid result with that reason.
+    Both disks are on the sheet, so the second arrangement pass does not hide the crossing."""
     V, F = synthetic.icosphere(3)
     F = F[np.abs(V[F].mean(axis=1)[:, 2]) > 0.12]
     r = repair(V, F, method="auto", resolution=32)
@@ -229,3 +230,72 @@ def test_band_hole_falls_back_under_auto():
         assert "certificate failed" in r.report["fallback"]["reason"] or "sheet" in r.report["fallback"]["reason"]
     else:  # should exact learn to fill the band as one annulus, it must certify with no crossing
         assert r.report["certificate"]["checks"]["no_crossings"]["crossing_pairs"] == 0
+
+
+def _part_through_hole(z=0.85):
+    """A sphere with its top cap cut off, and a small closed sphere (centre height z) poking out
+    through the hole."""
+    V, F = synthetic.icosphere(3)
+    F = F[V[F].mean(axis=1)[:, 2] < 0.8]
+    return synthetic.concatenate((V, F), synthetic.icosphere(2, radius=0.3, center=(0, 0, z)))
+
+
+@pytest.mark.parametrize("fill", ["sheet", "fair"])
+def test_second_pass_trims_a_fill_through_another_part(fill):
+    """The hole's sheet runs on through a closed part that pokes out of it (w = 3/2 there): the fill
+    is provisional, the second arrangement pass trims it, and the result is certified with no
+    crossing. With ``sheet`` it is the w > 1/2 solid: its volume is the grid method's within 0.3%
+    (losing the part above the hole would cost 1.4%)."""
+    V, F = _part_through_hole()
+    r = repair(V, F, method="exact", fill=fill)
+    _check(r)
+    assert r.report["second_pass"] is not None
+    assert r.report["added"]["fills_through_other_parts"] + r.report["added"]["off_sheet_fills"] >= 1
+    if fill == "sheet":
+        g = repair(V, F, method="harnack", resolution=64)
+        assert _volume(r) == pytest.approx(_volume(g), rel=3e-3)
+
+
+@pytest.mark.parametrize(("z", "path"), [(0.62, "dropped_crossed"), (0.66, "mixed_against_vote"),
+                                         (0.85, "mixed_by_vote")])
+def test_part_poking_out_of_a_hole_keeps_its_top(z, path):
+    """The small sphere's top pokes out above the fill. Its patch is labelled dropped with every
+    sample inside (0.62: the fill crosses it, which finds it), mixed with the vote against keeping
+    it (0.66), or mixed and kept (0.85). In each case it is kept whole and the second pass trims it:
+    the sphere's top vertex is on the output, and the volume is the grid method's within 0.3%."""
+    from meshfix.extract.exact.labels import label_faces
+
+    V, F = _part_through_hole(z)
+    lab = label_faces(V, F, np.ones(len(F), np.int64)).report
+    assert {"dropped_crossed": lab["mixed_patches"] == 0,
+            "mixed_against_vote": lab["mixed_kept_against_vote"] == 1,
+            "mixed_by_vote": lab["mixed_patches"] == 1 and lab["mixed_kept_against_vote"] == 0}[path]
+    r = repair(V, F, method="exact", fill="sheet")
+    _check(r)
+    assert r.report["second_pass"] is not None
+    if path == "dropped_crossed":
+        assert r.report["kept"]["dropped_faces_crossed_by_fills"] > 0
+    assert r.V[:, 2].max() == pytest.approx(z + 0.3, abs=1e-9)
+    g = repair(V, F, method="harnack", resolution=64)
+    assert _volume(r) == pytest.approx(_volume(g), rel=3e-3)
+
+
+def test_auto_fallback_orients_once(monkeypatch):
+    """When auto falls back to the grid, the grid method reuses the exact attempt's orientation
+    (it cost 3.6 s a second time on a 4.4M-face input)."""
+    import meshfix.pipeline as pl
+
+    calls = []
+    real = pl.orient
+
+    def counting(V, F, **kw):
+        calls.append(len(F))
+        return real(V, F, **kw)
+
+    monkeypatch.setattr(pl, "orient", counting)
+    V, F = synthetic.icosphere(3)
+    F = F[np.abs(V[F].mean(axis=1)[:, 2]) > 0.12]  # the band hole: exact does not certify
+    r = repair(V, F, method="auto", resolution=32)
+    assert r.report["chosen"] == "harnack"
+    assert len(calls) == 1
+    assert r.report["timings"]["total"] >= r.report["timings"]["orient"] + r.report["timings"]["exact_attempt"]

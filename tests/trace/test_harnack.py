@@ -223,12 +223,18 @@ def test_bad_input():
 
 @pytest.mark.parametrize("overstep", [True, False])
 def test_compiled_fill_march_equals_the_wavefront(overstep):
-    """The numba per-ray loop for the solid angle is the same algorithm: identical t, steps, reasons."""
+    """The numba per-ray loop for the solid angle, with every edge summed, is the same algorithm:
+    identical t, steps, reasons; with the tree's certificates (the default) the same hits within ε."""
     fn = FUNCTIONS["polygon"]()
     origins, directions = _rays(fn, size=(16, 12))
-    a = HarnackTracer(fn, compiled=True, overstep=overstep).trace(origins, directions)
+    a = HarnackTracer(fn, compiled=True, overstep=overstep, far_field=False).trace(origins, directions)
     b = HarnackTracer(fn, compiled=False, overstep=overstep).trace(origins, directions)
     assert a.hit.sum() > 10
     np.testing.assert_array_equal(a.t, b.t)
     np.testing.assert_array_equal(a.steps, b.steps)
     np.testing.assert_array_equal(a.reason, b.reason)
+    tracer = HarnackTracer(fn, compiled=True, overstep=overstep)
+    c = tracer.trace(origins, directions)
+    np.testing.assert_array_equal(c.reason, b.reason)
+    # both stop within ε of the level along the ray's approach, so their t differ by a few ε at most
+    assert np.abs(c.t[c.hit] - b.t[b.hit]).max() <= 10 * tracer.eps_abs

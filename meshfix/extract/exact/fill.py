@@ -17,8 +17,17 @@ Each loop gets a patch that shares the loop's vertices (DESIGN.md §7):
    bi-Laplacian (umbrella) system with the loop and the ring of kept vertices
    around it fixed, which makes the fill tangent-continuous with the mesh
    around it (Liepa 2003, "Filling holes in meshes", §3.3). Planar loops stay
-   on the sheet (their plane), and if the faired fills cross the ring around
-   them the sheet positions are kept (``fair_reverted``).
+   on the sheet (their plane), and a faired fill that crosses the ring around
+   it or another fill, where its start did not, goes back to its start
+   (``fair_reverted`` counts them).
+
+Where a loop's disk misses the sheet (the sheet there is not a disk on that
+loop), two such loops whose centroids are mutual nearest neighbours get one
+annulus strip between them, kept when it reaches the sheet. Loops left over
+are an error for ``sheet``; ``fair`` keeps their refined disks (``off_sheet_fills``)
+and fairs them from there, which is Liepa's fill. Such a fill may cross kept
+faces; :func:`meshfix.extract.exact.pipeline.second_pass` then arranges the
+closed result again.
 """
 
 from __future__ import annotations
@@ -70,6 +79,9 @@ RELAX_MAX_ROUNDS = 8
 RELAX_SEARCH = 3.0
 """The re-projection searches this many target edge lengths along the normal."""
 
+SLIT_TOLERANCE = 1e-9
+"""A loop with an edge shorter than this fraction of its longest is a slit, which no fill closes."""
+
 APEX_OFFSET = 1.0
 """Each loop's cone apex sits this many loop radii off the loop's best-fit plane."""
 
@@ -89,6 +101,10 @@ class Fills:
     interior : (k,) int64
         Indices into V of the fills' interior vertices.
     report : dict
+    provisional : (t,) bool
+        Fill triangles that may cross kept faces where the result is still right once arranged
+        again (:func:`meshfix.extract.exact.pipeline.second_pass`): loops whose disk could not be
+        put on the sheet (``fair`` only), and fills whose sheet runs on through other closed parts.
     """
 
     V: np.ndarray
@@ -96,6 +112,7 @@ class Fills:
     loop_of_face: np.ndarray
     interior: np.ndarray
     report: dict
+    provisional: np.ndarray | None = None
 
 
 def sheet_boundary(V, E, m) -> Boundary:
@@ -149,55 +166,64 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
         z = np.zeros((0, 3), np.int64)
         return Fills(V=V, F=z, loop_of_face=np.zeros(0, np.int64), interior=np.zeros(0, np.int64),
                      report={"loops": 0, "faces": 0, "interior_vertices": 0})
+    slits = sum(bool(_loop_edges(V, loop).min() <= SLIT_TOLERANCE * _loop_edges(V, loop).max()) for loop in loops)
+    if slits:  # two copies of one point (sheets, CGAL's rounding) next to each other: a fill has zero area
+        raise MeshError(f"{slits} of {len(loops)} loops have an edge of zero length (a slit between "
+                        "two sheets, which a fill would close with zero-area triangles)")
     patches = [_patch(V, n, edges, [loop], [li]) for li, loop in enumerate(loops)]
     VV, FF, interior, owner, group, radius, spacing, planar = _assemble(V, patches)
-    stats = {"annulus_fills": 0}
+    stats = {"annulus_fills": 0, "off_sheet_fills": 0}
+    face_patch = np.repeat(np.arange(len(patches)), [len(p["T"]) for p in patches])
     if len(interior):
         X, st, ok = project_to_sheet(VV, FF, interior, sheet, radius, strict=False)
         # Ω ≡ 2π (mod 4π) also holds where w = −1/2 or 3/2: check the real w of the kept faces
         # (libigl's fast winding number is within ~3e-3, far below the 1/2 that tells the branches apart)
         w_kept = _fast_winding(V, F)
-        w = w_kept(X[ok])
-        ok[np.flatnonzero(ok)[np.abs(w - 0.5) > BRANCH_TOLERANCE]] = False
-        stats["wrong_branch_vertices"] = int((np.abs(w - 0.5) > BRANCH_TOLERANCE).sum())
+        wrong, inside = _wrong_branch(w_kept, X, ok)
+        ok[wrong] = False
+        stats["wrong_branch_vertices"] = int(wrong.sum())
+        stats["vertices_inside_other_parts"] = int(inside.sum())
+        for g in np.unique(group[inside]):
+            patches[g]["through"] = True
         failed = np.unique(group[~ok])
         if len(failed):
-            # a loop whose disk misses the sheet may bound, with another such loop, one annulus-shaped
-            # hole (a lid's gap, two sides of a slit): fill each such pair with a strip between them
-            paired = _pair_loops([loops[g] for g in failed], V)
-            if paired is None:
-                raise MeshError(f"{int((~ok).sum())} of {len(ok)} fill vertices could not be put on the "
-                                f"w = 1/2 sheet ({len(failed)} loops, no pairing into annuli)")
-            keep = [p for i, p in enumerate(patches) if i not in set(failed.tolist())]
-            for a, b in paired:
-                keep.append(_patch(V, n, edges, [loops[failed[a]], loops[failed[b]]],
-                                   [int(failed[a]), int(failed[b])]))
-            patches = keep
-            stats["annulus_fills"] = len(paired)
+            patches, n_annuli = _refill(V, n, edges, loops, patches, failed, sheet, w_kept, mode)
+            stats["annulus_fills"] = n_annuli
+            stats["off_sheet_fills"] = sum(bool(p.get("off_sheet")) for p in patches)
             VV, FF, interior, owner, group, radius, spacing, planar = _assemble(V, patches)
-            X, st = project_to_sheet(VV, FF, interior, sheet, radius)
-        VV[interior] = X
-        stats.update(st)
-        VV, FF, rounds = relax_on_sheet(VV, FF, interior, sheet, RELAX_SEARCH * spacing, ring=_ring(F, FF, n),
-                                        kept=w_kept)
-        stats["relax_rounds"] = rounds
+        off = np.array([bool(p.get("off_sheet")) for p in patches])
+        on_v = ~off[group]  # interior vertices put on the sheet
+        face_patch = np.repeat(np.arange(len(patches)), [len(p["T"]) for p in patches])
+        on_f = ~off[face_patch]
+        stats["fills_through_other_parts"] = sum(bool(p.get("through")) for p in patches)
+        if on_v.any():
+            X, st = project_to_sheet(VV, FF[on_f], interior[on_v], sheet, radius[on_v])
+            VV[interior[on_v]] = X
+            stats.update(st)
+            through = np.array([bool(p.get("through")) for p in patches])[face_patch]
+            VV, FF_on, rounds = relax_on_sheet(VV, FF[on_f], interior[on_v], sheet, RELAX_SEARCH * spacing[on_v],
+                                               ring=_ring(F, FF[on_f], n), kept=w_kept, may_cross=through[on_f])
+            FF = FF.copy()
+            FF[on_f] = FF_on
+            stats["relax_rounds"] = rounds
+        else:
+            stats["max_sheet_error"] = None
         if mode == "fair":
             stats["sheet_error_before_fairing"] = stats.pop("max_sheet_error")
             curved = interior[~planar]
             stats["faired_fills"] = sum(not p["planar"] for p in patches)
             stats["flat_fills"] = sum(bool(p["planar"]) for p in patches)
             if len(curved):
-                sheet_X = VV[curved].copy()
+                start = VV.copy()
                 VV[curved] = fair(VV, F, FF, curved)
-                sub = np.concatenate([FF, _ring(F, FF, n)])
-                used = np.unique(sub)
-                local = np.zeros(len(VV), np.int64)
-                local[used] = np.arange(len(used))
-                from meshfix.extract.intersections import crossing_pairs
-
-                if len(crossing_pairs(VV[used], local[sub])):  # the faired fills cross: keep the sheet
-                    VV[curved] = sheet_X
-                    stats["fair_reverted"] = True
+                # a faired fill that crosses the ring around it, or another fill, goes back to where it started
+                back = _crossing_patches(VV, F, FF, face_patch, n)
+                if back:
+                    back -= _crossing_patches(start, F, FF, face_patch, n)
+                if back:
+                    undo = interior[np.isin(group, sorted(back))]
+                    VV[undo] = start[undo]
+                    stats["fair_reverted"] = len(back)
     area = _areas(VV, FF)
     per = np.bincount(np.repeat(np.arange(len(patches)), [len(p["T"]) for p in patches]), weights=area,
                       minlength=len(patches))
@@ -208,7 +234,8 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
               "area": float(area.sum()), "largest": largest,
               "min_angle_deg": float(np.degrees(_min_angles(VV, FF).min())) if len(FF) else None,
               **stats}
-    return Fills(V=VV, F=FF, loop_of_face=owner, interior=interior, report=report)
+    prov = np.array([bool(p.get("off_sheet") or p.get("through")) for p in patches])[face_patch]
+    return Fills(V=VV, F=FF, loop_of_face=owner, interior=interior, report=report, provisional=prov)
 
 
 def _patch(V, n, edges, group, ids) -> dict:
@@ -263,16 +290,94 @@ def _assemble(V, patches):
             cat(spacing), cat(planar).astype(bool))
 
 
-def _pair_loops(loops, V):
-    """Pair loops whose centroids are mutual nearest neighbours; None unless every loop is paired."""
-    if len(loops) % 2:
-        return None
+def _crossing_patches(V, F_kept, F_fill, face_patch, n) -> set:
+    """Patches whose fill faces cross another fill or a kept face around the fills (exact test)."""
+    from meshfix.extract.intersections import crossing_pairs
+
+    sub = np.concatenate([F_fill, _ring(F_kept, F_fill, n)])
+    used = np.unique(sub)
+    local = np.zeros(len(V), np.int64)
+    local[used] = np.arange(len(used))
+    P = crossing_pairs(V[used], local[sub]).ravel()
+    return set(face_patch[P[P < len(F_fill)]].tolist())
+
+
+def _loop_edges(V, loop) -> np.ndarray:
+    return np.linalg.norm(V[loop] - V[np.roll(loop, -1)], axis=1)
+
+
+def _wrong_branch(w_kept, X, ok) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices put on Ω ≡ 2π where the kept faces' real w is not near 1/2.
+
+    Returns
+    -------
+    wrong : (k,) bool
+        w is near −1/2, −3/2, ...: another branch, not a place for the fill.
+    inside : (k,) bool
+        w is near 3/2, 5/2, ...: the sheet runs on through other closed parts (a part that pokes
+        out of the hole). These stay; their fill is provisional, and the second arrangement pass
+        trims it where it is inside.
+    """
+    wrong = np.zeros(len(X), bool)
+    inside = np.zeros(len(X), bool)
+    idx = np.flatnonzero(ok)
+    if len(idx):
+        w = w_kept(X[idx]) - 0.5
+        k = np.round(w)
+        on = np.abs(w - k) <= BRANCH_TOLERANCE
+        wrong[idx[~on | (k < 0)]] = True
+        inside[idx[on & (k > 0)]] = True
+    return wrong, inside
+
+
+def _refill(V, n, edges, loops, patches, failed, sheet, w_kept, mode):
+    """New patches for the loops ``failed`` whose disks miss the w = 1/2 sheet.
+
+    A loop whose disk misses the sheet may bound, with another such loop, one annulus-shaped
+    hole (a lid's gap, two sides of a slit): loops whose centroids are mutual nearest neighbours
+    are filled with a strip between them, kept when the strip's vertices all reach the sheet.
+    The loops left over are an error for ``sheet``; for ``fair`` they keep their disks, marked
+    ``off_sheet``, and :func:`fair` alone places them (Liepa's fill, from the refined disk).
+
+    Returns
+    -------
+    patches : list of dict
+    annuli : int
+    """
+    failed = [int(g) for g in failed]
+    keep = [p for i, p in enumerate(patches) if i not in set(failed)]
+    left = set(failed)
+    annuli = 0
+    for a, b in _mutual_nearest([loops[g] for g in failed], V):
+        ga, gb = failed[a], failed[b]
+        strip = _patch(V, n, edges, [loops[ga], loops[gb]], [ga, gb])
+        VV, FF, interior, _, _, radius, _, _ = _assemble(V, [strip])
+        if len(interior):
+            X, _, ok = project_to_sheet(VV, FF, interior, sheet, radius, strict=False)
+            wrong, inside = _wrong_branch(w_kept, X, ok)
+            if not ok.all() or wrong.any():
+                continue
+            strip["through"] = bool(inside.any())
+        keep.append(strip)
+        left -= {ga, gb}
+        annuli += 1
+    if left and mode != "fair":
+        raise MeshError(f"{len(left)} of {len(loops)} loops could not be filled on the w = 1/2 sheet "
+                        "(their fill vertices miss it, and they pair into no annulus)")
+    for g in sorted(left):
+        keep.append(dict(patches[g], off_sheet=True))
+    return keep, annuli
+
+
+def _mutual_nearest(loops, V) -> list[tuple[int, int]]:
+    """Pairs of loops whose centroids are mutual nearest neighbours."""
+    if len(loops) < 2:
+        return []
     C = np.array([V[loop].mean(axis=0) for loop in loops])
     D = np.linalg.norm(C[:, None] - C[None], axis=2)
     np.fill_diagonal(D, np.inf)
     near = np.argmin(D, axis=1)
-    pairs = [(i, int(j)) for i, j in enumerate(near) if i < j and near[j] == i]
-    return pairs if 2 * len(pairs) == len(loops) else None
+    return [(i, int(j)) for i, j in enumerate(near) if i < j and near[j] == i]
 
 
 def annulus_triangulation(PA, PB) -> np.ndarray:
@@ -440,7 +545,7 @@ def _search_to_sheet(X0, N, sheet: Boundary, R, strict: bool = True, *, along_gr
 
 
 def relax_on_sheet(V, T, interior, sheet: Boundary, R, *, ring=None, kept=None, rounds: int = RELAX_ROUNDS,
-                   max_rounds: int = RELAX_MAX_ROUNDS):
+                   max_rounds: int = RELAX_MAX_ROUNDS, may_cross=None):
     """Even out the fills on the sheet: Delaunay flips, a smoothing step, and a local re-projection.
 
     The first projection moves each vertex along its own normal, by different
@@ -451,7 +556,9 @@ def relax_on_sheet(V, T, interior, sheet: Boundary, R, *, ring=None, kept=None, 
     there, or settles on another branch of Ω ≡ 2π by the real w of ``kept``, stays
     where it was; ``kept`` is a callable giving that w at points). After ``rounds`` rounds it goes
     on, up to ``max_rounds``, while the fills and the kept faces ``ring`` around
-    them cross (the exact test of :mod:`meshfix.extract.intersections`).
+    them cross (the exact test of :mod:`meshfix.extract.intersections`), not counting the
+    crossings of the fill triangles marked in ``may_cross`` ((t,) bool: provisional fills, which
+    the second arrangement pass trims).
 
     Returns
     -------
@@ -484,7 +591,10 @@ def relax_on_sheet(V, T, interior, sheet: Boundary, R, *, ring=None, kept=None, 
             used = np.unique(sub)
             local = np.zeros(len(V), np.int64)
             local[used] = np.arange(len(used))
-            if len(crossing_pairs(V[used], local[sub])) == 0:
+            P = crossing_pairs(V[used], local[sub])
+            if may_cross is not None and len(P):
+                P = P[~np.r_[may_cross, np.zeros(len(ring), bool)][P].any(axis=1)]
+            if len(P) == 0:
                 break
     return V, T, done
 

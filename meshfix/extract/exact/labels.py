@@ -6,7 +6,10 @@ oriented with the w > 1/2 side behind. w is the same on every face of a
 *patch* (faces joined across edges used by exactly two faces), so a patch is
 labelled as a whole, by a vote of its largest faces, weighted by area: the
 arrangement makes slivers whose float normals point anywhere (DESIGN.md §7).
-A patch whose votes disagree is *mixed* (a fill surface cuts through it).
+A patch whose votes disagree is *mixed* (a fill surface cuts through it). It
+is kept when any of its samples straddle 1/2, and the second arrangement pass
+(:func:`meshfix.extract.exact.pipeline.second_pass`) trims it where the fills
+cross it.
 """
 
 from __future__ import annotations
@@ -157,11 +160,17 @@ def label_faces(V, F, mult, *, samples: int = SAMPLES_PER_PATCH, offset: float =
             votes[:, k] += np.bincount(pl, weights=arr.astype(float), minlength=n_p) * unsampled
         votes[:, 0] += np.bincount(pl, minlength=n_p) * unsampled * 1e-9
         winner = np.argmax(votes, axis=1)
+    # a mixed patch that some samples see straddle 1/2 is kept, with their orientation: part of it
+    # bounds the solid, and the fill surface that cuts it off meets it in the second arrangement pass
+    # (meshfix.extract.exact.pipeline.second_pass), which trims the rest
+    mixed_drop = mixed[(winner[mixed] == 0) & (votes[mixed, 1:].max(axis=1) > 0)]
+    winner[mixed_drop] = 1 + np.argmax(votes[mixed_drop, 1:], axis=1)
     keep = winner[patch] > 0
     flip = winner[patch] == 2
     report = {"patches": int(n_p), "sampled_faces": len(pick), "invalid_samples": int((~valid).sum()),
               "kept_patches": int((winner > 0).sum()), "flipped_patches": int((winner == 2).sum()),
-              "mixed_patches": len(mixed), "unsampled_patches": int(unsampled.sum()),
+              "mixed_patches": len(mixed), "mixed_kept_against_vote": len(mixed_drop),
+              "unsampled_patches": int(unsampled.sum()),
               "winding_method": method}
     return Labels(keep=keep, flip=flip, patch=patch, n_patches=n_p, mixed=mixed, report=report)
 

@@ -55,6 +55,12 @@ class ExactResult:
         ``arrangement``, ``labels``, ``sheets``, ``kept``, ``added``, ``timings``.
     kept_input : (m_in,) bool
         Which faces of the input F have a part among the kept faces.
+    birth : (m,) int64
+        The input face each output face is part of; -1 for fill faces.
+    provisional : (m,) bool or None
+        Faces that :func:`second_pass` may trim where others cross them: mixed patches kept whole,
+        fills whose loop's disk could not be put on the sheet, and fills whose sheet runs on
+        through other closed parts.
     fill_interior : (k,) int64
         Indices into V of the fills' interior vertices.
     disjoint : meshfix.extract.intersections.Disjoint or None
@@ -69,8 +75,10 @@ class ExactResult:
     F: np.ndarray
     report: dict
     kept_input: np.ndarray
+    birth: np.ndarray
     fill_interior: np.ndarray
     disjoint: Disjoint | None = None
+    provisional: np.ndarray | None = None
 
 
 def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None) -> ExactResult:
@@ -149,6 +157,11 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None) -> ExactResul
     _tick(progress, "fill", 1)
     timings["fill"] = time.perf_counter() - t
 
+    t = time.perf_counter()
+    crossed = _crossed_dropped(fills, Fs, arr.F, lab)
+    timings["crossed_dropped"] = time.perf_counter() - t
+    Fs = np.concatenate([Fs, arr.F[crossed]])
+    keep_idx = np.concatenate([np.flatnonzero(lab.keep), crossed])
     VO = fills.V
     FO = np.concatenate([Fs, fills.F]) if len(fills.F) else Fs
     kept_area = float(_areas(Vs, Fs).sum())
@@ -158,18 +171,58 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None) -> ExactResul
         "sheets": sheets,
         "kept": {"faces": len(Fs), "area": kept_area,
                  "share_of_input_area": kept_area / in_area if in_area > 0 else 0.0,
-                 "input_faces_kept": len(np.unique(arr.birth[lab.keep])),
-                 "mixed_patches": len(lab.mixed)},
+                 "input_faces_kept": len(np.unique(arr.birth[keep_idx])),
+                 "mixed_patches": len(lab.mixed) + len(np.unique(lab.patch[crossed])),
+                 "dropped_faces_crossed_by_fills": len(crossed)},
         "added": {"fill": fill, "loops": len(loops), **fills.report},
         "timings": timings,
     }
     kept_input = np.zeros(len(F), bool)
-    kept_input[arr.birth[lab.keep]] = True
+    kept_input[arr.birth[keep_idx]] = True
     proof = None
     if arr.report["crossing_pairs"] == 0 and arr.report["faces_remeshed"] == 0:
         proof = Disjoint(corners=arr.V[Fk])
-    return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, fill_interior=fills.interior,
-                       disjoint=proof)
+    birth = np.concatenate([arr.birth[keep_idx], np.full(len(fills.F), -1, np.int64)])
+    mixed_kept = np.isin(lab.patch[keep_idx], lab.mixed) | (np.arange(len(keep_idx)) >= int(lab.keep.sum()))
+    prov = fills.provisional if fills.provisional is not None else np.zeros(len(fills.F), bool)
+    return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, birth=birth,
+                       fill_interior=fills.interior, disjoint=proof,
+                       provisional=np.concatenate([mixed_kept, prov]))
+
+
+def _crossed_dropped(fills, F_kept, F_arr, lab) -> np.ndarray:
+    """Dropped arrangement faces of the patches that a fill crosses, when adding them keeps the mesh closed.
+
+    A dropped patch that a fill crosses is mixed although its samples agreed (they all fell on one
+    side of the fill): part of it bounds the solid. Its faces are added whole, provisional, and
+    :func:`second_pass` trims them; only whole patches whose addition leaves every edge balanced are
+    added (a closed part poking out of a hole), so the loops stay the ones filled.
+
+    Returns
+    -------
+    faces : (k,) int64
+        Indices into ``F_arr``.
+    """
+    from meshfix.extract.intersections import crossing_pairs
+
+    dropped = np.flatnonzero(~lab.keep)
+    none = np.zeros(0, np.int64)
+    if len(fills.F) == 0 or len(dropped) == 0:
+        return none
+    sub = np.concatenate([fills.F, F_arr[dropped]])
+    used = np.unique(sub)
+    local = np.zeros(len(fills.V), np.int64)
+    local[used] = np.arange(len(used))
+    P = crossing_pairs(fills.V[used], local[sub])
+    nf = len(fills.F)
+    P = P[(P < nf).any(axis=1) & (P >= nf).any(axis=1)]
+    if len(P) == 0:
+        return none
+    hit = np.unique(lab.patch[dropped[P.max(axis=1) - nf]])
+    faces = np.flatnonzero(np.isin(lab.patch, hit) & ~lab.keep)
+    closed_before = len(singular_edges(np.concatenate([F_kept, fills.F]))[0]) == 0
+    closed_after = len(singular_edges(np.concatenate([F_kept, fills.F, F_arr[faces]]))[0]) == 0
+    return faces if closed_before and closed_after else none
 
 
 def _areas(V, F) -> np.ndarray:
@@ -223,4 +276,60 @@ def exact_union(V, F, *, progress=None) -> ExactResult:
                   "largest": None, "min_angle_deg": None},
         "timings": {"union": time.perf_counter() - t},
     }
-    return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, fill_interior=np.zeros(0, np.int64))
+    birth = np.where(J < len(F), J, -1)
+    return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, birth=birth,
+                       fill_interior=np.zeros(0, np.int64))
+
+
+def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None) -> ExactResult:
+    """Arrange the kept faces and their fills again, and keep the solid they enclose.
+
+    Fills that cross kept faces or each other (a fill through a part that pokes out of its hole,
+    two fills that meet), and mixed patches kept whole (a fill surface cuts through them), leave
+    (V, F) closed but self-intersecting. Its winding number is then an integer, and w >= 1 is the
+    solid: libigl's exact boolean union (:func:`exact_union`) splits every face along the crossing
+    curves and keeps the cells' boundary, so each output face is still part of a kept input face or
+    of a fill. Its fills are no longer on the w = 1/2 sheet where the boolean cut them.
+
+    Parameters
+    ----------
+    res : ExactResult
+        From :func:`exact_repair`; ``res.F`` must be closed (no singular edge).
+    V_in : (n, 3) float64
+    F_in : (m_in, 3) int64
+        The input ``exact_repair`` ran on, for ``kept_input`` and the share of its area kept.
+    reason : str
+        Why the pass runs, for the report.
+
+    Returns
+    -------
+    ExactResult
+        With ``report["second_pass"]``; ``kept`` and ``added`` recounted on the new faces.
+    """
+    t = time.perf_counter()
+    u = exact_union(res.V, res.F, progress=progress)
+    src = np.where(u.birth >= 0, u.birth, len(res.F))  # faces of res.F, or new
+    birth = np.r_[res.birth, -1][src]
+    kept = birth >= 0
+    kept_input = np.zeros(len(F_in), bool)
+    kept_input[birth[kept]] = True
+    # the fills' interior vertices that survive keep their coordinates exactly
+    old = res.V[res.fill_interior]
+    key_old = {tuple(x) for x in old.tolist()}
+    fill_interior = np.asarray([i for i, x in enumerate(u.V.tolist()) if tuple(x) in key_old], np.int64)
+    area = _areas(u.V, u.F) if len(u.F) else np.zeros(0)
+    report = dict(res.report)
+    k = dict(report["kept"])
+    in_area = float(_areas(V_in, F_in).sum())
+    k.update(faces=int(kept.sum()), area=float(area[kept].sum()),
+             share_of_input_area=float(area[kept].sum()) / in_area if in_area > 0 else 0.0,
+             input_faces_kept=int(kept_input.sum()))
+    a = dict(report["added"])
+    a.update(faces=int((~kept).sum()), area=float(area[~kept].sum()), interior_vertices=len(fill_interior))
+    report.update(kept=k, added=a, second_pass={"reason": reason, "faces_in": len(res.F), "faces_out": len(u.F),
+                                                "seconds": time.perf_counter() - t})
+    report["timings"] = dict(res.report.get("timings", {}), second_pass=time.perf_counter() - t)
+    # the kept faces first, as ExactResult promises
+    order = np.argsort(~kept, kind="stable")
+    return ExactResult(V=u.V, F=u.F[order], report=report, kept_input=kept_input, birth=birth[order],
+                       fill_interior=fill_interior)

@@ -17,12 +17,19 @@ import time
 import numpy as np
 
 from meshfix.extract.certify import certify, face_components
-from meshfix.extract.exact.pipeline import DEFAULT_FILL, ExactError, exact_repair, exact_union
+from meshfix.extract.exact.pipeline import (
+    DEFAULT_FILL,
+    ExactError,
+    exact_repair,
+    exact_union,
+    second_pass,
+)
 from meshfix.pipeline import Repair, _compact, _tick, decimate, fate_records, orient_input
-from meshfix.winding import winding_number
+from meshfix.winding import singular_edges, winding_number
 
 
-def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = None, progress=None):
+def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = None, progress=None,
+                 oriented=None):
     """Exact repair of a validated mesh, certified.
 
     Parameters
@@ -32,6 +39,8 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     fill : {"sheet", "fair"}
     target_faces : int, optional
     progress : callable, optional
+    oriented : tuple, optional
+        :func:`meshfix.pipeline.orient_input`'s result, when the caller has it.
 
     Returns
     -------
@@ -43,7 +52,7 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
 
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
-    o, report_input, timings["orient"] = orient_input(V, F, progress=progress)
+    o, report_input, timings["orient"] = orient_input(V, F, progress=progress) if oriented is None else oriented
     Fo, closed = o.F, report_input["boundary_edges"] == 0
     t = time.perf_counter()
     try:
@@ -54,20 +63,30 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         first = str(exc)
         timings["exact.first_attempt"] = time.perf_counter() - t
         res = exact_union(V, Fo, progress=progress)
+        cert = None
     else:
         first = None
-        if closed and not certify(res.V, res.F, disjoint=res.disjoint)["ok"]:
+        tc = time.perf_counter()
+        cert = _certify_compact(res)
+        timings["certify"] = time.perf_counter() - tc
+        if not cert["ok"] and closed:
             first = "labelled patches did not certify"
             timings["exact.first_attempt"] = time.perf_counter() - t
             res = exact_union(V, Fo, progress=progress)
+            cert = None
+        elif not cert["ok"] and _second_pass_applies(res, cert):
+            # kept faces and fills close up, but provisional ones cross: arrange them again
+            res = second_pass(res, V, Fo, "crossing faces, each pair with a provisional face "
+                              f"({int(res.provisional.sum())} provisional)", progress=progress)
+            cert = None
     if first is not None:  # the closed-input path ran
         res.report["kept"]["first_attempt"] = first
     for k, v in res.report.pop("timings").items():
         timings[f"exact.{k}"] = v
     VO, FO = res.V, res.F
-    n_kept = res.report["kept"]["faces"]
     fill_vertices = res.fill_interior
     VO, FO, fill_vertices = _compact_tracked(VO, FO, fill_vertices)
+    n_kept = res.report["kept"]["faces"]
     t = time.perf_counter()
     components = _component_fates(V, Fo, res.kept_input, VO, FO)
     timings["components"] = time.perf_counter() - t
@@ -82,9 +101,10 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     t = time.perf_counter()
     _tick(progress, "certify", 0)
     # the kept faces come first in FO (their order survives compaction); decimation moves them
-    cert = certify(VO, FO, disjoint=res.disjoint if decimated is None else None)
+    if cert is None or decimated is not None:
+        cert = certify(VO, FO, disjoint=res.disjoint if decimated is None else None)
+        timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - t
     _tick(progress, "certify", 1)
-    timings["certify"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t_all
     shells = cert["checks"]["components"].get("shells", 0)
     added = res.report["added"]
@@ -94,6 +114,7 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         "orientation": o.report,
         "grid": None,
         "extraction": {k: res.report[k] for k in ("arrangement", "labels", "sheets")},
+        "second_pass": res.report.get("second_pass"),
         "kept": res.report["kept"],
         "added": added,
         "output": {"faces": len(FO), "vertices": len(VO), "shells": int(shells),
@@ -107,6 +128,30 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     r = Repair(V=VO, F=FO, report=report)
     reason = None if cert["ok"] else "certificate failed: " + ", ".join(cert["failed"])
     return r, reason
+
+
+def _second_pass_applies(res, cert) -> bool:
+    """Whether :func:`~meshfix.extract.exact.pipeline.second_pass` can mend what ``cert`` failed.
+
+    Only crossings are mended, on a closed mesh, and only where every crossing pair has a
+    provisional face (a fill off the sheet or a mixed patch kept whole): two fills on the sheet
+    that cross (a band-shaped hole filled as two disks) are not the w = 1/2 surface, and arranging
+    them would hide that.
+    """
+    from meshfix.extract.intersections import crossing_pairs
+
+    if set(cert["failed"]) != {"no_crossings"} or res.provisional is None or not res.provisional.any():
+        return False
+    if len(singular_edges(res.F)[0]):
+        return False
+    P = crossing_pairs(res.V, res.F)
+    return bool(len(P)) and bool(res.provisional[P].any(axis=1).all())
+
+
+def _certify_compact(res) -> dict:
+    """The certificate of ``res`` as :func:`repair_exact` writes it (compacted: the same geometry)."""
+    VO, FO, _ = _compact_tracked(res.V, res.F, res.fill_interior)
+    return certify(VO, FO, disjoint=res.disjoint)
 
 
 def _compact_tracked(V, F, tracked):

@@ -1,0 +1,279 @@
+"""A float filter in front of the exact crossing test: face pairs that provably do not cross.
+
+The exact test (:func:`meshfix.extract.intersections.crossing_pairs`, CGAL with
+exact predicates) costs about 0.45 s on a 69k-face mesh with no crossing at
+all, nearly all of it spent confirming that neighbouring faces only share what
+they share. This filter proves most pairs apart in floating point, with
+Shewchuk's error bound on the orientation determinant, and leaves the exact test
+only the faces of the pairs it cannot decide.
+
+**Candidate pairs.** Two faces can meet only where their bounding boxes
+overlap (closed boxes, compared exactly). Boxes go into a uniform grid of cells
+about twice the median box size; every overlapping pair has a common cell, and
+it is tested once, in the lowest common cell. Boxes that would span more than
+``MAX_CELLS`` cells are tested against every box instead.
+
+**Proofs.** With orient(a, b, c, p) = det[b − a, c − a, p − a], computed in
+float64 from the input's exact coordinates, the sign is certain when the value
+exceeds ``(7 + 56ε)·ε`` times the permanent (the sum of the absolute products)
+(Shewchuk 1997, "Adaptive precision floating-point arithmetic and fast robust
+geometric predicates", the orient3d filter A; the margin is doubled here). A pair
+is proven not to cross beyond what it shares, by index as the exact test
+decides it, when:
+
+- it shares nothing, and the three corners of one face are strictly on one side
+  of the other's plane (either way round);
+- it shares one vertex v, and the other two corners of one face are strictly on
+  one side of the other's plane: that face meets the plane only at v; or, for
+  some corners a_i of A and b_j of B, the plane through v, a_i and b_j has the
+  third corners of A and B strictly on opposite sides: then the faces meet
+  only in [v, a_i] ∩ [v, b_j], which is v (the plane is certain, so the three
+  points are not collinear);
+- it shares an edge, and the fourth corner is strictly off the plane of the
+  other face: each face meets the other's plane only along the shared edge's line,
+  where both are that edge.
+
+- failing those (nearly coplanar faces), some plane through an edge (a_i, a_j)
+  of one face and the point a_i + n (n its float normal, any point off the edge
+  would do) has that face's third corner strictly on one side and the other
+  face's corners strictly on the other, except corners that are a_i or a_j by
+  index: the faces then meet only in those.
+
+Degenerate faces, repeated faces and what no such plane separates stay
+undecided and go to the exact test. So the filter never changes the exact test's answer: it
+only removes pairs whose answer is "no crossing" with certainty.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+EPS = np.finfo(np.float64).eps / 2  # the unit roundoff
+ERR_BOUND = 2.0 * (7.0 + 56.0 * EPS) * EPS
+"""Twice Shewchuk's orient3d error bound A, relative to the permanent."""
+
+MAX_CELLS = 64
+"""A box spanning more cells than this is tested against every other box instead."""
+
+CELL_FACTOR = 2.0
+"""Grid cells are this many times the median box extent."""
+
+
+def undecided_faces(V, F) -> np.ndarray:
+    """Faces of (V, F) in some pair that the float filter cannot prove apart.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+
+    Returns
+    -------
+    faces : (k,) int64
+        Sorted indices into F. Every pair of faces that the exact test would report has both
+        faces here.
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> len(undecided_faces(*synthetic.icosphere(2)))
+    0
+    """
+    V = np.ascontiguousarray(V, np.float64)
+    F = np.ascontiguousarray(F, np.int64)
+    m = len(F)
+    if m < 2:
+        return np.zeros(0, np.int64)
+    T = V[F]  # (m, 3, 3)
+    lo, hi = T.min(axis=1), T.max(axis=1)
+    ext = (hi - lo).max(axis=1)
+    size = float(np.median(ext)) * CELL_FACTOR
+    if not np.isfinite(size) or size <= 0:
+        size = float(max(ext.max(), 1e-300))
+    origin = lo.min(axis=0)
+    while True:  # linear cell ids must fit in int64
+        c0 = np.floor((lo - origin) / size).astype(np.int64)
+        c1 = np.floor((hi - origin) / size).astype(np.int64)
+        if float(np.prod(c1.max(axis=0) + 1.0)) < 2.0**60:
+            break
+        size *= 2.0
+    span = (c1 - c0 + 1).prod(axis=1)
+    big = span > MAX_CELLS
+    small = np.flatnonzero(~big)
+    dims = c1.max(axis=0) + 1
+    # one (cell, face) entry per cell a small box covers
+    cell, face = _entries(c0, c1, small, dims, int(span[small].sum()))
+    order = np.argsort(cell, kind="stable")
+    cell, face = cell[order], face[order]
+    starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1], True])
+    flag = np.zeros(m, np.bool_)
+    _grid_pairs(T, F, lo, hi, c0, cell, dims, face, starts, flag)
+    bigs = np.flatnonzero(big)
+    if len(bigs):
+        _big_pairs(T, F, lo, hi, bigs, flag)
+    return np.flatnonzero(flag)
+
+
+@numba.njit(cache=True)
+def _entries(c0, c1, small, dims, total):  # pragma: no cover - compiled
+    cell = np.empty(total, np.int64)
+    face = np.empty(total, np.int64)
+    k = 0
+    for f in small:
+        for i in range(c0[f, 0], c1[f, 0] + 1):
+            for j in range(c0[f, 1], c1[f, 1] + 1):
+                for q in range(c0[f, 2], c1[f, 2] + 1):
+                    cell[k] = (i * dims[1] + j) * dims[2] + q
+                    face[k] = f
+                    k += 1
+    return cell, face
+
+
+@numba.njit(cache=True, inline="always")
+def _orient(a, b, c, p):  # pragma: no cover - compiled
+    """(det, certain sign: -1, 0 = unknown, +1) of orient(a, b, c, p) in float64."""
+    ux, uy, uz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    vx, vy, vz = c[0] - a[0], c[1] - a[1], c[2] - a[2]
+    wx, wy, wz = p[0] - a[0], p[1] - a[1], p[2] - a[2]
+    d = ux * (vy * wz - vz * wy) + uy * (vz * wx - vx * wz) + uz * (vx * wy - vy * wx)
+    perm = (abs(ux) * (abs(vy * wz) + abs(vz * wy)) + abs(uy) * (abs(vz * wx) + abs(vx * wz))
+            + abs(uz) * (abs(vx * wy) + abs(vy * wx)))
+    bound = ERR_BOUND * perm
+    if d > bound:
+        return 1
+    if d < -bound:
+        return -1
+    return 0
+
+
+@numba.njit(cache=True)
+def _one_side(A, B, skip0, skip1, skip2):  # pragma: no cover - compiled
+    """Whether the corners of B other than those marked skip are strictly on one side of A's plane."""
+    s = 0
+    for i in range(3):
+        if (skip0, skip1, skip2)[i]:
+            continue
+        o = _orient(A[0], A[1], A[2], B[i])
+        if o == 0:
+            return False
+        if s == 0:
+            s = o
+        elif o != s:
+            return False
+    return s != 0
+
+
+@numba.njit(cache=True)
+def _apart(TA, TB, fa, fb):  # pragma: no cover - compiled
+    """Whether faces A and B provably meet only in what their indices share."""
+    sa0 = fa[0] == fb[0] or fa[0] == fb[1] or fa[0] == fb[2]
+    sa1 = fa[1] == fb[0] or fa[1] == fb[1] or fa[1] == fb[2]
+    sa2 = fa[2] == fb[0] or fa[2] == fb[1] or fa[2] == fb[2]
+    sb0 = fb[0] == fa[0] or fb[0] == fa[1] or fb[0] == fa[2]
+    sb1 = fb[1] == fa[0] or fb[1] == fa[1] or fb[1] == fa[2]
+    sb2 = fb[2] == fa[0] or fb[2] == fa[1] or fb[2] == fa[2]
+    sa = (sa0, sa1, sa2)
+    sb = (sb0, sb1, sb2)
+    shared = int(sa0) + int(sa1) + int(sa2)
+    if shared >= 3:
+        return False
+    # the unshared corners of one face strictly on one side of the other's plane (for a shared
+    # edge: the fourth corner strictly off the other face's plane)
+    if _one_side(TA, TB, sb[0], sb[1], sb[2]) or _one_side(TB, TA, sa[0], sa[1], sa[2]):
+        return True
+    # nearly coplanar faces: a plane through an edge of one face, across it
+    if _edge_planes(TA, TB, fa, fb) or _edge_planes(TB, TA, fb, fa):
+        return True
+    if shared != 1:
+        return False
+    # one shared vertex v: a plane through v, a_i and b_j with the other corners a_k, b_l strictly on
+    # opposite sides leaves A and B meeting only in [v, a_i] ∩ [v, b_j] = {v}
+    iv = 0 if sa0 else (1 if sa1 else 2)
+    jv = 0 if sb0 else (1 if sb1 else 2)
+    v = TA[iv]
+    for di in (1, 2):
+        i, k = (iv + di) % 3, (iv + 3 - di) % 3
+        for dj in (1, 2):
+            j, q = (jv + dj) % 3, (jv + 3 - dj) % 3
+            oa = _orient(v, TA[i], TB[j], TA[k])
+            ob = _orient(v, TA[i], TB[j], TB[q])
+            if oa != 0 and ob != 0 and oa != ob:
+                return True
+    return False
+
+
+@numba.njit(cache=True)
+def _edge_planes(TA, TB, fa, fb):  # pragma: no cover - compiled
+    """Whether some plane through an edge (i, j) of A and the point a_i + n_A (n_A: A's float normal)
+    has A's third corner strictly on one side and every corner of B strictly on the other, except
+    corners that are a_i or a_j by index. Then A touches the plane only along [a_i, a_j], and B only
+    at those shared corners, so the faces meet only in what they share."""
+    ux, uy, uz = TA[1, 0] - TA[0, 0], TA[1, 1] - TA[0, 1], TA[1, 2] - TA[0, 2]
+    vx, vy, vz = TA[2, 0] - TA[0, 0], TA[2, 1] - TA[0, 1], TA[2, 2] - TA[0, 2]
+    n = np.empty(3)
+    n[0], n[1], n[2] = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    r = np.empty(3)
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        r[0], r[1], r[2] = TA[i, 0] + n[0], TA[i, 1] + n[1], TA[i, 2] + n[2]
+        sa = _orient(TA[i], TA[j], r, TA[k])
+        if sa == 0:
+            continue
+        ok = True
+        for q in range(3):
+            if fb[q] == fa[i] or fb[q] == fa[j]:
+                continue
+            if _orient(TA[i], TA[j], r, TB[q]) != -sa:
+                ok = False
+                break
+        if ok:
+            return True
+    return False
+
+
+@numba.njit(cache=True, inline="always")
+def _overlap(lo, hi, a, b):  # pragma: no cover - compiled
+    for k in range(3):
+        if lo[a, k] > hi[b, k] or lo[b, k] > hi[a, k]:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _grid_pairs(T, F, lo, hi, c0, cell, dims, face, starts, flag):  # pragma: no cover - compiled
+    for r in range(len(starts) - 1):
+        s, e = starts[r], starts[r + 1]
+        cid = cell[s]
+        here = (cid // (dims[1] * dims[2]), (cid // dims[2]) % dims[1], cid % dims[2])
+        for x in range(s, e):
+            a = face[x]
+            for y in range(x + 1, e):
+                b = face[y]
+                if flag[a] and flag[b]:
+                    continue
+                if not _overlap(lo, hi, a, b):
+                    continue
+                # test the pair once: in the lowest cell the two boxes have in common
+                if (max(c0[a, 0], c0[b, 0]) != here[0] or max(c0[a, 1], c0[b, 1]) != here[1]
+                        or max(c0[a, 2], c0[b, 2]) != here[2]):
+                    continue
+                if not _apart(T[a], T[b], F[a], F[b]):
+                    flag[a] = True
+                    flag[b] = True
+
+
+@numba.njit(cache=True)
+def _big_pairs(T, F, lo, hi, bigs, flag):  # pragma: no cover - compiled
+    m = len(F)
+    for a in bigs:
+        for b in range(m):
+            if b == a:
+                continue
+            if flag[a] and flag[b]:
+                continue
+            if not _overlap(lo, hi, a, b):
+                continue
+            if not _apart(T[a], T[b], F[a], F[b]):
+                flag[a] = True
+                flag[b] = True

@@ -1,0 +1,92 @@
+"""The float filter in front of the exact crossing test never changes its answer."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from meshfix import synthetic
+from meshfix.extract.crossing_filter import undecided_faces
+from meshfix.extract.intersections import crossing_pairs
+
+
+def _same(V, F):
+    a = crossing_pairs(V, F)
+    b = crossing_pairs(V, F, filtered=False)
+    assert np.array_equal(a, b), (len(a), len(b))
+    u = undecided_faces(V, F)
+    assert np.isin(b.ravel(), u).all()  # every crossing pair is left to the exact test
+    return a
+
+
+def _random_soup(rng, n, spread):
+    """n small random triangles in a box of side ``spread``, welded at a few shared corners."""
+    P = rng.random((n, 1, 3)) * spread + rng.normal(size=(n, 3, 3)) * 0.1
+    V = P.reshape(-1, 3)
+    F = np.arange(3 * n).reshape(n, 3)
+    # share some corners by index: every 5th face reuses a corner of the previous one
+    for f in range(1, n, 5):
+        F[f, 0] = F[f - 1, 1]
+    return V, F
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_soups_give_the_exact_pairs(seed):
+    """Random welded soups (hundreds of true crossings, shared corners): filtered = exact, pair for pair."""
+    rng = np.random.default_rng(seed)
+    V, F = _random_soup(rng, 600, 1.5)
+    assert len(_same(V, F)) > 50
+
+
+@pytest.mark.parametrize(("scale", "offset"), [(1.0, 0.0), (1e-6, 0.0), (1.0, 1e8), (1e3, -3e7)])
+def test_touching_and_coplanar_cases_at_any_scale(scale, offset):
+    """Shared edges that fold flat, coplanar overlaps, corners touching a face, coincident but distinct
+    vertices, a repeated face and a collinear (zero-area) face, scaled and moved far from the origin:
+    filtered = exact."""
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0],  # 0-3: a square in z = 0
+                  [0.5, 0.5, 0], [0.2, 0.2, 0],  # 4, 5: points in the square's plane
+                  [0.25, 0.25, -1], [0.25, 0.25, 1],  # 6, 7: a segment through the plane
+                  [1, 0, 0], [2, 0, 0], [0.5, 0, 0],  # 8 = 1 (distinct index), 9, 10 collinear with 1
+                  [0.3, 0.6, 0], [0.6, 0.3, 0]], float)  # 11, 12: a coplanar overlapping triangle
+    F = np.array([[0, 1, 2], [1, 3, 2],  # two faces sharing an edge, flat
+                  [1, 2, 4],  # folds onto both across their shared edge (coplanar)
+                  [6, 7, 5],  # pierces face 0 at (0.25, 0.25), touching its plane
+                  [8, 9, 3],  # touches face 1 at the coincident vertex 8 = 1
+                  [1, 10, 9],  # collinear: zero area
+                  [0, 1, 2],  # the first face again
+                  [5, 11, 12],  # coplanar, overlapping face 0
+                  [0, 6, 7]])  # shares vertex 0 with face 0, crosses nothing else at 0
+    _same(V * scale + offset, F)
+
+
+def test_closed_meshes_need_no_exact_test_and_overlaps_are_found():
+    """A clean icosphere leaves no undecided pair; overlapping spheres give the exact crossing pairs."""
+    assert len(undecided_faces(*synthetic.icosphere(3))) == 0
+    assert len(_same(*synthetic.overlapping_spheres(subdivisions=3))) > 0
+
+
+def test_a_large_face_among_small_ones():
+    """A face whose box spans many grid cells is tested against every box (it crosses the sphere)."""
+    V, F = synthetic.icosphere(4)
+    big = np.array([[-3, -3, 0.1], [3, -3, 0.1], [0, 4, 0.1]])
+    V2 = np.concatenate([V, big])
+    F2 = np.concatenate([F, [[len(V), len(V) + 1, len(V) + 2]]])
+    pairs = _same(V2, F2)
+    assert len(pairs) > 0 and (pairs == len(F)).any()
+
+
+def test_coplanar_pairs_beyond_float_precision_are_left_to_the_exact_test():
+    """Pairs of triangles on one plane each, far apart, with integer corners whose orientation
+    products reach 1e21: float64 evaluates their (exactly zero) orientation determinants to rounding
+    noise, so only the error bound keeps the filter from reading a side into them and dropping a
+    pair that overlaps. Filtered = exact, pair for pair."""
+    rng = np.random.default_rng(7)
+    Vs, Fs = [], []
+    for k in range(200):
+        u, v = rng.integers(-10**6, 10**6, 3), rng.integers(-10**6, 10**6, 3)
+        st = rng.integers(0, 8, (6, 2))
+        P = st[:, :1] * u + st[:, 1:] * v + np.array([k * 10**8, 0, 0])  # six points on one plane, apart
+        Vs.append(P.astype(np.float64))
+        Fs.append(np.array([[0, 1, 2], [3, 4, 5]]) + 6 * k)
+    V, F = np.concatenate(Vs), np.concatenate(Fs)
+    assert len(_same(V, F)) > 0
