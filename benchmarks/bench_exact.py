@@ -5,7 +5,7 @@ marching cubes (``mc``) at N=128 (dense N=256 costs ~15 s a mesh), pymeshfix, Me
 (pymeshlab), CGAL's alpha wrap (alpha = diag/100, offset = diag/2000) and point-cloud-utils'
 ``make_mesh_watertight`` (its default resolution 20000). Per case and tool:
 
-- time (s), end to end;
+- time (s), end to end (the median of ``--repeat`` runs for the tools in ``TIMED``);
 - certified: :func:`meshfix.extract.certify.certify` (the same certificate for every tool);
 - faces out / faces in;
 - kept: the share of points sampled on the input that lie within 1e-7 of the diagonal of the output;
@@ -129,16 +129,25 @@ def kept_share(V, F, VO, FO, rng) -> float:
     return float((d <= KEPT_TOLERANCE * diag).mean())
 
 
+TIMED = ("exact", "exact_fair", "auto", "harnack", "pymeshfix")
+"""Tools whose times the acceptance compares: each runs ``--repeat`` times and the median counts (the
+first call in a process also loads numba's cached kernels)."""
+
+
 def measure(tool, V, F, ref, args):
-    t = time.perf_counter()
-    try:
-        VO, FO, extra = TOOLS[tool](V, F, args)
-    except Exception as exc:  # a tool that fails is a row with its error, not a crash of the run
-        return {"tool": tool, "seconds": time.perf_counter() - t,
-                "error": " ".join(f"{type(exc).__name__}: {exc}".split())[:200]}
-    seconds = time.perf_counter() - t
+    times = []
+    for _ in range(args.repeat if tool in TIMED else 1):
+        t = time.perf_counter()
+        try:
+            VO, FO, extra = TOOLS[tool](V, F, args)
+        except Exception as exc:  # a tool that fails is a row with its error, not a crash of the run
+            return {"tool": tool, "seconds": time.perf_counter() - t,
+                    "error": " ".join(f"{type(exc).__name__}: {exc}".split())[:200]}
+        times.append(time.perf_counter() - t)
+    seconds = float(np.median(times))
     VO, FO = np.ascontiguousarray(VO, np.float64), np.ascontiguousarray(FO, np.int64)
-    row = {"tool": tool, "seconds": seconds, "faces": len(FO), "faces_ratio": len(FO) / max(len(F), 1), **extra}
+    row = {"tool": tool, "seconds": seconds, "seconds_each": times, "faces": len(FO),
+           "faces_ratio": len(FO) / max(len(F), 1), **extra}
     if len(FO) == 0:
         row.update(certified=False, failed=["nonempty"])
         return row
@@ -162,6 +171,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", default="", help="only cases whose name contains one of these (comma-separated)")
     ap.add_argument("--crossing-max-faces", type=int, default=200_000,
                     help="count crossing pairs only for outputs up to this many faces (default 200000)")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help=f"runs of each of {', '.join(TIMED)} per case; the median time counts (default 3)")
     ap.add_argument("--update", action="store_true",
                     help="replace only the rows of the cases run in an existing bench_exact.json")
     args = ap.parse_args(argv)
@@ -189,7 +200,8 @@ def main(argv=None) -> int:
         rows = [fresh.pop(c["case"], c) for c in old["rows"]] + list(fresh.values())
     result = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                           "note": "2 shared cores, other jobs running; 1-minute load average per case"},
-              "resolution": args.resolution, "mc_resolution": args.mc_resolution, "pairs": PAIRS, "rows": rows}
+              "resolution": args.resolution, "mc_resolution": args.mc_resolution, "repeat": args.repeat,
+              "pairs": PAIRS, "rows": rows}
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "bench_exact.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     (RESULTS / "bench_exact.md").write_text(markdown(result, tools))
@@ -213,7 +225,8 @@ def _cell(r: dict) -> str:
 
 def markdown(result: dict, tools) -> str:
     lines = ["# bench_exact", "",
-             f"One run, shared 2-core machine (load per case in the JSON). harnack at N={result['resolution']}, "
+             f"One run, shared 2-core machine (load per case in the JSON); {', '.join(TIMED)}: median of "
+             f"{result.get('repeat', 1)} runs. harnack at N={result['resolution']}, "
              f"marching cubes at N={result['mc_resolution']}. Each cell: time / certificate / faces out ÷ faces in / "
              "share of the input kept (within 1e-7 of the diagonal) / Chamfer (to the clean mesh for the pairs, "
              "else to the input; fraction of the diagonal) / crossing face pairs (exact test; blank above the "
@@ -228,12 +241,15 @@ def markdown(result: dict, tools) -> str:
     ok_auto = [c["case"] for c in broken if c["tools"].get("auto", {}).get("certified")]
     lines.append(f"- exact certifies {len(ok_exact)} of {len(broken)} broken meshes; auto certifies "
                  f"{len(ok_auto)} of {len(broken)}.")
-    slower = [(c["case"], c["tools"]["exact"]["seconds"], c["tools"]["harnack"]["seconds"]) for c in broken
-              if "harnack" in c["tools"] and "seconds" in c["tools"].get("exact", {})
-              and "seconds" in c["tools"]["harnack"]
-              and c["tools"]["exact"]["seconds"] > c["tools"]["harnack"]["seconds"]]
-    lines.append(f"- exact slower than harnack N={result['resolution']} on: "
-                 + (", ".join(f"{n} ({a:.2f} s vs {b:.2f} s)" for n, a, b in slower) or "none"))
+    for tool in ("exact", "exact_fair"):
+        slower = [(c["case"], c["tools"][tool]["seconds"], c["tools"]["harnack"]["seconds"]) for c in broken
+                  if "harnack" in c["tools"] and c["tools"].get(tool, {}).get("certified")
+                  and "seconds" in c["tools"]["harnack"]
+                  and c["tools"][tool]["seconds"] > c["tools"]["harnack"]["seconds"]]
+        failed = [c["case"] for c in broken if tool in c["tools"] and not c["tools"][tool].get("certified")]
+        lines.append(f"- {tool} slower than harnack N={result['resolution']} on: "
+                     + (", ".join(f"{n} ({a:.2f} s vs {b:.2f} s)" for n, a, b in slower) or "none")
+                     + f"; not certified (auto falls back) on: {', '.join(failed) or 'none'}")
     for c in result["rows"]:
         t = c["tools"]
         if "exact" in t and "pymeshfix" in t and "seconds" in t["exact"] and "seconds" in t["pymeshfix"]:
@@ -243,7 +259,10 @@ def markdown(result: dict, tools) -> str:
             chf = ""
             if t.get("exact_fair", {}).get("chamfer") and p.get("chamfer"):
                 chf = f", fair/pymeshfix {t['exact_fair']['chamfer'] / p['chamfer']:.2f}"
-            lines.append(f"- {c['case']}: time exact/pymeshfix {e['seconds'] / p['seconds']:.2f}{ch}{chf}")
+            tf = ""
+            if "seconds" in t.get("exact_fair", {}):
+                tf = f", exact_fair/pymeshfix {t['exact_fair']['seconds'] / p['seconds']:.2f}"
+            lines.append(f"- {c['case']}: time exact/pymeshfix {e['seconds'] / p['seconds']:.2f}{tf}{ch}{chf}")
     return "\n".join(lines) + "\n"
 
 

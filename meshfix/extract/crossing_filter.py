@@ -277,3 +277,22 @@ def _big_pairs(T, F, lo, hi, bigs, flag):  # pragma: no cover - compiled
             if not _apart(T[a], T[b], F[a], F[b]):
                 flag[a] = True
                 flag[b] = True
+
+
+def coplanar_pairs(V, F, pairs) -> np.ndarray:
+    """(k,) bool: for each pair of faces, whether all corners of the second may lie in the plane of
+    the first (no orientation sign is certain), i.e. whether the pair may overlap in a plane."""
+    V = np.ascontiguousarray(V, np.float64)
+    F = np.ascontiguousarray(F, np.int64)
+    pairs = np.ascontiguousarray(pairs, np.int64).reshape(-1, 2)
+    return _coplanar(V[F], pairs)
+
+
+@numba.njit(cache=True)
+def _coplanar(T, pairs):  # pragma: no cover - compiled
+    out = np.zeros(len(pairs), np.bool_)
+    for k in range(len(pairs)):
+        A, B = T[pairs[k, 0]], T[pairs[k, 1]]
+        out[k] = (_orient(A[0], A[1], A[2], B[0]) == 0 and _orient(A[0], A[1], A[2], B[1]) == 0
+                  and _orient(A[0], A[1], A[2], B[2]) == 0)
+    return out

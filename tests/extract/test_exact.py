@@ -112,6 +112,19 @@ def test_overlapping_copies_exact_union(rng):
     r = repair(V, F, method="exact")
     _check(r)
     assert r.report["extraction"]["arrangement"]["crossing_pairs"] > 0
+    assert "via" not in r.report["extraction"]["arrangement"]  # no coplanar crossing: the labelled path
+    assert _volume(r) == pytest.approx(_manifold_union_volume(a, b), rel=1e-9)
+    assert _on_input(r, V, F, rng) <= 1e-7
+
+
+def test_coplanar_overlap_takes_the_union_first(rng):
+    """Two cubes that overlap with a shared face plane (coplanar crossing pairs): a closed input the
+    labelled path may not decide, so libigl's union runs first; the volume is manifold3d's union."""
+    a, b = synthetic.cube(), synthetic.cube(center=(0.5, 0.3, 0.0))
+    V, F = synthetic.concatenate(a, b)
+    r = repair(V, F, method="exact")
+    _check(r)
+    assert "mesh_boolean" in r.report["extraction"]["arrangement"]["via"]
     assert _volume(r) == pytest.approx(_manifold_union_volume(a, b), rel=1e-9)
     assert _on_input(r, V, F, rng) <= 1e-7
 
@@ -210,6 +223,7 @@ def test_closed_input_union_path(monkeypatch):
     certified, with manifold3d's union volume."""
     import meshfix.extract.exact.repair as er
 
+    monkeypatch.setattr(er, "_union_first", lambda *a: None)  # as when mesh_boolean refuses the input
     monkeypatch.setattr(er, "exact_repair", _raise_failure)
     a, b = synthetic.icosphere(2), synthetic.icosphere(2, center=(0.7, 0.2, 0))
     r = repair(*synthetic.concatenate(a, b), method="exact")

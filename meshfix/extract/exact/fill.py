@@ -406,19 +406,19 @@ def annulus_triangulation(PA, PB) -> np.ndarray:
     ib = (j0 + np.arange(b)) % b  # B forwards from the corner closest to A's start
     QA, QB = PA[np.r_[ia, ia[0]]], PB[np.r_[ib, ib[0]]]
 
-    def area(p, q, r):
-        return 0.5 * float(np.linalg.norm(np.cross(q - p, r - p)))
-
+    # the area of each step, all at once: along A (i-1 -> i, at B's j) and along B (j-1 -> j, at A's i)
+    along_a = 0.5 * np.linalg.norm(np.cross((QA[1:] - QA[:-1])[:, None], QB[None] - QA[:-1, None]), axis=2)
+    along_b = 0.5 * np.linalg.norm(np.cross((QB[:-1] - QB[1:])[None], QA[:, None] - QB[None, 1:]), axis=2)
     cost = np.full((a + 1, b + 1), np.inf)
     step = np.zeros((a + 1, b + 1), np.int8)
     cost[0, 0] = 0.0
     for i in range(a + 1):
         for j in range(b + 1):
-            if i and cost[i - 1, j] + area(QA[i - 1], QA[i], QB[j]) < cost[i, j]:
-                cost[i, j] = cost[i - 1, j] + area(QA[i - 1], QA[i], QB[j])
+            if i and cost[i - 1, j] + along_a[i - 1, j] < cost[i, j]:
+                cost[i, j] = cost[i - 1, j] + along_a[i - 1, j]
                 step[i, j] = 1
-            if j and cost[i, j - 1] + area(QB[j], QB[j - 1], QA[i]) < cost[i, j]:
-                cost[i, j] = cost[i, j - 1] + area(QB[j], QB[j - 1], QA[i])
+            if j and cost[i, j - 1] + along_b[i, j - 1] < cost[i, j]:
+                cost[i, j] = cost[i, j - 1] + along_b[i, j - 1]
                 step[i, j] = 2
     la = np.r_[ia, ia[0]]
     lb = a + np.r_[ib, ib[0]]

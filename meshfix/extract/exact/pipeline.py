@@ -132,6 +132,7 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None) -> ExactResul
     timings["labels"] = time.perf_counter() - t
     if len(Fk) == 0:
         raise ExactError("labels", "no input face bounds the solid w > 1/2")
+    _check_kept_areas(arr.V, Fk)
 
     t = time.perf_counter()
     try:
@@ -223,6 +224,24 @@ def _crossed_dropped(fills, F_kept, F_arr, lab) -> np.ndarray:
     closed_before = len(singular_edges(np.concatenate([F_kept, fills.F]))[0]) == 0
     closed_after = len(singular_edges(np.concatenate([F_kept, fills.F, F_arr[faces]]))[0]) == 0
     return faces if closed_before and closed_after else none
+
+
+def _check_kept_areas(V, Fk) -> None:
+    """Fail early when kept faces are degenerate by the certificate's own measure.
+
+    The certificate fails a face of area at most ``DEGENERATE_AREA`` times the output's diagonal
+    squared; the kept faces are on the output, so their own diagonal is at most the output's, and a
+    kept face that small there fails it whatever the fills add. Nothing later removes a kept face
+    but the second arrangement pass, which runs only when crossings are all that failed.
+    """
+    from meshfix.extract.certify import DEGENERATE_AREA
+
+    used = np.unique(Fk)
+    diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
+    tiny = int((_areas(V, Fk) <= DEGENERATE_AREA * diag * diag).sum())
+    if tiny:
+        raise ExactError("labels", f"{tiny} kept faces have zero area (at most {DEGENERATE_AREA:g} of the "
+                                   "diagonal squared), which the certificate fails")
 
 
 def _areas(V, F) -> np.ndarray:

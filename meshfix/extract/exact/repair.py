@@ -6,8 +6,9 @@ report as the grid method (input, orientation, output, components and their
 fates, certificate, timings) plus what was kept of the input and what was
 added. It never raises for a mesh the pipeline cannot handle: it returns the
 reason instead, which ``method="auto"`` records when it falls back. A closed input
-whose labelled patches fail goes through libigl's exact boolean union instead
-(:func:`~meshfix.extract.exact.pipeline.exact_union`).
+whose crossings include coplanar overlaps goes through libigl's exact boolean union
+first (:func:`~meshfix.extract.exact.pipeline.exact_union`), and the labelled path
+when the union refuses it; a closed input whose labelled patches fail goes through the union too.
 """
 
 from __future__ import annotations
@@ -55,30 +56,13 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     o, report_input, timings["orient"] = orient_input(V, F, progress=progress) if oriented is None else oriented
     Fo, closed = o.F, report_input["boundary_edges"] == 0
     t = time.perf_counter()
-    try:
-        res = exact_repair(V, Fo, fill=fill, progress=progress)
-    except ExactError as exc:
-        if not closed:
-            return None, str(exc)
-        first = str(exc)
-        timings["exact.first_attempt"] = time.perf_counter() - t
-        res = exact_union(V, Fo, progress=progress)
-        cert = None
+    res = _union_first(V, Fo, timings, progress) if closed else None
+    if res is not None:
+        first, cert = None, None
     else:
-        first = None
-        tc = time.perf_counter()
-        cert = _certify_compact(res)
-        timings["certify"] = time.perf_counter() - tc
-        if not cert["ok"] and closed:
-            first = "labelled patches did not certify"
-            timings["exact.first_attempt"] = time.perf_counter() - t
-            res = exact_union(V, Fo, progress=progress)
-            cert = None
-        elif not cert["ok"] and _second_pass_applies(res, cert):
-            # kept faces and fills close up, but provisional ones cross: arrange them again
-            res = second_pass(res, V, Fo, "crossing faces, each pair with a provisional face "
-                              f"({int(res.provisional.sum())} provisional)", progress=progress)
-            cert = None
+        res, first, cert = _labelled(V, Fo, closed, fill, timings, progress, t)
+        if res is None:
+            return None, first
     if first is not None:  # the closed-input path ran
         res.report["kept"]["first_attempt"] = first
     for k, v in res.report.pop("timings").items():
@@ -128,6 +112,70 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     r = Repair(V=VO, F=FO, report=report)
     reason = None if cert["ok"] else "certificate failed: " + ", ".join(cert["failed"])
     return r, reason
+
+
+def _union_first(V, Fo, timings, progress):
+    """A closed input with coplanar crossings: libigl's exact union, when it succeeds and certifies.
+
+    For a closed input both paths give the union of its own triangles split along the crossing
+    curves (the same faces on self_intersectA, where the labelled path is 15% faster). The union
+    is the one that copes with coplanar overlaps triangulated differently, where the labelled
+    path would run first only to fail (thingi10k_1004825), so a closed input whose crossing
+    pairs include a possibly coplanar one takes it first. Returns the result, or None.
+    """
+    from meshfix.extract.crossing_filter import coplanar_pairs
+    from meshfix.extract.intersections import crossing_pairs
+
+    t = time.perf_counter()
+    P = crossing_pairs(V, Fo)
+    pairs = len(P)
+    if pairs == 0 or not coplanar_pairs(V, Fo, P).any():
+        timings["exact.crossing_test"] = time.perf_counter() - t
+        return None  # the labels keep the input and drop what is inside, or split it along the curves
+    try:
+        res = exact_union(V, Fo, progress=progress)
+    except RuntimeError:  # "Mesh boolean failed"
+        timings["exact.union_refused"] = time.perf_counter() - t
+        return None
+    if not _certify_compact(res)["ok"]:
+        timings["exact.union_uncertified"] = time.perf_counter() - t
+        return None
+    res.report["timings"]["crossing_test_and_union"] = time.perf_counter() - t
+    res.report["arrangement"]["crossing_pairs"] = pairs
+    return res
+
+
+def _labelled(V, Fo, closed, fill, timings, progress, t):
+    """The labelled path (with the union after it for a closed input it cannot do).
+
+    Returns
+    -------
+    res : ExactResult or None
+    first : str or None
+        Why the labelled result was not used (closed inputs), or, when ``res`` is None, why exact
+        cannot repair this mesh.
+    cert : dict or None
+        The certificate of ``res``, when already computed.
+    """
+    try:
+        res = exact_repair(V, Fo, fill=fill, progress=progress)
+    except ExactError as exc:
+        if not closed:
+            return None, str(exc), None
+        timings["exact.first_attempt"] = time.perf_counter() - t
+        return exact_union(V, Fo, progress=progress), str(exc), None
+    tc = time.perf_counter()
+    cert = _certify_compact(res)
+    timings["certify"] = time.perf_counter() - tc
+    if not cert["ok"] and closed:
+        timings["exact.first_attempt"] = time.perf_counter() - t
+        return exact_union(V, Fo, progress=progress), "labelled patches did not certify", None
+    if not cert["ok"] and _second_pass_applies(res, cert):
+        # kept faces and fills close up, but provisional ones cross: arrange them again
+        res = second_pass(res, V, Fo, "crossing faces, each pair with a provisional face "
+                          f"({int(res.provisional.sum())} provisional)", progress=progress)
+        return res, None, None
+    return res, None, cert
 
 
 def _second_pass_applies(res, cert) -> bool:
