@@ -192,7 +192,7 @@ def test_tree_hits_agree_with_exact_path_and_brute_force(holey):
     exact = MeshTracer(V, F, far_field=False)
     ht = tree.trace(origins, directions)
     he = exact.trace(origins, directions)
-    assert (ht.kind == KIND_FILL).sum() > 40  # fills are exercised
+    assert (ht.kind == KIND_FILL).sum() >= 30  # fills are exercised (38-54 hits; numpy 1.24's trig makes 38)
     assert (ht.kind == he.kind).mean() >= 0.99
     both = ht.hit & he.hit
     assert (np.abs(ht.t[both] - he.t[both]) <= AGREE_TOL * diag).mean() >= 0.99
