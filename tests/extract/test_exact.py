@@ -223,7 +223,7 @@ def test_closed_input_union_path(monkeypatch):
     certified, with manifold3d's union volume."""
     import meshfix.extract.exact.repair as er
 
-    monkeypatch.setattr(er, "_union_first", lambda *a: None)  # as when mesh_boolean refuses the input
+    monkeypatch.setattr(er, "_union_first", lambda *a: (None, None))  # as when mesh_boolean refuses the input
     monkeypatch.setattr(er, "exact_repair", _raise_failure)
     a, b = synthetic.icosphere(2), synthetic.icosphere(2, center=(0.7, 0.2, 0))
     r = repair(*synthetic.concatenate(a, b), method="exact")

@@ -48,7 +48,7 @@ class Arrangement:
     report: dict
 
 
-def arrange(V, F) -> Arrangement:
+def arrange(V, F, *, pairs=None) -> Arrangement:
     """Split the faces of (V, F) along their intersections, exactly, and merge coincident ones.
 
     Parameters
@@ -56,6 +56,8 @@ def arrange(V, F) -> Arrangement:
     V : (n, 3) float64
     F : (m, 3) int64
         Welded (bit-identical positions share one index), no repeated corner.
+    pairs : (k, 2) int64, optional
+        :func:`meshfix.extract.intersections.crossing_pairs` of (V, F), when the caller has it.
 
     Returns
     -------
@@ -71,7 +73,7 @@ def arrange(V, F) -> Arrangement:
     """
     V = np.ascontiguousarray(V, np.float64)
     F = np.ascontiguousarray(F, np.int64)
-    pairs = crossing_pairs(V, F)
+    pairs = crossing_pairs(V, F) if pairs is None else pairs
     n_faces, n_vertices = len(F), len(V)
     birth = np.arange(n_faces)
     remeshed = 0

@@ -81,7 +81,7 @@ class ExactResult:
     provisional: np.ndarray | None = None
 
 
-def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None) -> ExactResult:
+def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=None) -> ExactResult:
     """Keep the faces of (V, F) that bound w > 1/2, exactly, and fill what they leave open.
 
     Parameters
@@ -92,6 +92,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None) -> ExactResul
     fill : {"sheet", "fair"}
     progress : callable, optional
         ``progress(stage, done, total)``.
+    crossings : (k, 2) int64, optional
+        The crossing pairs of (V, F), when the caller has them.
 
     Returns
     -------
@@ -119,7 +121,7 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None) -> ExactResul
 
     t = time.perf_counter()
     _tick(progress, "arrangement", 0)
-    arr = arrange(V, F)
+    arr = arrange(V, F, pairs=crossings)
     _tick(progress, "arrangement", 1)
     timings["arrangement"] = time.perf_counter() - t
 

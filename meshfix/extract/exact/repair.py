@@ -56,11 +56,11 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     o, report_input, timings["orient"] = orient_input(V, F, progress=progress) if oriented is None else oriented
     Fo, closed = o.F, report_input["boundary_edges"] == 0
     t = time.perf_counter()
-    res = _union_first(V, Fo, timings, progress) if closed else None
+    res, pairs = _union_first(V, Fo, timings, progress) if closed else (None, None)
     if res is not None:
         first, cert = None, None
     else:
-        res, first, cert = _labelled(V, Fo, closed, fill, timings, progress, t)
+        res, first, cert = _labelled(V, Fo, closed, fill, timings, progress, t, pairs)
         if res is None:
             return None, first
     if first is not None:  # the closed-input path ran
@@ -121,32 +121,38 @@ def _union_first(V, Fo, timings, progress):
     curves (the same faces on self_intersectA, where the labelled path is 15% faster). The union
     is the one that copes with coplanar overlaps triangulated differently, where the labelled
     path would run first only to fail (thingi10k_1004825), so a closed input whose crossing
-    pairs include a possibly coplanar one takes it first. Returns the result, or None.
+    pairs include a possibly coplanar one takes it first.
+
+    Returns
+    -------
+    res : ExactResult or None
+    P : (k, 2) int64
+        The input's crossing pairs, which the labelled path's arrangement then reuses.
     """
     from meshfix.extract.crossing_filter import coplanar_pairs
     from meshfix.extract.intersections import crossing_pairs
 
     t = time.perf_counter()
     P = crossing_pairs(V, Fo)
-    pairs = len(P)
-    if pairs == 0 or not coplanar_pairs(V, Fo, P).any():
+    if len(P) == 0 or not coplanar_pairs(V, Fo, P).any():
         timings["exact.crossing_test"] = time.perf_counter() - t
-        return None  # the labels keep the input and drop what is inside, or split it along the curves
+        return None, P  # the labels keep the input and drop what is inside, or split it along the curves
     try:
         res = exact_union(V, Fo, progress=progress)
     except RuntimeError:  # "Mesh boolean failed"
         timings["exact.union_refused"] = time.perf_counter() - t
-        return None
+        return None, P
     if not _certify_compact(res)["ok"]:
         timings["exact.union_uncertified"] = time.perf_counter() - t
-        return None
+        return None, P
     res.report["timings"]["crossing_test_and_union"] = time.perf_counter() - t
-    res.report["arrangement"]["crossing_pairs"] = pairs
-    return res
+    res.report["arrangement"]["crossing_pairs"] = len(P)
+    return res, P
 
 
-def _labelled(V, Fo, closed, fill, timings, progress, t):
-    """The labelled path (with the union after it for a closed input it cannot do).
+def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None):
+    """The labelled path (with the union after it for a closed input it cannot do); ``pairs`` are
+    the input's crossing pairs when :func:`_union_first` computed them.
 
     Returns
     -------
@@ -158,7 +164,7 @@ def _labelled(V, Fo, closed, fill, timings, progress, t):
         The certificate of ``res``, when already computed.
     """
     try:
-        res = exact_repair(V, Fo, fill=fill, progress=progress)
+        res = exact_repair(V, Fo, fill=fill, progress=progress, crossings=pairs)
     except ExactError as exc:
         if not closed:
             return None, str(exc), None
