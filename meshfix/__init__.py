@@ -34,7 +34,7 @@ _EXPORTS = {
     "trace_mesh": "meshfix.trace",
     "render": "meshfix.trace",
     "repair": "meshfix.pipeline",
-    "Repair": "meshfix.pipeline",
+    "Repair": "meshfix.result",
     "run_batch": "meshfix.batch",
 }
 

@@ -50,3 +50,14 @@ def test_public_names_survive_any_import_order(scenario):
     code = textwrap.dedent(CHECK) + "\n" + SCENARIOS[scenario] + "\n"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_version_is_the_one_pyproject_defines():
+    """meshfix.__version__ comes from the installed metadata, and that is pyproject.toml's version."""
+    import tomllib
+    from pathlib import Path
+
+    import meshfix
+
+    pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    assert meshfix.__version__ == pyproject["project"]["version"]

@@ -206,15 +206,15 @@ def test_shared_pairs_third_of_mc_chamfer(broken, clean):
 
 
 def test_compact_drops_unused_vertices_in_order(rng):
-    """_compact keeps the used vertices in their order and renumbers faces to match, as
+    """compact keeps the used vertices in their order and renumbers faces to match, as
     np.unique with return_inverse would; a mesh with every vertex used is returned as is."""
-    from meshfix.pipeline import _compact
+    from meshfix.topology import compact
 
     V = rng.normal(size=(50, 3))
     F = rng.choice(np.arange(0, 50, 3), size=(20, 3))  # every third vertex at most
-    VC, FC = _compact(V, F)
+    VC, FC = compact(V, F)
     used, inv = np.unique(F, return_inverse=True)
     assert np.array_equal(VC, V[used]) and np.array_equal(FC, inv.reshape(-1, 3))
     assert np.array_equal(VC[FC], V[F])
-    V2, F2 = _compact(VC, FC)
+    V2, F2 = compact(VC, FC)
     assert np.array_equal(V2, VC) and np.array_equal(F2, FC)

@@ -1,4 +1,6 @@
-"""One batch job: read, repair and write one file, in a child process of its own.
+"""Run one batch job in a child process of its own: the fresh runners and the dispatch to the warm one.
+
+The job's types and the default worker are in :mod:`meshfix.batch.job`; this module re-exports them.
 
 Each file runs in a child process so that whatever happens to it (a segfault
 in native code, an endless loop, memory running out) ends that child and that
@@ -7,7 +9,7 @@ over, and turns every outcome into one record.
 
 Three kinds of child, chosen by :func:`run_isolated` (``--isolation`` in the CLI):
 
-* ``"warm"`` (the default): long-lived ``python -m meshfix.batch._warm``
+* ``"warm"`` (the default): long-lived ``python -m meshfix.batch.warm_child``
   children that run files one after another (:mod:`meshfix.batch.warm`). A
   crash, a timeout or a memory failure still ends only that file, and its
   child is replaced; no file pays the start-up (interpreter, imports, numba
@@ -51,163 +53,33 @@ import sys
 import threading
 import time
 import types
-from dataclasses import asdict, dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
+from meshfix.batch.job import (
+    DEFAULT_MAX_MEMORY,
+    DEFAULT_TIMEOUT,
+    EXIT_ORPHANED,
+    ISOLATION_MODES,
+    POLL_SECONDS,
+    STARTUP_TIMEOUT,
+    STDERR_TAIL,
+    Job,
+    JobError,
+    Limits,
+    Settings,
+    died,
+    failed_record,
+    repair_file,
+    timed_out,
+)
 from meshfix.batch.memory import limit_memory, memory_message, out_of_memory
-from meshfix.errors import MeshError
-from meshfix.io import DEFAULT_MAX_FACES
 
-DEFAULT_TIMEOUT = 600.0
-"""Seconds one file may take, from start of read to end of write."""
-
-DEFAULT_MAX_MEMORY = 4 * 2**30
-"""Address-space limit of one child in bytes (``RLIMIT_AS``): 4 GiB."""
-
-STARTUP_TIMEOUT = 600.0
-"""Seconds a warm child may take to start (interpreter, imports, loading or, on a first run,
-compiling the numba kernels) before it is killed and its file fails with a ``timeout``. The
-start-up is not counted against the per-file timeout, which covers one file's repair only."""
-
-ISOLATION_MODES = ("warm", "fresh")
-"""How batch files are isolated: ``warm`` children run one file after another and are replaced
-after any crash, timeout or memory failure (no per-file start-up cost); ``fresh`` gives every
-file a new process (the strictest isolation, at 0.3-1 s per file)."""
-
-POLL_SECONDS = 0.1
-"""How often a waiting parent checks for cancellation."""
-
-STDERR_TAIL = 2000
-"""Characters of a subprocess child's stderr kept to explain a crash."""
-
-EXIT_ORPHANED = 75
-"""Exit code of a child whose batch process has gone."""
+__all__ = ["DEFAULT_MAX_MEMORY", "DEFAULT_TIMEOUT", "EXIT_ORPHANED", "ISOLATION_MODES", "POLL_SECONDS",
+           "STARTUP_TIMEOUT", "STDERR_TAIL", "Job", "JobError", "Limits", "Settings", "failed_record",
+           "prepare_child", "remove_temp_files", "repair_file", "run_isolated", "run_worker"]
 
 _PR_SET_PDEATHSIG = 1
-
-
-@dataclass(frozen=True)
-class Settings:
-    """Everything that changes an output file; its hash decides what ``--resume`` may skip.
-
-    Attributes
-    ----------
-    resolution, method, target_faces : passed to :func:`meshfix.pipeline.repair`.
-    max_faces : int or None
-        Inputs with more triangles are refused (``meshfix.io.read_mesh``).
-    weld : bool
-        Weld bit-identical vertices on reading.
-    format : str
-        Output format and extension.
-    """
-
-    resolution: int = 256
-    method: str = "auto"  # meshfix.pipeline.DEFAULT_METHOD
-    target_faces: int | None = None
-    max_faces: int | None = DEFAULT_MAX_FACES
-    weld: bool = True
-    format: str = "ply"
-
-    def as_dict(self) -> dict:
-        from meshfix import __version__
-
-        return {**asdict(self), "meshfix": __version__}
-
-
-@dataclass(frozen=True)
-class Limits:
-    """What one child may use: wall time in seconds and address space in bytes (None: no limit)."""
-
-    timeout: float | None = DEFAULT_TIMEOUT
-    max_memory: int | None = DEFAULT_MAX_MEMORY
-
-
-@dataclass(frozen=True)
-class Job:
-    """One input file and where its repaired mesh goes (both absolute paths)."""
-
-    index: int
-    input: str
-    output: str
-    input_sha256: str
-    input_bytes: int
-    settings_sha256: str
-
-
-class JobError(Exception):
-    """A failure inside a job, with the stage it happened in (``input``, ``repair``, ``write``)."""
-
-    def __init__(self, kind: str, message: str):
-        super().__init__(message)
-        self.kind = kind
-
-
-def repair_file(job: Job, settings: Settings) -> dict:
-    """Read, repair and atomically write one file; the default job worker.
-
-    Returns
-    -------
-    dict
-        Record fields: face and vertex counts in and out, ``certified``,
-        ``certificate``, ``repair`` (the rest of the repair report) and
-        ``timings`` (read, repair, write and the repair's own stages, seconds).
-
-    Raises
-    ------
-    JobError
-        When the input cannot be read, the repair fails or the output cannot be written.
-    """
-    from meshfix.io import read_mesh, write_mesh
-
-    t0 = time.perf_counter()
-    try:
-        mesh = read_mesh(job.input, weld=settings.weld, max_faces=settings.max_faces)
-    except MeshError as exc:
-        raise JobError("input", str(exc)) from None
-    t1 = time.perf_counter()
-    try:
-        from meshfix.pipeline import repair
-
-        r = repair(
-            mesh.V,
-            mesh.F,
-            resolution=settings.resolution,
-            method=settings.method,
-            target_faces=settings.target_faces,
-        )
-    except MemoryError:
-        raise
-    except Exception as exc:  # any repair failure is this file's failure, not the batch's
-        if out_of_memory(exc):  # e.g. a library that could not be loaded under the limit
-            raise MemoryError(f"{type(exc).__name__}: {exc}") from None
-        raise JobError("repair", f"{type(exc).__name__}: {exc}") from None
-    t2 = time.perf_counter()
-    if len(r.F) == 0:
-        failed = ", ".join(r.report.get("certificate", {}).get("failed", [])) or "none"
-        raise JobError("repair", f"repair produced an empty mesh (failed checks: {failed})")
-    try:
-        write_mesh(job.output, (r.V, r.F), certified=r.certified)
-    except (MeshError, OSError) as exc:
-        raise JobError("write", f"{type(exc).__name__}: {exc}") from None
-    t3 = time.perf_counter()
-    report = dict(r.report)
-    return {
-        "input_faces": len(mesh.F),
-        "input_vertices": len(mesh.V),
-        "welded_vertices": mesh.welded_vertices,
-        "output_faces": len(r.F),
-        "output_vertices": len(r.V),
-        "certified": bool(r.certified),
-        "certificate": report.pop("certificate", None),
-        "timings": {
-            "read": t1 - t0,
-            "repair": t2 - t1,
-            "write": t3 - t2,
-            "repair_stages": report.pop("timings", None),
-        },
-        "repair": report,
-    }
 
 
 def run_isolated(
@@ -285,22 +157,6 @@ def run_isolated(
         "settings_sha256": job.settings_sha256,
         **outcome,
         "timings": timings,
-        "finished_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-    }
-
-
-def failed_record(job: Job, kind: str, error: str) -> dict:
-    """The record of a job that ended before its child could report."""
-    return {
-        "input": job.input,
-        "output": None,
-        "status": "failed",
-        "error": error,
-        "error_kind": kind,
-        "input_sha256": job.input_sha256,
-        "input_bytes": job.input_bytes,
-        "settings_sha256": job.settings_sha256,
-        "timings": {},
         "finished_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
 
@@ -482,18 +338,18 @@ def _run_forkserver(worker, job, settings, limits, cancel) -> dict:
                     outcome = recv.recv()
                 except EOFError:  # the child died before sending
                     proc.join()
-                    return _died(proc.exitcode, limits)
+                    return died(proc.exitcode, limits)
                 proc.join()
                 return outcome
             if proc.sentinel in ready:
                 proc.join()
                 if recv.poll():
                     return recv.recv()
-                return _died(proc.exitcode, limits)
+                return died(proc.exitcode, limits)
             if cancel is not None and cancel.is_set():
                 return {"status": "cancelled", "error_kind": "cancelled", "error": "batch interrupted"}
             if deadline is not None and time.monotonic() >= deadline:
-                return _timed_out(limits)
+                return timed_out(limits)
     finally:
         if proc.is_alive():
             proc.kill()
@@ -524,7 +380,7 @@ def _run_subprocess(worker, job, settings, limits, cancel) -> dict:
             if cancel is not None and cancel.is_set():
                 return {"status": "cancelled", "error_kind": "cancelled", "error": "batch interrupted"}
             if deadline is not None and time.monotonic() >= deadline:
-                return _timed_out(limits)
+                return timed_out(limits)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -533,31 +389,7 @@ def _run_subprocess(worker, job, settings, limits, cancel) -> dict:
         return pickle.loads(out)
     except (pickle.UnpicklingError, EOFError, ValueError):
         tail = err.decode(errors="replace").strip()[-STDERR_TAIL:]
-        outcome = _died(proc.returncode, limits)
+        outcome = died(proc.returncode, limits)
         if tail:
             outcome["stderr"] = tail
         return outcome
-
-
-def _timed_out(limits: Limits) -> dict:
-    return {
-        "status": "failed",
-        "error_kind": "timeout",
-        "error": f"timed out after {limits.timeout:g} s (see --timeout)",
-    }
-
-
-def _died(exitcode: int | None, limits: Limits) -> dict:
-    if exitcode is not None and exitcode < 0:
-        try:
-            name = signal.Signals(-exitcode).name
-        except ValueError:
-            name = f"signal {-exitcode}"
-        how = f"crashed ({name})"
-    else:
-        how = f"exited with code {exitcode} before reporting"
-    hint = ""
-    if limits.max_memory is not None:
-        # Native code that cannot allocate often aborts instead of raising MemoryError.
-        hint = f"; memory limit {limits.max_memory / 2**30:.3g} GiB"
-    return {"status": "failed", "error_kind": "crash", "error": f"worker process {how}{hint}"}

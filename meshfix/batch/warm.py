@@ -75,7 +75,7 @@ def read_message(stream):
 
 
 class WarmChild:
-    """One warm interpreter (``python -m meshfix.batch._warm``); it sets its memory limit once started.
+    """One warm interpreter (``python -m meshfix.batch.warm_child``); it sets its memory limit once started.
 
     Parameters
     ----------
@@ -94,7 +94,7 @@ class WarmChild:
         self.startup_seconds: float | None = None
         self._err = tempfile.TemporaryFile()  # a file, not a pipe: chatty libraries never block the child
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "meshfix.batch._warm"],
+            [sys.executable, "-m", "meshfix.batch.warm_child"],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=self._err,
@@ -116,7 +116,7 @@ class WarmChild:
         (the limit is too low to start, a crash, or no answer in time) for
         the job that was waiting for it.
         """
-        from meshfix.batch.jobs import STARTUP_TIMEOUT
+        from meshfix.batch.job import STARTUP_TIMEOUT
 
         t0 = time.monotonic()
         answer = self._receive(t0 + STARTUP_TIMEOUT, cancel, limits, 0, timed_out={
@@ -142,7 +142,7 @@ class WarmChild:
         the child, or a crash, timeout or cancellation made up here. The job's
         timeout starts when the job is sent, after the child's start-up.
         """
-        from meshfix.batch.jobs import _timed_out
+        from meshfix.batch.job import timed_out
 
         if not self.ready:
             failure = self.start(limits, cancel)
@@ -155,14 +155,14 @@ class WarmChild:
         except OSError:  # the child is gone (it died while idle)
             return self._crash(limits, err_start), False
         deadline = None if limits.timeout is None else time.monotonic() + limits.timeout
-        outcome = self._receive(deadline, cancel, limits, err_start, timed_out=_timed_out(limits))
+        outcome = self._receive(deadline, cancel, limits, err_start, timed_out=timed_out(limits))
         if outcome.get("error_kind") in ("crash", "timeout", "cancelled"):
             return outcome, False
         return outcome, outcome.get("error_kind") in REUSE_AFTER and self.jobs < RECYCLE_AFTER
 
     def _receive(self, deadline, cancel, limits, err_start, *, timed_out: dict) -> dict:
         """The child's next answer; a crash, cancellation or ``timed_out`` outcome if none comes."""
-        from meshfix.batch.jobs import POLL_SECONDS
+        from meshfix.batch.job import POLL_SECONDS
 
         fd = self.proc.stdout.fileno()
         poll = select.poll()  # not select.select: a Dask worker may hold more than 1024 descriptors
@@ -195,14 +195,14 @@ class WarmChild:
         return pickle.loads(data)
 
     def _crash(self, limits, err_start) -> dict:
-        from meshfix.batch.jobs import STDERR_TAIL, _died
+        from meshfix.batch.job import STDERR_TAIL, died
 
         try:
             code = self.proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
             self.close()
             code = self.proc.returncode
-        outcome = _died(code, limits)
+        outcome = died(code, limits)
         self._err.seek(err_start)
         tail = self._err.read().decode(errors="replace").strip()[-STDERR_TAIL:]
         if tail:
@@ -245,7 +245,7 @@ def run_warm(worker, job, settings, limits, cancel) -> dict:
     for the same limit and settings: every later job gets the same
     ``memory`` failure at once.
     """
-    from meshfix.batch.jobs import repair_file
+    from meshfix.batch.job import repair_file
 
     warm_settings = settings if worker in (None, repair_file) else None
     key = (limits.max_memory, warm_settings, sys.executable, tuple(sys.path))
@@ -284,7 +284,7 @@ def startup_address_space(worker=None, settings=None) -> int | None:
     The figure is kept for the rest of the process. None when it cannot be
     measured (no /proc, or the child did not start).
     """
-    from meshfix.batch.jobs import Limits, repair_file
+    from meshfix.batch.job import Limits, repair_file
 
     warm_settings = settings if worker in (None, repair_file) else None
     key = (warm_settings, sys.executable, tuple(sys.path))

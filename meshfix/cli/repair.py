@@ -72,7 +72,7 @@ def check_output_path(out: Path, source: Path) -> None:
 
 def run(args) -> int:
     src, out = Path(args.input), Path(args.output)
-    check_options(resolution=args.resolution, method=args.method, target_faces=args.target_faces)
+    check_options(resolution=args.resolution, method=args.method, target_faces=args.target_faces, fill=args.fill)
     check_output_path(out, src)
     if args.report:
         check_distinct([src], [out, args.report])
@@ -97,11 +97,19 @@ def run(args) -> int:
         raise write_error
     cert = r.report["certificate"]
     if not r.certified:
-        stderr.print(f"meshfix: error: certificate failed: {', '.join(cert['failed'])}; "
+        stderr.print(f"meshfix: error: certificate failed: {failed_checks(cert)}; "
                      f"{out} was not written", markup=False, soft_wrap=True)
         return EXIT_UNCERTIFIED
     stdout.print(summary(r.report, out), markup=False, soft_wrap=True)
     return 0
+
+
+def failed_checks(cert: dict) -> str:
+    """The checks a certificate did not pass, each not run one with its reason:
+    ``"no_crossings (not run: 450000 faces > 150000)"``."""
+    not_run = set(cert.get("not_run", ()))
+    return ", ".join(f"{n} ({cert['checks'][n].get('reason', 'not run')})" if n in not_run else n
+                     for n in cert["failed"])
 
 
 def summary(report: dict, out) -> str:
@@ -119,7 +127,7 @@ def _how(report: dict) -> str:
     """Which method made the mesh: "harnack, N=256", "exact, 98.7% of the input kept", or the fallback."""
     grid = report.get("grid")
     if grid is not None:
-        how = f"{report.get('chosen', report['method'])}, N={grid['resolution']}"
+        how = f"{report['chosen'] or report['method']}, N={grid['resolution']}"
     else:
         how = f"exact, {100 * report['kept']['share_of_input_area']:.1f}% of the input kept"
     fallback = report.get("fallback")

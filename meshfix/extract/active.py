@@ -42,6 +42,7 @@ import numpy as np
 
 from meshfix.extract.grid import Grid
 from meshfix.extract.threads import threads_for
+from meshfix.trace.steps import harnack_fraction_3d
 from meshfix.winding.edge_tree import near_far_bounds
 
 TWO_PI = 2.0 * np.pi
@@ -233,10 +234,7 @@ def harnack_radius(omega, R, *, safety: float = HARNACK_SAFETY, eps=0.0) -> np.n
     a_lo = (val - eps - c) / (0.0 - c)
     a_hi = (val + eps - c) / (FOUR_PI - c)
 
-    def step(a):
-        return 0.5 * R * np.abs(a + 2.0 - np.sqrt(a * a + 8.0 * a))
-
-    rho = np.minimum(step(a_lo), step(a_hi))
+    rho = np.minimum(R * harnack_fraction_3d(a_lo), R * harnack_fraction_3d(a_hi))
     if np.any(eps > 0):
         rho = np.where((val > eps) & (val < FOUR_PI - eps), rho, 0.0)
     return rho
@@ -307,9 +305,7 @@ def _harnack_peak(safety):
     towards 4π, rise and fall with the value, so the peak is where they meet (bisection)."""
     c = -FOUR_PI * safety
 
-    def step(a):
-        return 0.5 * abs(a + 2.0 - np.sqrt(a * a + 8.0 * a))
-
+    step = harnack_fraction_3d
     lo, hi = 0.0, FOUR_PI
     for _ in range(200):
         mid = 0.5 * (lo + hi)

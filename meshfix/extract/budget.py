@@ -10,11 +10,11 @@ per active cell, same runs).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from meshfix.errors import MeshError
 from meshfix.extract.grid import Grid
+from meshfix.geometry import total_area
 
 SPARSE_CELLS_PER_AREA = 1.5
 SPARSE_BYTES_PER_CELL = 1024
@@ -33,24 +33,9 @@ def sparse_bytes(V, F, grid: Grid) -> int:
     >>> sparse_bytes(V, F, make_grid(V, 64)) < 2**30
     True
     """
-    area = _total_area(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64))
+    area = total_area(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64))
     cells = SPARSE_CELLS_PER_AREA * area / grid.h**2 + grid.shape.sum()
     return int(cells * SPARSE_BYTES_PER_CELL)
-
-
-@numba.njit(cache=True)
-def _total_area(V, F):  # pragma: no cover - compiled
-    """Sum of the face areas, without numpy's (m, 3, 3) temporaries (0.7 s at 4.4M faces)."""
-    total = 0.0
-    for f in range(F.shape[0]):
-        i, j, k = F[f, 0], F[f, 1], F[f, 2]
-        u0, u1, u2 = V[j, 0] - V[i, 0], V[j, 1] - V[i, 1], V[j, 2] - V[i, 2]
-        v0, v1, v2 = V[k, 0] - V[i, 0], V[k, 1] - V[i, 1], V[k, 2] - V[i, 2]
-        c0 = u1 * v2 - u2 * v1
-        c1 = u2 * v0 - u0 * v2
-        c2 = u0 * v1 - u1 * v0
-        total += np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-    return 0.5 * total
 
 
 def check_sparse_budget(V, F, grid: Grid) -> None:

@@ -16,6 +16,10 @@ import numba
 import numpy as np
 
 from meshfix.errors import MeshError
+from meshfix.geometry import face_measures
+from meshfix.topology import face_components
+
+__all__ = ["CHECKS", "DEGENERATE_AREA", "certify", "face_components", "signed_volumes"]
 
 DEGENERATE_AREA = 1e-14
 """A face is degenerate when its area is below this fraction of the squared bbox diagonal
@@ -28,98 +32,12 @@ CHECKS = ("nonempty", "edges_two_faces_opposite", "no_degenerate_faces", "manifo
           "outward_positive_volume", "components", "no_crossings")
 
 
-def face_components(F, n_vertices: int) -> tuple[int, np.ndarray]:
-    """Connected components of faces that share a vertex.
-
-    Parameters
-    ----------
-    F : (m, 3) int
-    n_vertices : int
-        Every index of F is below it.
-
-    Returns
-    -------
-    count : int
-    label : (m,) int64
-        Components numbered in the order of their first face.
-
-    Example
-    -------
-    >>> from meshfix import synthetic
-    >>> V, F = synthetic.concatenate(synthetic.icosphere(1), synthetic.icosphere(1, center=(3, 0, 0)))
-    >>> face_components(F, len(V))[0]
-    2
-    """
-    F = np.ascontiguousarray(F, dtype=np.int64).reshape(-1, 3)
-    if len(F) == 0:
-        return 0, np.zeros(0, np.int64)
-    count, label = _face_components(F, int(n_vertices))
-    return int(count), label
-
-
-@numba.njit(cache=True)
-def _find(parent, x):  # pragma: no cover - compiled
-    while parent[x] != x:
-        parent[x] = parent[parent[x]]  # path halving keeps the trees shallow
-        x = parent[x]
-    return x
-
-
-@numba.njit(cache=True)
-def _face_components(F, n):  # pragma: no cover - compiled
-    # union-find on the n vertices (faces join their three corners), not on the
-    # (m + n)-node face-vertex graph
-    parent = np.arange(n)
-    for f in range(F.shape[0]):
-        r0 = _find(parent, F[f, 0])
-        for j in (1, 2):
-            r = _find(parent, F[f, j])
-            if r != r0:
-                lo, hi = min(r, r0), max(r, r0)
-                parent[hi] = lo
-                r0 = lo
-    root_label = -np.ones(n, np.int64)
-    label = np.empty(F.shape[0], np.int64)
-    count = 0
-    for f in range(F.shape[0]):
-        r = _find(parent, F[f, 0])
-        if root_label[r] < 0:
-            root_label[r] = count
-            count += 1
-        label[f] = root_label[r]
-    return count, label
-
-
 def signed_volumes(V, F, labels, count) -> np.ndarray:
     """(count,) float64 signed volume enclosed by each labelled group of faces."""
     V = np.ascontiguousarray(V, dtype=np.float64)
     F = np.ascontiguousarray(F, dtype=np.int64).reshape(-1, 3)
-    _, det = _face_measures(V, F, V.mean(axis=0))
+    _, det = face_measures(V, F, V.mean(axis=0))
     return np.bincount(labels, weights=det, minlength=count)
-
-
-@numba.njit(cache=True)
-def _face_measures(V, F, o):  # pragma: no cover - compiled
-    """Area and signed tetrahedron volume (against origin o) of each face.
-
-    With N = (b − a) × (c − a), the area is |N|/2 and the volume is (a − o)·N / 6,
-    which equals (a − o)·((b − o) × (c − o)) / 6 since (a − o) is orthogonal to
-    (a − o) × anything; so one cross product serves both. An origin near the mesh
-    keeps the sum well conditioned.
-    """
-    m = F.shape[0]
-    area = np.empty(m)
-    det = np.empty(m)
-    for f in range(m):
-        a, b, c = F[f, 0], F[f, 1], F[f, 2]
-        u0, u1, u2 = V[b, 0] - V[a, 0], V[b, 1] - V[a, 1], V[b, 2] - V[a, 2]
-        v0, v1, v2 = V[c, 0] - V[a, 0], V[c, 1] - V[a, 1], V[c, 2] - V[a, 2]
-        n0 = u1 * v2 - u2 * v1
-        n1 = u2 * v0 - u0 * v2
-        n2 = u0 * v1 - u1 * v0
-        area[f] = 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-        det[f] = ((V[a, 0] - o[0]) * n0 + (V[a, 1] - o[1]) * n1 + (V[a, 2] - o[2]) * n2) / 6.0
-    return area, det
 
 
 def certify(V, F, *, disjoint=None, disjoint_first: int = 0) -> dict:
@@ -140,8 +58,10 @@ def certify(V, F, *, disjoint=None, disjoint_first: int = 0) -> dict:
     Returns
     -------
     certificate : dict
-        ``{"ok": bool, "failed": [names], "checks": {name: {"ok": bool, ...}}}``,
-        JSON-serializable, with one entry for each of :data:`CHECKS`.
+        ``{"ok": bool, "failed": [names], "not_run": [names], "checks": {name: {"ok": bool, ...}}}``,
+        JSON-serializable, with one entry for each of :data:`CHECKS`. ``ok`` is true only when
+        every check ran and passed: a check that was not run (``{"ok": False, "run": False,
+        "reason": ...}``) is in ``not_run`` and in ``failed`` too, since it proved nothing.
 
     Example
     -------
@@ -167,7 +87,7 @@ def certify(V, F, *, disjoint=None, disjoint_first: int = 0) -> dict:
     checks["edges_two_faces_opposite"] = _edge_check(F, len(V))
 
     diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
-    area, det = _face_measures(V, F, V.mean(axis=0))
+    area, det = face_measures(V, F, V.mean(axis=0))
     repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
     tiny = area <= DEGENERATE_AREA * diag * diag
     bad = repeated | tiny
@@ -195,7 +115,8 @@ def certify(V, F, *, disjoint=None, disjoint_first: int = 0) -> dict:
 
 def _finish(checks: dict) -> dict:
     failed = [name for name in CHECKS if not checks[name]["ok"]]
-    return {"ok": not failed, "failed": failed, "checks": checks}
+    not_run = [name for name in CHECKS if checks[name].get("run") is False]
+    return {"ok": not failed, "failed": failed, "not_run": not_run, "checks": checks}
 
 
 def _edge_check(F, n: int) -> dict:

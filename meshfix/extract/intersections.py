@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from meshfix._validate import as_mesh
+from meshfix.topology import face_components
 
 MAX_PAIRS = 2**31 - 1
 """CGAL's ``cutoff``: stop after this many intersecting pairs (effectively all of them)."""
@@ -85,10 +86,12 @@ def count_crossings(V, F) -> int:
     return len(crossing_pairs(V, F))
 
 
-CHECK_MAX_FACES = 150_000
-"""The certificate's crossing check runs on meshes up to this many faces; above it (grid outputs
-at N = 256 have 400k+ faces, where the exact test costs several times the extraction) it is
-recorded as skipped."""
+CHECK_MAX_FACES = None
+"""The certificate's crossing check runs on every mesh (None); a number would leave it not run
+above that many faces, and the certificate then not ``ok``. With the float filter in front of the
+exact test it is cheap: on a 438,314-face grid output (the holed bunny at N = 256, harnack) it
+took 11.9 s (10.7 s the filter, which left 6 faces to CGAL) against 430 s for the repair, on a
+loaded 2-core machine."""
 
 
 BOX_TESTS = 50_000_000
@@ -110,17 +113,20 @@ class Disjoint:
     corners: np.ndarray
 
 
-def crossing_check(V, F, *, max_faces: int = CHECK_MAX_FACES, disjoint: Disjoint | None = None,
+def crossing_check(V, F, *, max_faces: int | None = CHECK_MAX_FACES, disjoint: Disjoint | None = None,
                    first: int = 0) -> dict:
-    """The certificate's entry: ``{"ok", "crossing_pairs", ...}``, or skipped above ``max_faces``.
+    """The certificate's entry: ``{"ok", "crossing_pairs", ...}``, or not run above ``max_faces``.
 
-    A skipped check is ``ok`` (nothing was found) and says ``"skipped"`` with the reason.
+    A check that is not run proves nothing: it is ``{"ok": False, "run": False, "reason": ...}``,
+    so the certificate that holds it is not ``ok``.
 
     Parameters
     ----------
     V : (n, 3) float64
     F : (m, 3) int64
-    max_faces : int
+    max_faces : int or None
+        Above this many faces the check is not run; None (the default, :data:`CHECK_MAX_FACES`)
+        runs it on every mesh.
     disjoint : Disjoint, optional
         A proof that the faces ``F[first:first + k]`` (k = ``len(disjoint.corners)``) do not cross
         one another. It is used only when it holds for the mesh as written, which is checked
@@ -142,8 +148,9 @@ def crossing_check(V, F, *, max_faces: int = CHECK_MAX_FACES, disjoint: Disjoint
         ``ok``, ``crossing_pairs`` (indices into F in ``first_pairs``), ``tested_faces``, and
         ``proven_faces`` (how many faces' mutual pairs were taken from ``disjoint``).
     """
-    if len(F) > max_faces:
-        return {"ok": True, "skipped": f"{len(F)} faces > {max_faces}", "crossing_pairs": None}
+    if max_faces is not None and len(F) > max_faces:
+        return {"ok": False, "run": False, "reason": f"not run: {len(F)} faces > {max_faces}",
+                "crossing_pairs": None}
     V = np.ascontiguousarray(V, np.float64).reshape(-1, 3)
     F = np.ascontiguousarray(F, np.int64).reshape(-1, 3)
     sub = _candidates(V, F, disjoint, first) if disjoint is not None else None
@@ -181,8 +188,6 @@ def _candidates(V, F, disjoint: Disjoint, first: int) -> np.ndarray | None:
     rest = np.flatnonzero(~proven)
     if len(rest) == 0:
         return np.zeros(0, np.int64)
-    from meshfix.extract.certify import face_components
-
     count, label = face_components(F[rest], len(V))
     if count * k > BOX_TESTS:
         return None

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from meshfix.geometry import face_areas
+
 SAMPLES = 100_000
 """Points sampled on each surface."""
 
@@ -37,7 +39,7 @@ class SurfaceDistance:
 def sample_surface(V, F, n: int, rng: np.random.Generator) -> np.ndarray:
     """(n, 3) float64 points uniform by area on the triangles (V, F)."""
     a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    area = face_areas(V, F)
     t = rng.choice(len(F), size=n, p=area / area.sum())
     u, v = rng.random(n), rng.random(n)
     fold = u + v > 1

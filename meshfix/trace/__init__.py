@@ -33,7 +33,7 @@ from meshfix.trace.harnack import (
 )
 from meshfix.trace.hyperspherical import HypersphericalHarmonic
 from meshfix.trace.mesh_trace import MeshTracer, trace_mesh
-from meshfix.trace.render import Rendering, render, render_function, render_mesh, shade, write_png
+from meshfix.trace.rendering import Rendering, render, render_function, render_mesh, shade, write_png
 from meshfix.trace.riemann import RiemannGraph, riemann_surface
 
 __all__ = [

@@ -21,7 +21,7 @@ from meshfix.trace.harnack import (
     REASON_MAX_STEPS,
     REASON_TMAX,
     Hits,
-    _as_tmax,
+    as_tmax,
     as_rays,
     clip_to_box,
 )
@@ -123,7 +123,7 @@ def brute_force_trace(fn, origins, directions, *, level=None, tmax=np.inf, sampl
     """
     origins, directions = as_rays(origins, directions)
     level = float(fn.level if level is None else level)
-    t0, t1 = _interval(fn, origins, directions, _as_tmax(tmax, len(origins)))
+    t0, t1 = _interval(fn, origins, directions, as_tmax(tmax, len(origins)))
     span = np.where(t1 > t0, t1 - t0, 0.0)
     k = len(origins)
     t = np.full(k, np.inf)
@@ -155,7 +155,7 @@ def ray_march(fn, origins, directions, *, step, level=None, tmax=np.inf) -> Hits
         raise MeshError(f"step must be > 0, got {step}")
     origins, directions = as_rays(origins, directions)
     level = float(fn.level if level is None else level)
-    t0, t1 = _interval(fn, origins, directions, _as_tmax(tmax, len(origins)))
+    t0, t1 = _interval(fn, origins, directions, as_tmax(tmax, len(origins)))
     t, steps = _march_fixed(fn, origins, directions, t0, t1, level, float(step))
     reason = np.where(np.isfinite(t), REASON_LEVEL, REASON_TMAX).astype(np.int64)
     return _hits(fn, origins, directions, t, steps, reason)
@@ -172,7 +172,7 @@ def sphere_trace(fn, origins, directions, *, lipschitz, level=None, tmax=np.inf,
         raise MeshError(f"lipschitz must be > 0, got {lipschitz}")
     origins, directions = as_rays(origins, directions)
     level = float(fn.level if level is None else level)
-    t0, t1 = _interval(fn, origins, directions, _as_tmax(tmax, len(origins)))
+    t0, t1 = _interval(fn, origins, directions, as_tmax(tmax, len(origins)))
     lo, hi = np.asarray(fn.bounds, dtype=np.float64)
     eps = epsilon * (float(np.linalg.norm(hi - lo)) or 1.0)
     k = len(origins)
@@ -219,7 +219,7 @@ def brute_force_mesh(V, F, origins, directions, *, tmax=np.inf, samples=2000) ->
     lo, hi = V.min(axis=0), V.max(axis=0)
     pad = 1e-3 * np.linalg.norm(hi - lo)
     t0, t1 = clip_to_box(origins, directions, lo - pad, hi + pad)
-    t1 = np.minimum(t1, _as_tmax(tmax, len(origins)))
+    t1 = np.minimum(t1, as_tmax(tmax, len(origins)))
     k, S = len(origins), int(samples)
     t = np.full(k, np.inf)
     live = np.flatnonzero(t1 > t0)

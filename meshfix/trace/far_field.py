@@ -112,7 +112,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from meshfix.winding.fill import _FACTOR_MIN, _mod_4pi, _phase
+from meshfix.winding.kernels import FACTOR_MIN, biot_savart, mod_4pi, phase
 
 FOUR_PI = 4.0 * np.pi
 TWO_PI = 2.0 * np.pi
@@ -135,8 +135,6 @@ REFINE_TRIES = 2
 """Re-evaluations before the step sums every edge."""
 SKIP_OPENING = 2.0
 """The area-bound skip takes a whole node when its sphere is more than this many radii away."""
-STEP_MARGIN = 1.0 - 1e-6
-"""The Lipschitz and Taylor steps are shortened by this factor (as in fill_kernel)."""
 EPS_MARGIN = 1.0 + 1e-6
 """ε and ε_g are inflated by this factor, a margin against the rounding of the far sums."""
 STACK = 128
@@ -369,8 +367,8 @@ def near_far_point(x0, x1, x2, T, delta, scratch):  # pragma: no cover - compile
         own += _factors(x0, x1, x2, S, m, ptr[q0], ptr[q1], ne, D, X, U, W, Mn)
         _distances(x0, x1, x2, S, am, ptr[q0], ptr[q1], ne, D2, Ln, Am)
         ne += ptr[q1] - ptr[q0]
-    om = _phase(D[:ne], X[:ne], U[:ne], W[:ne], Mn[:ne], own)
-    om = _mod_4pi(om + acc[0])
+    om = phase(D[:ne], X[:ne], U[:ne], W[:ne], Mn[:ne], own)
+    om = mod_4pi(om + acc[0])
     if ne == 0:
         return om, acc[8], 0.0, 0.0, nn, ne
     g0, h0, best = _slope_sums(D2[:ne], Ln[:ne], Am[:ne])
@@ -379,7 +377,7 @@ def near_far_point(x0, x1, x2, T, delta, scratch):  # pragma: no cover - compile
 
 @numba.njit(cache=True, inline="always")
 def _factors(x0, x1, x2, S, m, lo, hi, o, D, X, U, W, Mn):  # pragma: no cover - compiled
-    """The cone factors of edges lo:hi (meshfix.winding.fill._triangles), written from row o on, and
+    """The cone factors of edges lo:hi (meshfix.winding.kernels.cone_triangles), written from row o on, and
     their multiplicities. Elementwise, so LLVM vectorizes it. Returns the edges left to their own atan2."""
     own = 0
     for e in range(lo, hi):
@@ -394,7 +392,7 @@ def _factors(x0, x1, x2, S, m, lo, hi, o, D, X, U, W, Mn):  # pragma: no cover -
         xr = la * lb * lc + (a0 * b0 + a1 * b1 + a2 * b2) * lc + (b0 * c0 + b1 * c1 + b2 * c2) * la \
             + (c0 * a0 + c1 * a1 + c2 * a2) * lb
         tt = abs(xr) + abs(det)
-        ok = (m[e] == 1.0 or m[e] == -1.0) and _FACTOR_MIN < tt < np.inf
+        ok = (m[e] == 1.0 or m[e] == -1.0) and FACTOR_MIN < tt < np.inf
         sc = 1.0 / tt if ok else 0.0
         D[j] = det
         X[j] = xr
@@ -437,7 +435,7 @@ def _slope_sums(d2, L, am):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def near_gradient(x0, x1, x2, T, near, nn):  # pragma: no cover - compiled
-    """Biot–Savart ∇Ω over the near clusters' edges (fill_kernel._edge_gradient)."""
+    """Biot–Savart ∇Ω over the near clusters' edges (:func:`meshfix.winding.kernels.biot_savart`)."""
     S, m, _am, ptr = T[0], T[1], T[2], T[3]
     g0 = g1 = g2 = 0.0
     t = 0
@@ -448,66 +446,8 @@ def near_gradient(x0, x1, x2, T, near, nn):  # pragma: no cover - compiled
         while t < nn and near[t] == q1:
             q1 += 1
             t += 1
-        for e in range(ptr[q0], ptr[q1]):
-            v0, v1, v2 = S[0, e] - x0, S[1, e] - x1, S[2, e] - x2
-            w0, w1, w2 = S[3, e] - x0, S[4, e] - x1, S[5, e] - x2
-            a = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-            b = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-            den = a * b * (a * b + v0 * w0 + v1 * w1 + v2 * w2)
-            k = m[e] * (a + b) / den if den > 0.0 else 0.0
-            g0 += k * (v1 * w2 - v2 * w1)
-            g1 += k * (v2 * w0 - v0 * w2)
-            g2 += k * (v0 * w1 - v1 * w0)
+        g0, g1, g2 = biot_savart(x0, x1, x2, S, m, ptr[q0], ptr[q1], g0, g1, g2)
     return g0, g1, g2
-
-
-@numba.njit(cache=True, inline="always")
-def _s3(a):
-    return 0.5 * abs(a + 2.0 - np.sqrt(a * a + 8.0 * a))
-
-
-@numba.njit(cache=True)
-def harnack_step(R, val, eps, shift):  # pragma: no cover - compiled
-    """Harnack radius for every value within eps of val (module docstring); 0 if one is a target."""
-    lo, hi = val - eps, val + eps
-    if not (lo > 0.0 and hi < FOUR_PI and R > 0.0):
-        return 0.0
-    return R * min(_s3((lo + shift) / shift), _s3((hi + shift) / (FOUR_PI + shift)))
-
-
-@numba.njit(cache=True)
-def lipschitz_step(R, gap_lo, g0n, f0, q):  # pragma: no cover - compiled
-    """fR̃ at the root of fR̃·(G0ₙ/(1 − f)² + F0/(1 − fq)³) = gap_lo, from below (module docstring)."""
-    if not (R > 0.0 and gap_lo > 0.0 and g0n + f0 > 0.0):
-        return 0.0
-    lo, hi = 0.0, 1.0 - 1e-9
-    for _ in range(60):
-        f = 0.5 * (lo + hi)
-        L = g0n / ((1.0 - f) * (1.0 - f)) + f0 / (1.0 - f * q) ** 3
-        if f * R * L <= gap_lo:
-            lo = f
-        else:
-            hi = f
-        if hi - lo <= 1e-4 * hi:
-            break
-    return STEP_MARGIN * lo * R
-
-
-@numba.njit(cache=True)
-def taylor_step(R, lo, hi, s_lo, s_hi, h0n, hf, q):  # pragma: no cover - compiled
-    """First τ where (lo + s_lo·τ − Mτ²/2) or (hi − s_hi·τ − Mτ²/2) reaches 0, capped at fR̃, best
-    over f = 1/8..7/8, M = H0ₙ/(1 − f)³ + HF/(1 − fq)⁴ (module docstring)."""
-    if not (R > 0.0 and h0n + hf > 0.0 and lo > 0.0 and hi > 0.0):
-        return 0.0
-    best = 0.0
-    for i in range(1, 8):
-        f = i / 8.0
-        M = h0n / (1.0 - f) ** 3 + hf / (1.0 - f * q) ** 4
-        q1, q2 = np.sqrt(s_lo * s_lo + 2.0 * M * lo), np.sqrt(s_hi * s_hi + 2.0 * M * hi)
-        t1 = (s_lo + q1) / M if s_lo > 0.0 else 2.0 * lo / (q1 - s_lo)
-        t2 = (q2 - s_hi) / M if s_hi < 0.0 else 2.0 * hi / (q2 + s_hi)
-        best = max(best, min(f * R, t1, t2))
-    return STEP_MARGIN * best
 
 
 def _points_py(Q, T, target, delta):  # pragma: no cover - compiled

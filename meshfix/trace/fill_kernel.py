@@ -117,10 +117,16 @@ from meshfix.trace.far_field import (
     tree_scratch,
     tree_skip,
 )
-from meshfix.trace.far_field import harnack_step as ff_harnack_step
-from meshfix.trace.far_field import lipschitz_step as ff_lipschitz_step
-from meshfix.trace.far_field import taylor_step as ff_taylor_step
-from meshfix.winding.fill import _distances, _phase, _triangles
+from meshfix.trace.steps import (
+    STEP_MARGIN,
+    harnack_fraction_3d_jit,
+    harnack_radius_within,
+    lipschitz_step,
+    lipschitz_step_far,
+    taylor_step,
+    taylor_step_far,
+)
+from meshfix.winding.kernels import biot_savart, cone_triangles, edge_distances, phase
 
 FOUR_PI = 4.0 * np.pi
 TWO_PI = 2.0 * np.pi
@@ -133,17 +139,12 @@ bunny) up to 20% slower, since a shallow tree's traversal costs more than the fe
 # reason codes, as in meshfix.trace.harnack
 _LEVEL, _BOUNDARY, _TMAX, _MAX_STEPS = 0, 1, 3, 5
 
-LIPSCHITZ_MARGIN = 1.0 - 1e-6
-"""The Lipschitz and Taylor steps are shortened by this factor, a margin against rounding."""
+LIPSCHITZ_MARGIN = STEP_MARGIN
+"""The Lipschitz and Taylor steps are shortened by this factor (:data:`meshfix.trace.steps.STEP_MARGIN`)."""
 GRADIENT_BOUND_MARGIN = 1.0 + 1e-6
 """Slack on the bounds |∇Ω(x)| <= G0 and <= 3(val + 4πk)/R when they skip the gradient."""
 TAYLOR_GAP = np.pi
 """The gradient (for the second-order step) is computed where Ω is within this of a level."""
-
-
-@numba.njit(cache=True, inline="always")
-def _s3(a):
-    return 0.5 * abs(a + 2.0 - np.sqrt(a * a + 8.0 * a))
 
 
 # --- one evaluation: Ω from meshfix.winding's kernels, then the tracer's bounds -----------
@@ -177,9 +178,9 @@ def _value_bounds(x0, x1, x2, S, m, am, W):  # pragma: no cover - compiled
     of one array it cannot, and then it does not vectorize).
     """
     D, X, U, V, d2 = W
-    own = _triangles(x0, x1, x2, S, m, D, X, U, V)
-    om = _phase(D, X, U, V, m, own)
-    _distances(x0, x1, x2, S, d2)
+    own = cone_triangles(x0, x1, x2, S, m, D, X, U, V)
+    om = phase(D, X, U, V, m, own)
+    edge_distances(x0, x1, x2, S, d2)
     g0, h0 = _slope_sums(d2, S[_L_ROW], am)
     return om, np.sqrt(d2.min()), g0, h0
 
@@ -191,58 +192,8 @@ def _scratch(k):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
 def _edge_gradient(x0, x1, x2, S, m):  # pragma: no cover - compiled
-    """∇Ω (3 floats) by Biot–Savart over the edges of ``S`` (branch-free, vectorized)."""
-    g0 = g1 = g2 = 0.0
-    for e in range(S.shape[1]):
-        v0, v1, v2 = S[0, e] - x0, S[1, e] - x1, S[2, e] - x2
-        w0, w1, w2 = S[3, e] - x0, S[4, e] - x1, S[5, e] - x2
-        a = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-        b = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-        den = a * b * (a * b + v0 * w0 + v1 * w1 + v2 * w2)
-        k = m[e] * (a + b) / den if den > 0.0 else 0.0
-        g0 += k * (v1 * w2 - v2 * w1)
-        g1 += k * (v2 * w0 - v0 * w2)
-        g2 += k * (v0 * w1 - v1 * w0)
-    return g0, g1, g2
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _taylor_step(R, val, s, h0):  # pragma: no cover - compiled
-    """Largest certified step from the value, the slope s along the ray and H0 (module docstring).
-
-    On B(x, fR) the second derivative along the ray is at most M = H0/(1 − f)³,
-    so val + s·τ ∓ M·τ²/2 bounds the value; the step is the first τ where the
-    bounds reach 0 or 4π, capped at fR, maximized over a few f.
-    """
-    if not (R > 0.0 and h0 > 0.0):
-        return 0.0
-    lo, hi = val, FOUR_PI - val
-    if not (lo > 0.0 and hi > 0.0):
-        return 0.0
-    best = 0.0
-    for i in range(1, 8):
-        f = i / 8.0
-        M = h0 / (1.0 - f) ** 3
-        q1, q2 = np.sqrt(s * s + 2.0 * M * lo), np.sqrt(s * s + 2.0 * M * hi)
-        # the positive roots of lo + sτ − Mτ²/2 and hi − sτ − Mτ²/2, each in its cancellation-free form
-        t1 = (s + q1) / M if s > 0.0 else 2.0 * lo / (q1 - s)
-        t2 = (q2 - s) / M if s < 0.0 else 2.0 * hi / (q2 + s)
-        best = max(best, min(f * R, t1, t2))
-    return LIPSCHITZ_MARGIN * best
-
-
-@numba.njit(cache=True, inline="always")
-def _lipschitz_step(R, gap, g0):
-    """max over f in [0, 1) of min(fR, gap·(1 − f)²/G0), shortened by LIPSCHITZ_MARGIN (module docstring)."""
-    if not (R > 0.0 and g0 > 0.0 and gap > 0.0):
-        return 0.0
-    q = gap / (g0 * R)
-    if q < 1e-6:  # the root below loses digits; its series f = q − 2q² + … is exact enough
-        f = q * (1.0 - 2.0 * q)
-    else:
-        f = (2.0 * q + 1.0 - np.sqrt(4.0 * q + 1.0)) / (2.0 * q)
-    f = min(f, 1.0 - 1e-9)
-    return LIPSCHITZ_MARGIN * min(f * R, gap * (1.0 - f) ** 2 / g0)
+    """∇Ω (3 floats) by Biot–Savart over the edges of ``S`` (branch-free, vectorized with these flags)."""
+    return biot_savart(x0, x1, x2, S, m, 0, S.shape[1], 0.0, 0.0, 0.0)
 
 
 @numba.njit(cache=True)
@@ -366,9 +317,9 @@ def _march_py(origins, directions, T0, T1, S, m, am, centers, radii, areas, targ
                             delta *= REFINE_FACTOR  # the far field's summed error blocks it: closer
                         if not exact:
                             q = Rt / acc[8] if acc[8] < np.inf else 0.0
-                            rho = max(rho, ff_harnack_step(Rt, vt, ef, shift))
+                            rho = max(rho, harnack_radius_within(Rt, vt, ef, shift))
                             if lipschitz:
-                                rho = max(rho, ff_lipschitz_step(Rt, gl, g0n, acc[6], q))
+                                rho = max(rho, lipschitz_step_far(Rt, gl, g0n, acc[6], q))
                             back = rho
                             if lipschitz and gt < TAYLOR_GAP:
                                 gx, gy, gz = near_gradient(x0, x1, x2, TA, TW[1], nn)
@@ -376,19 +327,19 @@ def _march_py(origins, directions, T0, T1, S, m, am, centers, radii, areas, targ
                                 slope = (gx + acc[1]) * d0 + (gy + acc[2]) * d1 + (gz + acc[3]) * d2
                                 lo, hi = vt - ef, FOUR_PI - vt - ef
                                 if spec:
-                                    back = max(rho, ff_taylor_step(Rt, lo, hi, -slope - es, -slope + es, h0n, acc[7], q))
-                                rho = max(rho, ff_taylor_step(Rt, lo, hi, slope - es, slope + es, h0n, acc[7], q))
+                                    back = max(rho, taylor_step_far(Rt, lo, hi, -slope - es, -slope + es, h0n, acc[7], q))
+                                rho = max(rho, taylor_step_far(Rt, lo, hi, slope - es, slope + es, h0n, acc[7], q))
                     if exact:
                         n_exact[i] += 1
                         work[i] += n_all
                         om, R, g0, h0 = _value_bounds(x0, x1, x2, S, m, am, W)
                         val = (om - TWO_PI) % FOUR_PI
-                        s = min(_s3((val + shift) / shift), _s3((val + shift) / (FOUR_PI + shift)))
+                        s = min(harnack_fraction_3d_jit((val + shift) / shift), harnack_fraction_3d_jit((val + shift) / (FOUR_PI + shift)))
                         rho = max(rho, R * s)
                         gap = min(val, FOUR_PI - val)
                         last_gap = gap
                         if lipschitz:
-                            rho = max(rho, _lipschitz_step(R, gap, g0))
+                            rho = max(rho, lipschitz_step(R, gap, g0))
                         back = rho
                         if lipschitz and gap < TAYLOR_GAP:
                             # the second-order step is one-sided: forwards for the step, backwards
@@ -397,8 +348,8 @@ def _march_py(origins, directions, T0, T1, S, m, am, centers, radii, areas, targ
                             gnorm = np.sqrt(gx * gx + gy * gy + gz * gz)
                             slope = gx * d0 + gy * d1 + gz * d2
                             if spec:
-                                back = max(rho, _taylor_step(R, val, -slope, h0))
-                            rho = max(rho, _taylor_step(R, val, slope, h0))
+                                back = max(rho, taylor_step(R, val, -slope, h0))
+                            rho = max(rho, taylor_step(R, val, slope, h0))
                 if spec and back < 0.75 * rprev:
                     spec = False  # the speculative point's certificate does not cover back: evaluate at t
                     continue
@@ -519,10 +470,10 @@ def _points_py(Q, D, S, m, am):  # pragma: no cover - compiled
         val = (o - TWO_PI) % FOUR_PI
         gap = min(val, FOUR_PI - val)
         om[i], R[i], g[i], h[i] = o, d, g0, h0
-        r[i] = _lipschitz_step(d, gap, g0)
+        r[i] = lipschitz_step(d, gap, g0)
         if gap < TAYLOR_GAP and (D[i, 0] != 0.0 or D[i, 1] != 0.0 or D[i, 2] != 0.0):
             gx, gy, gz = _edge_gradient(Q[i, 0], Q[i, 1], Q[i, 2], S, m)
-            rt[i] = _taylor_step(d, val, gx * D[i, 0] + gy * D[i, 1] + gz * D[i, 2], h0)
+            rt[i] = taylor_step(d, val, gx * D[i, 0] + gy * D[i, 1] + gz * D[i, 2], h0)
     return om, R, r, g, h, rt
 
 

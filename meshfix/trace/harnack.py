@@ -23,6 +23,7 @@ import numpy as np
 
 from meshfix._validate import as_points
 from meshfix.errors import MeshError
+from meshfix.trace.steps import harnack_step
 
 DEFAULT_EPSILON = 1e-6
 """Termination tolerance, relative to the scene's bounding-box diagonal."""
@@ -178,38 +179,6 @@ class Hits:
 # --- step formulas (DESIGN.md §2) ------------------------------------------------
 
 
-def harnack_step(a, dim: int) -> np.ndarray:
-    """Largest safe step as a fraction s = ρ/R of the ball radius.
-
-    Parameters
-    ----------
-    a : (k,) float64
-        ``(f(x) - c) / (f* - c)`` with c a lower bound on the ball; a > 0.
-    dim : {2, 3, 4}
-
-    Returns
-    -------
-    s : (k,) float64
-        In [0, 1): f cannot reach f* within distance ``s·R`` of x.
-
-    Example
-    -------
-    >>> float(harnack_step(np.array([1.0]), 3)[0])
-    0.0
-    """
-    a = np.asarray(a, dtype=np.float64)
-    if dim == 2:
-        return np.abs(a - 1.0) / (a + 1.0)
-    if dim == 3:
-        return 0.5 * np.abs(a + 2.0 - np.sqrt(a * a + 8.0 * a))
-    if dim == 4:
-        u = np.cbrt(3.0 * np.sqrt(3.0 * a**3 + 81.0 * a**2) + 27.0 * a)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.abs(u / 3.0 - a / np.where(u > 0, u, 1.0) - 1.0)
-        return np.where(u > 0, s, 0.0)
-    raise MeshError(f"dim must be 2, 3 or 4, got {dim}")
-
-
 def harnack_step_bisect(a: float, dim: int, *, iters: int = 200) -> float:
     """Reference step for any dimension: solve a(1+s) = (1-s)^(d-1) (a < 1) or a(1-s) = (1+s)^(d-1).
 
@@ -297,7 +266,7 @@ def as_rays(origins, directions):
     return origins, directions / n[:, None]
 
 
-def _as_tmax(tmax, k):
+def as_tmax(tmax, k):
     T = np.broadcast_to(np.asarray(tmax, dtype=np.float64), (k,)).copy()
     if np.isnan(T).any() or (T < 0).any():
         raise MeshError("tmax must be >= 0 (inf for unbounded rays)")
@@ -432,8 +401,8 @@ class HarnackTracer:
         """
         origins, directions = as_rays(origins, directions)
         k = len(origins)
-        T1 = _as_tmax(tmax, k)
-        T0 = _as_tmax(tmin, k)
+        T1 = as_tmax(tmax, k)
+        T0 = as_tmax(tmin, k)
         lo, hi = np.asarray(self.fn.bounds, dtype=np.float64)
         pad = 4 * self.eps_abs
         b0, b1 = clip_to_box(origins, directions, lo - pad, hi + pad)

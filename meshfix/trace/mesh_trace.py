@@ -34,7 +34,7 @@ from meshfix.trace.harnack import (
     REASON_MAX_STEPS,
     HarnackTracer,
     Hits,
-    _as_tmax,
+    as_tmax,
     as_rays,
     clip_to_box,
 )
@@ -145,7 +145,7 @@ class MeshTracer:
         """
         origins, directions = as_rays(origins, directions)
         k = len(origins)
-        T1 = _as_tmax(tmax, k)
+        T1 = as_tmax(tmax, k)
         pad = 8 * self.eps_abs
         b0, b1 = clip_to_box(origins, directions, self.bounds[0] - pad, self.bounds[1] + pad)
         tend = np.minimum(T1, b1)

@@ -73,14 +73,14 @@ import scipy.sparse
 import scipy.sparse.csgraph
 
 from meshfix.winding.cracks import slope_chain
-from meshfix.winding.fill import (
+from meshfix.winding.kernels import (
     CHUNK,
-    _cone_factors,
-    _mod_4pi,
-    _own_angles,
-    _product_angle,
-    _segment_distances,
-    _slope_sum,
+    cone_factors,
+    mod_4pi,
+    own_angles,
+    product_angle,
+    segment_distances,
+    slope_sum,
 )
 
 FOUR_PI = 4.0 * np.pi
@@ -457,7 +457,7 @@ def _near_far(Q, r, S, m, ptr, CP, seg_ptr, T, sl_ptr, SL, node_lo, node_hi, nod
             near_slope[i] = sn
             eps[i] = acc[1]
             area[i] = acc[4]
-            om[i] = _mod_4pi(_product_angle(U, W, ne) + extra + acc[0])
+            om[i] = mod_4pi(product_angle(U, W, ne) + extra + acc[0])
             near_dist[i] = np.sqrt(best)
             dist[i] = min(near_dist[i], far_d)
             slope[i] = acc[2] + sn
@@ -480,8 +480,8 @@ def _near_part(x0, x1, x2, rr, nn, near, far_d, S, m, ptr, CP, seg_ptr, T, sl_pt
         while u < nn and near[u] == near[u - 1] + 1:
             u += 1
         lo, hi = ptr[near[t]], ptr[near[u - 1] + 1]
-        if _cone_factors(x0, x1, x2, S, m, lo, hi, D, X, U, W, ne):
-            extra += _own_angles(D, X, m, lo, hi, ne)
+        if cone_factors(x0, x1, x2, S, m, lo, hi, D, X, U, W, ne):
+            extra += own_angles(D, X, m, lo, hi, ne)
         ne += hi - lo
         t = u
     for t in range(nn):
@@ -494,9 +494,9 @@ def _near_part(x0, x1, x2, rr, nn, near, far_d, S, m, ptr, CP, seg_ptr, T, sl_pt
             sn += 2.0 * CP[q, 4] / (G * G * G)
             far_d = min(far_d, G + rr)
             continue
-        best = min(best, _segment_distances(x0, x1, x2, S, ptr[q], ptr[q + 1], d2, 0))
+        best = min(best, segment_distances(x0, x1, x2, S, ptr[q], ptr[q + 1], d2, 0))
         # this cluster's slope bound over its crack-cancelled chain, or its loop bound
-        sq = _slope_sum(x0, x1, x2, rr, T, seg_ptr[q], seg_ptr[q + 1], SL, sl_ptr[q], sl_ptr[q + 1], Gs)
+        sq = slope_sum(x0, x1, x2, rr, T, seg_ptr[q], seg_ptr[q + 1], SL, sl_ptr[q], sl_ptr[q + 1], Gs)
         if G > 0.0:
             sq = min(sq, 2.0 * CP[q, 4] / (G * G * G))
         sn += sq

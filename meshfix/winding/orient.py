@@ -18,13 +18,18 @@ Nested shells and overlaps are all oriented outward, so that w > 1/2 is their un
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
 from meshfix._validate import as_mesh
+from meshfix.errors import MeshError
+from meshfix.geometry import face_normal
+from meshfix.progress import tick
 from meshfix.winding.gwn import winding_number
+from meshfix.winding.singular import edge_components, singular_edges
 
 OPEN_SCORE = 0.2
 """An open patch is flipped when its mean own winding number on its surface is below
@@ -347,11 +352,7 @@ def _area_and_det(V, G, o):  # pragma: no cover - compiled
     det = np.empty(m)
     for f in range(m):
         i, j, k = G[f, 0], G[f, 1], G[f, 2]
-        u0, u1, u2 = V[j, 0] - V[i, 0], V[j, 1] - V[i, 1], V[j, 2] - V[i, 2]
-        v0, v1, v2 = V[k, 0] - V[i, 0], V[k, 1] - V[i, 1], V[k, 2] - V[i, 2]
-        c0 = u1 * v2 - u2 * v1
-        c1 = u2 * v0 - u0 * v2
-        c2 = u0 * v1 - u1 * v0
+        c0, c1, c2 = face_normal(V, i, j, k)
         area[f] = 0.5 * np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
         a0, a1, a2 = V[i, 0] - o[0], V[i, 1] - o[1], V[i, 2] - o[2]
         u0, u1, u2 = V[j, 0] - o[0], V[j, 1] - o[1], V[j, 2] - o[2]
@@ -555,3 +556,35 @@ def _boundary_score(V, Fp, area, front, det=None, origin=None, open_face=None):
         return 1.0 if vol > 0 else -1.0
     t = np.mod(b.solid_angle(front) / (2.0 * np.pi) + 1.0, 2.0)  # (k,) in [0, 2)
     return float(np.where(t < 1.0, t, t - 2.0).mean())
+
+
+def orient_input(V, F, *, progress=None):
+    """The first step of every repair method: orient (V, F) and describe the input.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    progress : callable, optional
+        ``progress(stage, done, total)``.
+
+    Returns
+    -------
+    o : Orientation
+        ``o.F`` is the oriented faces.
+    report_input : dict
+        ``faces``, ``vertices``, ``boundary_edges``, ``holes`` (boundary loops after orienting).
+    seconds : float
+        Time spent orienting.
+    """
+    t = time.perf_counter()
+    tick(progress, "orient", 0)
+    o = orient(V, F)
+    tick(progress, "orient", 1)
+    seconds = time.perf_counter() - t
+    if len(o.F) == 0:
+        raise MeshError(f"nothing to repair: all {len(F)} faces are degenerate (a repeated corner)")
+    E, _ = singular_edges(o.F)
+    n_loops, _ = edge_components(E)
+    report_input = {"faces": len(F), "vertices": len(V), "boundary_edges": len(E), "holes": int(n_loops)}
+    return o, report_input, seconds

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -120,26 +118,6 @@ def test_usage_errors_share_the_error_form(capsys):
         main(["repair", "x.obj"])  # no -o
     assert exc.value.code == 2
     assert "the following arguments are required: -o/--output" in _one_error_line(capsys)
-
-
-def test_report_is_written_when_the_certificate_fails(tmp_path, holey_obj, capsys, monkeypatch):
-    """As documented: exit 3, no mesh, and the --report names the failed check."""
-    import meshfix.cli.repair as cli_repair
-    from meshfix.extract.certify import certify
-
-    real = cli_repair.repair
-
-    def broken(*a, **k):
-        r = real(*a, **k)
-        F = r.F[1:]
-        return type(r)(V=r.V, F=F, report=dict(r.report, certificate=certify(r.V, F)))
-
-    monkeypatch.setattr(cli_repair, "repair", broken)
-    out, rep = tmp_path / "o.ply", tmp_path / "r.json"
-    assert main(["repair", str(holey_obj), "-o", str(out), "--resolution", "16", "--report", str(rep), "-q"]) == 3
-    assert not out.exists()
-    report = json.loads(rep.read_text())
-    assert report["output_path"] is None and "edges_two_faces_opposite" in report["certificate"]["failed"]
 
 
 def test_float32_format_that_breaks_the_mesh_is_refused(tmp_path, capsys):

@@ -9,7 +9,7 @@ from PIL import Image
 from meshfix import synthetic
 from meshfix.cli import main
 from meshfix.io import write_mesh
-from meshfix.trace.render import BACKGROUND, FILL_COLOR
+from meshfix.trace.rendering import BACKGROUND, FILL_COLOR
 
 
 @pytest.fixture

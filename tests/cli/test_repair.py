@@ -58,7 +58,8 @@ def test_progress_bars_on_stderr(tmp_path, holey_obj, capsys, method, stages):
 
 
 def test_failed_certificate_writes_nothing(tmp_path, holey_obj, capsys, monkeypatch):
-    """When a check fails the exit code is 3, stderr names the check and no mesh is written."""
+    """When a check fails the exit code is 3, stderr names the check, no mesh is written, and the
+    --report is written anyway, naming the failed checks and no output path."""
     import meshfix.cli.repair as cli_repair
     from meshfix import pipeline as repair_mod
 
@@ -77,7 +78,9 @@ def test_failed_certificate_writes_nothing(tmp_path, holey_obj, capsys, monkeypa
     err = capsys.readouterr().err
     assert code == 3 and "edges_two_faces_opposite" in err and "manifold3d" in err
     assert not out.exists()
-    assert json.loads(rep.read_text())["certificate"]["ok"] is False
+    report = json.loads(rep.read_text())
+    assert report["certificate"]["ok"] is False and report["output_path"] is None
+    assert "edges_two_faces_opposite" in report["certificate"]["failed"]
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -182,3 +182,26 @@ def test_out_of_range_faces_are_a_clear_error(sphere):
     V, F = sphere
     with pytest.raises(MeshError, match="V has"):
         certify(V[:10], F)
+
+
+def test_a_check_not_run_is_not_passed(monkeypatch):
+    """A crossing check that did not run (here a face limit below the mesh's) proves nothing: the
+    certificate is not ok and lists it in not_run and in failed, though every other check passed."""
+    import functools
+
+    import meshfix.extract.intersections as ix
+
+    monkeypatch.setattr(ix, "crossing_check", functools.partial(ix.crossing_check, max_faces=10))
+    c = certify(*synthetic.icosphere(2))
+    assert not c["ok"]
+    assert c["not_run"] == ["no_crossings"] and c["failed"] == ["no_crossings"]
+    assert c["checks"]["no_crossings"]["run"] is False and "not run" in c["checks"]["no_crossings"]["reason"]
+
+
+def test_crossings_are_found_on_a_large_mesh():
+    """Two overlapping spheres of 81,920 faces each (163,840 in all, above the 150k faces where the
+    check used to be skipped and counted as passed): the crossing check runs and fails, so the
+    certificate is not ok, while every other check passes."""
+    c = certify(*synthetic.overlapping_spheres(subdivisions=6))
+    assert c["failed"] == ["no_crossings"] and c["not_run"] == []
+    assert c["checks"]["no_crossings"]["crossing_pairs"] > 0

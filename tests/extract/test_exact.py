@@ -159,19 +159,21 @@ def test_orientation_and_soup_give_the_sphere(case, request, sphere):
     assert _volume(r) == pytest.approx(_manifold_union_volume(sphere), rel=1e-12)
 
 
-def test_double_sided_sheet_path(sphere):
-    """A sphere stored with both orientations of every face: auto certifies, and says which path ran.
+def test_double_sided_sheet_exact(sphere):
+    """A sphere stored with both orientations of every face: the orientation pass keeps one of
+    each pair of reversed twins, so exact sees the closed sphere and keeps exactly its faces."""
+    V, F = sphere
+    r = repair(V, np.concatenate([F, F[:, ::-1]]), method="exact")
+    _check(r)
+    assert len(r.F) == len(F)
+    assert _volume(r) == pytest.approx(_manifold_union_volume(sphere), rel=1e-12)
 
-    The orientation pass keeps one of each pair of reversed twins, so exact sees a closed sphere;
-    if it ever cannot, auto must fall back to harnack with a reason.
-    """
+
+def test_double_sided_sheet_auto_chooses_exact(sphere):
+    """auto on the double-sided sphere takes the exact path (it certifies): no fallback recorded."""
     V, F = sphere
     r = repair(V, np.concatenate([F, F[:, ::-1]]), method="auto", resolution=32)
-    assert r.certified
-    if r.report["chosen"] == "exact":
-        assert r.report["fallback"] is None and len(r.F) == len(F)
-    else:
-        assert r.report["fallback"]["reason"]
+    assert r.certified and r.report["chosen"] == "exact" and r.report["fallback"] is None
 
 
 def test_two_cubes_touching_along_an_edge_become_two_sheets():
@@ -232,18 +234,27 @@ def test_closed_input_union_path(monkeypatch):
     assert _volume(r) == pytest.approx(_manifold_union_volume(a, b), rel=1e-9)
 
 
-def test_band_hole_falls_back_under_auto():
-    """A sphere missing an equatorial band: disk fills on its two loops cross, so exact does not
-    certify (the crossing check says so) and auto returns the certified grid result with that reason.
-    Both disks are on the sheet, so the second arrangement pass does not hide the crossing."""
+def _band_hole():
+    """A sphere missing an equatorial band (|z| <= 0.12)."""
     V, F = synthetic.icosphere(3)
-    F = F[np.abs(V[F].mean(axis=1)[:, 2]) > 0.12]
-    r = repair(V, F, method="auto", resolution=32)
-    assert r.certified
-    if r.report["chosen"] == "harnack":
-        assert "certificate failed" in r.report["fallback"]["reason"] or "sheet" in r.report["fallback"]["reason"]
-    else:  # should exact learn to fill the band as one annulus, it must certify with no crossing
-        assert r.report["certificate"]["checks"]["no_crossings"]["crossing_pairs"] == 0
+    return V, F[np.abs(V[F].mean(axis=1)[:, 2]) > 0.12]
+
+
+def test_band_hole_exact_does_not_certify():
+    """On the band hole exact fills each of its two loops with a disk; both disks are on the sheet
+    and cross, so the certificate fails on no_crossings alone (the second arrangement pass, which
+    only mends provisional faces, does not hide the crossing)."""
+    r = repair(*_band_hole(), method="exact")
+    assert not r.certified
+    assert r.report["certificate"]["failed"] == ["no_crossings"]
+    assert r.report["certificate"]["checks"]["no_crossings"]["crossing_pairs"] > 0
+
+
+def test_band_hole_falls_back_under_auto():
+    """auto on the band hole returns the certified grid result, with the failed check as the reason."""
+    r = repair(*_band_hole(), method="auto", resolution=32)
+    assert r.certified and r.report["chosen"] == "harnack"
+    assert r.report["fallback"]["reason"] == "certificate failed: no_crossings"
 
 
 def _part_through_hole(z=0.85):

@@ -8,15 +8,10 @@ import pytest
 from meshfix import synthetic
 from meshfix.trace import KIND_FILL, REASON_LEVEL, FillSolidAngle, MeshTracer
 from meshfix.trace.camera import orbit_camera
-from meshfix.trace.far_field import (
-    far_field_points,
-    harnack_step,
-    lipschitz_step,
-    taylor_step,
-    tree_arrays,
-)
+from meshfix.trace.far_field import far_field_points, tree_arrays
 from meshfix.trace.fill_kernel import fill_points, march_fill
 from meshfix.trace.harnack import clip_to_box
+from meshfix.trace.steps import harnack_radius_within, lipschitz_step_far, taylor_step_far
 from meshfix.winding import boundary, singular_edges
 
 FOUR_PI = 4 * np.pi
@@ -122,8 +117,8 @@ def test_tree_steps_cross_no_level(holey):
     s = np.einsum("ij,ij->i", ff.gradient, D)
     radii = {
         "skip": ff.skip,
-        "harnack": np.array([harnack_step(r, v, e, FOUR_PI) for r, v, e in zip(R, val, ff.eps)]),
-        "lipschitz": np.array([lipschitz_step(r, g, a, b, qq) for r, g, a, b, qq in zip(R, gap_lo, ff.g0_near, ff.f0, q)]),
+        "harnack": np.array([harnack_radius_within(r, v, e, FOUR_PI) for r, v, e in zip(R, val, ff.eps)]),
+        "lipschitz": np.array([lipschitz_step_far(r, g, a, b, qq) for r, g, a, b, qq in zip(R, gap_lo, ff.g0_near, ff.f0, q)]),
     }
     exact = np.mod(fn.value(X) - TWO_PI, FOUR_PI)
     for name, r in radii.items():
@@ -135,7 +130,7 @@ def test_tree_steps_cross_no_level(holey):
         dv = _wrap(vy - exact[live][:, None])
         assert ((exact[live][:, None] + dv > 0) & (exact[live][:, None] + dv < FOUR_PI)).all(), name
     near = np.minimum(val, FOUR_PI - val) < np.pi
-    rt = np.array([taylor_step(r, v - e, FOUR_PI - v - e, sl - es, sl + es, h, hf, qq) for r, v, e, sl, es, h, hf, qq
+    rt = np.array([taylor_step_far(r, v - e, FOUR_PI - v - e, sl - es, sl + es, h, hf, qq) for r, v, e, sl, es, h, hf, qq
                    in zip(R, val, ff.eps, s, ff.eps_gradient, ff.h0_near, ff.hf, q)])
     live = near & (rt > 0)
     assert live.sum() > 30

@@ -109,12 +109,30 @@ def test_gradient_matches_central_differences(name, rng):
     assert (np.abs(G - fd) / scale).max() < 1e-5
 
 
-def test_gradient_of_boundary_object_is_the_same(holey_sphere, rng):
-    """Boundary.gradient and fill_solid_angle_gradient agree exactly."""
-    V, F = holey_sphere
-    E, m = singular_edges(F)
-    Q = _queries(V, 50, rng)
-    np.testing.assert_array_equal(boundary(V, E, m).gradient(Q), fill_solid_angle_gradient(V, E, m, Q))
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e4])
+@pytest.mark.parametrize("offset", [0.0, 1e3])
+def test_gradient_of_a_circle_on_its_axis(scale, offset):
+    """On the axis of a circular loop of radius a (a 4096-gon), Ω = ±2π(1 − z/√(z² + a²)) mod 4π,
+    so ∇Ω = (0, 0, ∓2πa²/(z² + a²)^{3/2}), with the sign of the loop's orientation, which Ω tells.
+    Checked for Boundary.gradient and fill_solid_angle_gradient, at scales 1e-3..1e4 and far
+    from the origin (relative to the exact value: the polygon's error is O(1/n²))."""
+    n, a = 4096, scale
+    t = 2 * np.pi * np.arange(n) / n
+    c = np.array([offset, -offset, 0.5 * offset])
+    V = c + a * np.c_[np.cos(t), np.sin(t), np.zeros(n)]
+    E = np.c_[np.arange(n), (np.arange(n) + 1) % n]
+    m = np.ones(n)
+    z = a * np.array([-3.0, -0.7, -0.1, 0.2, 1.0, 5.0])
+    Q = c + np.c_[np.zeros_like(z), np.zeros_like(z), z]
+    r = np.sqrt(z * z + a * a)
+    om = boundary(V, E, m).solid_angle(Q)
+    plus = np.mod(2 * np.pi * (1 - z / r), FOUR_PI)
+    sign = 1.0 if _circular_gap(om, plus).max() < 1e-4 else -1.0
+    assert _circular_gap(om, np.mod(sign * 2 * np.pi * (1 - z / r), FOUR_PI)).max() < 1e-4
+    exact = -sign * 2 * np.pi * a * a / r**3
+    for G in (boundary(V, E, m).gradient(Q), fill_solid_angle_gradient(V, E, m, Q)):
+        assert np.abs(G[:, 2] / exact - 1).max() < 1e-5
+        assert (np.abs(G[:, :2]) <= 1e-5 * np.abs(exact)[:, None]).all()
 
 
 def test_area_bound_is_an_upper_bound(holey_sphere, rng):

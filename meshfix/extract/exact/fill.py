@@ -42,6 +42,7 @@ from meshfix.errors import MeshError
 from meshfix.extract.exact.refine import refine_patch
 from meshfix.extract.exact.triangulate import min_area_triangulation
 from meshfix.extract.threads import threads_for
+from meshfix.geometry import face_areas as _areas
 from meshfix.winding.fill import Boundary, boundary
 
 SEARCH_SAMPLES = 32
@@ -691,10 +692,6 @@ def _ring(F_kept, F_fill, n) -> np.ndarray:
 def _edge_set(F, n) -> np.ndarray:
     E = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
     return np.unique(np.minimum(E[:, 0], E[:, 1]) * n + np.maximum(E[:, 0], E[:, 1]))
-
-
-def _areas(V, T) -> np.ndarray:
-    return 0.5 * np.linalg.norm(np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]]), axis=1)
 
 
 def _vertex_normals(V, T) -> np.ndarray:

@@ -15,13 +15,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from meshfix.errors import MeshError
+from meshfix.errors import MeshError, OptionError
 from meshfix.extract.exact.arrangement import arrange
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
 from meshfix.extract.exact.holes import hole_loops
 from meshfix.extract.exact.labels import label_faces
 from meshfix.extract.exact.sheets import split_sheets
 from meshfix.extract.intersections import Disjoint
+from meshfix.geometry import face_areas as _areas
+from meshfix.progress import tick as _tick
 from meshfix.winding.singular import singular_edges
 
 FILLS = ("sheet", "fair")
@@ -113,7 +115,7 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     (14, 10)
     """
     if fill not in FILLS:
-        raise MeshError(f"fill must be one of {FILLS}, got {fill!r}")
+        raise OptionError("fill", f"must be one of {', '.join(FILLS)}, got {fill!r}")
     timings: dict[str, float] = {}
     V = np.ascontiguousarray(V, np.float64)
     F = np.ascontiguousarray(F, np.int64)
@@ -244,15 +246,6 @@ def _check_kept_areas(V, Fk) -> None:
     if tiny:
         raise ExactError("labels", f"{tiny} kept faces have zero area (at most {DEGENERATE_AREA:g} of the "
                                    "diagonal squared), which the certificate fails")
-
-
-def _areas(V, F) -> np.ndarray:
-    return 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
-
-
-def _tick(progress, stage: str, done: float, total: float = 1.0) -> None:
-    if progress is not None:
-        progress(stage, done, total)
 
 
 def exact_union(V, F, *, progress=None) -> ExactResult:

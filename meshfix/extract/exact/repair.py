@@ -17,7 +17,8 @@ import time
 
 import numpy as np
 
-from meshfix.extract.certify import certify, face_components
+from meshfix.decimate import decimate
+from meshfix.extract.certify import certify
 from meshfix.extract.exact.pipeline import (
     DEFAULT_FILL,
     ExactError,
@@ -25,8 +26,12 @@ from meshfix.extract.exact.pipeline import (
     exact_union,
     second_pass,
 )
-from meshfix.pipeline import Repair, _compact, _tick, decimate, fate_records, orient_input
+from meshfix.progress import tick as _tick
+from meshfix.result import Repair, fate_records
+from meshfix.topology import compact as _compact
+from meshfix.topology import face_components
 from meshfix.winding import singular_edges, winding_number
+from meshfix.winding.orient import orient_input
 
 
 def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = None, progress=None,
@@ -41,11 +46,11 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     target_faces : int, optional
     progress : callable, optional
     oriented : tuple, optional
-        :func:`meshfix.pipeline.orient_input`'s result, when the caller has it.
+        :func:`meshfix.winding.orient.orient_input`'s result, when the caller has it.
 
     Returns
     -------
-    repair : meshfix.pipeline.Repair or None
+    repair : meshfix.result.Repair or None
         None when the pipeline could not produce a mesh.
     reason : str or None
         Why not, or which certificate checks failed; None when certified.

@@ -1,4 +1,4 @@
-"""Entry point of a warm batch child started as ``python -m meshfix.batch._warm``.
+"""Entry point of a warm batch child started as ``python -m meshfix.batch.warm_child``.
 
 Reads ``(sys.path, max_memory, warm_settings)`` from stdin and starts up:
 imports, and with ``warm_settings`` a small repair that loads the numba

@@ -1,0 +1,113 @@
+"""Connectivity of face lists: face components and compaction of unreferenced vertices.
+
+Pure index arithmetic on ``F`` (no geometry), shared by the certificate, the crossing test,
+the orientation and every repair method, so it sits at the bottom of the package.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+def face_components(F, n_vertices: int) -> tuple[int, np.ndarray]:
+    """Connected components of faces that share a vertex.
+
+    Parameters
+    ----------
+    F : (m, 3) int
+    n_vertices : int
+        Every index of F is below it.
+
+    Returns
+    -------
+    count : int
+    label : (m,) int64
+        Components numbered in the order of their first face.
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> V, F = synthetic.concatenate(synthetic.icosphere(1), synthetic.icosphere(1, center=(3, 0, 0)))
+    >>> face_components(F, len(V))[0]
+    2
+    """
+    F = np.ascontiguousarray(F, dtype=np.int64).reshape(-1, 3)
+    if len(F) == 0:
+        return 0, np.zeros(0, np.int64)
+    count, label = _face_components(F, int(n_vertices))
+    return int(count), label
+
+
+@numba.njit(cache=True)
+def _find(parent, x):  # pragma: no cover - compiled
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]  # path halving keeps the trees shallow
+        x = parent[x]
+    return x
+
+
+@numba.njit(cache=True)
+def _face_components(F, n):  # pragma: no cover - compiled
+    # union-find on the n vertices (faces join their three corners), not on the
+    # (m + n)-node face-vertex graph
+    parent = np.arange(n)
+    for f in range(F.shape[0]):
+        r0 = _find(parent, F[f, 0])
+        for j in (1, 2):
+            r = _find(parent, F[f, j])
+            if r != r0:
+                lo, hi = min(r, r0), max(r, r0)
+                parent[hi] = lo
+                r0 = lo
+    root_label = -np.ones(n, np.int64)
+    label = np.empty(F.shape[0], np.int64)
+    count = 0
+    for f in range(F.shape[0]):
+        r = _find(parent, F[f, 0])
+        if root_label[r] < 0:
+            root_label[r] = count
+            count += 1
+        label[f] = root_label[r]
+    return count, label
+
+
+def used_vertices(F, n: int) -> np.ndarray:
+    """(u,) int64 sorted indices of the vertices that F references.
+
+    ``np.unique(F)`` by a count, not a sort (which took 2.4 s at 4.4M faces).
+    """
+    return np.flatnonzero(np.bincount(F.ravel(), minlength=n))
+
+
+def compact(V, F) -> tuple[np.ndarray, np.ndarray]:
+    """Drop unreferenced vertices, keeping the order of the rest.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int
+
+    Returns
+    -------
+    V : (n', 3) float64
+    F : (m, 3) int64
+        The same faces, indexing the kept vertices.
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> V, F = compact(np.eye(4, 3), np.array([[1, 2, 3]]))
+    >>> len(V), F.tolist()
+    (3, [[0, 1, 2]])
+    """
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    if len(F) == 0:
+        return np.zeros((0, 3)), F
+    V = np.ascontiguousarray(V, np.float64)
+    # a count and a prefix sum, not a sort: the new index of a used vertex is its rank among them
+    used = np.bincount(F.ravel(), minlength=len(V)) > 0  # (n,) bool
+    if used.all():
+        return V, np.ascontiguousarray(F)
+    new = np.cumsum(used) - 1
+    return V[used], new[F]

@@ -1,0 +1,214 @@
+"""The compiled kernels of the angle-valued winding number: cone factors, phase, distances, slopes.
+
+Ω_C, the solid angle of a boundary's cones (:mod:`meshfix.winding.fill`, DESIGN.md §3), mod 4π is
+twice the argument of a product of one complex factor per edge (Van Oosterom and Strackee 1983);
+its gradient is the Biot–Savart integral over the edges. Each kernel here exists once and is
+inlined (``inline="always"``) by the parallel loops of :mod:`meshfix.winding.fill`,
+:mod:`meshfix.winding.edge_tree`, :mod:`meshfix.trace.far_field` and
+:mod:`meshfix.trace.fill_kernel`, which compile it with their own fastmath flags.
+
+Edge rows ``S`` are :attr:`meshfix.winding.fill.Boundary._soa`: (11, k) float64, rows A (3), B (3),
+Z (3, the cone apex), L (edge length), 1/L². numba caches a kernel with its caller's file: after
+editing this file delete the ``__pycache__`` of the callers.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+FOUR_PI = 4.0 * np.pi
+
+CHUNK = 256
+"""Points per task of the parallel kernels (each task allocates its scratch once)."""
+
+PRODUCT_BLOCK = 256
+"""Edges per block of the phase product; each of its 4 chains is rescaled after a block."""
+
+FACTOR_MIN = 2.0**-1000
+"""Factors with |x| + |y| below this take their own atan2 (1/(|x| + |y|) would overflow)."""
+
+
+@numba.njit(cache=True, inline="always")
+def cone_factors(x0, x1, x2, S, m, lo, hi, D, X, U, W, o):  # pragma: no cover - compiled
+    """The factors of the cone triangles of edges ``lo:hi`` of S at x, written from row ``o`` on
+    (edge e into ``o + e − lo``): D, X get (y_e, x_e) with Ω_tri(a_e, b_e, z_e) = 2·atan2(y_e, x_e)
+    (Van Oosterom and Strackee 1983); U + i·W gets (x_e + i·m_e·y_e) scaled by the positive
+    1/(|x_e| + |y_e|), which keeps its argument, or 1 where that edge takes its own atan2
+    (|m_e| ≠ 1, or |x_e| + |y_e| below FACTOR_MIN or inf). An elementwise loop, which LLVM
+    vectorizes. Returns the number of edges left to their own atan2 (:func:`own_angles`)."""
+    Ax, Ay, Az, Bx, By, Bz, Zx, Zy, Zz = S[0], S[1], S[2], S[3], S[4], S[5], S[6], S[7], S[8]
+    own = 0
+    for e in range(lo, hi):
+        j = o + e - lo
+        a0, a1, a2 = Ax[e] - x0, Ay[e] - x1, Az[e] - x2
+        b0, b1, b2 = Bx[e] - x0, By[e] - x1, Bz[e] - x2
+        c0, c1, c2 = Zx[e] - x0, Zy[e] - x1, Zz[e] - x2
+        la = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        lb = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+        lc = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
+        ab = a0 * b0 + a1 * b1 + a2 * b2
+        bc = b0 * c0 + b1 * c1 + b2 * c2
+        ca = c0 * a0 + c1 * a1 + c2 * a2
+        xr = la * lb * lc + ab * lc + bc * la + ca * lb
+        D[j] = det
+        X[j] = xr
+        t = abs(xr) + abs(det)
+        ok = (m[e] == 1.0 or m[e] == -1.0) and FACTOR_MIN < t < np.inf
+        s = 1.0 / t if ok else 0.0
+        U[j] = xr * s if ok else 1.0
+        W[j] = det * m[e] * s if ok else 0.0
+        own += 0 if ok else 1
+    return own
+
+
+@numba.njit(cache=True, inline="always")
+def own_angles(D, X, m, lo, hi, o):  # pragma: no cover - compiled
+    """Σ m_e·2·atan2(y_e, x_e) over the edges ``lo:hi`` that :func:`cone_factors` (same ``o``)
+    left out of the product."""
+    extra = 0.0
+    for e in range(lo, hi):
+        j = o + e - lo
+        t = abs(X[j]) + abs(D[j])
+        if not ((m[e] == 1.0 or m[e] == -1.0) and FACTOR_MIN < t < np.inf):
+            extra += m[e] * 2.0 * np.arctan2(D[j], X[j])  # atan2(0, 0) = 0: nothing
+    return extra
+
+
+@numba.njit(cache=True, inline="always")
+def product_angle(U, W, k):  # pragma: no cover - compiled
+    """2·arg Π_{e < k} (U_e + i·W_e), in (−2π, 2π]. Each normalized factor has modulus in
+    [1/√2, 1], so a chain of PRODUCT_BLOCK/4 of them stays above 2^-32 before it is rescaled."""
+    r0, i0, r1, i1, r2, i2, r3, i3 = 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0
+    for start in range(0, k, PRODUCT_BLOCK):
+        stop = min(k, start + PRODUCT_BLOCK)
+        e = start
+        while e + 4 <= stop:  # four independent chains
+            r0, i0 = r0 * U[e] - i0 * W[e], r0 * W[e] + i0 * U[e]
+            r1, i1 = r1 * U[e + 1] - i1 * W[e + 1], r1 * W[e + 1] + i1 * U[e + 1]
+            r2, i2 = r2 * U[e + 2] - i2 * W[e + 2], r2 * W[e + 2] + i2 * U[e + 2]
+            r3, i3 = r3 * U[e + 3] - i3 * W[e + 3], r3 * W[e + 3] + i3 * U[e + 3]
+            e += 4
+        while e < stop:
+            r0, i0 = r0 * U[e] - i0 * W[e], r0 * W[e] + i0 * U[e]
+            e += 1
+        # rescaling by a positive real keeps the argument
+        s0, s1 = 1.0 / (abs(r0) + abs(i0)), 1.0 / (abs(r1) + abs(i1))
+        s2, s3 = 1.0 / (abs(r2) + abs(i2)), 1.0 / (abs(r3) + abs(i3))
+        r0, i0, r1, i1, r2, i2, r3, i3 = r0 * s0, i0 * s0, r1 * s1, i1 * s1, r2 * s2, i2 * s2, r3 * s3, i3 * s3
+    ar, ai = r0 * r1 - i0 * i1, r0 * i1 + i0 * r1
+    br, bi = r2 * r3 - i2 * i3, r2 * i3 + i2 * r3
+    return 2.0 * np.arctan2(ar * bi + ai * br, ar * br - ai * bi)
+
+
+@numba.njit(cache=True, inline="always")
+def cone_triangles(x0, x1, x2, S, m, D, X, U, W):  # pragma: no cover - compiled
+    """:func:`cone_factors` over every edge of S."""
+    return cone_factors(x0, x1, x2, S, m, 0, S.shape[1], D, X, U, W, 0)
+
+
+@numba.njit(cache=True, inline="always")
+def mod_4pi(x):  # pragma: no cover - compiled
+    """x mod 4π in [0, 4π): a tiny negative x would round to 4π itself."""
+    y = x % FOUR_PI
+    return 0.0 if y >= FOUR_PI else y
+
+
+@numba.njit(cache=True, inline="always")
+def phase(D, X, U, W, m, own):  # pragma: no cover - compiled
+    """Ω_C mod 4π from :func:`cone_triangles`: twice the argument of Π_e (U_e + i·W_e), plus the
+    ``own`` edges' m_e·2·atan2(y_e, x_e)."""
+    k = D.shape[0]
+    extra = own_angles(D, X, m, 0, k, 0) if own else 0.0
+    return mod_4pi(product_angle(U, W, k) + extra)
+
+
+@numba.njit(cache=True, inline="always")
+def segment_distances(x0, x1, x2, S, lo, hi, d2, o):  # pragma: no cover - compiled
+    """Squared distance from x to the edges (segments) ``lo:hi`` of S into ``d2[o + e − lo]``
+    (elementwise); returns their minimum."""
+    Ax, Ay, Az, Bx, By, Bz, inv_l2 = S[0], S[1], S[2], S[3], S[4], S[5], S[10]
+    best = np.inf
+    for e in range(lo, hi):
+        a0, a1, a2 = Ax[e] - x0, Ay[e] - x1, Az[e] - x2
+        e0, e1, e2 = Bx[e] - Ax[e], By[e] - Ay[e], Bz[e] - Az[e]
+        u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * inv_l2[e]))
+        p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
+        q = p0 * p0 + p1 * p1 + p2 * p2
+        d2[o + e - lo] = q
+        best = min(best, q)
+    return best
+
+
+@numba.njit(cache=True, inline="always")
+def edge_distances(x0, x1, x2, S, d2):  # pragma: no cover - compiled
+    """Squared distance from x to each edge (segment) of S into d2 (elementwise)."""
+    segment_distances(x0, x1, x2, S, 0, S.shape[1], d2, 0)
+
+
+@numba.njit(cache=True, inline="always")
+def segment_slopes(x0, x1, x2, r, T, lo, hi, G):  # pragma: no cover - compiled
+    """|m|·min(L/g², 2/g), g = d − r, for the segments ``lo:hi`` of a SlopeChain into
+    ``G[e − lo]`` (elementwise; inf where the ball reaches a segment)."""
+    Ax, Ay, Az, Bx, By, Bz, L, inv_l2, am = T[0], T[1], T[2], T[3], T[4], T[5], T[6], T[7], T[8]
+    for e in range(lo, hi):
+        a0, a1, a2 = Ax[e] - x0, Ay[e] - x1, Az[e] - x2
+        e0, e1, e2 = Bx[e] - Ax[e], By[e] - Ay[e], Bz[e] - Az[e]
+        u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * inv_l2[e]))
+        p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
+        g = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2) - r
+        # L/g² is the smaller of the two while L <= 2g; a ball reaching the segment gets no bound
+        t = L[e] / (g * g) if L[e] <= 2.0 * g else 2.0 / g
+        G[e - lo] = am[e] * t if g > 0.0 else np.inf
+
+
+@numba.njit(cache=True, inline="always")
+def sliver_slopes(x0, x1, x2, r, SL, lo, hi, H):  # pragma: no cover - compiled
+    """2|m|A/g³ + 2|m|δ/g², g = d − δ − r, for the slivers ``lo:hi`` of a SlopeChain into
+    ``H[e − lo]`` (elementwise)."""
+    Ax, Ay, Az, Bx, By, Bz, inv_l2, delta = SL[0], SL[1], SL[2], SL[3], SL[4], SL[5], SL[6], SL[7]
+    w, wc = SL[8], SL[9]
+    for e in range(lo, hi):
+        a0, a1, a2 = Ax[e] - x0, Ay[e] - x1, Az[e] - x2
+        e0, e1, e2 = Bx[e] - Ax[e], By[e] - Ay[e], Bz[e] - Az[e]
+        u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * inv_l2[e]))
+        p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
+        g = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2) - delta[e] - r
+        H[e - lo] = (w[e] / g + wc[e]) / (g * g) if g > 0.0 else np.inf
+
+
+@numba.njit(cache=True, inline="always")
+def slope_sum(x0, x1, x2, r, T, t_lo, t_hi, SL, s_lo, s_hi, G):  # pragma: no cover - compiled
+    """The slope bound of the segments ``t_lo:t_hi`` and slivers ``s_lo:s_hi`` of a SlopeChain on
+    B(x, r) (module docstring, "Slope bound"), with G as scratch."""
+    segment_slopes(x0, x1, x2, r, T, t_lo, t_hi, G)
+    total = 0.0
+    for e in range(t_hi - t_lo):
+        total += G[e]
+    if s_hi > s_lo:
+        sliver_slopes(x0, x1, x2, r, SL, s_lo, s_hi, G)
+        for e in range(s_hi - s_lo):
+            total += G[e]
+    return total
+
+
+@numba.njit(cache=True, inline="always")
+def biot_savart(x0, x1, x2, S, m, lo, hi, g0, g1, g2):  # pragma: no cover - compiled
+    """(g0, g1, g2) plus ∇Ω at x by Biot–Savart over the edges ``lo:hi`` of S, added in edge order.
+
+    For the edge from a to b with multiplicity m, v = a − x, w = b − x: the term is
+    m·(|v| + |w|)/(|v||w|(|v||w| + v·w))·(v × w), 0 where the denominator vanishes (x on the
+    edge). Passing the running sums keeps one summation order across several edge ranges.
+    """
+    for e in range(lo, hi):
+        v0, v1, v2 = S[0, e] - x0, S[1, e] - x1, S[2, e] - x2
+        w0, w1, w2 = S[3, e] - x0, S[4, e] - x1, S[5, e] - x2
+        a = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        b = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        den = a * b * (a * b + v0 * w0 + v1 * w1 + v2 * w2)
+        k = m[e] * (a + b) / den if den > 0.0 else 0.0
+        g0 += k * (v1 * w2 - v2 * w1)
+        g1 += k * (v2 * w0 - v0 * w2)
+        g2 += k * (v0 * w1 - v1 * w0)
+    return g0, g1, g2
