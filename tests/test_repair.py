@@ -56,7 +56,7 @@ def test_harnack_more_accurate_than_mc(holey_sphere, sphere):
 
 def test_soup(sphere_soup, sphere):
     """A triangle soup (every face unwelded) repairs to the closed sphere."""
-    r = repair(*sphere_soup, resolution=N)
+    r = repair(*sphere_soup, method="exact")
     _check(r)
     assert r.report["output"]["shells"] == 1
     assert surface_distance(r.V, r.F, *sphere, samples=5000).hausdorff < 0.01
@@ -64,7 +64,7 @@ def test_soup(sphere_soup, sphere):
 
 def test_overlapping_copies_union(overlapping_spheres):
     """Two intersecting spheres give their union: one shell, no interior walls, w = 1 in both centres."""
-    r = repair(*overlapping_spheres, resolution=N)
+    r = repair(*overlapping_spheres, method="exact")
     _check(r)
     assert r.report["output"]["shells"] == 1
     w = winding_number(r.V, r.F, [[0, 0, 0], [0.8, 0, 0], [0.4, 0, 0], [3, 0, 0]], method="exact")
@@ -74,7 +74,7 @@ def test_overlapping_copies_union(overlapping_spheres):
 
 def test_inner_shell_absorbed(inner_shell):
     """A hidden inner sphere disappears into the union and is reported as inside it."""
-    r = repair(*inner_shell, resolution=N)
+    r = repair(*inner_shell, method="exact")
     _check(r)
     assert r.report["output"]["shells"] == 1
     fates = sorted(c["fate"] for c in r.report["components"])
@@ -83,7 +83,7 @@ def test_inner_shell_absorbed(inner_shell):
 
 def test_duplicated_faces(doubled_sphere, sphere):
     """Doubled faces give the single sphere, not a shell at w = 2."""
-    r = repair(*doubled_sphere, resolution=N)
+    r = repair(*doubled_sphere, method="exact")
     _check(r)
     assert r.report["orientation"]["duplicates_removed"] == len(sphere[1])
     assert surface_distance(r.V, r.F, *sphere, samples=5000).hausdorff < 0.01
@@ -99,7 +99,7 @@ def test_flipped_patch(flipped_patch, sphere, method):
 
 def test_inverted(inverted_sphere, sphere):
     """An inverted sphere repairs to the outward sphere with positive volume."""
-    r = repair(*inverted_sphere, resolution=N)
+    r = repair(*inverted_sphere, method="exact")
     _check(r)
     assert r.report["orientation"]["inverted"]
     assert r.report["certificate"]["checks"]["outward_positive_volume"]["volume"] > 4.0
@@ -108,25 +108,28 @@ def test_inverted(inverted_sphere, sphere):
 def test_double_sided_sheet(sphere):
     """A sphere stored with both orientations of every face (w = 0) repairs to the sphere."""
     V, F = sphere
-    r = repair(V, np.concatenate([F, F[:, ::-1]]), resolution=N)
+    r = repair(V, np.concatenate([F, F[:, ::-1]]), method="exact")
     _check(r)
     assert surface_distance(r.V, r.F, V, F, samples=5000).hausdorff < 0.01
 
 
-def test_open_cube_far_from_origin():
-    """A cube missing one side, scaled 1e3 and moved far away, is closed flat on its open side."""
+@pytest.mark.parametrize("method, rel", [("exact", 1e-9), ("mc", 0.01)])
+def test_open_cube_far_from_origin(method, rel):
+    """A cube missing one side, scaled 1e3 and moved far away, is closed flat on its open side: its
+    volume is the cube's, exactly up to rounding for exact (the input's faces plus a flat fill),
+    within 1% for marching cubes (which rounds the 12 edges)."""
     V, F = synthetic.cube()
     F = F[~(V[F][:, :, 0] == -0.5).all(axis=1)]  # the two triangles of the side x = -1/2
     V = V * 1e3 + 1e5
-    r = repair(V, F, resolution=N)
+    r = repair(V, F, resolution=N, method=method)
     _check(r)
     vol = r.report["certificate"]["checks"]["outward_positive_volume"]["volume"]
-    assert vol == pytest.approx(1e9, rel=0.01)  # marching cubes only rounds the 12 edges
+    assert vol == pytest.approx(1e9, rel=rel)
 
 
 def test_decimation_recertified(holey_sphere):
     """--target-faces decimates and the smaller mesh is certified again."""
-    r = repair(*holey_sphere, resolution=N, target_faces=800)
+    r = repair(*holey_sphere, method="exact", target_faces=800)
     _check(r)
     assert len(r.F) <= 850 and r.report["output"]["decimation"]["faces_before"] > 800
 
@@ -140,10 +143,9 @@ def test_progress_reported(sphere):
 
 
 def test_progress_reported_exact(holey_sphere):
-    """The progress callback sees every stage of the exact method (the default, auto), ending at done == total."""
+    """The progress callback sees every stage of the exact method, ending at done == total."""
     seen = {}
-    r = repair(*holey_sphere, progress=lambda s, d, t: seen.__setitem__(s, (d, t)))
-    assert r.report["chosen"] == "exact"
+    repair(*holey_sphere, method="exact", progress=lambda s, d, t: seen.__setitem__(s, (d, t)))
     for stage in ("orient", "arrangement", "labels", "fill", "certify"):
         assert seen[stage][0] == seen[stage][1]
 
@@ -218,3 +220,42 @@ def test_compact_drops_unused_vertices_in_order(rng):
     assert np.array_equal(VC[FC], V[F])
     V2, F2 = compact(VC, FC)
     assert np.array_equal(V2, VC) and np.array_equal(F2, FC)
+
+
+# --- one report schema, one option check -------------------------------------
+
+
+@pytest.mark.parametrize("method", ["auto", "exact", "harnack", "mc"])
+def test_every_method_reports_every_key(holey_sphere, method):
+    """Every method's report has every key of REPORT_KEYS (and its output every key of OUTPUT_KEYS),
+    in that order; the parts that do not apply are None: grid for exact, kept and added for the
+    grid methods, chosen and fallback outside auto."""
+    from meshfix.result import OUTPUT_KEYS, REPORT_KEYS
+
+    r = repair(*holey_sphere, resolution=16, method=method)
+    _check(r)
+    assert list(r.report) == list(REPORT_KEYS)
+    assert set(OUTPUT_KEYS) <= set(r.report["output"])
+    ran = r.report["chosen"] if method == "auto" else method
+    assert (r.report["grid"] is None) == (ran == "exact")
+    assert (r.report["kept"] is None) == (r.report["added"] is None) == (ran != "exact")
+    if method != "auto":
+        assert r.report["chosen"] is None and r.report["fallback"] is None
+
+
+@pytest.mark.parametrize("method", ["auto", "exact", "harnack", "mc"])
+def test_unknown_fill_is_refused_by_every_method(sphere, method, monkeypatch):
+    """fill="bogus" raises OptionError naming fill, for the grid methods too, before any work."""
+    import meshfix.pipeline as pipeline
+    from meshfix.errors import OptionError
+
+    monkeypatch.setattr(pipeline, "orient_input", _no_work)
+    monkeypatch.setattr(pipeline, "repair_grid", _no_work)
+    with pytest.raises(OptionError, match="^fill must be one of"):
+        repair(*sphere, resolution=16, method=method, fill="bogus")
+    with pytest.raises(OptionError, match="^fill must be one of"):
+        pipeline.check_options(resolution=16, method=method, target_faces=None, fill="bogus")
+
+
+def _no_work(*args, **kwargs):
+    raise AssertionError("the options were not checked first")

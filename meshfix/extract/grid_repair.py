@@ -29,8 +29,6 @@ from meshfix.topology import compact, face_components, used_vertices
 from meshfix.winding import winding_number
 from meshfix.winding.orient import orient_input
 
-GRID_METHODS = ("harnack", "mc")
-
 ON_SURFACE_CELLS = 2.0
 """An input face lies on the output when an output vertex is within this many cells of it."""
 

@@ -129,21 +129,8 @@ def taylor_step(R, val, s, h0):  # pragma: no cover - compiled
     so val + s·τ ∓ M·τ²/2 bounds the value; the step is the first τ where the
     bounds reach 0 or 4π, capped at fR, maximized over a few f.
     """
-    if not (R > 0.0 and h0 > 0.0):
-        return 0.0
-    lo, hi = val, FOUR_PI - val
-    if not (lo > 0.0 and hi > 0.0):
-        return 0.0
-    best = 0.0
-    for i in range(1, 8):
-        f = i / 8.0
-        M = h0 / (1.0 - f) ** 3
-        q1, q2 = np.sqrt(s * s + 2.0 * M * lo), np.sqrt(s * s + 2.0 * M * hi)
-        # the positive roots of lo + sτ − Mτ²/2 and hi − sτ − Mτ²/2, each in its cancellation-free form
-        t1 = (s + q1) / M if s > 0.0 else 2.0 * lo / (q1 - s)
-        t2 = (q2 - s) / M if s < 0.0 else 2.0 * hi / (q2 + s)
-        best = max(best, min(f * R, t1, t2))
-    return STEP_MARGIN * best
+    # taylor_step_far with no far field: M + 0.0 and the same guards, so the same value bit for bit
+    return taylor_step_far(R, val, FOUR_PI - val, s, s, h0, 0.0, 0.0)
 
 
 @numba.njit(cache=True, inline="always")
