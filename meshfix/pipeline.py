@@ -25,10 +25,13 @@ from meshfix._validate import as_mesh
 from meshfix.errors import MeshError, OptionError
 from meshfix.extract.certify import certify, face_components
 from meshfix.extract.grid import check_extent, check_resolution, make_grid
+from meshfix.selection import Selection, check_selection
 from meshfix.winding import edge_components, singular_edges, winding_number
 from meshfix.winding.orient import orient
 
 METHODS = ("auto", "exact", "harnack", "mc")
+GRID_METHODS = ("harnack", "mc")
+"""The methods that extract a closed level set on a grid: they fill every hole."""
 """``auto``: exact where it certifies, else harnack; ``exact``: the input's own triangles plus
 hole fills (DESIGN.md §7); ``harnack``: sparse certified grid extraction; ``mc``: dense marching cubes."""
 
@@ -42,17 +45,30 @@ COMPONENT_SAMPLES = 64
 """Face centroids sampled per input component to say what became of it."""
 
 
-def check_options(*, resolution, method, target_faces) -> None:
+def check_options(*, resolution, method, target_faces, max_hole_edges=None, max_hole_diameter=None,
+                  max_hole_area=None, fill_holes=None, keep="all") -> Selection:
     """Raise :class:`~meshfix.errors.OptionError` unless :func:`repair` accepts these options.
 
     The one place of these rules: :func:`repair` calls it, and so does
-    ``meshfix.batch.run_batch`` before any file runs.
+    ``meshfix.batch.run_batch`` before any file runs. Hole ids that the input does not have are
+    refused by :func:`repair` once it has found the input's holes, before any other work.
+
+    Returns
+    -------
+    meshfix.selection.Selection
+        The validated hole and component options.
     """
     if method not in METHODS:
         raise OptionError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
     check_resolution(resolution)
     if target_faces is not None and (int(target_faces) != target_faces or target_faces < 4):
         raise OptionError("target_faces", f"must be an integer >= 4, got {target_faces!r}")
+    sel = check_selection(max_hole_edges=max_hole_edges, max_hole_diameter=max_hole_diameter,
+                          max_hole_area=max_hole_area, fill_holes=fill_holes, keep=keep)
+    if sel.limits_holes and method in GRID_METHODS:
+        raise OptionError("method", f"{method} extracts a closed level set and cannot leave a hole open; hole "
+                                    "limits need --method exact (or auto, which then means exact)")
+    return sel
 
 
 @dataclass(frozen=True)
@@ -80,7 +96,8 @@ class Repair:
 
 
 def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_METHOD,
-           target_faces: int | None = None, fill: str | None = None, progress=None) -> Repair:
+           target_faces: int | None = None, fill: str | None = None, max_hole_edges: int | None = None,
+           max_hole_diameter=None, max_hole_area=None, fill_holes=None, keep="all", progress=None) -> Repair:
     """Repair (V, F) into a watertight manifold lying on the input surface where it exists.
 
     Parameters
@@ -102,6 +119,20 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_
     fill : {"sheet", "fair"}, optional
         Hole fills of the exact method (default
         :data:`meshfix.extract.exact.pipeline.DEFAULT_FILL`); the grid methods ignore it.
+    max_hole_edges : int, optional
+        Leave open the holes with more boundary edges (issue 22; :mod:`meshfix.selection`).
+    max_hole_diameter, max_hole_area : float or str, optional
+        Leave open the holes wider or with a larger fill area than this: a number, or a string
+        like ``"10%"`` of the bounding-box diagonal or of the surface area.
+    fill_holes : iterable of int or str, optional
+        Fill only these holes (ids of :func:`meshfix.selection.find_holes`, as ``meshfix info --holes``
+        lists them); the others stay open.
+    keep : str or tuple
+        ``"all"`` (default), ``"largest"``, ``("min-faces", N)`` or ``("min-diameter", D)``: the input
+        components to repair; the others are listed in ``report["selection"]["components_dropped"]``.
+        Hole limits need the exact method (``auto`` then means exact, without the harnack fallback),
+        and a result with holes left open carries the open certificate
+        (:func:`meshfix.extract.certify_open.certify_open`).
     progress : callable, optional
         ``progress(stage, done, total)``.
 
@@ -123,9 +154,14 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_
     >>> r.certified
     True
     """
-    check_options(resolution=resolution, method=method, target_faces=target_faces)
+    sel = check_options(resolution=resolution, method=method, target_faces=target_faces,
+                        max_hole_edges=max_hole_edges, max_hole_diameter=max_hole_diameter,
+                        max_hole_area=max_hole_area, fill_holes=fill_holes, keep=keep)
     V, F = as_mesh(V, F)
     check_extent(V[_used_vertices(F, len(V))] if len(F) else V)
+    if sel.active:
+        return _repair_selected(V, F, sel, resolution=resolution, method=method, target_faces=target_faces,
+                                fill=fill, progress=progress)
     if method in ("exact", "auto"):
         return _repair_exact_or_fallback(V, F, resolution=resolution, method=method,
                                          target_faces=target_faces, fill=fill, progress=progress)
@@ -230,8 +266,33 @@ def orient_input(V, F, *, progress=None):
     return o, report_input, seconds
 
 
-def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, progress) -> Repair:
-    """``exact`` (an error when it cannot produce a mesh), or ``auto`` (harnack when exact does not certify)."""
+def _repair_selected(V, F, sel, *, resolution, method, target_faces, fill, progress) -> Repair:
+    """Issue 22: drop components by ``sel.keep``, choose the holes left open, then repair; with hole
+    limits only by the exact method (the grid methods fill every hole)."""
+    from meshfix.selection import apply_plan, plan_selection
+
+    oriented = orient_input(V, F, progress=progress)
+    plan = plan_selection(V, oriented[0].F, sel)
+    oriented = apply_plan(oriented, plan)
+    if method in ("exact", "auto"):
+        r = _repair_exact_or_fallback(V, F, resolution=resolution, method=method, target_faces=target_faces,
+                                      fill=fill, progress=progress, oriented=oriented,
+                                      leave_open=[(i, V[loop]) for i, loop in plan.open_loops()],
+                                      exact_only=sel.limits_holes)
+    else:
+        r = _repair_grid(V, F, resolution=resolution, method=method, target_faces=target_faces,
+                         progress=progress, oriented=oriented)
+    r.report["selection"] = plan.report
+    return r
+
+
+def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, progress, oriented=None,
+                              leave_open=None, exact_only=False) -> Repair:
+    """``exact`` (an error when it cannot produce a mesh), or ``auto`` (harnack when exact does not certify).
+
+    ``oriented`` is :func:`orient_input`'s result when the caller has it; ``leave_open`` the input holes
+    to leave open (:func:`meshfix.extract.exact.repair.repair_exact`); ``exact_only`` makes ``auto``
+    mean exact (hole limits: harnack cannot leave a hole open)."""
     from meshfix.extract.exact.pipeline import DEFAULT_FILL, FILLS
     from meshfix.extract.exact.repair import repair_exact
 
@@ -239,11 +300,18 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
     if fill not in FILLS:
         raise OptionError("fill", f"must be one of {', '.join(FILLS)}, got {fill!r}")
     t = time.perf_counter()
-    oriented = orient_input(V, F, progress=progress)  # once, for exact and for the fallback
-    r, reason = repair_exact(V, F, fill=fill, target_faces=target_faces, progress=progress, oriented=oriented)
-    if method == "exact":
+    if oriented is None:
+        oriented = orient_input(V, F, progress=progress)  # once, for exact and for the fallback
+    r, reason = repair_exact(V, F, fill=fill, target_faces=target_faces, progress=progress, oriented=oriented,
+                             leave_open=leave_open)
+    if method == "exact" or exact_only:
         if r is None:
-            raise MeshError(f"the exact method cannot repair this mesh: {reason}")
+            why = "" if method == "exact" else (" (hole limits need the exact method: the grid methods "
+                                                "cannot leave a hole open)")
+            raise MeshError(f"the exact method cannot repair this mesh: {reason}{why}")
+        if method == "auto":
+            r.report.update(method="auto", chosen="exact", fallback=None,
+                            no_fallback="hole limits: the grid methods cannot leave a hole open")
         return r
     if r is not None and r.certified:
         r.report["method"] = "auto"

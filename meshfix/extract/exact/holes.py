@@ -95,3 +95,41 @@ def _simple(cycle: np.ndarray) -> list[np.ndarray]:
             pos[v] = len(stack)
             stack.append(v)
     return [c for c in out if len(c) >= 2]
+
+
+def split_open(V, loops, leave_open) -> tuple[list[np.ndarray], list[int]]:
+    """The loops to fill, and the ids of those to leave open: the selection hook before the fill stage.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+        The vertices ``loops`` index.
+    loops : list of (k,) int64
+        From :func:`hole_loops`.
+    leave_open : list of (int, (k, 3) float64) or None
+        (id, corner positions) of input holes to leave open. A loop is left open when it runs
+        through exactly those positions; any other loop (one the arrangement or the labels made) is
+        filled.
+
+    Returns
+    -------
+    fill : list of (k,) int64
+    left_open : list of int
+        Ids of the holes found among ``loops`` and left open, ascending.
+    """
+    if not leave_open:
+        return loops, []
+    wanted = {_key(P): i for i, P in leave_open}
+    fill, left = [], []
+    for loop in loops:
+        i = wanted.get(_key(V[loop]))
+        if i is None:
+            fill.append(loop)
+        else:
+            left.append(i)
+    return fill, sorted(left)
+
+
+def _key(P) -> tuple:
+    """A loop's corners as a sorted tuple of coordinate triples (exact, order-free)."""
+    return tuple(sorted(map(tuple, np.asarray(P, np.float64).tolist())))

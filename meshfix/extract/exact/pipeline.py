@@ -18,7 +18,7 @@ import numpy as np
 from meshfix.errors import MeshError
 from meshfix.extract.exact.arrangement import arrange
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
-from meshfix.extract.exact.holes import hole_loops
+from meshfix.extract.exact.holes import hole_loops, split_open
 from meshfix.extract.exact.labels import label_faces
 from meshfix.extract.exact.sheets import split_sheets
 from meshfix.extract.intersections import Disjoint
@@ -81,7 +81,7 @@ class ExactResult:
     provisional: np.ndarray | None = None
 
 
-def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=None) -> ExactResult:
+def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=None, leave_open=None) -> ExactResult:
     """Keep the faces of (V, F) that bound w > 1/2, exactly, and fill what they leave open.
 
     Parameters
@@ -94,6 +94,9 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
         ``progress(stage, done, total)``.
     crossings : (k, 2) int64, optional
         The crossing pairs of (V, F), when the caller has them.
+    leave_open : list of (int, (k, 3) float64), optional
+        Input holes to leave open, by id and corner positions
+        (:func:`~meshfix.extract.exact.holes.split_open`); ``report["left_open"]`` lists those found.
 
     Returns
     -------
@@ -149,6 +152,7 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
         loops = hole_loops(Fs)
     except MeshError as exc:
         raise ExactError("holes", str(exc)) from None
+    loops, left_open = split_open(Vs, loops, leave_open)
     E, m = singular_edges(arr.F if int(arr.mult.max(initial=1)) == 1 else np.repeat(arr.F, arr.mult, axis=0))
     if loops and len(E) == 0:
         raise ExactError("fill", f"the kept faces leave {len(loops)} loops open, but the input has no "
@@ -180,6 +184,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
         "added": {"fill": fill, "loops": len(loops), **fills.report},
         "timings": timings,
     }
+    if leave_open:
+        report["left_open"] = left_open
     kept_input = np.zeros(len(F), bool)
     kept_input[arr.birth[keep_idx]] = True
     proof = None

@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from meshfix.extract.certify import certify, face_components
+from meshfix.extract.certify_open import certify_open
 from meshfix.extract.exact.pipeline import (
     DEFAULT_FILL,
     ExactError,
@@ -30,7 +31,7 @@ from meshfix.winding import singular_edges, winding_number
 
 
 def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = None, progress=None,
-                 oriented=None):
+                 oriented=None, leave_open=None):
     """Exact repair of a validated mesh, certified.
 
     Parameters
@@ -42,6 +43,9 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     progress : callable, optional
     oriented : tuple, optional
         :func:`meshfix.pipeline.orient_input`'s result, when the caller has it.
+    leave_open : list of (int, (k, 3) float64), optional
+        Input holes to leave open, by id and corner positions (issue 22); when any is left open the
+        result gets the open certificate (:func:`meshfix.extract.certify_open.certify_open`).
 
     Returns
     -------
@@ -60,7 +64,7 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     if res is not None:
         first, cert = None, None
     else:
-        res, first, cert = _labelled(V, Fo, closed, fill, timings, progress, t, pairs)
+        res, first, cert = _labelled(V, Fo, closed, fill, timings, progress, t, pairs, leave_open)
         if res is None:
             return None, first
     if first is not None:  # the closed-input path ran
@@ -85,7 +89,13 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     t = time.perf_counter()
     _tick(progress, "certify", 0)
     # the kept faces come first in FO (their order survives compaction); decimation moves them
-    if cert is None or decimated is not None:
+    left_open = res.report.get("left_open")
+    if left_open:  # holes left open on purpose
+        held = dict(leave_open)
+        cert = certify_open(VO, FO, [(i, held[i]) for i in left_open],
+                            disjoint=res.disjoint if decimated is None else None)
+        timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - t
+    elif cert is None or decimated is not None:
         cert = certify(VO, FO, disjoint=res.disjoint if decimated is None else None)
         timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - t
     _tick(progress, "certify", 1)
@@ -109,6 +119,8 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         "certificate": cert,
         "timings": timings,
     }
+    if left_open is not None:
+        report["output"]["holes_left_open"] = left_open
     r = Repair(V=VO, F=FO, report=report)
     reason = None if cert["ok"] else "certificate failed: " + ", ".join(cert["failed"])
     return r, reason
@@ -150,7 +162,7 @@ def _union_first(V, Fo, timings, progress):
     return res, P
 
 
-def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None):
+def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None, leave_open=None):
     """The labelled path (with the union after it for a closed input it cannot do); ``pairs`` are
     the input's crossing pairs when :func:`_union_first` computed them.
 
@@ -164,12 +176,14 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None):
         The certificate of ``res``, when already computed.
     """
     try:
-        res = exact_repair(V, Fo, fill=fill, progress=progress, crossings=pairs)
+        res = exact_repair(V, Fo, fill=fill, progress=progress, crossings=pairs, leave_open=leave_open)
     except ExactError as exc:
         if not closed:
             return None, str(exc), None
         timings["exact.first_attempt"] = time.perf_counter() - t
         return exact_union(V, Fo, progress=progress), str(exc), None
+    if res.report.get("left_open"):
+        return res, None, None  # open on purpose: repair_exact certifies it open
     tc = time.perf_counter()
     cert = _certify_compact(res)
     timings["certify"] = time.perf_counter() - tc
