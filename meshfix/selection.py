@@ -426,3 +426,42 @@ def apply_plan(oriented, plan: Plan):
     ri = dict(report_input, boundary_edges=len(E), holes=int(n_loops),
               components_dropped=len(plan.report["components_dropped"]))
     return replace(o, F=plan.F), ri, seconds
+
+
+def list_holes(V, F) -> dict:
+    """The holes of a mesh as :func:`meshfix.repair` numbers them, for ``meshfix info --holes``.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        Any mesh; it is oriented first, as the repair does.
+
+    Returns
+    -------
+    dict
+        ``holes``: one record per hole (``id``, ``vertex`` (its smallest vertex index), ``edges``,
+        ``perimeter``, ``diameter``, ``planarity``, ``fill_area``, ``fill_area_kind``, and
+        ``diameter_percent`` / ``fill_area_percent`` of the references); ``reference``: the
+        bounding-box ``diagonal`` and surface ``area`` that percentages are of.
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> V, F = synthetic.cube()
+    >>> [h["edges"] for h in list_holes(V, F[2:])["holes"]]
+    [4]
+    """
+    from meshfix._validate import as_mesh
+    from meshfix.winding.orient import orient
+
+    V, F = as_mesh(V, F)
+    Fo = orient(V, F).F
+    diag, area = surface_scale(V, Fo) if len(Fo) else (0.0, 0.0)
+    holes = []
+    for h in find_holes(V, Fo):
+        d = h.as_dict()
+        d["diameter_percent"] = 100 * d["diameter"] / diag if diag > 0 else 0.0
+        d["fill_area_percent"] = 100 * d["fill_area"] / area if area > 0 else 0.0
+        holes.append(d)
+    return {"holes": holes, "reference": {"diagonal": diag, "area": area}}

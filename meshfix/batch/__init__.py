@@ -154,6 +154,7 @@ def run_batch(
     isolation: str = "warm",
     progress: Callable[[str, float, float], None] | None = None,
     _worker=None,
+    **selection,
 ) -> BatchResult:
     """Repair every input file into OUTDIR, each in its own child process.
 
@@ -194,6 +195,10 @@ def run_batch(
         ``"memory"``.
     resolution, method, target_faces : passed to :func:`meshfix.pipeline.repair`,
         and checked up front by :func:`meshfix.pipeline.check_options`.
+    **selection
+        ``max_hole_edges``, ``max_hole_diameter``, ``max_hole_area``, ``fill_holes``, ``keep``: the
+        selective-repair options of :func:`meshfix.pipeline.repair`, checked up front too; each
+        file's record then has ``holes_left_open``.
     max_faces : int or None
         Inputs with more triangles fail without being parsed in full.
     weld : bool
@@ -229,7 +234,7 @@ def run_batch(
     if isinstance(inputs, (str, os.PathLike)):
         inputs = [inputs]  # one input, not a sequence of characters
     settings, limits = _check_options(
-        jobs, format, timeout, max_memory, resolution, method, target_faces, max_faces, weld
+        jobs, format, timeout, max_memory, resolution, method, target_faces, max_faces, weld, selection
     )
     if isolation not in ISOLATION_MODES:
         raise OptionError("isolation", f"must be one of {', '.join(ISOLATION_MODES)}, got {isolation!r}")
@@ -324,7 +329,9 @@ def run_batch(
     )
 
 
-def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_faces, max_faces, weld):
+def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_faces, max_faces, weld,
+                   selection=None):
+    from meshfix.io import FLOAT32_FORMATS
     from meshfix.pipeline import check_options
 
     if int(jobs) < 1:
@@ -332,7 +339,14 @@ def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_fa
     if fmt not in WRITE_FORMATS:
         raise OptionError("format", f"must be one of {', '.join(WRITE_FORMATS)}, got '{fmt}'")
     # The rules of meshfix.pipeline.repair itself, so that no option passes here and then fails every file.
-    check_options(resolution=resolution, method=method, target_faces=target_faces)
+    selection = dict(selection or {})
+    unknown = sorted(set(selection) - set(SELECTION_OPTIONS))
+    if unknown:
+        raise TypeError(f"run_batch() got unexpected keyword arguments: {', '.join(unknown)}")
+    sel = check_options(resolution=resolution, method=method, target_faces=target_faces, **selection)
+    if sel.limits_holes and fmt in FLOAT32_FORMATS:
+        raise OptionError("format", f"must keep float64 coordinates (ply, obj or off) when holes may stay open, "
+                                    f"got '{fmt}'")
     if timeout is not None and not timeout > 0:
         raise OptionError("timeout", f"must be a positive number of seconds, got {timeout}")
     if max_memory is not None and not max_memory > 0:
@@ -346,8 +360,13 @@ def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_fa
         max_faces=None if max_faces is None else int(max_faces),
         weld=bool(weld),
         format=fmt,
+        selection=tuple(sel.as_dict().items()) if sel.active else None,
     )
     return settings, Limits(timeout=timeout, max_memory=None if max_memory is None else int(max_memory))
+
+
+SELECTION_OPTIONS = ("max_hole_edges", "max_hole_diameter", "max_hole_area", "fill_holes", "keep")
+"""The selective-repair keywords of :func:`run_batch` (those of :func:`meshfix.pipeline.repair`)."""
 
 
 def _check_startup_memory(max_memory: int, worker, settings: Settings) -> None:

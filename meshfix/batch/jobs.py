@@ -100,6 +100,9 @@ class Settings:
         Weld bit-identical vertices on reading.
     format : str
         Output format and extension.
+    selection : tuple of (str, object) or None
+        The selective-repair keywords of :func:`meshfix.pipeline.repair` (issue 22), when any is set;
+        left out of :meth:`as_dict` when None, so that earlier reports' settings hashes still match.
     """
 
     resolution: int = 256
@@ -108,11 +111,17 @@ class Settings:
     max_faces: int | None = DEFAULT_MAX_FACES
     weld: bool = True
     format: str = "ply"
+    selection: tuple | None = None
 
     def as_dict(self) -> dict:
         from meshfix import __version__
 
-        return {**asdict(self), "meshfix": __version__}
+        d = asdict(self)
+        if d["selection"] is None:
+            del d["selection"]
+        else:
+            d["selection"] = dict(self.selection)
+        return {**d, "meshfix": __version__}
 
 
 @dataclass(frozen=True)
@@ -175,6 +184,7 @@ def repair_file(job: Job, settings: Settings) -> dict:
             resolution=settings.resolution,
             method=settings.method,
             target_faces=settings.target_faces,
+            **dict(settings.selection or ()),
         )
     except MemoryError:
         raise
@@ -207,6 +217,9 @@ def repair_file(job: Job, settings: Settings) -> dict:
             "repair_stages": report.pop("timings", None),
         },
         "repair": report,
+        **({} if settings.selection is None else {
+            "holes_left_open": r.report["output"].get("holes_left_open", []),
+            "components_dropped": len(r.report.get("selection", {}).get("components_dropped", []))}),
     }
 
 

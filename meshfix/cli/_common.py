@@ -117,6 +117,31 @@ def add_repair_options(parser) -> None:
                         help="decimate to about K faces (topology kept) and certify again")
 
 
+def add_selection_options(parser) -> None:
+    """The selective-repair options (issue 22) that `repair` and `batch` share."""
+    g = parser.add_argument_group(
+        "holes and components",
+        "Holes over any limit, or not named by --fill-holes, stay open (exact method only: harnack and mc "
+        "fill every hole, and auto then means exact); the output is then certified as an oriented "
+        "manifold whose boundary is exactly those holes. Percentages are of the bounding-box diagonal "
+        "(diameters) or of the surface area (areas).")
+    g.add_argument("--max-hole-edges", type=int, metavar="N", help="leave open the holes with more than N edges")
+    g.add_argument("--max-hole-diameter", metavar="D", help="leave open the holes wider than D (a length or a %%)")
+    g.add_argument("--max-hole-area", metavar="A",
+                   help="leave open the holes whose fill would have more area than A (an area or a %%)")
+    g.add_argument("--fill-holes", metavar="ID,...", help="fill only these holes (ids from meshfix info --holes)")
+    g.add_argument("--keep", nargs="+", default=["all"], metavar="RULE",
+                   help="components to repair: all (default), largest, min-faces N or min-diameter D "
+                        "(a length or a %%); the dropped ones are listed in the report")
+
+
+def selection_options(args) -> dict:
+    """The keyword arguments of :func:`meshfix.repair` that :func:`add_selection_options` parsed."""
+    return {"max_hole_edges": args.max_hole_edges, "max_hole_diameter": args.max_hole_diameter,
+            "max_hole_area": args.max_hole_area, "fill_holes": args.fill_holes,
+            "keep": args.keep[0] if len(args.keep) == 1 else tuple(args.keep)}
+
+
 def read_input(path, args):
     """Read a mesh with the options of :func:`add_read_options`."""
     from meshfix.io import read_mesh

@@ -22,7 +22,9 @@ from meshfix.cli._common import (
     add_quiet,
     add_read_options,
     add_repair_options,
+    add_selection_options,
     progress_bar,
+    selection_options,
     stdout,
 )
 from meshfix.errors import MeshError
@@ -78,6 +80,7 @@ def add_parser(subparsers) -> None:
     g = p.add_argument_group("repair options")
     add_repair_options(g)
     add_read_options(g)
+    add_selection_options(p)
     add_quiet(p)
     p.set_defaults(run=run)
 
@@ -103,6 +106,7 @@ def run(args) -> int:
                 weld=not args.no_weld,
                 isolation=args.isolation,
                 progress=progress,
+                **selection_options(args),
             )
         except KeyboardInterrupt:
             print("meshfix: interrupted; finished files are in the report, rerun with --resume "

@@ -41,6 +41,10 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("mesh", metavar="MESH", help="OBJ, OFF, PLY, STL, GLB/glTF or 3MF file")
     p.add_argument("--json", action="store_true", help="print the counts as JSON")
+    p.add_argument("--holes", action="store_true",
+                   help="also list each hole (boundary loop of the oriented mesh) with its id, edges, perimeter, "
+                        "diameter, planarity and the area a fill would have; the ids are those of "
+                        "meshfix repair --fill-holes, stable for a given file")
     add_read_options(p)
     p.set_defaults(run=run)
 
@@ -48,6 +52,13 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     mesh = read_input(args.mesh, args)
     d = diagnose(mesh).to_dict()
+    holes = None
+    if args.holes:
+        from meshfix.selection import list_holes
+
+        holes = list_holes(mesh.V, mesh.F)
+        d["holes"] = holes["holes"]
+        d["holes_reference"] = holes["reference"]
     note = f"{mesh.polygons_triangulated} polygons were fan-triangulated"
     if args.json:
         print(json.dumps(d, indent=2, allow_nan=False))
@@ -68,4 +79,18 @@ def run(args) -> int:
     if mesh.polygons_triangulated:
         table.caption = note
     stdout.print(table)
+    if holes is not None:
+        stdout.print(hole_table(holes))
     return 0
+
+
+def hole_table(holes: dict) -> Table:
+    """The holes of :func:`meshfix.selection.list_holes` as a table."""
+    t = Table(title=f"{len(holes['holes'])} holes (ids for --fill-holes)", title_justify="left")
+    for name in ("id", "edges", "perimeter", "diameter", "% diag", "planarity", "fill area", "% area"):
+        t.add_column(name, justify="right")
+    for h in holes["holes"]:
+        t.add_row(str(h["id"]), str(h["edges"]), f"{h['perimeter']:.4g}", f"{h['diameter']:.4g}",
+                  f"{h['diameter_percent']:.3g}", f"{h['planarity']:.3g}", f"{h['fill_area']:.4g}",
+                  f"{h['fill_area_percent']:.3g}")
+    return t

@@ -9,15 +9,17 @@ from meshfix.cli._common import (
     add_quiet,
     add_read_options,
     add_repair_options,
+    add_selection_options,
     check_distinct,
     check_writable,
     progress_bar,
     read_input,
+    selection_options,
     stderr,
     stdout,
 )
 from meshfix.errors import MeshError
-from meshfix.io import WRITE_FORMATS, atomic_write_bytes, write_mesh
+from meshfix.io import FLOAT32_FORMATS, WRITE_FORMATS, atomic_write_bytes, write_mesh
 from meshfix.mesh import Mesh
 from meshfix.pipeline import check_options, repair
 
@@ -56,6 +58,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--report", metavar="JSON",
                    help="write the full report (certificate, timings, ...) here; it is written "
                         "also when the certificate fails, and then names the failed checks")
+    add_selection_options(p)
     add_read_options(p)
     add_quiet(p)
     p.set_defaults(run=run)
@@ -70,17 +73,27 @@ def check_output_path(out: Path, source: Path) -> None:
     check_writable(out)
 
 
+def check_open_format(fmt: str, sel) -> None:
+    """Refuse a float32 format when holes may stay open: the open certificate needs each open
+    hole's corners exactly as in the input, which float32 coordinates would round."""
+    if sel.limits_holes and fmt in FLOAT32_FORMATS:
+        raise MeshError(f"holes left open need a float64 format (.ply, .obj or .off) to keep their corners "
+                        f"exactly as in the input; .{fmt} stores float32")
+
+
 def run(args) -> int:
     src, out = Path(args.input), Path(args.output)
-    check_options(resolution=args.resolution, method=args.method, target_faces=args.target_faces)
+    sel = check_options(resolution=args.resolution, method=args.method, target_faces=args.target_faces,
+                        **selection_options(args))
     check_output_path(out, src)
+    check_open_format(out.suffix.lower().lstrip("."), sel)
     if args.report:
         check_distinct([src], [out, args.report])
         check_writable(args.report, what="report")
     mesh = read_input(src, args)
     with progress_bar(args.quiet) as progress:
         r = repair(mesh.V, mesh.F, resolution=args.resolution, method=args.method,
-                   target_faces=args.target_faces, fill=args.fill, progress=progress)
+                   target_faces=args.target_faces, fill=args.fill, progress=progress, **selection_options(args))
     write_error = None
     if r.certified:
         try:
@@ -105,13 +118,18 @@ def run(args) -> int:
 
 
 def summary(report: dict, out) -> str:
-    """The one-line summary: faces, holes filled, components, time, certificate."""
+    """The one-line summary: faces, holes filled (and left open), components (and dropped), time,
+    certificate."""
     o = report["output"]
     n_in = len(report["components"])
     kept = sum(c["fate"] == "on surface" for c in report["components"])
-    return (f"{out}: {o['faces']} faces, {o['holes_filled']} holes filled, "
-            f"{n_in} input components -> {o['shells']} shells ({kept} on surface), "
-            f"{report['timings']['total']:.2f} s, certificate "
+    left = o.get("holes_left_open")
+    opened = f" ({len(left)} left open: ids {', '.join(map(str, left))})" if left else ""
+    dropped = len((report.get("selection") or {}).get("components_dropped", []))
+    dropped = f", {dropped} dropped by --keep" if dropped else ""
+    return (f"{out}: {o['faces']} faces, {o['holes_filled']} holes filled{opened}, "
+            f"{n_in} input components -> {o['shells']} shells ({kept} on surface{dropped}), "
+            f"{report['timings']['total']:.2f} s, {'open ' if report['certificate'].get('kind') == 'open' else ''}certificate "
             f"{'ok' if report['certificate']['ok'] else 'FAILED'} ({_how(report)})")
 
 

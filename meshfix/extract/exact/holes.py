@@ -133,3 +133,36 @@ def split_open(V, loops, leave_open) -> tuple[list[np.ndarray], list[int]]:
 def _key(P) -> tuple:
     """A loop's corners as a sorted tuple of coordinate triples (exact, order-free)."""
     return tuple(sorted(map(tuple, np.asarray(P, np.float64).tolist())))
+
+
+def without_open_edges(V, E, m, open_loops) -> tuple[np.ndarray, np.ndarray]:
+    """The singular edges (E, m) without those of the holes left open.
+
+    The fills' w = 1/2 sheet is then that of the input with its open holes capped (the cone
+    construction over the remaining loops only): a terrain's outer border left open does not
+    bend the sheet that its inner holes are filled on.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+        The vertices E indexes.
+    E : (k, 2) int64
+    m : (k,) int64
+    open_loops : list of (j, 3) float64
+        Corner positions of each hole left open.
+
+    Returns
+    -------
+    E, m
+        The edges whose two corners are not consecutive on an open loop (both unchanged when that
+        would leave none).
+    """
+    if not open_loops or len(E) == 0:
+        return E, m
+    gone = set()
+    for P in open_loops:
+        rows = list(map(tuple, np.asarray(P, np.float64).tolist()))
+        gone.update(frozenset(e) for e in zip(rows, rows[1:] + rows[:1], strict=True))
+    ends = V[E].tolist()  # (k, 2, 3)
+    keep = np.array([frozenset(map(tuple, pair)) not in gone for pair in ends], bool)
+    return (E[keep], m[keep]) if keep.any() else (E, m)

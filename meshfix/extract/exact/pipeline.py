@@ -18,7 +18,7 @@ import numpy as np
 from meshfix.errors import MeshError
 from meshfix.extract.exact.arrangement import arrange
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
-from meshfix.extract.exact.holes import hole_loops, split_open
+from meshfix.extract.exact.holes import hole_loops, split_open, without_open_edges
 from meshfix.extract.exact.labels import label_faces
 from meshfix.extract.exact.sheets import split_sheets
 from meshfix.extract.intersections import Disjoint
@@ -157,6 +157,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     if loops and len(E) == 0:
         raise ExactError("fill", f"the kept faces leave {len(loops)} loops open, but the input has no "
                                    "boundary, so no w = 1/2 sheet spans them")
+    if left_open:  # the sheet of the input with its open holes capped
+        E, m = without_open_edges(arr.V, E, m, [P for i, P in leave_open if i in set(left_open)])
     try:
         fills = fill_loops(Vs, Fs, loops, sheet_boundary(arr.V, E, m) if len(E) else None, mode=fill)
     except MeshError as exc:
