@@ -255,3 +255,33 @@ def test_keep_drops_hole_with_component():
     assert actions == ["dropped with its component", "filled"]
     assert r.certified and r.report["certificate"].get("kind") is None  # all filled: the closed certificate
     assert r.report["output"]["shells"] == 1
+
+
+def test_batch_records_holes_left_open(tmp_path):
+    """`meshfix batch` takes the same options; each file's record lists the holes it left open, and the
+    settings hash without them is the one earlier reports have (no new key)."""
+    from meshfix.batch.jobs import Settings
+    from meshfix.batch.state import read_report
+
+    assert "selection" not in Settings().as_dict()
+    V, F = synthetic.icosphere(3)
+    a = tmp_path / "in" / "three.obj"
+    a.parent.mkdir()
+    write_mesh(a, synthetic.remove_faces(V, F, [[1, 0, 0], [0, 0, 1], [0, -1, 0]], 0.3))
+    write_mesh(tmp_path / "in" / "cube.obj", (synthetic.cube()[0], synthetic.cube()[1][2:]))
+    out = tmp_path / "out"
+    assert main(["batch", str(tmp_path / "in"), "-o", str(out), "--method", "exact", "--fill-holes", "0",
+                 "--isolation", "fresh", "-q"]) == 0
+    recs = {r["input"].rsplit("/", 1)[-1]: r for r in read_report(out / "meshfix-batch.jsonl")}
+    assert recs["three.obj"]["holes_left_open"] == [1, 2] and recs["three.obj"]["certified"]
+    assert recs["cube.obj"]["holes_left_open"] == [] and recs["cube.obj"]["certificate"].get("kind") is None
+    assert main(["batch", str(tmp_path / "in"), "-o", str(out), "--max-hole-edges", "3", "--format", "stl"]) == 1
+
+
+def test_batch_refuses_bad_selection_up_front(tmp_path, capsys):
+    """A bad value stops the batch before any file runs: one error line, exit 1, no output folder."""
+    write_mesh(tmp_path / "cube.obj", synthetic.cube())
+    assert main(["batch", str(tmp_path / "cube.obj"), "-o", str(tmp_path / "out"), "--max-hole-area", "150%"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--max-hole-area" in err[0]
+    assert not (tmp_path / "out").exists()
