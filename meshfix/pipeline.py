@@ -269,7 +269,7 @@ def orient_input(V, F, *, progress=None):
 def _repair_selected(V, F, sel, *, resolution, method, target_faces, fill, progress) -> Repair:
     """Issue 22: drop components by ``sel.keep``, choose the holes left open, then repair; with hole
     limits only by the exact method (the grid methods fill every hole)."""
-    from meshfix.selection import apply_plan, plan_selection
+    from meshfix.selection import apply_plan, plan_selection, settled_report
 
     oriented = orient_input(V, F, progress=progress)
     plan = plan_selection(V, oriented[0].F, sel)
@@ -282,7 +282,7 @@ def _repair_selected(V, F, sel, *, resolution, method, target_faces, fill, progr
     else:
         r = _repair_grid(V, F, resolution=resolution, method=method, target_faces=target_faces,
                          progress=progress, oriented=oriented)
-    r.report["selection"] = plan.report
+    r.report["selection"] = settled_report(plan, r.report["output"].get("holes_left_open", []))
     return r
 
 

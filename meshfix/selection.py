@@ -355,10 +355,10 @@ def plan_selection(V, Fo, sel: Selection) -> Plan:
     records, fill, left = [], [], []
     for h in holes:
         s = h.stats
-        over = [name for name, lim, x in (("edges", sel.max_edges, s["edges"]),
-                                          ("diameter", sel.max_diameter and sel.max_diameter.bound(diag), s["diameter"]),
-                                          ("area", sel.max_area and sel.max_area.bound(area), s["fill_area"]))
-                if lim is not None and x > lim]
+        bounds = (("edges", sel.max_edges, s["edges"]),
+                  ("diameter", None if sel.max_diameter is None else sel.max_diameter.bound(diag), s["diameter"]),
+                  ("area", None if sel.max_area is None else sel.max_area.bound(area), s["fill_area"]))
+        over = [name for name, lim, x in bounds if lim is not None and x > lim]
         if not vertex_kept[h.loop[0]]:
             action = "dropped with its component"
         elif over or (sel.ids is not None and h.id not in sel.ids):
@@ -465,3 +465,19 @@ def list_holes(V, F) -> dict:
         d["fill_area_percent"] = 100 * d["fill_area"] / area if area > 0 else 0.0
         holes.append(d)
     return {"holes": holes, "reference": {"diagonal": diag, "area": area}}
+
+
+def settled_report(plan: Plan, left_open) -> dict:
+    """``plan.report`` after the repair: a hole planned open that the repair did not find among its loops
+    (the arrangement cut or merged it) was filled with the other loops, and its ``action`` says so.
+
+    Parameters
+    ----------
+    plan : Plan
+    left_open : list of int
+        The ids the repair left open (``report["output"]["holes_left_open"]``).
+    """
+    done = set(left_open)
+    holes = [dict(h, action="filled (its loop changed in the arrangement)")
+             if h["action"] == "left open" and h["id"] not in done else h for h in plan.report["holes"]]
+    return dict(plan.report, holes=holes)

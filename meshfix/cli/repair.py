@@ -127,10 +127,11 @@ def summary(report: dict, out) -> str:
     opened = f" ({len(left)} left open: ids {', '.join(map(str, left))})" if left else ""
     dropped = len((report.get("selection") or {}).get("components_dropped", []))
     dropped = f", {dropped} dropped by --keep" if dropped else ""
+    cert = report["certificate"]
     return (f"{out}: {o['faces']} faces, {o['holes_filled']} holes filled{opened}, "
             f"{n_in} input components -> {o['shells']} shells ({kept} on surface{dropped}), "
-            f"{report['timings']['total']:.2f} s, {'open ' if report['certificate'].get('kind') == 'open' else ''}certificate "
-            f"{'ok' if report['certificate']['ok'] else 'FAILED'} ({_how(report)})")
+            f"{report['timings']['total']:.2f} s, {'open ' if cert.get('kind') == 'open' else ''}certificate "
+            f"{'ok' if cert['ok'] else 'FAILED'} ({_how(report)})")
 
 
 def _how(report: dict) -> str:
