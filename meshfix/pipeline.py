@@ -79,7 +79,8 @@ class Repair:
     ----------
     V : (n, 3) float64
     F : (m, 3) int64
-        Closed, oriented outward.
+        Closed, oriented outward; with holes left open on purpose (``report["output"]["holes_left_open"]``),
+        an oriented manifold bounded by exactly those holes.
     report : dict
         JSON-serializable: ``input``, ``orientation``, ``grid``, ``extraction``,
         ``output``, ``components``, ``certificate``, ``timings``, ``method``.
