@@ -224,24 +224,24 @@ def test_check_selection_rejects(kwargs):
     assert e.value.option == next(iter(kwargs))
 
 
-def test_grid_methods_refuse_and_auto_means_exact():
+def test_grid_methods_refuse_and_auto_means_exact(monkeypatch):
     """harnack and mc cannot leave a hole open: refused up front. auto with a limit is exact only: when exact
-    cannot repair, the error says so instead of a grid result that fills every hole."""
+    cannot repair, the error gives exact's reason instead of a grid result that fills every hole; without
+    limits auto still falls back."""
+    import meshfix.extract.exact.repair as exact_repair_module
+
     V, F = synthetic.cube()
     for method in ("harnack", "mc"):
         with pytest.raises(OptionError, match="cannot leave a hole open"):
             repair(V, F[2:], method=method, max_hole_edges=3)
-    # two open sheets crossing (an X): no w = 1/2 sheet spans their loops, exact refuses it
-    P = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float)
-    Q = np.array([[0, -1, -1], [0, 1, -1], [0, 1, 1], [0, -1, 1]], float)
-    Vx = np.concatenate([P, Q])
-    Fx = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
-    try:
-        r = repair(Vx, Fx, max_hole_edges=3)
-    except MeshError as exc:
-        assert "hole limits need the exact method" in str(exc)
-    else:
-        assert r.report["chosen"] == "exact" and r.report["grid"] is None
+    monkeypatch.setattr(exact_repair_module, "repair_exact", lambda *a, **k: (None, "a stand-in reason"))
+    with pytest.raises(MeshError, match="a stand-in reason .hole limits need the exact method"):
+        repair(V, F[2:], max_hole_edges=3)
+    r = repair(V, F[2:], resolution=12)
+    assert r.report["chosen"] == "harnack" and r.report["fallback"]["reason"] == "a stand-in reason"
+    V, F = terrain()
+    r = repair(V, F, method="mc", resolution=16, keep="largest")  # keep alone works on the grid methods
+    assert r.certified and r.report["selection"]["components_dropped"] == []
 
 
 def test_keep_drops_hole_with_component():
