@@ -68,6 +68,9 @@ def check_options(*, resolution, method, target_faces, max_hole_edges=None, max_
     if sel.limits_holes and method in GRID_METHODS:
         raise OptionError("method", f"{method} extracts a closed level set and cannot leave a hole open; hole "
                                     "limits need --method exact (or auto, which then means exact)")
+    if sel.limits_holes and target_faces is not None:
+        raise OptionError("target_faces", "cannot be combined with hole limits: decimation moves the corners of "
+                                          "the holes left open, which stay as in the input")
     return sel
 
 

@@ -198,6 +198,7 @@ def test_keep_largest(tmp_path):
     (["--keep", "min-faces", "-3"], "--keep"),
     (["--max-hole-edges", "5", "--method", "harnack"], "--method"),
     (["--max-hole-edges", "5", "-o", "OUT.stl"], "float64"),
+    (["--fill-holes", "0", "--target-faces", "100"], "--target-faces"),
 ])
 def test_bad_values_one_line_exit_1(tmp_path, capsys, args, flag):
     """A bad selective-repair value: exit 1, one `meshfix: error:` line naming the flag, nothing written."""
