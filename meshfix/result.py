@@ -2,7 +2,8 @@
 
 Every method's report has every key of :data:`REPORT_KEYS`; a part that does not apply to the
 method that ran is ``None`` (``grid`` for the exact method, ``kept`` and ``added`` for the grid
-methods, ``chosen`` and ``fallback`` outside ``auto``), never a missing key.
+methods, ``chosen`` and ``fallback`` outside ``auto``, ``selection`` without the options of issue 22),
+never a missing key.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 REPORT_KEYS = ("method", "chosen", "fallback", "input", "orientation", "grid", "extraction",
-               "second_pass", "kept", "added", "output", "components", "certificate", "timings")
+               "second_pass", "kept", "added", "output", "components", "selection", "certificate", "timings")
 """The keys of every repair report, in this order."""
 
 OUTPUT_KEYS = ("faces", "vertices", "shells", "holes_filled", "decimation", "kept_faces", "fill_faces")
