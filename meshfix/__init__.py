@@ -17,6 +17,8 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 # public name -> module that defines it
 _EXPORTS = {
     "MeshError": "meshfix.errors",
+    "MeshfixWarning": "meshfix.errors",
+    "UncertifiedWarning": "meshfix.errors",
     "Mesh": "meshfix.mesh",
     "read_mesh": "meshfix.io",
     "write_mesh": "meshfix.io",
@@ -36,6 +38,7 @@ _EXPORTS = {
     "repair": "meshfix.pipeline",
     "Repair": "meshfix.pipeline",
     "run_batch": "meshfix.batch",
+    "BatchResult": "meshfix.batch",
 }
 
 __all__ = ["__version__", *_EXPORTS]

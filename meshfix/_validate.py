@@ -62,3 +62,48 @@ def as_mesh(V, F) -> tuple[np.ndarray, np.ndarray]:
     V = as_vertices(V)
     F = as_faces(F, len(V))
     return V, F
+
+
+def mesh_arrays(mesh_or_V, F=None) -> tuple[np.ndarray, np.ndarray]:
+    """The ``(V, F)`` of any mesh a public function accepts, validated.
+
+    The one place where meshfix turns the ecosystem's mesh types into arrays.
+
+    Parameters
+    ----------
+    mesh_or_V : (n, 3) float64, or a mesh object, or a (V, F) pair
+        A vertex array (then ``F`` is required); a :class:`meshfix.Mesh` or
+        :class:`meshfix.Repair` (anything with ``V`` and ``F``); a
+        ``trimesh.Trimesh`` (its ``vertices`` and ``faces``; trimesh is not imported
+        here); or a tuple ``(V, F)``.
+    F : (m, 3) int64, optional
+        Faces, only with a vertex array.
+
+    Returns
+    -------
+    V : (n, 3) float64
+    F : (m, 3) int64
+
+    Raises
+    ------
+    MeshError
+        For a mesh object together with ``F``, an array without ``F``, or arrays
+        that fail :func:`as_mesh`.
+    """
+    obj = mesh_or_V
+    if hasattr(obj, "V") and hasattr(obj, "F"):
+        pair = (obj.V, obj.F)
+    elif hasattr(obj, "vertices") and hasattr(obj, "faces"):  # trimesh.Trimesh, by duck type
+        pair = (obj.vertices, obj.faces)
+    elif isinstance(obj, tuple) and len(obj) == 2 and F is None:
+        pair = obj
+    else:
+        if F is None:
+            raise MeshError(
+                f"give a mesh (meshfix.Mesh, meshfix.Repair, trimesh.Trimesh or a (V, F) pair) "
+                f"or the arrays V and F; got {type(obj).__name__} without F"
+            )
+        return as_mesh(obj, F)
+    if F is not None:
+        raise MeshError(f"F was given with a {type(obj).__name__}, which has its own faces")
+    return as_mesh(*pair)

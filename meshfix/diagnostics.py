@@ -14,7 +14,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.csgraph
 
-from meshfix._validate import as_mesh
+from meshfix._validate import as_mesh, mesh_arrays
 from meshfix.extract.certify import DEGENERATE_AREA
 from meshfix.mesh import Mesh
 from meshfix.winding.singular import edge_components, singular_edges
@@ -104,9 +104,9 @@ def diagnose(mesh_or_V, F=None, *, self_intersections: bool = True) -> Diagnosti
 
     Parameters
     ----------
-    mesh_or_V : Mesh or (n, 3) float64
-        A :class:`meshfix.mesh.Mesh` (its ``welded_vertices`` is reported), or
-        the vertex array ``V`` together with ``F``.
+    mesh_or_V : Mesh, trimesh.Trimesh, (V, F) or (n, 3) float64
+        A :class:`meshfix.mesh.Mesh` (its ``welded_vertices`` is reported), a
+        ``trimesh.Trimesh`` or ``(V, F)`` pair, or the vertex array ``V`` together with ``F``.
     F : (m, 3) int64, optional
         Faces, when ``mesh_or_V`` is an array.
     self_intersections : bool
@@ -128,7 +128,7 @@ def diagnose(mesh_or_V, F=None, *, self_intersections: bool = True) -> Diagnosti
     if isinstance(mesh_or_V, Mesh):
         V, F, welded = mesh_or_V.V, mesh_or_V.F, mesh_or_V.welded_vertices
     else:
-        V, F = as_mesh(mesh_or_V, F)
+        V, F = mesh_arrays(mesh_or_V, F)
         welded = 0
     n, m = len(V), len(F)
 

@@ -33,3 +33,12 @@ class OptionError(MeshError):
     def as_flag(self) -> str:
         """The message with the parameter written as its command-line flag."""
         return f"--{self.option.replace('_', '-')} {self.rule}"
+
+
+class MeshfixWarning(UserWarning):
+    """The base of the warnings meshfix gives (``warnings.simplefilter("error", MeshfixWarning)``
+    turns them all into errors)."""
+
+
+class UncertifiedWarning(MeshfixWarning):
+    """A mesh that failed its certificate was written, because the caller asked (``force=True``)."""

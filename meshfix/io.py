@@ -4,7 +4,7 @@ OBJ, OFF, STL and PLY are parsed here (PLY with trimesh's own header and body
 parsers) so that UV or normal seams never split vertices, polygons are
 fan-triangulated in file order and counted, and a corrupt file always gives a
 clear message. GLB/glTF and 3MF go through trimesh with ``process=False``;
-scenes are flattened with their node transforms. Vertices with bit-identical
+scenes are flattened with their node transforms, and they are written by trimesh. Vertices with bit-identical
 coordinates are then welded (STL files are soups until welded).
 """
 
@@ -13,17 +13,19 @@ from __future__ import annotations
 import os
 import stat
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from meshfix.errors import MeshError, OptionError
+from meshfix._validate import mesh_arrays
+from meshfix.errors import MeshError, OptionError, UncertifiedWarning
 from meshfix.mesh import Mesh
 
 READ_FORMATS = ("obj", "off", "ply", "stl", "glb", "gltf", "3mf")
-WRITE_FORMATS = ("obj", "off", "ply", "stl", "glb")
+WRITE_FORMATS = ("obj", "off", "ply", "stl", "glb", "gltf", "3mf")
 TEXT_FORMATS = ("obj", "off", "gltf")
-FLOAT32_FORMATS = ("stl", "glb")
+FLOAT32_FORMATS = ("stl", "glb", "gltf")
 """Writable formats that store coordinates as float32 (the others keep float64 exactly)."""
 DEFAULT_MAX_FACES = 20_000_000
 """Inputs with more triangles than this are refused before they fill memory."""
@@ -163,60 +165,106 @@ def weld_vertices(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     return V_new, F_new.astype(np.int64), len(V) - len(V_new)
 
 
-def write_mesh(path, mesh: Mesh | tuple, *, certified: bool = False) -> Path:
+def write_mesh(path, mesh, *, certified: bool | None = None, force: bool = False) -> Path:
     """Write a mesh atomically; the format comes from the extension.
 
     The data go to a temporary file in the same folder, which is then renamed
-    over ``path``, so a reader never sees a half-written file. OBJ, OFF and PLY
-    keep every float64 coordinate exactly (PLY as binary ``double``); STL and GLB
-    store float32 by format.
+    over ``path``, so a reader never sees a half-written file. OBJ, OFF, PLY and 3MF
+    keep every float64 coordinate exactly (PLY as binary ``double``, 3MF as decimal
+    text); STL, GLB and glTF store float32 by format (a glTF file embeds its buffer).
 
     Parameters
     ----------
     path : str or Path
-        Destination ending in .obj, .off, .ply, .stl or .glb.
-    mesh : Mesh or (V, F)
-    certified : bool
+        Destination ending in one of :data:`WRITE_FORMATS`.
+    mesh : Mesh, meshfix.Repair, trimesh.Trimesh or (V, F)
+        A :class:`meshfix.Repair` that failed its certificate is refused unless
+        ``force``; with ``force`` it is written with an
+        :class:`~meshfix.errors.UncertifiedWarning`.
+    certified : bool, optional
         The mesh passed :func:`meshfix.extract.certify.certify`; the file must pass it
         too. For a float32 format the rounded mesh is certified again, and the write is
-        refused when rounding broke it.
+        refused when rounding broke it. Default: a Repair's own ``certified``, else False.
+    force : bool
+        Write a Repair that failed its certificate.
 
     Raises
     ------
     MeshError
-        For an unknown extension, when ``path`` is the file ``mesh`` was read from, or
-        when a certified mesh does not survive the format's float32 coordinates.
+        For an unknown extension, when ``path`` is the file ``mesh`` was read from, for
+        an uncertified Repair without ``force``, or when a certified mesh does not
+        survive the format's float32 coordinates.
+
+    Example
+    -------
+    >>> write_mesh("fixed.ply", meshfix.repair(trimesh.load("scan.stl")))  # doctest: +SKIP
     """
-    if not isinstance(mesh, Mesh):
-        V, F = mesh
-        mesh = Mesh(V=V, F=F)
     p = Path(path)
     fmt = p.suffix.lower().lstrip(".")
-    if fmt not in WRITE_FORMATS:
-        raise MeshError(
-            f"{p}: cannot write format '.{fmt}' (writable: {', '.join(WRITE_FORMATS)})"
-        )
+    check_write_format(fmt, p)
+    mesh, certified = _writable(mesh, certified, force, p)
     if mesh.path is not None and p.exists() and p.resolve() == Path(mesh.path):
         raise MeshError(f"{p}: refusing to overwrite the input file")
     if not p.parent.exists():
         raise MeshError(f"{p.parent}: output folder does not exist")
-    if certified and fmt in FLOAT32_FORMATS:
-        _check_float32(p, mesh.V, mesh.F)
-    if fmt == "off":
-        data = _off_bytes(mesh.V, mesh.F)
-    elif fmt == "obj":
-        data = _obj_bytes(mesh.V, mesh.F)
-    elif fmt == "ply":
-        data = _ply_bytes(mesh.V, mesh.F)
-    else:
-        import trimesh
-
-        tm = trimesh.Trimesh(vertices=mesh.V, faces=mesh.F, process=False)
-        data = tm.export(file_type=fmt)
-        if isinstance(data, str):
-            data = data.encode()
-    atomic_write_bytes(p, data)
+    atomic_write_bytes(p, mesh_bytes(mesh, fmt, certified=certified, name=p))
     return p
+
+
+def check_write_format(fmt: str, where="output") -> None:
+    """Raise :class:`MeshError` unless ``fmt`` (an extension without the dot) is writable."""
+    if fmt not in WRITE_FORMATS:
+        shown = f"'.{fmt}'" if fmt else "(no extension)"
+        raise MeshError(f"{where}: cannot write format {shown} (writable: {', '.join(WRITE_FORMATS)})")
+
+
+def mesh_bytes(mesh, fmt: str, *, certified: bool = False, name="output") -> bytes:
+    """The file contents of ``mesh`` in format ``fmt``, as :func:`write_mesh` writes them.
+
+    For writing to a stream (``meshfix repair -o - --format ply``). ``certified`` and
+    ``name`` (shown in messages) as in :func:`write_mesh`; ``mesh`` a Mesh or (V, F).
+    """
+    check_write_format(fmt, name)
+    if not isinstance(mesh, Mesh):
+        mesh = Mesh(*mesh_arrays(mesh))
+    if certified and fmt in FLOAT32_FORMATS:
+        _check_float32(Path(str(name)), fmt, mesh.V, mesh.F)
+    if fmt == "off":
+        return _off_bytes(mesh.V, mesh.F)
+    if fmt == "obj":
+        return _obj_bytes(mesh.V, mesh.F)
+    if fmt == "ply":
+        return _ply_bytes(mesh.V, mesh.F)
+    import trimesh
+
+    tm = trimesh.Trimesh(vertices=mesh.V, faces=mesh.F, process=False)
+    if fmt == "gltf":  # one self-contained file: the buffer embedded as a data URI
+        from trimesh.exchange.gltf import export_gltf
+
+        return export_gltf(trimesh.Scene(tm), embed_buffers=True)["model.gltf"]
+    try:
+        data = tm.export(file_type=fmt)
+    except ImportError as exc:
+        raise MeshError(f"{name}: writing {fmt.upper()} needs an extra package ({exc})") from None
+    return data.encode() if isinstance(data, str) else data
+
+
+def _writable(mesh, certified, force: bool, p: Path) -> tuple[Mesh, bool]:
+    """``mesh`` as a Mesh and whether it is certified; refuses an uncertified Repair unless forced."""
+    report = getattr(mesh, "report", None)
+    if isinstance(report, dict) and "certificate" in report:  # a meshfix.Repair, by duck type
+        ok = bool(report["certificate"].get("ok"))
+        if not ok:
+            failed = ", ".join(report["certificate"].get("failed", [])) or "unknown"
+            if not force:
+                raise MeshError(f"{p}: the repair failed its certificate ({failed}); not written "
+                                "(force=True writes it anyway)")
+            warnings.warn(f"{p}: writing a repair that failed its certificate ({failed})",
+                          UncertifiedWarning, stacklevel=3)
+        certified = ok if certified is None else certified
+    if not isinstance(mesh, Mesh):
+        mesh = Mesh(*mesh_arrays(mesh))
+    return mesh, bool(certified)
 
 
 def atomic_write_bytes(path, data: bytes) -> None:
@@ -500,7 +548,7 @@ def _ply_bytes(V: np.ndarray, F: np.ndarray) -> bytes:
     return header.encode() + V.tobytes() + faces.tobytes()
 
 
-def _check_float32(p: Path, V: np.ndarray, F: np.ndarray) -> None:
+def _check_float32(p: Path, fmt: str, V: np.ndarray, F: np.ndarray) -> None:
     """Refuse a float32 write that would break a certified mesh: certify it as rounded."""
     from meshfix.extract.certify import certify
 
@@ -510,7 +558,7 @@ def _check_float32(p: Path, V: np.ndarray, F: np.ndarray) -> None:
     cert = certify(V32, F)
     if not cert["ok"]:
         raise MeshError(
-            f"{p}: the mesh does not survive .{p.suffix.lower().lstrip('.')}'s float32 coordinates "
+            f"{p}: the mesh does not survive .{fmt}'s float32 coordinates "
             f"(as rounded it fails: {', '.join(cert['failed'])}); write .ply, .obj or .off, which keep "
             "float64, or move the mesh toward the origin"
         )

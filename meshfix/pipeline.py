@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from meshfix._validate import as_mesh
+from meshfix._validate import mesh_arrays
 from meshfix.errors import MeshError, OptionError
 from meshfix.extract.certify import certify, face_components
 from meshfix.extract.grid import check_extent, check_resolution, make_grid
@@ -78,16 +78,31 @@ class Repair:
         """True when every check of the certificate passed."""
         return bool(self.report["certificate"]["ok"])
 
+    def __iter__(self):
+        """``V, F = repair(...)``: the repaired arrays, as trimesh and libigl pass meshes."""
+        return iter((self.V, self.F))
 
-def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_METHOD,
+    def to_trimesh(self):
+        """The repaired mesh as a ``trimesh.Trimesh`` (``process=False``: vertices and faces
+        as they are, in order); the report goes into its ``metadata["meshfix"]``."""
+        import trimesh
+
+        return trimesh.Trimesh(vertices=self.V, faces=self.F, process=False,
+                               metadata={"meshfix": self.report})
+
+
+def repair(mesh_or_V, F=None, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_METHOD,
            target_faces: int | None = None, fill: str | None = None, progress=None) -> Repair:
-    """Repair (V, F) into a watertight manifold lying on the input surface where it exists.
+    """Repair a mesh into a watertight manifold lying on the input surface where it exists.
 
     Parameters
     ----------
-    V : (n, 3) float64
-    F : (m, 3) int64
+    mesh_or_V : Mesh, trimesh.Trimesh, (V, F) or (n, 3) float64
+        The mesh, as :func:`meshfix.diagnose` takes it: a :class:`meshfix.Mesh`, a
+        ``trimesh.Trimesh``, a ``(V, F)`` pair, or the vertex array ``V`` with ``F``.
         Any triangle soup: holes, flipped or duplicated faces, overlaps, inner shells.
+    F : (m, 3) int64, optional
+        Faces, when ``mesh_or_V`` is the vertex array.
     resolution : int
         Grid cells along the longest side of the bounding box.
     method : {"auto", "exact", "harnack", "mc"}
@@ -122,9 +137,10 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_
     >>> r = repair(V, F, resolution=32, method="mc")
     >>> r.certified
     True
+    >>> V2, F2 = r                        # a Repair unpacks as its arrays
     """
     check_options(resolution=resolution, method=method, target_faces=target_faces)
-    V, F = as_mesh(V, F)
+    V, F = mesh_arrays(mesh_or_V, F)
     check_extent(V[_used_vertices(F, len(V))] if len(F) else V)
     if method in ("exact", "auto"):
         return _repair_exact_or_fallback(V, F, resolution=resolution, method=method,

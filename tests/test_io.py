@@ -19,7 +19,7 @@ def _face_geometry(V, F):
     return X[np.lexsort(X.T[::-1])]
 
 
-@pytest.mark.parametrize("fmt", ["obj", "off", "ply", "stl", "glb"])
+@pytest.mark.parametrize("fmt", ["obj", "off", "ply", "stl", "glb", "gltf", "3mf"])
 def test_write_read_roundtrip(tmp_path, fmt):
     """Writing then reading gives the same faces (as coordinate triples, orientation kept)."""
     V, F = synthetic.torus(n_major=12, n_minor=6)

@@ -117,6 +117,16 @@ def add_repair_options(parser) -> None:
                         help="decimate to about K faces (topology kept) and certify again")
 
 
+def add_fill_option(parser) -> None:
+    """--fill, the exact method's hole fills (for every command that repairs)."""
+    from meshfix.extract.exact.pipeline import DEFAULT_FILL, FILLS
+
+    parser.add_argument("--fill", choices=FILLS, default=DEFAULT_FILL,
+                        help="hole fills of the exact method: sheet puts them on the w = 1/2 fill surface; "
+                             "fair starts from it and fairs them (Liepa 2003), tangent to the mesh around "
+                             f"(default {DEFAULT_FILL})")
+
+
 def read_input(path, args):
     """Read a mesh with the options of :func:`add_read_options`."""
     from meshfix.io import read_mesh

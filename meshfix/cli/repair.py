@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from meshfix.cli._common import (
     add_quiet,
     add_read_options,
+    add_fill_option,
     add_repair_options,
     check_distinct,
     check_writable,
@@ -17,7 +19,7 @@ from meshfix.cli._common import (
     stdout,
 )
 from meshfix.errors import MeshError
-from meshfix.io import WRITE_FORMATS, atomic_write_bytes, write_mesh
+from meshfix.io import WRITE_FORMATS, atomic_write_bytes, check_write_format, mesh_bytes, write_mesh
 from meshfix.mesh import Mesh
 from meshfix.pipeline import check_options, repair
 
@@ -45,63 +47,101 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("input", metavar="IN", help="OBJ, OFF, PLY, STL, GLB/glTF or 3MF file")
     p.add_argument("-o", "--output", required=True, metavar="OUT",
-                   help=f"repaired mesh ({', '.join('.' + f for f in WRITE_FORMATS)})")
+                   help=f"repaired mesh ({', '.join('.' + f for f in WRITE_FORMATS)}); '-' writes it to "
+                        "stdout in --format (the summary line then goes to stderr)")
+    p.add_argument("--format", choices=WRITE_FORMATS, metavar="FMT",
+                   help="output format: needed with -o -; with a file it must match OUT's extension")
     add_repair_options(p)
-    from meshfix.extract.exact.pipeline import DEFAULT_FILL, FILLS
-
-    p.add_argument("--fill", choices=FILLS, default=DEFAULT_FILL,
-                   help="hole fills of the exact method: sheet puts them on the w = 1/2 fill surface; "
-                        "fair starts from it and fairs them (Liepa 2003), tangent to the mesh around "
-                        f"(default {DEFAULT_FILL})")
+    add_fill_option(p)
     p.add_argument("--report", metavar="JSON",
-                   help="write the full report (certificate, timings, ...) here; it is written "
-                        "also when the certificate fails, and then names the failed checks")
+                   help="write the full report (certificate, timings, ...) here ('-': to stdout, the "
+                        "summary line then goes to stderr); it is written also when the certificate "
+                        "fails, and then names the failed checks")
+    p.add_argument("--force", action="store_true",
+                   help="write the mesh even when it fails its certificate (stderr warns; the exit "
+                        "code is still 3)")
     add_read_options(p)
     add_quiet(p)
     p.set_defaults(run=run)
 
 
+def output_format(out: str, fmt: str | None) -> str:
+    """The format to write: from --format, or OUT's extension; ``-`` (stdout) needs --format."""
+    if out == "-":
+        if fmt is None:
+            raise MeshError(f"-o - writes the mesh to stdout and needs --format ({'|'.join(WRITE_FORMATS)})")
+        return fmt
+    ext = Path(out).suffix.lower().lstrip(".")
+    check_write_format(ext, out)
+    if fmt is not None and fmt != ext:
+        raise MeshError(f"{out}: --format {fmt} does not match the extension '.{ext}'")
+    return ext
+
+
 def check_output_path(out: Path, source: Path) -> None:
     """Fail before any work when OUT cannot be written."""
-    fmt = out.suffix.lower().lstrip(".")
-    if fmt not in WRITE_FORMATS:
-        raise MeshError(f"{out}: cannot write format '.{fmt}' (writable: {', '.join(WRITE_FORMATS)})")
+    check_write_format(out.suffix.lower().lstrip("."), out)
     check_distinct([source], [out])
     check_writable(out)
 
 
 def run(args) -> int:
-    src, out = Path(args.input), Path(args.output)
+    src = Path(args.input)
     check_options(resolution=args.resolution, method=args.method, target_faces=args.target_faces)
-    check_output_path(out, src)
-    if args.report:
+    fmt = output_format(args.output, args.format)
+    to_stdout = args.output == "-"
+    if to_stdout and args.report == "-":
+        raise MeshError("-o - and --report - both want stdout; send one of them to a file")
+    out = None if to_stdout else Path(args.output)
+    if out is not None:
+        check_output_path(out, src)
+    if args.report and args.report != "-":
         check_distinct([src], [out, args.report])
         check_writable(args.report, what="report")
     mesh = read_input(src, args)
     with progress_bar(args.quiet) as progress:
-        r = repair(mesh.V, mesh.F, resolution=args.resolution, method=args.method,
+        r = repair(mesh, resolution=args.resolution, method=args.method,
                    target_faces=args.target_faces, fill=args.fill, progress=progress)
+    shown = "stdout" if to_stdout else out
     write_error = None
-    if r.certified:
+    data = None
+    if r.certified or args.force:
         try:
-            write_mesh(out, Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path), certified=True)
+            data = mesh_bytes(Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path), fmt,
+                              certified=r.certified, name=shown)
         except MeshError as exc:  # the format cannot hold the certified mesh
             write_error = exc
-    written = r.certified and write_error is None
-    report = dict(r.report, source=str(src), output_path=str(out) if written else None,
+    if data is not None and out is not None:
+        write_mesh(out, Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path), certified=r.certified)
+    written = data is not None
+    report = dict(r.report, source=str(src), output_path=str(shown) if written else None,
                   write_error=None if write_error is None else str(write_error))
-    if args.report:
+    report_text = json.dumps(report, indent=2) + "\n"
+    if args.report and args.report != "-":
         # written either way: when the certificate fails it says which check
-        atomic_write_bytes(Path(args.report), (json.dumps(report, indent=2) + "\n").encode())
+        atomic_write_bytes(Path(args.report), report_text.encode())
     if write_error is not None:
         raise write_error
+    if data is not None and to_stdout:
+        sys.stdout.buffer.write(data)
+        sys.stdout.buffer.flush()
+    if args.report == "-":
+        sys.stdout.write(report_text)
+        sys.stdout.flush()
+    line_to = stderr if (to_stdout or args.report == "-") else stdout
     cert = r.report["certificate"]
     if not r.certified:
-        stderr.print(f"meshfix: error: certificate failed: {', '.join(cert['failed'])}; "
-                     f"{out} was not written", markup=False, soft_wrap=True)
+        what = f"{shown} was written anyway (--force)" if written else f"{shown} was not written"
+        stderr.print(f"meshfix: error: certificate failed: {', '.join(cert['failed'])}; {what}",
+                     markup=False, soft_wrap=True)
         return EXIT_UNCERTIFIED
-    stdout.print(summary(r.report, out), markup=False, soft_wrap=True)
+    line_to.print(summary(r.report, shown), markup=False, soft_wrap=True)
     return 0
+
+
+def plural(n: int, word: str, words: str | None = None) -> str:
+    """``1 hole``, ``3 holes``: a count with its noun in the right number."""
+    return f"{n} {word if n == 1 else (words or word + 's')}"
 
 
 def summary(report: dict, out) -> str:
@@ -109,17 +149,23 @@ def summary(report: dict, out) -> str:
     o = report["output"]
     n_in = len(report["components"])
     kept = sum(c["fate"] == "on surface" for c in report["components"])
-    return (f"{out}: {o['faces']} faces, {o['holes_filled']} holes filled, "
-            f"{n_in} input components -> {o['shells']} shells ({kept} on surface), "
+    return (f"{out}: {o['faces']} faces, {plural(o['holes_filled'], 'hole')} filled, "
+            f"{plural(n_in, 'input component')} -> {plural(o['shells'], 'shell')} ({kept} on surface), "
             f"{report['timings']['total']:.2f} s, certificate "
             f"{'ok' if report['certificate']['ok'] else 'FAILED'} ({_how(report)})")
 
 
 def _how(report: dict) -> str:
-    """Which method made the mesh: "harnack, N=256", "exact, 98.7% of the input kept", or the fallback."""
+    """Which method made the mesh: "harnack, N=256", "exact, 98.7% of the input kept",
+    "exact, decimated 2356 -> 500 faces", or the fallback."""
     grid = report.get("grid")
+    dec = report["output"].get("decimation")
     if grid is not None:
         how = f"{report.get('chosen', report['method'])}, N={grid['resolution']}"
+        if dec is not None:
+            how += f", decimated {dec['faces_before']} -> {dec['faces_after']} faces"
+    elif dec is not None:  # the kept triangles were collapsed with the rest: say what decimation did
+        how = f"exact, decimated {dec['faces_before']} -> {dec['faces_after']} faces"
     else:
         how = f"exact, {100 * report['kept']['share_of_input_area']:.1f}% of the input kept"
     fallback = report.get("fallback")

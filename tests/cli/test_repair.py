@@ -103,6 +103,6 @@ def test_soup_stl_repairs(tmp_path, capsys):
     write_mesh(src, synthetic.overlapping_spheres(subdivisions=2))
     out = tmp_path / "one.obj"
     assert main(["repair", str(src), "-o", str(out), "--resolution", "24", "-q"]) == 0
-    assert "-> 1 shells" in capsys.readouterr().out
+    assert "-> 1 shell (" in capsys.readouterr().out
     V = read_mesh(out).V
     assert np.isclose(V[:, 0].max(), 1.8, atol=0.05) and np.isclose(V[:, 0].min(), -1.0, atol=0.05)
