@@ -42,7 +42,7 @@ COMPONENT_SAMPLES = 64
 """Face centroids sampled per input component to say what became of it."""
 
 
-def check_options(*, resolution, method, target_faces) -> None:
+def check_options(*, resolution, method, target_faces, fill=None) -> None:
     """Raise :class:`~meshfix.errors.OptionError` unless :func:`repair` accepts these options.
 
     The one place of these rules: :func:`repair` calls it, and so does
@@ -51,8 +51,21 @@ def check_options(*, resolution, method, target_faces) -> None:
     if method not in METHODS:
         raise OptionError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
     check_resolution(resolution)
-    if target_faces is not None and (int(target_faces) != target_faces or target_faces < 4):
+    if target_faces is not None and not _whole_number_at_least(target_faces, 4):
         raise OptionError("target_faces", f"must be an integer >= 4, got {target_faces!r}")
+    if fill is not None:
+        from meshfix.extract.exact.pipeline import FILLS
+
+        if fill not in FILLS:
+            raise OptionError("fill", f"must be one of {', '.join(FILLS)}, got {fill!r}")
+
+
+def _whole_number_at_least(x, lo: int) -> bool:
+    """``x`` is a finite whole number >= ``lo`` (NaN, inf and 2.5 are not; nor is a string)."""
+    try:
+        return bool(np.isfinite(x)) and float(x) == int(x) and x >= lo
+    except (TypeError, ValueError, OverflowError):
+        return False
 
 
 @dataclass(frozen=True)
@@ -139,7 +152,7 @@ def repair(mesh_or_V, F=None, *, resolution: int = DEFAULT_RESOLUTION, method: s
     True
     >>> V2, F2 = r                        # a Repair unpacks as its arrays
     """
-    check_options(resolution=resolution, method=method, target_faces=target_faces)
+    check_options(resolution=resolution, method=method, target_faces=target_faces, fill=fill)
     V, F = mesh_arrays(mesh_or_V, F)
     check_extent(V[_used_vertices(F, len(V))] if len(F) else V)
     if method in ("exact", "auto"):

@@ -149,6 +149,7 @@ def run_batch(
     resolution: int = 256,
     method: str = "auto",  # meshfix.pipeline.DEFAULT_METHOD, not imported: batch stays light
     target_faces: int | None = None,
+    fill: str | None = None,
     max_faces: int | None = DEFAULT_MAX_FACES,
     weld: bool = True,
     isolation: str = "warm",
@@ -192,7 +193,7 @@ def run_batch(
         to need, and refused (MeshError) when below it; elsewhere a child
         that cannot start under it fails its file with ``error_kind``
         ``"memory"``.
-    resolution, method, target_faces : passed to :func:`meshfix.pipeline.repair`,
+    resolution, method, target_faces, fill : passed to :func:`meshfix.pipeline.repair`,
         and checked up front by :func:`meshfix.pipeline.check_options`.
     max_faces : int or None
         Inputs with more triangles fail without being parsed in full.
@@ -229,13 +230,14 @@ def run_batch(
     if isinstance(inputs, (str, os.PathLike)):
         inputs = [inputs]  # one input, not a sequence of characters
     settings, limits = _check_options(
-        jobs, format, timeout, max_memory, resolution, method, target_faces, max_faces, weld
+        jobs, format, timeout, max_memory, resolution, method, target_faces, max_faces, weld, fill
     )
     if isolation not in ISOLATION_MODES:
         raise OptionError("isolation", f"must be one of {', '.join(ISOLATION_MODES)}, got {isolation!r}")
     out = Path(outdir)
     if out.exists() and not out.is_dir():
         raise MeshError(f"{out}: exists and is not a folder")
+    _refuse_inputs_in_outdir(inputs, out)
     files = expand_inputs(inputs, exclude=out)
     if not files:
         raise MeshError("no mesh files found in the inputs")
@@ -248,7 +250,10 @@ def run_batch(
 
             # Connect before anything is written, so that a bad address leaves no trace.
             client = stack.enter_context(connect(scheduler))
-        out.mkdir(parents=True, exist_ok=True)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise MeshError(f"{out}: cannot create the output folder: {exc.strerror or exc}") from None
         stack.enter_context(_OutdirLock(out))
         input_paths = {f.path for f in files}
         rels = output_names(files, fmt=format, outdir=out)
@@ -324,7 +329,8 @@ def run_batch(
     )
 
 
-def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_faces, max_faces, weld):
+def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_faces, max_faces, weld,
+                   fill=None):
     from meshfix.pipeline import check_options
 
     if int(jobs) < 1:
@@ -332,7 +338,7 @@ def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_fa
     if fmt not in WRITE_FORMATS:
         raise OptionError("format", f"must be one of {', '.join(WRITE_FORMATS)}, got '{fmt}'")
     # The rules of meshfix.pipeline.repair itself, so that no option passes here and then fails every file.
-    check_options(resolution=resolution, method=method, target_faces=target_faces)
+    check_options(resolution=resolution, method=method, target_faces=target_faces, fill=fill)
     if timeout is not None and not timeout > 0:
         raise OptionError("timeout", f"must be a positive number of seconds, got {timeout}")
     if max_memory is not None and not max_memory > 0:
@@ -343,11 +349,23 @@ def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_fa
         resolution=int(resolution),
         method=method,
         target_faces=None if target_faces is None else int(target_faces),
+        fill=fill,
         max_faces=None if max_faces is None else int(max_faces),
         weld=bool(weld),
         format=fmt,
     )
     return settings, Limits(timeout=timeout, max_memory=None if max_memory is None else int(max_memory))
+
+
+def _refuse_inputs_in_outdir(inputs, out: Path) -> None:
+    """An input folder that is OUTDIR or inside it would find nothing (OUTDIR's contents are never
+    inputs, so that a rerun does not repair its own outputs): say so, instead of "no mesh files"."""
+    outdir = out.resolve()
+    for item in inputs:
+        p = Path(os.fspath(item))
+        if p.is_dir() and p.resolve().is_relative_to(outdir):
+            raise MeshError(f"{p}: the input folder is inside the output folder {out} (whose files are "
+                            "never inputs); name another -o")
 
 
 def _check_startup_memory(max_memory: int, worker, settings: Settings) -> None:

@@ -93,7 +93,7 @@ class Settings:
 
     Attributes
     ----------
-    resolution, method, target_faces : passed to :func:`meshfix.pipeline.repair`.
+    resolution, method, target_faces, fill : passed to :func:`meshfix.pipeline.repair`.
     max_faces : int or None
         Inputs with more triangles are refused (``meshfix.io.read_mesh``).
     weld : bool
@@ -105,6 +105,7 @@ class Settings:
     resolution: int = 256
     method: str = "auto"  # meshfix.pipeline.DEFAULT_METHOD
     target_faces: int | None = None
+    fill: str | None = None  # the exact method's default
     max_faces: int | None = DEFAULT_MAX_FACES
     weld: bool = True
     format: str = "ply"
@@ -175,6 +176,7 @@ def repair_file(job: Job, settings: Settings) -> dict:
             resolution=settings.resolution,
             method=settings.method,
             target_faces=settings.target_faces,
+            fill=settings.fill,
         )
     except MemoryError:
         raise

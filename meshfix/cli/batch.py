@@ -19,6 +19,7 @@ from meshfix.batch import (
 )
 from meshfix.batch.jobs import STARTUP_TIMEOUT
 from meshfix.cli._common import (
+    add_fill_option,
     add_quiet,
     add_read_options,
     add_repair_options,
@@ -39,7 +40,7 @@ def add_parser(subparsers) -> None:
         "batch",
         help="repair many files, on a local process pool or a Dask cluster",
         description=(
-            "Repair every input into OUTDIR. Each file runs isolated in a child process, so "
+            "Repair every input into the folder OUTDIR (-o). Each file runs isolated in a child process, so "
             "a file that cannot be read, crashes, runs past --timeout or exhausts --max-memory "
             "is recorded as failed and the batch goes on (a broken symbolic link too). The report "
             f"(default OUTDIR/{REPORT_NAME}) holds one JSON line per input, its latest outcome: "
@@ -51,8 +52,9 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("inputs", nargs="+", metavar="INPUT",
                    help="mesh files, directories (searched recursively) or quoted glob patterns")
-    p.add_argument("-o", "--outdir", required=True, metavar="OUTDIR",
-                   help="output folder (created); outputs keep the folder structure of directory inputs")
+    p.add_argument("-o", "--output", "--outdir", dest="outdir", required=True, metavar="OUTDIR",
+                   help="output folder (created); outputs keep the folder structure of directory inputs "
+                        "(--outdir is the same option)")
     p.add_argument("-j", "--jobs", type=int, default=1, metavar="N",
                    help="files repaired at once on the local pool (default: 1)")
     p.add_argument("--resume", action="store_true",
@@ -62,10 +64,11 @@ def add_parser(subparsers) -> None:
                    help=f"seconds the repair of one file may take before it is killed (default: "
                         f"{DEFAULT_TIMEOUT:g}; 0: none). A warm child's start-up (interpreter, imports, "
                         f"numba kernels) is not counted; it has its own bound of {STARTUP_TIMEOUT:g} s")
-    p.add_argument("--max-memory", type=float, default=DEFAULT_MAX_MEMORY / 2**30, metavar="GB",
+    p.add_argument("--max-memory-gib", "--max-memory", dest="max_memory", type=float,
+                   default=DEFAULT_MAX_MEMORY / 2**30, metavar="GIB",
                    help=f"address-space limit per child process in GiB (default: {DEFAULT_MAX_MEMORY / 2**30:g}; "
-                        "0: none). A child needs about 0.6-0.8 GiB just to start: a limit under 2 GiB is "
-                        "checked against that before any file runs")
+                        "0: none; --max-memory is the same option). A child needs about 0.6-0.8 GiB just "
+                        "to start: a limit under 2 GiB is checked against that before any file runs")
     p.add_argument("--isolation", choices=ISOLATION_MODES, default="warm",
                    help="warm (default): long-lived child processes repair the files one after another "
                         "and are replaced after any crash, timeout or memory failure, so no file pays "
@@ -77,6 +80,7 @@ def add_parser(subparsers) -> None:
                         "(inputs and OUTDIR must be on a file system the workers share)")
     g = p.add_argument_group("repair options")
     add_repair_options(g)
+    add_fill_option(g)
     add_read_options(g)
     add_quiet(p)
     p.set_defaults(run=run)
@@ -99,6 +103,7 @@ def run(args) -> int:
                 resolution=args.resolution,
                 method=args.method,
                 target_faces=args.target_faces,
+                fill=args.fill,
                 max_faces=args.max_faces,
                 weld=not args.no_weld,
                 isolation=args.isolation,
@@ -117,10 +122,11 @@ def _limits(args) -> tuple[float | None, int | None]:
     if not math.isfinite(args.timeout) or args.timeout < 0:
         raise MeshError(f"--timeout must be a positive number of seconds (0: no limit), got {args.timeout:g}")
     if not math.isfinite(args.max_memory) or args.max_memory < 0:
-        raise MeshError(f"--max-memory must be a positive number of GiB (0: no limit), got {args.max_memory:g}")
+        raise MeshError(f"--max-memory-gib must be a positive number of GiB (0: no limit), got {args.max_memory:g}")
     max_memory = int(args.max_memory * 2**30)
     if args.max_memory > 0 and max_memory < 2**20:
-        raise MeshError(f"--max-memory {args.max_memory:g} GiB is below 1 MiB; give it in GiB, e.g. --max-memory 2")
+        raise MeshError(f"--max-memory-gib {args.max_memory:g} is below 1 MiB; give it in GiB, e.g. "
+                        "--max-memory-gib 2")
     return (args.timeout or None), (max_memory or None)
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 from rich.table import Table
 
 from meshfix.cli._common import (
+    add_fill_option,
     add_quiet,
     add_read_options,
     check_distinct,
@@ -20,7 +21,7 @@ from meshfix.cli._common import (
 from meshfix.errors import MeshError
 from meshfix.extract.metrics import surface_distance
 from meshfix.io import atomic_write_bytes
-from meshfix.pipeline import DEFAULT_RESOLUTION, repair
+from meshfix.pipeline import DEFAULT_RESOLUTION, check_options, repair
 
 DEFAULT_RESOLUTIONS = "64,128,256"
 
@@ -53,6 +54,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("-o", "--output", metavar="DIR", help="output folder (default ./compare-<IN stem>)")
     p.add_argument("--samples", type=int, default=100_000, metavar="K",
                    help="points sampled per surface for the distances (default 100000)")
+    p.add_argument("--target-faces", type=int, metavar="K",
+                   help="decimate every method's result to about K faces (topology kept) and certify again")
+    add_fill_option(p)
     add_read_options(p, weld=False)
     add_quiet(p)
     p.set_defaults(run=run)
@@ -76,6 +80,8 @@ def run(args) -> int:
                         f"got {args.methods!r}")
     if args.samples < 100:
         raise MeshError(f"--samples must be >= 100, got {args.samples}")
+    check_options(resolution=resolutions[0], method=methods[0], target_faces=args.target_faces,
+                  fill=args.fill)
     mesh = read_input(args.input, args)
     ref = read_input(args.reference, args) if args.reference else mesh
     out = Path(args.output) if args.output else Path(f"compare-{Path(args.input).stem}")
@@ -93,7 +99,8 @@ def run(args) -> int:
         for n, method in runs:
             t = time.perf_counter()
             try:
-                r = repair(mesh.V, mesh.F, resolution=n or DEFAULT_RESOLUTION, method=method, progress=progress)
+                r = repair(mesh, resolution=n or DEFAULT_RESOLUTION, method=method,
+                           target_faces=args.target_faces, fill=args.fill, progress=progress)
             except MeshError as exc:  # e.g. dense marching cubes refusing a huge grid
                 rows.append({"resolution": n, "method": method, "error": str(exc)})
                 continue

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import io
 from pathlib import Path
 
@@ -32,11 +33,13 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("-o", "--output", required=True, metavar="W.npy", help="output .npy file")
     p.add_argument(
-        "--method",
+        "--accuracy",
         choices=METHODS,
         default="fast",
-        help="fast: libigl fast winding number (Barill et al. 2018); exact: direct sum",
+        help="fast: libigl fast winding number (Barill et al. 2018); exact: direct sum (default fast)",
     )
+    # the old name, which read like `repair --method`: still accepted, not advertised
+    p.add_argument("--method", dest="accuracy", choices=METHODS, help=argparse.SUPPRESS)
     add_read_options(p)
     p.set_defaults(run=run)
 
@@ -49,12 +52,12 @@ def run(args) -> int:
     check_writable(out)
     mesh = read_input(args.mesh, args)
     Q = read_points(args.points)
-    W = winding_number(mesh.V, mesh.F, Q, method=args.method)
+    W = winding_number(mesh.V, mesh.F, Q, method=args.accuracy)
     buf = io.BytesIO()
     np.save(buf, W, allow_pickle=False)
     atomic_write_bytes(out, buf.getvalue())
     stdout.print(
-        f"{out}: {len(W)} winding numbers ({args.method}), range [{W.min():.4g}, {W.max():.4g}], "
+        f"{out}: {len(W)} winding numbers ({args.accuracy}), range [{W.min():.4g}, {W.max():.4g}], "
         f"{int((W > 0.5).sum())} inside (w > 1/2)",
         soft_wrap=True,
     )

@@ -140,7 +140,7 @@ def test_bad_max_memory_is_told_in_gib(folder, tmp_path, capsys, value):
     rc = main(["batch", str(folder), "-o", str(tmp_path / "out"), "--max-memory", value, *FAST])
     err = capsys.readouterr().err
     assert rc == 1 and err.count("\n") == 1
-    assert err.startswith("meshfix: error: --max-memory must be a positive number of GiB")
+    assert err.startswith("meshfix: error: --max-memory-gib must be a positive number of GiB")
     assert f"got {value}" in err and "1073741824" not in err
     assert not (tmp_path / "out").exists()
 

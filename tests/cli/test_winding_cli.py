@@ -31,7 +31,7 @@ def test_winding_end_to_end(tmp_path, sphere_obj, queries, method, fmt, capsys):
         header = "x,y,z" if fmt == "csv" else "# x y z"
         np.savetxt(qpath, queries, delimiter="," if fmt == "csv" else " ", header=header, comments="", fmt="%.17g")
     out = tmp_path / "w.npy"
-    code = main(["winding", str(sphere_obj), "--points", str(qpath), "-o", str(out), "--method", method])
+    code = main(["winding", str(sphere_obj), "--points", str(qpath), "-o", str(out), "--accuracy", method])
     stdout, stderr = capsys.readouterr()
     assert code == 0, stderr
     W = np.load(out)
@@ -46,7 +46,8 @@ def test_winding_end_to_end(tmp_path, sphere_obj, queries, method, fmt, capsys):
 
 
 def test_winding_no_weld_soup_same(tmp_path, sphere, queries, capsys):
-    """An STL read as a soup (--no-weld) gives the same w as welded."""
+    """An STL read as a soup (--no-weld) gives the same w as welded (with the old flag name --method,
+    still accepted for --accuracy)."""
     stl = write_mesh(tmp_path / "s.stl", sphere)
     np.save(tmp_path / "q.npy", queries)
     args = ["winding", str(stl), "--points", str(tmp_path / "q.npy"), "--method", "exact"]
@@ -117,9 +118,10 @@ def test_bad_outputs(tmp_path, sphere_obj, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["q.npy", "sphere.obj"]
 
 
-def test_bad_method_is_an_argparse_error(tmp_path, sphere_obj, capsys):
-    """An unknown --method exits 2 with one line."""
+@pytest.mark.parametrize("flag", ["--accuracy", "--method"])
+def test_bad_method_is_an_argparse_error(tmp_path, sphere_obj, capsys, flag):
+    """An unknown --accuracy (or its old name --method) exits 2 with one line."""
     with pytest.raises(SystemExit) as exc:
-        main(["winding", str(sphere_obj), "--points", "q.npy", "-o", "w.npy", "--method", "slow"])
+        main(["winding", str(sphere_obj), "--points", "q.npy", "-o", "w.npy", flag, "slow"])
     assert exc.value.code == 2
     assert len(capsys.readouterr().err.splitlines()) == 1
