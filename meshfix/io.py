@@ -27,6 +27,8 @@ WRITE_FORMATS = ("obj", "off", "ply", "stl", "glb", "gltf", "3mf")
 TEXT_FORMATS = ("obj", "off", "gltf")
 FLOAT32_FORMATS = ("stl", "glb", "gltf")
 """Writable formats that store coordinates as float32 (the others keep float64 exactly)."""
+MAX_INDEX = 2**62
+"""A vertex index beyond this (in any file) refers to no vertex a mesh could have."""
 DEFAULT_MAX_FACES = 20_000_000
 """Inputs with more triangles than this are refused before they fill memory."""
 
@@ -296,7 +298,14 @@ def _umask() -> int:
 # --- checks -----------------------------------------------------------------
 
 
-def _stat(p: Path) -> os.stat_result:
+def check_regular_file(path, what: str = "file") -> os.stat_result:
+    """The ``stat`` of ``path``, or a :class:`MeshError` that says why it cannot be read as ``what``:
+    missing, not accessible, a folder, or not a regular file (a device such as /dev/null or a FIFO,
+    which would read as empty or block)."""
+    return _stat(Path(path), what)
+
+
+def _stat(p: Path, what: str = "mesh file") -> os.stat_result:
     try:
         st = p.stat()
     except FileNotFoundError:
@@ -306,10 +315,10 @@ def _stat(p: Path) -> os.stat_result:
     except OSError as exc:
         raise MeshError(f"{p}: cannot access: {exc.strerror or exc}") from None
     if stat.S_ISDIR(st.st_mode):
-        raise MeshError(f"{p}: is a directory, not a mesh file")
+        raise MeshError(f"{p}: is a directory, not a {what}")
     if not stat.S_ISREG(st.st_mode):
         # a FIFO or device would block or never end
-        raise MeshError(f"{p}: not a regular file")
+        raise MeshError(f"{p}: not a regular file (a device or a pipe), not a {what}")
     return st
 
 
@@ -334,6 +343,8 @@ def _obj_index(token: str, n: int, p: Path, lineno: int) -> int:
         i = int(token.split("/", 1)[0])
     except ValueError:
         raise MeshError(f"{p}:{lineno}: bad face index {token!r}") from None
+    if abs(i) > MAX_INDEX:
+        raise MeshError(f"{p}:{lineno}: face index {i} is past any vertex count")
     if i > 0:
         return i - 1
     if i == 0:
@@ -523,7 +534,11 @@ def _triangulate(polys, p: Path) -> tuple[np.ndarray, int]:
         if len(poly) > 3:
             n_polygons += 1
         tris.extend([poly[0], poly[i], poly[i + 1]] for i in range(1, len(poly) - 1))
-    return np.array(tris, dtype=np.int64).reshape(-1, 3), n_polygons
+    try:
+        return np.array(tris, dtype=np.int64).reshape(-1, 3), n_polygons
+    except OverflowError:  # an index past int64 (e.g. 99999999999999999999) refers to no vertex
+        big = max((i for t in tris for i in t), key=abs)
+        raise MeshError(f"{p}: face refers to vertex {big}, past any vertex count") from None
 
 
 # --- writers ----------------------------------------------------------------

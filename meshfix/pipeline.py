@@ -280,8 +280,12 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
         r.report["fallback"] = None
         return r
     spent = time.perf_counter() - t - oriented[2]  # the exact attempt; the orientation is the grid's too
-    g = _repair_grid(V, F, resolution=resolution, method="harnack", target_faces=target_faces, progress=progress,
-                     oriented=oriented)
+    try:
+        g = _repair_grid(V, F, resolution=resolution, method="harnack", target_faces=target_faces,
+                         progress=progress, oriented=oriented)
+    except MeshError as exc:  # say why exact was not enough, not only why the fallback cannot run
+        raise MeshError(f"the exact method cannot repair this mesh ({reason}), and the grid method it "
+                        f"falls back to cannot either: {exc}") from None
     report = dict(g.report, method="auto", chosen="harnack",
                   fallback={"from": "exact", "to": "harnack", "reason": reason, "exact_seconds": spent})
     report["timings"] = dict(g.report["timings"], exact_attempt=spent,

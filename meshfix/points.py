@@ -8,7 +8,7 @@ import numpy as np
 
 from meshfix._validate import as_points
 from meshfix.errors import MeshError
-from meshfix.io import READ_FORMATS, read_mesh
+from meshfix.io import READ_FORMATS, check_regular_file, read_mesh
 
 POINT_FORMATS = ("npy", "csv", "txt")
 
@@ -32,10 +32,7 @@ def read_points(path) -> np.ndarray:
     """
     p = Path(path)
     fmt = p.suffix.lower().lstrip(".")
-    if not p.exists():
-        raise MeshError(f"{p}: no such points file")
-    if p.is_dir():
-        raise MeshError(f"{p}: is a directory, not a points file")
+    check_regular_file(p, "points file")
     if fmt not in POINT_FORMATS:
         raise MeshError(f"{p}: unknown points format '.{fmt}' (readable: {', '.join(POINT_FORMATS)})")
     try:
@@ -89,8 +86,8 @@ def read_oriented_points(path) -> tuple[np.ndarray, np.ndarray, np.ndarray | Non
         None when the table has no area column.
     """
     p = Path(path)
-    if not p.is_file():
-        raise MeshError(f"{p}: no such file")
+    if check_regular_file(p, "file of oriented points").st_size == 0:
+        raise MeshError(f"{p}: empty file (no oriented points)")
     if p.suffix.lower().lstrip(".") in READ_FORMATS:
         m = read_mesh(p)
         T = m.V[m.F]  # (f, 3, 3)

@@ -37,6 +37,7 @@ from meshfix.trace import (
 from meshfix.trace.camera import DEFAULT_FOV, DEFAULT_VIEW
 from meshfix.trace.harnack import DEFAULT_EPSILON, DEFAULT_MAX_STEPS, REASONS
 from meshfix.trace.mesh_trace import MESH_EPSILON
+from meshfix.trace.render_budget import RENDER_MAX_BYTES, RENDER_MAX_STEPS, check_render_budget
 
 FUNCTIONS = "polygon:FILE | sph:L,M | hsph:L,M1,M2[,W] | riemann:NAME[:N][:re|im] | points:FILE | gyroid"
 RIEMANN_NAMES = "log, sqrt, root:N, pow:N, exp"
@@ -72,7 +73,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("mesh", metavar="MESH", nargs="?", help="OBJ, OFF, PLY, STL, GLB/glTF or 3MF file")
     p.add_argument("-o", "--output", required=True, metavar="IMAGE.png", help="output PNG")
     p.add_argument("--function", metavar="SPEC", help=FUNCTION_HELP)
-    p.add_argument("--size", default="800x600", metavar="WxH", help="image size (default 800x600)")
+    p.add_argument("--size", default="800x600", metavar="WxH",
+                   help="image size (default 800x600; at most 16384 a side, and refused up front when "
+                        f"its memory estimate is over {RENDER_MAX_BYTES / 2**30:g} GiB, about 21 million pixels)")
     p.add_argument("--view", default=f"{DEFAULT_VIEW[0]:g},{DEFAULT_VIEW[1]:g}", metavar="AZ,EL",
                    help="azimuth and elevation in degrees (default %(default)s; write "
                         "negative ones as --view=-60,-30)")
@@ -91,7 +94,7 @@ def add_parser(subparsers) -> None:
                         f"meshes, {DEFAULT_EPSILON:g} for functions)")
     p.add_argument("--max-steps", type=int, default=RENDER_MAX_STEPS, metavar="N",
                    help="Harnack steps per ray before it counts as a miss (default %(default)s; "
-                        f"the library default is {DEFAULT_MAX_STEPS})")
+                        f"the library default is {DEFAULT_MAX_STEPS}; at most {RENDER_MAX_STEPS})")
     p.add_argument("--no-orient", action="store_true",
                    help="skip the orientation pre-pass (render the raw winding number)")
     add_read_options(p, weld=False)
@@ -211,8 +214,7 @@ def run(args) -> int:
         args.epsilon = DEFAULT_EPSILON if args.function else MESH_EPSILON
     if not args.epsilon > 0:
         raise MeshError(f"--epsilon must be > 0, got {args.epsilon}")
-    if args.max_steps < 1:
-        raise MeshError(f"--max-steps must be >= 1, got {args.max_steps}")
+    check_render_budget(*size, args.max_steps)  # memory and steps, before any work
     extra = {}
     if args.function is not None:
         fn = parse_function(args.function, level=args.level)

@@ -105,7 +105,7 @@ def run(args) -> int:
     shown = "stdout" if to_stdout else out
     write_error = None
     data = None
-    if r.certified or args.force:
+    if r.certified or (args.force and len(r.F)):
         try:
             data = mesh_bytes(Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path), fmt,
                               certified=r.certified, name=shown)
@@ -130,6 +130,11 @@ def run(args) -> int:
         sys.stdout.flush()
     line_to = stderr if (to_stdout or args.report == "-") else stdout
     cert = r.report["certificate"]
+    if len(r.F) == 0:
+        stderr.print(f"meshfix: error: the input bounds no solid (w > 1/2 nowhere: an open sheet, a single "
+                     f"triangle or a double-sided surface), so the repair is empty; {shown} was not written",
+                     markup=False, soft_wrap=True)
+        return EXIT_UNCERTIFIED
     if not r.certified:
         what = f"{shown} was written anyway (--force)" if written else f"{shown} was not written"
         stderr.print(f"meshfix: error: certificate failed: {', '.join(cert['failed'])}; {what}",

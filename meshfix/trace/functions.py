@@ -242,9 +242,10 @@ def read_loops(path):
     """
     from pathlib import Path
 
+    from meshfix.io import check_regular_file
+
     p = Path(path)
-    if not p.is_file():
-        raise MeshError(f"{p}: no such file")
+    check_regular_file(p, "file of loops")
     try:
         text = p.read_text()
     except UnicodeDecodeError:

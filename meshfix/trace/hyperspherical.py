@@ -45,11 +45,15 @@ HSPH_MAX_DEGREE = 16
 """Highest degree l accepted: as for spherical harmonics, the bound c loosens like (1.25)^l, and
 above about l = 8 many rays run out of steps near the nodal surfaces."""
 HSPH_DOMAIN = 1.25
-"""The ball radius is at most R = 1.25·radius - |(x, w)| (as for spherical harmonics)."""
+"""The ball radius is at most R = 1.25·ρ - |(x, w)|, with ρ = |(radius, w)| the largest 4D norm on the
+slice's rendered ball (as for spherical harmonics, where w = 0), so that every point of it gets a ball."""
 HSPH_NEAR = 0.05
 """Near the origin the ball radius is |(x, w)| + 0.05·radius instead."""
 HSPH_SLICE = 0.3
 """Default fourth coordinate w of the slice, in units of the radius."""
+HSPH_MAX_SLICE = 100.0
+"""Largest |w| of a slice, in units of the radius: there h is about w^l and varies over the ball by
+a factor of 1/w², so its level sets there drown in rounding long before float64 overflows."""
 BOUND_SAMPLES_PER_L2 = 20
 """Samples per l² for the bound on |h| over the 3-sphere (Markov factor 1/(1 - 1/20))."""
 
@@ -104,9 +108,13 @@ class HypersphericalHarmonic:
         w = HSPH_SLICE * radius if w is None else float(w)
         if not math.isfinite(w) or not math.isfinite(level):
             raise MeshError("w and level must be finite")
+        if abs(w) > HSPH_MAX_SLICE * radius:
+            raise MeshError(f"hyperspherical harmonic slice w={w:g} is beyond ±{HSPH_MAX_SLICE:g} times the "
+                            f"radius {radius:g}")
         self.l, self.m1, self.m2 = int(l), int(m1), int(m2)
         self.a, self.b = abs(self.m1), abs(self.m2)
         self.w, self.r, self.level = w, float(radius), float(level)
+        self._domain = HSPH_DOMAIN * math.hypot(self.r, self.w)  # > |(x, w)| on the whole rendered ball
         self.imag = self.m1 < 0 or (self.m1 == 0 and self.m2 < 0)
         self._c = hopf_coefficients(self.l, self.a, self.b)
         self.bounds = np.array([[-radius] * 3, [radius] * 3], dtype=np.float64)
@@ -187,7 +195,7 @@ class HypersphericalHarmonic:
 
     def radius(self, X):
         rx = self._norm4(X)
-        return np.minimum(HSPH_DOMAIN * self.r - rx, rx + HSPH_NEAR * self.r)
+        return np.minimum(self._domain - rx, rx + HSPH_NEAR * self.r)
 
     def lower_bound(self, X, R):
         # the 4D ball B((x, w), R) lies in B(0, |(x, w)| + R), where |h| <= H·(|(x, w)| + R)^l

@@ -23,6 +23,7 @@ from meshfix.trace.harnack import (
     harnack_trace,
 )
 from meshfix.trace.mesh_trace import MESH_EPSILON, trace_mesh
+from meshfix.trace.render_budget import check_render_budget
 
 BACKGROUND = (238, 238, 242)
 FACE_COLOR = (0.72, 0.76, 0.84)
@@ -137,6 +138,7 @@ def render_mesh(V, F, camera: Camera, *, highlight_fills: bool = True, epsilon=M
     >>> r.image.shape
     (24, 32, 3)
     """
+    check_render_budget(camera.width, camera.height, max_steps)
     origins, directions = camera.rays()
     t0 = time.perf_counter()
     hits = trace_mesh(V, F, origins, directions, epsilon=epsilon, max_steps=max_steps, far_field=far_field,
@@ -162,6 +164,7 @@ def render_function(fn, camera: Camera, *, level=None, epsilon=DEFAULT_EPSILON,
     -------
     Rendering
     """
+    check_render_budget(camera.width, camera.height, max_steps)
     origins, directions = camera.rays()
     t0 = time.perf_counter()
     hits = harnack_trace(fn, origins, directions, level=level, epsilon=epsilon, max_steps=max_steps,

@@ -73,7 +73,7 @@ def _text(name, text):
 
 
 POINT_CASES = [
-    ("missing", lambda d: d / "none.npy", "no such points file"),
+    ("missing", lambda d: d / "none.npy", "no such file"),
     ("directory", lambda d: (d / "qdir.npy").mkdir() or d / "qdir.npy", "is a directory"),
     ("unknown-ext", _text("q.xyz", "0 0 0\n"), "unknown points format"),
     ("two-columns", _npy(np.zeros((5, 2))), "shape (k, 3), got (5, 2)"),
