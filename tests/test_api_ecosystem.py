@@ -163,3 +163,20 @@ def test_summary_grammar(n, word, text):
     from meshfix.cli.repair import plural
 
     assert plural(n, word) == text
+
+
+def test_batch_job_refuses_an_uncertified_output_unless_forced(tmp_path, holey, repaired, monkeypatch):
+    """A batch file whose repair fails its certificate fails as 'certificate' and writes nothing, as
+    write_mesh refuses; with force it is written (the record says certified False)."""
+    import meshfix.pipeline
+    from meshfix.batch.jobs import Job, JobError, Settings, repair_file
+
+    monkeypatch.setattr(meshfix.pipeline, "repair", lambda *a, **k: _uncertified(repaired))
+    src = write_mesh(tmp_path / "h.obj", holey)
+    job = Job(index=0, input=str(src), output=str(tmp_path / "o.ply"), input_sha256="-", input_bytes=0,
+              settings_sha256="-")
+    with pytest.raises(JobError, match="certificate failed: no_crossings") as exc:
+        repair_file(job, Settings())
+    assert exc.value.kind == "certificate" and not (tmp_path / "o.ply").exists()
+    rec = repair_file(job, Settings(force=True))
+    assert rec["certified"] is False and read_mesh(tmp_path / "o.ply").F.shape == repaired.F.shape

@@ -153,6 +153,7 @@ def run_batch(
     max_faces: int | None = DEFAULT_MAX_FACES,
     weld: bool = True,
     isolation: str = "warm",
+    force: bool = False,
     progress: Callable[[str, float, float], None] | None = None,
     _worker=None,
 ) -> BatchResult:
@@ -204,6 +205,9 @@ def run_batch(
         are replaced after any crash, timeout or memory failure, so no file
         pays the start-up; ``"fresh"``: a new process per file (see
         :mod:`meshfix.batch.jobs`).
+    force : bool
+        Write outputs that fail their certificate; without it such a file fails with ``error_kind``
+        ``"certificate"`` and nothing is written for it (as :func:`meshfix.write_mesh` refuses).
     progress : callable or None
         ``progress(stage, done, total)``: stage ``"hashing"``, then ``"repairing"``.
 
@@ -230,7 +234,7 @@ def run_batch(
     if isinstance(inputs, (str, os.PathLike)):
         inputs = [inputs]  # one input, not a sequence of characters
     settings, limits = _check_options(
-        jobs, format, timeout, max_memory, resolution, method, target_faces, max_faces, weld, fill
+        jobs, format, timeout, max_memory, resolution, method, target_faces, max_faces, weld, fill, force
     )
     if isolation not in ISOLATION_MODES:
         raise OptionError("isolation", f"must be one of {', '.join(ISOLATION_MODES)}, got {isolation!r}")
@@ -330,7 +334,7 @@ def run_batch(
 
 
 def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_faces, max_faces, weld,
-                   fill=None):
+                   fill=None, force=False):
     from meshfix.pipeline import check_options
 
     if int(jobs) < 1:
@@ -353,6 +357,7 @@ def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_fa
         max_faces=None if max_faces is None else int(max_faces),
         weld=bool(weld),
         format=fmt,
+        force=bool(force),
     )
     return settings, Limits(timeout=timeout, max_memory=None if max_memory is None else int(max_memory))
 

@@ -100,6 +100,8 @@ class Settings:
         Weld bit-identical vertices on reading.
     format : str
         Output format and extension.
+    force : bool
+        Write outputs that fail their certificate (otherwise such a file fails as ``certificate``).
     """
 
     resolution: int = 256
@@ -109,6 +111,7 @@ class Settings:
     max_faces: int | None = DEFAULT_MAX_FACES
     weld: bool = True
     format: str = "ply"
+    force: bool = False
 
     def as_dict(self) -> dict:
         from meshfix import __version__
@@ -187,7 +190,10 @@ def repair_file(job: Job, settings: Settings) -> dict:
     t2 = time.perf_counter()
     if len(r.F) == 0:
         failed = ", ".join(r.report.get("certificate", {}).get("failed", [])) or "none"
-        raise JobError("repair", f"repair produced an empty mesh (failed checks: {failed})")
+        raise JobError("repair", f"the input bounds no solid: the repair is empty (failed checks: {failed})")
+    if not r.certified and not settings.force:  # as meshfix.write_mesh and `meshfix repair` do
+        failed = ", ".join(r.report["certificate"]["failed"])
+        raise JobError("certificate", f"certificate failed: {failed}; not written (--force writes it)")
     try:
         write_mesh(job.output, (r.V, r.F), certified=r.certified)
     except (MeshError, OSError) as exc:
@@ -244,7 +250,7 @@ def run_isolated(
     -------
     dict
         ``status`` (``"ok"``, ``"failed"`` or ``"cancelled"``), ``error`` and
-        ``error_kind`` (``input``, ``repair``, ``write``, ``crash``,
+        ``error_kind`` (``input``, ``repair``, ``certificate``, ``write``, ``crash``,
         ``timeout``, ``memory`` or ``error``), the job's paths and hashes, the
         worker's fields, ``resources`` (``cpu_s``, ``peak_rss_mib`` of the
         child, when it finished) and ``timings["total"]`` (seconds, wall time

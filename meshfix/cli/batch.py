@@ -75,6 +75,9 @@ def add_parser(subparsers) -> None:
                         "the start-up; fresh: a new process for every file (slower by 0.3-1 s per file)")
     p.add_argument("--format", choices=WRITE_FORMATS, default="ply", help="output format (default: ply)")
     p.add_argument("--report", metavar="PATH", help=f"JSON-lines report (default: OUTDIR/{REPORT_NAME})")
+    p.add_argument("--force", action="store_true",
+                   help="also write outputs that fail their certificate (without it such a file fails "
+                        "as 'certificate' and nothing is written for it)")
     p.add_argument("--dask-scheduler", metavar="ADDRESS",
                    help="submit to a running dask.distributed scheduler, e.g. tcp://127.0.0.1:8786 "
                         "(inputs and OUTDIR must be on a file system the workers share)")
@@ -107,6 +110,7 @@ def run(args) -> int:
                 max_faces=args.max_faces,
                 weld=not args.no_weld,
                 isolation=args.isolation,
+                force=args.force,
                 progress=progress,
             )
         except KeyboardInterrupt:

@@ -138,7 +138,7 @@ def test_empty_repair_result_is_a_repair_failure(tmp_path):
     job = Job(0, str(src), str(tmp_path / "out" / "one.ply"), "h", 1, "s")
     rec = run_isolated(job, Settings(method="mc", resolution=24), Limits(timeout=60))
     assert rec["status"] == "failed" and rec["error_kind"] == "repair"
-    assert "empty mesh" in rec["error"] and not Path(job.output).exists()
+    assert "bounds no solid" in rec["error"] and not Path(job.output).exists()
 
 
 def test_warm_child_runs_jobs_one_after_another(tmp_path):
