@@ -90,6 +90,9 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
+    if args.report == "-":
+        raise MeshError("--report -: the batch report is a file that each finished file's line is appended "
+                        "to (and --resume reads); name a path")
     timeout, max_memory = _limits(args)
     with progress_bar(args.quiet) as progress, _terminate_as_interrupt():
         try:

@@ -87,3 +87,9 @@ def test_batch_runs_with_fill(folder, tmp_path):
     b = run_batch([folder], tmp_path / "b", method="exact", fill="fair", isolation="fresh")
     assert a.ok == b.ok == 1
     assert a.records[0]["settings_sha256"] != b.records[0]["settings_sha256"]
+
+
+def test_batch_report_to_stdout_is_refused(folder, tmp_path, capsys):
+    """batch's --report is a file it appends to: '-' is one error line, no file named '-'."""
+    assert main(["batch", str(folder), "-o", str(tmp_path / "out"), "--report", "-", "-q"]) == 1
+    assert "--report -" in capsys.readouterr().err and not (tmp_path / "-").exists()
