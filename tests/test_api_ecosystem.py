@@ -160,7 +160,7 @@ def test_cli_force_writes_an_uncertified_mesh(tmp_path, holey, repaired, monkeyp
                                            (2, "shell", "2 shells")])
 def test_summary_grammar(n, word, text):
     """A count takes the singular for exactly one, the plural otherwise."""
-    from meshfix.cli.repair import plural
+    from meshfix.cli._common import plural
 
     assert plural(n, word) == text
 

@@ -83,6 +83,11 @@ def _compile_note():
     return CompileNote()
 
 
+def plural(n: int, word: str, words: str | None = None) -> str:
+    """``1 hole``, ``3 holes``: a count with its noun in the right number."""
+    return f"{n} {word if n == 1 else (words or word + 's')}"
+
+
 def add_quiet(parser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
 

@@ -13,6 +13,7 @@ from meshfix.cli._common import (
     add_read_options,
     check_distinct,
     check_writable,
+    plural,
     progress_bar,
     read_input,
     stderr,
@@ -250,7 +251,8 @@ def run(args) -> int:
         f"steps mean {s['mean_steps']:.1f} max {s['max_steps']}, {s['seconds']:.2f} s -> {out}"
     )
     if s["max_steps_misses"]:
-        line += f" ({s['max_steps_misses']} rays ran out of steps)"
+        n = s["max_steps_misses"]
+        line += f" ({plural(n, 'ray')} ran out of steps)"
     # with --stats, stdout is only the JSON (a pipe into a JSON reader); the line goes to stderr
     (stderr if args.stats else stdout).print(line, markup=False, soft_wrap=True)
     if args.stats:

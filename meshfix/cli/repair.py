@@ -13,6 +13,7 @@ from meshfix.cli._common import (
     add_repair_options,
     check_distinct,
     check_writable,
+    plural,
     progress_bar,
     read_input,
     stderr,
@@ -142,11 +143,6 @@ def run(args) -> int:
         return EXIT_UNCERTIFIED
     line_to.print(summary(r.report, shown), markup=False, soft_wrap=True)
     return 0
-
-
-def plural(n: int, word: str, words: str | None = None) -> str:
-    """``1 hole``, ``3 holes``: a count with its noun in the right number."""
-    return f"{n} {word if n == 1 else (words or word + 's')}"
 
 
 def summary(report: dict, out) -> str:
