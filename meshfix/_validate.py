@@ -75,7 +75,8 @@ def mesh_arrays(mesh_or_V, F=None) -> tuple[np.ndarray, np.ndarray]:
         A vertex array (then ``F`` is required); a :class:`meshfix.Mesh` or
         :class:`meshfix.Repair` (anything with ``V`` and ``F``); a
         ``trimesh.Trimesh`` (its ``vertices`` and ``faces``; trimesh is not imported
-        here); or a tuple ``(V, F)``.
+        here) or ``trimesh.Scene`` (its meshes with their transforms, as
+        ``Scene.to_mesh()`` joins them); or a tuple ``(V, F)``.
     F : (m, 3) int64, optional
         Faces, only with a vertex array.
 
@@ -91,6 +92,8 @@ def mesh_arrays(mesh_or_V, F=None) -> tuple[np.ndarray, np.ndarray]:
         that fail :func:`as_mesh`.
     """
     obj = mesh_or_V
+    if hasattr(obj, "geometry") and hasattr(obj, "to_mesh"):  # a trimesh.Scene: its meshes, placed
+        obj = obj.to_mesh()
     if hasattr(obj, "V") and hasattr(obj, "F"):
         pair = (obj.V, obj.F)
     elif hasattr(obj, "vertices") and hasattr(obj, "faces"):  # trimesh.Trimesh, by duck type

@@ -180,3 +180,15 @@ def test_batch_job_refuses_an_uncertified_output_unless_forced(tmp_path, holey, 
     assert exc.value.kind == "certificate" and not (tmp_path / "o.ply").exists()
     rec = repair_file(job, Settings(force=True))
     assert rec["certified"] is False and read_mesh(tmp_path / "o.ply").F.shape == repaired.F.shape
+
+
+def test_scene_and_diagnose(tmp_path, holey):
+    """A trimesh.Scene (what trimesh.load gives for a GLB) repairs as its meshes placed by their
+    transforms, and diagnose takes a Trimesh as it takes the arrays."""
+    V, F = holey
+    tm = trimesh.Trimesh(V, F, process=False)
+    scene = trimesh.Scene()
+    scene.add_geometry(tm, transform=trimesh.transformations.translation_matrix([5.0, 0, 0]))
+    r = meshfix.repair(scene, resolution=12, method="mc")
+    assert r.certified and np.allclose(r.V.mean(axis=0), [5.0, 0, 0], atol=0.1)
+    assert meshfix.diagnose(tm, self_intersections=False) == meshfix.diagnose(V, F, self_intersections=False)
