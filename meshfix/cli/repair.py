@@ -20,7 +20,7 @@ from meshfix.cli._common import (
     stdout,
 )
 from meshfix.errors import MeshError
-from meshfix.io import WRITE_FORMATS, atomic_write_bytes, check_write_format, mesh_bytes, write_mesh
+from meshfix.io import WRITE_FORMATS, atomic_write_bytes, check_write_format, mesh_bytes
 from meshfix.mesh import Mesh
 from meshfix.pipeline import check_options, repair
 
@@ -112,8 +112,8 @@ def run(args) -> int:
                               certified=r.certified, name=shown)
         except MeshError as exc:  # the format cannot hold the certified mesh
             write_error = exc
-    if data is not None and out is not None:
-        write_mesh(out, Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path), certified=r.certified)
+    if data is not None and out is not None:  # OUT was checked before the work: distinct and writable
+        atomic_write_bytes(out, data)
     written = data is not None
     report = dict(r.report, source=str(src), output_path=str(shown) if written else None,
                   write_error=None if write_error is None else str(write_error))
