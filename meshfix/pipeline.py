@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import time
 
-from meshfix._validate import as_mesh
+import numpy as np
+
+from meshfix._validate import mesh_arrays
 from meshfix.decimate import decimate
 from meshfix.errors import MeshError, OptionError
 from meshfix.extract.grid import check_extent, check_resolution
@@ -58,7 +60,7 @@ def check_options(*, resolution, method, target_faces, fill=None, max_hole_edges
     if method not in METHODS:
         raise OptionError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")
     check_resolution(resolution)
-    if target_faces is not None and (int(target_faces) != target_faces or target_faces < 4):
+    if target_faces is not None and not _whole_number_at_least(target_faces, 4):
         raise OptionError("target_faces", f"must be an integer >= 4, got {target_faces!r}")
     if fill is not None and fill not in FILLS:
         raise OptionError("fill", f"must be one of {', '.join(FILLS)}, got {fill!r}")
@@ -73,16 +75,30 @@ def check_options(*, resolution, method, target_faces, fill=None, max_hole_edges
     return sel
 
 
-def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_METHOD,
+def _whole_number_at_least(x, lo: int) -> bool:
+    """``x`` is a finite whole number >= ``lo`` (NaN, inf and 2.5 are not; nor is a string)."""
+    try:
+        return bool(np.isfinite(x)) and float(x) == int(x) and x >= lo
+    except (TypeError, ValueError, OverflowError):
+        return False
+
+    def __iter__(self):
+        """``V, F = repair(...)``: the repaired arrays, as trimesh and libigl pass meshes."""
+        return iter((self.V, self.F))
+
+def repair(mesh_or_V, F=None, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_METHOD,
            target_faces: int | None = None, fill: str | None = None, max_hole_edges: int | None = None,
            max_hole_diameter=None, max_hole_area=None, fill_holes=None, keep="all", progress=None) -> Repair:
-    """Repair (V, F) into a watertight manifold lying on the input surface where it exists.
+    """Repair a mesh into a watertight manifold lying on the input surface where it exists.
 
     Parameters
     ----------
-    V : (n, 3) float64
-    F : (m, 3) int64
+    mesh_or_V : Mesh, trimesh.Trimesh, (V, F) or (n, 3) float64
+        The mesh, as :func:`meshfix.diagnose` takes it: a :class:`meshfix.Mesh`, a
+        ``trimesh.Trimesh``, a ``(V, F)`` pair, or the vertex array ``V`` with ``F``.
         Any triangle soup: holes, flipped or duplicated faces, overlaps, inner shells.
+    F : (m, 3) int64, optional
+        Faces, when ``mesh_or_V`` is the vertex array.
     resolution : int
         Grid cells along the longest side of the bounding box.
     method : {"auto", "exact", "harnack", "mc"}
@@ -135,11 +151,12 @@ def repair(V, F, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_
     >>> r = repair(V, F, resolution=32, method="mc")
     >>> r.certified
     True
+    >>> V2, F2 = r                        # a Repair unpacks as its arrays
     """
     sel = check_options(resolution=resolution, method=method, target_faces=target_faces, fill=fill,
                         max_hole_edges=max_hole_edges, max_hole_diameter=max_hole_diameter,
                         max_hole_area=max_hole_area, fill_holes=fill_holes, keep=keep)
-    V, F = as_mesh(V, F)
+    V, F = mesh_arrays(mesh_or_V, F)
     check_extent(V[used_vertices(F, len(V))] if len(F) else V)
     if sel.active:
         return _repair_selected(V, F, sel, resolution=resolution, method=method, target_faces=target_faces,
@@ -203,8 +220,12 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
         r.report["fallback"] = None
         return r
     spent = time.perf_counter() - t - oriented[2]  # the exact attempt; the orientation is the grid's too
-    g = repair_grid(V, F, resolution=resolution, method="harnack", target_faces=target_faces, progress=progress,
-                    oriented=oriented)
+    try:
+        g = repair_grid(V, F, resolution=resolution, method="harnack", target_faces=target_faces,
+                        progress=progress, oriented=oriented)
+    except MeshError as exc:  # say why exact was not enough, not only why the fallback cannot run
+        raise MeshError(f"the exact method cannot repair this mesh ({reason}), and the grid method it "
+                        f"falls back to cannot either: {exc}") from None
     report = dict(g.report, method="auto", chosen="harnack",
                   fallback={"from": "exact", "to": "harnack", "reason": reason, "exact_seconds": spent})
     report["timings"] = dict(g.report["timings"], exact_attempt=spent,

@@ -42,6 +42,18 @@ class Repair:
         """True when every check of the certificate ran and passed."""
         return bool(self.report["certificate"]["ok"])
 
+    def __iter__(self):
+        """``V, F = repair(...)``: the repaired arrays, as trimesh and libigl pass meshes."""
+        return iter((self.V, self.F))
+
+    def to_trimesh(self):
+        """The repaired mesh as a ``trimesh.Trimesh`` (``process=False``: vertices and faces
+        as they are, in order); the report goes into its ``metadata["meshfix"]``."""
+        import trimesh
+
+        return trimesh.Trimesh(vertices=self.V, faces=self.F, process=False,
+                               metadata={"meshfix": self.report})
+
 
 def make_report(**parts) -> dict:
     """A report with every key of :data:`REPORT_KEYS`, ``None`` where ``parts`` has none.

@@ -149,9 +149,11 @@ def run_batch(
     resolution: int = 256,
     method: str = "auto",  # meshfix.pipeline.DEFAULT_METHOD, not imported: batch stays light
     target_faces: int | None = None,
+    fill: str | None = None,
     max_faces: int | None = DEFAULT_MAX_FACES,
     weld: bool = True,
     isolation: str = "warm",
+    force: bool = False,
     progress: Callable[[str, float, float], None] | None = None,
     _worker=None,
     **selection,
@@ -193,7 +195,7 @@ def run_batch(
         to need, and refused (MeshError) when below it; elsewhere a child
         that cannot start under it fails its file with ``error_kind``
         ``"memory"``.
-    resolution, method, target_faces : passed to :func:`meshfix.pipeline.repair`,
+    resolution, method, target_faces, fill : passed to :func:`meshfix.pipeline.repair`,
         and checked up front by :func:`meshfix.pipeline.check_options`.
     **selection
         ``max_hole_edges``, ``max_hole_diameter``, ``max_hole_area``, ``fill_holes``, ``keep``: the
@@ -208,6 +210,9 @@ def run_batch(
         are replaced after any crash, timeout or memory failure, so no file
         pays the start-up; ``"fresh"``: a new process per file (see
         :mod:`meshfix.batch.jobs`).
+    force : bool
+        Write outputs that fail their certificate; without it such a file fails with ``error_kind``
+        ``"certificate"`` and nothing is written for it (as :func:`meshfix.write_mesh` refuses).
     progress : callable or None
         ``progress(stage, done, total)``: stage ``"hashing"``, then ``"repairing"``.
 
@@ -234,13 +239,14 @@ def run_batch(
     if isinstance(inputs, (str, os.PathLike)):
         inputs = [inputs]  # one input, not a sequence of characters
     settings, limits = _check_options(
-        jobs, format, timeout, max_memory, resolution, method, target_faces, max_faces, weld, selection
+        jobs, format, timeout, max_memory, resolution, method, target_faces, max_faces, weld, fill, force, selection
     )
     if isolation not in ISOLATION_MODES:
         raise OptionError("isolation", f"must be one of {', '.join(ISOLATION_MODES)}, got {isolation!r}")
     out = Path(outdir)
     if out.exists() and not out.is_dir():
         raise MeshError(f"{out}: exists and is not a folder")
+    _refuse_inputs_in_outdir(inputs, out)
     files = expand_inputs(inputs, exclude=out)
     if not files:
         raise MeshError("no mesh files found in the inputs")
@@ -253,7 +259,10 @@ def run_batch(
 
             # Connect before anything is written, so that a bad address leaves no trace.
             client = stack.enter_context(connect(scheduler))
-        out.mkdir(parents=True, exist_ok=True)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise MeshError(f"{out}: cannot create the output folder: {exc.strerror or exc}") from None
         stack.enter_context(_OutdirLock(out))
         input_paths = {f.path for f in files}
         rels = output_names(files, fmt=format, outdir=out)
@@ -330,7 +339,7 @@ def run_batch(
 
 
 def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_faces, max_faces, weld,
-                   selection=None):
+                   fill=None, force=False, selection=None):
     from meshfix.io import FLOAT32_FORMATS
     from meshfix.pipeline import check_options
 
@@ -343,7 +352,7 @@ def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_fa
     unknown = sorted(set(selection) - set(SELECTION_OPTIONS))
     if unknown:
         raise TypeError(f"run_batch() got unexpected keyword arguments: {', '.join(unknown)}")
-    sel = check_options(resolution=resolution, method=method, target_faces=target_faces, **selection)
+    sel = check_options(resolution=resolution, method=method, target_faces=target_faces, fill=fill, **selection)
     if sel.limits_holes and fmt in FLOAT32_FORMATS:
         raise OptionError("format", f"must keep float64 coordinates (ply, obj or off) when holes may stay open, "
                                     f"got '{fmt}'")
@@ -357,9 +366,11 @@ def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_fa
         resolution=int(resolution),
         method=method,
         target_faces=None if target_faces is None else int(target_faces),
+        fill=fill,
         max_faces=None if max_faces is None else int(max_faces),
         weld=bool(weld),
         format=fmt,
+        force=bool(force),
         selection=tuple(sel.as_dict().items()) if sel.active else None,
     )
     return settings, Limits(timeout=timeout, max_memory=None if max_memory is None else int(max_memory))
@@ -367,6 +378,17 @@ def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_fa
 
 SELECTION_OPTIONS = ("max_hole_edges", "max_hole_diameter", "max_hole_area", "fill_holes", "keep")
 """The selective-repair keywords of :func:`run_batch` (those of :func:`meshfix.pipeline.repair`)."""
+
+
+def _refuse_inputs_in_outdir(inputs, out: Path) -> None:
+    """An input folder that is OUTDIR or inside it would find nothing (OUTDIR's contents are never
+    inputs, so that a rerun does not repair its own outputs): say so, instead of "no mesh files"."""
+    outdir = out.resolve()
+    for item in inputs:
+        p = Path(os.fspath(item))
+        if p.is_dir() and p.resolve().is_relative_to(outdir):
+            raise MeshError(f"{p}: the input folder is inside the output folder {out} (whose files are "
+                            "never inputs); name another -o")
 
 
 def _check_startup_memory(max_memory: int, worker, settings: Settings) -> None:

@@ -48,13 +48,15 @@ class Settings:
 
     Attributes
     ----------
-    resolution, method, target_faces : passed to :func:`meshfix.pipeline.repair`.
+    resolution, method, target_faces, fill : passed to :func:`meshfix.pipeline.repair`.
     max_faces : int or None
         Inputs with more triangles are refused (``meshfix.io.read_mesh``).
     weld : bool
         Weld bit-identical vertices on reading.
     format : str
         Output format and extension.
+    force : bool
+        Write outputs that fail their certificate (otherwise such a file fails as ``certificate``).
     selection : tuple of (str, object) or None
         The selective-repair keywords of :func:`meshfix.pipeline.repair` (issue 22), when any is set;
         left out of :meth:`as_dict` when None, so that earlier reports' settings hashes still match.
@@ -63,9 +65,11 @@ class Settings:
     resolution: int = 256
     method: str = "auto"  # meshfix.pipeline.DEFAULT_METHOD
     target_faces: int | None = None
+    fill: str | None = None  # the exact method's default
     max_faces: int | None = DEFAULT_MAX_FACES
     weld: bool = True
     format: str = "ply"
+    force: bool = False
     selection: tuple | None = None
 
     def as_dict(self) -> dict:
@@ -139,6 +143,7 @@ def repair_file(job: Job, settings: Settings) -> dict:
             resolution=settings.resolution,
             method=settings.method,
             target_faces=settings.target_faces,
+            fill=settings.fill,
             **dict(settings.selection or ()),
         )
     except MemoryError:
@@ -150,7 +155,10 @@ def repair_file(job: Job, settings: Settings) -> dict:
     t2 = time.perf_counter()
     if len(r.F) == 0:
         failed = ", ".join(r.report.get("certificate", {}).get("failed", [])) or "none"
-        raise JobError("repair", f"repair produced an empty mesh (failed checks: {failed})")
+        raise JobError("repair", f"the input bounds no solid: the repair is empty (failed checks: {failed})")
+    if not r.certified and not settings.force:  # as meshfix.write_mesh and `meshfix repair` do
+        failed = ", ".join(r.report["certificate"]["failed"])
+        raise JobError("certificate", f"certificate failed: {failed}; not written (--force writes it)")
     try:
         write_mesh(job.output, (r.V, r.F), certified=r.certified)
     except (MeshError, OSError) as exc:
@@ -195,11 +203,13 @@ def failed_record(job: Job, kind: str, error: str) -> dict:
 
 
 def timed_out(limits: Limits) -> dict:
-    """The record fields of a child killed at the timeout."""
+    """The record fields of a child killed at the timeout (built before the wait, so also for
+    ``limits.timeout`` None, where no timeout can fire)."""
+    after = "no limit" if limits.timeout is None else f"{limits.timeout:g} s"
     return {
         "status": "failed",
         "error_kind": "timeout",
-        "error": f"timed out after {limits.timeout:g} s (see --timeout)",
+        "error": f"timed out after {after} (see --timeout)",
     }
 
 

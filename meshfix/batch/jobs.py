@@ -114,7 +114,7 @@ def run_isolated(
     -------
     dict
         ``status`` (``"ok"``, ``"failed"`` or ``"cancelled"``), ``error`` and
-        ``error_kind`` (``input``, ``repair``, ``write``, ``crash``,
+        ``error_kind`` (``input``, ``repair``, ``certificate``, ``write``, ``crash``,
         ``timeout``, ``memory`` or ``error``), the job's paths and hashes, the
         worker's fields, ``resources`` (``cpu_s``, ``peak_rss_mib`` of the
         child, when it finished) and ``timings["total"]`` (seconds, wall time

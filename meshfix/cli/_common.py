@@ -83,6 +83,11 @@ def _compile_note():
     return CompileNote()
 
 
+def plural(n: int, word: str, words: str | None = None) -> str:
+    """``1 hole``, ``3 holes``: a count with its noun in the right number."""
+    return f"{n} {word if n == 1 else (words or word + 's')}"
+
+
 def add_quiet(parser) -> None:
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
 
@@ -140,6 +145,14 @@ def selection_options(args) -> dict:
     return {"max_hole_edges": args.max_hole_edges, "max_hole_diameter": args.max_hole_diameter,
             "max_hole_area": args.max_hole_area, "fill_holes": args.fill_holes,
             "keep": args.keep[0] if len(args.keep) == 1 else tuple(args.keep)}
+def add_fill_option(parser) -> None:
+    """--fill, the exact method's hole fills (for every command that repairs)."""
+    from meshfix.extract.exact.pipeline import DEFAULT_FILL, FILLS
+
+    parser.add_argument("--fill", choices=FILLS, default=DEFAULT_FILL,
+                        help="hole fills of the exact method: sheet puts them on the w = 1/2 fill surface; "
+                             "fair starts from it and fairs them (Liepa 2003), tangent to the mesh around "
+                             f"(default {DEFAULT_FILL})")
 
 
 def read_input(path, args):

@@ -138,7 +138,7 @@ def test_empty_repair_result_is_a_repair_failure(tmp_path):
     job = Job(0, str(src), str(tmp_path / "out" / "one.ply"), "h", 1, "s")
     rec = run_isolated(job, Settings(method="mc", resolution=24), Limits(timeout=60))
     assert rec["status"] == "failed" and rec["error_kind"] == "repair"
-    assert "empty mesh" in rec["error"] and not Path(job.output).exists()
+    assert "bounds no solid" in rec["error"] and not Path(job.output).exists()
 
 
 def test_warm_child_runs_jobs_one_after_another(tmp_path):
@@ -244,10 +244,10 @@ def test_warm_start_up_is_not_counted_against_the_timeout(tmp_path, monkeypatch)
 
 def test_hung_start_up_is_caught_by_its_own_bound(tmp_path, monkeypatch):
     """A start-up that runs past STARTUP_TIMEOUT (lowered to 1 s here) kills the child and fails the file as 'timeout', saying the child did not start."""
-    import meshfix.batch.jobs
+    import meshfix.batch.job
     from meshfix.batch import warm
 
-    monkeypatch.setattr(meshfix.batch.jobs, "STARTUP_TIMEOUT", 1.0)
+    monkeypatch.setattr(meshfix.batch.job, "STARTUP_TIMEOUT", 1.0)
     _slow_interpreter_start(tmp_path, monkeypatch, 30.0)
     before = set(warm._ALL)
     rec = run_isolated(_job(tmp_path, "quick.obj"), Settings(), Limits(timeout=None), worker=workers.noop_worker,
