@@ -15,12 +15,11 @@ import scipy.sparse
 import scipy.sparse.csgraph
 
 from meshfix._validate import as_mesh
+from meshfix.defaults import SELF_INTERSECTION_BACKEND  # noqa: F401 - defined there for the CLI
 from meshfix.extract.certify import DEGENERATE_AREA
 from meshfix.mesh import Mesh
 from meshfix.winding.singular import edge_components, singular_edges
 
-SELF_INTERSECTION_BACKEND = "pymeshlab"
-"""Who counts self-intersecting faces: pymeshlab's compute_selection_by_self_intersections_per_face."""
 
 
 @dataclass(frozen=True)

@@ -22,18 +22,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from meshfix._validate import as_mesh
+from meshfix.defaults import DEFAULT_METHOD, DEFAULT_RESOLUTION, METHODS  # noqa: F401 - defined there for the CLI
 from meshfix.errors import MeshError, OptionError
 from meshfix.extract.certify import certify, face_components
 from meshfix.extract.grid import check_extent, check_resolution, make_grid
 from meshfix.winding import edge_components, singular_edges, winding_number
 from meshfix.winding.orient import orient
 
-METHODS = ("auto", "exact", "harnack", "mc")
-"""``auto``: exact where it certifies, else harnack; ``exact``: the input's own triangles plus
-hole fills (DESIGN.md §7); ``harnack``: sparse certified grid extraction; ``mc``: dense marching cubes."""
-
-DEFAULT_METHOD = "auto"
-DEFAULT_RESOLUTION = 256
 
 ON_SURFACE_CELLS = 2.0
 """An input face lies on the output when an output vertex is within this many cells of it."""

@@ -82,3 +82,42 @@ def inverted_sphere():
 @pytest.fixture
 def doubled_sphere():
     return synthetic.duplicated_faces(*synthetic.icosphere(3))
+
+
+WARMUP_BY_FOLDER = {
+    "winding": ("exact",),
+    "extract": ("exact", "grid"),
+    "batch": ("exact", "grid"),
+    "trace": ("exact", "tracer", "render"),
+    "cli": None,  # every group: the commands reach all of them
+}
+"""Kernel groups (meshfix.warmup.GROUPS) that the tests of each folder run; tests/*.py run
+("exact", "grid"). A test module sets ``WARMUP_GROUPS`` to say otherwise (``()``: none)."""
+
+
+def _warmup_groups(items) -> list[str]:
+    from meshfix.warmup import GROUP_NAMES
+
+    need: set[str] = set()
+    for item in items:
+        module = getattr(item, "module", None)
+        groups = getattr(module, "WARMUP_GROUPS", "folder")
+        if groups == "folder":
+            folder = Path(str(item.fspath)).parent.name
+            groups = WARMUP_BY_FOLDER.get(folder, ("exact", "grid"))
+        need.update(GROUP_NAMES if groups is None else groups)
+    return [g for g in GROUP_NAMES if g in need]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_kernels(request):
+    """Compile (first run) or load the numba kernels the selected tests use, once per session.
+
+    No test then pays a first compile inside its own time (a batch test's --timeout, a
+    subprocess's wait): the session pays it once up front, for kernels its tests would have
+    compiled anyway, and on a warm cache it only loads them. Returns meshfix.warmup's figures.
+    """
+    from meshfix.warmup import warmup
+
+    groups = _warmup_groups(request.session.items)
+    return warmup(groups) if groups else {}

@@ -132,6 +132,11 @@ class BatchResult:
             "output_faces": sum(int(r.get("output_faces") or 0) for r in done),
             "file_seconds": sum(float((r.get("timings") or {}).get("total") or 0.0) for r in ran),
             "elapsed": self.elapsed,
+            # workers whose start-up compiled numba kernels (a first run after install), and how long
+            # their start-ups took; neither is counted in any file's time or timeout
+            "workers_compiled": sum(bool(r.get("kernels_compiled")) for r in ran),
+            "compile_seconds": sum(float((r.get("timings") or {}).get("child_start") or 0.0)
+                                   for r in ran if r.get("kernels_compiled")),
         }
 
 

@@ -1,10 +1,11 @@
 """Entry point of a batch child started as ``python -m meshfix.batch._child``.
 
 Reads two pickles from stdin (the parent's ``sys.path``, then
-``(worker, job, settings, max_memory)``), does the imports every job needs,
-sets the memory limit (or answers with a ``memory`` failure when the limit is
-below what the child already uses) and writes the pickled outcome to the
-original stdout. Anything the libraries print goes to stderr instead, so it
+``(worker, job, settings, max_memory)``), does the imports every job needs and
+(with the default worker) loads or compiles the kernels, sets the memory limit
+(or answers with a ``memory`` failure when the limit is below what the child
+already uses), writes ``READY_BYTE`` to the original stdout (the job's timeout
+starts there), and then the pickled outcome. Anything the libraries print goes to stderr instead, so it
 cannot corrupt the outcome.
 """
 
@@ -24,11 +25,24 @@ def main() -> None:
     os.dup2(2, 1)
     stdin = sys.stdin.buffer
     sys.path[:] = pickle.load(stdin)
-    from meshfix.batch.jobs import prepare_child, run_worker
+    from meshfix.batch.jobs import READY_BYTE, prepare_child, run_worker, warm_start
 
     worker, job, settings, max_memory = pickle.load(stdin)
-    failure = prepare_child(max_memory, result.fileno(), startup=_startup)
+    ready = {"compiled": 0}
+    warm = warm_start(worker, settings)
+
+    def startup() -> None:
+        _startup()
+        if warm is not None:
+            warm(ready)
+
+    failure = prepare_child(max_memory, result.fileno(), startup=startup)
+    if failure is None:
+        result.write(READY_BYTE)
+        result.flush()
     outcome = failure or run_worker(worker, job, settings, max_memory)
+    if ready["compiled"]:
+        outcome["kernels_compiled"] = ready["compiled"]
     result.write(pickle.dumps(outcome))
     result.flush()
 

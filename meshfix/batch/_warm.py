@@ -1,9 +1,10 @@
 """Entry point of a warm batch child started as ``python -m meshfix.batch._warm``.
 
 Reads ``(sys.path, max_memory, warm_settings)`` from stdin and starts up:
-imports, and with ``warm_settings`` a small repair that loads the numba
-kernels (:func:`meshfix.batch._preload.warm_up`). Then it sets the memory
-limit and answers ``{"status": "ready", ...}``, or a ``memory`` failure when
+imports, and with ``warm_settings`` the warm-up that loads (on a first run
+after install, compiles) the numba kernels (:func:`meshfix.batch.jobs.warm_up`).
+Then it sets the memory limit and answers ``{"status": "ready", "compiled": N, ...}``
+(N kernels compiled in the start-up), or a ``memory`` failure when
 its address space is already over the limit, and exits. After that it reads
 one ``(worker, job, settings)`` message per job and answers each with its
 outcome on the original stdout (see :mod:`meshfix.batch.warm`). Anything the
@@ -29,19 +30,21 @@ def main() -> None:
     if first is None:
         return
     sys.path[:], max_memory, warm_settings = first
-    from meshfix.batch.jobs import prepare_child, run_worker
+    from meshfix.batch.jobs import prepare_child, run_worker, warm_up
     from meshfix.batch.memory import address_space
+
+    compiled = [0]
 
     def startup() -> None:
         with contextlib.suppress(Exception):  # a broken import is reported by the job that needs it
-            import meshfix.batch._preload as preload  # the imports every job needs, once
+            import meshfix.batch._preload  # noqa: F401 - the imports every job needs, once
 
             if warm_settings is not None:
-                preload.warm_up(warm_settings)
+                compiled[0] = warm_up(warm_settings)
 
     failure = prepare_child(max_memory, answers.fileno(), startup=startup)
     send_message(answers, failure or {"status": "ready", "seconds": time.perf_counter() - t0,
-                                      "address_space": address_space()})
+                                      "address_space": address_space(), "compiled": compiled[0]})
     if failure:
         return
     while True:

@@ -48,9 +48,11 @@ import select
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 import types
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -419,8 +421,63 @@ def _resources(start: tuple[float, bool] | None = None) -> dict:
     return {"cpu_s": cpu, "peak_rss_mib": peak}
 
 
+WARM_GROUPS = ("exact", "grid")
+"""Kernel groups (:data:`meshfix.warmup.GROUPS`) that every repair method may run: auto runs
+exact, then the grid when exact fails, and every method certifies."""
+
+
+def warm_up(settings) -> int:
+    """Load, or on a first run after install compile, what a repair with ``settings`` runs.
+
+    Called in a child's start-up, before it says it is ready and before the
+    clock of its first file starts, so that a file's timeout never covers a
+    compile: :func:`meshfix.warmup.warmup` of :data:`WARM_GROUPS` (numba
+    loads each kernel at its first call), and pymeshlab when the settings
+    decimate. Not in the forkserver: the warm-up runs parallel kernels, whose
+    threads a fork must not inherit.
+
+    Returns
+    -------
+    int
+        Kernels compiled (0 when all came from numba's on-disk cache, the
+        usual case). Any failure here is left for the first job to report.
+    """
+    compiled = 0
+    with contextlib.suppress(Exception):
+        from meshfix.warmup import warmup
+
+        compiled = sum(r["compiled"] for r in warmup(WARM_GROUPS).values())
+    if settings is not None and settings.target_faces is not None:
+        with contextlib.suppress(Exception):
+            import pymeshlab  # noqa: F401 - the decimation library, imported lazily by repair
+    return compiled
+
+
+def warm_start(worker, settings) -> Callable[[dict], None] | None:
+    """The start-up of a fresh child for ``worker``, run before the job's clock starts.
+
+    With the default worker, :func:`warm_up`, which records ``ready["compiled"] = N``;
+    a worker of its own may bring one as its ``startup`` attribute (``startup()``,
+    e.g. to load its own back end). None: no start-up.
+    """
+    if worker not in (None, repair_file):
+        own = getattr(worker, "startup", None)
+        return None if own is None else (lambda ready: own())
+
+    def startup(ready: dict) -> None:
+        ready["compiled"] = warm_up(settings)
+
+    return startup
+
+
 def _fork_child(conn, worker, job, settings, max_memory) -> None:
-    failure = prepare_child(max_memory, conn.fileno())  # the forkserver did the imports
+    # the forkserver did the imports; the kernels load (or compile) here, before "ready",
+    # so that the job's timeout counts from its own work
+    ready = {"status": "ready", "compiled": 0}
+    warm = warm_start(worker, settings)
+    failure = prepare_child(max_memory, conn.fileno(), startup=warm and (lambda: warm(ready)))
+    if failure is None:
+        conn.send(ready)
     conn.send(failure or run_worker(worker, job, settings, max_memory))
     conn.close()
 
@@ -472,7 +529,9 @@ def _run_forkserver(worker, job, settings, limits, cancel) -> dict:
     with _without_main():
         proc.start()
     send.close()
-    deadline = None if limits.timeout is None else time.monotonic() + limits.timeout
+    # the start-up (kernels) has its own bound; the job's timeout starts at its "ready"
+    t_start = time.monotonic()
+    deadline, started = t_start + STARTUP_TIMEOUT, None
     try:
         while True:
             wait = POLL_SECONDS if deadline is None else min(POLL_SECONDS, deadline - time.monotonic())
@@ -483,17 +542,25 @@ def _run_forkserver(worker, job, settings, limits, cancel) -> dict:
                 except EOFError:  # the child died before sending
                     proc.join()
                     return _died(proc.exitcode, limits)
+                if started is None and outcome.get("status") == "ready":
+                    started = outcome
+                    now = time.monotonic()
+                    deadline = None if limits.timeout is None else now + limits.timeout
+                    started["seconds"] = now - t_start
+                    continue
                 proc.join()
-                return outcome
+                return _with_start(outcome, started)
             if proc.sentinel in ready:
                 proc.join()
-                if recv.poll():
-                    return recv.recv()
-                return _died(proc.exitcode, limits)
+                while recv.poll():
+                    outcome = recv.recv()
+                    if outcome.get("status") != "ready":
+                        return _with_start(outcome, started)
+                return _with_start(_died(proc.exitcode, limits), started)
             if cancel is not None and cancel.is_set():
                 return {"status": "cancelled", "error_kind": "cancelled", "error": "batch interrupted"}
             if deadline is not None and time.monotonic() >= deadline:
-                return _timed_out(limits)
+                return _with_start(_timed_out(limits) if started else _startup_timed_out(), started)
     finally:
         if proc.is_alive():
             proc.kill()
@@ -504,39 +571,88 @@ def _run_forkserver(worker, job, settings, limits, cancel) -> dict:
 
 def _run_subprocess(worker, job, settings, limits, cancel) -> dict:
     payload = pickle.dumps(list(sys.path)) + pickle.dumps((worker, job, settings, limits.max_memory))
+    err = tempfile.TemporaryFile()  # a file, not a pipe: a chatty library never blocks the child
     proc = subprocess.Popen(
         [sys.executable, "-m", "meshfix.batch._child"],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
+        stderr=err,
     )
-    deadline = None if limits.timeout is None else time.monotonic() + limits.timeout
-    data = payload
-    out = err = b""
+    out = bytearray()
+    ready_at: list[float] = []
+    done = threading.Event()
+
+    def read() -> None:  # the child writes READY_BYTE after its start-up, then the outcome
+        try:
+            while chunk := proc.stdout.read1(1 << 16):
+                if not out and not ready_at and chunk[:1] == READY_BYTE:
+                    ready_at.append(time.monotonic())
+                    chunk = chunk[1:]
+                out.extend(chunk)
+        finally:
+            done.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    t_start = time.monotonic()
     try:
-        while True:
-            wait = POLL_SECONDS if deadline is None else min(POLL_SECONDS, deadline - time.monotonic())
-            try:
-                out, err = proc.communicate(data, timeout=max(wait, 0.001))
-                break
-            except subprocess.TimeoutExpired:
-                data = None  # communicate() keeps what it has already sent
+        try:
+            proc.stdin.write(payload)
+            proc.stdin.close()
+        except OSError:  # it died at once; its exit code says how
+            pass
+        while not done.wait(POLL_SECONDS):
             if cancel is not None and cancel.is_set():
                 return {"status": "cancelled", "error_kind": "cancelled", "error": "batch interrupted"}
-            if deadline is not None and time.monotonic() >= deadline:
-                return _timed_out(limits)
+            now = time.monotonic()
+            if not ready_at:
+                if now - t_start >= STARTUP_TIMEOUT:
+                    return _startup_timed_out()
+            elif limits.timeout is not None and now - ready_at[0] >= limits.timeout:
+                return _with_start(_timed_out(limits), {"seconds": ready_at[0] - t_start})
+        proc.wait()
     finally:
         if proc.poll() is None:
             proc.kill()
-            proc.communicate()
+            proc.wait()
+        reader.join(timeout=10)
+        proc.stdout.close()
+    started = {"seconds": ready_at[0] - t_start} if ready_at else None
     try:
-        return pickle.loads(out)
+        outcome = pickle.loads(bytes(out))
     except (pickle.UnpicklingError, EOFError, ValueError):
-        tail = err.decode(errors="replace").strip()[-STDERR_TAIL:]
+        err.seek(0)
+        tail = err.read().decode(errors="replace").strip()[-STDERR_TAIL:]
         outcome = _died(proc.returncode, limits)
         if tail:
             outcome["stderr"] = tail
-        return outcome
+    finally:
+        err.close()
+    if started is not None and isinstance(outcome, dict):
+        started["compiled"] = outcome.pop("kernels_compiled", 0)
+    return _with_start(outcome, started)
+
+
+READY_BYTE = b"\x06"
+"""What a subprocess child writes to its outcome pipe when its start-up is done."""
+
+
+def _with_start(outcome: dict, started: dict | None) -> dict:
+    """``outcome`` with the child's start-up (``child_start`` seconds, ``kernels_compiled``)."""
+    if started is not None:
+        outcome["child_start"] = started.get("seconds", 0.0)
+        if started.get("compiled"):
+            outcome["kernels_compiled"] = started["compiled"]
+    return outcome
+
+
+def _startup_timed_out() -> dict:
+    return {
+        "status": "failed",
+        "error_kind": "timeout",
+        "error": f"the batch child did not start within {STARTUP_TIMEOUT:g} s (interpreter, imports, "
+                 "numba kernels; meshfix.batch.jobs.STARTUP_TIMEOUT)",
+    }
 
 
 def _timed_out(limits: Limits) -> dict:

@@ -239,7 +239,8 @@ def run_warm(worker, job, settings, limits, cancel) -> dict:
     :func:`~meshfix.batch.jobs.prepare_child`), so no other thread may lend
     it a job. As many children run as threads call this (a Dask worker's
     thread count). When this job had to wait for a new child's start-up, the
-    outcome has ``child_start`` (seconds).
+    outcome has ``child_start`` (seconds), and ``kernels_compiled`` when that
+    start-up compiled numba kernels (a first run after install).
 
     A child that could not start under the memory limit is not started again
     for the same limit and settings: every later job gets the same
@@ -266,6 +267,8 @@ def run_warm(worker, job, settings, limits, cancel) -> dict:
     outcome, reusable = child.run(worker, job, settings, limits, cancel)
     if started and child.startup_seconds is not None:
         outcome["child_start"] = child.startup_seconds
+        if child.ready_message.get("compiled"):
+            outcome["kernels_compiled"] = child.ready_message["compiled"]
         if not child.ready and outcome.get("error_kind") == "memory":
             with _LOCK:
                 _TOO_LOW[key] = {k: v for k, v in outcome.items() if k != "child_start"}

@@ -23,6 +23,7 @@ SUBCOMMANDS = (
     ("repair", "meshfix.cli.repair"),
     ("compare", "meshfix.cli.compare"),
     ("batch", "meshfix.cli.batch"),
+    ("warmup", "meshfix.cli.warmup"),
 )
 
 EXIT_ERROR = 1

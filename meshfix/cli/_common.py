@@ -4,83 +4,161 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 import tempfile
+import time
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
-
-from rich.console import Console
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    TextColumn,
-    TimeElapsedColumn,
-    TimeRemainingColumn,
-)
 
 from meshfix.errors import MeshError
 
 ProgressFn = Callable[[str, float, float], None]
 """The library's progress callback: ``progress(stage, done, total)``."""
 
-stderr = Console(stderr=True, highlight=False)
-stdout = Console(highlight=False)
+
+
+class _LazyConsole:
+    """A rich Console made at its first use, so that ``--help`` and argument errors never import rich."""
+
+    def __init__(self, **options):
+        self._options = options
+        self._console = None
+
+    def __getattr__(self, name):
+        if self._console is None:
+            from rich.console import Console
+
+            self._console = Console(**self._options)
+        return getattr(self._console, name)
+
+    def get(self):
+        """The rich Console itself (made now if it was not yet)."""
+        self.file  # noqa: B018 - any attribute makes it
+        return self._console
+
+
+stderr = _LazyConsole(stderr=True, highlight=False)
+stdout = _LazyConsole(highlight=False)
 
 
 @contextlib.contextmanager
-def progress_bar(quiet: bool = False) -> Iterator[ProgressFn | None]:
+def progress_bar(quiet: bool = False, *, plain: bool = False) -> Iterator[ProgressFn | None]:
     """A rich progress bar on stderr, one task per stage, fed by the library's callback.
 
-    Yields ``None`` when ``quiet`` so that the library skips reporting. Otherwise it
-    also says so when numba starts compiling meshfix's kernels, since that first run
-    sits for half a minute in one stage.
+    Yields ``None`` when ``quiet`` so that the library skips reporting. With
+    ``plain`` and stderr not a terminal (a log file, a CI job), it prints plain
+    lines instead (:func:`plain_progress`), since a rich bar shows nothing there
+    until it ends. Quiet or not, the first compile of each kernel group says so
+    once on stderr, with its estimate (:func:`compile_note`), since a first run
+    can sit for half a minute in one stage.
     """
-    if quiet:
-        yield None
-        return
-    columns = (
-        TextColumn("[bold]{task.description:<14}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TextColumn("eta"),
-        TimeRemainingColumn(),
-    )
     from numba.core import event
 
-    with Progress(*columns, console=stderr, transient=False) as bar, \
-            event.install_listener("numba:compile", _compile_note()):
-        tasks: dict[str, int] = {}
+    with event.install_listener("numba:compile", compile_note()):
+        if quiet:
+            yield None
+            return
+        if plain and not _isatty(sys.stderr):
+            yield plain_progress(sys.stderr)
+            return
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
 
-        def report(stage: str, done: float, total: float) -> None:
-            if stage not in tasks:
-                tasks[stage] = bar.add_task(stage, total=max(total, 1))
-            bar.update(tasks[stage], completed=done, total=max(total, 1))
+        columns = (
+            TextColumn("[bold]{task.description:<14}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TextColumn("eta"),
+            TimeRemainingColumn(),
+        )
+        with Progress(*columns, console=stderr.get(), transient=False) as bar:
+            tasks: dict[str, int] = {}
 
-        yield report
+            def report(stage: str, done: float, total: float) -> None:
+                if stage not in tasks:
+                    tasks[stage] = bar.add_task(stage, total=max(total, 1))
+                bar.update(tasks[stage], completed=done, total=max(total, 1))
+
+            yield report
 
 
-COMPILE_NOTE = "meshfix: compiling kernels (first run after install only: 10 to 40 s)"
+PLAIN_EVERY = 10.0
+"""Seconds between two plain progress lines of one stage (its first and last are always printed)."""
 
 
-def _compile_note():
-    """A numba event listener that prints :data:`COMPILE_NOTE` once, when numba starts compiling
-    a kernel that is not in its on-disk cache ("numba:compile" fires for real compiles only,
-    not for cache loads), so that a slow first run says why."""
+def plain_progress(stream, every: float = PLAIN_EVERY, clock=time.monotonic) -> ProgressFn:
+    """A progress callback that writes ``meshfix: STAGE DONE/TOTAL (S s)`` lines to ``stream``.
+
+    One line when a stage starts, then at most one per ``every`` seconds, and
+    one when it is done, so a log shows that a long batch is moving without a
+    line per file.
+    """
+    t0 = clock()
+    last: dict[str, float] = {}
+    finished: set[str] = set()
+
+    def report(stage: str, done: float, total: float) -> None:
+        now = clock()
+        complete = done >= total
+        if stage in finished or (stage in last and not complete and now - last[stage] < every):
+            return
+        last[stage] = now
+        if complete:
+            finished.add(stage)
+        stream.write(f"meshfix: {stage} {done:g}/{total:g} ({now - t0:.0f} s)\n")
+        stream.flush()
+
+    return report
+
+
+def _isatty(stream) -> bool:
+    try:
+        return stream.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+def compile_note():
+    """A numba event listener that says once per kernel group, on stderr, that its kernels are
+    compiling and about how long that takes (:data:`meshfix.warmup.GROUPS`).
+
+    "numba:compile" fires for real compiles only, not for loads from numba's
+    on-disk cache, so a warm run prints nothing. Kernels outside meshfix's
+    groups print nothing either.
+    """
     from numba.core import event
+
+    from meshfix.warmup import kernel_group
 
     class CompileNote(event.Listener):
-        said = False
+        def __init__(self):
+            super().__init__()
+            self.said: set[str] = set()
 
         def on_start(self, ev):
-            if not self.said:
-                self.said = True
-                stderr.print(COMPILE_NOTE, markup=False)
+            fn = getattr((ev.data or {}).get("dispatcher"), "py_func", None)
+            group = kernel_group(getattr(fn, "__module__", "") or "")
+            if group is not None and group.name not in self.said:
+                self.said.add(group.name)
+                stderr.print(compile_message(group), markup=False, soft_wrap=True)
 
         def on_end(self, ev):
             pass
 
     return CompileNote()
+
+
+def compile_message(group) -> str:
+    """The note for a first compile of ``group`` (a :class:`meshfix.warmup.KernelGroup`)."""
+    return (f"meshfix: compiling the kernels of {group.what}: about {group.estimate:.0f} s, once "
+            "after install ('meshfix warmup' compiles them all ahead of time)")
 
 
 def add_quiet(parser) -> None:
@@ -100,8 +178,7 @@ def add_read_options(parser, *, weld: bool = True) -> None:
 
 def add_repair_options(parser) -> None:
     """The repair options that `repair` and `batch` share."""
-    from meshfix.extract.grid import MAX_RESOLUTION
-    from meshfix.pipeline import DEFAULT_METHOD, DEFAULT_RESOLUTION, METHODS
+    from meshfix.defaults import DEFAULT_METHOD, DEFAULT_RESOLUTION, MAX_RESOLUTION, METHODS
 
     parser.add_argument("--resolution", type=int, default=DEFAULT_RESOLUTION, metavar="N",
                         help=f"grid cells along the longest side, for the grid methods and auto's "

@@ -8,8 +8,6 @@ import signal
 import sys
 import threading
 
-from rich.table import Table
-
 from meshfix.batch import (
     DEFAULT_MAX_MEMORY,
     DEFAULT_TIMEOUT,
@@ -84,7 +82,7 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     timeout, max_memory = _limits(args)
-    with progress_bar(args.quiet) as progress, _terminate_as_interrupt():
+    with progress_bar(args.quiet, plain=True) as progress, _terminate_as_interrupt():
         try:
             result = run_batch(
                 args.inputs,
@@ -125,6 +123,8 @@ def _limits(args) -> tuple[float | None, int | None]:
 
 
 def _print_summary(result) -> None:
+    from rich.table import Table
+
     t = result.totals()
     table = Table(title="meshfix batch", show_header=False, title_justify="left")
     table.add_column("", style="bold")
@@ -137,6 +137,10 @@ def _print_summary(result) -> None:
     table.add_row("faces in", f"{t['input_faces']:,}")
     table.add_row("faces out", f"{t['output_faces']:,}")
     table.add_row("time", f"{t['elapsed']:.1f} s wall, {t['file_seconds']:.1f} s summed over files")
+    if t["workers_compiled"]:
+        table.add_row("kernels", f"compiled by {t['workers_compiled']} worker start-up(s), "
+                                 f"{t['compile_seconds']:.1f} s, not counted in file times "
+                                 "(first run after install; 'meshfix warmup' does it ahead)")
     ran = t["ok"] + t["failed"]
     if ran and t["elapsed"] > 0:
         table.add_row("rate", f"{60 * ran / t['elapsed']:.1f} files/min")

@@ -6,8 +6,6 @@ import json
 import time
 from pathlib import Path
 
-from rich.table import Table
-
 from meshfix.cli._common import (
     add_quiet,
     add_read_options,
@@ -18,9 +16,8 @@ from meshfix.cli._common import (
     stdout,
 )
 from meshfix.errors import MeshError
-from meshfix.extract.metrics import surface_distance
+from meshfix.defaults import DEFAULT_RESOLUTION
 from meshfix.io import atomic_write_bytes
-from meshfix.pipeline import DEFAULT_RESOLUTION, repair
 
 DEFAULT_RESOLUTIONS = "64,128,256"
 
@@ -69,6 +66,11 @@ def _resolutions(text: str) -> list[int]:
 
 
 def run(args) -> int:
+    from rich.table import Table
+
+    from meshfix.extract.metrics import surface_distance
+    from meshfix.pipeline import repair
+
     resolutions = _resolutions(args.resolutions)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     if not methods or any(m not in COMPARE_METHODS for m in methods):

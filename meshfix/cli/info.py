@@ -5,10 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from rich.table import Table
-
 from meshfix.cli._common import add_read_options, read_input, stderr, stdout
-from meshfix.diagnostics import SELF_INTERSECTION_BACKEND, diagnose
+from meshfix.defaults import SELF_INTERSECTION_BACKEND
 
 # (key, label, is a defect when nonzero / false)
 ROWS = (
@@ -46,6 +44,10 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
+    from rich.table import Table
+
+    from meshfix.diagnostics import diagnose
+
     mesh = read_input(args.mesh, args)
     d = diagnose(mesh).to_dict()
     note = f"{mesh.polygons_triangulated} polygons were fan-triangulated"

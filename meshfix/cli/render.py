@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import io
 import json
+import math
 from pathlib import Path
-
-import numpy as np
 
 from meshfix.cli._common import (
     add_quiet,
@@ -18,25 +17,9 @@ from meshfix.cli._common import (
     stderr,
     stdout,
 )
+from meshfix.defaults import DEFAULT_EPSILON, DEFAULT_FOV, DEFAULT_MAX_STEPS, DEFAULT_VIEW, MESH_EPSILON
 from meshfix.errors import MeshError
 from meshfix.io import atomic_write_bytes
-from meshfix.points import read_oriented_points
-from meshfix.trace import (
-    DipoleSum,
-    Gyroid,
-    HypersphericalHarmonic,
-    SphericalHarmonic,
-    orbit_camera,
-    polygon_solid_angle,
-    read_loops,
-    render_function,
-    render_mesh,
-    riemann_surface,
-    write_png,
-)
-from meshfix.trace.camera import DEFAULT_FOV, DEFAULT_VIEW
-from meshfix.trace.harnack import DEFAULT_EPSILON, DEFAULT_MAX_STEPS, REASONS
-from meshfix.trace.mesh_trace import MESH_EPSILON
 
 FUNCTIONS = "polygon:FILE | sph:L,M | hsph:L,M1,M2[,W] | riemann:NAME[:N][:re|im] | points:FILE | gyroid"
 RIEMANN_NAMES = "log, sqrt, root:N, pow:N, exp"
@@ -114,7 +97,7 @@ def _parse_view(text: str) -> tuple[float, float]:
         az, el = (float(s) for s in text.split(","))
     except ValueError:
         raise MeshError(f"--view must look like AZ,EL in degrees (e.g. 30,20), got {text!r}") from None
-    if not (np.isfinite(az) and np.isfinite(el)):
+    if not (math.isfinite(az) and math.isfinite(el)):
         raise MeshError(f"--view must be finite, got {text!r}")
     return az, el
 
@@ -145,6 +128,8 @@ def function_inputs(spec: str | None) -> list[str]:
 
 def parse_riemann(spec: str, arg: str, *, level: float | None = None):
     """``riemann:NAME[:N][:re|im]`` -> :class:`meshfix.trace.RiemannGraph` (its heights follow ``level``)."""
+    from meshfix.trace import riemann_surface
+
     tok = [t.strip().lower() for t in arg.split(":")] if arg else []
     part = tok.pop() if tok and tok[-1] in ("re", "im") else None
     form = (f"riemann needs NAME[:N][:re|im] with NAME one of {RIEMANN_NAMES} "
@@ -166,6 +151,16 @@ def parse_function(spec: str, *, level: float | None = None):
     ``level`` is the --level to trace; a Riemann surface is built at it (its sheets and
     its box follow the level).
     """
+    from meshfix.points import read_oriented_points
+    from meshfix.trace import (
+        DipoleSum,
+        Gyroid,
+        HypersphericalHarmonic,
+        SphericalHarmonic,
+        polygon_solid_angle,
+        read_loops,
+    )
+
     kind, _, arg = (spec or "").partition(":")
     kind = kind.strip().lower()
     if kind == "gyroid" and not arg:
@@ -196,6 +191,11 @@ def parse_function(spec: str, *, level: float | None = None):
 
 
 def run(args) -> int:
+    import numpy as np
+
+    from meshfix.trace import orbit_camera, render_function, render_mesh, write_png
+    from meshfix.trace.harnack import REASONS
+
     size = _parse_size(args.size)
     view = _parse_view(args.view)
     if (args.mesh is None) == (args.function is None):

@@ -19,7 +19,6 @@ from meshfix.cli._common import (
 from meshfix.errors import MeshError
 from meshfix.io import WRITE_FORMATS, atomic_write_bytes, write_mesh
 from meshfix.mesh import Mesh
-from meshfix.pipeline import check_options, repair
 
 EXIT_UNCERTIFIED = 3
 """Exit code when the result fails its certificate (no mesh is written)."""
@@ -47,7 +46,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help=f"repaired mesh ({', '.join('.' + f for f in WRITE_FORMATS)})")
     add_repair_options(p)
-    from meshfix.extract.exact.pipeline import DEFAULT_FILL, FILLS
+    from meshfix.defaults import DEFAULT_FILL, FILLS
 
     p.add_argument("--fill", choices=FILLS, default=DEFAULT_FILL,
                    help="hole fills of the exact method: sheet puts them on the w = 1/2 fill surface; "
@@ -71,6 +70,8 @@ def check_output_path(out: Path, source: Path) -> None:
 
 
 def run(args) -> int:
+    from meshfix.pipeline import check_options, repair
+
     src, out = Path(args.input), Path(args.output)
     check_options(resolution=args.resolution, method=args.method, target_faces=args.target_faces)
     check_output_path(out, src)

@@ -5,14 +5,11 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
-import numpy as np
-
 from meshfix.cli._common import add_read_options, check_distinct, check_writable, read_input, stdout
 from meshfix.errors import MeshError
 from meshfix.io import atomic_write_bytes
 from meshfix.points import read_points
-from meshfix.winding import winding_number
-from meshfix.winding.gwn import METHODS
+from meshfix.defaults import WINDING_METHODS as METHODS
 
 
 def add_parser(subparsers) -> None:
@@ -42,6 +39,10 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
+    import numpy as np
+
+    from meshfix.winding import winding_number
+
     out = Path(args.output)
     if out.suffix.lower() != ".npy":
         raise MeshError(f"{out}: the output must be a .npy file")

@@ -13,11 +13,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from meshfix.defaults import MAX_RESOLUTION  # noqa: F401 - defined there for the CLI
 from meshfix.errors import MeshError, OptionError
 
-MAX_RESOLUTION = 8192
-"""The largest accepted resolution: the cell count per axis must stay far below 2**21 for the
-int64 corner numbering, and no real input needs more (the sparse budget usually binds first)."""
 
 EXTENT_RANGE = (1e-100, 1e100)
 """Accepted longest side of the bounding box: cell areas and volumes must neither underflow

@@ -6,12 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from meshfix.defaults import DEFAULT_FOV, DEFAULT_VIEW  # noqa: F401 - defined there for the CLI
 from meshfix.errors import MeshError
 
-DEFAULT_FOV = 35.0
-"""Vertical field of view in degrees."""
-DEFAULT_VIEW = (30.0, 20.0)
-"""Azimuth and elevation in degrees."""
 FIT_MARGIN = 0.9
 """The bounding sphere fills the frame up to this margin."""
 

@@ -22,16 +22,9 @@ import numba
 import numpy as np
 
 from meshfix._validate import as_points
+from meshfix.defaults import DEFAULT_EPSILON, DEFAULT_MAX_STEPS  # noqa: F401 - defined there for the CLI
 from meshfix.errors import MeshError
 
-DEFAULT_EPSILON = 1e-6
-"""Termination tolerance, relative to the scene's bounding-box diagonal."""
-DEFAULT_MAX_STEPS = 20000
-"""Iterations per ray before it is reported as a miss (``REASON_MAX_STEPS``).
-
-Rays that pass close to a critical point (where nodal surfaces of a spherical harmonic
-cross, |∇f| → 0) or graze a fill converge slowly; with 2000 steps 3.6% of the rays of the
-benchmark's l=3 spherical harmonic ran out, with 20000 0.23% (benchmarks/bench_trace.py)."""
 OVERSTEP = 0.75
 """Keinert-style overstepping: speculate ``t + OVERSTEP * r_prev`` and keep it when certified."""
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from meshfix._validate import as_mesh
+from meshfix.defaults import MESH_EPSILON
 from meshfix.errors import MeshError
 from meshfix.trace.embree import CONTINUE_EPSILON, FaceScene
 from meshfix.trace.functions import FillSolidAngle
@@ -40,10 +41,6 @@ from meshfix.trace.harnack import (
 )
 from meshfix.winding import boundary, singular_edges, winding_number
 
-MESH_EPSILON = 1e-5
-"""Default tolerance of trace_mesh, relative to the mesh's diagonal. Face hits are exact
-(float64 on the triangle); only fill hits stop within it, and 1e-5 of the diagonal is two
-orders below the marching-cubes baseline's error, at 12% less time than 1e-6 on the bunny."""
 MAX_ROUNDS = 512
 """Surfaces (faces, fills, boundary curves) one ray may pass before it is a miss."""
 ESCAPE_TRIES = 12

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from meshfix._validate import as_mesh, as_points
+from meshfix.defaults import WINDING_METHODS
 from meshfix.errors import MeshError
 
-METHODS = ("fast", "exact")
+METHODS = WINDING_METHODS
 
 
 def winding_number(V, F, Q, *, method: str = "fast") -> np.ndarray:

@@ -78,3 +78,19 @@ def tight_repair_worker(job, settings):
     _soft, hard = resource.getrlimit(resource.RLIMIT_AS)
     resource.setrlimit(resource.RLIMIT_AS, (address_space() + margin, hard))
     return repair_file(job, settings)
+
+
+STARTUP_SECONDS = 2.0
+"""How long slow_start_worker's start-up sleeps: longer than the timeout its tests give."""
+
+
+def _slow_startup():
+    time.sleep(STARTUP_SECONDS)
+
+
+def slow_start_worker(job, settings):
+    """Copy the mesh; its child's start-up (like a first compile of the kernels) takes STARTUP_SECONDS."""
+    return copy_worker(job, settings)
+
+
+slow_start_worker.startup = _slow_startup

@@ -186,23 +186,4 @@ def test_compare_with_nothing_to_compare_is_one_line(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_first_compile_is_announced_once(capsys):
-    """Inside a progress bar, the first real numba compile prints the note once; calls that
-    need no compile (already compiled) print nothing, and -q prints nothing at all."""
-    import numba
-
-    from meshfix.cli._common import COMPILE_NOTE, progress_bar
-
-    @numba.njit
-    def add_one(x):
-        return x + 1
-
-    with progress_bar(quiet=True):
-        add_one(1)  # compiles, quietly
-    with progress_bar(quiet=False):
-        add_one(2)  # already compiled for int: no note
-    assert COMPILE_NOTE not in capsys.readouterr().err
-    with progress_bar(quiet=False):
-        add_one(1.5)  # a new signature: a real compile
-        add_one(2j)  # another one, same run
-    assert capsys.readouterr().err.count(COMPILE_NOTE) == 1
+# the first-run note: tests/cli/test_first_run.py

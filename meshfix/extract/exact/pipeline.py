@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from meshfix.defaults import DEFAULT_FILL, FILLS  # noqa: F401 - defined there for the CLI
 from meshfix.errors import MeshError
 from meshfix.extract.exact.arrangement import arrange
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
@@ -23,15 +24,6 @@ from meshfix.extract.exact.labels import label_faces
 from meshfix.extract.exact.sheets import split_sheets
 from meshfix.extract.intersections import Disjoint
 from meshfix.winding.singular import singular_edges
-
-FILLS = ("sheet", "fair")
-"""Hole fills: on the w = 1/2 sheet, or faired from it (Liepa 2003)."""
-
-DEFAULT_FILL = "fair"
-"""The default fill, chosen from benchmarks/results/bench_exact.md: Chamfer to the clean mesh against
-pymeshfix's, fair / sheet, was 0.89 / 1.37 on plane_holes, 1.08 / 1.02 on the bunny, 0.26 / 1.03 on spot
-with 4 holes and 0.16 / 1.9 on a generated holey sphere; cube_no_bottom (a planar hole, left flat by
-both) is exact either way."""
 
 
 class ExactError(MeshError):

@@ -1,0 +1,225 @@
+"""Compile (or load from numba's on-disk cache) every kernel group ahead of time.
+
+numba compiles a kernel at its first call and caches the machine code in the
+package's ``__pycache__`` (``cache=True``), keyed by the source file. So the
+first run after an install pays the compile, every later process loads it.
+:func:`warmup` runs one small, generated workload per group, so that a
+container image, a batch worker or a CI job can pay it up front
+(``meshfix warmup``), and no timed repair or test has to.
+
+The groups, in :data:`GROUPS`, are named by what uses them: ``exact`` (the
+default ``auto`` -> exact repair: orientation, arrangement, fills,
+certificate), ``grid`` (the sparse and dense grid methods, auto's fallback),
+``tracer`` (Harnack tracing of the harmonic functions) and ``render`` (mesh
+rendering). Each has an estimate of its first compile, measured with an
+empty cache (see ``benchmarks/results/bench_startup.md``), which the command
+line prints the first time one of the group's kernels compiles.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class KernelGroup:
+    """One set of kernels that compile together on a first run.
+
+    Attributes
+    ----------
+    name : str
+    what : str
+        What uses them, for messages.
+    modules : tuple of str
+        Module prefixes of the group's kernels (a kernel belongs to the first
+        group, in :data:`GROUPS` order, with a prefix of its module).
+    estimate : float
+        Seconds of its first compile, measured on a 2-core machine with an empty cache.
+    """
+
+    name: str
+    what: str
+    modules: tuple[str, ...]
+    estimate: float
+
+
+GROUPS = (
+    KernelGroup("exact", "the exact repair (the default)",
+                ("meshfix.winding", "meshfix.extract.certify", "meshfix.extract.crossing",
+                 "meshfix.extract.exact", "meshfix.extract.intersections", "meshfix.extract.labels"),
+                30.0),
+    KernelGroup("grid", "the grid methods (auto's fallback)", ("meshfix.extract",), 35.0),
+    KernelGroup("tracer", "Harnack tracing of harmonic functions", ("meshfix.trace.functions",
+                "meshfix.trace.hyperspherical", "meshfix.trace.riemann", "meshfix.trace.harnack"), 20.0),
+    KernelGroup("render", "mesh rendering", ("meshfix.trace",), 20.0),
+)
+"""Every kernel group, in the order :func:`warmup` compiles them."""
+
+GROUP_NAMES = tuple(g.name for g in GROUPS)
+
+
+def kernel_group(module: str) -> KernelGroup | None:
+    """The group of a kernel defined in ``module`` (None for a module outside meshfix's groups).
+
+    Example
+    -------
+    >>> kernel_group("meshfix.winding.orient").name
+    'exact'
+    >>> kernel_group("meshfix.extract.sparse").name
+    'grid'
+    """
+    for g in GROUPS:
+        if any(module == p or module.startswith(p + ".") for p in g.modules):
+            return g
+    return None
+
+
+def _exact() -> None:
+    from meshfix import synthetic
+    from meshfix.pipeline import repair
+
+    V, F = synthetic.icosphere(2)
+    V, F = synthetic.flip_patch(*synthetic.with_holes(V, F, rng=np.random.default_rng(0)), [0, 0, 1], 0.5)
+    repair(V, F, method="exact")
+    repair(*synthetic.overlapping_spheres(subdivisions=1), method="exact")  # crossings: the arrangement
+    repair(*synthetic.overlapping_spheres(subdivisions=1), method="exact", fill="sheet")
+
+
+def _grid() -> None:
+    from meshfix import synthetic
+    from meshfix.pipeline import repair
+
+    V, F = synthetic.with_holes(*synthetic.icosphere(1), rng=np.random.default_rng(0))
+    repair(V, F, method="harnack", resolution=16)
+    repair(V, F, method="mc", resolution=16)
+    repair(*synthetic.overlapping_spheres(subdivisions=1), method="harnack", resolution=16)
+
+
+def _tracer() -> None:
+    from meshfix.trace import (
+        DipoleSum,
+        Gyroid,
+        HypersphericalHarmonic,
+        SphericalHarmonic,
+        orbit_camera,
+        polygon_solid_angle,
+        render_function,
+        riemann_surface,
+    )
+
+    t = np.linspace(0.0, 2 * np.pi, 17)[:-1]
+    loop = np.stack([np.cos(t), np.sin(t), 0.2 * np.sin(3 * t)], axis=1)
+    rng = np.random.default_rng(0)
+    P = rng.normal(size=(20, 3))
+    P /= np.linalg.norm(P, axis=1, keepdims=True)
+    for fn in (SphericalHarmonic(3, 2), HypersphericalHarmonic(4, 2, 0), Gyroid(),
+               polygon_solid_angle([loop]), DipoleSum(P, P), riemann_surface("log")):
+        camera = orbit_camera(fn.bounds, size=(8, 6))
+        render_function(fn, camera, max_steps=200)
+
+
+def _render() -> None:
+    from meshfix import synthetic
+    from meshfix.trace import orbit_camera, render_mesh
+    from meshfix.winding.orient import orient
+
+    V, F = synthetic.with_holes(*synthetic.icosphere(1), rng=np.random.default_rng(0))
+    F = orient(V, F).F
+    camera = orbit_camera(np.stack([V.min(axis=0), V.max(axis=0)]), size=(8, 6))
+    render_mesh(V, F, camera, max_steps=200)
+
+
+_WORKLOADS: dict[str, Callable[[], None]] = {"exact": _exact, "grid": _grid, "tracer": _tracer,
+                                             "render": _render}
+
+
+def warmup(groups: Iterable[str] | None = None, *, progress=None) -> dict[str, dict]:
+    """Compile, or load from the on-disk cache, the kernels of ``groups`` (default: all).
+
+    Parameters
+    ----------
+    groups : iterable of str or None
+        Names from :data:`GROUP_NAMES`; None for all, in that order.
+    progress : callable or None
+        ``progress(stage, done, total)``, called with ``stage="warmup"`` before
+        and after each group (done counts finished groups).
+
+    Returns
+    -------
+    dict
+        Per group: ``seconds`` (wall time), ``compiled`` (kernels numba
+        compiled, 0 when everything came from the cache).
+
+    Example
+    -------
+    >>> warmup(["exact"])["exact"]["compiled"]  # doctest: +SKIP
+    0
+    """
+    from meshfix.errors import OptionError
+
+    names = list(GROUP_NAMES if groups is None else groups)
+    bad = [n for n in names if n not in _WORKLOADS]
+    if bad:
+        raise OptionError("groups", f"must be among {', '.join(GROUP_NAMES)}, got {', '.join(bad)}")
+    out: dict[str, dict] = {}
+    for i, name in enumerate(names):
+        if progress is not None:
+            progress("warmup", i, len(names))
+        with count_compiles() as compiled:
+            t = time.perf_counter()
+            _WORKLOADS[name]()
+        out[name] = {"seconds": time.perf_counter() - t, "compiled": compiled.count}
+    if progress is not None:
+        progress("warmup", len(names), len(names))
+    return out
+
+
+class count_compiles:
+    """A context manager that counts numba's real compiles of meshfix kernels (cache loads are not
+    compiles) while it is open; ``.count`` after it closes, ``.groups`` the groups that compiled.
+
+    Example
+    -------
+    >>> with count_compiles() as c:  # doctest: +SKIP
+    ...     repair(V, F)
+    >>> c.count  # doctest: +SKIP
+    0
+    """
+
+    def __init__(self):
+        self.count = 0
+        self.groups: set[str] = set()
+        self._cm = None
+
+    def __enter__(self):
+        from numba.core import event
+
+        counter = self
+
+        class _Listener(event.Listener):
+            def on_start(self, ev):
+                group = kernel_group(_module_of(ev))
+                if group is not None:
+                    counter.count += 1
+                    counter.groups.add(group.name)
+
+            def on_end(self, ev):
+                pass
+
+        self._cm = event.install_listener("numba:compile", _Listener())
+        self._cm.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        return self._cm.__exit__(*exc)
+
+
+def _module_of(ev) -> str:
+    """The module of the Python function a numba compile event is for ('' when unknown)."""
+    dispatcher = (ev.data or {}).get("dispatcher")
+    fn = getattr(dispatcher, "py_func", None)
+    return getattr(fn, "__module__", "") or ""

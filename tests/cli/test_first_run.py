@@ -1,0 +1,84 @@
+"""The first-run note and plain progress lines: a slow first run or a long batch says why, even with -q."""
+
+from __future__ import annotations
+
+import io
+
+import numba
+import pytest
+
+from meshfix.cli._common import compile_message, plain_progress, progress_bar
+from meshfix.warmup import GROUPS, kernel_group
+
+
+def _kernel_in(module: str):
+    """A fresh numba kernel whose Python function claims to live in ``module``."""
+    def bump(x):
+        return x + 1
+
+    bump.__module__ = module
+    return numba.njit(bump)
+
+
+@pytest.mark.parametrize("quiet", [True, False])
+def test_first_compile_of_each_group_is_announced_once(capsys, quiet):
+    """Invariant: inside progress_bar, with -q or not, the first real compile of a kernel of each
+    group prints that group's note (with its estimate) once on stderr; a second kernel of the same
+    group, a cached call, and a kernel outside meshfix's groups print nothing more."""
+    exact = _kernel_in("meshfix.winding.orient")
+    exact2 = _kernel_in("meshfix.extract.certify")
+    grid = _kernel_in("meshfix.extract.sparse")
+    outside = _kernel_in("tests.cli.test_first_run")
+    with progress_bar(quiet=quiet):
+        exact(1)
+        exact(2)  # compiled already
+        exact2(1.5)  # same group
+        grid(1)
+        outside(1)
+    err = capsys.readouterr().err
+    assert err.count(compile_message(kernel_group("meshfix.winding.orient"))) == 1
+    assert err.count(compile_message(kernel_group("meshfix.extract.sparse"))) == 1
+    assert err.count("meshfix: compiling") == 2
+    with progress_bar(quiet=quiet):
+        exact(3)  # loaded, no compile
+    assert "compiling" not in capsys.readouterr().err
+
+
+def test_every_group_gives_an_estimate():
+    """Invariant: each kernel group's note names what uses it and a positive estimate in seconds."""
+    for g in GROUPS:
+        msg = compile_message(g)
+        assert g.what in msg and g.estimate > 0 and f"about {g.estimate:.0f} s" in msg
+
+
+def test_plain_progress_lines_are_throttled():
+    """Invariant: plain progress prints a stage's first update, then at most one line per `every`
+    seconds, and always its completion, once."""
+    now = [0.0]
+    out = io.StringIO()
+    report = plain_progress(out, every=10.0, clock=lambda: now[0])
+    for i in range(100):
+        now[0] = i * 0.5  # 50 s of updates, one every half second
+        report("repairing", i, 100)
+    report("repairing", 100, 100)
+    report("repairing", 100, 100)  # a repeated completion prints nothing
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith("meshfix: repairing 0/100")
+    assert lines[-1].startswith("meshfix: repairing 100/100")
+    assert 5 <= len(lines) <= 7  # 0 s, 10, 20, 30, 40 s and the end
+
+
+def test_batch_prints_progress_lines_when_stderr_is_not_a_terminal(tmp_path, capsys):
+    """Invariant: `meshfix batch` with stderr not a terminal (captured here) prints plain progress
+    lines, hashing and repairing, with the finished count, instead of nothing until the end."""
+    from meshfix import synthetic
+    from meshfix.cli import main
+    from meshfix.io import write_mesh
+
+    for i in range(2):
+        write_mesh(tmp_path / f"c{i}.obj", synthetic.cube())
+    code = main(["batch", str(tmp_path / "c0.obj"), str(tmp_path / "c1.obj"), "-o", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "meshfix: hashing 2/2" in err
+    assert "meshfix: repairing 2/2" in err

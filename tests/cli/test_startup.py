@@ -1,0 +1,68 @@
+"""Start-up: the parser, ``--help``, ``--version`` and argument errors load no heavy back end."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from meshfix.cli import SUBCOMMANDS
+
+WARMUP_GROUPS = ()  # these tests compile nothing (see tests/conftest.py)
+
+HEAVY = ("numba", "scipy", "igl", "embreex", "dask", "distributed", "matplotlib", "rich",
+         "pymeshlab", "trimesh", "manifold3d")
+"""Top-level packages that no command line which only prints usage may import."""
+
+ROOT = Path(__file__).resolve().parents[2]
+
+_PROBE = """
+import json, sys
+from meshfix.cli import main
+try:
+    code = main(json.loads(sys.argv[1]))
+except SystemExit as exc:
+    code = exc.code
+heavy = sorted({m.split('.')[0] for m in sys.modules} & set(json.loads(sys.argv[2])))
+print(json.dumps({"code": code, "heavy": heavy}))
+"""
+
+
+def _loaded(argv: list[str]) -> dict:
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    out = subprocess.run([sys.executable, "-c", _PROBE, json.dumps(argv), json.dumps(HEAVY)],
+                         capture_output=True, text=True, env=env, timeout=120, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("argv", [
+    ["--help"],
+    ["--version"],
+    [],
+    ["--no-such-flag"],
+    *([name, "--help"] for name, _ in SUBCOMMANDS),
+    ["repair", "in.obj"],  # a missing -o: an argument error
+    ["repair", "in.obj", "-o", "out.ply", "--method", "nope"],
+    ["warmup", "--help"],
+])
+def test_usage_imports_no_heavy_module(argv):
+    """Invariant: in a fresh interpreter, ``main(argv)`` for usage, version and argument errors
+    imports none of HEAVY (numba, scipy, libigl, Embree, dask, matplotlib, rich, pymeshlab,
+    trimesh, manifold3d): each subcommand imports its back ends inside the function that runs."""
+    got = _loaded(argv)
+    assert got["heavy"] == [], f"meshfix {' '.join(argv)} imported {got['heavy']}"
+    assert got["code"] in (0, 2)
+
+
+def test_every_subcommand_is_offered():
+    """Invariant: the light parser still offers every subcommand (none is dropped because its
+    module failed to import)."""
+    from meshfix.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    assert set(sub.choices) == {name for name, _ in SUBCOMMANDS}
