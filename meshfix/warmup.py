@@ -38,7 +38,8 @@ class KernelGroup:
         Module prefixes of the group's kernels (a kernel belongs to the first
         group, in :data:`GROUPS` order, with a prefix of its module).
     estimate : float
-        Seconds of its first compile, measured on a 2-core machine with an empty cache.
+        CPU seconds of its first compile, measured with an empty cache (benchmarks/bench_startup.py
+        and ``meshfix warmup``; on a quiet machine that is also the wall time it adds).
     """
 
     name: str
@@ -49,13 +50,13 @@ class KernelGroup:
 
 GROUPS = (
     KernelGroup("exact", "the exact repair (the default)",
-                ("meshfix.winding", "meshfix.extract.certify", "meshfix.extract.crossing",
-                 "meshfix.extract.exact", "meshfix.extract.intersections", "meshfix.extract.labels"),
-                30.0),
-    KernelGroup("grid", "the grid methods (auto's fallback)", ("meshfix.extract",), 35.0),
-    KernelGroup("tracer", "Harnack tracing of harmonic functions", ("meshfix.trace.functions",
-                "meshfix.trace.hyperspherical", "meshfix.trace.riemann", "meshfix.trace.harnack"), 20.0),
-    KernelGroup("render", "mesh rendering", ("meshfix.trace",), 20.0),
+                ("meshfix.winding", "meshfix.extract.certify", "meshfix.extract.crossing_filter",
+                 "meshfix.extract.intersections", "meshfix.extract.exact"), 25.0),
+    KernelGroup("grid", "the grid methods (auto's fallback)", ("meshfix.extract",), 25.0),
+    KernelGroup("tracer", "Harnack tracing of harmonic functions",
+                ("meshfix.trace.functions", "meshfix.trace.hyperspherical", "meshfix.trace.riemann",
+                 "meshfix.trace.harnack"), 20.0),
+    KernelGroup("render", "mesh rendering", ("meshfix.trace",), 10.0),
 )
 """Every kernel group, in the order :func:`warmup` compiles them."""
 

@@ -16,6 +16,7 @@ import numba
 import numpy as np
 
 from meshfix.errors import MeshError
+from meshfix.winding.net_edges import heapsort
 
 DEGENERATE_AREA = 1e-14
 """A face is degenerate when its area is below this fraction of the squared bbox diagonal
@@ -254,8 +255,8 @@ def _half_edges_paired(F, n):  # pragma: no cover - compiled
             fill[a] += 1
     for v in range(n):
         s, e = ptr[v], ptr[v + 1]
-        if e - s > SMALL_BUCKET:
-            dst[s:e] = np.sort(dst[s:e])
+        if e - s > SMALL_BUCKET:  # in place, and no np.sort: its first compile costs seconds
+            heapsort(dst, s, e)
         else:  # typical degrees are ~6: insertion sort in place, no allocation
             for i in range(s + 1, e):
                 x = dst[i]

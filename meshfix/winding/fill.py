@@ -446,17 +446,39 @@ CHUNK = 256
 """Points per task of the parallel kernels (each task allocates its scratch once)."""
 
 
-@numba.njit(parallel=True, cache=True, fastmath=False)
-def _cone_solid_angle(Q, S, m):  # pragma: no cover - compiled
+def _in_threads(k: int, kernel, *args) -> None:
+    """Run ``kernel(*args, lo, hi)`` over ``[0, k)`` in CHUNK-point pieces on numba's thread count.
+
+    The kernels are serial and release the GIL (``nogil``): a ``parallel=True`` kernel does the
+    same work but its first compile costs seconds more (numba's parfor passes). Each point is
+    independent, so the result does not depend on the split.
+    """
+    pieces = [(lo, min(k, lo + CHUNK)) for lo in range(0, k, CHUNK)]
+    threads = min(numba.get_num_threads(), len(pieces))
+    if threads <= 1:
+        if k:
+            kernel(*args, 0, k)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(threads) as pool:
+        for f in [pool.submit(kernel, *args, lo, hi) for lo, hi in pieces]:
+            f.result()
+
+
+def _cone_solid_angle(Q, S, m):
     """Ω_C mod 4π, in [0, 4π), for the (11, k) edge rows S of Boundary._soa."""
-    k = Q.shape[0]
-    out = np.zeros(k)
-    for c in numba.prange((k + CHUNK - 1) // CHUNK):
-        D, X, U, W = np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1])
-        for i in range(c * CHUNK, min(k, (c + 1) * CHUNK)):
-            own = _triangles(Q[i, 0], Q[i, 1], Q[i, 2], S, m, D, X, U, W)
-            out[i] = _phase(D, X, U, W, m, own)
+    out = np.zeros(Q.shape[0])
+    _in_threads(Q.shape[0], _cone_solid_angle_rows, Q, S, m, out)
     return out
+
+
+@numba.njit(cache=True, nogil=True, fastmath=False)
+def _cone_solid_angle_rows(Q, S, m, out, lo, hi):  # pragma: no cover - compiled
+    D, X, U, W = np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1])
+    for i in range(lo, hi):
+        own = _triangles(Q[i, 0], Q[i, 1], Q[i, 2], S, m, D, X, U, W)
+        out[i] = _phase(D, X, U, W, m, own)
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False)
@@ -477,10 +499,15 @@ def _ball_bounds(Q, r, S, m, T, SL):  # pragma: no cover - compiled
     return om, dist, slope
 
 
-@numba.njit(parallel=True, cache=True, fastmath=False)
-def _biot_savart(Q, A, B, m):  # pragma: no cover - compiled
+def _biot_savart(Q, A, B, m):
     out = np.zeros((Q.shape[0], 3))
-    for i in numba.prange(Q.shape[0]):
+    _in_threads(Q.shape[0], _biot_savart_rows, Q, A, B, m, out)
+    return out
+
+
+@numba.njit(cache=True, nogil=True, fastmath=False)
+def _biot_savart_rows(Q, A, B, m, out, lo, hi):  # pragma: no cover - compiled
+    for i in range(lo, hi):
         x0, x1, x2 = Q[i, 0], Q[i, 1], Q[i, 2]
         g0 = g1 = g2 = 0.0
         for e in range(A.shape[0]):
@@ -498,7 +525,6 @@ def _biot_savart(Q, A, B, m):  # pragma: no cover - compiled
         out[i, 0] = g0
         out[i, 1] = g1
         out[i, 2] = g2
-    return out
 
 
 @numba.njit(parallel=True, cache=True)

@@ -46,8 +46,9 @@ def net_edges(F, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @numba.njit(cache=True)
-def _heapsort(a, lo, hi):  # pragma: no cover - compiled
-    """Sort a[lo:hi] in place, ascending."""
+def heapsort(a, lo, hi):  # pragma: no cover - compiled
+    """Sort a[lo:hi] in place, ascending: O(k log k), no allocation, and a cheap first compile
+    (np.sort in a kernel compiles numba's quicksort and its slice checks, seconds)."""
     n = hi - lo
     for start in range(n // 2 - 1, -1, -1):
         _sift(a, lo, start, n)
@@ -96,7 +97,7 @@ def _net_edges(F, n, small):  # pragma: no cover - compiled
     for v in range(n):
         s0, s1 = start[v], start[v + 1]
         if s1 - s0 > small:
-            _heapsort(key, s0, s1)
+            heapsort(key, s0, s1)
         else:
             for i in range(s0 + 1, s1):
                 x = key[i]
