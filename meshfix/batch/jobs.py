@@ -526,11 +526,12 @@ def _run_forkserver(worker, job, settings, limits, cancel) -> dict:
         name=f"meshfix-batch-{job.index}",
         daemon=True,
     )
+    # the start-up (the forkserver on first use, the kernels) has its own bound; the job's
+    # timeout starts at the child's "ready"
+    t_start = time.monotonic()
     with _without_main():
         proc.start()
     send.close()
-    # the start-up (kernels) has its own bound; the job's timeout starts at its "ready"
-    t_start = time.monotonic()
     deadline, started = t_start + STARTUP_TIMEOUT, None
     try:
         while True:
