@@ -15,9 +15,9 @@ Three kinds of child, chosen by :func:`run_isolated` (``--isolation`` in the CLI
   subprocesses, so they also work in Dask worker processes, which are
   daemonic and may not fork.
 * ``"fork"``: a new child per file from a multiprocessing *forkserver* that
-  has already imported meshfix.pipeline (the child still loads numba's kernels,
-  about 0.3 s), and that never inherits the parent's threads (rich's refresh
-  thread, a Dask client's event loop).
+  has already imported meshfix.pipeline (the child still loads numba's kernels
+  in its start-up, :func:`warm_start`), and that never inherits the parent's
+  threads (rich's refresh thread, a Dask client's event loop).
 * ``"subprocess"``: a fresh ``python -m meshfix.batch._child`` per file
   (about a second), where forking is not allowed.
 
@@ -27,8 +27,8 @@ a daemonic process.
 The child ignores Ctrl-C (the parent handles it once, for the whole batch),
 asks the kernel to kill it if its parent dies, so a killed batch leaves no
 orphans writing files, and lowers its own ``RLIMIT_AS`` to the memory limit
-once its start-up (interpreter and imports; in a warm child also the numba
-kernels) is done. If its address space after start-up is already at the limit,
+once its start-up (interpreter, imports and, with the default worker, the
+numba kernels) is done; the job's timeout starts after it, in every mode. If its address space after start-up is already at the limit,
 the limit is too low for it to start: it runs nothing and answers with a
 ``memory`` failure that says so. Under a limit, a failure to load a shared
 library or a ``MemoryError`` during a job is a ``memory`` failure too, never a
@@ -75,7 +75,7 @@ start-up is not counted against the per-file timeout, which covers one file's re
 ISOLATION_MODES = ("warm", "fresh")
 """How batch files are isolated: ``warm`` children run one file after another and are replaced
 after any crash, timeout or memory failure (no per-file start-up cost); ``fresh`` gives every
-file a new process (the strictest isolation, at 0.3-1 s per file)."""
+file a new process (the strictest isolation, at 1-2 s of start-up per file, not counted in its time)."""
 
 POLL_SECONDS = 0.1
 """How often a waiting parent checks for cancellation."""

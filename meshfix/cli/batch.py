@@ -58,8 +58,8 @@ def add_parser(subparsers) -> None:
                         "and settings; the report keeps one line per input")
     p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="S",
                    help=f"seconds the repair of one file may take before it is killed (default: "
-                        f"{DEFAULT_TIMEOUT:g}; 0: none). A warm child's start-up (interpreter, imports, "
-                        f"numba kernels) is not counted; it has its own bound of {STARTUP_TIMEOUT:g} s")
+                        f"{DEFAULT_TIMEOUT:g}; 0: none). A child's start-up (interpreter, imports, loading or "
+                        f"compiling the numba kernels) is not counted; it has its own bound of {STARTUP_TIMEOUT:g} s")
     p.add_argument("--max-memory", type=float, default=DEFAULT_MAX_MEMORY / 2**30, metavar="GB",
                    help=f"address-space limit per child process in GiB (default: {DEFAULT_MAX_MEMORY / 2**30:g}; "
                         "0: none). A child needs about 0.6-0.8 GiB just to start: a limit under 2 GiB is "
@@ -67,7 +67,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--isolation", choices=ISOLATION_MODES, default="warm",
                    help="warm (default): long-lived child processes repair the files one after another "
                         "and are replaced after any crash, timeout or memory failure, so no file pays "
-                        "the start-up; fresh: a new process for every file (slower by 0.3-1 s per file)")
+                        "the start-up; fresh: a new process for every file (slower by 1-2 s per file)")
     p.add_argument("--format", choices=WRITE_FORMATS, default="ply", help="output format (default: ply)")
     p.add_argument("--report", metavar="PATH", help=f"JSON-lines report (default: OUTDIR/{REPORT_NAME})")
     p.add_argument("--dask-scheduler", metavar="ADDRESS",

@@ -22,12 +22,12 @@ def holey_obj(tmp_path, holey_sphere):
 @pytest.fixture
 def no_work(monkeypatch):
     """Make the repair itself fail loudly: a check that must come first never reaches it."""
-    import meshfix.cli.repair as cli_repair
+    import meshfix.pipeline  # the CLI imports repair from it when it runs
 
     def refuse(*a, **k):
         raise AssertionError("the repair ran before the output was checked")
 
-    monkeypatch.setattr(cli_repair, "repair", refuse)
+    monkeypatch.setattr(meshfix.pipeline, "repair", refuse)
 
 
 def _one_error_line(capsys) -> str:
@@ -124,17 +124,17 @@ def test_usage_errors_share_the_error_form(capsys):
 
 def test_report_is_written_when_the_certificate_fails(tmp_path, holey_obj, capsys, monkeypatch):
     """As documented: exit 3, no mesh, and the --report names the failed check."""
-    import meshfix.cli.repair as cli_repair
+    import meshfix.pipeline  # the CLI imports repair from it when it runs
     from meshfix.extract.certify import certify
 
-    real = cli_repair.repair
+    real = meshfix.pipeline.repair
 
     def broken(*a, **k):
         r = real(*a, **k)
         F = r.F[1:]
         return type(r)(V=r.V, F=F, report=dict(r.report, certificate=certify(r.V, F)))
 
-    monkeypatch.setattr(cli_repair, "repair", broken)
+    monkeypatch.setattr(meshfix.pipeline, "repair", broken)
     out, rep = tmp_path / "o.ply", tmp_path / "r.json"
     assert main(["repair", str(holey_obj), "-o", str(out), "--resolution", "16", "--report", str(rep), "-q"]) == 3
     assert not out.exists()

@@ -153,13 +153,13 @@ def test_an_output_may_not_overwrite_an_input(tmp_path, capsys):
 @pytest.mark.parametrize("which", ["dir", "proc", "nodir"])
 def test_unwritable_outputs_fail_before_rendering(which, holey_obj, tmp_path, capsys, monkeypatch):
     """-o naming a folder, -o in /proc, --depth in a missing folder: one error line, and no tracing at all."""
-    import meshfix.cli.render as cli_render
+    import meshfix.trace  # the CLI imports the renderers from it when it runs
 
     def boom(*a, **k):
         raise AssertionError("rendering started")
 
-    monkeypatch.setattr(cli_render, "render_mesh", boom)
-    monkeypatch.setattr(cli_render, "render_function", boom)
+    monkeypatch.setattr(meshfix.trace, "render_mesh", boom)
+    monkeypatch.setattr(meshfix.trace, "render_function", boom)
     out = tmp_path / "img.png"
     if which == "dir":
         out.mkdir()

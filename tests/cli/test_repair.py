@@ -59,7 +59,6 @@ def test_progress_bars_on_stderr(tmp_path, holey_obj, capsys, method, stages):
 
 def test_failed_certificate_writes_nothing(tmp_path, holey_obj, capsys, monkeypatch):
     """When a check fails the exit code is 3, stderr names the check and no mesh is written."""
-    import meshfix.cli.repair as cli_repair
     from meshfix import pipeline as repair_mod
 
     real = repair_mod.repair
@@ -71,7 +70,7 @@ def test_failed_certificate_writes_nothing(tmp_path, holey_obj, capsys, monkeypa
 
         return repair_mod.Repair(V=r.V, F=F, report=dict(r.report, certificate=certify(r.V, F)))
 
-    monkeypatch.setattr(cli_repair, "repair", broken)
+    monkeypatch.setattr(repair_mod, "repair", broken)  # the CLI imports it from there when it runs
     out, rep = tmp_path / "o.obj", tmp_path / "r.json"
     code = main(["repair", str(holey_obj), "-o", str(out), "--resolution", "16", "--report", str(rep), "-q"])
     err = capsys.readouterr().err
