@@ -10,8 +10,8 @@ steadier figure. The load average is recorded beside them.
 * ``meshfix repair examples/torus_holes.obj -o out.ply`` with the kernels cached (warm),
   against pymeshfix's repair of the same file in a fresh process;
 * ``meshfix info`` of ../shared/meshes/broken/stanford_bunny_res1_holes.obj, warm;
-* with ``--fresh-venv``, once: a virtual environment under /tmp (system site
-  packages for the dependencies), ``pip install --no-deps`` of this checkout,
+* with ``--fresh-venv``, once: a virtual environment under /tmp (the running
+  environment's packages for the dependencies), ``pip install --no-deps`` of a copy of this checkout,
   and its first ``meshfix repair`` of the torus (kernels compiled then), then
   a second run.
 
@@ -78,13 +78,15 @@ def fresh_venv(tmp: Path) -> dict:
     venv = tmp / "venv"
     t = time.perf_counter()
     subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True)
-    # the running environment's packages are seen through a .pth file, not --system-site-packages
+    # the running environment's packages (numba, scipy, ...) are seen through a .pth file
     site = next((venv / "lib").glob("python*/site-packages"))
     import sysconfig
 
     (site / "_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    subprocess.run([str(venv / "bin" / "pip"), "install", "-q", "--no-deps",
-                    str(REPO)], check=True, env=dict(os.environ, PIP_NO_INPUT="1"))
+    src = tmp / "src"  # a copy: the build must leave no build/ or egg-info in the checkout
+    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".git", "__pycache__", "build", "*.egg-info"))
+    subprocess.run([str(venv / "bin" / "pip"), "install", "-q", "--no-deps", str(src)], check=True,
+                   env=dict(os.environ, PIP_NO_INPUT="1"))
     install = time.perf_counter() - t
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "NUMBA_CACHE_DIR")}
     out = tmp / "out.ply"

@@ -36,6 +36,7 @@ _EXPORTS = {
     "repair": "meshfix.pipeline",
     "Repair": "meshfix.pipeline",
     "run_batch": "meshfix.batch",
+    "warmup": "meshfix.kernels",
 }
 
 __all__ = ["__version__", *_EXPORTS]

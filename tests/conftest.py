@@ -91,12 +91,12 @@ WARMUP_BY_FOLDER = {
     "trace": ("exact", "tracer", "render"),
     "cli": None,  # every group: the commands reach all of them
 }
-"""Kernel groups (meshfix.warmup.GROUPS) that the tests of each folder run; tests/*.py run
+"""Kernel groups (meshfix.kernels.GROUPS) that the tests of each folder run; tests/*.py run
 ("exact", "grid"). A test module sets ``WARMUP_GROUPS`` to say otherwise (``()``: none)."""
 
 
 def _warmup_groups(items) -> list[str]:
-    from meshfix.warmup import GROUP_NAMES
+    from meshfix.kernels import GROUP_NAMES
 
     need: set[str] = set()
     for item in items:
@@ -115,9 +115,9 @@ def compiled_kernels(request):
 
     No test then pays a first compile inside its own time (a batch test's --timeout, a
     subprocess's wait): the session pays it once up front, for kernels its tests would have
-    compiled anyway, and on a warm cache it only loads them. Returns meshfix.warmup's figures.
+    compiled anyway, and on a warm cache it only loads them. Returns meshfix.kernels.warmup's figures.
     """
-    from meshfix.warmup import warmup
+    from meshfix.kernels import warmup
 
     groups = _warmup_groups(request.session.items)
     return warmup(groups) if groups else {}

@@ -422,7 +422,7 @@ def _resources(start: tuple[float, bool] | None = None) -> dict:
 
 
 WARM_GROUPS = ("exact", "grid")
-"""Kernel groups (:data:`meshfix.warmup.GROUPS`) that every repair method may run: auto runs
+"""Kernel groups (:data:`meshfix.kernels.GROUPS`) that every repair method may run: auto runs
 exact, then the grid when exact fails, and every method certifies."""
 
 
@@ -431,7 +431,7 @@ def warm_up(settings) -> int:
 
     Called in a child's start-up, before it says it is ready and before the
     clock of its first file starts, so that a file's timeout never covers a
-    compile: :func:`meshfix.warmup.warmup` of :data:`WARM_GROUPS` (numba
+    compile: :func:`meshfix.kernels.warmup` of :data:`WARM_GROUPS` (numba
     loads each kernel at its first call), and pymeshlab when the settings
     decimate. Not in the forkserver: the warm-up runs parallel kernels, whose
     threads a fork must not inherit.
@@ -444,7 +444,7 @@ def warm_up(settings) -> int:
     """
     compiled = 0
     with contextlib.suppress(Exception):
-        from meshfix.warmup import warmup
+        from meshfix.kernels import warmup
 
         compiled = sum(r["compiled"] for r in warmup(WARM_GROUPS).values())
     if settings is not None and settings.target_faces is not None:

@@ -127,7 +127,7 @@ def _isatty(stream) -> bool:
 
 def compile_note():
     """A numba event listener that says once per kernel group, on stderr, that its kernels are
-    compiling and about how long that takes (:data:`meshfix.warmup.GROUPS`).
+    compiling and about how long that takes (:data:`meshfix.kernels.GROUPS`).
 
     "numba:compile" fires for real compiles only, not for loads from numba's
     on-disk cache, so a warm run prints nothing. Kernels outside meshfix's
@@ -135,7 +135,7 @@ def compile_note():
     """
     from numba.core import event
 
-    from meshfix.warmup import kernel_group
+    from meshfix.kernels import kernel_group
 
     class CompileNote(event.Listener):
         def __init__(self):
@@ -156,7 +156,7 @@ def compile_note():
 
 
 def compile_message(group) -> str:
-    """The note for a first compile of ``group`` (a :class:`meshfix.warmup.KernelGroup`)."""
+    """The note for a first compile of ``group`` (a :class:`meshfix.kernels.KernelGroup`)."""
     return (f"meshfix: compiling the kernels of {group.what}: about {group.estimate:.0f} s, once "
             "after install ('meshfix warmup' compiles them all ahead of time)")
 

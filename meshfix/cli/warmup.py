@@ -6,7 +6,7 @@ from meshfix.cli._common import add_quiet, progress_bar, stdout
 
 
 def add_parser(subparsers) -> None:
-    from meshfix.warmup import GROUPS
+    from meshfix.kernels import GROUPS
 
     p = subparsers.add_parser(
         "warmup",
@@ -27,7 +27,7 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     from meshfix.errors import MeshError
-    from meshfix.warmup import GROUP_NAMES, warmup
+    from meshfix.kernels import GROUP_NAMES, warmup
 
     bad = [g for g in args.groups if g not in GROUP_NAMES]
     if bad:

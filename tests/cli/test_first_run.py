@@ -8,7 +8,7 @@ import numba
 import pytest
 
 from meshfix.cli._common import compile_message, plain_progress, progress_bar
-from meshfix.warmup import GROUPS, kernel_group
+from meshfix.kernels import GROUPS, kernel_group
 
 
 def _kernel_in(module: str):

@@ -1,4 +1,4 @@
-"""Compile (or load from numba's on-disk cache) every kernel group ahead of time.
+"""The numba kernel groups, and :func:`warmup` (``meshfix.warmup()``), which compiles them ahead of time.
 
 numba compiles a kernel at its first call and caches the machine code in the
 package's ``__pycache__`` (``cache=True``), keyed by the source file. So the
