@@ -5,7 +5,7 @@ Reads two pickles from stdin (the parent's ``sys.path``, then
 (with the default worker) loads or compiles the kernels, sets the memory limit
 (or answers with a ``memory`` failure when the limit is below what the child
 already uses), writes ``READY_BYTE`` to the original stdout (the job's timeout
-starts there), and then the pickled outcome. Anything the libraries print goes to stderr instead, so it
+starts there), and then the pickled outcome, after its length (8 bytes, little-endian). Anything the libraries print goes to stderr instead, so it
 cannot corrupt the outcome.
 """
 
@@ -43,7 +43,8 @@ def main() -> None:
     outcome = failure or run_worker(worker, job, settings, max_memory)
     if ready["compiled"]:
         outcome["kernels_compiled"] = ready["compiled"]
-    result.write(pickle.dumps(outcome))
+    data = pickle.dumps(outcome)
+    result.write(len(data).to_bytes(8, "little") + data)  # meshfix.batch.jobs._SIZE
     result.flush()
 
 

@@ -46,6 +46,7 @@ import pickle
 import resource
 import select
 import signal
+import struct
 import subprocess
 import sys
 import tempfile
@@ -583,13 +584,15 @@ def _run_subprocess(worker, job, settings, limits, cancel) -> dict:
     ready_at: list[float] = []
     done = threading.Event()
 
-    def read() -> None:  # the child writes READY_BYTE after its start-up, then the outcome
+    def read() -> None:  # the child writes READY_BYTE after its start-up, then the sized outcome
         try:
             while chunk := proc.stdout.read1(1 << 16):
                 if not out and not ready_at and chunk[:1] == READY_BYTE:
                     ready_at.append(time.monotonic())
                     chunk = chunk[1:]
                 out.extend(chunk)
+                if len(out) >= _SIZE.size and len(out) >= _SIZE.size + _SIZE.unpack_from(out)[0]:
+                    break  # the whole outcome: the job is over, whatever the exit takes
         finally:
             done.set()
 
@@ -611,7 +614,8 @@ def _run_subprocess(worker, job, settings, limits, cancel) -> dict:
                     return _startup_timed_out()
             elif limits.timeout is not None and now - ready_at[0] >= limits.timeout:
                 return _with_start(_timed_out(limits), {"seconds": ready_at[0] - t_start})
-        proc.wait()
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(timeout=POLL_SECONDS)  # its exit, not counted; a child that lingers is killed
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -620,7 +624,9 @@ def _run_subprocess(worker, job, settings, limits, cancel) -> dict:
         proc.stdout.close()
     started = {"seconds": ready_at[0] - t_start} if ready_at else None
     try:
-        outcome = pickle.loads(bytes(out))
+        if len(out) < _SIZE.size:
+            raise EOFError
+        outcome = pickle.loads(bytes(out[_SIZE.size:_SIZE.size + _SIZE.unpack_from(out)[0]]))
     except (pickle.UnpicklingError, EOFError, ValueError):
         err.seek(0)
         tail = err.read().decode(errors="replace").strip()[-STDERR_TAIL:]
@@ -636,6 +642,8 @@ def _run_subprocess(worker, job, settings, limits, cancel) -> dict:
 
 READY_BYTE = b"\x06"
 """What a subprocess child writes to its outcome pipe when its start-up is done."""
+
+_SIZE = struct.Struct("<Q")  # the length of a subprocess child's pickled outcome, before it
 
 
 def _with_start(outcome: dict, started: dict | None) -> dict:

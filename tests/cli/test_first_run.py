@@ -82,3 +82,39 @@ def test_batch_prints_progress_lines_when_stderr_is_not_a_terminal(tmp_path, cap
     assert code == 0, err
     assert "meshfix: hashing 2/2" in err
     assert "meshfix: repairing 2/2" in err
+
+
+def test_count_compiles_counts_real_compiles_of_meshfix_kernels():
+    """Invariant: count_compiles counts numba's real compiles of kernels in meshfix's groups and
+    names their groups; a call that needs no compile and a kernel outside the groups count nothing."""
+    from meshfix.kernels import count_compiles
+
+    k = _kernel_in("meshfix.extract.sparse")
+    outside = _kernel_in("tests.cli.test_first_run")
+    with count_compiles() as c:
+        k(1)
+        k(2)
+        outside(1)
+    assert c.count == 1 and c.groups == {"grid"}
+    with count_compiles() as c:
+        k(3)
+    assert c.count == 0 and c.groups == set()
+
+
+def test_batch_totals_say_which_workers_compiled(tmp_path, capsys):
+    """Invariant: the batch totals count the records whose child compiled kernels in its start-up
+    and sum those start-ups, and the summary prints a 'kernels' row only then."""
+    from meshfix.batch import BatchResult
+    from meshfix.cli.batch import _print_summary
+
+    base = {"status": "ok", "certified": True, "input_faces": 4, "output_faces": 4}
+    recs = (dict(base, input="a", kernels_compiled=26, timings={"total": 1.0, "child_start": 30.0}),
+            dict(base, input="b", timings={"total": 1.0}))
+    t = BatchResult(recs, tmp_path, tmp_path / "r.jsonl", 32.0).totals()
+    assert t["workers_compiled"] == 1 and t["compile_seconds"] == 30.0
+    assert BatchResult(recs[1:], tmp_path, tmp_path / "r.jsonl", 1.0).totals()["workers_compiled"] == 0
+    _print_summary(BatchResult(recs, tmp_path, tmp_path / "r.jsonl", 32.0))
+    out = capsys.readouterr().out
+    assert "kernels" in out and "compiled by 1 worker" in out and "30.0 s" in out
+    _print_summary(BatchResult(recs[1:], tmp_path, tmp_path / "r.jsonl", 1.0))
+    assert "kernels" not in capsys.readouterr().out
