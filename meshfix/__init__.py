@@ -39,6 +39,7 @@ _EXPORTS = {
     "Repair": "meshfix.result",
     "run_batch": "meshfix.batch",
     "BatchResult": "meshfix.batch",
+    "warmup": "meshfix.kernels",
 }
 
 __all__ = ["__version__", *_EXPORTS]

@@ -20,6 +20,7 @@ import numpy as np
 
 from meshfix._validate import mesh_arrays
 from meshfix.decimate import decimate
+from meshfix.defaults import DEFAULT_METHOD, DEFAULT_RESOLUTION, METHODS  # noqa: F401 - defined there for the CLI
 from meshfix.errors import MeshError, OptionError
 from meshfix.extract.grid import check_extent, check_resolution
 from meshfix.extract.grid_repair import COMPONENT_SAMPLES, ON_SURFACE_CELLS, repair_grid
@@ -31,15 +32,9 @@ from meshfix.winding.orient import orient_input
 __all__ = ["COMPONENT_SAMPLES", "DEFAULT_METHOD", "DEFAULT_RESOLUTION", "METHODS", "ON_SURFACE_CELLS",
            "Repair", "check_options", "decimate", "fate_records", "orient_input", "repair"]
 
-METHODS = ("auto", "exact", "harnack", "mc")
-"""``auto``: exact where it certifies, else harnack; ``exact``: the input's own triangles plus
-hole fills (DESIGN.md §7); ``harnack``: sparse certified grid extraction; ``mc``: dense marching cubes."""
-
 GRID_METHODS = ("harnack", "mc")
 """The methods that extract a closed level set on a grid: they fill every hole."""
 
-DEFAULT_METHOD = "auto"
-DEFAULT_RESOLUTION = 256
 
 def check_options(*, resolution, method, target_faces, fill=None, max_hole_edges=None,
                   max_hole_diameter=None, max_hole_area=None, fill_holes=None, keep="all") -> Selection:
@@ -55,7 +50,7 @@ def check_options(*, resolution, method, target_faces, fill=None, max_hole_edges
     meshfix.selection.Selection
         The validated hole and component options.
     """
-    from meshfix.extract.exact.pipeline import FILLS
+    from meshfix.defaults import FILLS
 
     if method not in METHODS:
         raise OptionError("method", f"must be one of {', '.join(METHODS)}, got {method!r}")

@@ -11,7 +11,7 @@ from meshfix.cli import main
 from meshfix.errors import MeshError, OptionError
 from meshfix.io import read_mesh, write_mesh
 from meshfix.trace import HypersphericalHarmonic, orbit_camera, render_function
-from meshfix.trace.render_budget import RENDER_MAX_STEPS, check_render_budget
+from meshfix.trace.render_budget import RENDER_STEPS_LIMIT, check_render_budget
 
 
 def _one_error_line(capsys) -> str:
@@ -76,9 +76,9 @@ def test_render_budget_refuses_huge_images_and_endless_steps(tmp_path, capsys):
     assert main(["render", "--function", "sph:2,0", "--size", "16384x16384", "-o", str(out), "-q"]) == 1
     assert "--size 16384x16384 needs about" in _one_error_line(capsys)
     assert main(["render", "--function", "sph:2,0", "--max-steps", "100000000", "-o", str(out), "-q"]) == 1
-    assert f"--max-steps must be between 1 and {RENDER_MAX_STEPS}" in _one_error_line(capsys)
+    assert f"--max-steps must be between 1 and {RENDER_STEPS_LIMIT}" in _one_error_line(capsys)
     assert not out.exists()
-    check_render_budget(5350, 4013, RENDER_MAX_STEPS)
+    check_render_budget(5350, 4013, RENDER_STEPS_LIMIT)
 
 
 @pytest.mark.parametrize("spec", ["points:/dev/null", "polygon:/dev/null"])

@@ -30,7 +30,7 @@ start-up is not counted against the per-file timeout, which covers one file's re
 ISOLATION_MODES = ("warm", "fresh")
 """How batch files are isolated: ``warm`` children run one file after another and are replaced
 after any crash, timeout or memory failure (no per-file start-up cost); ``fresh`` gives every
-file a new process (the strictest isolation, at 0.3-1 s per file)."""
+file a new process (the strictest isolation, at 1-2 s of start-up per file, not counted in its time)."""
 
 POLL_SECONDS = 0.1
 """How often a waiting parent checks for cancellation."""

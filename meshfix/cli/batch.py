@@ -8,8 +8,6 @@ import signal
 import sys
 import threading
 
-from rich.table import Table
-
 from meshfix.batch import (
     DEFAULT_MAX_MEMORY,
     DEFAULT_TIMEOUT,
@@ -64,8 +62,8 @@ def add_parser(subparsers) -> None:
                         "and settings; the report keeps one line per input")
     p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="S",
                    help=f"seconds the repair of one file may take before it is killed (default: "
-                        f"{DEFAULT_TIMEOUT:g}; 0: none). A warm child's start-up (interpreter, imports, "
-                        f"numba kernels) is not counted; it has its own bound of {STARTUP_TIMEOUT:g} s")
+                        f"{DEFAULT_TIMEOUT:g}; 0: none). A child's start-up (interpreter, imports, loading or "
+                        f"compiling the numba kernels) is not counted; it has its own bound of {STARTUP_TIMEOUT:g} s")
     p.add_argument("--max-memory-gib", "--max-memory", dest="max_memory", type=float,
                    default=DEFAULT_MAX_MEMORY / 2**30, metavar="GIB",
                    help=f"address-space limit per child process in GiB (default: {DEFAULT_MAX_MEMORY / 2**30:g}; "
@@ -74,7 +72,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--isolation", choices=ISOLATION_MODES, default="warm",
                    help="warm (default): long-lived child processes repair the files one after another "
                         "and are replaced after any crash, timeout or memory failure, so no file pays "
-                        "the start-up; fresh: a new process for every file (slower by 0.3-1 s per file)")
+                        "the start-up; fresh: a new process for every file (slower by 1-2 s per file)")
     p.add_argument("--format", choices=WRITE_FORMATS, default="ply", help="output format (default: ply)")
     p.add_argument("--report", metavar="PATH", help=f"JSON-lines report (default: OUTDIR/{REPORT_NAME})")
     p.add_argument("--force", action="store_true",
@@ -97,7 +95,7 @@ def run(args) -> int:
         raise MeshError("--report -: the batch report is a file that each finished file's line is appended "
                         "to (and --resume reads); name a path")
     timeout, max_memory = _limits(args)
-    with progress_bar(args.quiet) as progress, _terminate_as_interrupt():
+    with progress_bar(args.quiet, plain=True) as progress, _terminate_as_interrupt():
         try:
             result = run_batch(
                 args.inputs,
@@ -142,6 +140,8 @@ def _limits(args) -> tuple[float | None, int | None]:
 
 
 def _print_summary(result) -> None:
+    from rich.table import Table
+
     t = result.totals()
     table = Table(title="meshfix batch", show_header=False, title_justify="left")
     table.add_column("", style="bold")
@@ -154,6 +154,10 @@ def _print_summary(result) -> None:
     table.add_row("faces in", f"{t['input_faces']:,}")
     table.add_row("faces out", f"{t['output_faces']:,}")
     table.add_row("time", f"{t['elapsed']:.1f} s wall, {t['file_seconds']:.1f} s summed over files")
+    if t["workers_compiled"]:
+        table.add_row("kernels", f"compiled by {t['workers_compiled']} worker start-up(s), "
+                                 f"{t['compile_seconds']:.1f} s, not counted in file times "
+                                 "(first run after install; 'meshfix warmup' does it ahead)")
     ran = t["ok"] + t["failed"]
     if ran and t["elapsed"] > 0:
         table.add_row("rate", f"{60 * ran / t['elapsed']:.1f} files/min")

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import io
 import json
+import math
 from pathlib import Path
-
-import numpy as np
 
 from meshfix.cli._common import (
     add_quiet,
@@ -19,26 +18,17 @@ from meshfix.cli._common import (
     stderr,
     stdout,
 )
+from meshfix.defaults import (
+    DEFAULT_EPSILON,
+    DEFAULT_FOV,
+    DEFAULT_MAX_STEPS,
+    DEFAULT_VIEW,
+    MESH_EPSILON,
+    RENDER_MAX_BYTES,
+    RENDER_STEPS_LIMIT,
+)
 from meshfix.errors import MeshError
 from meshfix.io import atomic_write_bytes
-from meshfix.points import read_oriented_points
-from meshfix.trace import (
-    DipoleSum,
-    Gyroid,
-    HypersphericalHarmonic,
-    SphericalHarmonic,
-    orbit_camera,
-    polygon_solid_angle,
-    read_loops,
-    render_function,
-    render_mesh,
-    riemann_surface,
-    write_png,
-)
-from meshfix.trace.camera import DEFAULT_FOV, DEFAULT_VIEW
-from meshfix.trace.harnack import DEFAULT_EPSILON, DEFAULT_MAX_STEPS, REASONS
-from meshfix.trace.mesh_trace import MESH_EPSILON
-from meshfix.trace.render_budget import RENDER_MAX_BYTES, RENDER_MAX_STEPS, check_render_budget
 
 FUNCTIONS = "polygon:FILE | sph:L,M | hsph:L,M1,M2[,W] | riemann:NAME[:N][:re|im] | points:FILE | gyroid"
 RIEMANN_NAMES = "log, sqrt, root:N, pow:N, exp"
@@ -95,7 +85,7 @@ def add_parser(subparsers) -> None:
                         f"meshes, {DEFAULT_EPSILON:g} for functions)")
     p.add_argument("--max-steps", type=int, default=RENDER_MAX_STEPS, metavar="N",
                    help="Harnack steps per ray before it counts as a miss (default %(default)s; "
-                        f"the library default is {DEFAULT_MAX_STEPS}; at most {RENDER_MAX_STEPS})")
+                        f"the library default is {DEFAULT_MAX_STEPS}; at most {RENDER_STEPS_LIMIT})")
     p.add_argument("--no-orient", action="store_true",
                    help="skip the orientation pre-pass (render the raw winding number)")
     add_read_options(p, weld=False)
@@ -118,7 +108,7 @@ def _parse_view(text: str) -> tuple[float, float]:
         az, el = (float(s) for s in text.split(","))
     except ValueError:
         raise MeshError(f"--view must look like AZ,EL in degrees (e.g. 30,20), got {text!r}") from None
-    if not (np.isfinite(az) and np.isfinite(el)):
+    if not (math.isfinite(az) and math.isfinite(el)):
         raise MeshError(f"--view must be finite, got {text!r}")
     return az, el
 
@@ -149,6 +139,8 @@ def function_inputs(spec: str | None) -> list[str]:
 
 def parse_riemann(spec: str, arg: str, *, level: float | None = None):
     """``riemann:NAME[:N][:re|im]`` -> :class:`meshfix.trace.RiemannGraph` (its heights follow ``level``)."""
+    from meshfix.trace import riemann_surface
+
     tok = [t.strip().lower() for t in arg.split(":")] if arg else []
     part = tok.pop() if tok and tok[-1] in ("re", "im") else None
     form = (f"riemann needs NAME[:N][:re|im] with NAME one of {RIEMANN_NAMES} "
@@ -170,6 +162,16 @@ def parse_function(spec: str, *, level: float | None = None):
     ``level`` is the --level to trace; a Riemann surface is built at it (its sheets and
     its box follow the level).
     """
+    from meshfix.points import read_oriented_points
+    from meshfix.trace import (
+        DipoleSum,
+        Gyroid,
+        HypersphericalHarmonic,
+        SphericalHarmonic,
+        polygon_solid_angle,
+        read_loops,
+    )
+
     kind, _, arg = (spec or "").partition(":")
     kind = kind.strip().lower()
     if kind == "gyroid" and not arg:
@@ -200,6 +202,12 @@ def parse_function(spec: str, *, level: float | None = None):
 
 
 def run(args) -> int:
+    import numpy as np
+
+    from meshfix.trace import orbit_camera, render_function, render_mesh, write_png
+    from meshfix.trace.harnack import REASONS
+    from meshfix.trace.render_budget import check_render_budget
+
     size = _parse_size(args.size)
     view = _parse_view(args.view)
     if (args.mesh is None) == (args.function is None):

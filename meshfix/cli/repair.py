@@ -24,7 +24,6 @@ from meshfix.cli._common import (
 from meshfix.errors import MeshError
 from meshfix.io import FLOAT32_FORMATS, WRITE_FORMATS, atomic_write_bytes, check_write_format, mesh_bytes
 from meshfix.mesh import Mesh
-from meshfix.pipeline import check_options, repair
 
 EXIT_UNCERTIFIED = 3
 """Exit code when the result fails its certificate (no mesh is written)."""
@@ -98,6 +97,8 @@ def check_open_format(fmt: str, sel) -> None:
 
 
 def run(args) -> int:
+    from meshfix.pipeline import check_options, repair
+
     src = Path(args.input)
     sel = check_options(resolution=args.resolution, method=args.method, target_faces=args.target_faces,
                         fill=args.fill, **selection_options(args))

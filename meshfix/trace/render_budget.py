@@ -9,14 +9,10 @@ converges takes ``max_steps`` of them, so ``max_steps`` is bounded too.
 
 from __future__ import annotations
 
+from meshfix.defaults import RENDER_MAX_BYTES, RENDER_STEPS_LIMIT  # noqa: F401 - defined there for the CLI
 from meshfix.errors import OptionError
 
 RENDER_BYTES_PER_PIXEL = 400
-RENDER_MAX_BYTES = 8 * 2**30
-"""A render whose estimate exceeds this is refused (the same budget as the sparse extraction)."""
-RENDER_MAX_STEPS = 100_000
-"""The most Harnack steps a ray may be given (5x the library default): a ray that never converges
-costs this many, and at about two million steps a second a million such rays take a day."""
 
 
 def render_bytes(width: int, height: int) -> int:
@@ -41,8 +37,8 @@ def check_render_budget(width: int, height: int, max_steps: int) -> None:
     ...
     meshfix.errors.OptionError: size 16384x16384 needs about 100 GiB to render (limit 8 GiB, about 400 bytes a pixel); render at most about 21 million pixels, e.g. 5350x4013
     """
-    if not 1 <= max_steps <= RENDER_MAX_STEPS:
-        raise OptionError("max_steps", f"must be between 1 and {RENDER_MAX_STEPS}, got {max_steps}")
+    if not 1 <= max_steps <= RENDER_STEPS_LIMIT:
+        raise OptionError("max_steps", f"must be between 1 and {RENDER_STEPS_LIMIT}, got {max_steps}")
     need = render_bytes(width, height)
     if need > RENDER_MAX_BYTES:
         pixels = RENDER_MAX_BYTES // RENDER_BYTES_PER_PIXEL

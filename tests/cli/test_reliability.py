@@ -20,12 +20,12 @@ def holey_obj(tmp_path, holey_sphere):
 @pytest.fixture
 def no_work(monkeypatch):
     """Make the repair itself fail loudly: a check that must come first never reaches it."""
-    import meshfix.cli.repair as cli_repair
+    import meshfix.pipeline  # the CLI imports repair from it when it runs
 
     def refuse(*a, **k):
         raise AssertionError("the repair ran before the output was checked")
 
-    monkeypatch.setattr(cli_repair, "repair", refuse)
+    monkeypatch.setattr(meshfix.pipeline, "repair", refuse)
 
 
 def _one_error_line(capsys) -> str:
@@ -164,23 +164,4 @@ def test_compare_with_nothing_to_compare_is_one_line(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_first_compile_is_announced_once(capsys):
-    """Inside a progress bar, the first real numba compile prints the note once; calls that
-    need no compile (already compiled) print nothing, and -q prints nothing at all."""
-    import numba
-
-    from meshfix.cli._common import COMPILE_NOTE, progress_bar
-
-    @numba.njit
-    def add_one(x):
-        return x + 1
-
-    with progress_bar(quiet=True):
-        add_one(1)  # compiles, quietly
-    with progress_bar(quiet=False):
-        add_one(2)  # already compiled for int: no note
-    assert COMPILE_NOTE not in capsys.readouterr().err
-    with progress_bar(quiet=False):
-        add_one(1.5)  # a new signature: a real compile
-        add_one(2j)  # another one, same run
-    assert capsys.readouterr().err.count(COMPILE_NOTE) == 1
+# the first-run note: tests/cli/test_first_run.py
