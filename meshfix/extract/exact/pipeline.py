@@ -17,6 +17,7 @@ import numpy as np
 
 from meshfix.errors import MeshError
 from meshfix.extract.exact.arrangement import arrange
+from meshfix.extract.exact.degenerate import clean_arrangement, resolve_degenerate
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
 from meshfix.extract.exact.holes import hole_loops
 from meshfix.extract.exact.labels import label_faces
@@ -121,7 +122,11 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
 
     t = time.perf_counter()
     _tick(progress, "arrangement", 0)
-    arr = arrange(V, F, pairs=crossings)
+    # degenerate faces go before the arrangement (CGAL gets none) and again after it (its rounded slivers)
+    clean = resolve_degenerate(V, F)
+    arr = arrange(V, clean.F, pairs=None if clean.changed else crossings)
+    arr = clean_arrangement(arr, clean.birth)
+    cleanup = {"input": clean.report, "arrangement": arr.report["degenerate"]}
     _tick(progress, "arrangement", 1)
     timings["arrangement"] = time.perf_counter() - t
 
@@ -170,6 +175,7 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     kept_area = float(_areas(Vs, Fs).sum())
     report = {
         "arrangement": arr.report,
+        "cleanup": cleanup,
         "labels": lab.report,
         "sheets": sheets,
         "kept": {"faces": len(Fs), "area": kept_area,
@@ -183,7 +189,7 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     kept_input = np.zeros(len(F), bool)
     kept_input[arr.birth[keep_idx]] = True
     proof = None
-    if arr.report["crossing_pairs"] == 0 and arr.report["faces_remeshed"] == 0:
+    if arr.report["crossing_pairs"] == 0 and arr.report["faces_remeshed"] == 0 and not _did(cleanup["arrangement"]):
         proof = Disjoint(corners=arr.V[Fk])
     birth = np.concatenate([arr.birth[keep_idx], np.full(len(fills.F), -1, np.int64)])
     mixed_kept = np.isin(lab.patch[keep_idx], lab.mixed) | (np.arange(len(keep_idx)) >= int(lab.keep.sum()))
@@ -226,6 +232,11 @@ def _crossed_dropped(fills, F_kept, F_arr, lab) -> np.ndarray:
     closed_before = len(singular_edges(np.concatenate([F_kept, fills.F]))[0]) == 0
     closed_after = len(singular_edges(np.concatenate([F_kept, fills.F, F_arr[faces]]))[0]) == 0
     return faces if closed_before and closed_after else none
+
+
+def _did(cleanup: dict) -> bool:
+    """Whether a degenerate-face cleanup changed any face."""
+    return any(cleanup[k] for k in ("merged_vertices", "repeated_corner_faces", "caps_split", "edges_collapsed"))
 
 
 def _check_kept_areas(V, Fk) -> None:

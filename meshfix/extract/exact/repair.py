@@ -98,6 +98,7 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         "orientation": o.report,
         "grid": None,
         "extraction": {k: res.report[k] for k in ("arrangement", "labels", "sheets")},
+        "cleanup": res.report.get("cleanup"),
         "second_pass": res.report.get("second_pass"),
         "kept": res.report["kept"],
         "added": added,
