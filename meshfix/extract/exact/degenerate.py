@@ -135,14 +135,14 @@ def resolve_degenerate(V, F, mult=None, *, threshold: float | None = None) -> Cl
             report["left"] = len(bad)
             break
         report["rounds"] = rnd + 1
-        F, mult, birth, stats = _round(V, F, mult, birth, bad)
+        F, mult, birth, stats = _round(V, F, mult, birth, bad, threshold)
         for k, x in stats.items():
             report[k] = max(report[k], x) if k == "longest_collapsed_edge" else report[k] + x
         changed = True
     return Cleanup(F=np.ascontiguousarray(F), mult=mult, birth=birth, report=report, changed=changed)
 
 
-def _round(V, F, mult, birth, bad):
+def _round(V, F, mult, birth, bad, threshold):
     """Remove an independent set of the degenerate faces ``bad``: caps by a split, the rest by a collapse.
 
     Operations in one round touch disjoint faces (no vertex of a face one of them changes is a
@@ -171,16 +171,20 @@ def _round(V, F, mult, birth, bad):
             on_edge = on_edge[on_edge != f]
             if dirty[F[on_edge]].any():
                 continue
-            dirty[F[on_edge]] = True
-            dirty[F[f]] = True
-            remove.append(f)
-            for g in on_edge.tolist():
-                split_f.append(g)
-                split_j.append(next(i for i in range(3) if {int(F[g, i]), int(F[g, (i + 1) % 3])} == {a, b}))
-                split_v.append(v)
-            stats["caps_split"] += 1
-            stats["collinear_faces"] += shape.collinear
-            continue
+            edge_at = [next(i for i in range(3) if {int(F[g, i]), int(F[g, (i + 1) % 3])} == {a, b})
+                       for g in on_edge.tolist()]
+            # a split that makes a sound face degenerate (v nearly on a line through its far corner too)
+            # would only move the cap on: collapse the cap's short edge instead
+            if shape.collinear or not _split_makes_degenerate(V, F[on_edge], edge_at, v, threshold):
+                dirty[F[on_edge]] = True
+                dirty[F[f]] = True
+                remove.append(f)
+                split_f.extend(on_edge.tolist())
+                split_j.extend(edge_at)
+                split_v.extend([v] * len(on_edge))
+                stats["caps_split"] += 1
+                stats["collinear_faces"] += shape.collinear
+                continue
         j = shape.short
         p, q = int(F[f, j]), int(F[f, (j + 1) % 3])
         around = np.union1d(faces_of(p), faces_of(q))
@@ -188,7 +192,7 @@ def _round(V, F, mult, birth, bad):
             continue
         # the later index goes (the arrangement's new points come after the input's), unless that folds a face
         for u, w in ((max(p, q), min(p, q)), (min(p, q), max(p, q))):
-            if _collapse_keeps_orientation(V, F[faces_of(u)], u, w):
+            if _collapse_keeps_orientation(V, F[faces_of(u)], u, w, threshold):
                 dirty[F[around]] = True
                 subst[u] = w
                 stats["edges_collapsed"] += 1
@@ -239,16 +243,25 @@ def _shape(V, face) -> _Shape:
     return _Shape(long=long, short=short, collinear=area4 == 0, cap=bool(cap))
 
 
-def _collapse_keeps_orientation(V, Fu, u, w) -> bool:
+def _split_makes_degenerate(V, G, edge_at, v, threshold) -> bool:
+    """Whether splitting a face of G that is not degenerate, at v on its edge ``edge_at``, gives a degenerate part."""
+    for g, j in zip(G, edge_at, strict=True):
+        x, y, z = g[j], g[(j + 1) % 3], g[(j + 2) % 3]
+        parts = np.array([[x, v, z], [v, y, z]])
+        if _areas(V, g[None])[0] > threshold and (_areas(V, parts) <= threshold).any():
+            return True
+    return False
+
+
+def _collapse_keeps_orientation(V, Fu, u, w, threshold) -> bool:
     """Whether moving the corner u of the faces Fu onto w turns none of them over or flat (faces that
-    hold both u and w vanish)."""
+    hold both u and w vanish; degenerate ones have no orientation to keep)."""
     Fu = Fu[~(Fu == w).any(axis=1)]
-    if len(Fu) == 0:
-        return True
     G = np.where(Fu == u, w, Fu)
     n0 = np.cross(V[Fu[:, 1]] - V[Fu[:, 0]], V[Fu[:, 2]] - V[Fu[:, 0]])
     n1 = np.cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])
-    return bool(((n0 * n1).sum(axis=1) > 0).all())
+    real = 0.5 * np.linalg.norm(n0, axis=1) > threshold
+    return bool(((n0 * n1).sum(axis=1)[real] > 0).all())
 
 
 def _identical_representatives(V, F) -> np.ndarray:
@@ -268,8 +281,40 @@ def _areas(V, F) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
 
 
+def clean_merged(V, F, mult, birth, *, threshold: float | None = None):
+    """:func:`resolve_degenerate` on merged faces, merged again (a split or a collapse can land on a face
+    already there: the copies' multiplicities are summed with their signs, and cancel to nothing).
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        No two on one vertex set.
+    mult : (m,) int64
+    birth : (m,) int64
+        Carried to the faces each face becomes.
+    threshold : float, optional
+
+    Returns
+    -------
+    F : (m', 3) int64
+    mult : (m',) int64
+    birth : (m',) int64
+    report : dict
+        :attr:`Cleanup.report`.
+    """
+    from meshfix.extract.exact.arrangement import merge_coincident
+
+    c = resolve_degenerate(V, F, mult, threshold=threshold)
+    if not c.changed:
+        return F, mult, birth, c.report
+    copies = np.repeat(np.arange(len(c.F)), c.mult)  # (sum mult,) one row per counted face
+    Fu, mult, first, _ = merge_coincident(c.F[copies])
+    return Fu, mult, np.asarray(birth)[c.birth[copies[first]]], c.report
+
+
 def clean_arrangement(arr, birth_in=None, *, threshold: float | None = None):
-    """:func:`resolve_degenerate` on an arrangement's faces (CGAL's rounded slivers), merged again.
+    """:func:`clean_merged` on an arrangement's faces (CGAL's rounded slivers).
 
     Parameters
     ----------
@@ -283,19 +328,10 @@ def clean_arrangement(arr, birth_in=None, *, threshold: float | None = None):
     Returns
     -------
     arrangement : Arrangement
-        Faces merged again by vertex set (a split can land on a face already there), multiplicities
-        summed with their signs; ``birth`` into the input F; ``report["degenerate"]`` says what was done.
+        ``birth`` into the input F; ``report["degenerate"]`` says what was done.
     """
     from dataclasses import replace
 
-    from meshfix.extract.exact.arrangement import merge_coincident
-
-    c = resolve_degenerate(arr.V, arr.F, arr.mult, threshold=threshold)
     birth = arr.birth if birth_in is None else np.asarray(birth_in, np.int64)[arr.birth]
-    report = dict(arr.report, degenerate=c.report)
-    if not c.changed:
-        return replace(arr, birth=birth, report=report)
-    copies = np.repeat(np.arange(len(c.F)), c.mult)  # (sum mult,) one row per counted face
-    Fu, mult, first, _ = merge_coincident(c.F[copies])
-    report["faces_out"] = len(Fu)
-    return replace(arr, F=Fu, mult=mult, birth=birth[c.birth[copies[first]]], report=report)
+    F, mult, birth, rep = clean_merged(arr.V, arr.F, arr.mult, birth, threshold=threshold)
+    return replace(arr, F=F, mult=mult, birth=birth, report=dict(arr.report, faces_out=len(F), degenerate=rep))

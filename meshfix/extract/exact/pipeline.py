@@ -17,7 +17,7 @@ import numpy as np
 
 from meshfix.errors import MeshError
 from meshfix.extract.exact.arrangement import arrange
-from meshfix.extract.exact.degenerate import clean_arrangement, resolve_degenerate
+from meshfix.extract.exact.degenerate import clean_arrangement, clean_merged, resolve_degenerate
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
 from meshfix.extract.exact.holes import hole_loops
 from meshfix.extract.exact.labels import label_faces
@@ -293,12 +293,16 @@ def exact_union(V, F, *, progress=None) -> ExactResult:
                                                np.zeros((0, 3)), np.zeros((0, 3), np.int64), "union")
     _tick(progress, "arrangement", 1)
     VO, FO, J = np.asarray(VO, np.float64), np.asarray(FO, np.int64), np.asarray(J, np.int64)
+    # CGAL's rounded slivers, as after the arrangement; the union's faces are closed, and stay so
+    FO, mult, J, cleanup = clean_merged(VO, FO, np.ones(len(FO), np.int64), J)
+    FO, J = (np.repeat(FO, mult, axis=0), np.repeat(J, mult)) if int(mult.max(initial=1)) > 1 else (FO, J)
     kept_input = np.zeros(len(F), bool)
     kept_input[J[J < len(F)]] = True
     in_area = float(_areas(V, F).sum())
     kept_area = float(_areas(VO, FO).sum()) if len(FO) else 0.0
     report = {
         "arrangement": {"via": "igl.copyleft.cgal.mesh_boolean union", "faces_out": len(FO)},
+        "cleanup": {"input": None, "arrangement": cleanup},
         "labels": {"via": "libigl cell winding numbers"},
         "sheets": {"nonmanifold_edges": None, "split_vertices": None},
         "kept": {"faces": len(FO), "area": kept_area,
