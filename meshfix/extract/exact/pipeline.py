@@ -21,7 +21,7 @@ from meshfix.extract.exact.degenerate import clean_arrangement, clean_merged, re
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
 from meshfix.extract.exact.holes import hole_loops
 from meshfix.extract.exact.labels import label_faces
-from meshfix.extract.exact.sheets import split_sheets
+from meshfix.extract.exact.sheets import nonmanifold_edge_count, split_sheets
 from meshfix.extract.intersections import Disjoint
 from meshfix.winding.singular import singular_edges
 
@@ -172,12 +172,17 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     keep_idx = np.concatenate([np.flatnonzero(lab.keep), crossed])
     VO = fills.V
     FO = np.concatenate([Fs, fills.F]) if len(fills.F) else Fs
+    # a fill on the rim of a kept non-manifold edge (a fin's loose face), or on a chord that another
+    # fill or kept sheet also uses, meets it there: pair those faces by angle and split, as before filling
+    closing = None
+    if len(fills.F) and nonmanifold_edge_count(FO):
+        VO, FO, closing = split_sheets(VO, FO)
     kept_area = float(_areas(Vs, Fs).sum())
     report = {
         "arrangement": arr.report,
         "cleanup": cleanup,
         "labels": lab.report,
-        "sheets": sheets,
+        "sheets": dict(sheets, after_fill=closing),
         "kept": {"faces": len(Fs), "area": kept_area,
                  "share_of_input_area": kept_area / in_area if in_area > 0 else 0.0,
                  "input_faces_kept": len(np.unique(arr.birth[keep_idx])),
@@ -296,6 +301,11 @@ def exact_union(V, F, *, progress=None) -> ExactResult:
     # CGAL's rounded slivers, as after the arrangement; the union's faces are closed, and stay so
     FO, mult, J, cleanup = clean_merged(VO, FO, np.ones(len(FO), np.int64), J)
     FO, J = (np.repeat(FO, mult, axis=0), np.repeat(J, mult)) if int(mult.max(initial=1)) > 1 else (FO, J)
+    # where the union touches itself along an edge (shells that touch, a fill against a sheet), as the
+    # labelled path does with its kept faces
+    sheets = {"nonmanifold_edges": 0, "split_vertices": 0}
+    if nonmanifold_edge_count(FO):
+        VO, FO, sheets = split_sheets(VO, FO)
     kept_input = np.zeros(len(F), bool)
     kept_input[J[J < len(F)]] = True
     in_area = float(_areas(V, F).sum())
@@ -304,7 +314,7 @@ def exact_union(V, F, *, progress=None) -> ExactResult:
         "arrangement": {"via": "igl.copyleft.cgal.mesh_boolean union", "faces_out": len(FO)},
         "cleanup": {"input": None, "arrangement": cleanup},
         "labels": {"via": "libigl cell winding numbers"},
-        "sheets": {"nonmanifold_edges": None, "split_vertices": None},
+        "sheets": sheets,
         "kept": {"faces": len(FO), "area": kept_area,
                  "share_of_input_area": kept_area / in_area if in_area > 0 else 0.0,
                  "input_faces_kept": int(kept_input.sum()), "mixed_patches": 0},

@@ -89,6 +89,25 @@ def split_sheets(V, F) -> tuple[np.ndarray, np.ndarray, dict]:
     return V2, F2, report
 
 
+def nonmanifold_edge_count(F) -> int:
+    """Edges of F used by more than two faces.
+
+    Parameters
+    ----------
+    F : (m, 3) int64
+
+    Returns
+    -------
+    int
+    """
+    if len(F) == 0:
+        return 0
+    D = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)  # (3m, 2) undirected edges
+    n = int(F.max()) + 1
+    _, count = np.unique(D[:, 0] * n + D[:, 1], return_counts=True)
+    return int((count > 2).sum())
+
+
 def _pair_around_edge(V, F, D, hs) -> tuple[np.ndarray, np.ndarray]:
     """Pair the half-edges ``hs`` on one edge by the solid wedges between their faces."""
     a = min(D[hs[0], 0], D[hs[0], 1])
