@@ -21,7 +21,7 @@ from meshfix.extract.exact.degenerate import clean_arrangement, clean_merged, re
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
 from meshfix.extract.exact.holes import hole_loops
 from meshfix.extract.exact.labels import label_faces
-from meshfix.extract.exact.sheets import nonmanifold_edge_count, split_sheets
+from meshfix.extract.exact.sheets import cancelling_faces, nonmanifold_edge_count, split_sheets
 from meshfix.extract.intersections import Disjoint
 from meshfix.winding.singular import singular_edges
 
@@ -170,13 +170,23 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     timings["crossed_dropped"] = time.perf_counter() - t
     Fs = np.concatenate([Fs, arr.F[crossed]])
     keep_idx = np.concatenate([np.flatnonzero(lab.keep), crossed])
+    from_crossed = np.arange(len(keep_idx)) >= int(lab.keep.sum())
     VO = fills.V
-    FO = np.concatenate([Fs, fills.F]) if len(fills.F) else Fs
-    # a fill on the rim of a kept non-manifold edge (a fin's loose face), or on a chord that another
-    # fill or kept sheet also uses, meets it there: pair those faces by angle and split, as before filling
+    fill_F = fills.F
+    prov = fills.provisional if fills.provisional is not None else np.zeros(len(fill_F), bool)
+    # a fill on the rim of a kept non-manifold edge meets the faces there: a fin's loose face and the
+    # fill of its own loop coincide with opposite orientations and cancel (multiplicity 0); the faces
+    # left on an edge are paired by angle and split into sheets, as before filling
     closing = None
-    if len(fills.F) and nonmanifold_edge_count(FO):
-        VO, FO, closing = split_sheets(VO, FO)
+    if len(fill_F) and nonmanifold_edge_count(np.concatenate([Fs, fill_F])):
+        gone = cancelling_faces(np.concatenate([Fs, fill_F]))
+        k_ok, f_ok = ~gone[: len(Fs)], ~gone[len(Fs) :]
+        Fs, keep_idx, from_crossed = Fs[k_ok], keep_idx[k_ok], from_crossed[k_ok]
+        fill_F, prov = fill_F[f_ok], prov[f_ok]
+        closing = {"cancelled_kept_faces": int((~k_ok).sum()), "cancelled_fill_faces": int((~f_ok).sum())}
+        VO, FO, split = split_sheets(VO, np.concatenate([Fs, fill_F]))
+        closing.update(split)
+    FO = np.concatenate([Fs, fill_F]) if len(fill_F) else Fs
     kept_area = float(_areas(Vs, Fs).sum())
     report = {
         "arrangement": arr.report,
@@ -188,17 +198,17 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
                  "input_faces_kept": len(np.unique(arr.birth[keep_idx])),
                  "mixed_patches": len(lab.mixed) + len(np.unique(lab.patch[crossed])),
                  "dropped_faces_crossed_by_fills": len(crossed)},
-        "added": {"fill": fill, "loops": len(loops), **fills.report},
+        "added": {"fill": fill, "loops": len(loops), **fills.report, "faces": len(fill_F)},
         "timings": timings,
     }
     kept_input = np.zeros(len(F), bool)
     kept_input[arr.birth[keep_idx]] = True
     proof = None
-    if arr.report["crossing_pairs"] == 0 and arr.report["faces_remeshed"] == 0 and not _did(cleanup["arrangement"]):
+    if (arr.report["crossing_pairs"] == 0 and arr.report["faces_remeshed"] == 0 and not _did(cleanup["arrangement"])
+            and not (closing and closing["cancelled_kept_faces"])):
         proof = Disjoint(corners=arr.V[Fk])
-    birth = np.concatenate([arr.birth[keep_idx], np.full(len(fills.F), -1, np.int64)])
-    mixed_kept = np.isin(lab.patch[keep_idx], lab.mixed) | (np.arange(len(keep_idx)) >= int(lab.keep.sum()))
-    prov = fills.provisional if fills.provisional is not None else np.zeros(len(fills.F), bool)
+    birth = np.concatenate([arr.birth[keep_idx], np.full(len(fill_F), -1, np.int64)])
+    mixed_kept = np.isin(lab.patch[keep_idx], lab.mixed) | from_crossed
     return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, birth=birth,
                        fill_interior=fills.interior, disjoint=proof,
                        provisional=np.concatenate([mixed_kept, prov]))

@@ -108,6 +108,29 @@ def nonmanifold_edge_count(F) -> int:
     return int((count > 2).sum())
 
 
+def cancelling_faces(F) -> np.ndarray:
+    """Faces on one vertex set whose orientations sum to zero (a face and its reverse): they bound nothing.
+
+    Parameters
+    ----------
+    F : (m, 3) int64
+
+    Returns
+    -------
+    gone : (m,) bool
+    """
+    if len(F) == 0:
+        return np.zeros(0, bool)
+    S = np.sort(F, axis=1)  # (m, 3)
+    r = np.argmin(F, axis=1)
+    sign = np.where(F[np.arange(len(F)), (r + 1) % 3] == S[:, 1], 1, -1)  # even rotation of the sorted triple
+    _, inv = np.unique(S, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    net = np.bincount(inv, weights=sign)
+    size = np.bincount(inv)
+    return (net[inv] == 0) & (size[inv] > 1)
+
+
 def _pair_around_edge(V, F, D, hs) -> tuple[np.ndarray, np.ndarray]:
     """Pair the half-edges ``hs`` on one edge by the solid wedges between their faces."""
     a = min(D[hs[0], 0], D[hs[0], 1])
