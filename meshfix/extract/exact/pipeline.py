@@ -174,18 +174,19 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     VO = fills.V
     fill_F = fills.F
     prov = fills.provisional if fills.provisional is not None else np.zeros(len(fill_F), bool)
-    # a fill on the rim of a kept non-manifold edge meets the faces there: a fin's loose face and the
-    # fill of its own loop coincide with opposite orientations and cancel (multiplicity 0); the faces
-    # left on an edge are paired by angle and split into sheets, as before filling
+    # a fin (a kept face with a free edge) is filled by its own reverse: the two coincide with opposite
+    # orientations and cancel (multiplicity 0); a fill on the rim of a kept non-manifold edge meets the
+    # faces there, which are paired by angle and split into sheets, as before filling
     closing = None
-    if len(fill_F) and nonmanifold_edge_count(np.concatenate([Fs, fill_F])):
-        gone = cancelling_faces(np.concatenate([Fs, fill_F]))
+    gone = cancelling_faces(np.concatenate([Fs, fill_F])) if len(fill_F) else np.zeros(len(Fs), bool)
+    if gone.any():
         k_ok, f_ok = ~gone[: len(Fs)], ~gone[len(Fs) :]
         Fs, keep_idx, from_crossed = Fs[k_ok], keep_idx[k_ok], from_crossed[k_ok]
         fill_F, prov = fill_F[f_ok], prov[f_ok]
         closing = {"cancelled_kept_faces": int((~k_ok).sum()), "cancelled_fill_faces": int((~f_ok).sum())}
+    if len(fill_F) and nonmanifold_edge_count(np.concatenate([Fs, fill_F])):
         VO, FO, split = split_sheets(VO, np.concatenate([Fs, fill_F]))
-        closing.update(split)
+        closing = dict(closing or {"cancelled_kept_faces": 0, "cancelled_fill_faces": 0}, **split)
     FO = np.concatenate([Fs, fill_F]) if len(fill_F) else Fs
     kept_area = float(_areas(Vs, Fs).sum())
     report = {
@@ -205,7 +206,7 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     kept_input[arr.birth[keep_idx]] = True
     proof = None
     if (arr.report["crossing_pairs"] == 0 and arr.report["faces_remeshed"] == 0 and not _did(cleanup["arrangement"])
-            and not (closing and closing["cancelled_kept_faces"])):
+            and not (closing and closing["cancelled_kept_faces"])):  # the proof is about the faces it saw
         proof = Disjoint(corners=arr.V[Fk])
     birth = np.concatenate([arr.birth[keep_idx], np.full(len(fill_F), -1, np.int64)])
     mixed_kept = np.isin(lab.patch[keep_idx], lab.mixed) | from_crossed
