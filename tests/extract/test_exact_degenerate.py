@@ -91,18 +91,20 @@ def test_resolve_degenerate_removes_caps_and_needles_without_moving_a_vertex():
     assert cos.min() > 1 - 1e-9
 
 
-def test_repeated_corners_and_identical_points_are_merged_and_dropped():
-    """A duplicated vertex (bit-identical copy used by some faces) and a face with a repeated corner:
-    the copy merges into the first index and the face is dropped, nothing else changes."""
+def test_zero_length_edge_collapses_into_the_first_copy():
+    """A face (a, b, c) moved onto a bit-identical copy a' of a, closed by the needle (a, b, a') with a
+    zero-length edge a' - a: the copy merges into a, the needle (now a repeated corner) is dropped,
+    and the faces are the sphere's again."""
     V, F = _sphere()
-    V2 = np.concatenate([V, V[:1]])
+    a, b, c = F[5]
+    V2 = np.concatenate([V, V[a][None]])
     F2 = F.copy()
-    first = np.flatnonzero((F == 0).any(axis=1))[:2]
-    F2[first] = np.where(F2[first] == 0, len(V), F2[first])
-    F2 = np.concatenate([F2, [[0, 0, 5]]])
-    c = resolve_degenerate(V2, F2)
-    assert c.report["merged_vertices"] == 1 and c.report["repeated_corner_faces"] == 1
-    assert sorted(map(tuple, np.sort(c.F, axis=1))) == sorted(map(tuple, np.sort(F, axis=1)))
+    F2[5] = [len(V), b, c]
+    F2 = np.concatenate([F2, [[a, b, len(V)]]])
+    c2 = resolve_degenerate(V2, F2)
+    assert c2.report["merged_vertices"] == 1 and c2.report["repeated_corner_faces"] == 1
+    assert c2.report["caps_split"] == c2.report["edges_collapsed"] == 0
+    assert sorted(map(tuple, c2.F.tolist())) == sorted(map(tuple, F.tolist()))
 
 
 def test_caps_in_a_closed_mesh_stay_exact():

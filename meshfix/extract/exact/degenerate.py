@@ -6,8 +6,9 @@ its edges, and the certificate fails any face whose area is at most
 :data:`meshfix.extract.certify.DEGENERATE_AREA` times the diagonal squared.
 The standard local operations remove it without moving a vertex:
 
-- bit-identical vertices merge, and a face with a repeated corner (what a
-  zero-length edge collapses to) is dropped: its boundary chain is zero;
+- a zero-length edge (two bit-identical corners) collapses: the later vertex is
+  replaced by the earlier one in every face, and a face with a repeated corner
+  is dropped (its boundary chain is zero);
 - a face (a, b, v) whose corner v lies on its longest edge ab (its middle
   vertex, when the three are collinear) is removed and every other face on the
   edge ab is split at v into two. In the manifold case this is the flip of the
@@ -80,7 +81,7 @@ def degenerate_threshold(V, F) -> float:
 
     if len(F) == 0:
         return 0.0
-    used = np.unique(F)
+    used = np.flatnonzero(np.bincount(F.ravel(), minlength=len(V)))
     diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
     return DEGENERATE_AREA * diag * diag
 
@@ -120,10 +121,7 @@ def resolve_degenerate(V, F, mult=None, *, threshold: float | None = None) -> Cl
               "split_faces": 0, "edges_collapsed": 0, "longest_collapsed_edge": 0.0, "rounds": 0, "left": 0}
     if len(F) == 0:
         return Cleanup(F=F, mult=mult, birth=birth, report=report, changed=False)
-    rep = _identical_representatives(V, F)
-    report["merged_vertices"] = int((rep[np.unique(F)] != np.unique(F)).sum())
-    F = rep[F]
-    changed = bool(report["merged_vertices"])
+    changed = False
     for rnd in range(MAX_ROUNDS + 1):
         ok = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])
         if not ok.all():
@@ -159,12 +157,13 @@ def _round(V, F, mult, birth, bad, threshold):
     dirty = np.zeros(n, bool)
     subst = np.arange(n, dtype=np.int64)
     remove, split_f, split_j, split_v = [], [], [], []
-    stats = {"collinear_faces": 0, "caps_split": 0, "edges_collapsed": 0, "longest_collapsed_edge": 0.0}
+    stats = {"merged_vertices": 0, "collinear_faces": 0, "caps_split": 0, "edges_collapsed": 0,
+             "longest_collapsed_edge": 0.0}
     for f in bad.tolist():
         if dirty[F[f]].any():
             continue
         shape = _shape(V, F[f])
-        if shape.cap:
+        if shape.cap and not shape.zero_edge:
             j = shape.long
             a, b, v = (int(x) for x in F[f, [j, (j + 1) % 3, (j + 2) % 3]])
             on_edge = np.intersect1d(faces_of(a), faces_of(b))
@@ -189,6 +188,11 @@ def _round(V, F, mult, birth, bad, threshold):
         p, q = int(F[f, j]), int(F[f, (j + 1) % 3])
         around = np.union1d(faces_of(p), faces_of(q))
         if dirty[F[around]].any():
+            continue
+        if shape.zero_edge:  # bit-identical points: the merge moves nothing
+            dirty[F[around]] = True
+            subst[max(p, q)] = min(p, q)
+            stats["merged_vertices"] += 1
             continue
         # the later index goes (the arrangement's new points come after the input's), unless that folds a face
         for u, w in ((max(p, q), min(p, q)), (min(p, q), max(p, q))):
@@ -220,6 +224,7 @@ class _Shape:
     short: int
     collinear: bool
     cap: bool
+    zero_edge: bool
 
 
 CAP_HEIGHT = 0.25
@@ -240,7 +245,7 @@ def _shape(V, face) -> _Shape:
     short = min(range(3), key=L.__getitem__)
     area4 = sum(c * c for c in cross)  # (2 · area)²; the height over the long edge is 2 · area / |long|
     cap = area4 <= CAP_HEIGHT**2 * L[short] * L[long]
-    return _Shape(long=long, short=short, collinear=area4 == 0, cap=bool(cap))
+    return _Shape(long=long, short=short, collinear=area4 == 0, cap=bool(cap), zero_edge=L[short] == 0)
 
 
 def _split_makes_degenerate(V, G, edge_at, v, threshold) -> bool:
@@ -262,17 +267,6 @@ def _collapse_keeps_orientation(V, Fu, u, w, threshold) -> bool:
     n1 = np.cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])
     real = 0.5 * np.linalg.norm(n0, axis=1) > threshold
     return bool(((n0 * n1).sum(axis=1)[real] > 0).all())
-
-
-def _identical_representatives(V, F) -> np.ndarray:
-    """For each vertex, the first vertex that F uses at bit-identical coordinates (itself if none)."""
-    used = np.unique(F)
-    X = np.ascontiguousarray(V[used]) + 0.0  # + 0.0: -0.0 is the same point as 0.0
-    keys = X.view(np.dtype((np.void, X.dtype.itemsize * 3))).ravel()
-    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-    rep = np.arange(len(V), dtype=np.int64)
-    rep[used] = used[first[inverse.reshape(-1)]]
-    return rep
 
 
 def _areas(V, F) -> np.ndarray:
