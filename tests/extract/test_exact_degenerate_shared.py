@@ -1,0 +1,53 @@
+"""Degenerate and touching configurations in the real meshes of ../shared/meshes (skipped when absent)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from meshfix.extract.certify import DEGENERATE_AREA
+from meshfix.pipeline import repair
+from tests.conftest import shared_mesh
+
+pytestmark = pytest.mark.shared
+
+
+def _read(rel):
+    from meshfix.io import read_mesh
+
+    return read_mesh(shared_mesh(rel))
+
+
+@pytest.mark.parametrize("rel", ["broken/office_chair.obj", "broken/thingi10k_52863_holes.stl",
+                                 "wild/t10k_130976_fokker_triplane_holes_nmv.stl",
+                                 "wild/t10k_68254_doric_temple_degenerate.stl",
+                                 "wild/bathtub_modelnet_nonmanifold_degen.obj",
+                                 "wild/generic_twin_7863_largecoord_selfint.obj"])
+def test_degenerate_faces_never_stop_the_exact_method(rel):
+    """Meshes with zero-area input faces or CGAL slivers (office_chair, 52863 and fokker stopped at
+    "kept faces have zero area" before): the exact method runs to its end, says what it cleaned, and
+    no kept face of its output is degenerate by the certificate's measure."""
+    m = _read(rel)
+    r = repair(m.V, m.F, method="exact")
+    cleanup = r.report["cleanup"]
+    assert cleanup is not None
+    assert cleanup["arrangement"]["left"] == 0
+    assert cleanup["input"] is None or cleanup["input"]["left"] == 0
+    n = r.report["output"]["kept_faces"]
+    K = r.F[:n]
+    area = 0.5 * np.linalg.norm(np.cross(r.V[K[:, 1]] - r.V[K[:, 0]], r.V[K[:, 2]] - r.V[K[:, 0]]), axis=1)
+    diag = float(np.linalg.norm(r.V.max(axis=0) - r.V.min(axis=0)))
+    assert area.min() > DEGENERATE_AREA * diag * diag
+
+
+@pytest.mark.parametrize("rel", ["broken/thingi10k_52863_holes.stl", "wild/boolean_parts_overlap.ply",
+                                 "wild/generic_twin_7863_largecoord_selfint.obj", "wild/suzanne_open_selfint.obj"])
+def test_real_meshes_made_exact(rel):
+    """Real meshes that the exact method gave up on (zero-area kept faces, CGAL slivers in the union, a
+    fin filled by its own reverse): now exact and certified, and at least 90% of the output's area is
+    the input's own triangles."""
+    m = _read(rel)
+    r = repair(m.V, m.F, method="exact")
+    assert r.certified, r.report["certificate"]["failed"]
+    kept, added = r.report["kept"]["area"], r.report["added"].get("area", 0.0)  # no "area" without loops
+    assert kept >= 0.9 * (kept + added)
