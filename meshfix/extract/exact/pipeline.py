@@ -21,7 +21,7 @@ from meshfix.extract.exact.degenerate import clean_arrangement, clean_merged, re
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
 from meshfix.extract.exact.holes import hole_loops
 from meshfix.extract.exact.labels import label_faces
-from meshfix.extract.exact.sheets import cancelling_faces, nonmanifold_edge_count, split_sheets
+from meshfix.extract.exact.sheets import cancelling_faces, nonmanifold_edge_count, split_sheets, unpaired_edge_count
 from meshfix.extract.intersections import Disjoint
 from meshfix.winding.singular import singular_edges
 
@@ -185,10 +185,13 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
         fill_F, prov = fill_F[f_ok], prov[f_ok]
         closing = {"cancelled_kept_faces": int((~k_ok).sum()), "cancelled_fill_faces": int((~f_ok).sum())}
     if len(fill_F) and nonmanifold_edge_count(np.concatenate([Fs, fill_F])):
-        VO, FO, split = split_sheets(VO, np.concatenate([Fs, fill_F]))
-        closing = dict(closing or {"cancelled_kept_faces": 0, "cancelled_fill_faces": 0}, **split)
+        V2, F2, split = split_sheets(VO, np.concatenate([Fs, fill_F]))
+        # kept only where it mends: faces around an edge that do not alternate would be cut loose
+        if unpaired_edge_count(F2) < unpaired_edge_count(np.concatenate([Fs, fill_F])):
+            VO, Fs, fill_F = V2, F2[: len(Fs)], F2[len(Fs) :]
+            closing = dict(closing or {"cancelled_kept_faces": 0, "cancelled_fill_faces": 0}, **split)
     FO = np.concatenate([Fs, fill_F]) if len(fill_F) else Fs
-    kept_area = float(_areas(Vs, Fs).sum())
+    kept_area = float(_areas(VO, Fs).sum())
     report = {
         "arrangement": arr.report,
         "cleanup": cleanup,
@@ -316,7 +319,9 @@ def exact_union(V, F, *, progress=None) -> ExactResult:
     # labelled path does with its kept faces
     sheets = {"nonmanifold_edges": 0, "split_vertices": 0}
     if nonmanifold_edge_count(FO):
-        VO, FO, sheets = split_sheets(VO, FO)
+        V2, F2, split = split_sheets(VO, FO)
+        if unpaired_edge_count(F2) < unpaired_edge_count(FO):  # only where it mends, as after filling
+            VO, FO, sheets = V2, F2, split
     kept_input = np.zeros(len(F), bool)
     kept_input[J[J < len(F)]] = True
     in_area = float(_areas(V, F).sum())

@@ -100,12 +100,30 @@ def nonmanifold_edge_count(F) -> int:
     -------
     int
     """
+    return int((_edge_use(F) > 2).sum())
+
+
+def unpaired_edge_count(F) -> int:
+    """Edges of F not used by exactly one face each way."""
     if len(F) == 0:
         return 0
+    D = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2) directed
+    n = int(F.max()) + 1
+    lo, hi = np.minimum(D[:, 0], D[:, 1]), np.maximum(D[:, 0], D[:, 1])
+    key, inv = np.unique(lo * n + hi, return_inverse=True)
+    inv = inv.reshape(-1)
+    count = np.bincount(inv, minlength=len(key))
+    forward = np.bincount(inv, weights=D[:, 0] == lo, minlength=len(key))
+    return int(((count != 2) | (forward != 1)).sum())
+
+
+def _edge_use(F) -> np.ndarray:
+    """How many faces of F use each of its undirected edges."""
+    if len(F) == 0:
+        return np.zeros(0, np.int64)
     D = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)  # (3m, 2) undirected edges
     n = int(F.max()) + 1
-    _, count = np.unique(D[:, 0] * n + D[:, 1], return_counts=True)
-    return int((count > 2).sum())
+    return np.unique(D[:, 0] * n + D[:, 1], return_counts=True)[1]
 
 
 def cancelling_faces(F) -> np.ndarray:
