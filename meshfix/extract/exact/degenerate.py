@@ -132,8 +132,11 @@ def resolve_degenerate(V, F, mult=None, *, threshold: float | None = None) -> Cl
         if len(bad) == 0 or rnd == MAX_ROUNDS:
             report["left"] = len(bad)
             break
-        report["rounds"] = rnd + 1
         F, mult, birth, stats = _round(V, F, mult, birth, bad, threshold)
+        if not any(stats[k] for k in ("merged_vertices", "caps_split", "edges_collapsed")):
+            report["left"] = len(bad)  # every operation left would turn a face over
+            break
+        report["rounds"] = rnd + 1
         for k, x in stats.items():
             report[k] = max(report[k], x) if k == "longest_collapsed_edge" else report[k] + x
         changed = True
