@@ -157,7 +157,8 @@ def test_caps_across_an_intersection_curve():
     assert r.report["method"] == "exact"
     assert r.certified, r.report["certificate"]["failed"]
     vol = r.report["certificate"]["checks"]["outward_positive_volume"]["volume"]
-    m = [manifold3d.Manifold(manifold3d.Mesh(vert_properties=np.asarray(x, np.float32), tri_verts=F.astype(np.uint32)))
+    m = [manifold3d.Manifold(manifold3d.Mesh(vert_properties=np.asarray(x, np.float32),
+                                             tri_verts=F.astype(np.uint32)))
          for x in (V, V + [0.75, 0.0, 0.0])]
     union = (m[0] + m[1]).volume()
     assert abs(vol - union) <= 1e-5 * union  # manifold3d in float32

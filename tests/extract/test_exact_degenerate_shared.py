@@ -41,15 +41,17 @@ def test_degenerate_faces_never_stop_the_exact_method(rel):
 
 
 @pytest.mark.parametrize("rel", ["broken/thingi10k_52863_holes.stl", "wild/boolean_parts_overlap.ply",
-                                 "wild/featuretype_cad_holes_selfint.STL", "wild/generic_twin_7863_largecoord_selfint.obj",
+                                 "wild/featuretype_cad_holes_selfint.STL",
+                                 "wild/generic_twin_7863_largecoord_selfint.obj",
                                  "wild/rabbit_parts_overlap.obj", "wild/suzanne_open_selfint.obj",
                                  "wild/t10k_68254_doric_temple_degenerate.stl"])
 def test_real_meshes_made_exact(rel):
     """Real meshes that the exact method gave up on at 395633d (zero-area kept faces, CGAL slivers in the
-    arrangement or the union, a fin filled by its own reverse): now exact and certified, and at least 90% of the output's area is
-    the input's own triangles."""
+    arrangement or the union, a fin filled by its own reverse): now exact and certified, and at least
+    90% of the output's area is the input's own triangles."""
     m = _read(rel)
     r = repair(m.V, m.F, method="exact")
     assert r.certified, r.report["certificate"]["failed"]
-    kept, added = r.report["kept"]["area"], r.report["added"].get("area", 0.0)  # no "area" without loops
+    kept = r.report["kept"]["area"]
+    added = r.report["added"].get("area", 0.0)  # no "area" when there was no loop
     assert kept >= 0.9 * (kept + added)

@@ -41,7 +41,8 @@ def _boxes(centers, sizes, *, open_first: bool):
 def _union_volume(centers, sizes) -> float:
     import manifold3d
 
-    parts = [manifold3d.Manifold.cube([s, s, s], center=True).translate(c) for c, s in zip(centers, sizes, strict=True)]
+    parts = [manifold3d.Manifold.cube([s, s, s], center=True).translate(c)
+             for c, s in zip(centers, sizes, strict=True)]
     return manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add).volume()
 
 

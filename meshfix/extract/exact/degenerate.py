@@ -252,7 +252,7 @@ def _shape(V, face) -> _Shape:
 
 
 def _split_makes_degenerate(V, G, edge_at, v, threshold) -> bool:
-    """Whether splitting a face of G that is not degenerate, at v on its edge ``edge_at``, gives a degenerate part."""
+    """Whether splitting a sound face of G at v, on its edge ``edge_at``, gives a degenerate part."""
     for g, j in zip(G, edge_at, strict=True):
         x, y, z = g[j], g[(j + 1) % 3], g[(j + 2) % 3]
         parts = np.array([[x, v, z], [v, y, z]])

@@ -21,7 +21,12 @@ from meshfix.extract.exact.degenerate import clean_arrangement, clean_merged, re
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
 from meshfix.extract.exact.holes import hole_loops
 from meshfix.extract.exact.labels import label_faces
-from meshfix.extract.exact.sheets import cancelling_faces, nonmanifold_edge_count, split_sheets, unpaired_edge_count
+from meshfix.extract.exact.sheets import (
+    cancelling_faces,
+    nonmanifold_edge_count,
+    split_sheets,
+    unpaired_edge_count,
+)
 from meshfix.extract.intersections import Disjoint
 from meshfix.winding.singular import singular_edges
 
@@ -208,8 +213,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     kept_input = np.zeros(len(F), bool)
     kept_input[arr.birth[keep_idx]] = True
     proof = None
-    if (arr.report["crossing_pairs"] == 0 and arr.report["faces_remeshed"] == 0 and not _did(cleanup["arrangement"])
-            and not (closing and closing["cancelled_kept_faces"])):  # the proof is about the faces it saw
+    unchanged = not _did(cleanup["arrangement"]) and not (closing and closing["cancelled_kept_faces"])
+    if arr.report["crossing_pairs"] == 0 and arr.report["faces_remeshed"] == 0 and unchanged:
         proof = Disjoint(corners=arr.V[Fk])
     birth = np.concatenate([arr.birth[keep_idx], np.full(len(fill_F), -1, np.int64)])
     mixed_kept = np.isin(lab.patch[keep_idx], lab.mixed) | from_crossed
