@@ -18,10 +18,16 @@ import numpy as np
 from meshfix.defaults import DEFAULT_FILL, FILLS  # noqa: F401 - defined there for the CLI
 from meshfix.errors import MeshError, OptionError
 from meshfix.extract.exact.arrangement import arrange
+from meshfix.extract.exact.degenerate import clean_arrangement, clean_merged, resolve_degenerate
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
 from meshfix.extract.exact.holes import hole_loops, split_open, without_open_edges
 from meshfix.extract.exact.labels import label_faces
-from meshfix.extract.exact.sheets import split_sheets
+from meshfix.extract.exact.sheets import (
+    cancelling_faces,
+    nonmanifold_edge_count,
+    split_sheets,
+    unpaired_edge_count,
+)
 from meshfix.extract.intersections import Disjoint
 from meshfix.geometry import face_areas as _areas
 from meshfix.progress import tick as _tick
@@ -118,7 +124,11 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
 
     t = time.perf_counter()
     _tick(progress, "arrangement", 0)
-    arr = arrange(V, F, pairs=crossings)
+    # degenerate faces go before the arrangement (CGAL gets none) and again after it (its rounded slivers)
+    clean = resolve_degenerate(V, F)
+    arr = arrange(V, clean.F, pairs=None if clean.changed else crossings)
+    arr = clean_arrangement(arr, clean.birth)
+    cleanup = {"input": clean.report, "arrangement": arr.report["degenerate"]}
     _tick(progress, "arrangement", 1)
     timings["arrangement"] = time.perf_counter() - t
 
@@ -165,19 +175,39 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     timings["crossed_dropped"] = time.perf_counter() - t
     Fs = np.concatenate([Fs, arr.F[crossed]])
     keep_idx = np.concatenate([np.flatnonzero(lab.keep), crossed])
+    from_crossed = np.arange(len(keep_idx)) >= int(lab.keep.sum())
     VO = fills.V
-    FO = np.concatenate([Fs, fills.F]) if len(fills.F) else Fs
-    kept_area = float(_areas(Vs, Fs).sum())
+    fill_F = fills.F
+    prov = fills.provisional if fills.provisional is not None else np.zeros(len(fill_F), bool)
+    # a fin (a kept face with a free edge) is filled by its own reverse: the two coincide with opposite
+    # orientations and cancel (multiplicity 0); a fill on the rim of a kept non-manifold edge meets the
+    # faces there, which are paired by angle and split into sheets, as before filling
+    closing = None
+    gone = cancelling_faces(np.concatenate([Fs, fill_F])) if len(fill_F) else np.zeros(len(Fs), bool)
+    if gone.any():
+        k_ok, f_ok = ~gone[: len(Fs)], ~gone[len(Fs) :]
+        Fs, keep_idx, from_crossed = Fs[k_ok], keep_idx[k_ok], from_crossed[k_ok]
+        fill_F, prov = fill_F[f_ok], prov[f_ok]
+        closing = {"cancelled_kept_faces": int((~k_ok).sum()), "cancelled_fill_faces": int((~f_ok).sum())}
+    if len(fill_F) and nonmanifold_edge_count(np.concatenate([Fs, fill_F])):
+        V2, F2, split = split_sheets(VO, np.concatenate([Fs, fill_F]))
+        # kept only where it mends: faces around an edge that do not alternate would be cut loose
+        if unpaired_edge_count(F2) < unpaired_edge_count(np.concatenate([Fs, fill_F])):
+            VO, Fs, fill_F = V2, F2[: len(Fs)], F2[len(Fs) :]
+            closing = dict(closing or {"cancelled_kept_faces": 0, "cancelled_fill_faces": 0}, **split)
+    FO = np.concatenate([Fs, fill_F]) if len(fill_F) else Fs
+    kept_area = float(_areas(VO, Fs).sum())
     report = {
         "arrangement": arr.report,
+        "cleanup": cleanup,
         "labels": lab.report,
-        "sheets": sheets,
+        "sheets": dict(sheets, after_fill=closing),
         "kept": {"faces": len(Fs), "area": kept_area,
                  "share_of_input_area": kept_area / in_area if in_area > 0 else 0.0,
                  "input_faces_kept": len(np.unique(arr.birth[keep_idx])),
                  "mixed_patches": len(lab.mixed) + len(np.unique(lab.patch[crossed])),
                  "dropped_faces_crossed_by_fills": len(crossed)},
-        "added": {"fill": fill, "loops": len(loops), **fills.report},
+        "added": {"fill": fill, "loops": len(loops), **fills.report, "faces": len(fill_F)},
         "timings": timings,
     }
     if leave_open:
@@ -185,11 +215,11 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     kept_input = np.zeros(len(F), bool)
     kept_input[arr.birth[keep_idx]] = True
     proof = None
-    if arr.report["crossing_pairs"] == 0 and arr.report["faces_remeshed"] == 0:
+    unchanged = not _did(cleanup["arrangement"]) and not (closing and closing["cancelled_kept_faces"])
+    if arr.report["crossing_pairs"] == 0 and arr.report["faces_remeshed"] == 0 and unchanged:
         proof = Disjoint(corners=arr.V[Fk])
-    birth = np.concatenate([arr.birth[keep_idx], np.full(len(fills.F), -1, np.int64)])
-    mixed_kept = np.isin(lab.patch[keep_idx], lab.mixed) | (np.arange(len(keep_idx)) >= int(lab.keep.sum()))
-    prov = fills.provisional if fills.provisional is not None else np.zeros(len(fills.F), bool)
+    birth = np.concatenate([arr.birth[keep_idx], np.full(len(fill_F), -1, np.int64)])
+    mixed_kept = np.isin(lab.patch[keep_idx], lab.mixed) | from_crossed
     return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, birth=birth,
                        fill_interior=fills.interior, disjoint=proof,
                        provisional=np.concatenate([mixed_kept, prov]))
@@ -228,6 +258,11 @@ def _crossed_dropped(fills, F_kept, F_arr, lab) -> np.ndarray:
     closed_before = len(singular_edges(np.concatenate([F_kept, fills.F]))[0]) == 0
     closed_after = len(singular_edges(np.concatenate([F_kept, fills.F, F_arr[faces]]))[0]) == 0
     return faces if closed_before and closed_after else none
+
+
+def _did(cleanup: dict) -> bool:
+    """Whether a degenerate-face cleanup changed any face."""
+    return any(cleanup[k] for k in ("merged_vertices", "repeated_corner_faces", "caps_split", "edges_collapsed"))
 
 
 def _check_kept_areas(V, Fk) -> None:
@@ -275,14 +310,25 @@ def exact_union(V, F, *, progress=None) -> ExactResult:
                                                np.zeros((0, 3)), np.zeros((0, 3), np.int64), "union")
     _tick(progress, "arrangement", 1)
     VO, FO, J = np.asarray(VO, np.float64), np.asarray(FO, np.int64), np.asarray(J, np.int64)
+    # CGAL's rounded slivers, as after the arrangement; the union's faces are closed, and stay so
+    FO, mult, J, cleanup = clean_merged(VO, FO, np.ones(len(FO), np.int64), J)
+    FO, J = (np.repeat(FO, mult, axis=0), np.repeat(J, mult)) if int(mult.max(initial=1)) > 1 else (FO, J)
+    # where the union touches itself along an edge (shells that touch, a fill against a sheet), as the
+    # labelled path does with its kept faces
+    sheets = {"nonmanifold_edges": 0, "split_vertices": 0}
+    if nonmanifold_edge_count(FO):
+        V2, F2, split = split_sheets(VO, FO)
+        if unpaired_edge_count(F2) < unpaired_edge_count(FO):  # only where it mends, as after filling
+            VO, FO, sheets = V2, F2, split
     kept_input = np.zeros(len(F), bool)
     kept_input[J[J < len(F)]] = True
     in_area = float(_areas(V, F).sum())
     kept_area = float(_areas(VO, FO).sum()) if len(FO) else 0.0
     report = {
         "arrangement": {"via": "igl.copyleft.cgal.mesh_boolean union", "faces_out": len(FO)},
+        "cleanup": {"input": None, "arrangement": cleanup},
         "labels": {"via": "libigl cell winding numbers"},
-        "sheets": {"nonmanifold_edges": None, "split_vertices": None},
+        "sheets": sheets,
         "kept": {"faces": len(FO), "area": kept_area,
                  "share_of_input_area": kept_area / in_area if in_area > 0 else 0.0,
                  "input_faces_kept": int(kept_input.sum()), "mixed_patches": 0},

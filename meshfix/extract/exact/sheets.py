@@ -89,6 +89,66 @@ def split_sheets(V, F) -> tuple[np.ndarray, np.ndarray, dict]:
     return V2, F2, report
 
 
+def nonmanifold_edge_count(F) -> int:
+    """Edges of F used by more than two faces.
+
+    Parameters
+    ----------
+    F : (m, 3) int64
+
+    Returns
+    -------
+    int
+    """
+    return int((_edge_use(F) > 2).sum())
+
+
+def unpaired_edge_count(F) -> int:
+    """Edges of F not used by exactly one face each way."""
+    if len(F) == 0:
+        return 0
+    D = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2) directed
+    n = int(F.max()) + 1
+    lo, hi = np.minimum(D[:, 0], D[:, 1]), np.maximum(D[:, 0], D[:, 1])
+    key, inv = np.unique(lo * n + hi, return_inverse=True)
+    inv = inv.reshape(-1)
+    count = np.bincount(inv, minlength=len(key))
+    forward = np.bincount(inv, weights=D[:, 0] == lo, minlength=len(key))
+    return int(((count != 2) | (forward != 1)).sum())
+
+
+def _edge_use(F) -> np.ndarray:
+    """How many faces of F use each of its undirected edges."""
+    if len(F) == 0:
+        return np.zeros(0, np.int64)
+    D = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)  # (3m, 2) undirected edges
+    n = int(F.max()) + 1
+    return np.unique(D[:, 0] * n + D[:, 1], return_counts=True)[1]
+
+
+def cancelling_faces(F) -> np.ndarray:
+    """Faces on one vertex set whose orientations sum to zero (a face and its reverse): they bound nothing.
+
+    Parameters
+    ----------
+    F : (m, 3) int64
+
+    Returns
+    -------
+    gone : (m,) bool
+    """
+    if len(F) == 0:
+        return np.zeros(0, bool)
+    S = np.sort(F, axis=1)  # (m, 3)
+    r = np.argmin(F, axis=1)
+    sign = np.where(F[np.arange(len(F)), (r + 1) % 3] == S[:, 1], 1, -1)  # even rotation of the sorted triple
+    _, inv = np.unique(S, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    net = np.bincount(inv, weights=sign)
+    size = np.bincount(inv)
+    return (net[inv] == 0) & (size[inv] > 1)
+
+
 def _pair_around_edge(V, F, D, hs) -> tuple[np.ndarray, np.ndarray]:
     """Pair the half-edges ``hs`` on one edge by the solid wedges between their faces."""
     a = min(D[hs[0], 0], D[hs[0], 1])
