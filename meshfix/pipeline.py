@@ -7,8 +7,8 @@ The pipeline (DESIGN.md §4–§5, issue 4):
    ``resolution`` cells along the longest side, either densely with libigl
    marching cubes (``method="mc"``, the baseline) or sparsely with exact
    crossings (``method="harnack"``, :func:`meshfix.extract.sparse.extract_sparse`);
-3. optionally decimate (pymeshlab quadric collapse, topology preserved);
-4. certify the result (:func:`meshfix.extract.certify.certify`).
+3. certify the result (:func:`meshfix.extract.certify.certify`);
+4. optionally decimate in certified stages (:func:`meshfix.decimate.decimate_certified`).
 
 Nested shells and overlaps become their union w > 1/2; every input component
 is accounted for in ``report["components"]``.
@@ -23,6 +23,7 @@ import numpy as np
 
 from meshfix._validate import as_mesh
 from meshfix.errors import MeshError, OptionError
+from meshfix.decimate import decimate_step
 from meshfix.extract.certify import certify, face_components
 from meshfix.extract.grid import check_extent, check_resolution, make_grid
 from meshfix.winding import edge_components, singular_edges, winding_number
@@ -164,22 +165,12 @@ def _repair_grid(V, F, *, resolution, method, target_faces, progress, oriented=N
     # before any decimation: its vertices are no longer a cell apart
     components = _component_fates(V, Fo, VO, FO, grid.h)
     timings["components"] = time.perf_counter() - t
-    decimated = None
-    if target_faces is not None and len(FO) > target_faces:
-        t = time.perf_counter()
-        _tick(progress, "decimate", 0)
-        before = len(FO)
-        VO, FO = decimate(VO, FO, int(target_faces))
-        decimated = {"target_faces": int(target_faces), "faces_before": int(before),
-                     "faces_after": len(FO)}
-        _tick(progress, "decimate", 1)
-        timings["decimate"] = time.perf_counter() - t
-
     t = time.perf_counter()
     _tick(progress, "certify", 0)
     cert = certify(VO, FO)
     _tick(progress, "certify", 1)
     timings["certify"] = time.perf_counter() - t
+    VO, FO, cert, decimated = decimate_step(VO, FO, cert, target_faces, timings, progress)
 
     timings["total"] = time.perf_counter() - t_all + (0.0 if oriented is None else timings["orient"])
 
@@ -258,19 +249,6 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
     report["timings"] = dict(g.report["timings"], exact_attempt=spent,
                              total=g.report["timings"]["total"] + spent)
     return Repair(V=g.V, F=g.F, report=report)
-
-
-def decimate(V, F, target_faces: int) -> tuple[np.ndarray, np.ndarray]:
-    """Quadric edge collapse to about ``target_faces`` faces, preserving topology (pymeshlab)."""
-    import pymeshlab
-
-    ms = pymeshlab.MeshSet()
-    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, face_matrix=F.astype(np.int32)))
-    ms.meshing_decimation_quadric_edge_collapse(targetfacenum=int(target_faces), preservetopology=True,
-                                                preservenormal=True, optimalplacement=True,
-                                                autoclean=True)
-    m = ms.current_mesh()
-    return _compact(np.asarray(m.vertex_matrix(), np.float64), np.asarray(m.face_matrix(), np.int64))
 
 
 def _compact(V, F):

@@ -109,10 +109,21 @@ def summary(report: dict, out) -> str:
     o = report["output"]
     n_in = len(report["components"])
     kept = sum(c["fate"] == "on surface" for c in report["components"])
-    return (f"{out}: {o['faces']} faces, {o['holes_filled']} holes filled, "
+    return (f"{out}: {o['faces']} faces{_target(o.get('decimation'))}, {o['holes_filled']} holes filled, "
             f"{n_in} input components -> {o['shells']} shells ({kept} on surface), "
             f"{report['timings']['total']:.2f} s, certificate "
             f"{'ok' if report['certificate']['ok'] else 'FAILED'} ({_how(report)})")
+
+
+def _target(decimation: dict | None) -> str:
+    """" (target 5000)", or why the faces stopped above the target."""
+    if not decimation:
+        return ""
+    if decimation.get("skipped"):
+        return f" (not decimated: {decimation['skipped']})"
+    if decimation["reached"]:
+        return f" (target {decimation['target_faces']})"
+    return f" (target {decimation['target_faces']}: the fewest that certified)"
 
 
 def _how(report: dict) -> str:

@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from meshfix.decimate import decimate_step
 from meshfix.extract.certify import certify, face_components
 from meshfix.extract.exact.pipeline import (
     DEFAULT_FILL,
@@ -25,7 +26,7 @@ from meshfix.extract.exact.pipeline import (
     exact_union,
     second_pass,
 )
-from meshfix.pipeline import Repair, _compact, _tick, decimate, fate_records, orient_input
+from meshfix.pipeline import Repair, _tick, fate_records, orient_input
 from meshfix.winding import singular_edges, winding_number
 
 
@@ -74,21 +75,14 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     t = time.perf_counter()
     components = _component_fates(V, Fo, res.kept_input, VO, FO)
     timings["components"] = time.perf_counter() - t
-    decimated = None
-    if target_faces is not None and len(FO) > target_faces:
-        t = time.perf_counter()
-        before = len(FO)
-        VO, FO = decimate(VO, FO, int(target_faces))
-        VO, FO = _compact(VO, FO)
-        decimated = {"target_faces": int(target_faces), "faces_before": int(before), "faces_after": len(FO)}
-        timings["decimate"] = time.perf_counter() - t
     t = time.perf_counter()
     _tick(progress, "certify", 0)
-    # the kept faces come first in FO (their order survives compaction); decimation moves them
-    if cert is None or decimated is not None:
-        cert = certify(VO, FO, disjoint=res.disjoint if decimated is None else None)
+    # the kept faces come first in FO (their order survives compaction)
+    if cert is None:
+        cert = certify(VO, FO, disjoint=res.disjoint)
         timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - t
     _tick(progress, "certify", 1)
+    VO, FO, cert, decimated = decimate_step(VO, FO, cert, target_faces, timings, progress)
     timings["total"] = time.perf_counter() - t_all
     shells = cert["checks"]["components"].get("shells", 0)
     added = res.report["added"]
