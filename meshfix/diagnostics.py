@@ -19,9 +19,6 @@ from meshfix.extract.certify import DEGENERATE_AREA
 from meshfix.mesh import Mesh
 from meshfix.winding.singular import edge_components, singular_edges
 
-SELF_INTERSECTION_BACKEND = "pymeshlab"
-"""Who counts self-intersecting faces: pymeshlab's compute_selection_by_self_intersections_per_face."""
-
 
 @dataclass(frozen=True)
 class Diagnostics:
@@ -68,10 +65,13 @@ class Diagnostics:
         depend on the origin. None otherwise, and None when it overflows float64.
     bbox : ((3,), (3,)) floats
         Min and max corners.
-    self_intersecting_faces : int or None
-        Faces that pymeshlab's ``compute_selection_by_self_intersections_per_face``
-        selects (faces crossing another face, counted once each); None when
-        skipped.
+    crossing_pairs : int or None
+        Pairs of faces that intersect beyond the vertices and edges they share, by the exact
+        test the certificate uses (a float filter, then CGAL's exact predicates:
+        :func:`meshfix.extract.intersections.crossing_pairs`); exact copies of a face are
+        counted in ``duplicate_faces`` instead. None when skipped.
+    crossing_faces : int or None
+        Faces in at least one crossing pair.
     """
 
     faces: int
@@ -89,7 +89,8 @@ class Diagnostics:
     winding_consistent: bool
     signed_volume: float | None
     bbox: tuple
-    self_intersecting_faces: int | None
+    crossing_pairs: int | None
+    crossing_faces: int | None
 
     def to_dict(self) -> dict:
         """Plain JSON-ready values (strict JSON: no NaN or infinity), with ``bbox`` as
@@ -110,8 +111,8 @@ def diagnose(mesh_or_V, F=None, *, self_intersections: bool = True) -> Diagnosti
     F : (m, 3) int64, optional
         Faces, when ``mesh_or_V`` is an array.
     self_intersections : bool
-        Count self-intersecting faces with pymeshlab (the slowest step: about
-        0.2 s at 70k faces). When False the count is None.
+        Find the crossing pairs (the slowest step: about 0.3 s at 70k faces). When False
+        their counts are None.
 
     Returns
     -------
@@ -181,30 +182,21 @@ def diagnose(mesh_or_V, F=None, *, self_intersections: bool = True) -> Diagnosti
         winding_consistent=bool(paired.all()),
         signed_volume=volume,
         bbox=(tuple(map(float, lo_corner)), tuple(map(float, hi_corner))),
-        self_intersecting_faces=count_self_intersections(V, F) if self_intersections else None,
+        **_crossings(V, F, self_intersections),
     )
 
 
-def count_self_intersections(V, F) -> int:
-    """Number of faces that cross another face, by pymeshlab.
+def _crossings(V, F, run: bool) -> dict:
+    """``crossing_pairs`` and ``crossing_faces`` of (V, F), or None for both when not ``run``."""
+    if not run:
+        return {"crossing_pairs": None, "crossing_faces": None}
+    from meshfix.extract.intersections import crossing_pairs
 
-    Parameters
-    ----------
-    V : (n, 3) float64
-    F : (m, 3) int64
-
-    Returns
-    -------
-    int
-        Faces selected by ``compute_selection_by_self_intersections_per_face``.
-    """
-    import pymeshlab
-
-    V, F = as_mesh(V, F)
-    ms = pymeshlab.MeshSet()
-    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=V, face_matrix=F.astype(np.int32)))
-    ms.compute_selection_by_self_intersections_per_face()
-    return int(ms.current_mesh().selected_face_number())
+    # the exact test wants faces with three distinct corners; a face with a repeated corner is
+    # counted as degenerate, not as a crossing
+    proper = np.flatnonzero((F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0]))
+    pairs = crossing_pairs(V, F[proper])
+    return {"crossing_pairs": len(pairs), "crossing_faces": len(np.unique(pairs))}
 
 
 def _first_side(edge_of_side: np.ndarray, n_edges: int) -> np.ndarray:

@@ -20,7 +20,7 @@ KEYS = [
     "faces", "vertices", "welded_vertices", "components", "boundary_edges", "boundary_loops",
     "nonmanifold_edges", "nonmanifold_vertices", "duplicate_faces", "degenerate_faces",
     "misoriented_edges", "watertight", "winding_consistent", "signed_volume", "bbox",
-    "self_intersecting_faces",
+    "crossing_pairs", "crossing_faces",
 ]  # fmt: skip
 
 
@@ -76,7 +76,7 @@ def test_closed_cube(cube):
     assert d.watertight and d.winding_consistent
     assert d.signed_volume == pytest.approx(1.0)
     assert d.boundary_edges == d.boundary_loops == d.nonmanifold_edges == 0
-    assert d.self_intersecting_faces == 0
+    assert d.crossing_pairs == d.crossing_faces == 0
     assert d.bbox == ((-0.5, -0.5, -0.5), (0.5, 0.5, 0.5))
 
 
@@ -177,10 +177,31 @@ def test_degenerate_faces_counted_not_dropped():
 
 
 def test_overlapping_spheres_self_intersect(overlapping_spheres, sphere):
-    """Two overlapping spheres have self-intersecting faces (pymeshlab); one sphere has none."""
-    assert diagnose(*overlapping_spheres).self_intersecting_faces > 0
-    assert diagnose(*sphere).self_intersecting_faces == 0
-    assert diagnose(*sphere, self_intersections=False).self_intersecting_faces is None
+    """Two overlapping spheres have crossing pairs, the certificate's own count; one sphere has none."""
+    from meshfix.extract.intersections import crossing_pairs
+
+    d = diagnose(*overlapping_spheres)
+    pairs = crossing_pairs(*overlapping_spheres)
+    assert d.crossing_pairs == len(pairs) > 0 and d.crossing_faces == len(np.unique(pairs))
+    assert diagnose(*sphere).crossing_pairs == 0
+    assert diagnose(*sphere, self_intersections=False).crossing_pairs is None
+
+
+def test_crossings_are_the_certificates():
+    """Invariant: info's crossing pairs are the certificate's, on meshes with and without them
+    (overlapping spheres; a closed box with a fan of needle slivers inside one side, which cross
+    nothing)."""
+    from meshfix.extract.certify import certify
+
+    V, F = synthetic.cube()
+    a, b, c = F[0]
+    q = 0.5 * (V[a] + V[b]) + 1e-7 * (V[c] - 0.5 * (V[a] + V[b]))  # just inside face 0, by edge ab
+    p = len(V)
+    slivers = (np.vstack([V, q]), np.vstack([F[1:], [[a, b, p], [b, c, p], [c, a, p]]]))
+    for V, F in (slivers, synthetic.overlapping_spheres(subdivisions=2), synthetic.icosphere(2)):
+        cert = certify(V, F)["checks"]["no_crossings"]
+        assert diagnose(V, F).crossing_pairs == cert["crossing_pairs"]
+    assert diagnose(*slivers).crossing_pairs == 0 and diagnose(*slivers).watertight
 
 
 def test_diagnostics_is_frozen(cube):
@@ -236,7 +257,7 @@ def test_shared_bunny_holes():
     """The issue's check: broken/stanford_bunny_res1_holes.obj has 223 boundary edges in 5 loops."""
     d = diagnose(read_mesh(shared_mesh("broken/stanford_bunny_res1_holes.obj")))
     assert (d.boundary_edges, d.boundary_loops) == (223, 5)
-    assert d.self_intersecting_faces == 0
+    assert d.crossing_pairs == d.crossing_faces == 0
 
 
 @pytest.mark.shared
@@ -244,8 +265,8 @@ def test_shared_self_intersections():
     """A known self-intersecting file has some; its clean counterpart of the same kind has none."""
     bad = diagnose(read_mesh(shared_mesh("broken/self_intersectA_manifold.obj")))
     good = diagnose(read_mesh(shared_mesh("clean/spot.obj")))
-    assert bad.watertight and bad.self_intersecting_faces > 0
-    assert good.self_intersecting_faces == 0
+    assert bad.watertight and bad.crossing_pairs > 0
+    assert good.crossing_pairs == 0
 
 
 def test_mesh_and_arrays_agree(cube):
@@ -263,7 +284,7 @@ def test_examples_have_their_advertised_defects():
     assert 1000 <= torus.faces <= 3000
     soup = diagnose(read_mesh(examples / "spheres_soup.stl"))
     assert soup.welded_vertices == 3 * soup.faces - soup.vertices
-    assert soup.components == 2 and soup.watertight and soup.self_intersecting_faces > 0
+    assert soup.components == 2 and soup.watertight and soup.crossing_pairs > 0
     assert diagnose(read_mesh(examples / "spheres_soup.stl", weld=False)).components == soup.faces
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 from rich.table import Table
 
 from meshfix.cli._common import add_read_options, read_input, stderr, stdout
-from meshfix.diagnostics import SELF_INTERSECTION_BACKEND, diagnose
+from meshfix.diagnostics import diagnose
 
 # (key, label, is a defect when nonzero / false)
 ROWS = (
@@ -26,7 +26,8 @@ ROWS = (
     ("watertight", "watertight", True),
     ("winding_consistent", "winding consistent", True),
     ("signed_volume", "signed volume", False),
-    ("self_intersecting_faces", f"self-intersecting faces ({SELF_INTERSECTION_BACKEND})", True),
+    ("crossing_pairs", "crossing face pairs (exact)", True),
+    ("crossing_faces", "faces in a crossing pair", True),
 )
 
 

@@ -31,7 +31,7 @@ def test_info_table(holey_obj, capsys):
     assert main(["info", str(holey_obj)]) == 0
     out = capsys.readouterr().out
     d = diagnose(read_mesh(holey_obj))
-    assert "boundary loops" in out and "self-intersecting faces (pymeshlab)" in out
+    assert "boundary loops" in out and "crossing face pairs (exact)" in out
     row = next(line for line in out.splitlines() if "boundary edges" in line)
     assert str(d.boundary_edges) in row
 
@@ -84,5 +84,6 @@ def test_info_on_every_shared_mesh(rel, capsys):
     assert code == 0, err
     d = json.loads(out)
     ref = diagnose(read_mesh(path), self_intersections=False).to_dict()
-    d.pop("self_intersecting_faces"), ref.pop("self_intersecting_faces")
+    for key in ("crossing_pairs", "crossing_faces"):
+        d.pop(key), ref.pop(key)
     assert d == ref
