@@ -10,7 +10,8 @@ The pipeline (DESIGN.md §4–§5, issue 4):
 3. certify the result (:func:`meshfix.extract.certify.certify`);
 4. optionally decimate in certified stages (:func:`meshfix.decimate.decimate_certified`).
 
-Nested shells and overlaps become their union w > 1/2; every input component
+Overlaps and inner parts become their union w > 1/2, a cavity (a shell nested against its
+parent's orientation) stays (DESIGN.md §5); every input component
 is accounted for in ``report["components"]``.
 """
 

@@ -9,11 +9,14 @@ diagonal off (DESIGN.md §5). This pass
    faces and merges reversed twins (a double-sided sheet has w = 0 everywhere),
 3. orients each manifold patch consistently by a breadth-first walk across its
    edges,
-4. orients each patch outward: closed patches by the sign of their volume,
-   open ones by the sign of their own winding number on their surface (the
-   principal value is +1/2 on an outward closed surface, −1/2 on an inverted one).
+4. orients each patch outward: closed patches by nesting (the outermost by the sign
+   of their volume, a nested one flipped only together with the shell around it, so a
+   cavity stays a cavity: :mod:`meshfix.winding.nesting`), open ones by the sign of
+   their own winding number on their surface (the principal value is +1/2 on an
+   outward closed surface, −1/2 on an inverted one).
 
-Nested shells and overlaps are all oriented outward, so that w > 1/2 is their union.
+Overlapping shells and inner parts oriented like their parent come out so that w > 1/2 is
+their union; a shell nested against its parent's orientation stays a cavity.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import numpy as np
 
 from meshfix._validate import as_mesh
 from meshfix.winding.gwn import winding_number
+from meshfix.winding.nesting import nested_flips
 
 OPEN_SCORE = 0.2
 """An open patch is flipped when its mean own winding number on its surface is below
@@ -109,7 +113,12 @@ def orient(V, F) -> Orientation:
     centre = V.mean(0)
     area, det = _area_and_det(V, G, centre)
     vol = np.bincount(patch, weights=det, minlength=n_patches) / 6.0
-    out_flip[closed] = vol[closed] < 0
+    shells = np.flatnonzero(closed)
+    if len(shells):  # outermost shells outward, nested ones with their parent (cavities stay)
+        rank = np.full(n_patches, -1, np.int64)
+        rank[shells] = np.arange(len(shells))
+        on = closed[patch]
+        out_flip[shells] = nested_flips(V, G[on], rank[patch[on]], vol[shells])[0]
     ambiguous = 0
     open_ids = np.flatnonzero(~closed)
     if len(open_ids):
