@@ -16,6 +16,7 @@ import scipy.sparse.csgraph
 
 from meshfix._validate import as_mesh
 from meshfix.extract.certify import DEGENERATE_AREA
+from meshfix.extract.contacts import contact_edges
 from meshfix.mesh import Mesh
 from meshfix.winding.singular import edge_components, singular_edges
 
@@ -39,12 +40,21 @@ class Diagnostics:
     boundary_loops : int
         Connected components of the graph of boundary edges.
     nonmanifold_edges : int
-        Edges used by three or more faces.
+        Edges used by three or more faces, other than contact edges.
     nonmanifold_vertices : int
         Vertices whose faces form more than one fan, i.e. are not connected to
         each other through edges at that vertex (pinch points, like libigl's
         ``is_vertex_manifold``; vertices on non-manifold edges are not counted
-        for that reason alone).
+        for that reason alone), other than contact vertices.
+    contact_edges : int
+        Edges where a solid touches itself: 2k faces (k >= 2) that alternate in direction
+        around the edge at distinct angles (:func:`meshfix.extract.contacts.contact_edges`),
+        as two cubes sharing an edge. A valid solid; a file that welds by position (every
+        STL) shows it as a non-manifold edge.
+    contact_vertices : int
+        Vertices where a solid touches itself at a point: more than one fan, every edge at
+        the vertex used by two faces (each fan closed), as two cubes sharing a corner. That the
+        fans' cones do not overlap is not checked here.
     duplicate_faces : int
         Extra copies of a vertex triple, in any order (k copies count k − 1).
     degenerate_faces : int
@@ -54,8 +64,8 @@ class Diagnostics:
     misoriented_edges : int
         Edges with exactly two faces that traverse them in the same direction.
     watertight : bool
-        Every edge is used by exactly two faces, there is at least one edge, and no
-        face is degenerate (a zero-area face closes nothing).
+        Every edge is used by exactly two faces or is a contact edge, there is at least one
+        edge, and no face is degenerate (a zero-area face closes nothing).
     winding_consistent : bool
         On every edge used by two or more faces the directions pair up (as many
         a→b as b→a), so the only singular edges are boundary edges.
@@ -82,6 +92,8 @@ class Diagnostics:
     boundary_loops: int
     nonmanifold_edges: int
     nonmanifold_vertices: int
+    contact_edges: int
+    contact_vertices: int
     duplicate_faces: int
     degenerate_faces: int
     misoriented_edges: int
@@ -158,6 +170,14 @@ def diagnose(mesh_or_V, F=None, *, self_intersections: bool = True) -> Diagnosti
     misoriented = int(((uses == 2) & ((forward == 0) | (forward == 2))).sum())
     paired = (uses < 2) | (2 * forward == uses)
     closed = len(singular_edges(F)[0]) == 0
+    E_multi, clean = contact_edges(V, F) if (uses >= 3).any() else (np.zeros((0, 2), np.int64), np.zeros(0, bool))
+    pinched = _nonmanifold_vertices(F, n, sides, edge_of_side, proper)  # (n,) bool
+    if pinched.any():  # a contact vertex: every edge at it has two faces (its fans are closed)
+        odd = np.zeros(n, bool)
+        odd[np.stack([lo, hi], 1)[uses[edge_of_side] != 2].ravel()] = True
+        contact_vertices = pinched & ~odd
+    else:
+        contact_vertices = pinched
 
     volume = None
     if closed:
@@ -173,12 +193,14 @@ def diagnose(mesh_or_V, F=None, *, self_intersections: bool = True) -> Diagnosti
         components=_face_components(F, n),
         boundary_edges=int(boundary.sum()),
         boundary_loops=int(n_loops),
-        nonmanifold_edges=int((uses >= 3).sum()),
-        nonmanifold_vertices=_nonmanifold_vertices(F, sides, edge_of_side, proper),
+        nonmanifold_edges=int((uses >= 3).sum()) - int(clean.sum()),
+        nonmanifold_vertices=int((pinched & ~contact_vertices).sum()),
+        contact_edges=int(clean.sum()),
+        contact_vertices=int(contact_vertices.sum()),
         duplicate_faces=int(duplicates),
         degenerate_faces=int(degenerate.sum()),
         misoriented_edges=misoriented,
-        watertight=bool(len(uses) > 0 and (uses == 2).all() and not degenerate.any()),
+        watertight=bool(len(uses) > 0 and (uses == 2).sum() + clean.sum() == len(uses) and not degenerate.any()),
         winding_consistent=bool(paired.all()),
         signed_volume=volume,
         bbox=(tuple(map(float, lo_corner)), tuple(map(float, hi_corner))),
@@ -215,8 +237,8 @@ def _face_components(F: np.ndarray, n: int) -> int:
     return len(np.unique(label[F[:, 0]]))
 
 
-def _nonmanifold_vertices(F, sides, edge_of_side, proper) -> int:
-    """Vertices whose corners fall into more than one fan.
+def _nonmanifold_vertices(F, n, sides, edge_of_side, proper) -> np.ndarray:
+    """(n,) bool: vertices whose corners fall into more than one fan.
 
     A corner is a (face, vertex) slot. Two corners at the same vertex are in
     the same fan when their faces share an edge at that vertex.
@@ -240,5 +262,5 @@ def _nonmanifold_vertices(F, sides, edge_of_side, proper) -> int:
     _, fan = scipy.sparse.csgraph.connected_components(A, directed=False)
     vertex = F.ravel()  # (3m,) vertex of each corner
     pairs = np.unique(vertex * (3 * m) + fan)  # distinct (vertex, fan) pairs
-    fans_per_vertex = np.bincount(pairs // (3 * m))
-    return int((fans_per_vertex > 1).sum())
+    fans_per_vertex = np.bincount(pairs // (3 * m), minlength=n)
+    return fans_per_vertex > 1

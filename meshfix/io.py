@@ -202,6 +202,8 @@ def write_mesh(path, mesh: Mesh | tuple, *, certified: bool = False) -> Path:
         raise MeshError(f"{p.parent}: output folder does not exist")
     if certified and fmt in FLOAT32_FORMATS:
         _check_float32(p, mesh.V, mesh.F)
+    if fmt == "stl":
+        _warn_coincident(p, mesh.V, mesh.F)
     if fmt == "off":
         data = _off_bytes(mesh.V, mesh.F)
     elif fmt == "obj":
@@ -498,6 +500,28 @@ def _ply_bytes(V: np.ndarray, F: np.ndarray) -> bytes:
               f"element vertex {len(V)}\nproperty double x\nproperty double y\nproperty double z\n"
               f"element face {len(F)}\nproperty list uchar int vertex_indices\nend_header\n")
     return header.encode() + V.tobytes() + faces.tobytes()
+
+
+class TopologyLostWarning(UserWarning):
+    """A write to a format without topology (STL) of a mesh whose distinct vertices share positions."""
+
+
+def _warn_coincident(p: Path, V: np.ndarray, F: np.ndarray) -> None:
+    """Warn when STL, which has no topology (every reader welds by position), would join
+    distinct vertices at one position: where a solid touches itself along an edge or at a
+    vertex, the welded file has a non-manifold edge or vertex."""
+    import warnings
+
+    from meshfix.extract.contacts import coincident_check
+
+    if len(F) == 0:
+        return
+    c = coincident_check(V, F)
+    if c["groups"]:
+        warnings.warn(f"{p}: STL has no topology: readers weld the {c['vertices']} coincident vertices "
+                      f"({c['kind']} contact: the solid touches itself), so they see non-manifold "
+                      f"{'edges' if c['edge_contacts'] else 'vertices'}; PLY, OBJ or OFF keep them apart",
+                      TopologyLostWarning, stacklevel=3)
 
 
 def _check_float32(p: Path, V: np.ndarray, F: np.ndarray) -> None:

@@ -18,7 +18,8 @@ from tests.conftest import shared_files, shared_mesh
 
 KEYS = [
     "faces", "vertices", "welded_vertices", "components", "boundary_edges", "boundary_loops",
-    "nonmanifold_edges", "nonmanifold_vertices", "duplicate_faces", "degenerate_faces",
+    "nonmanifold_edges", "nonmanifold_vertices", "contact_edges", "contact_vertices",
+    "duplicate_faces", "degenerate_faces",
     "misoriented_edges", "watertight", "winding_consistent", "signed_volume", "bbox",
     "crossing_pairs", "crossing_faces",
 ]  # fmt: skip
@@ -219,7 +220,12 @@ def test_random_soups_match_python_counts(seed):
     V = rng.random((12, 3))
     F = rng.integers(0, 12, (60, 3))
     d = diagnose(V, F, self_intersections=False).to_dict()
-    for key, value in _python_counts(V, F).items():
+    # a clean contact (alternating faces around an edge) is counted apart from the non-manifold edges
+    d["nonmanifold_edges"] += d["contact_edges"]
+    ref = _python_counts(V, F)
+    if d["contact_edges"]:
+        ref["watertight"] = False  # the reference knows no contacts; a random soup is not closed anyway
+    for key, value in ref.items():
         assert d[key] == value, key
 
 
@@ -233,16 +239,22 @@ def test_shared_counts_match_independent(rel):
     m = read_mesh(shared_mesh(rel))
     d = diagnose(m, self_intersections=False)
     V, F = m.V, m.F
-    for key, value in _python_counts(V, F).items():
+    ref = _python_counts(V, F)
+    assert d.nonmanifold_edges + d.contact_edges == ref.pop("nonmanifold_edges")
+    if d.contact_edges:
+        ref.pop("watertight")  # the reference knows no contacts (checked against trimesh below)
+    for key, value in ref.items():
         assert getattr(d, key) == value, key
     used = np.unique(F)
     assert d.components == len(np.unique(igl.vertex_components(F)[used]))
     assert d.faces == len(F) and d.vertices == len(V)
     np.testing.assert_array_equal(d.bbox, [V.min(0), V.max(0)])
     if d.degenerate_faces == 0:
-        assert d.nonmanifold_vertices == int((~igl.is_vertex_manifold(F)[used]).sum())
+        # libigl's pinch points are the non-manifold and the contact vertices
+        assert d.nonmanifold_vertices + d.contact_vertices == int((~igl.is_vertex_manifold(F)[used]).sum())
         tm = trimesh.Trimesh(V, F, process=False)
-        assert d.watertight == tm.is_watertight
+        assert d.watertight == (tm.is_watertight or (d.contact_edges > 0 and d.nonmanifold_edges == 0
+                                                     and d.boundary_edges == 0))
         if d.nonmanifold_edges == 0:
             assert d.winding_consistent == tm.is_winding_consistent
     if d.nonmanifold_edges == 0 and d.nonmanifold_vertices == 0:

@@ -20,6 +20,8 @@ ROWS = (
     ("boundary_loops", "boundary loops (holes)", True),
     ("nonmanifold_edges", "non-manifold edges", True),
     ("nonmanifold_vertices", "non-manifold vertices", True),
+    ("contact_edges", "contact edges", False),
+    ("contact_vertices", "contact vertices", False),
     ("duplicate_faces", "duplicate faces", True),
     ("degenerate_faces", "degenerate faces", True),
     ("misoriented_edges", "misoriented edges", True),

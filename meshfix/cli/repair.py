@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 from meshfix.cli._common import (
@@ -17,7 +18,7 @@ from meshfix.cli._common import (
     stdout,
 )
 from meshfix.errors import MeshError
-from meshfix.io import WRITE_FORMATS, atomic_write_bytes, write_mesh
+from meshfix.io import WRITE_FORMATS, TopologyLostWarning, atomic_write_bytes, write_mesh
 from meshfix.mesh import Mesh
 from meshfix.pipeline import check_options, repair
 
@@ -84,7 +85,14 @@ def run(args) -> int:
     write_error = None
     if r.certified:
         try:
-            write_mesh(out, Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path), certified=True)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", TopologyLostWarning)
+                write_mesh(out, Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path), certified=True)
+            for w in caught:
+                if issubclass(w.category, TopologyLostWarning):
+                    stderr.print(f"meshfix: warning: {w.message}", markup=False, soft_wrap=True)
+                else:  # not ours: pass it on as it came
+                    warnings.showwarning(w.message, w.category, w.filename, w.lineno)
         except MeshError as exc:  # the format cannot hold the certified mesh
             write_error = exc
     written = r.certified and write_error is None

@@ -3,7 +3,8 @@
 Each check is recorded with its details, so a failure names what failed. The
 checks follow issue 4 §4: closed 2-manifold edges with opposite orientation,
 no degenerate face, manifold3d's own validation, outward orientation with
-positive volume, and the count of shells.
+positive volume, the count of shells, no crossing pair, and where distinct vertices
+share a position, that the contact they make is clean (:mod:`meshfix.extract.contacts`).
 
 The mesh-sized passes (half-edge pairing, shells, areas and volumes) are
 compiled loops over the faces, linear in their number; only a failed edge check
@@ -25,7 +26,7 @@ SMALL_BUCKET = 32
 """Half-edge buckets up to this size are insertion-sorted in place (an implementation detail)."""
 
 CHECKS = ("nonempty", "edges_two_faces_opposite", "no_degenerate_faces", "manifold3d",
-          "outward_positive_volume", "components", "no_crossings")
+          "outward_positive_volume", "components", "no_crossings", "coincident_vertices")
 
 
 def face_components(F, n_vertices: int) -> tuple[int, np.ndarray]:
@@ -190,6 +191,11 @@ def certify(V, F, *, disjoint=None, disjoint_first: int = 0) -> dict:
     from meshfix.extract.intersections import crossing_check
 
     checks["no_crossings"] = crossing_check(V, F, disjoint=disjoint, first=disjoint_first)
+    from meshfix.extract.contacts import coincident_check
+
+    # a solid touching itself along an edge or at a vertex keeps its coincident vertices apart:
+    # recorded (a reader that welds sees the contact), and failed only when the contact is not clean
+    checks["coincident_vertices"] = coincident_check(V, F)
     return _finish(checks)
 
 

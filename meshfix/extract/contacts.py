@@ -1,0 +1,122 @@
+"""Where a solid touches itself: coincident vertices kept apart, and clean edge contacts.
+
+Two cubes that share an edge (or a corner) bound a valid solid, but not a manifold
+surface once the shared positions are one vertex: the edge then has four faces. Like
+manifold3d, the output keeps the coincident vertices apart, so that every edge has two
+faces; every reader that welds by position (STL has no topology at all) sees the
+contact instead. This module finds and checks such contacts.
+
+An edge used by 2k faces (k >= 2) is a *clean contact* when, going around the edge,
+the faces alternate in direction (a face running a -> b, then one running b -> a, ...)
+at distinct angles. With outward faces the winding number changes by one across each
+face, so alternation keeps it in {0, 1} around the edge: k wedges of solid that meet
+only along the edge. Two faces at the same angle (a contact along a face, or a fold) or
+two neighbours in the same direction (wedges that overlap) are not clean.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def contact_edges(V, F) -> tuple[np.ndarray, np.ndarray]:
+    """The edges of (V, F) used by more than two faces, and whether each is a clean contact.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        Faces as indexed (weld first to see coincident vertices as one).
+
+    Returns
+    -------
+    E : (k, 2) int64
+        Edges (smaller index first) used by three or more faces, sorted.
+    clean : (k,) bool
+        The edge has an even number of faces that alternate in direction around it at
+        distinct angles.
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> V, F = synthetic.concatenate(synthetic.cube(), synthetic.cube(center=(1, 1, 0)))
+    >>> W = np.unique(V, axis=0, return_inverse=True)[1].ravel()
+    >>> E, clean = contact_edges(np.unique(V, axis=0), W[F])
+    >>> len(E), bool(clean.all())
+    (1, True)
+    """
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    sides = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2) directed
+    third = F[:, [2, 0, 1]].ravel()  # (3m,) the corner off each side
+    proper = sides[:, 0] != sides[:, 1]
+    sides, third = sides[proper], third[proper]
+    lo, hi = sides.min(axis=1), sides.max(axis=1)
+    n = max(len(V), 1)
+    uniq, inv, cnt = np.unique(lo * n + hi, return_inverse=True, return_counts=True)
+    inv = inv.ravel()
+    multi = cnt > 2
+    if not multi.any():
+        return np.zeros((0, 2), np.int64), np.zeros(0, bool)
+    use = np.flatnonzero(multi[inv])
+    edge = inv[use]
+    a, b, c = lo[use], hi[use], third[use]
+    forward = sides[use, 0] == a  # (u,) runs a -> b
+    axis = V[b] - V[a]
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    # a perpendicular per edge, from the coordinate axis least aligned with it
+    pick = np.eye(3)[np.argmin(np.abs(axis), axis=1)]
+    e1 = np.cross(axis, pick)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(axis, e1)
+    r = V[c] - V[a]
+    angle = np.arctan2(np.einsum("ij,ij->i", r, e2), np.einsum("ij,ij->i", r, e1))
+    order = np.lexsort((angle, edge))
+    edge, angle, forward = edge[order], angle[order], forward[order]
+    start = np.searchsorted(edge, edge, side="left")
+    count = cnt[edge]
+    nxt = np.arange(len(edge)) + 1
+    nxt = np.where(nxt - start >= count, start, nxt)  # cyclic successor within the edge's faces
+    good = (forward != forward[nxt]) & (angle != angle[nxt])
+    ids = np.flatnonzero(multi)
+    bad = np.zeros(len(uniq), bool)
+    bad[edge[~good]] = True
+    clean = ~bad[ids] & (cnt[ids] % 2 == 0)
+    E = np.stack([uniq[ids] // n, uniq[ids] % n], axis=1)
+    return E, clean
+
+
+def coincident_check(V, F) -> dict:
+    """The certificate's ``coincident_vertices`` entry: where distinct vertices of (V, F) share
+    a position, and whether the contact they make is clean.
+
+    A property of a valid solid, not a failure: it passes unless welding the coincident
+    vertices makes an edge that is not a clean contact (:func:`contact_edges`).
+
+    Returns
+    -------
+    dict
+        ``ok``, ``groups`` (positions held by more than one vertex), ``vertices`` (vertices at
+        such positions), ``edge_contacts`` (welded edges with four or more faces),
+        ``unclean_edges``, ``vertex_contacts`` (groups not on a contact edge), and ``kind``:
+        ``"none"``, ``"edge"``, ``"vertex"`` or ``"edge and vertex"``.
+    """
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    used = np.unique(F)
+    P, inv, cnt = np.unique(V[used] + 0.0, axis=0, return_inverse=True, return_counts=True)
+    inv = inv.ravel()
+    out = {"ok": True, "groups": int((cnt > 1).sum()), "vertices": int(cnt[cnt > 1].sum()),
+           "edge_contacts": 0, "unclean_edges": 0, "vertex_contacts": 0, "kind": "none"}
+    if out["groups"] == 0:
+        return out
+    weld = np.empty(len(V), np.int64)
+    weld[used] = inv
+    E, clean = contact_edges(P, weld[F])
+    on_edge = np.zeros(len(P), bool)
+    on_edge[E.ravel()] = True
+    vertex_contacts = int(((cnt > 1) & ~on_edge).sum())
+    kinds = [k for k, x in (("edge", len(E)), ("vertex", vertex_contacts)) if x]
+    out.update(ok=bool(clean.all()), edge_contacts=len(E), unclean_edges=int((~clean).sum()),
+               vertex_contacts=vertex_contacts, kind=" and ".join(kinds) if kinds else "none")
+    return out
