@@ -26,7 +26,14 @@ from meshfix._validate import as_mesh
 from meshfix.errors import MeshError, OptionError
 from meshfix.decimate import decimate_step
 from meshfix.extract.certify import certify, face_components
-from meshfix.extract.grid import check_extent, check_resolution, make_grid
+from meshfix.extract.grid import (
+    MAX_PAD_CELLS,
+    PAD_CELLS,
+    LevelSetEscapes,
+    check_extent,
+    check_resolution,
+    make_grid,
+)
 from meshfix.winding import edge_components, singular_edges, winding_number
 from meshfix.winding.orient import orient
 
@@ -144,19 +151,19 @@ def _repair_grid(V, F, *, resolution, method, target_faces, progress, oriented=N
     o, report_input, timings["orient"] = orient_input(V, F, progress=progress) if oriented is None else oriented
     Fo, n_loops = o.F, report_input["holes"]
     used = _used_vertices(Fo, len(V))
-    grid = make_grid(V[used], resolution)
-
     t = time.perf_counter()
-    if method == "mc":
-        from meshfix.extract.mc import marching_cubes_dense
-
-        VO, FO, stats = marching_cubes_dense(V, Fo, grid, progress=progress)
-    else:
-        from meshfix.extract.budget import check_sparse_budget
-        from meshfix.extract.sparse import extract_sparse
-
-        check_sparse_budget(V, Fo, grid)
-        VO, FO, stats = extract_sparse(V, Fo, grid, progress=progress)
+    pad, grown = PAD_CELLS, []
+    while True:  # an open input's level set can bulge beyond the box: grow the padding until it fits
+        grid = make_grid(V[used], resolution, pad=pad)
+        try:
+            VO, FO, stats = _extract(V, Fo, grid, method, progress)
+            break
+        except LevelSetEscapes as exc:
+            grown.append({"pad": pad, "escaped_corners": exc.corners})
+            if pad >= MAX_PAD_CELLS:
+                raise MeshError(f"the {method} method cannot close this mesh: {exc}") from None
+            pad = min(4 * pad, MAX_PAD_CELLS)
+    stats["grid_grown"] = grown
     timings["extract"] = time.perf_counter() - t
     for k, v in stats.pop("timings", {}).items():
         timings[f"extract.{k}"] = v
@@ -190,6 +197,19 @@ def _repair_grid(V, F, *, resolution, method, target_faces, progress, oriented=N
         "timings": timings,
     }
     return Repair(V=VO, F=FO, report=report)
+
+
+def _extract(V, Fo, grid, method, progress):
+    """The level set w = 1/2 on ``grid``, by marching cubes or the sparse extraction."""
+    if method == "mc":
+        from meshfix.extract.mc import marching_cubes_dense
+
+        return marching_cubes_dense(V, Fo, grid, progress=progress)
+    from meshfix.extract.budget import check_sparse_budget
+    from meshfix.extract.sparse import extract_sparse
+
+    check_sparse_budget(V, Fo, grid)
+    return extract_sparse(V, Fo, grid, progress=progress)
 
 
 def _used_vertices(F, n):

@@ -83,7 +83,7 @@ def test_spheres_soup_readme_example():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name,target", [("broken/office_chair.obj", 30000), ("broken/teapot.obj", 500),
-                                         ("broken/thingi10k_73342_orient_degen.stl", 5000)])
+                                         ("broken/casting_inverted.off", 500)])
 def test_shared_broken_decimated_certify(name, target):
     """A representative part of the sweep (13 broken meshes x 20,000 / 5,000 / 500, run by
     benchmarks/decimation_sweep.py): the decimated default repair certifies."""

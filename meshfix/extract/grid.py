@@ -30,6 +30,35 @@ edges are not resolvable: the mesh is then too small for its distance from the o
 PAD_CELLS = 2
 """Empty cells added on every side, so the outermost corners are outside the shape."""
 
+MAX_PAD_CELLS = 4096
+"""The most padding a grid grows to (:func:`meshfix.pipeline.repair`) when the level set of an open
+input bulges beyond the bounding box (a fill across a hole whose rim is not planar)."""
+
+
+class LevelSetEscapes(MeshError):
+    """The level set w = 1/2 reaches the grid's outer corners: the grid cannot close it.
+
+    Attributes
+    ----------
+    corners : int
+        Outermost corners of the grid labelled inside (w > 1/2).
+    pad : int
+        The padding of the grid, in cells.
+    """
+
+    def __init__(self, corners: int, pad: int):
+        self.corners, self.pad = int(corners), int(pad)
+        super().__init__(f"the level set w = 1/2 reaches the edge of the grid ({self.corners} outermost "
+                         f"corners inside, {self.pad} cells of padding): a fill across a hole bulges "
+                         "beyond the bounding box")
+
+
+def escaped_corners(grid: "Grid", corners, S, iso: float = 0.5) -> int:
+    """How many of the corners (linear indices) lie on the grid's outer faces with ``S > iso``."""
+    ijk = grid.corner_ijk(corners)
+    outer = (ijk == 0).any(axis=1) | (ijk == grid.shape).any(axis=1)
+    return int((outer & (np.asarray(S) > iso)).sum())
+
 ORIGIN_JITTER = np.array([0.3183098861837907, 0.2718281828459045, 0.1414213562373095])
 """Fraction of a cell the lattice is shifted by, so that axis-aligned input faces
 (cubes, CAD parts) do not pass exactly through grid corners."""
@@ -144,7 +173,7 @@ def check_extent(V) -> None:
                         "scale it first")
 
 
-def make_grid(V, resolution: int) -> Grid:
+def make_grid(V, resolution: int, *, pad: int = PAD_CELLS) -> Grid:
     """The grid with ``resolution`` cells along the longest side of the bounding box of ``V``.
 
     Parameters
@@ -152,6 +181,8 @@ def make_grid(V, resolution: int) -> Grid:
     V : (n, 3) float64
     resolution : int
         At least 4.
+    pad : int
+        Empty cells added on every side (:data:`PAD_CELLS`).
 
     Example
     -------
@@ -172,6 +203,6 @@ def make_grid(V, resolution: int) -> Grid:
                         f"({np.abs(np.concatenate([lo, hi])).max():.3g}): float64 resolves only {step:.3g} there, "
                         f"and a cell at resolution {resolution} is {h:.3g}; move it toward the origin or lower "
                         "the resolution")
-    origin = lo - (PAD_CELLS + ORIGIN_JITTER) * h
-    shape = np.ceil((hi - origin) / h).astype(np.int64) + PAD_CELLS
+    origin = lo - (pad + ORIGIN_JITTER) * h
+    shape = np.ceil((hi - origin) / h).astype(np.int64) + pad
     return Grid(origin=origin, h=h, shape=shape, resolution=resolution)

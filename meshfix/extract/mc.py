@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from meshfix.extract.grid import Grid
+from meshfix.extract.grid import Grid, LevelSetEscapes
 from meshfix.winding import winding_number
 
 DENSE_MAX_BYTES = 3 * 2**30
@@ -88,6 +88,11 @@ def marching_cubes_dense(V, F, grid: Grid, *, progress=None) -> tuple[np.ndarray
 
     GV, S = dense_winding(V, F, grid, progress=progress)
     cx, cy, cz = (int(s) for s in grid.corner_shape)
+    inside = np.asarray(S).reshape(cz, cy, cx) > ISO  # x fastest
+    escaped = sum(int(a.sum()) for a in (inside[0], inside[-1], inside[:, 0], inside[:, -1],
+                                          inside[:, :, 0], inside[:, :, -1]))  # edges counted more than once
+    if escaped:  # marching cubes would leave the surface open at the grid's faces
+        raise LevelSetEscapes(escaped, int(np.floor((V.min(axis=0) - grid.origin).min() / grid.h)))
     if progress is not None:
         progress("marching cubes", 0, 1)
     VO, FO, _ = igl.marching_cubes(S, GV, cx, cy, cz, ISO)

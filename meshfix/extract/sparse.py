@@ -24,7 +24,7 @@ import numpy as np
 from meshfix.extract import crossings as xing
 from meshfix.extract.active import HARNACK_SAFETY, face_cells, fill_cells
 from meshfix.extract.cells import active_corners, corner_cells, edge_cells
-from meshfix.extract.grid import Grid
+from meshfix.extract.grid import Grid, LevelSetEscapes, escaped_corners
 from meshfix.extract.labels import scanline_labels
 from meshfix.extract.needles import remove_needles
 from meshfix.extract.threads import solid_angle
@@ -60,6 +60,11 @@ def extract_sparse(V, F, grid: Grid, *, safety: float = HARNACK_SAFETY, needles:
         Outward oriented.
     stats : dict
         Cell, corner and crossing counts, and per-stage ``timings``.
+
+    Raises
+    ------
+    meshfix.extract.grid.LevelSetEscapes
+        When corners on the grid's outer faces are inside: the grid is too small for the level set.
 
     Example
     -------
@@ -117,6 +122,9 @@ def extract_sparse(V, F, grid: Grid, *, safety: float = HARNACK_SAFETY, needles:
         return edge_cells(grid, corners, table, is_fill, start, axis)
 
     S, lstats = scanline_labels(V, F, grid, corners, GI, is_fill, bnd, edge_cells_of)
+    escaped = escaped_corners(grid, corners, S, ISO)
+    if escaped:  # marching cubes would leave the surface open at the grid's faces
+        raise LevelSetEscapes(escaped, _pad(grid, V, F))
     timings["labels"] = time.perf_counter() - t
     tick("labels")
 
@@ -224,6 +232,11 @@ def extract_sparse(V, F, grid: Grid, *, safety: float = HARNACK_SAFETY, needles:
 def _fill_brackets(bnd, P0, axis, h, off, t, s, w0, w1, ns, max_step):
     Q = xing.fill_sample_points(P0, axis, h, off, t, ns)
     return xing.fill_brackets(off, t, s, w0, w1, ns, solid_angle(bnd, Q), max_step)
+
+
+def _pad(grid: Grid, V, F) -> int:
+    """The grid's padding in cells, below the input's used vertices."""
+    return int(np.floor((V[F].reshape(-1, 3).min(axis=0) - grid.origin).min() / grid.h))
 
 
 def _dedupe(a):

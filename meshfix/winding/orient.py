@@ -7,6 +7,8 @@ diagonal off (DESIGN.md §5). This pass
 1. welds bit-identical vertex positions for the topology (a soup becomes a mesh),
 2. drops faces with a repeated corner, keeps one copy of exactly duplicated
    faces and merges reversed twins (a double-sided sheet has w = 0 everywhere),
+   and splits faces at T-junctions, vertices lying on another face's boundary edge
+   (:mod:`meshfix.winding.tjunctions`), so that the edges pair up by index,
 3. orients each manifold patch consistently by a breadth-first walk across its
    edges,
 4. orients each patch outward: closed patches by nesting (the outermost by the sign
@@ -29,6 +31,7 @@ import numpy as np
 from meshfix._validate import as_mesh
 from meshfix.winding.gwn import winding_number
 from meshfix.winding.nesting import nested_flips
+from meshfix.winding.tjunctions import split_t_junctions
 
 OPEN_SCORE = 0.2
 """An open patch is flipped when its mean own winding number on its surface is below
@@ -60,7 +63,7 @@ class Orientation:
         reversed twins merged and faces with a repeated corner dropped.
     report : dict
         JSON-serializable counts: ``input_faces``, ``faces``, ``welded_vertices``,
-        ``degenerate_dropped``, ``duplicates_removed``, ``merged_twins``, ``patches``,
+        ``degenerate_dropped``, ``duplicates_removed``, ``merged_twins``, ``t_junctions_split``, ``patches``,
         ``closed_patches``, ``flipped_faces``, ``flipped_patches``, ``non_orientable_patches``,
         ``ambiguous_patches``, ``inverted``.
     """
@@ -106,6 +109,11 @@ def orient(V, F) -> Orientation:
 
     # 3. consistent orientation per manifold patch
     flip, patch, n_patches, conflicts, closed, open_face = _orient_patches(G, len(V))
+    junctions = 0
+    if open_face.any():  # a vertex on a boundary edge of another face: split there, then walk again
+        G, junctions = split_t_junctions(V, G)
+        if junctions:
+            flip, patch, n_patches, conflicts, closed, open_face = _orient_patches(G, len(V))
     G = _reversed_where(G, flip)
 
     # 4. outward per patch
@@ -149,6 +157,7 @@ def orient(V, F) -> Orientation:
         "degenerate_dropped": int(m_in - n_ok),
         "duplicates_removed": int(dupes),
         "merged_twins": int(twins),
+        "t_junctions_split": int(junctions),
         "patches": int(n_patches),
         "closed_patches": int(closed.sum()),
         "flipped_faces": int(final_flip.sum()),
