@@ -181,14 +181,18 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None):
 def _second_pass_applies(res, cert) -> bool:
     """Whether :func:`~meshfix.extract.exact.pipeline.second_pass` can mend what ``cert`` failed.
 
-    Only crossings are mended, on a closed mesh, and only where every crossing pair has a
+    Only crossings (and unclean contacts at coincident vertices with them) are mended, on a closed mesh, and only where every crossing pair has a
     provisional face (a fill off the sheet or a mixed patch kept whole): two fills on the sheet
     that cross (a band-shaped hole filled as two disks) are not the w = 1/2 surface, and arranging
     them would hide that.
     """
     from meshfix.extract.intersections import crossing_pairs
 
-    if set(cert["failed"]) != {"no_crossings"} or res.provisional is None or not res.provisional.any():
+    # an unclean contact at coincident vertices is faces meeting where they should cross: the same mend
+    failed = set(cert["failed"])
+    if "no_crossings" not in failed or not failed <= {"no_crossings", "coincident_vertices"}:
+        return False
+    if res.provisional is None or not res.provisional.any():
         return False
     if len(singular_edges(res.F)[0]):
         return False
