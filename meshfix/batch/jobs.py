@@ -51,6 +51,7 @@ import sys
 import threading
 import time
 import types
+import warnings
 from dataclasses import asdict, dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -149,7 +150,8 @@ def repair_file(job: Job, settings: Settings) -> dict:
     Returns
     -------
     dict
-        Record fields: face and vertex counts in and out, ``certified``,
+        Record fields: face and vertex counts in and out, ``certified``, ``write_warnings``
+        (an STL write of coincident vertices, :class:`meshfix.io.TopologyLostWarning`),
         ``certificate``, ``repair`` (the rest of the repair report) and
         ``timings`` (read, repair, write and the repair's own stages, seconds).
 
@@ -158,7 +160,7 @@ def repair_file(job: Job, settings: Settings) -> dict:
     JobError
         When the input cannot be read, the repair fails or the output cannot be written.
     """
-    from meshfix.io import read_mesh, write_mesh
+    from meshfix.io import TopologyLostWarning, read_mesh, write_mesh
 
     t0 = time.perf_counter()
     try:
@@ -187,7 +189,9 @@ def repair_file(job: Job, settings: Settings) -> dict:
         failed = ", ".join(r.report.get("certificate", {}).get("failed", [])) or "none"
         raise JobError("repair", f"repair produced an empty mesh (failed checks: {failed})")
     try:
-        write_mesh(job.output, (r.V, r.F), certified=r.certified)
+        with warnings.catch_warnings(record=True) as caught:  # kept in the record, not printed
+            warnings.simplefilter("always", TopologyLostWarning)
+            write_mesh(job.output, (r.V, r.F), certified=r.certified)
     except (MeshError, OSError) as exc:
         raise JobError("write", f"{type(exc).__name__}: {exc}") from None
     t3 = time.perf_counter()
@@ -199,6 +203,7 @@ def repair_file(job: Job, settings: Settings) -> dict:
         "output_faces": len(r.F),
         "output_vertices": len(r.V),
         "certified": bool(r.certified),
+        "write_warnings": [str(w.message) for w in caught if issubclass(w.category, TopologyLostWarning)],
         "certificate": report.pop("certificate", None),
         "timings": {
             "read": t1 - t0,

@@ -255,3 +255,14 @@ def test_hung_start_up_is_caught_by_its_own_bound(tmp_path, monkeypatch):
     assert rec["status"] == "failed" and rec["error_kind"] == "timeout", rec
     assert "did not start within 1 s" in rec["error"]
     assert not warm._ALL - before  # killed and retired
+
+
+def test_stl_contact_warning_in_record(tmp_path):
+    """Two cubes sharing an edge, written by a batch job to STL: the record keeps the
+    TopologyLostWarning (readers weld the coincident vertices), and the job is ok."""
+    cubes = synthetic.concatenate(synthetic.cube(), synthetic.cube(center=(1, 1, 0)))
+    job = _job(tmp_path, "cubes.obj", cubes)
+    job = Job(0, job.input, str(tmp_path / "out" / "cubes.stl"), "h", job.input_bytes, "s")
+    rec = run_isolated(job, Settings(method="exact", weld=False), Limits(timeout=120))
+    assert rec["status"] == "ok", rec
+    assert len(rec["write_warnings"]) == 1 and "edge contact" in rec["write_warnings"][0]
