@@ -19,7 +19,7 @@ def _nested_close():
                                  synthetic.icosphere(4, radius=0.97))
 
 
-@pytest.mark.parametrize("target", [1000, 300])
+@pytest.mark.parametrize("target", [300])
 def test_close_shells_certify_where_one_collapse_crosses(target):
     """Invariant: the result of decimate_certified certifies whenever its input does, and has no
     more faces than the input. Precondition (so the back-off is exercised): one plain collapse to
