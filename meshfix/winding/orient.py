@@ -7,8 +7,9 @@ diagonal off (DESIGN.md §5). This pass
 1. welds bit-identical vertex positions for the topology (a soup becomes a mesh),
 2. drops faces with a repeated corner, keeps one copy of exactly duplicated
    faces and merges reversed twins (a double-sided sheet has w = 0 everywhere),
-   and splits faces at T-junctions, vertices lying on another face's boundary edge
-   (:mod:`meshfix.winding.tjunctions`), so that the edges pair up by index,
+   and, when step 3 finds open patches, splits faces at T-junctions (vertices lying on
+   another face's boundary edge, :mod:`meshfix.winding.tjunctions`) so that the edges
+   pair up by index, and walks again,
 3. orients each manifold patch consistently by a breadth-first walk across its
    edges,
 4. orients each patch outward: closed patches by nesting (the outermost by the sign
