@@ -60,8 +60,3 @@ MESH_EPSILON = 1e-5
 """Default tolerance of trace_mesh, relative to the mesh's diagonal. Face hits are exact
 (float64 on the triangle); only fill hits stop within it, and 1e-5 of the diagonal is two
 orders below the marching-cubes baseline's error, at 12% less time than 1e-6 on the bunny."""
-
-# --- diagnostics --------------------------------------------------------------
-
-SELF_INTERSECTION_BACKEND = "pymeshlab"
-"""Who counts self-intersecting faces: pymeshlab's compute_selection_by_self_intersections_per_face."""

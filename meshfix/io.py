@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from meshfix._validate import mesh_arrays
-from meshfix.errors import MeshError, OptionError, UncertifiedWarning
+from meshfix.errors import MeshError, MeshfixWarning, OptionError, UncertifiedWarning
 from meshfix.mesh import Mesh
 
 READ_FORMATS = ("obj", "off", "ply", "stl", "glb", "gltf", "3mf")
@@ -231,6 +231,8 @@ def mesh_bytes(mesh, fmt: str, *, certified: bool = False, name="output") -> byt
         mesh = Mesh(*mesh_arrays(mesh))
     if certified and fmt in FLOAT32_FORMATS:
         _check_float32(Path(str(name)), fmt, mesh.V, mesh.F)
+    if fmt == "stl":
+        _warn_coincident(Path(str(name)), mesh.V, mesh.F)
     if fmt == "off":
         return _off_bytes(mesh.V, mesh.F)
     if fmt == "obj":
@@ -561,6 +563,28 @@ def _ply_bytes(V: np.ndarray, F: np.ndarray) -> bytes:
               f"element vertex {len(V)}\nproperty double x\nproperty double y\nproperty double z\n"
               f"element face {len(F)}\nproperty list uchar int vertex_indices\nend_header\n")
     return header.encode() + V.tobytes() + faces.tobytes()
+
+
+class TopologyLostWarning(MeshfixWarning):
+    """A write to a format without topology (STL) of a mesh whose distinct vertices share positions."""
+
+
+def _warn_coincident(p: Path, V: np.ndarray, F: np.ndarray) -> None:
+    """Warn when STL, which has no topology (every reader welds by position), would join
+    distinct vertices at one position: where a solid touches itself along an edge or at a
+    vertex, the welded file has a non-manifold edge or vertex."""
+    import warnings
+
+    from meshfix.extract.contacts import coincident_check
+
+    if len(F) == 0:
+        return
+    c = coincident_check(V, F)
+    if c["groups"]:
+        warnings.warn(f"{p}: STL has no topology: readers weld the {c['vertices']} coincident vertices "
+                      f"({c['kind']} contact: the solid touches itself), so they see non-manifold "
+                      f"{'edges' if c['edge_contacts'] else 'vertices'}; PLY, OBJ or OFF keep them apart",
+                      TopologyLostWarning, stacklevel=4)
 
 
 def _check_float32(p: Path, fmt: str, V: np.ndarray, F: np.ndarray) -> None:

@@ -18,9 +18,10 @@ from tests.conftest import shared_files, shared_mesh
 
 KEYS = [
     "faces", "vertices", "welded_vertices", "components", "boundary_edges", "boundary_loops",
-    "nonmanifold_edges", "nonmanifold_vertices", "duplicate_faces", "degenerate_faces",
+    "nonmanifold_edges", "nonmanifold_vertices", "contact_edges", "contact_vertices",
+    "duplicate_faces", "degenerate_faces",
     "misoriented_edges", "watertight", "winding_consistent", "signed_volume", "bbox",
-    "self_intersecting_faces",
+    "crossing_pairs", "crossing_faces",
 ]  # fmt: skip
 
 
@@ -76,7 +77,7 @@ def test_closed_cube(cube):
     assert d.watertight and d.winding_consistent
     assert d.signed_volume == pytest.approx(1.0)
     assert d.boundary_edges == d.boundary_loops == d.nonmanifold_edges == 0
-    assert d.self_intersecting_faces == 0
+    assert d.crossing_pairs == d.crossing_faces == 0
     assert d.bbox == ((-0.5, -0.5, -0.5), (0.5, 0.5, 0.5))
 
 
@@ -177,10 +178,31 @@ def test_degenerate_faces_counted_not_dropped():
 
 
 def test_overlapping_spheres_self_intersect(overlapping_spheres, sphere):
-    """Two overlapping spheres have self-intersecting faces (pymeshlab); one sphere has none."""
-    assert diagnose(*overlapping_spheres).self_intersecting_faces > 0
-    assert diagnose(*sphere).self_intersecting_faces == 0
-    assert diagnose(*sphere, self_intersections=False).self_intersecting_faces is None
+    """Two overlapping spheres have crossing pairs, the certificate's own count; one sphere has none."""
+    from meshfix.extract.intersections import crossing_pairs
+
+    d = diagnose(*overlapping_spheres)
+    pairs = crossing_pairs(*overlapping_spheres)
+    assert d.crossing_pairs == len(pairs) > 0 and d.crossing_faces == len(np.unique(pairs))
+    assert diagnose(*sphere).crossing_pairs == 0
+    assert diagnose(*sphere, self_intersections=False).crossing_pairs is None
+
+
+def test_crossings_are_the_certificates():
+    """Invariant: info's crossing pairs are the certificate's, on meshes with and without them
+    (overlapping spheres; a closed box with a fan of needle slivers inside one side, which cross
+    nothing)."""
+    from meshfix.extract.certify import certify
+
+    V, F = synthetic.cube()
+    a, b, c = F[0]
+    q = 0.5 * (V[a] + V[b]) + 1e-7 * (V[c] - 0.5 * (V[a] + V[b]))  # just inside face 0, by edge ab
+    p = len(V)
+    slivers = (np.vstack([V, q]), np.vstack([F[1:], [[a, b, p], [b, c, p], [c, a, p]]]))
+    for V, F in (slivers, synthetic.overlapping_spheres(subdivisions=2), synthetic.icosphere(2)):
+        cert = certify(V, F)["checks"]["no_crossings"]
+        assert diagnose(V, F).crossing_pairs == cert["crossing_pairs"]
+    assert diagnose(*slivers).crossing_pairs == 0 and diagnose(*slivers).watertight
 
 
 def test_diagnostics_is_frozen(cube):
@@ -198,7 +220,12 @@ def test_random_soups_match_python_counts(seed):
     V = rng.random((12, 3))
     F = rng.integers(0, 12, (60, 3))
     d = diagnose(V, F, self_intersections=False).to_dict()
-    for key, value in _python_counts(V, F).items():
+    # a clean contact (alternating faces around an edge) is counted apart from the non-manifold edges
+    d["nonmanifold_edges"] += d["contact_edges"]
+    ref = _python_counts(V, F)
+    if d["contact_edges"]:
+        ref["watertight"] = False  # the reference knows no contacts; a random soup is not closed anyway
+    for key, value in ref.items():
         assert d[key] == value, key
 
 
@@ -212,16 +239,22 @@ def test_shared_counts_match_independent(rel):
     m = read_mesh(shared_mesh(rel))
     d = diagnose(m, self_intersections=False)
     V, F = m.V, m.F
-    for key, value in _python_counts(V, F).items():
+    ref = _python_counts(V, F)
+    assert d.nonmanifold_edges + d.contact_edges == ref.pop("nonmanifold_edges")
+    if d.contact_edges:
+        ref.pop("watertight")  # the reference knows no contacts (checked against trimesh below)
+    for key, value in ref.items():
         assert getattr(d, key) == value, key
     used = np.unique(F)
     assert d.components == len(np.unique(igl.vertex_components(F)[used]))
     assert d.faces == len(F) and d.vertices == len(V)
     np.testing.assert_array_equal(d.bbox, [V.min(0), V.max(0)])
     if d.degenerate_faces == 0:
-        assert d.nonmanifold_vertices == int((~igl.is_vertex_manifold(F)[used]).sum())
+        # libigl's pinch points are the non-manifold and the contact vertices
+        assert d.nonmanifold_vertices + d.contact_vertices == int((~igl.is_vertex_manifold(F)[used]).sum())
         tm = trimesh.Trimesh(V, F, process=False)
-        assert d.watertight == tm.is_watertight
+        assert d.watertight == (tm.is_watertight or (d.contact_edges > 0 and d.nonmanifold_edges == 0
+                                                     and d.boundary_edges == 0))
         if d.nonmanifold_edges == 0:
             assert d.winding_consistent == tm.is_winding_consistent
     if d.nonmanifold_edges == 0 and d.nonmanifold_vertices == 0:
@@ -236,7 +269,7 @@ def test_shared_bunny_holes():
     """The issue's check: broken/stanford_bunny_res1_holes.obj has 223 boundary edges in 5 loops."""
     d = diagnose(read_mesh(shared_mesh("broken/stanford_bunny_res1_holes.obj")))
     assert (d.boundary_edges, d.boundary_loops) == (223, 5)
-    assert d.self_intersecting_faces == 0
+    assert d.crossing_pairs == d.crossing_faces == 0
 
 
 @pytest.mark.shared
@@ -244,8 +277,8 @@ def test_shared_self_intersections():
     """A known self-intersecting file has some; its clean counterpart of the same kind has none."""
     bad = diagnose(read_mesh(shared_mesh("broken/self_intersectA_manifold.obj")))
     good = diagnose(read_mesh(shared_mesh("clean/spot.obj")))
-    assert bad.watertight and bad.self_intersecting_faces > 0
-    assert good.self_intersecting_faces == 0
+    assert bad.watertight and bad.crossing_pairs > 0
+    assert good.crossing_pairs == 0
 
 
 def test_mesh_and_arrays_agree(cube):
@@ -263,7 +296,7 @@ def test_examples_have_their_advertised_defects():
     assert 1000 <= torus.faces <= 3000
     soup = diagnose(read_mesh(examples / "spheres_soup.stl"))
     assert soup.welded_vertices == 3 * soup.faces - soup.vertices
-    assert soup.components == 2 and soup.watertight and soup.self_intersecting_faces > 0
+    assert soup.components == 2 and soup.watertight and soup.crossing_pairs > 0
     assert diagnose(read_mesh(examples / "spheres_soup.stl", weld=False)).components == soup.faces
 
 

@@ -6,7 +6,6 @@ import json
 from pathlib import Path
 
 from meshfix.cli._common import add_read_options, read_input, stderr, stdout
-from meshfix.defaults import SELF_INTERSECTION_BACKEND
 
 # (key, label, is a defect when nonzero / false)
 ROWS = (
@@ -18,13 +17,16 @@ ROWS = (
     ("boundary_loops", "boundary loops (holes)", True),
     ("nonmanifold_edges", "non-manifold edges", True),
     ("nonmanifold_vertices", "non-manifold vertices", True),
+    ("contact_edges", "contact edges", False),
+    ("contact_vertices", "contact vertices", False),
     ("duplicate_faces", "duplicate faces", True),
     ("degenerate_faces", "degenerate faces", True),
     ("misoriented_edges", "misoriented edges", True),
     ("watertight", "watertight", True),
     ("winding_consistent", "winding consistent", True),
     ("signed_volume", "signed volume", False),
-    ("self_intersecting_faces", f"self-intersecting faces ({SELF_INTERSECTION_BACKEND})", True),
+    ("crossing_pairs", "crossing face pairs (exact)", True),
+    ("crossing_faces", "faces in a crossing pair", True),
 )
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+import warnings
 from pathlib import Path
 
 from meshfix.cli._common import (
@@ -22,7 +23,7 @@ from meshfix.cli._common import (
     stdout,
 )
 from meshfix.errors import MeshError
-from meshfix.io import FLOAT32_FORMATS, WRITE_FORMATS, atomic_write_bytes, check_write_format, mesh_bytes
+from meshfix.io import FLOAT32_FORMATS, WRITE_FORMATS, TopologyLostWarning, atomic_write_bytes, check_write_format, mesh_bytes
 from meshfix.mesh import Mesh
 
 EXIT_UNCERTIFIED = 3
@@ -122,8 +123,15 @@ def run(args) -> int:
     data = None
     if r.certified or (args.force and len(r.F)):
         try:
-            data = mesh_bytes(Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path), fmt,
-                              certified=r.certified, name=shown)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", TopologyLostWarning)
+                data = mesh_bytes(Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path), fmt,
+                                  certified=r.certified, name=shown)
+            for w in caught:
+                if issubclass(w.category, TopologyLostWarning):
+                    stderr.print(f"meshfix: warning: {w.message}", markup=False, soft_wrap=True)
+                else:  # not ours: pass it on as it came
+                    warnings.showwarning(w.message, w.category, w.filename, w.lineno)
         except MeshError as exc:  # the format cannot hold the certified mesh
             write_error = exc
     if data is not None and out is not None:  # OUT was checked before the work: distinct and writable
@@ -178,10 +186,22 @@ def summary(report: dict, out) -> str:
     dropped = len((report.get("selection") or {}).get("components_dropped", []))
     dropped = f", {dropped} dropped by --keep" if dropped else ""
     cert = report["certificate"]
-    return (f"{out}: {o['faces']} faces, {plural(o['holes_filled'], 'hole')} filled{opened}, "
+    return (f"{out}: {o['faces']} faces{_target(o.get('decimation'))}, "
+            f"{plural(o['holes_filled'], 'hole')} filled{opened}, "
             f"{plural(n_in, 'input component')} -> {plural(o['shells'], 'shell')} ({kept} on surface{dropped}), "
             f"{report['timings']['total']:.2f} s, {'open ' if cert.get('kind') == 'open' else ''}certificate "
             f"{'ok' if cert['ok'] else 'FAILED'} ({_how(report)})")
+
+
+def _target(decimation: dict | None) -> str:
+    """" (target 5000)", or why the faces stopped above the target."""
+    if not decimation:
+        return ""
+    if decimation.get("skipped"):
+        return f" (not decimated: {decimation['skipped']})"
+    if decimation["reached"]:
+        return f" (target {decimation['target_faces']})"
+    return f" (target {decimation['target_faces']}: the fewest that certified)"
 
 
 def _how(report: dict) -> str:

@@ -7,11 +7,13 @@ The grid methods (DESIGN.md §4–§5, issue 4):
    ``resolution`` cells along the longest side, either densely with libigl
    marching cubes (``method="mc"``, the baseline) or sparsely with exact
    crossings (``method="harnack"``, :func:`meshfix.extract.sparse.extract_sparse`);
-3. optionally decimate (:func:`meshfix.decimate.decimate`);
-4. certify the result (:func:`meshfix.extract.certify.certify`).
+3. certify the result (:func:`meshfix.extract.certify.certify`);
+4. optionally decimate in certified stages (:func:`meshfix.decimate.decimate_certified`).
 
-Nested shells and overlaps become their union w > 1/2; every input component
-is accounted for in ``report["components"]``.
+Overlaps and inner parts become their union w > 1/2, a cavity (a shell nested against its
+parent's orientation) stays (DESIGN.md §5); every input component is accounted for in
+``report["components"]``. When an open input's level set bulges past the padded box, the
+padding grows (``report["extraction"]["grid_grown"]``).
 """
 
 from __future__ import annotations
@@ -20,9 +22,10 @@ import time
 
 import numpy as np
 
-from meshfix.decimate import decimate
+from meshfix.decimate import decimate_step
+from meshfix.errors import MeshError
 from meshfix.extract.certify import certify
-from meshfix.extract.grid import make_grid
+from meshfix.extract.grid import MAX_PAD_CELLS, PAD_CELLS, LevelSetEscapes, make_grid
 from meshfix.progress import tick
 from meshfix.result import Repair, fate_records, make_report
 from meshfix.topology import compact, face_components, used_vertices
@@ -61,19 +64,19 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
     o, report_input, timings["orient"] = orient_input(V, F, progress=progress) if oriented is None else oriented
     Fo, n_loops = o.F, report_input["holes"]
     used = used_vertices(Fo, len(V))
-    grid = make_grid(V[used], resolution)
-
     t = time.perf_counter()
-    if method == "mc":
-        from meshfix.extract.mc import marching_cubes_dense
-
-        VO, FO, stats = marching_cubes_dense(V, Fo, grid, progress=progress)
-    else:
-        from meshfix.extract.budget import check_sparse_budget
-        from meshfix.extract.sparse import extract_sparse
-
-        check_sparse_budget(V, Fo, grid)
-        VO, FO, stats = extract_sparse(V, Fo, grid, progress=progress)
+    pad, grown = PAD_CELLS, []
+    while True:  # an open input's level set can bulge beyond the box: grow the padding until it fits
+        grid = make_grid(V[used], resolution, pad=pad)
+        try:
+            VO, FO, stats = _extract(V, Fo, grid, method, progress)
+            break
+        except LevelSetEscapes as exc:
+            grown.append({"pad": pad, "escaped_corners": exc.corners})
+            if pad >= MAX_PAD_CELLS:
+                raise MeshError(f"the {method} method cannot close this mesh: {exc}") from None
+            pad = min(4 * pad, MAX_PAD_CELLS)
+    stats["grid_grown"] = grown
     timings["extract"] = time.perf_counter() - t
     for k, v in stats.pop("timings", {}).items():
         timings[f"extract.{k}"] = v
@@ -83,22 +86,12 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
     # before any decimation: its vertices are no longer a cell apart
     components = grid_component_fates(V, Fo, VO, FO, grid.h)
     timings["components"] = time.perf_counter() - t
-    decimated = None
-    if target_faces is not None and len(FO) > target_faces:
-        t = time.perf_counter()
-        tick(progress, "decimate", 0)
-        before = len(FO)
-        VO, FO = decimate(VO, FO, int(target_faces))
-        decimated = {"target_faces": int(target_faces), "faces_before": int(before),
-                     "faces_after": len(FO)}
-        tick(progress, "decimate", 1)
-        timings["decimate"] = time.perf_counter() - t
-
     t = time.perf_counter()
     tick(progress, "certify", 0)
     cert = certify(VO, FO)
     tick(progress, "certify", 1)
     timings["certify"] = time.perf_counter() - t
+    VO, FO, cert, decimated = decimate_step(VO, FO, cert, target_faces, timings, progress)
 
     timings["total"] = time.perf_counter() - t_all + (0.0 if oriented is None else timings["orient"])
 
@@ -117,6 +110,19 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
         timings=timings,
     )
     return Repair(V=VO, F=FO, report=report)
+
+
+def _extract(V, Fo, grid, method, progress):
+    """The level set w = 1/2 on ``grid``, by marching cubes or the sparse extraction."""
+    if method == "mc":
+        from meshfix.extract.mc import marching_cubes_dense
+
+        return marching_cubes_dense(V, Fo, grid, progress=progress)
+    from meshfix.extract.budget import check_sparse_budget
+    from meshfix.extract.sparse import extract_sparse
+
+    check_sparse_budget(V, Fo, grid)
+    return extract_sparse(V, Fo, grid, progress=progress)
 
 
 def grid_component_fates(V, Fo, VO, FO, h: float) -> list[dict]:

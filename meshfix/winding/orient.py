@@ -7,13 +7,19 @@ diagonal off (DESIGN.md §5). This pass
 1. welds bit-identical vertex positions for the topology (a soup becomes a mesh),
 2. drops faces with a repeated corner, keeps one copy of exactly duplicated
    faces and merges reversed twins (a double-sided sheet has w = 0 everywhere),
+   and, when step 3 finds open patches, splits faces at T-junctions (vertices lying on
+   another face's boundary edge, :mod:`meshfix.winding.tjunctions`) so that the edges
+   pair up by index, and walks again,
 3. orients each manifold patch consistently by a breadth-first walk across its
    edges,
-4. orients each patch outward: closed patches by the sign of their volume,
-   open ones by the sign of their own winding number on their surface (the
-   principal value is +1/2 on an outward closed surface, −1/2 on an inverted one).
+4. orients each patch outward: closed patches by nesting (the outermost by the sign
+   of their volume, a nested one flipped only together with the shell around it, so a
+   cavity stays a cavity: :mod:`meshfix.winding.nesting`), open ones by the sign of
+   their own winding number on their surface (the principal value is +1/2 on an
+   outward closed surface, −1/2 on an inverted one).
 
-Nested shells and overlaps are all oriented outward, so that w > 1/2 is their union.
+Overlapping shells and inner parts oriented like their parent come out so that w > 1/2 is
+their union; a shell nested against its parent's orientation stays a cavity.
 """
 
 from __future__ import annotations
@@ -30,6 +36,8 @@ from meshfix.geometry import face_normal
 from meshfix.progress import tick
 from meshfix.winding.gwn import winding_number
 from meshfix.winding.singular import edge_components, singular_edges
+from meshfix.winding.nesting import nested_flips
+from meshfix.winding.tjunctions import split_t_junctions
 
 OPEN_SCORE = 0.2
 """An open patch is flipped when its mean own winding number on its surface is below
@@ -61,7 +69,7 @@ class Orientation:
         reversed twins merged and faces with a repeated corner dropped.
     report : dict
         JSON-serializable counts: ``input_faces``, ``faces``, ``welded_vertices``,
-        ``degenerate_dropped``, ``duplicates_removed``, ``merged_twins``, ``patches``,
+        ``degenerate_dropped``, ``duplicates_removed``, ``merged_twins``, ``t_junctions_split``, ``patches``,
         ``closed_patches``, ``flipped_faces``, ``flipped_patches``, ``non_orientable_patches``,
         ``ambiguous_patches``, ``inverted``.
     """
@@ -107,6 +115,11 @@ def orient(V, F) -> Orientation:
 
     # 3. consistent orientation per manifold patch
     flip, patch, n_patches, conflicts, closed, open_face = _orient_patches(G, len(V))
+    junctions = 0
+    if open_face.any():  # a vertex on a boundary edge of another face: split there, then walk again
+        G, junctions = split_t_junctions(V, G)
+        if junctions:
+            flip, patch, n_patches, conflicts, closed, open_face = _orient_patches(G, len(V))
     G = _reversed_where(G, flip)
 
     # 4. outward per patch
@@ -114,7 +127,12 @@ def orient(V, F) -> Orientation:
     centre = V.mean(0)
     area, det = _area_and_det(V, G, centre)
     vol = np.bincount(patch, weights=det, minlength=n_patches) / 6.0
-    out_flip[closed] = vol[closed] < 0
+    shells = np.flatnonzero(closed)
+    if len(shells):  # outermost shells outward, nested ones with their parent (cavities stay)
+        rank = np.full(n_patches, -1, np.int64)
+        rank[shells] = np.arange(len(shells))
+        on = closed[patch]
+        out_flip[shells] = nested_flips(V, G[on], rank[patch[on]], vol[shells])[0]
     ambiguous = 0
     open_ids = np.flatnonzero(~closed)
     if len(open_ids):
@@ -145,6 +163,7 @@ def orient(V, F) -> Orientation:
         "degenerate_dropped": int(m_in - n_ok),
         "duplicates_removed": int(dupes),
         "merged_twins": int(twins),
+        "t_junctions_split": int(junctions),
         "patches": int(n_patches),
         "closed_patches": int(closed.sum()),
         "flipped_faces": int(final_flip.sum()),

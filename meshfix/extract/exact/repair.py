@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from meshfix.decimate import decimate
+from meshfix.decimate import decimate_step
 from meshfix.extract.certify import certify
 from meshfix.extract.certify_open import certify_open
 from meshfix.extract.exact.pipeline import (
@@ -83,27 +83,19 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     t = time.perf_counter()
     components = _component_fates(V, Fo, res.kept_input, VO, FO)
     timings["components"] = time.perf_counter() - t
-    decimated = None
-    if target_faces is not None and len(FO) > target_faces:
-        t = time.perf_counter()
-        before = len(FO)
-        VO, FO = decimate(VO, FO, int(target_faces))
-        VO, FO = _compact(VO, FO)
-        decimated = {"target_faces": int(target_faces), "faces_before": int(before), "faces_after": len(FO)}
-        timings["decimate"] = time.perf_counter() - t
     t = time.perf_counter()
     _tick(progress, "certify", 0)
-    # the kept faces come first in FO (their order survives compaction); decimation moves them
+    # the kept faces come first in FO (their order survives compaction)
     left_open = res.report.get("left_open")
-    if left_open:  # holes left open on purpose
+    if left_open:  # holes left open on purpose (hole limits refuse decimation)
         held = dict(leave_open)
-        cert = certify_open(VO, FO, [(i, held[i]) for i in left_open],
-                            disjoint=res.disjoint if decimated is None else None)
+        cert = certify_open(VO, FO, [(i, held[i]) for i in left_open], disjoint=res.disjoint)
         timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - t
-    elif cert is None or decimated is not None:
-        cert = certify(VO, FO, disjoint=res.disjoint if decimated is None else None)
+    elif cert is None:
+        cert = certify(VO, FO, disjoint=res.disjoint)
         timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - t
     _tick(progress, "certify", 1)
+    VO, FO, cert, decimated = decimate_step(VO, FO, cert, target_faces, timings, progress)
     timings["total"] = time.perf_counter() - t_all
     shells = cert["checks"]["components"].get("shells", 0)
     added = res.report["added"]
@@ -207,14 +199,18 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None, leave_open=
 def _second_pass_applies(res, cert) -> bool:
     """Whether :func:`~meshfix.extract.exact.pipeline.second_pass` can mend what ``cert`` failed.
 
-    Only crossings are mended, on a closed mesh, and only where every crossing pair has a
+    Only crossings (and unclean contacts at coincident vertices with them) are mended, on a closed mesh, and only where every crossing pair has a
     provisional face (a fill off the sheet or a mixed patch kept whole): two fills on the sheet
     that cross (a band-shaped hole filled as two disks) are not the w = 1/2 surface, and arranging
     them would hide that.
     """
     from meshfix.extract.intersections import crossing_pairs
 
-    if set(cert["failed"]) != {"no_crossings"} or res.provisional is None or not res.provisional.any():
+    # an unclean contact at coincident vertices is faces meeting where they should cross: the same mend
+    failed = set(cert["failed"])
+    if "no_crossings" not in failed or not failed <= {"no_crossings", "coincident_vertices"}:
+        return False
+    if res.provisional is None or not res.provisional.any():
         return False
     if len(singular_edges(res.F)[0]):
         return False
