@@ -25,7 +25,7 @@ SMALL_BUCKET = 32
 """Half-edge buckets up to this size are insertion-sorted in place (an implementation detail)."""
 
 CHECKS = ("nonempty", "edges_two_faces_opposite", "no_degenerate_faces", "manifold3d",
-          "outward_positive_volume", "components", "no_crossings")
+          "outward_positive_volume", "components", "no_crossings", "winding_agreement")
 
 
 def face_components(F, n_vertices: int) -> tuple[int, np.ndarray]:
@@ -122,7 +122,7 @@ def _face_measures(V, F, o):  # pragma: no cover - compiled
     return area, det
 
 
-def certify(V, F, *, disjoint=None, disjoint_first: int = 0) -> dict:
+def certify(V, F, *, disjoint=None, disjoint_first: int = 0, reference=None) -> dict:
     """Check that (V, F) is a closed, oriented 2-manifold enclosing positive volume.
 
     Parameters
@@ -136,6 +136,11 @@ def certify(V, F, *, disjoint=None, disjoint_first: int = 0) -> dict:
         (:func:`~meshfix.extract.intersections.crossing_check`).
     disjoint_first : int
         Where those faces start in F.
+    reference : tuple of (V_in, F_in) or (V_in, F_in, fills_from), optional
+        The input the output claims to be {w > 1/2} of (and where the fill faces start in F): its
+        inside is compared with that on samples
+        (:func:`~meshfix.extract.agreement.winding_agreement`), once the output is closed.
+        Without it the check is recorded as not run.
 
     Returns
     -------
@@ -190,7 +195,19 @@ def certify(V, F, *, disjoint=None, disjoint_first: int = 0) -> dict:
     from meshfix.extract.intersections import crossing_check
 
     checks["no_crossings"] = crossing_check(V, F, disjoint=disjoint, first=disjoint_first)
+    checks["winding_agreement"] = _agreement(V, F, reference, checks["edges_two_faces_opposite"]["ok"])
     return _finish(checks)
+
+
+def _agreement(V, F, reference, closed: bool) -> dict:
+    """The winding-agreement check, or why it did not run (no input given; an open output has no inside)."""
+    if reference is None:
+        return {"ok": True, "ran": False, "reason": "no input given to compare with"}
+    if not closed:
+        return {"ok": False, "ran": False, "reason": "the output is not closed, so it has no inside"}
+    from meshfix.extract.agreement import winding_agreement
+
+    return winding_agreement(V, F, *reference)
 
 
 def _finish(checks: dict) -> dict:

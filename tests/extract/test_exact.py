@@ -69,8 +69,10 @@ def test_hole_only_keeps_input_and_fills_on_sheet(name, rng):
 
 
 def test_fair_fill_is_closer_to_the_sphere_than_the_sheet():
-    """On a sphere with holes, the faired fill (Liepa) lies closer to the missing sphere than the flat sheet."""
-    V, F = synthetic.remove_faces(*synthetic.icosphere(3), [[1, 0, 0]], 0.5)
+    """On a sphere with a small hole, the faired fill (Liepa) lies closer to the missing sphere than the
+    sheet, and its change of the solid is within the fair budget (it stays faired, the certificate's
+    winding agreement holds)."""
+    V, F = synthetic.remove_faces(*synthetic.icosphere(3), [[1, 0, 0]], 0.2)
     err = {}
     for fill in ("sheet", "fair"):
         r = repair(V, F, method="exact", fill=fill)
@@ -78,7 +80,21 @@ def test_fair_fill_is_closer_to_the_sphere_than_the_sheet():
         kept = r.report["output"]["kept_faces"]
         inner = np.setdiff1d(np.unique(r.F[kept:]), np.unique(r.F[:kept]))
         err[fill] = float(np.abs(np.linalg.norm(r.V[inner], axis=1) - 1.0).mean())
+    assert r.report["added"]["fair_kept_on_sheet"] == 0
     assert err["fair"] < 0.5 * err["sheet"]
+
+
+def test_fair_fill_that_changes_the_solid_stays_on_the_sheet():
+    """A faired fill whose volume change against the sheet exceeds the budget (a cap of 30° on a unit
+    sphere: about 0.05, 7e-3 of the bounding box) is not {w > 1/2}: that hole keeps its sheet fill, and
+    the output is the sheet's, certified with its winding agreement run."""
+    V, F = synthetic.remove_faces(*synthetic.icosphere(3), [[1, 0, 0]], 0.5)
+    out = {fill: repair(V, F, method="exact", fill=fill) for fill in ("sheet", "fair")}
+    for r in out.values():
+        _check(r)
+        assert r.report["certificate"]["checks"]["winding_agreement"]["ran"]
+    assert out["fair"].report["added"]["fair_kept_on_sheet"] == 1
+    assert np.array_equal(out["fair"].V, out["sheet"].V)
 
 
 def _manifold_union_volume(*meshes):

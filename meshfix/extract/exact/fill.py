@@ -82,6 +82,12 @@ RELAX_SEARCH = 3.0
 SLIT_TOLERANCE = 1e-9
 """A loop with an edge shorter than this fraction of its longest is a slit, which no fill closes."""
 
+FAIR_VOLUME_SHARE = 2.5e-4
+"""Faired fills may change the solid, against their fills on the sheet, by this share of the bounding
+box's volume in all; fills beyond it, largest change first, stay on the sheet. The certificate's
+:func:`~meshfix.extract.agreement.winding_agreement` allows 1e-3 (a fair fill on an open hemisphere
+would bulge its volume by half)."""
+
 APEX_OFFSET = 1.0
 """Each loop's cone apex sits this many loop radii off the loop's best-fit plane."""
 
@@ -224,6 +230,18 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
                     undo = interior[np.isin(group, sorted(back))]
                     VV[undo] = start[undo]
                     stats["fair_reverted"] = len(back)
+                # a faired fill changes the solid by the volume between it and its start on the sheet;
+                # beyond a small share of the bounding box it is not {w > 1/2} any more (a balloon)
+                dev = _deviation_volumes(start, VV, FF, face_patch, len(patches))
+                used = np.unique(np.concatenate([F.ravel(), FF.ravel()]))
+                budget = FAIR_VOLUME_SHARE * float(np.prod(np.ptp(VV[used], axis=0)))
+                order = np.argsort(dev, kind="stable")
+                over = order[np.cumsum(dev[order]) > budget]
+                if len(over):
+                    undo = interior[np.isin(group, over)]
+                    VV[undo] = start[undo]
+                stats["fair_kept_on_sheet"] = int(len(over))
+                stats["fair_volume_change"] = float(np.delete(dev, over).sum())
     area = _areas(VV, FF)
     per = np.bincount(np.repeat(np.arange(len(patches)), [len(p["T"]) for p in patches]), weights=area,
                       minlength=len(patches))
@@ -300,6 +318,19 @@ def _crossing_patches(V, F_kept, F_fill, face_patch, n) -> set:
     local[used] = np.arange(len(used))
     P = crossing_pairs(V[used], local[sub]).ravel()
     return set(face_patch[P[P < len(F_fill)]].tolist())
+
+
+def _deviation_volumes(X0, X1, T, face_patch, n_patches) -> np.ndarray:
+    """(n_patches,) volume between each patch at X0 and at X1 (same triangles): the sum of the
+    triangles' prism volumes, each taken positive."""
+    a, b, c = X0[T[:, 0]], X0[T[:, 1]], X0[T[:, 2]]
+    a1, b1, c1 = X1[T[:, 0]], X1[T[:, 1]], X1[T[:, 2]]
+
+    def tet(p, q, r, s):
+        return np.einsum("ij,ij->i", q - p, np.cross(r - p, s - p)) / 6.0
+
+    prism = np.abs(tet(a, b, c, a1) + tet(b, c, a1, b1) + tet(c, a1, b1, c1))
+    return np.bincount(face_patch, weights=prism, minlength=n_patches)
 
 
 def _loop_edges(V, loop) -> np.ndarray:

@@ -86,7 +86,9 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     _tick(progress, "certify", 0)
     # the kept faces come first in FO (their order survives compaction); decimation moves them
     if cert is None or decimated is not None:
-        cert = certify(VO, FO, disjoint=res.disjoint if decimated is None else None)
+        # a decimated output is no longer the exact surface: its inside is not compared with w > 1/2
+        cert = certify(VO, FO, disjoint=res.disjoint if decimated is None else None,
+                       reference=(V, Fo, n_kept) if decimated is None else None)
         timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - t
     _tick(progress, "certify", 1)
     timings["total"] = time.perf_counter() - t_all
@@ -142,7 +144,7 @@ def _union_first(V, Fo, timings, progress):
     except RuntimeError:  # "Mesh boolean failed"
         timings["exact.union_refused"] = time.perf_counter() - t
         return None, P
-    if not _certify_compact(res)["ok"]:
+    if not _certify_compact(res, (V, Fo))["ok"]:
         timings["exact.union_uncertified"] = time.perf_counter() - t
         return None, P
     res.report["timings"]["crossing_test_and_union"] = time.perf_counter() - t
@@ -171,7 +173,7 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None):
         timings["exact.first_attempt"] = time.perf_counter() - t
         return exact_union(V, Fo, progress=progress), str(exc), None
     tc = time.perf_counter()
-    cert = _certify_compact(res)
+    cert = _certify_compact(res, (V, Fo))
     timings["certify"] = time.perf_counter() - tc
     if not cert["ok"] and closed:
         timings["exact.first_attempt"] = time.perf_counter() - t
@@ -202,10 +204,11 @@ def _second_pass_applies(res, cert) -> bool:
     return bool(len(P)) and bool(res.provisional[P].any(axis=1).all())
 
 
-def _certify_compact(res) -> dict:
-    """The certificate of ``res`` as :func:`repair_exact` writes it (compacted: the same geometry)."""
+def _certify_compact(res, reference) -> dict:
+    """The certificate of ``res`` as :func:`repair_exact` writes it (compacted: the same geometry),
+    its inside compared with w > 1/2 of ``reference`` = (V, F), the oriented input."""
     VO, FO, _ = _compact_tracked(res.V, res.F, res.fill_interior)
-    return certify(VO, FO, disjoint=res.disjoint)
+    return certify(VO, FO, disjoint=res.disjoint, reference=(*reference, res.report["kept"]["faces"]))
 
 
 def _compact_tracked(V, F, tracked):
