@@ -14,7 +14,8 @@ sampled volume that is wrong.
 Fills are piecewise linear at the loop's own edge length, with their vertices on
 the curved w = 1/2 sheet, so between their vertices they are off it by up to
 about κh²/8 (the sheet's curvature κ, edge length h): points closer to a fill
-face than ``FILL_BAND`` of its longest edge are not counted either. A fill that
+face than ``FILL_BAND`` of its size (the square root of its area: a sliver's long edge
+says nothing of how far it may be off the sheet) are not counted either. A fill that
 leaves the sheet by more than that (a balloon, a fill over the wrong branch) is
 what the check is for.
 """
@@ -23,8 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
-SAMPLES = 8192
-"""Points drawn in the bounding box (about 1.2e-4 of its volume each)."""
+SAMPLES = 16384
+"""Points drawn in the bounding box (about 6e-5 of its volume each)."""
 
 MAX_DISAGREEMENT = 1e-3
 """The check fails when more than this share of the points off the band disagree."""
@@ -32,8 +33,8 @@ MAX_DISAGREEMENT = 1e-3
 BAND = 2e-3
 """Points closer than this fraction of the bounding box's diagonal to either surface are not counted."""
 
-FILL_BAND = 0.15
-"""Points closer to a fill face than this fraction of its longest edge are not counted."""
+FILL_BAND = 0.2
+"""Points closer to a fill face than this times the square root of its area are not counted."""
 
 SEED = 20240616
 
@@ -61,8 +62,10 @@ def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, sample
     Returns
     -------
     check : dict
-        ``{"ok", "ran": True, "samples", "counted", "disagreeing", "share", "max_share",
-        "output_inside_input_outside", "output_outside_input_inside", "band"}``.
+        ``{"ok", "ran": True, "samples", "disagreeing", "share", "max_share",
+        "output_inside_input_outside", "output_outside_input_inside", "band", "fill_band"}``:
+        ``share`` is the disagreeing points off the bands over all the points (the share of the
+        bounding box's volume that is wrong, estimated).
 
     Example
     -------
@@ -82,28 +85,27 @@ def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, sample
     lo = np.minimum(V[np.unique(F)].min(axis=0), V_in[np.unique(F_in)].min(axis=0))
     hi = np.maximum(V[np.unique(F)].max(axis=0), V_in[np.unique(F_in)].max(axis=0))
     diag = float(np.linalg.norm(hi - lo))
-    pad = 0.05 * (hi - lo) + 1e-12 * max(diag, 1.0)
-    lo, hi = lo - pad, hi + pad
     rng = np.random.default_rng(seed)
     Q = lo + rng.random((samples, 3)) * (hi - lo)
+    inside_out = winding_number(V, F, Q) > 0.5
+    inside_in = winding_number(V_in, F_in, Q) > 0.5
+    # only the points that disagree need their distances to the surfaces (the costly part)
+    differ = np.flatnonzero(inside_out != inside_in)
     h2 = (band * diag) ** 2
-    d_out = np.asarray(igl.point_mesh_squared_distance(Q, V, F)[0]).ravel()
-    d_in = np.asarray(igl.point_mesh_squared_distance(Q, V_in, F_in)[0]).ravel()
-    keep = (d_out > h2) & (d_in > h2)
+    if len(differ):
+        d_out = np.asarray(igl.point_mesh_squared_distance(Q[differ], V, F)[0]).ravel()
+        d_in = np.asarray(igl.point_mesh_squared_distance(Q[differ], V_in, F_in)[0]).ravel()
+        differ = differ[(d_out > h2) & (d_in > h2)]
     fills = F[fills_from:] if fills_from is not None else F[:0]
-    if len(fills) and keep.any():
-        d_fill, nearest, _ = igl.point_mesh_squared_distance(Q[keep], V, fills)
+    if len(fills) and len(differ):
+        d_fill, nearest, _ = igl.point_mesh_squared_distance(Q[differ], V, fills)
         P = V[fills]
-        longest = np.linalg.norm(P - np.roll(P, 1, axis=1), axis=2).max(axis=1)
-        near = np.sqrt(np.asarray(d_fill).ravel()) <= FILL_BAND * longest[np.asarray(nearest).ravel()]
-        keep[np.flatnonzero(keep)[near]] = False
-    Q = Q[keep]
-    inside_out = winding_number(V, F, Q) > 0.5 if len(Q) else np.zeros(0, bool)
-    inside_in = winding_number(V_in, F_in, Q) > 0.5 if len(Q) else np.zeros(0, bool)
-    a = int((inside_out & ~inside_in).sum())
-    b = int((~inside_out & inside_in).sum())
-    share = (a + b) / max(len(Q), 1)
-    return {"ok": bool(share <= max_share), "ran": True, "samples": int(samples), "counted": int(len(Q)),
+        size = np.sqrt(0.5 * np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1))
+        differ = differ[np.sqrt(np.asarray(d_fill).ravel()) > FILL_BAND * size[np.asarray(nearest).ravel()]]
+    a = int((inside_out[differ] & ~inside_in[differ]).sum())
+    b = len(differ) - a
+    share = (a + b) / samples
+    return {"ok": bool(share <= max_share), "ran": True, "samples": int(samples),
             "disagreeing": a + b, "share": float(share), "max_share": float(max_share),
             "output_inside_input_outside": a, "output_outside_input_inside": b, "band": float(band),
             "fill_band": FILL_BAND if len(fills) else None}

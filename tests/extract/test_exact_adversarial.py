@@ -1,0 +1,117 @@
+"""Adversarial inputs of issue 16: a certified output is the input's {w > 1/2}, checked by independent oracles.
+
+The oracles are not the method's own: manifold3d's volume of the closed union the input
+stands for, or the share of Sobol points in the bounding box where the input's exact
+(libigl) winding number exceeds 1/2.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+from scipy.stats import qmc
+
+from meshfix import synthetic
+from meshfix.pipeline import repair
+from meshfix.winding import winding_number
+
+
+def _volume(r) -> float:
+    return float(r.report["certificate"]["checks"]["outward_positive_volume"]["volume"])
+
+
+def _w_volume(V, F, log2_points: int = 17, seed: int = 7) -> float:
+    """Volume of {w > 1/2} of (V, F) by scrambled Sobol points in its bounding box, exact w."""
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    P = lo + qmc.Sobol(3, seed=seed).random_base2(log2_points) * (hi - lo)
+    return float(np.prod(hi - lo) * (winding_number(V, F, P, method="exact") > 0.5).mean())
+
+
+def _manifold_volume(*meshes) -> float:
+    import manifold3d
+
+    solid = None
+    for V, F in meshes:
+        m = manifold3d.Manifold(manifold3d.Mesh64(np.array(V, np.float64), np.array(F, np.uint64)))
+        solid = m if solid is None else solid + m
+    return float(solid.volume())
+
+
+def balloon_box(seed: int):
+    """A randomly rotated unit box with one triangle missing and a small sphere over the hole.
+
+    Returns (V, F, reference volume): the box (closed) ∪ the sphere by manifold3d, which is {w > 1/2}
+    of the input since the missing triangle is planar (w jumps from 1 to 0 across it).
+    """
+    rng = np.random.default_rng(seed)
+    Vb, Fb = synthetic.cube()
+    Vb = Vb @ Rotation.random(random_state=seed).as_matrix().T
+    drop = int(rng.integers(len(Fb)))
+    center = Vb[Fb[drop]].mean(axis=0) + 0.2 * rng.normal(size=3)
+    Vs, Fs = synthetic.icosphere(2, radius=float(rng.uniform(0.15, 0.5)), center=tuple(center))
+    V = np.vstack([Vb, Vs])
+    F = np.vstack([np.delete(Fb, drop, axis=0), Fs + len(Vb)])
+    return V, F, _manifold_volume((Vb, Fb), (Vs, Fs))
+
+
+# seeds whose fair fill balloons (1, 5, 7: 45-55% too much volume; 0: 1.6%, certified before issue 16),
+# and one (9) where both fills are right
+BALLOON_SEEDS = (0, 1, 5, 7, 9)
+
+
+@pytest.mark.parametrize("seed", BALLOON_SEEDS)
+def test_balloon_box_exact_is_never_certified_wrong(seed):
+    """Box with a missing triangle under a sphere: for both fills, an exact output that certifies is
+    within 1% of the union's volume, and its winding agreement ran; a wrong one does not certify."""
+    V, F, ref = balloon_box(seed)
+    for fill in ("fair", "sheet"):
+        try:
+            r = repair(V, F, method="exact", fill=fill)
+        except Exception:  # exact refused: auto falls back (tested below)
+            continue
+        if r.certified:
+            assert r.report["certificate"]["checks"]["winding_agreement"]["ran"]
+            assert abs(_volume(r) - ref) <= 0.01 * ref, (fill, _volume(r), ref)
+
+
+def test_balloon_box_auto_is_right():
+    """auto on a balloon box: certified and within 1% of the union's volume (exact, or the grid)."""
+    V, F, ref = balloon_box(1)
+    r = repair(V, F, method="auto")
+    assert r.certified
+    assert abs(_volume(r) - ref) <= 0.01 * ref
+
+
+def _two_triangles():
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [.2, .2, -.5], [.2, .2, .5], [.9, .9, 0]], float)
+    return V, np.array([[0, 1, 2], [3, 4, 5]])
+
+
+def test_two_crossing_triangles():
+    """Two crossing triangles: exact does not certify its off-sheet fill (42% of its inside had
+    w < 1/2); auto's answer is certified and within 1% of {w > 1/2}'s volume by Sobol sampling."""
+    V, F = _two_triangles()
+    ref = _w_volume(V, F, 20)
+    try:
+        r = repair(V, F, method="exact")
+        assert not r.certified or abs(_volume(r) - ref) <= 0.01 * ref
+    except Exception:
+        pass
+    r = repair(V, F, method="auto")
+    assert r.certified
+    assert abs(_volume(r) - ref) <= 0.01 * ref, (_volume(r), ref)
+
+
+def test_open_hemisphere_is_filled_on_the_sheet():
+    """An open hemisphere: the fair fill (which bulged the volume by 53%) stays on the sheet; exact,
+    certified, within 1% of {w > 1/2}'s volume by Sobol sampling, its lowest point near z = 0."""
+    V, F = synthetic.icosphere(3)
+    F = F[V[F].mean(axis=1)[:, 2] > 0]
+    ref = _w_volume(V, F)
+    for method in ("exact", "auto"):
+        r = repair(V, F, method=method)
+        assert r.certified and r.report["method"] == method
+        assert "fallback" not in r.report or not r.report["fallback"]
+        assert abs(_volume(r) - ref) <= 0.01 * ref, (_volume(r), ref)
+        assert r.V[:, 2].min() > -0.05
