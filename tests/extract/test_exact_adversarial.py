@@ -115,3 +115,29 @@ def test_open_hemisphere_is_filled_on_the_sheet():
         assert "fallback" not in r.report or not r.report["fallback"]
         assert abs(_volume(r) - ref) <= 0.01 * ref, (_volume(r), ref)
         assert r.V[:, 2].min() > -0.05
+
+
+def _bumpy_sphere_cut(subdivisions: int):
+    """A bumpy sphere cut below a wavy surface: one large, concave, non-planar hole."""
+    V, F = synthetic.icosphere(subdivisions)
+    d = V / np.linalg.norm(V, axis=1, keepdims=True)
+    V = d * (1 + 0.12 * np.sin(5 * d[:, 0]) * np.sin(4 * d[:, 1]) * np.cos(3 * d[:, 2]))[:, None]
+    C = V[F].mean(axis=1)
+    return V, F[C[:, 2] > -0.45 + 0.25 * np.sin(3 * C[:, 0]) * np.cos(2.5 * C[:, 1])]
+
+
+@pytest.mark.parametrize("subdivisions", [
+    4, pytest.param(5, marks=pytest.mark.xfail(strict=True, reason="issue 16.2 not done: the fill of the "
+                                                "finer cut crosses kept faces, smallest angle 3.6°"))])
+def test_large_concave_nonplanar_hole(subdivisions):
+    """A bumpy sphere cut below a wavy surface (one concave, non-planar hole): exact, certified (so no
+    crossing and winding agreement), smallest fill angle >= 15°, and the report gives it with the
+    smallest loop corner angle."""
+    from meshfix.extract.intersections import crossing_pairs
+
+    V, F = _bumpy_sphere_cut(subdivisions)
+    r = repair(V, F, method="exact")
+    assert r.certified, r.report["certificate"]["failed"]
+    assert len(crossing_pairs(r.V, r.F)) == 0
+    assert r.report["added"]["min_angle_deg"] >= 15.0
+    assert r.report["added"]["min_loop_corner_deg"] > 0

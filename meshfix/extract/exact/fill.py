@@ -251,6 +251,7 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
     report = {"loops": len(loops), "faces": len(FF), "interior_vertices": len(interior),
               "area": float(area.sum()), "largest": largest,
               "min_angle_deg": float(np.degrees(_min_angles(VV, FF).min())) if len(FF) else None,
+              "min_loop_corner_deg": float(np.degrees(min(_corner_angles(V, loop).min() for loop in loops))),
               **stats}
     prov = np.array([bool(p.get("off_sheet") or p.get("through")) for p in patches])[face_patch]
     return Fills(V=VV, F=FF, loop_of_face=owner, interior=interior, report=report, provisional=prov)
@@ -331,6 +332,13 @@ def _deviation_volumes(X0, X1, T, face_patch, n_patches) -> np.ndarray:
 
     prism = np.abs(tet(a, b, c, a1) + tet(b, c, a1, b1) + tet(c, a1, b1, c1))
     return np.bincount(face_patch, weights=prism, minlength=n_patches)
+
+
+def _corner_angles(V, loop) -> np.ndarray:
+    """(k,) the angle at each corner of a loop between its two loop edges, in radians (3D)."""
+    P = V[loop]
+    u, v = np.roll(P, 1, axis=0) - P, np.roll(P, -1, axis=0) - P
+    return np.arctan2(np.linalg.norm(np.cross(u, v), axis=1), (u * v).sum(axis=1))
 
 
 def _loop_edges(V, loop) -> np.ndarray:

@@ -3,7 +3,8 @@
 Liepa 2003 §3.2 refines a hole's triangulation to the density of the mesh
 around it; this is the edge-based variant the prototype of DESIGN.md §7 used:
 
-1. split every interior edge longer than ``SPLIT_RATIO`` × the target, and every
+1. split every interior edge longer than ``SPLIT_RATIO`` × the target (graded: the
+   target grows with the distance from the loop, ``GRADING``), and every
    chord (an interior edge between two loop vertices, so that no fill triangle
    has all three corners on the loop);
 2. flip interior edges towards Delaunay (opposite angles summing over π);
@@ -25,6 +26,11 @@ SPLIT_RATIO = 4.0 / 3.0
 
 SMOOTH_ITERATIONS = 30
 """Laplacian (umbrella) smoothing steps on the interior vertices."""
+
+GRADING = 0.5
+"""Away from the loop, an edge may be this fraction of its distance from the loop long (the loop's
+edge length where that is longer): a fill is as fine as its loop only near the loop, so a large hole
+adds O(k log k) faces for a loop of k edges, not O(k²)."""
 
 MAX_ROUNDS = 10
 """Split-and-flip rounds before refinement stops (a flip can bring back an edge just split; a few
@@ -172,14 +178,20 @@ def refine_patch(X, T, n_loop: int, target: float, *, smooth: int = SMOOTH_ITERA
     T : (t', 3) int64
     """
     p = _Patch(X, T, n_loop)
-    limit = SPLIT_RATIO * target
+    loop = np.asarray(X[:n_loop], np.float64)
     for _ in range(MAX_ROUNDS):
         cand = []
-        for a, b in p.interior_edges():
-            d = _sub(p.X[a], p.X[b])
-            L = math.sqrt(_dot(d, d))
-            if L > limit or (a < n_loop and b < n_loop):
-                cand.append((L, a, b))
+        edges = p.interior_edges()
+        if not edges:
+            break
+        E = np.asarray(edges, np.int64)
+        P = np.asarray(p.X)
+        L = np.linalg.norm(P[E[:, 0]] - P[E[:, 1]], axis=1)
+        mid = 0.5 * (P[E[:, 0]] + P[E[:, 1]])
+        limit = SPLIT_RATIO * np.maximum(target, GRADING * _distance_to(loop, mid))
+        for (a, b), length, lim in zip(edges, L.tolist(), limit.tolist()):
+            if length > lim or (a < n_loop and b < n_loop):
+                cand.append((length, a, b))
         if not cand:
             break
         cand.sort(reverse=True)
@@ -196,6 +208,15 @@ def refine_patch(X, T, n_loop: int, target: float, *, smooth: int = SMOOTH_ITERA
         X, T = p.arrays()
         X = laplacian_smooth(X, T, n_loop, smooth)
     return X, T
+
+
+def _distance_to(points, Q, block: int = 2048) -> np.ndarray:
+    """(q,) distance from each row of Q to the nearest of ``points`` (in blocks: q × k floats each)."""
+    out = np.empty(len(Q))
+    for s in range(0, len(Q), block):
+        D = ((Q[s:s + block, None, :] - points[None, :, :]) ** 2).sum(axis=2)
+        out[s:s + block] = np.sqrt(D.min(axis=1))
+    return out
 
 
 def flip_patch(X, T, free) -> np.ndarray:
