@@ -14,7 +14,7 @@ from scipy.stats import qmc
 
 from meshfix import synthetic
 from meshfix.pipeline import repair
-from meshfix.winding import winding_number
+from meshfix.winding import singular_edges, winding_number
 
 
 def _volume(r) -> float:
@@ -126,13 +126,11 @@ def _bumpy_sphere_cut(subdivisions: int):
     return V, F[C[:, 2] > -0.45 + 0.25 * np.sin(3 * C[:, 0]) * np.cos(2.5 * C[:, 1])]
 
 
-@pytest.mark.parametrize("subdivisions", [
-    4, pytest.param(5, marks=pytest.mark.xfail(strict=True, reason="issue 16.2 not done: the fill of the "
-                                                "finer cut crosses kept faces, smallest angle 3.6°"))])
+@pytest.mark.parametrize("subdivisions", [4, 5])
 def test_large_concave_nonplanar_hole(subdivisions):
     """A bumpy sphere cut below a wavy surface (one concave, non-planar hole): exact, certified (so no
     crossing and winding agreement), smallest fill angle >= 15°, and the report gives it with the
-    smallest loop corner angle."""
+    smallest loop corner angle; faces out <= 1.3 × faces in + 2 × boundary edges."""
     from meshfix.extract.intersections import crossing_pairs
 
     V, F = _bumpy_sphere_cut(subdivisions)
@@ -141,3 +139,4 @@ def test_large_concave_nonplanar_hole(subdivisions):
     assert len(crossing_pairs(r.V, r.F)) == 0
     assert r.report["added"]["min_angle_deg"] >= 15.0
     assert r.report["added"]["min_loop_corner_deg"] > 0
+    assert len(r.F) <= 1.3 * len(F) + 2 * len(singular_edges(F)[0])

@@ -21,6 +21,14 @@ Each loop gets a patch that shares the loop's vertices (DESIGN.md §7):
    it or another fill, where its start did not, goes back to its start
    (``fair_reverted`` counts them).
 
+A fill that crosses itself, another fill or the kept faces around it, that has an angle below
+``MIN_FILL_ANGLE`` where its loop's corners allow more, or more than ``MAX_FACES_PER_EDGE``
+triangles per loop edge, is built again: the loop projected on its best-fit plane, where that
+projection is a simple polygon, is meshed by Shewchuk's Triangle with a bound on the angles and
+graded inwards (:func:`~meshfix.extract.exact.triangulate.planar_triangulation`), and lifted onto
+the sheet along the plane's normal, as a height field. The second build is kept when it crosses
+less, or as little and with fewer such loops (``planar_fills`` in the report).
+
 Where a loop's disk misses the sheet (the sheet there is not a disk on that
 loop), two such loops whose centroids are mutual nearest neighbours get one
 annulus strip between them, kept when it reaches the sheet. Loops left over
@@ -40,7 +48,7 @@ import scipy.sparse.linalg
 
 from meshfix.errors import MeshError
 from meshfix.extract.exact.refine import refine_patch
-from meshfix.extract.exact.triangulate import min_area_triangulation
+from meshfix.extract.exact.triangulate import min_area_triangulation, planar_triangulation
 from meshfix.extract.threads import threads_for
 from meshfix.winding.fill import Boundary, boundary
 
@@ -81,6 +89,16 @@ RELAX_SEARCH = 3.0
 
 SLIT_TOLERANCE = 1e-9
 """A loop with an edge shorter than this fraction of its longest is a slit, which no fill closes."""
+
+MIN_FILL_ANGLE = 15.0
+"""A fill with a smaller angle (degrees), where its loop's corners are not sharper, is built again
+by the planar construction (:func:`fill_loops`)."""
+
+MAX_FACES_PER_EDGE = 2.0
+"""... and so is a fill with more triangles than this per loop edge (finer than its loop needs), when
+the fills in all have more than ``FACE_SLACK`` × the kept faces + this × the loop edges."""
+
+FACE_SLACK = 0.3
 
 FAIR_VOLUME_SHARE = 2.5e-4
 """Faired fills may change the solid, against their fills on the sheet, by this share of the bounding
@@ -176,12 +194,79 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
     if slits:  # two copies of one point (sheets, CGAL's rounding) next to each other: a fill has zero area
         raise MeshError(f"{slits} of {len(loops)} loops have an edge of zero length (a slit between "
                         "two sheets, which a fill would close with zero-area triangles)")
-    patches = [_patch(V, n, edges, [loop], [li]) for li, loop in enumerate(loops)]
+    first = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset())
+    poor = _poor_loops(first, F, loops, n)
+    if not poor:
+        return first
+    try:
+        second = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(poor))
+    except MeshError:
+        return first
+    if _badness(second, F, loops, n) < _badness(first, F, loops, n):
+        second.report.update(planar_fills=len(poor), poor_loops=len(_poor_loops(second, F, loops, n)))
+        return second
+    first.report.update(planar_fills=0, poor_loops=len(poor))
+    return first
+
+
+def _badness(fills: Fills, F_kept, loops, n) -> tuple:
+    """(crossing fill faces, fill faces with an angle the loop's corners do not force, fill faces):
+    of two builds, the one with the smaller tuple is kept."""
+    owner = fills.loop_of_face
+    corner = np.array([_corner_angles(fills.V, loop).min() for loop in loops])
+    thin = _min_angles(fills.V, fills.F) < np.minimum(np.radians(MIN_FILL_ANGLE), corner[owner] - 1e-9)
+    return _fill_crossings(fills, F_kept, n), int(thin.sum()), len(fills.F)
+
+
+def _poor_loops(fills: Fills, F_kept, loops, n) -> set:
+    """Loops whose fill crosses something (itself, another fill, the kept faces around it), has an
+    angle below :data:`MIN_FILL_ANGLE` where the loop's own corners are not that sharp, or, when the
+    fills have more than ``FACE_SLACK`` × the kept faces + ``MAX_FACES_PER_EDGE`` × the loop edges
+    triangles in all (the output would exceed 1.3 × its faces in + 2 × its boundary edges), more
+    than :data:`MAX_FACES_PER_EDGE` triangles per loop edge."""
+    if len(fills.F) == 0:
+        return set()
+    owner = fills.loop_of_face
+    P = _crossing_faces(fills.V, F_kept, fills.F, n)
+    poor = set(owner[P].tolist())
+    corner = np.array([_corner_angles(fills.V, loop).min() for loop in loops])
+    angle = _min_angles(fills.V, fills.F)
+    thin = angle < np.minimum(np.radians(MIN_FILL_ANGLE), corner[owner] - 1e-9)
+    poor |= set(owner[thin].tolist())
+    count = np.bincount(owner, minlength=len(loops))
+    sizes = np.array([len(loop) for loop in loops])
+    if len(fills.F) > FACE_SLACK * len(F_kept) + MAX_FACES_PER_EDGE * sizes.sum():
+        poor |= set(np.flatnonzero(count > MAX_FACES_PER_EDGE * sizes).tolist())
+    return poor
+
+
+def _fill_crossings(fills: Fills, F_kept, n) -> int:
+    return len(_crossing_faces(fills.V, F_kept, fills.F, n)) if len(fills.F) else 0
+
+
+def _crossing_faces(V, F_kept, F_fill, n) -> np.ndarray:
+    """Fill faces (indices into F_fill) that cross another fill face or a kept face around the fills."""
+    from meshfix.extract.intersections import crossing_pairs
+
+    sub = np.concatenate([F_fill, _ring(F_kept, F_fill, n)])
+    used = np.unique(sub)
+    local = np.zeros(len(V), np.int64)
+    local[used] = np.arange(len(used))
+    P = crossing_pairs(V[used], local[sub]).ravel()
+    return np.unique(P[P < len(F_fill)])
+
+
+def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops) -> Fills:
+    """:func:`fill_loops` with one construction: loops in ``planar_loops`` by
+    :func:`~meshfix.extract.exact.triangulate.planar_triangulation` where it applies, the rest by the
+    least-area triangulation refined."""
+    patches = [_patch(V, n, edges, [loop], [li], planar=li in planar_loops) for li, loop in enumerate(loops)]
     VV, FF, interior, owner, group, radius, spacing, planar = _assemble(V, patches)
     stats = {"annulus_fills": 0, "off_sheet_fills": 0}
     face_patch = np.repeat(np.arange(len(patches)), [len(p["T"]) for p in patches])
     if len(interior):
-        X, st, ok = project_to_sheet(VV, FF, interior, sheet, radius, strict=False)
+        X, st, ok = project_to_sheet(VV, FF, interior, sheet, radius, strict=False,
+                                     normals=_lift_directions(VV, FF, interior, group, patches))
         # Ω ≡ 2π (mod 4π) also holds where w = −1/2 or 3/2: check the real w of the kept faces
         # (libigl's fast winding number is within ~3e-3, far below the 1/2 that tells the branches apart)
         w_kept = _fast_winding(V, F)
@@ -203,7 +288,8 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
         on_f = ~off[face_patch]
         stats["fills_through_other_parts"] = sum(bool(p.get("through")) for p in patches)
         if on_v.any():
-            X, st = project_to_sheet(VV, FF[on_f], interior[on_v], sheet, radius[on_v])
+            X, st = project_to_sheet(VV, FF[on_f], interior[on_v], sheet, radius[on_v],
+                                     normals=_lift_directions(VV, FF[on_f], interior[on_v], group[on_v], patches))
             VV[interior[on_v]] = X
             stats.update(st)
             through = np.array([bool(p.get("through")) for p in patches])[face_patch]
@@ -257,8 +343,9 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
     return Fills(V=VV, F=FF, loop_of_face=owner, interior=interior, report=report, provisional=prov)
 
 
-def _patch(V, n, edges, group, ids) -> dict:
-    """Triangulate and refine the fill of one loop (a disk) or of two loops (an annulus strip)."""
+def _patch(V, n, edges, group, ids, *, planar: bool = False) -> dict:
+    """Triangulate and refine the fill of one loop (a disk) or of two loops (an annulus strip); with
+    ``planar``, a disk whose loop projects simply on its plane is Triangle's quality mesh there."""
     if len(group) == 1:
         loop = group[0]
         k = len(loop)
@@ -267,9 +354,15 @@ def _patch(V, n, edges, group, ids) -> dict:
         at = np.minimum(np.searchsorted(edges, key), len(edges) - 1)  # edges is sorted (np.unique)
         forbidden = edges[at] == key if len(edges) else np.zeros(key.shape, bool)
         np.fill_diagonal(forbidden, False)
-        T = min_area_triangulation(P, forbidden)[:, ::-1]  # the fill uses the loop's edges backwards
         fixed = loop
         L = np.linalg.norm(P - np.roll(P, -1, axis=0), axis=1)
+        X, T = planar_triangulation(P, forbidden) if planar else (None, None)
+        if X is not None:  # a simple projection: Triangle's quality mesh, graded, lifted later
+            _, sv, vt = np.linalg.svd(P - P.mean(axis=0), full_matrices=False)
+            return {"X": X, "T": T[:, ::-1], "normal": vt[-1], "fixed": fixed, "ids": ids, "target": float(L.mean()),
+                    "radius": 0.5 * float(np.linalg.norm(P.max(axis=0) - P.min(axis=0))),
+                    "planar": bool(sv[2] <= PLANAR_TOLERANCE * sv[0]), "construction": "planar"}
+        T = min_area_triangulation(P, forbidden)[:, ::-1]  # the fill uses the loop's edges backwards
     else:
         A, B = group
         fixed = np.concatenate([A, B])
@@ -311,14 +404,7 @@ def _assemble(V, patches):
 
 def _crossing_patches(V, F_kept, F_fill, face_patch, n) -> set:
     """Patches whose fill faces cross another fill or a kept face around the fills (exact test)."""
-    from meshfix.extract.intersections import crossing_pairs
-
-    sub = np.concatenate([F_fill, _ring(F_kept, F_fill, n)])
-    used = np.unique(sub)
-    local = np.zeros(len(V), np.int64)
-    local[used] = np.arange(len(used))
-    P = crossing_pairs(V[used], local[sub]).ravel()
-    return set(face_patch[P[P < len(F_fill)]].tolist())
+    return set(face_patch[_crossing_faces(V, F_kept, F_fill, n)].tolist())
 
 
 def _deviation_volumes(X0, X1, T, face_patch, n_patches) -> np.ndarray:
@@ -473,7 +559,18 @@ def annulus_triangulation(PA, PB) -> np.ndarray:
     return np.asarray(T[::-1], np.int64)
 
 
-def project_to_sheet(V, T, interior, sheet: Boundary, R, *, strict: bool = True):
+def _lift_directions(V, T, interior, group, patches) -> np.ndarray:
+    """(k, 3) the direction each interior vertex is searched along for the sheet: the plane's normal
+    for a planar construction (its mesh lifts as a height field, keeping its angles), else the
+    patch's vertex normal."""
+    N = _vertex_normals(V, T)[interior]
+    for g, p in enumerate(patches):
+        if p.get("normal") is not None:
+            N[group == g] = p["normal"]
+    return N
+
+
+def project_to_sheet(V, T, interior, sheet: Boundary, R, *, strict: bool = True, normals=None):
     """Move the vertices ``interior`` of the fill (V, T) along its normals onto Ω ≡ 2π.
 
     Parameters
@@ -484,6 +581,8 @@ def project_to_sheet(V, T, interior, sheet: Boundary, R, *, strict: bool = True)
     sheet : Boundary
     R : (k,) float64
         Search radius along the normal (half the diameter of the vertex's loop).
+    normals : (k, 3) float64, optional
+        Search directions; the vertex normals of (V, T) by default.
 
     Returns
     -------
@@ -497,7 +596,7 @@ def project_to_sheet(V, T, interior, sheet: Boundary, R, *, strict: bool = True)
     MeshError
         When a vertex ends off the sheet.
     """
-    N = _vertex_normals(V, T)[interior]  # (k, 3)
+    N = _vertex_normals(V, T)[interior] if normals is None else np.asarray(normals, np.float64)  # (k, 3)
     R = np.asarray(R, np.float64)
     # (Newton along the normal from the smoothed patch stalls: Ω is far from linear there)
     # a close search first (fine samples near the patch, where the sheet is nearly always), then the

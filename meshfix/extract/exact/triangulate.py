@@ -116,3 +116,114 @@ def _dp(P, forbidden):  # pragma: no cover - compiled
         stack[top + 1, 1] = j
         top += 2
     return T, True
+
+
+AREA_EDGE_RATIO = 4.0 / 3.0
+"""Planar fill triangles are at most as large as an equilateral one on this times the mean loop edge
+(the split ratio of :mod:`~meshfix.extract.exact.refine`), unless the hole is large."""
+
+CHORD_ROUNDS = 2
+"""Meshings tried (:func:`planar_triangulation`): the second with a point added when the first has none inside."""
+
+PLANAR_MIN_ANGLE = 20.0
+"""Smallest angle (degrees) Shewchuk's Triangle is asked for in a planar fill (``q``): its
+refinement terminates for bounds up to about 33°, and the lift onto the sheet costs a few degrees."""
+
+
+def planar_triangulation(P, forbidden=None):
+    """A quality triangulation of the loop P projected on its best-fit plane, when that projection is simple.
+
+    Shewchuk's Triangle (through libigl) meshes the projected polygon with no new point on its
+    edges (``Y``) and no angle below :data:`PLANAR_MIN_ANGLE` except at the loop's own sharper
+    corners (``q``); its interior points are as coarse as that allows, so the mesh is graded from
+    the loop inwards. A mesh with no interior point (a small loop) gets one at the centroid of its
+    largest triangle and is meshed again, so that the lift puts part of it on the sheet. The interior points
+    are returned on the plane; the caller lifts them.
+
+    Parameters
+    ----------
+    P : (k, 3) float64
+        The loop's corners, in order.
+    forbidden : (k, k) bool, optional
+        Chords (i, j) that must not be used (mesh edges already): a result that uses one is refused.
+
+    Returns
+    -------
+    X : (k + s, 3) float64 or None
+        P, then s interior points on the plane; None when the projection is not a simple polygon
+        (the loop folds over itself seen along the plane's normal) or a forbidden chord is needed.
+    T : (t, 3) int64 or None
+        Triangles running the same way round as the loop.
+    """
+    import igl.triangle
+
+    P = np.ascontiguousarray(P, np.float64)
+    k = len(P)
+    mid = P.mean(axis=0)
+    _, _, vt = np.linalg.svd(P - mid, full_matrices=False)
+    Q = (P - mid) @ vt[:2].T  # (k, 2)
+    if not _simple_polygon(Q):
+        return None, None
+    E = np.stack([np.arange(k), (np.arange(k) + 1) % k], axis=1)
+    extra = np.zeros((0, 2))
+    # triangles as large as an equilateral one on the loop's mean edge, or as the hole's area over k
+    # where that is larger (a large hole: then about 2k triangles in all, as a graded mesh needs)
+    edge = float(np.linalg.norm(Q - np.roll(Q, -1, axis=0), axis=1).mean())
+    max_area = max(0.25 * np.sqrt(3.0) * (AREA_EDGE_RATIO * edge) ** 2, abs(_signed_area(Q)) / k)
+    for _ in range(CHORD_ROUNDS):
+        V2, T, *_ = igl.triangle.triangulate(np.concatenate([Q, extra]), E,
+                                             flags=f"pq{PLANAR_MIN_ANGLE:g}a{max_area:.17g}YQ")
+        V2, T = np.asarray(V2, np.float64), np.asarray(T, np.int64)
+        if len(V2) < k or np.abs(V2[:k] - Q).max() > 0:
+            return None, None  # Triangle merged or moved a loop corner
+        # a mesh with no interior point is not on the sheet anywhere but at the loop: it gets one at the
+        # centroid of its largest triangle (points in every all-loop triangle would make slivers of the ears)
+        if len(V2) > k:
+            break
+        d = V2[T]
+        u, v = d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]
+        extra = d[np.argmax(np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]))].mean(axis=0)[None]
+    else:
+        return None, None
+    ccw = _signed_area(Q) > 0
+    d = V2[T]
+    u, v = d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]
+    area = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    T = np.where(((area > 0) == ccw)[:, None], T, T[:, ::-1])
+    if forbidden is not None:
+        for j in range(3):
+            a, b = T[:, j], T[:, (j + 1) % 3]
+            on = (a < k) & (b < k)
+            chord = on & (np.abs(a - b) != 1) & (np.abs(a - b) != k - 1)
+            if chord.any() and forbidden[a[chord], b[chord]].any():
+                return None, None
+    X = np.concatenate([P, mid + V2[k:] @ vt[:2]])
+    return X, T
+
+
+def _signed_area(Q) -> float:
+    return 0.5 * float((Q[:, 0] * np.roll(Q[:, 1], -1) - np.roll(Q[:, 0], -1) * Q[:, 1]).sum())
+
+
+def _simple_polygon(Q, block: int = 512) -> bool:
+    """Whether the closed 2D polygon Q has no two non-adjacent edges that touch or cross (O(k²))."""
+    k = len(Q)
+    A, B = Q, np.roll(Q, -1, axis=0)
+    if k < 3 or abs(_signed_area(Q)) <= 0:
+        return False
+    idx = np.arange(k)
+
+    def orient(p, q, r):
+        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+    for s in range(0, k, block):
+        i = idx[s:s + block, None]
+        a, b = A[s:s + block, None], B[s:s + block, None]
+        c, d = A[None], B[None]
+        o1, o2 = orient(a, b, c), orient(a, b, d)
+        o3, o4 = orient(c, d, a), orient(c, d, b)
+        hit = (o1 * o2 <= 0) & (o3 * o4 <= 0)
+        adjacent = (i == idx[None]) | ((i + 1) % k == idx[None]) | ((idx[None] + 1) % k == i)
+        if (hit & ~adjacent).any():
+            return False
+    return True
