@@ -161,7 +161,8 @@ def planar_triangulation(P, forbidden=None):
     k = len(P)
     mid = P.mean(axis=0)
     _, _, vt = np.linalg.svd(P - mid, full_matrices=False)
-    Q = (P - mid) @ vt[:2].T  # (k, 2)
+    scale = max(float(np.linalg.norm(P - mid, axis=1).max()), 1e-300)
+    Q = (P - mid) @ vt[:2].T / scale  # (k, 2), of unit size: Triangle reads its area bound in fixed point
     if not _simple_polygon(Q):
         return None, None
     E = np.stack([np.arange(k), (np.arange(k) + 1) % k], axis=1)
@@ -172,9 +173,9 @@ def planar_triangulation(P, forbidden=None):
     max_area = max(0.25 * np.sqrt(3.0) * (AREA_EDGE_RATIO * edge) ** 2, abs(_signed_area(Q)) / k)
     for _ in range(CHORD_ROUNDS):
         V2, T, *_ = igl.triangle.triangulate(np.concatenate([Q, extra]), E,
-                                             flags=f"pq{PLANAR_MIN_ANGLE:g}a{max_area:.17g}YQ")
+                                             flags=f"pq{PLANAR_MIN_ANGLE:g}a{max_area:.12f}YQ")
         V2, T = np.asarray(V2, np.float64), np.asarray(T, np.int64)
-        if len(V2) < k or np.abs(V2[:k] - Q).max() > 0:
+        if len(T) == 0 or len(V2) < k or np.abs(V2[:k] - Q).max() > 0:
             return None, None  # Triangle merged or moved a loop corner
         # a mesh with no interior point is not on the sheet anywhere but at the loop: it gets one at the
         # centroid of its largest triangle (points in every all-loop triangle would make slivers of the ears)
@@ -197,7 +198,7 @@ def planar_triangulation(P, forbidden=None):
             chord = on & (np.abs(a - b) != 1) & (np.abs(a - b) != k - 1)
             if chord.any() and forbidden[a[chord], b[chord]].any():
                 return None, None
-    X = np.concatenate([P, mid + V2[k:] @ vt[:2]])
+    X = np.concatenate([P, mid + scale * V2[k:] @ vt[:2]])
     return X, T
 
 
