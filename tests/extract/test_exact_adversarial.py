@@ -140,3 +140,23 @@ def test_large_concave_nonplanar_hole(subdivisions):
     assert r.report["added"]["min_angle_deg"] >= 15.0
     assert r.report["added"]["min_loop_corner_deg"] > 0
     assert len(r.F) <= 1.3 * len(F) + 2 * len(singular_edges(F)[0])
+
+
+@pytest.mark.xfail(strict=True, reason="issue 16.2 partly done: spot's cut loop projects with 2.8° corners "
+                                       "(3D corners >= 30°), and its fill keeps a 0.09° angle")
+def test_spot_cut_below_a_wavy_surface():
+    """spot (../shared) cut below a wavy surface: one concave, non-planar 86-edge hole. Exact, certified
+    (no crossing), faces <= 1.3 in + 2 boundary edges, smallest fill angle >= 15°."""
+    from tests.conftest import shared_mesh
+    from meshfix.io import read_mesh
+
+    m = read_mesh(shared_mesh("clean/spot.obj"))
+    V, F = np.array(m.V), np.array(m.F)
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    C = V[F].mean(axis=1)
+    u = (C - lo) / (hi - lo)
+    F = F[C[:, 1] > lo[1] + (hi - lo)[1] * (0.25 + 0.08 * np.sin(7 * u[:, 0]) * np.cos(5 * u[:, 2]))]
+    r = repair(V, F, method="exact")
+    assert r.certified, r.report["certificate"]["failed"]
+    assert len(r.F) <= 1.3 * len(F) + 2 * len(singular_edges(F)[0])
+    assert r.report["added"]["min_angle_deg"] >= 15.0

@@ -122,8 +122,9 @@ AREA_EDGE_RATIO = 4.0 / 3.0
 """Planar fill triangles are at most as large as an equilateral one on this times the mean loop edge
 (the split ratio of :mod:`~meshfix.extract.exact.refine`), unless the hole is large."""
 
-CHORD_ROUNDS = 2
-"""Meshings tried (:func:`planar_triangulation`): the second with a point added when the first has none inside."""
+CHORD_ROUNDS = 4
+"""Meshings tried (:func:`planar_triangulation`), each with points added where the last used a
+forbidden chord or had no interior point."""
 
 PLANAR_MIN_ANGLE = 20.0
 """Smallest angle (degrees) Shewchuk's Triangle is asked for in a planar fill (``q``): its
@@ -145,13 +146,15 @@ def planar_triangulation(P, forbidden=None):
     P : (k, 3) float64
         The loop's corners, in order.
     forbidden : (k, k) bool, optional
-        Chords (i, j) that must not be used (mesh edges already): a result that uses one is refused.
+        Chords (i, j) that must not be used (mesh edges already): one that the mesh uses gets a
+        point at its middle, and the polygon is meshed again.
 
     Returns
     -------
     X : (k + s, 3) float64 or None
         P, then s interior points on the plane; None when the projection is not a simple polygon
-        (the loop folds over itself seen along the plane's normal) or a forbidden chord is needed.
+        (the loop folds over itself seen along the plane's normal), or no mesh without a forbidden
+        chord was found in :data:`CHORD_ROUNDS` tries.
     T : (t, 3) int64 or None
         Triangles running the same way round as the loop.
     """
@@ -177,13 +180,25 @@ def planar_triangulation(P, forbidden=None):
         V2, T = np.asarray(V2, np.float64), np.asarray(T, np.int64)
         if len(T) == 0 or len(V2) < k or np.abs(V2[:k] - Q).max() > 0:
             return None, None  # Triangle merged or moved a loop corner
-        # a mesh with no interior point is not on the sheet anywhere but at the loop: it gets one at the
-        # centroid of its largest triangle (points in every all-loop triangle would make slivers of the ears)
-        if len(V2) > k:
+        # a chord that is already a mesh edge gets a point at its middle; a mesh with no interior point
+        # (not on the sheet anywhere but at the loop) one at the centroid of its largest triangle (points in
+        # every all-loop triangle would make slivers of the ears); then it is meshed again
+        add = []
+        if forbidden is not None:
+            a, b = T.ravel(), np.roll(T, -1, axis=1).ravel()
+            chord = (a < k) & (b < k) & (np.abs(a - b) != 1) & (np.abs(a - b) != k - 1)
+            bad = chord.copy()
+            bad[chord] = forbidden[a[chord], b[chord]]
+            if bad.any():
+                pairs = np.unique(np.sort(np.stack([a[bad], b[bad]], axis=1), axis=1), axis=0)
+                add.append(0.5 * (Q[pairs[:, 0]] + Q[pairs[:, 1]]))
+        if len(V2) == k:
+            d = V2[T]
+            u, v = d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]
+            add.append(d[np.argmax(np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]))].mean(axis=0)[None])
+        if not add:
             break
-        d = V2[T]
-        u, v = d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]
-        extra = d[np.argmax(np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]))].mean(axis=0)[None]
+        extra = np.concatenate([V2[k:], *add])
     else:
         return None, None
     ccw = _signed_area(Q) > 0
@@ -191,13 +206,6 @@ def planar_triangulation(P, forbidden=None):
     u, v = d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]
     area = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
     T = np.where(((area > 0) == ccw)[:, None], T, T[:, ::-1])
-    if forbidden is not None:
-        for j in range(3):
-            a, b = T[:, j], T[:, (j + 1) % 3]
-            on = (a < k) & (b < k)
-            chord = on & (np.abs(a - b) != 1) & (np.abs(a - b) != k - 1)
-            if chord.any() and forbidden[a[chord], b[chord]].any():
-                return None, None
     X = np.concatenate([P, mid + scale * V2[k:] @ vt[:2]])
     return X, T
 
