@@ -31,7 +31,7 @@ SMALL_BUCKET = 32
 """Half-edge buckets up to this size are insertion-sorted in place (an implementation detail)."""
 
 CHECKS = ("nonempty", "edges_two_faces_opposite", "no_degenerate_faces", "manifold3d",
-          "outward_positive_volume", "components", "no_crossings", "coincident_vertices")
+          "outward_positive_volume", "components", "no_crossings", "coincident_vertices", "winding_agreement")
 
 
 def signed_volumes(V, F, labels, count) -> np.ndarray:
@@ -42,7 +42,7 @@ def signed_volumes(V, F, labels, count) -> np.ndarray:
     return np.bincount(labels, weights=det, minlength=count)
 
 
-def certify(V, F, *, disjoint=None, disjoint_first: int = 0) -> dict:
+def certify(V, F, *, disjoint=None, disjoint_first: int = 0, reference=None) -> dict:
     """Check that (V, F) is a closed, oriented 2-manifold enclosing positive volume.
 
     Parameters
@@ -56,6 +56,11 @@ def certify(V, F, *, disjoint=None, disjoint_first: int = 0) -> dict:
         (:func:`~meshfix.extract.intersections.crossing_check`).
     disjoint_first : int
         Where those faces start in F.
+    reference : tuple of (V_in, F_in) or (V_in, F_in, fills_from), optional
+        The input the output claims to be {w > 1/2} of (and where the fill faces start in F): its
+        inside is compared with that on samples
+        (:func:`~meshfix.extract.agreement.winding_agreement`), once the output is closed.
+        Without it the check is recorded as not run.
 
     Returns
     -------
@@ -117,7 +122,21 @@ def certify(V, F, *, disjoint=None, disjoint_first: int = 0) -> dict:
     # a solid touching itself along an edge or at a vertex keeps its coincident vertices apart:
     # recorded (a reader that welds sees the contact), and failed only when the contact is not clean
     checks["coincident_vertices"] = coincident_check(V, F)
+    checks["winding_agreement"] = _agreement(V, F, reference, checks["edges_two_faces_opposite"]["ok"])
     return _finish(checks)
+
+
+def _agreement(V, F, reference, closed: bool) -> dict:
+    """The winding-agreement check, or why it did not run (no input given; an open output has no inside)."""
+    if reference is None:
+        # the grid methods extract w > 1/2 by construction, and a decimated output is no longer
+        # the exact surface: the check does not apply (it is not a check skipped)
+        return {"ok": True, "applies": False, "reason": "no input given to compare with"}
+    if not closed:
+        return {"ok": False, "run": False, "reason": "the output is not closed, so it has no inside"}
+    from meshfix.extract.agreement import winding_agreement
+
+    return winding_agreement(V, F, *reference)
 
 
 def _finish(checks: dict) -> dict:

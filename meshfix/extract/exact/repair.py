@@ -92,7 +92,8 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         cert = certify_open(VO, FO, [(i, held[i]) for i in left_open], disjoint=res.disjoint)
         timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - t
     elif cert is None:
-        cert = certify(VO, FO, disjoint=res.disjoint)
+        # the inside is compared with the input's w > 1/2 (decimation, after this, certifies again)
+        cert = certify(VO, FO, disjoint=res.disjoint, reference=(V, Fo, n_kept))
         timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - t
     _tick(progress, "certify", 1)
     VO, FO, cert, decimated = decimate_step(VO, FO, cert, target_faces, timings, progress)
@@ -152,7 +153,7 @@ def _union_first(V, Fo, timings, progress):
     except RuntimeError:  # "Mesh boolean failed"
         timings["exact.union_refused"] = time.perf_counter() - t
         return None, P
-    if not _certify_compact(res)["ok"]:
+    if not _certify_compact(res, (V, Fo))["ok"]:
         timings["exact.union_uncertified"] = time.perf_counter() - t
         return None, P
     res.report["timings"]["crossing_test_and_union"] = time.perf_counter() - t
@@ -183,7 +184,7 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None, leave_open=
     if res.report.get("left_open"):
         return res, None, None  # open on purpose: repair_exact certifies it open
     tc = time.perf_counter()
-    cert = _certify_compact(res)
+    cert = _certify_compact(res, (V, Fo))
     timings["certify"] = time.perf_counter() - tc
     if not cert["ok"] and closed:
         timings["exact.first_attempt"] = time.perf_counter() - t
@@ -218,10 +219,11 @@ def _second_pass_applies(res, cert) -> bool:
     return bool(len(P)) and bool(res.provisional[P].any(axis=1).all())
 
 
-def _certify_compact(res) -> dict:
-    """The certificate of ``res`` as :func:`repair_exact` writes it (compacted: the same geometry)."""
+def _certify_compact(res, reference) -> dict:
+    """The certificate of ``res`` as :func:`repair_exact` writes it (compacted: the same geometry),
+    its inside compared with w > 1/2 of ``reference`` = (V, F), the oriented input."""
     VO, FO, _ = _compact_tracked(res.V, res.F, res.fill_interior)
-    return certify(VO, FO, disjoint=res.disjoint)
+    return certify(VO, FO, disjoint=res.disjoint, reference=(*reference, res.report["kept"]["faces"]))
 
 
 def _compact_tracked(V, F, tracked):
