@@ -87,3 +87,17 @@ def duplicated_faces(V, F, fraction: float = 1.0):
     """Append a copy of the first ``fraction`` of the faces."""
     k = round(fraction * len(F))
     return V, np.concatenate([F, F[:k]])
+
+
+def torus_assembly(n_shells: int = 100, *, n_major: int = 24, n_minor: int = 9, spread: float = 4.0, rng=None):
+    """``n_shells`` closed tori, randomly rotated and placed in a cube of side ``spread``, most of
+    them overlapping (a CAD assembly: closed, oriented, manifold components that cross)."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(0) if rng is None else rng
+    V0, F0 = torus(1.0, 0.35, n_major, n_minor)
+    meshes = []
+    for R, c in zip(Rotation.random(n_shells, random_state=rng).as_matrix(),
+                    rng.uniform(-spread / 2, spread / 2, (n_shells, 3))):
+        meshes.append((V0 @ R.T + c, F0))
+    return concatenate(*meshes)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from meshfix import synthetic
+from meshfix.extract.certify import certify
 from meshfix.extract.exact.holes import hole_loops
 from meshfix.extract.exact.triangulate import min_area_triangulation
 from meshfix.extract.intersections import crossing_pairs
@@ -106,27 +107,42 @@ def _on_input(r, V, F, rng):
 
 
 def test_overlapping_copies_exact_union(rng):
-    """Two overlapping spheres: the output lies on the input and has the volume of manifold3d's union."""
+    """Two overlapping spheres: the output lies on the input and has the volume of manifold3d's union;
+    closed shells take manifold3d's union, and the labelled path (arrangement and labels) agrees."""
+    from meshfix.extract.exact import exact_repair
+
     a, b = synthetic.icosphere(3), synthetic.icosphere(3, center=(0.8, 0, 0))
     V, F = synthetic.concatenate(a, b)
     r = repair(V, F, method="exact")
     _check(r)
     assert r.report["extraction"]["arrangement"]["crossing_pairs"] > 0
-    assert "via" not in r.report["extraction"]["arrangement"]  # no coplanar crossing: the labelled path
+    assert r.report["extraction"]["arrangement"]["via"] == "manifold3d batch_boolean union"
     assert _volume(r) == pytest.approx(_manifold_union_volume(a, b), rel=1e-9)
     assert _on_input(r, V, F, rng) <= 1e-7
+    lab = exact_repair(V, F)  # no coplanar crossing: the labelled path decides every patch
+    assert "via" not in lab.report["arrangement"]
+    c = certify(lab.V, lab.F)
+    assert c["ok"], c["failed"]
+    assert c["checks"]["outward_positive_volume"]["volume"] == pytest.approx(_volume(r), rel=1e-9)
 
 
 def test_coplanar_overlap_takes_the_union_first(rng):
     """Two cubes that overlap with a shared face plane (coplanar crossing pairs): a closed input the
-    labelled path may not decide, so libigl's union runs first; the volume is manifold3d's union."""
+    labelled path may not decide; manifold3d's union of the shells runs first, and libigl's union
+    agrees; the volume is manifold3d's union."""
     a, b = synthetic.cube(), synthetic.cube(center=(0.5, 0.3, 0.0))
     V, F = synthetic.concatenate(a, b)
+    from meshfix.extract.exact.pipeline import exact_union
+
     r = repair(V, F, method="exact")
     _check(r)
-    assert "mesh_boolean" in r.report["extraction"]["arrangement"]["via"]
+    assert r.report["extraction"]["arrangement"]["via"] == "manifold3d batch_boolean union"  # closed shells
     assert _volume(r) == pytest.approx(_manifold_union_volume(a, b), rel=1e-9)
     assert _on_input(r, V, F, rng) <= 1e-7
+    u = exact_union(V, F)  # libigl's union, which closed inputs manifold3d cannot take still use
+    c = certify(u.V, u.F)
+    assert c["ok"], c["failed"]
+    assert c["checks"]["outward_positive_volume"]["volume"] == pytest.approx(_volume(r), rel=1e-9)
 
 
 def test_inner_shell_dropped(inner_shell, rng):
@@ -223,7 +239,7 @@ def test_closed_input_union_path(monkeypatch):
     certified, with manifold3d's union volume."""
     import meshfix.extract.exact.repair as er
 
-    monkeypatch.setattr(er, "_union_first", lambda *a: (None, None))  # as when mesh_boolean refuses the input
+    monkeypatch.setattr(er, "_union_first", lambda *a: (None, None, None))  # as when mesh_boolean refuses the input
     monkeypatch.setattr(er, "exact_repair", _raise_failure)
     a, b = synthetic.icosphere(2), synthetic.icosphere(2, center=(0.7, 0.2, 0))
     r = repair(*synthetic.concatenate(a, b), method="exact")

@@ -56,9 +56,10 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     o, report_input, timings["orient"] = orient_input(V, F, progress=progress) if oriented is None else oriented
     Fo, closed = o.F, report_input["boundary_edges"] == 0
     t = time.perf_counter()
-    res, pairs = _union_first(V, Fo, timings, progress) if closed else (None, None)
+    union_note = {"applied": False, "reason": "the input has boundary edges"}
+    res, pairs, cert = _union_first(V, Fo, timings, progress, union_note) if closed else (None, None, None)
     if res is not None:
-        first, cert = None, None
+        first = None
     else:
         res, first, cert = _labelled(V, Fo, closed, fill, timings, progress, t, pairs)
         if res is None:
@@ -97,7 +98,7 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         "input": report_input,
         "orientation": o.report,
         "grid": None,
-        "extraction": {k: res.report[k] for k in ("arrangement", "labels", "sheets")},
+        "extraction": {**{k: res.report[k] for k in ("arrangement", "labels", "sheets")}, "shells_union": union_note},
         "second_pass": res.report.get("second_pass"),
         "kept": res.report["kept"],
         "added": added,
@@ -114,8 +115,9 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     return r, reason
 
 
-def _union_first(V, Fo, timings, progress):
-    """A closed input with coplanar crossings: libigl's exact union, when it succeeds and certifies.
+def _union_first(V, Fo, timings, progress, shells):
+    """A closed input: manifold3d's union of its shells (:func:`_shells_first`), or, with coplanar
+    crossings, libigl's exact union, when it succeeds and certifies.
 
     For a closed input both paths give the union of its own triangles split along the crossing
     curves (the same faces on self_intersectA, where the labelled path is 15% faster). The union
@@ -128,26 +130,65 @@ def _union_first(V, Fo, timings, progress):
     res : ExactResult or None
     P : (k, 2) int64
         The input's crossing pairs, which the labelled path's arrangement then reuses.
+    cert : dict or None
+        The certificate of ``res``, when already computed.
+
+    ``shells`` (a dict) is updated with whether manifold3d's union applied, and why not.
     """
     from meshfix.extract.crossing_filter import coplanar_pairs
     from meshfix.extract.intersections import crossing_pairs
 
     t = time.perf_counter()
     P = crossing_pairs(V, Fo)
+    timings["exact.crossing_test"] = time.perf_counter() - t
+    shells["reason"] = "no crossing pairs: the input's faces are kept as they are"
+    if len(P):
+        res, cert = _shells_first(V, Fo, P, timings, progress, shells)
+        if res is not None:
+            return res, P, cert
     if len(P) == 0 or not coplanar_pairs(V, Fo, P).any():
-        timings["exact.crossing_test"] = time.perf_counter() - t
-        return None, P  # the labels keep the input and drop what is inside, or split it along the curves
+        return None, P, None  # the labels keep the input and drop what is inside, or split it along the curves
+    t = time.perf_counter()
     try:
         res = exact_union(V, Fo, progress=progress)
     except RuntimeError:  # "Mesh boolean failed"
         timings["exact.union_refused"] = time.perf_counter() - t
-        return None, P
+        return None, P, None
     if not _certify_compact(res)["ok"]:
         timings["exact.union_uncertified"] = time.perf_counter() - t
-        return None, P
-    res.report["timings"]["crossing_test_and_union"] = time.perf_counter() - t
+        return None, P, None
+    res.report["timings"]["union"] = time.perf_counter() - t
     res.report["arrangement"]["crossing_pairs"] = len(P)
-    return res, P
+    return res, P, None
+
+
+def _shells_first(V, Fo, P, timings, progress, shells):
+    """Closed shells that cross only one another: manifold3d's union (:mod:`~meshfix.extract.exact.union`),
+    when it applies and certifies (crossings included).
+
+    Returns
+    -------
+    res : ExactResult or None
+    cert : dict or None
+        Its certificate.
+    """
+    from meshfix.extract.exact.union import shells_union
+
+    t = time.perf_counter()
+    res, why = shells_union(V, Fo, P, progress=progress)
+    if res is None:
+        shells["reason"] = why
+        timings["exact.shells_union"] = time.perf_counter() - t
+        return None, None
+    tc = time.perf_counter()
+    cert = _certify_compact(res)
+    if not cert["ok"]:
+        shells["reason"] = "manifold3d's union did not certify: " + ", ".join(cert["failed"])
+        timings["exact.shells_union"] = time.perf_counter() - t
+        return None, None
+    timings["certify"] = time.perf_counter() - tc
+    shells.update(applied=True, reason=None)
+    return res, cert
 
 
 def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None):

@@ -1,0 +1,86 @@
+"""Many overlapping closed shells (a CAD assembly): the exact union against the grid, in one run.
+
+The case: ``--shells`` closed tori (432 faces each), randomly rotated and placed
+(:func:`meshfix.synthetic.torus_assembly`, seeded). Per tool: time end to end, method chosen,
+certified, faces out, volume and its relative difference to manifold3d's own union volume, and the
+output's crossing pairs by the exact test. Issue 16.6 asks: ``auto`` (exact) in at most 1/3 of the
+grid's (harnack, N=256) time, volume within 1e-9 of manifold3d's, no crossing.
+
+Run: ``python benchmarks/bench_assembly.py``. Writes benchmarks/results/bench_assembly.json and .md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from meshfix import synthetic
+from meshfix.extract.certify import face_components
+from meshfix.extract.intersections import crossing_pairs
+from meshfix.pipeline import repair
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def manifold_union_volume(V, F) -> float:
+    """manifold3d's union of the components of (V, F), each a closed shell."""
+    import manifold3d
+
+    count, label = face_components(F, len(V))
+    shells = []
+    for c in range(count):
+        used, local = np.unique(F[label == c], return_inverse=True)
+        shells.append(manifold3d.Manifold(manifold3d.Mesh64(np.ascontiguousarray(V[used]),
+                                                            np.ascontiguousarray(local.reshape(-1, 3), np.uint64))))
+    return float(manifold3d.Manifold.batch_boolean(shells, manifold3d.OpType.Add).volume())
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--shells", type=int, default=100)
+    ap.add_argument("--spread", type=float, default=6.0, help="side of the cube the tori's centres lie in")
+    ap.add_argument("--resolution", type=int, default=256)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    V, F = synthetic.torus_assembly(args.shells, spread=args.spread, rng=np.random.default_rng(args.seed))
+    reference = manifold_union_volume(V, F)
+    rows = []
+    for name, kw in (("auto", {"method": "auto"}), ("harnack", {"method": "harnack"})):
+        load = os.getloadavg()[0]
+        t = time.perf_counter()
+        r = repair(V, F, resolution=args.resolution, **kw)
+        seconds = time.perf_counter() - t
+        volume = r.report["certificate"]["checks"]["outward_positive_volume"]["volume"]
+        rows.append({"tool": name, "chosen": r.report.get("chosen", r.report["method"]), "seconds": seconds,
+                     "certified": r.certified, "faces_out": len(r.F), "volume": volume,
+                     "volume_rel_diff": abs(volume - reference) / reference,
+                     "crossing_pairs": len(crossing_pairs(r.V, r.F)), "load_1min": load,
+                     "timings": r.report["timings"]})
+    ratio = rows[0]["seconds"] / rows[1]["seconds"]
+    out = {"case": {"shells": args.shells, "spread": args.spread, "seed": args.seed, "faces": len(F),
+                    "input_crossing_pairs": len(crossing_pairs(V, F)), "manifold3d_union_volume": reference},
+           "resolution": args.resolution, "rows": rows, "auto_over_grid": ratio,
+           "machine": {"cpus": os.cpu_count(), "python": platform.python_version()}}
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "bench_assembly.json").write_text(json.dumps(out, indent=1))
+    lines = [f"# bench_assembly: {args.shells} overlapping closed tori ({len(F)} faces, "
+             f"{out['case']['input_crossing_pairs']} crossing pairs), N = {args.resolution}", "",
+             "| tool | chosen | s | certified | faces out | volume rel. diff to manifold3d | crossings | load |",
+             "|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        lines.append(f"| {row['tool']} | {row['chosen']} | {row['seconds']:.1f} | {row['certified']} | "
+                     f"{row['faces_out']} | {row['volume_rel_diff']:.1e} | {row['crossing_pairs']} | "
+                     f"{row['load_1min']:.1f} |")
+    lines += ["", f"auto / grid time: {ratio:.3f} (issue 16.6 asks at most 1/3)."]
+    (RESULTS / "bench_assembly.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,141 @@
+"""Many closed shells (a CAD assembly): their union by manifold3d's batch boolean.
+
+When every component of the oriented input is a closed, oriented 2-manifold of positive volume
+that does not cross itself, w is the number of shells around a point, and w > 1/2 is their union.
+manifold3d (Lévy-style symbolic perturbation, float64 with ``Mesh64``) computes that union from
+the shells' own triangles, split along the intersection curves: every output triangle records
+the input face it is part of (``face_id``), the input's vertices are kept bit for bit, and only
+the points on the intersection curves are new (rounded to float64 once, as CGAL's are). On 100
+overlapping tori it takes about a second where the CGAL arrangement of the same input takes
+minutes (benchmarks/results/bench_assembly.md). The caller certifies the result, crossings
+included, and takes the CGAL path when it does not certify.
+
+manifold3d 3.x returns an error status where 4.x raises ``ManifoldError``; both are handled.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from meshfix.extract.certify import face_components, signed_volumes
+from meshfix.extract.exact.pipeline import ExactResult
+
+
+def shells_union(V, F, pairs, *, progress=None) -> tuple[ExactResult | None, str]:
+    """The union of the closed shells of (V, F) by manifold3d, or None with the reason it does not apply.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        Oriented and closed (no singular edge), welded.
+    pairs : (k, 2) int64
+        The crossing pairs of (V, F) (:func:`meshfix.extract.intersections.crossing_pairs`): a
+        shell that crosses itself is not a manifold3d input.
+    progress : callable, optional
+        ``progress(stage, done, total)``.
+
+    Returns
+    -------
+    result : ExactResult or None
+        ``birth`` maps every output face to the input face it is part of; ``disjoint`` is None.
+    reason : str
+        Why the union does not apply (empty when it does).
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> from meshfix.extract.intersections import crossing_pairs
+    >>> V, F = synthetic.overlapping_spheres(subdivisions=2)
+    >>> res, _ = shells_union(V, F, crossing_pairs(V, F))
+    >>> bool((res.birth >= 0).all()), res.report["arrangement"]["shells"]
+    (True, 2)
+    """
+    t = time.perf_counter()
+    V = np.ascontiguousarray(V, np.float64)
+    F = np.ascontiguousarray(F, np.int64)
+    count, label = face_components(F, len(V))
+    if count < 2:
+        return None, "one shell"
+    pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
+    own = int((label[pairs[:, 0]] == label[pairs[:, 1]]).sum())
+    if own:
+        return None, f"{own} crossing pairs within one shell"
+    if (signed_volumes(V, F, label, count) <= 0).any():
+        return None, "a shell of negative volume (a cavity)"
+    try:
+        import manifold3d
+    except ImportError:
+        return None, "manifold3d not installed (pip install manifold3d)"
+
+    _tick(progress, "union", 0)
+    shells = []
+    order = np.argsort(label, kind="stable")
+    starts = np.searchsorted(label[order], np.arange(count + 1))
+    for c in range(count):
+        faces = order[starts[c]:starts[c + 1]]
+        used, local = np.unique(F[faces], return_inverse=True)
+        mesh = manifold3d.Mesh64(np.ascontiguousarray(V[used]), np.ascontiguousarray(local.reshape(-1, 3), np.uint64),
+                                 face_id=np.ascontiguousarray(faces, np.uint64))
+        solid = _checked(manifold3d, lambda: manifold3d.Manifold(mesh))
+        if solid is None:
+            return None, f"shell {c} is not a manifold3d manifold"
+        shells.append(solid)
+    union = _checked(manifold3d, lambda: manifold3d.Manifold.batch_boolean(shells, manifold3d.OpType.Add))
+    if union is None:
+        return None, "manifold3d's union failed"
+    out = union.to_mesh64()
+    _tick(progress, "union", 1)
+    VO = np.ascontiguousarray(np.asarray(out.vert_properties, np.float64)[:, :3])
+    FO = np.asarray(out.tri_verts, np.int64).reshape(-1, 3)
+    birth = np.asarray(out.face_id, np.int64).reshape(-1)
+    if len(FO) == 0 or len(birth) != len(FO) or birth.min() < 0 or birth.max() >= len(F):
+        return None, "manifold3d's union lost its faces' input ids"
+    kept_input = np.zeros(len(F), bool)
+    kept_input[birth] = True
+    in_area = float(_areas(V, F).sum())
+    kept_area = float(_areas(VO, FO).sum())
+    report = {
+        "arrangement": {"via": "manifold3d batch_boolean union", "shells": int(count),
+                        "crossing_pairs": len(pairs), "faces_out": len(FO),
+                        "new_vertices": _new_points(V[np.unique(F)], VO)},
+        "labels": {"via": "union of closed shells"},
+        "sheets": {"nonmanifold_edges": None, "split_vertices": None},
+        "kept": {"faces": len(FO), "area": kept_area,
+                 "share_of_input_area": kept_area / in_area if in_area > 0 else 0.0,
+                 "input_faces_kept": int(kept_input.sum()), "mixed_patches": 0},
+        "added": {"fill": None, "loops": 0, "faces": 0, "interior_vertices": 0, "area": 0.0,
+                  "largest": None, "min_angle_deg": None},
+        "timings": {"union": time.perf_counter() - t},
+    }
+    return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, birth=birth,
+                       fill_interior=np.zeros(0, np.int64)), ""
+
+
+def _checked(manifold3d, make):
+    """``make()``, or None when manifold3d reports an error (a status in 3.x, ManifoldError in 4.x)."""
+    error = getattr(manifold3d, "ManifoldError", None)
+    try:
+        solid = make()
+    except Exception as exc:  # noqa: BLE001 - only manifold3d's own error is expected here
+        if error is not None and isinstance(exc, error):
+            return None
+        raise
+    return solid if solid.status() == manifold3d.Error.NoError else None
+
+
+def _new_points(old, new) -> int:
+    """How many rows of ``new`` (k, 3, no two the same) are not bit-identical to a row of ``old`` (j, 3)."""
+    old = np.unique(old, axis=0)
+    return len(np.unique(np.concatenate([old, new]), axis=0)) - len(old)
+
+
+def _areas(V, F) -> np.ndarray:
+    return 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
+
+
+def _tick(progress, stage: str, done: float, total: float = 1.0) -> None:
+    if progress is not None:
+        progress(stage, done, total)

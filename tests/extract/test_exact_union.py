@@ -1,0 +1,70 @@
+"""Many closed shells: manifold3d's union of the input's own triangles (issue 16.6)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from meshfix import synthetic
+from meshfix.extract.certify import certify
+from meshfix.extract.exact.union import shells_union
+from meshfix.extract.intersections import crossing_pairs
+from meshfix.pipeline import repair
+
+
+def _cgal_union_volume(V, F) -> float:
+    import igl.copyleft.cgal
+
+    VO, FO, _ = igl.copyleft.cgal.mesh_boolean(V, F, np.zeros((0, 3)), np.zeros((0, 3), np.int64), "union")
+    return float(certify(np.asarray(VO), np.asarray(FO, np.int64))["checks"]["outward_positive_volume"]["volume"])
+
+
+def test_ten_tori_union_keeps_the_input_triangles():
+    """Ten overlapping closed tori: ``exact`` takes manifold3d's union; it is certified (the exact
+    no-crossing test ran on the output as written), its volume is CGAL's exact union volume to 1e-9,
+    every output face lies on the input face it names (plane distance ≤ 1e-12 of the diagonal, inside
+    its corners), and every output face made of input vertices is its input face, bit for bit."""
+    V, F = synthetic.torus_assembly(10, spread=3.0, rng=np.random.default_rng(5))
+    r = repair(V, F, method="exact")
+    assert r.certified, r.report["certificate"]["failed"]
+    ext = r.report["extraction"]
+    assert ext["shells_union"] == {"applied": True, "reason": None}
+    assert ext["arrangement"]["shells"] == 10 and ext["arrangement"]["crossing_pairs"] > 100
+    nc = r.report["certificate"]["checks"]["no_crossings"]
+    assert "skipped" not in nc and nc["crossing_pairs"] == 0
+    assert r.report["certificate"]["checks"]["outward_positive_volume"]["volume"] == pytest.approx(
+        _cgal_union_volume(V, F), rel=1e-9)
+
+    res, why = shells_union(V, F, crossing_pairs(V, F))
+    assert why == ""
+    diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    A, B, C = (V[F[res.birth, k]] for k in range(3))  # (m, 3) each: the birth face's corners
+    n = np.cross(B - A, C - A)
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    X = res.V[res.F]  # (m, 3, 3)
+    assert np.abs(np.einsum("mkj,mj->mk", X - A[:, None], n)).max() <= 1e-12 * diag
+    for P, Q in ((A, B), (B, C), (C, A)):  # inside each edge of the birth face, up to rounding
+        side = np.einsum("mkj,mj->mk", X - P[:, None], np.cross(n, Q - P))  # >= 0 on the inner side
+        assert side.min() >= -1e-12 * diag * diag
+    index = {tuple(p): i for i, p in enumerate(V.tolist())}
+    old = np.array([index.get(tuple(p), -1) for p in res.V.tolist()])
+    whole = (old[res.F] >= 0).all(axis=1)
+    assert whole.sum() > 0.3 * len(res.F)
+    assert (np.sort(old[res.F[whole]], axis=1) == np.sort(F[res.birth[whole]], axis=1)).all()
+
+
+def test_union_declines_what_it_cannot_take():
+    """manifold3d's union applies only to shells that are closed, positive and cross only one another:
+    a shell crossing itself (a spindle torus), a cavity (an inward inner sphere) and one shell are
+    declined, with the reason (which ``repair`` reports in ``extraction.shells_union``)."""
+    V, F = synthetic.concatenate(synthetic.torus(0.3, 0.5, 24, 12), synthetic.icosphere(2, center=(0.6, 0, 0)))
+    res, why = shells_union(V, F, crossing_pairs(V, F))
+    assert res is None and "within one shell" in why
+
+    outer, inner = synthetic.icosphere(2), synthetic.icosphere(2, radius=0.5, center=(0.6, 0, 0))
+    V, F = synthetic.concatenate(outer, (inner[0], inner[1][:, ::-1]))
+    res, why = shells_union(V, F, crossing_pairs(V, F))
+    assert res is None and "negative volume" in why
+
+    V, F = synthetic.icosphere(2)
+    assert shells_union(V, F, np.zeros((0, 2), np.int64)) == (None, "one shell")
