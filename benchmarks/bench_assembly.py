@@ -4,7 +4,8 @@ The case: ``--shells`` closed tori (432 faces each), randomly rotated and placed
 (:func:`meshfix.synthetic.torus_assembly`, seeded). Per tool: time end to end, method chosen,
 certified, faces out, volume and its relative difference to manifold3d's own union volume, and the
 output's crossing pairs by the exact test. Issue 16.6 asks: ``auto`` (exact) in at most 1/3 of the
-grid's (harnack, N=256) time, volume within 1e-9 of manifold3d's, no crossing.
+grid's (harnack, N=256) time, volume within 1e-9 of manifold3d's, no crossing. Both tools run once
+on a small assembly first, so that loading the compiled kernels counts for neither.
 
 Run: ``python benchmarks/bench_assembly.py``. Writes benchmarks/results/bench_assembly.json and .md.
 """
@@ -50,6 +51,10 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     V, F = synthetic.torus_assembly(args.shells, spread=args.spread, rng=np.random.default_rng(args.seed))
     reference = manifold_union_volume(V, F)
+    # load every compiled kernel first, so that neither tool's time includes it
+    small = synthetic.torus_assembly(3, spread=1.0, rng=np.random.default_rng(1))
+    for method in ("auto", "harnack"):
+        repair(*small, method=method, resolution=32)
     rows = []
     for name, kw in (("auto", {"method": "auto"}), ("harnack", {"method": "harnack"})):
         load = os.getloadavg()[0]

@@ -231,7 +231,14 @@ def orient_input(V, F, *, progress=None):
 
 
 def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, progress) -> Repair:
-    """``exact`` (an error when it cannot produce a mesh), or ``auto`` (harnack when exact does not certify)."""
+    """``exact`` (an error when it cannot produce a mesh), or ``auto`` (harnack when exact does not certify).
+
+    ``auto`` gives the exact attempt the grid's estimated time
+    (:func:`meshfix.extract.exact.budget.grid_seconds`) and goes to the grid when it runs over, or
+    when the crossing test's estimate says its arrangement would; ``exact`` has no time limit. Either
+    way the native calls run where Ctrl-C ends them (:func:`meshfix.extract.exact.budget.run_native`).
+    """
+    from meshfix.extract.exact.budget import GRID_MIN_SECONDS, Deadline, grid_seconds
     from meshfix.extract.exact.pipeline import DEFAULT_FILL, FILLS
     from meshfix.extract.exact.repair import repair_exact
 
@@ -240,7 +247,9 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
         raise OptionError("fill", f"must be one of {', '.join(FILLS)}, got {fill!r}")
     t = time.perf_counter()
     oriented = orient_input(V, F, progress=progress)  # once, for exact and for the fallback
-    r, reason = repair_exact(V, F, fill=fill, target_faces=target_faces, progress=progress, oriented=oriented)
+    budget = None if method == "exact" else max(GRID_MIN_SECONDS, grid_seconds(V, oriented[0].F, resolution))
+    r, reason = repair_exact(V, F, fill=fill, target_faces=target_faces, progress=progress, oriented=oriented,
+                             deadline=Deadline.after(budget))
     if method == "exact":
         if r is None:
             raise MeshError(f"the exact method cannot repair this mesh: {reason}")
@@ -254,7 +263,8 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
     g = _repair_grid(V, F, resolution=resolution, method="harnack", target_faces=target_faces, progress=progress,
                      oriented=oriented)
     report = dict(g.report, method="auto", chosen="harnack",
-                  fallback={"from": "exact", "to": "harnack", "reason": reason, "exact_seconds": spent})
+                  fallback={"from": "exact", "to": "harnack", "reason": reason, "exact_seconds": spent,
+                            "exact_budget_seconds": budget})
     report["timings"] = dict(g.report["timings"], exact_attempt=spent,
                              total=g.report["timings"]["total"] + spent)
     return Repair(V=g.V, F=g.F, report=report)

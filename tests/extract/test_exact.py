@@ -115,7 +115,7 @@ def test_overlapping_copies_exact_union(rng):
     V, F = synthetic.concatenate(a, b)
     r = repair(V, F, method="exact")
     _check(r)
-    assert r.report["extraction"]["arrangement"]["crossing_pairs"] > 0
+    assert len(crossing_pairs(V, F)) > 0
     assert r.report["extraction"]["arrangement"]["via"] == "manifold3d batch_boolean union"
     assert _volume(r) == pytest.approx(_manifold_union_volume(a, b), rel=1e-9)
     assert _on_input(r, V, F, rng) <= 1e-7

@@ -29,13 +29,13 @@ def test_ten_tori_union_keeps_the_input_triangles():
     assert r.certified, r.report["certificate"]["failed"]
     ext = r.report["extraction"]
     assert ext["shells_union"] == {"applied": True, "reason": None}
-    assert ext["arrangement"]["shells"] == 10 and ext["arrangement"]["crossing_pairs"] > 100
+    assert ext["arrangement"]["shells"] == 10 and len(crossing_pairs(V, F)) > 100
     nc = r.report["certificate"]["checks"]["no_crossings"]
     assert "skipped" not in nc and nc["crossing_pairs"] == 0
     assert r.report["certificate"]["checks"]["outward_positive_volume"]["volume"] == pytest.approx(
         _cgal_union_volume(V, F), rel=1e-9)
 
-    res, why = shells_union(V, F, crossing_pairs(V, F))
+    res, why = shells_union(V, F)
     assert why == ""
     diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
     A, B, C = (V[F[res.birth, k]] for k in range(3))  # (m, 3) each: the birth face's corners
@@ -58,13 +58,13 @@ def test_union_declines_what_it_cannot_take():
     a shell crossing itself (a spindle torus), a cavity (an inward inner sphere) and one shell are
     declined, with the reason (which ``repair`` reports in ``extraction.shells_union``)."""
     V, F = synthetic.concatenate(synthetic.torus(0.3, 0.5, 24, 12), synthetic.icosphere(2, center=(0.6, 0, 0)))
-    res, why = shells_union(V, F, crossing_pairs(V, F))
-    assert res is None and "within one shell" in why
+    res, why = shells_union(V, F)
+    assert res is None and "crosses itself" in why
 
     outer, inner = synthetic.icosphere(2), synthetic.icosphere(2, radius=0.5, center=(0.6, 0, 0))
     V, F = synthetic.concatenate(outer, (inner[0], inner[1][:, ::-1]))
-    res, why = shells_union(V, F, crossing_pairs(V, F))
+    res, why = shells_union(V, F)
     assert res is None and "negative volume" in why
 
     V, F = synthetic.icosphere(2)
-    assert shells_union(V, F, np.zeros((0, 2), np.int64)) == (None, "one shell")
+    assert shells_union(V, F) == (None, "one shell")

@@ -48,7 +48,7 @@ class Arrangement:
     report: dict
 
 
-def arrange(V, F, *, pairs=None) -> Arrangement:
+def arrange(V, F, *, pairs=None, deadline=None) -> Arrangement:
     """Split the faces of (V, F) along their intersections, exactly, and merge coincident ones.
 
     Parameters
@@ -58,6 +58,14 @@ def arrange(V, F, *, pairs=None) -> Arrangement:
         Welded (bit-identical positions share one index), no repeated corner.
     pairs : (k, 2) int64, optional
         :func:`meshfix.extract.intersections.crossing_pairs` of (V, F), when the caller has it.
+    deadline : meshfix.extract.exact.budget.Deadline, optional
+        The CGAL call runs where Ctrl-C or this deadline can end it
+        (:func:`~meshfix.extract.exact.budget.run_native`), and not at all when its estimated cost
+        (:func:`~meshfix.extract.exact.budget.arrangement_seconds`) exceeds the time left.
+
+    Raises
+    ------
+    meshfix.extract.exact.budget.ExactTimeout
 
     Returns
     -------
@@ -80,12 +88,17 @@ def arrange(V, F, *, pairs=None) -> Arrangement:
     if len(pairs):
         import igl.copyleft.cgal
 
+        from meshfix.extract.exact.budget import Deadline, arrangement_seconds, run_native
+
+        deadline = deadline or Deadline()
+        deadline.check_estimate("arrangement", arrangement_seconds(len(pairs)),
+                                f"the CGAL arrangement of {len(pairs)} crossing pairs")
         touched = np.zeros(len(V), bool)
         touched[F[np.unique(pairs)].ravel()] = True
         sub = np.flatnonzero(touched[F].any(axis=1))  # crossing faces and their vertex neighbours
         rest = np.setdiff1d(birth, sub, assume_unique=True)
-        VV, FF, _, J, _ = igl.copyleft.cgal.remesh_self_intersections(V, F[sub], stitch_all=True,
-                                                                       cutoff=MAX_PAIRS)
+        VV, FF, _, J, _ = run_native(igl.copyleft.cgal.remesh_self_intersections, V, F[sub], stitch_all=True,
+                                     cutoff=MAX_PAIRS, deadline=deadline, stage="arrangement")
         # VV does not keep V's indexing; its copies of the input's vertices are bit-identical
         # (double -> exact -> double round-trips), so the weld below joins them back
         F = np.concatenate([F[rest], np.asarray(FF, np.int64) + len(V)])

@@ -81,7 +81,7 @@ class ExactResult:
     provisional: np.ndarray | None = None
 
 
-def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=None) -> ExactResult:
+def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=None, deadline=None) -> ExactResult:
     """Keep the faces of (V, F) that bound w > 1/2, exactly, and fill what they leave open.
 
     Parameters
@@ -94,6 +94,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
         ``progress(stage, done, total)``.
     crossings : (k, 2) int64, optional
         The crossing pairs of (V, F), when the caller has them.
+    deadline : meshfix.extract.exact.budget.Deadline, optional
+        Checked before the arrangement (against its estimated cost) and after each stage.
 
     Returns
     -------
@@ -103,6 +105,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     ------
     ExactError
         When a step cannot go on (an edge that cannot be paired, a loop that cannot be filled).
+    meshfix.extract.exact.budget.ExactTimeout
+        When ``deadline`` passes.
 
     Example
     -------
@@ -121,7 +125,7 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
 
     t = time.perf_counter()
     _tick(progress, "arrangement", 0)
-    arr = arrange(V, F, pairs=crossings)
+    arr = arrange(V, F, pairs=crossings, deadline=deadline)
     _tick(progress, "arrangement", 1)
     timings["arrangement"] = time.perf_counter() - t
 
@@ -132,6 +136,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     Fk = np.where(lab.flip[lab.keep][:, None], Fk[:, ::-1], Fk)
     _tick(progress, "labels", 1)
     timings["labels"] = time.perf_counter() - t
+    if deadline is not None:
+        deadline.check("labels")
     if len(Fk) == 0:
         raise ExactError("labels", "no input face bounds the solid w > 1/2")
     _check_kept_areas(arr.V, Fk)
@@ -159,6 +165,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
         raise ExactError("fill", str(exc)) from None
     _tick(progress, "fill", 1)
     timings["fill"] = time.perf_counter() - t
+    if deadline is not None:
+        deadline.check("fill")
 
     t = time.perf_counter()
     crossed = _crossed_dropped(fills, Fs, arr.F, lab)
@@ -255,7 +263,7 @@ def _tick(progress, stage: str, done: float, total: float = 1.0) -> None:
         progress(stage, done, total)
 
 
-def exact_union(V, F, *, progress=None) -> ExactResult:
+def exact_union(V, F, *, progress=None, deadline=None) -> ExactResult:
     """The closed-input path: libigl's exact boolean union of (V, F) with itself (w > 0).
 
     For a closed, outward input w is an integer and w > 1/2 is w >= 1, which is what
@@ -269,6 +277,8 @@ def exact_union(V, F, *, progress=None) -> ExactResult:
     V : (n, 3) float64
     F : (m, 3) int64
         Oriented and closed (no singular edge).
+    deadline : meshfix.extract.exact.budget.Deadline, optional
+        The CGAL call runs where Ctrl-C or this deadline can end it.
 
     Returns
     -------
@@ -276,10 +286,13 @@ def exact_union(V, F, *, progress=None) -> ExactResult:
     """
     import igl.copyleft.cgal
 
+    from meshfix.extract.exact.budget import run_native
+
     t = time.perf_counter()
     _tick(progress, "arrangement", 0)
-    VO, FO, J = igl.copyleft.cgal.mesh_boolean(np.ascontiguousarray(V, np.float64), np.ascontiguousarray(F, np.int64),
-                                               np.zeros((0, 3)), np.zeros((0, 3), np.int64), "union")
+    VO, FO, J = run_native(igl.copyleft.cgal.mesh_boolean, np.ascontiguousarray(V, np.float64),
+                           np.ascontiguousarray(F, np.int64), np.zeros((0, 3)), np.zeros((0, 3), np.int64), "union",
+                           deadline=deadline, stage="union")
     _tick(progress, "arrangement", 1)
     VO, FO, J = np.asarray(VO, np.float64), np.asarray(FO, np.int64), np.asarray(J, np.int64)
     kept_input = np.zeros(len(F), bool)
@@ -302,7 +315,7 @@ def exact_union(V, F, *, progress=None) -> ExactResult:
                        fill_interior=np.zeros(0, np.int64))
 
 
-def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None) -> ExactResult:
+def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None, deadline=None) -> ExactResult:
     """Arrange the kept faces and their fills again, and keep the solid they enclose.
 
     Fills that cross kept faces or each other (a fill through a part that pokes out of its hole,
@@ -328,7 +341,7 @@ def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None) -> 
         With ``report["second_pass"]``; ``kept`` and ``added`` recounted on the new faces.
     """
     t = time.perf_counter()
-    u = exact_union(res.V, res.F, progress=progress)
+    u = exact_union(res.V, res.F, progress=progress, deadline=deadline)
     src = np.where(u.birth >= 0, u.birth, len(res.F))  # faces of res.F, or new
     birth = np.r_[res.birth, -1][src]
     kept = birth >= 0

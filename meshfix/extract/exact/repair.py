@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from meshfix.extract.certify import certify, face_components
+from meshfix.extract.exact.budget import Deadline, ExactTimeout, arrangement_seconds, run_native
 from meshfix.extract.exact.pipeline import (
     DEFAULT_FILL,
     ExactError,
@@ -30,7 +31,7 @@ from meshfix.winding import singular_edges, winding_number
 
 
 def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = None, progress=None,
-                 oriented=None):
+                 oriented=None, deadline=None):
     """Exact repair of a validated mesh, certified.
 
     Parameters
@@ -42,6 +43,9 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     progress : callable, optional
     oriented : tuple, optional
         :func:`meshfix.pipeline.orient_input`'s result, when the caller has it.
+    deadline : meshfix.extract.exact.budget.Deadline, optional
+        The attempt's budget (``auto``: the grid's estimated time): native calls run where it, or
+        Ctrl-C, ends them, and a step whose estimated cost exceeds the time left does not start.
 
     Returns
     -------
@@ -57,13 +61,17 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     Fo, closed = o.F, report_input["boundary_edges"] == 0
     t = time.perf_counter()
     union_note = {"applied": False, "reason": "the input has boundary edges"}
-    res, pairs, cert = _union_first(V, Fo, timings, progress, union_note) if closed else (None, None, None)
-    if res is not None:
-        first = None
-    else:
-        res, first, cert = _labelled(V, Fo, closed, fill, timings, progress, t, pairs)
-        if res is None:
-            return None, first
+    deadline = deadline or Deadline()
+    try:
+        res, pairs, cert = _union_first(V, Fo, timings, progress, union_note, deadline) if closed else (None, None, None)
+        if res is not None:
+            first = None
+        else:
+            res, first, cert = _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline)
+    except ExactTimeout as exc:
+        return None, str(exc)
+    if res is None:
+        return None, first
     if first is not None:  # the closed-input path ran
         res.report["kept"]["first_attempt"] = first
     for k, v in res.report.pop("timings").items():
@@ -115,7 +123,7 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     return r, reason
 
 
-def _union_first(V, Fo, timings, progress, shells):
+def _union_first(V, Fo, timings, progress, shells, deadline):
     """A closed input: manifold3d's union of its shells (:func:`_shells_first`), or, with coplanar
     crossings, libigl's exact union, when it succeeds and certifies.
 
@@ -138,19 +146,19 @@ def _union_first(V, Fo, timings, progress, shells):
     from meshfix.extract.crossing_filter import coplanar_pairs
     from meshfix.extract.intersections import crossing_pairs
 
+    res, cert = _shells_first(V, Fo, timings, progress, shells, deadline)
+    if res is not None:
+        return res, None, cert
     t = time.perf_counter()
     P = crossing_pairs(V, Fo)
     timings["exact.crossing_test"] = time.perf_counter() - t
-    shells["reason"] = "no crossing pairs: the input's faces are kept as they are"
-    if len(P):
-        res, cert = _shells_first(V, Fo, P, timings, progress, shells)
-        if res is not None:
-            return res, P, cert
     if len(P) == 0 or not coplanar_pairs(V, Fo, P).any():
         return None, P, None  # the labels keep the input and drop what is inside, or split it along the curves
+    deadline.check_estimate("union", arrangement_seconds(len(P)),
+                            f"libigl's exact union of {len(P)} crossing pairs")
     t = time.perf_counter()
     try:
-        res = exact_union(V, Fo, progress=progress)
+        res = exact_union(V, Fo, progress=progress, deadline=deadline)
     except RuntimeError:  # "Mesh boolean failed"
         timings["exact.union_refused"] = time.perf_counter() - t
         return None, P, None
@@ -162,7 +170,7 @@ def _union_first(V, Fo, timings, progress, shells):
     return res, P, None
 
 
-def _shells_first(V, Fo, P, timings, progress, shells):
+def _shells_first(V, Fo, timings, progress, shells, deadline):
     """Closed shells that cross only one another: manifold3d's union (:mod:`~meshfix.extract.exact.union`),
     when it applies and certifies (crossings included).
 
@@ -175,7 +183,7 @@ def _shells_first(V, Fo, P, timings, progress, shells):
     from meshfix.extract.exact.union import shells_union
 
     t = time.perf_counter()
-    res, why = shells_union(V, Fo, P, progress=progress)
+    res, why = run_native(shells_union, V, Fo, deadline=deadline, stage="shells union")
     if res is None:
         shells["reason"] = why
         timings["exact.shells_union"] = time.perf_counter() - t
@@ -191,7 +199,7 @@ def _shells_first(V, Fo, P, timings, progress, shells):
     return res, cert
 
 
-def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None):
+def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline):
     """The labelled path (with the union after it for a closed input it cannot do); ``pairs`` are
     the input's crossing pairs when :func:`_union_first` computed them.
 
@@ -205,22 +213,22 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None):
         The certificate of ``res``, when already computed.
     """
     try:
-        res = exact_repair(V, Fo, fill=fill, progress=progress, crossings=pairs)
+        res = exact_repair(V, Fo, fill=fill, progress=progress, crossings=pairs, deadline=deadline)
     except ExactError as exc:
         if not closed:
             return None, str(exc), None
         timings["exact.first_attempt"] = time.perf_counter() - t
-        return exact_union(V, Fo, progress=progress), str(exc), None
+        return exact_union(V, Fo, progress=progress, deadline=deadline), str(exc), None
     tc = time.perf_counter()
     cert = _certify_compact(res)
     timings["certify"] = time.perf_counter() - tc
     if not cert["ok"] and closed:
         timings["exact.first_attempt"] = time.perf_counter() - t
-        return exact_union(V, Fo, progress=progress), "labelled patches did not certify", None
+        return exact_union(V, Fo, progress=progress, deadline=deadline), "labelled patches did not certify", None
     if not cert["ok"] and _second_pass_applies(res, cert):
         # kept faces and fills close up, but provisional ones cross: arrange them again
         res = second_pass(res, V, Fo, "crossing faces, each pair with a provisional face "
-                          f"({int(res.provisional.sum())} provisional)", progress=progress)
+                          f"({int(res.provisional.sum())} provisional)", progress=progress, deadline=deadline)
         return res, None, None
     return res, None, cert
 

@@ -1,7 +1,7 @@
 """Many closed shells (a CAD assembly): their union by manifold3d's batch boolean.
 
 When every component of the oriented input is a closed, oriented 2-manifold of positive volume
-that does not cross itself, w is the number of shells around a point, and w > 1/2 is their union.
+that does not cross itself (the exact test, shell by shell), w is the number of shells around a point, and w > 1/2 is their union.
 manifold3d (Lévy-style symbolic perturbation, float64 with ``Mesh64``) computes that union from
 the shells' own triangles, split along the intersection curves: every output triangle records
 the input face it is part of (``face_id``), the input's vertices are kept bit for bit, and only
@@ -21,9 +21,10 @@ import numpy as np
 
 from meshfix.extract.certify import face_components, signed_volumes
 from meshfix.extract.exact.pipeline import ExactResult
+from meshfix.extract.intersections import crossing_pairs
 
 
-def shells_union(V, F, pairs, *, progress=None) -> tuple[ExactResult | None, str]:
+def shells_union(V, F, *, progress=None) -> tuple[ExactResult | None, str]:
     """The union of the closed shells of (V, F) by manifold3d, or None with the reason it does not apply.
 
     Parameters
@@ -31,9 +32,6 @@ def shells_union(V, F, pairs, *, progress=None) -> tuple[ExactResult | None, str
     V : (n, 3) float64
     F : (m, 3) int64
         Oriented and closed (no singular edge), welded.
-    pairs : (k, 2) int64
-        The crossing pairs of (V, F) (:func:`meshfix.extract.intersections.crossing_pairs`): a
-        shell that crosses itself is not a manifold3d input.
     progress : callable, optional
         ``progress(stage, done, total)``.
 
@@ -47,9 +45,8 @@ def shells_union(V, F, pairs, *, progress=None) -> tuple[ExactResult | None, str
     Example
     -------
     >>> from meshfix import synthetic
-    >>> from meshfix.extract.intersections import crossing_pairs
     >>> V, F = synthetic.overlapping_spheres(subdivisions=2)
-    >>> res, _ = shells_union(V, F, crossing_pairs(V, F))
+    >>> res, _ = shells_union(V, F)
     >>> bool((res.birth >= 0).all()), res.report["arrangement"]["shells"]
     (True, 2)
     """
@@ -59,10 +56,6 @@ def shells_union(V, F, pairs, *, progress=None) -> tuple[ExactResult | None, str
     count, label = face_components(F, len(V))
     if count < 2:
         return None, "one shell"
-    pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
-    own = int((label[pairs[:, 0]] == label[pairs[:, 1]]).sum())
-    if own:
-        return None, f"{own} crossing pairs within one shell"
     if (signed_volumes(V, F, label, count) <= 0).any():
         return None, "a shell of negative volume (a cavity)"
     try:
@@ -77,6 +70,10 @@ def shells_union(V, F, pairs, *, progress=None) -> tuple[ExactResult | None, str
     for c in range(count):
         faces = order[starts[c]:starts[c + 1]]
         used, local = np.unique(F[faces], return_inverse=True)
+        # a shell that crosses itself is not a manifold3d input: the exact test, shell by shell
+        own = len(crossing_pairs(V[used], local.reshape(-1, 3)))
+        if own:
+            return None, f"shell {c} crosses itself ({own} crossing pairs)"
         mesh = manifold3d.Mesh64(np.ascontiguousarray(V[used]), np.ascontiguousarray(local.reshape(-1, 3), np.uint64),
                                  face_id=np.ascontiguousarray(faces, np.uint64))
         solid = _checked(manifold3d, lambda: manifold3d.Manifold(mesh))
@@ -99,7 +96,7 @@ def shells_union(V, F, pairs, *, progress=None) -> tuple[ExactResult | None, str
     kept_area = float(_areas(VO, FO).sum())
     report = {
         "arrangement": {"via": "manifold3d batch_boolean union", "shells": int(count),
-                        "crossing_pairs": len(pairs), "faces_out": len(FO),
+                        "crossing_pairs": None, "faces_out": len(FO),
                         "new_vertices": _new_points(V[np.unique(F)], VO)},
         "labels": {"via": "union of closed shells"},
         "sheets": {"nonmanifold_edges": None, "split_vertices": None},

@@ -1,0 +1,190 @@
+"""A bounded exact attempt: its cost estimated before the arrangement, and native calls an interrupt can end.
+
+libigl's CGAL arrangement and manifold3d's boolean are native calls that ignore SIGINT and cannot be
+stopped from Python; on 8 rotated icospheres the arrangement ran for more than 10 minutes (issue 16).
+So each runs in a forked child process (:func:`run_native`) that the parent waits for in slices:
+Ctrl-C in the parent, or the attempt's :class:`Deadline`, kills the child at once. The child only
+runs the native call and sends its result back through a pipe.
+
+The arrangement's cost is estimated from the exact crossing test that comes before it
+(:func:`arrangement_seconds`), and the grid method's from the input's area
+(:func:`grid_seconds`); ``auto`` gives the exact attempt the grid's estimated time and goes to the
+grid at once when the arrangement alone would take longer.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from meshfix.errors import MeshError
+
+SECONDS_PER_PAIR = 5e-3
+"""CGAL arrangement seconds per crossing pair (``remesh_self_intersections``), measured on a loaded
+2-core machine: 270–4,708 pairs of overlapping tori took 4.3–6.5 ms a pair, rotated icospheres
+2.9–4.4 ms, a self-crossing spindle torus 13 ms."""
+
+GRID_SECONDS_PER_CELL = 2e-5
+"""Grid (harnack) seconds per estimated active cell, ``1.5 · area / h²``: 50 µs on 100 overlapping tori
+at N = 256 (123 s), 8 µs on 8 coincident icospheres (19 s; coincident faces share cells)."""
+
+GRID_MIN_SECONDS = 5.0
+"""The least budget an exact attempt gets, however small the grid estimate."""
+
+POLL_SECONDS = 0.05
+"""How often the parent wakes while a native call runs (the delay before Ctrl-C is seen)."""
+
+
+class ExactTimeout(MeshError):
+    """The exact attempt ran over its budget (or would, by the estimate); the message says which."""
+
+
+@dataclass(frozen=True)
+class Deadline:
+    """When an exact attempt must end.
+
+    Attributes
+    ----------
+    at : float or None
+        ``time.perf_counter()`` time; None for no limit (``method="exact"``).
+    seconds : float or None
+        The budget it was made from, for messages.
+    """
+
+    at: float | None = None
+    seconds: float | None = None
+
+    @classmethod
+    def after(cls, seconds: float | None) -> Deadline:
+        """A deadline ``seconds`` from now (None: no limit)."""
+        return cls() if seconds is None else cls(time.perf_counter() + seconds, float(seconds))
+
+    def left(self) -> float | None:
+        """Seconds left (may be negative), or None without a limit."""
+        return None if self.at is None else self.at - time.perf_counter()
+
+    def check(self, stage: str) -> None:
+        """Raise :class:`ExactTimeout` when the deadline has passed."""
+        left = self.left()
+        if left is not None and left <= 0:
+            raise ExactTimeout(f"{stage}: the exact attempt ran over its budget of {self.seconds:.1f} s "
+                               "(the grid's estimated time)")
+
+    def check_estimate(self, stage: str, seconds: float, what: str) -> None:
+        """Raise :class:`ExactTimeout` when ``seconds`` (an estimate of the next step) exceed the time left."""
+        left = self.left()
+        if left is not None and seconds > left:
+            raise ExactTimeout(f"{stage}: estimated {seconds:.0f} s for {what}, over the {max(left, 0):.1f} s "
+                               f"left of the exact attempt's budget of {self.seconds:.1f} s (the grid's estimated time)")
+
+
+def arrangement_seconds(pairs: int) -> float:
+    """Estimated seconds of the CGAL arrangement of ``pairs`` crossing pairs."""
+    return SECONDS_PER_PAIR * int(pairs)
+
+
+def grid_seconds(V, F, resolution: int) -> float:
+    """Estimated seconds of the grid method (harnack) on (V, F) at ``resolution``.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    resolution : int
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> 0 < grid_seconds(*synthetic.icosphere(2), 64) < 1
+    True
+    """
+    from meshfix.extract.budget import SPARSE_CELLS_PER_AREA
+
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    if len(F) == 0:
+        return 0.0
+    used = V[np.unique(F)]
+    h = float((used.max(axis=0) - used.min(axis=0)).max()) / resolution
+    area = 0.5 * float(np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1).sum())
+    return GRID_SECONDS_PER_CELL * SPARSE_CELLS_PER_AREA * area / max(h * h, 1e-300)
+
+
+def run_native(fn, *args, deadline: Deadline | None = None, stage: str = "native", **kwargs):
+    """``fn(*args, **kwargs)`` in a forked child that Ctrl-C or ``deadline`` ends at once.
+
+    The child ignores SIGINT (the parent handles it) and sends back the result or the exception it
+    raised. Where this process may not fork (no ``fork`` start method, or a daemonic process such as
+    a batch or Dask worker), ``fn`` runs here, unbounded.
+
+    Parameters
+    ----------
+    fn : callable
+        Its result and exceptions must pickle.
+    deadline : Deadline, optional
+    stage : str
+        Named in the :class:`ExactTimeout` message.
+
+    Raises
+    ------
+    ExactTimeout
+        When the deadline passes first; the child is killed.
+    KeyboardInterrupt
+        When the parent is interrupted; the child is killed first.
+
+    Example
+    -------
+    >>> run_native(sum, [1, 2, 3])
+    6
+    """
+    deadline = deadline or Deadline()
+    deadline.check(stage)
+    if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.current_process().daemon:
+        return fn(*args, **kwargs)
+    ctx = multiprocessing.get_context("fork")
+    recv, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_child, args=(send, fn, args, kwargs), daemon=True)
+    child.start()
+    send.close()
+    try:
+        while True:
+            left = deadline.left()
+            if recv.poll(POLL_SECONDS if left is None else max(min(POLL_SECONDS, left), 0.0)):
+                try:
+                    kind, value = recv.recv()
+                except EOFError:
+                    raise MeshError(f"{stage}: the native call's process ended without an answer "
+                                    f"(exit code {child.exitcode})") from None
+                if kind == "error":
+                    raise value
+                return value
+            if not child.is_alive() and not recv.poll(0):
+                child.join()
+                raise MeshError(f"{stage}: the native call's process died (exit code {child.exitcode})")
+            deadline.check(stage)
+    finally:
+        recv.close()
+        if child.is_alive():
+            child.kill()
+        child.join()
+
+
+def _child(send, fn, args, kwargs) -> None:  # pragma: no cover - runs in the forked child
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        try:
+            out = ("ok", fn(*args, **kwargs))
+        except Exception as exc:  # noqa: BLE001 - sent to the parent, which raises it
+            out = ("error", exc)
+        try:
+            send.send(out)
+        except Exception as exc:  # noqa: BLE001 - an exception that does not pickle
+            send.send(("error", MeshError(f"{type(exc).__name__}: {exc}")))
+    finally:
+        send.close()
+        os._exit(0)
