@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from meshfix import synthetic
 from meshfix._validate import as_mesh
-from meshfix.extract.exact.budget import Deadline, ExactTimeout, grid_seconds, run_native
+from meshfix.extract.exact.budget import GRID_MIN_SECONDS, Deadline, ExactTimeout, grid_seconds, run_native
 from meshfix.extract.exact.repair import repair_exact
 from meshfix.io import write_mesh
 from meshfix.pipeline import orient_input, repair
@@ -76,12 +76,13 @@ def test_estimate_refuses_an_arrangement_over_budget():
 
 def test_auto_stops_exact_at_its_budget_and_takes_the_grid():
     """A self-crossing spindle torus with a sphere: auto's exact attempt stops at its budget (the
-    grid's estimated time, at least 5 s), the grid answers, certified, and the fallback says why."""
+    grid's estimated time, at least GRID_MIN_SECONDS), or before it by the estimate, the grid answers,
+    certified, and the fallback says why."""
     r = repair(*_spindle_and_sphere(), method="auto", resolution=48)
     assert r.certified
     fb = r.report["fallback"]
     assert r.report["chosen"] == "harnack"
-    assert "budget" in fb["reason"] and fb["exact_budget_seconds"] >= 5.0
+    assert "budget" in fb["reason"] and fb["exact_budget_seconds"] >= GRID_MIN_SECONDS
     assert fb["exact_seconds"] <= fb["exact_budget_seconds"] + 5.0
 
 

@@ -24,6 +24,10 @@ def test_ten_tori_union_keeps_the_input_triangles():
     no-crossing test ran on the output as written), its volume is CGAL's exact union volume to 1e-9,
     every output face lies on the input face it names (plane distance ≤ 1e-12 of the diagonal, inside
     its corners), and every output face made of input vertices is its input face, bit for bit."""
+    import manifold3d
+
+    if not hasattr(manifold3d, "ExecutionContext"):  # 3.0 (tested; 3.5.5 and 4.0 keep them) names one triangle of a coplanar pair for both
+        pytest.skip("this manifold3d does not keep face ids within the tori's planar quads; the union is declined")
     V, F = synthetic.torus_assembly(10, spread=3.0, rng=np.random.default_rng(5))
     r = repair(V, F, method="exact")
     assert r.certified, r.report["certificate"]["failed"]

@@ -33,8 +33,9 @@ GRID_SECONDS_PER_CELL = 2e-5
 """Grid (harnack) seconds per estimated active cell, ``1.5 · area / h²``: 50 µs on 100 overlapping tori
 at N = 256 (123 s), 8 µs on 8 coincident icospheres (19 s; coincident faces share cells)."""
 
-GRID_MIN_SECONDS = 5.0
-"""The least budget an exact attempt gets, however small the grid estimate."""
+GRID_MIN_SECONDS = 20.0
+"""The least budget an exact attempt gets, however small the grid estimate: the budget is wall time,
+and on a loaded machine (load 14 on 2 cores) exact attempts of 2–5 s ran over a 5 s floor."""
 
 POLL_SECONDS = 0.05
 """How often the parent wakes while a native call runs (the delay before Ctrl-C is seen)."""

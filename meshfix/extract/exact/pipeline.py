@@ -17,6 +17,7 @@ import numpy as np
 
 from meshfix.errors import MeshError
 from meshfix.extract.exact.arrangement import arrange
+from meshfix.extract.exact.budget import run_native
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
 from meshfix.extract.exact.holes import hole_loops
 from meshfix.extract.exact.labels import label_faces
@@ -131,7 +132,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
 
     t = time.perf_counter()
     _tick(progress, "labels", 0)
-    lab = label_faces(arr.V, arr.F, arr.mult)
+    # the labels' winding numbers are native too (libigl's exact w on large arrangements)
+    lab = run_native(label_faces, arr.V, arr.F, arr.mult, deadline=deadline, stage="labels")
     Fk = arr.F[lab.keep]
     Fk = np.where(lab.flip[lab.keep][:, None], Fk[:, ::-1], Fk)
     _tick(progress, "labels", 1)
@@ -285,8 +287,6 @@ def exact_union(V, F, *, progress=None, deadline=None) -> ExactResult:
     ExactResult
     """
     import igl.copyleft.cgal
-
-    from meshfix.extract.exact.budget import run_native
 
     t = time.perf_counter()
     _tick(progress, "arrangement", 0)

@@ -183,7 +183,9 @@ def _shells_first(V, Fo, timings, progress, shells, deadline):
     from meshfix.extract.exact.union import shells_union
 
     t = time.perf_counter()
+    _tick(progress, "union", 0)  # the worker's own ticks do not reach this process
     res, why = run_native(shells_union, V, Fo, deadline=deadline, stage="shells union")
+    _tick(progress, "union", 1)
     if res is None:
         shells["reason"] = why
         timings["exact.shells_union"] = time.perf_counter() - t

@@ -64,7 +64,8 @@ def shells_union(V, F, *, progress=None) -> tuple[ExactResult | None, str]:
         return None, "manifold3d not installed (pip install manifold3d)"
 
     _tick(progress, "union", 0)
-    shells = []
+    shells, owner = [], {}
+    first_id = int(manifold3d.Manifold.reserve_ids(count))
     order = np.argsort(label, kind="stable")
     starts = np.searchsorted(label[order], np.arange(count + 1))
     for c in range(count):
@@ -74,11 +75,16 @@ def shells_union(V, F, *, progress=None) -> tuple[ExactResult | None, str]:
         own = len(crossing_pairs(V[used], local.reshape(-1, 3)))
         if own:
             return None, f"shell {c} crosses itself ({own} crossing pairs)"
+        # one run per shell with its own original id, and face ids 0..k-1: each output run then names
+        # its shell, and its face ids index the shell's faces (manifold3d 3.0 to 4.x alike)
         mesh = manifold3d.Mesh64(np.ascontiguousarray(V[used]), np.ascontiguousarray(local.reshape(-1, 3), np.uint64),
-                                 face_id=np.ascontiguousarray(faces, np.uint64))
+                                 run_index=np.array([0, 3 * len(faces)], np.uint64),
+                                 run_original_id=np.array([first_id + c], np.uint32),
+                                 face_id=np.arange(len(faces), dtype=np.uint64))
         solid = _checked(manifold3d, lambda: manifold3d.Manifold(mesh))
         if solid is None:
             return None, f"shell {c} is not a manifold3d manifold"
+        owner[first_id + c] = faces
         shells.append(solid)
     union = _checked(manifold3d, lambda: manifold3d.Manifold.batch_boolean(shells, manifold3d.OpType.Add))
     if union is None:
@@ -87,8 +93,8 @@ def shells_union(V, F, *, progress=None) -> tuple[ExactResult | None, str]:
     _tick(progress, "union", 1)
     VO = np.ascontiguousarray(np.asarray(out.vert_properties, np.float64)[:, :3])
     FO = np.asarray(out.tri_verts, np.int64).reshape(-1, 3)
-    birth = np.asarray(out.face_id, np.int64).reshape(-1)
-    if len(FO) == 0 or len(birth) != len(FO) or birth.min() < 0 or birth.max() >= len(F):
+    birth = _births(out, owner, len(FO))
+    if birth is None or not _on_birth_faces(V, F, VO, FO, birth):
         return None, "manifold3d's union lost its faces' input ids"
     kept_input = np.zeros(len(F), bool)
     kept_input[birth] = True
@@ -109,6 +115,45 @@ def shells_union(V, F, *, progress=None) -> tuple[ExactResult | None, str]:
     }
     return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, birth=birth,
                        fill_interior=np.zeros(0, np.int64)), ""
+
+
+def _births(out, owner: dict, m: int) -> np.ndarray | None:
+    """The input face of each of the ``m`` output faces, from the runs of original ids and the face ids
+    (each the triangle's index in its original shell); None if they do not say."""
+    face_id = np.asarray(out.face_id, np.int64).reshape(-1)
+    runs = np.asarray(out.run_index, np.int64).reshape(-1)
+    ids = np.asarray(out.run_original_id, np.int64).reshape(-1)
+    if len(face_id) != m or len(runs) != len(ids) + 1 or (len(runs) and runs[-1] // 3 != m and runs[-1] != m):
+        return None
+    tri = runs // 3 if len(runs) and runs[-1] == 3 * m else runs  # run_index counts corners, not triangles
+    birth = np.full(m, -1, np.int64)
+    for k, oid in enumerate(ids.tolist()):
+        faces = owner.get(int(oid))
+        lo, hi = int(tri[k]), int(tri[k + 1])
+        if faces is None or (hi > lo and (face_id[lo:hi].min() < 0 or face_id[lo:hi].max() >= len(faces))):
+            return None
+        birth[lo:hi] = faces[face_id[lo:hi]]
+    return None if (birth < 0).any() else birth
+
+
+def _on_birth_faces(V, F, VO, FO, birth, tol: float = 1e-9) -> bool:
+    """Whether every output face's corners lie on its input face, to ``tol`` of the diagonal.
+
+    manifold3d 3.0 names one triangle of a coplanar group for all of them: then this is False.
+    """
+    A, B, C = (V[F[birth, k]] for k in range(3))  # (m, 3) each
+    n = np.cross(B - A, C - A)
+    n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+    diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    X = VO[FO]  # (m, 3, 3)
+    if np.abs(np.einsum("mkj,mj->mk", X - A[:, None], n)).max() > tol * diag:
+        return False
+    for P, Q in ((A, B), (B, C), (C, A)):
+        inward = np.cross(n, Q - P)  # (m, 3), towards the face's inside
+        inward /= np.maximum(np.linalg.norm(inward, axis=1), 1e-300)[:, None]
+        if np.einsum("mkj,mj->mk", X - P[:, None], inward).min() < -tol * diag:
+            return False
+    return True
 
 
 def _checked(manifold3d, make):
