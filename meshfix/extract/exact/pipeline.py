@@ -295,22 +295,44 @@ def exact_union(V, F, *, progress=None, deadline=None) -> ExactResult:
                            deadline=deadline, stage="union")
     _tick(progress, "arrangement", 1)
     VO, FO, J = np.asarray(VO, np.float64), np.asarray(FO, np.int64), np.asarray(J, np.int64)
+    return union_result(V, F, VO, FO, np.where(J < len(F), J, -1),
+                        {"via": "igl.copyleft.cgal.mesh_boolean union", "faces_out": len(FO)},
+                        "libigl cell winding numbers", time.perf_counter() - t)
+
+
+def union_result(V, F, VO, FO, birth, arrangement: dict, labels: str, seconds: float) -> ExactResult:
+    """The :class:`ExactResult` of a union (VO, FO) of the closed input (V, F): no fill.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    VO : (p, 3) float64
+    FO : (q, 3) int64
+    birth : (q,) int64
+        The input face each output face is part of; -1 for none.
+    arrangement : dict
+        ``report["arrangement"]``.
+    labels : str
+        How the cells were chosen, for ``report["labels"]["via"]``.
+    seconds : float
+        ``report["timings"]["union"]``.
+    """
     kept_input = np.zeros(len(F), bool)
-    kept_input[J[J < len(F)]] = True
+    kept_input[birth[birth >= 0]] = True
     in_area = float(_areas(V, F).sum())
     kept_area = float(_areas(VO, FO).sum()) if len(FO) else 0.0
     report = {
-        "arrangement": {"via": "igl.copyleft.cgal.mesh_boolean union", "faces_out": len(FO)},
-        "labels": {"via": "libigl cell winding numbers"},
+        "arrangement": arrangement,
+        "labels": {"via": labels},
         "sheets": {"nonmanifold_edges": None, "split_vertices": None},
         "kept": {"faces": len(FO), "area": kept_area,
                  "share_of_input_area": kept_area / in_area if in_area > 0 else 0.0,
                  "input_faces_kept": int(kept_input.sum()), "mixed_patches": 0},
         "added": {"fill": None, "loops": 0, "faces": 0, "interior_vertices": 0, "area": 0.0,
                   "largest": None, "min_angle_deg": None},
-        "timings": {"union": time.perf_counter() - t},
+        "timings": {"union": seconds},
     }
-    birth = np.where(J < len(F), J, -1)
     return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, birth=birth,
                        fill_interior=np.zeros(0, np.int64))
 

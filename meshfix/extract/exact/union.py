@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from meshfix.extract.certify import face_components, signed_volumes
-from meshfix.extract.exact.pipeline import ExactResult
+from meshfix.extract.exact.pipeline import ExactResult, union_result
 from meshfix.extract.intersections import crossing_pairs
 
 
@@ -96,25 +96,9 @@ def shells_union(V, F, *, progress=None) -> tuple[ExactResult | None, str]:
     birth = _births(out, owner, len(FO))
     if birth is None or not _on_birth_faces(V, F, VO, FO, birth):
         return None, "manifold3d's union lost its faces' input ids"
-    kept_input = np.zeros(len(F), bool)
-    kept_input[birth] = True
-    in_area = float(_areas(V, F).sum())
-    kept_area = float(_areas(VO, FO).sum())
-    report = {
-        "arrangement": {"via": "manifold3d batch_boolean union", "shells": int(count),
-                        "crossing_pairs": None, "faces_out": len(FO),
-                        "new_vertices": _new_points(V[np.unique(F)], VO)},
-        "labels": {"via": "union of closed shells"},
-        "sheets": {"nonmanifold_edges": None, "split_vertices": None},
-        "kept": {"faces": len(FO), "area": kept_area,
-                 "share_of_input_area": kept_area / in_area if in_area > 0 else 0.0,
-                 "input_faces_kept": int(kept_input.sum()), "mixed_patches": 0},
-        "added": {"fill": None, "loops": 0, "faces": 0, "interior_vertices": 0, "area": 0.0,
-                  "largest": None, "min_angle_deg": None},
-        "timings": {"union": time.perf_counter() - t},
-    }
-    return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, birth=birth,
-                       fill_interior=np.zeros(0, np.int64)), ""
+    arrangement = {"via": "manifold3d batch_boolean union", "shells": int(count), "crossing_pairs": None,
+                   "faces_out": len(FO), "new_vertices": _new_points(V[np.unique(F)], VO)}
+    return union_result(V, F, VO, FO, birth, arrangement, "union of closed shells", time.perf_counter() - t), ""
 
 
 def _births(out, owner: dict, m: int) -> np.ndarray | None:
@@ -172,10 +156,6 @@ def _new_points(old, new) -> int:
     """How many rows of ``new`` (k, 3, no two the same) are not bit-identical to a row of ``old`` (j, 3)."""
     old = np.unique(old, axis=0)
     return len(np.unique(np.concatenate([old, new]), axis=0)) - len(old)
-
-
-def _areas(V, F) -> np.ndarray:
-    return 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
 
 
 def _tick(progress, stage: str, done: float, total: float = 1.0) -> None:
