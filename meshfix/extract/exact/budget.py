@@ -30,8 +30,9 @@ SECONDS_PER_PAIR = 5e-3
 2.9–4.4 ms, a self-crossing spindle torus 13 ms."""
 
 GRID_SECONDS_PER_CELL = 2e-5
-"""Grid (harnack) seconds per estimated active cell, ``1.5 · area / h²``: 50 µs on 100 overlapping tori
-at N = 256 (123 s), 8 µs on 8 coincident icospheres (19 s; coincident faces share cells)."""
+"""Grid (harnack) seconds per estimated active cell, ``1.5 · area / h²``: 18 µs on 100 overlapping tori
+at N = 256 (31.5 s with the kernels loaded; the estimate says 35.5 s), 8 µs on 8 coincident
+icospheres (19 s in issue 16; the estimate says 49 s: coincident faces share cells)."""
 
 GRID_MIN_SECONDS = 20.0
 """The least budget an exact attempt gets, however small the grid estimate: the budget is wall time,
