@@ -1,7 +1,7 @@
 """Many overlapping closed shells (a CAD assembly): the exact union against the grid, in one run.
 
-The case: ``--shells`` closed tori (432 faces each), randomly rotated and placed
-(:func:`meshfix.synthetic.torus_assembly`, seeded). Per tool: time end to end, method chosen,
+The cases: ``--shells`` closed tori (432 faces each), randomly rotated and placed
+(:func:`meshfix.synthetic.torus_assembly`, seeded), and 8 randomly rotated icospheres. Per tool: time end to end, method chosen,
 certified, faces out, volume and its relative difference to manifold3d's own union volume, and the
 output's crossing pairs by the exact test. Issue 16.6 asks: ``auto`` (exact) in at most 1/3 of the
 grid's (harnack, N=256) time, volume within 1e-9 of manifold3d's, no crossing. Both tools run once
@@ -42,6 +42,36 @@ def manifold_union_volume(V, F) -> float:
     return float(manifold3d.Manifold.batch_boolean(shells, manifold3d.OpType.Add).volume())
 
 
+def rotated_icospheres(k: int = 8, seed: int = 0):
+    """``k`` randomly rotated copies of trimesh's icosphere(2) about its centre (issue 16: coincident
+    closed shells, every face crossing many; the CGAL arrangement ran for more than 10 minutes)."""
+    import trimesh
+    from scipy.spatial.transform import Rotation
+
+    s = trimesh.creation.icosphere(2)
+    R = Rotation.random(k, random_state=np.random.default_rng(seed)).as_matrix()
+    return synthetic.concatenate(*[(np.asarray(s.vertices) @ r.T, np.asarray(s.faces)) for r in R])
+
+
+def run_case(name, V, F, resolution) -> dict:
+    reference = manifold_union_volume(V, F)
+    rows = []
+    for tool in ("auto", "harnack"):
+        load = os.getloadavg()[0]
+        t = time.perf_counter()
+        r = repair(V, F, resolution=resolution, method=tool)
+        seconds = time.perf_counter() - t
+        volume = r.report["certificate"]["checks"]["outward_positive_volume"]["volume"]
+        rows.append({"tool": tool, "chosen": r.report.get("chosen", r.report["method"]), "seconds": seconds,
+                     "certified": r.certified, "faces_out": len(r.F), "volume": volume,
+                     "volume_rel_diff": abs(volume - reference) / reference,
+                     "crossing_pairs": len(crossing_pairs(r.V, r.F)), "load_1min": load,
+                     "timings": r.report["timings"]})
+    return {"case": name, "faces": len(F), "input_crossing_pairs": len(crossing_pairs(V, F)),
+            "manifold3d_union_volume": reference, "rows": rows,
+            "auto_over_grid": rows[0]["seconds"] / rows[1]["seconds"]}
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--shells", type=int, default=100)
@@ -49,40 +79,30 @@ def main(argv=None) -> None:
     ap.add_argument("--resolution", type=int, default=256)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
-    V, F = synthetic.torus_assembly(args.shells, spread=args.spread, rng=np.random.default_rng(args.seed))
-    reference = manifold_union_volume(V, F)
     # load every compiled kernel first, so that neither tool's time includes it
     small = synthetic.torus_assembly(3, spread=1.0, rng=np.random.default_rng(1))
     for method in ("auto", "harnack"):
         repair(*small, method=method, resolution=32)
-    rows = []
-    for name, kw in (("auto", {"method": "auto"}), ("harnack", {"method": "harnack"})):
-        load = os.getloadavg()[0]
-        t = time.perf_counter()
-        r = repair(V, F, resolution=args.resolution, **kw)
-        seconds = time.perf_counter() - t
-        volume = r.report["certificate"]["checks"]["outward_positive_volume"]["volume"]
-        rows.append({"tool": name, "chosen": r.report.get("chosen", r.report["method"]), "seconds": seconds,
-                     "certified": r.certified, "faces_out": len(r.F), "volume": volume,
-                     "volume_rel_diff": abs(volume - reference) / reference,
-                     "crossing_pairs": len(crossing_pairs(r.V, r.F)), "load_1min": load,
-                     "timings": r.report["timings"]})
-    ratio = rows[0]["seconds"] / rows[1]["seconds"]
-    out = {"case": {"shells": args.shells, "spread": args.spread, "seed": args.seed, "faces": len(F),
-                    "input_crossing_pairs": len(crossing_pairs(V, F)), "manifold3d_union_volume": reference},
-           "resolution": args.resolution, "rows": rows, "auto_over_grid": ratio,
+    cases = [run_case(f"{args.shells} tori", *synthetic.torus_assembly(args.shells, spread=args.spread,
+                                                                        rng=np.random.default_rng(args.seed)),
+                      args.resolution),
+             run_case("8 rotated icospheres", *rotated_icospheres(), args.resolution)]
+    out = {"resolution": args.resolution, "spread": args.spread, "seed": args.seed, "cases": cases,
            "machine": {"cpus": os.cpu_count(), "python": platform.python_version()}}
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "bench_assembly.json").write_text(json.dumps(out, indent=1))
-    lines = [f"# bench_assembly: {args.shells} overlapping closed tori ({len(F)} faces, "
-             f"{out['case']['input_crossing_pairs']} crossing pairs), N = {args.resolution}", "",
-             "| tool | chosen | s | certified | faces out | volume rel. diff to manifold3d | crossings | load |",
-             "|---|---|---|---|---|---|---|---|"]
-    for row in rows:
-        lines.append(f"| {row['tool']} | {row['chosen']} | {row['seconds']:.1f} | {row['certified']} | "
-                     f"{row['faces_out']} | {row['volume_rel_diff']:.1e} | {row['crossing_pairs']} | "
-                     f"{row['load_1min']:.1f} |")
-    lines += ["", f"auto / grid time: {ratio:.3f} (issue 16.6 asks at most 1/3)."]
+    lines = [f"# bench_assembly: overlapping closed shells, auto (exact) against the grid (harnack), N = {args.resolution}",
+             "", "| case | faces | crossing pairs | tool | chosen | s | certified | faces out | "
+             "volume rel. diff to manifold3d | crossings | load |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for c in cases:
+        for row in c["rows"]:
+            lines.append(f"| {c['case']} | {c['faces']} | {c['input_crossing_pairs']} | {row['tool']} | "
+                         f"{row['chosen']} | {row['seconds']:.1f} | {row['certified']} | {row['faces_out']} | "
+                         f"{row['volume_rel_diff']:.1e} | {row['crossing_pairs']} | {row['load_1min']:.1f} |")
+    lines.append("")
+    for c in cases:
+        lines.append(f"- {c['case']}: auto / grid time {c['auto_over_grid']:.3f}")
+    lines.append("\nIssue 16 asks at most 1/3 on the tori (16.6) and at most 2 on the icospheres (16.8).")
     (RESULTS / "bench_assembly.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
