@@ -1,16 +1,20 @@
 """Many closed shells (a CAD assembly): their union by manifold3d's batch boolean.
 
 When every component of the oriented input is a closed, oriented 2-manifold of positive volume
-that does not cross itself (the exact test, shell by shell), w is the number of shells around a point, and w > 1/2 is their union.
-manifold3d (Lévy-style symbolic perturbation, float64 with ``Mesh64``) computes that union from
+that does not cross itself (the exact test, shell by shell), w is the number of shells around a
+point, and w > 1/2 is their union. manifold3d (symbolic perturbation, float64 with ``Mesh64``)
+computes that union from
 the shells' own triangles, split along the intersection curves: every output triangle records
 the input face it is part of (``face_id``), the input's vertices are kept bit for bit, and only
 the points on the intersection curves are new (rounded to float64 once, as CGAL's are). On 100
-overlapping tori it takes about a second where the CGAL arrangement of the same input takes
-minutes (benchmarks/results/bench_assembly.md). The caller certifies the result, crossings
+overlapping tori (45k crossing pairs) it takes about a second; the CGAL arrangement's estimate
+there is minutes, and issue 16's 100-shell assembly got no answer from it in 600 s
+(benchmarks/results/bench_assembly.md). The caller certifies the result, crossings
 included, and takes the CGAL path when it does not certify.
 
 manifold3d 3.x returns an error status where 4.x raises ``ManifoldError``; both are handled.
+Each output face must lie on the input face it names, or the union is declined: manifold3d 3.0
+names one triangle of a coplanar pair (a torus's planar quads) for both, 3.5 and 4.0 do not.
 """
 
 from __future__ import annotations
