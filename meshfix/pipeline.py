@@ -189,7 +189,14 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
 
     ``oriented`` is :func:`orient_input`'s result when the caller has it; ``leave_open`` the input holes
     to leave open (:func:`meshfix.extract.exact.repair.repair_exact`); ``exact_only`` makes ``auto``
-    mean exact (hole limits: harnack cannot leave a hole open)."""
+    mean exact (hole limits: harnack cannot leave a hole open).
+
+    ``auto`` gives the exact attempt the grid's estimated time
+    (:func:`meshfix.extract.exact.budget.grid_seconds`) and goes to the grid when it runs over, or
+    when the crossing test's estimate says its arrangement would; ``exact`` has no time limit. Either
+    way the native calls run where Ctrl-C ends them (:func:`meshfix.extract.exact.budget.run_native`).
+    """
+    from meshfix.extract.exact.budget import GRID_MIN_SECONDS, Deadline, grid_seconds
     from meshfix.extract.exact.pipeline import DEFAULT_FILL
     from meshfix.extract.exact.repair import repair_exact
 
@@ -197,8 +204,10 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
     t = time.perf_counter()
     if oriented is None:
         oriented = orient_input(V, F, progress=progress)  # once, for exact and for the fallback
+    bounded = method == "auto" and not exact_only  # with no fallback, exact runs to its end
+    budget = max(GRID_MIN_SECONDS, grid_seconds(V, oriented[0].F, resolution)) if bounded else None
     r, reason = repair_exact(V, F, fill=fill, target_faces=target_faces, progress=progress, oriented=oriented,
-                             leave_open=leave_open)
+                             leave_open=leave_open, deadline=Deadline.after(budget))
     if r is not None:
         r = Repair(V=r.V, F=r.F, report=make_report(**r.report))
     if method == "exact" or exact_only:
@@ -222,7 +231,8 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
         raise MeshError(f"the exact method cannot repair this mesh ({reason}), and the grid method it "
                         f"falls back to cannot either: {exc}") from None
     report = dict(g.report, method="auto", chosen="harnack",
-                  fallback={"from": "exact", "to": "harnack", "reason": reason, "exact_seconds": spent})
+                  fallback={"from": "exact", "to": "harnack", "reason": reason, "exact_seconds": spent,
+                            "exact_budget_seconds": budget})
     report["timings"] = dict(g.report["timings"], exact_attempt=spent,
                              total=g.report["timings"]["total"] + spent)
     return Repair(V=g.V, F=g.F, report=report)

@@ -18,6 +18,7 @@ import numpy as np
 from meshfix.defaults import DEFAULT_FILL, FILLS  # noqa: F401 - defined there for the CLI
 from meshfix.errors import MeshError, OptionError
 from meshfix.extract.exact.arrangement import arrange
+from meshfix.extract.exact.budget import run_native
 from meshfix.extract.exact.degenerate import clean_arrangement, clean_merged, resolve_degenerate
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
 from meshfix.extract.exact.holes import hole_loops, split_open, without_open_edges
@@ -81,7 +82,8 @@ class ExactResult:
     provisional: np.ndarray | None = None
 
 
-def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=None, leave_open=None) -> ExactResult:
+def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=None, leave_open=None,
+                 deadline=None) -> ExactResult:
     """Keep the faces of (V, F) that bound w > 1/2, exactly, and fill what they leave open.
 
     Parameters
@@ -97,6 +99,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     leave_open : list of (int, (k, 3) float64), optional
         Input holes to leave open, by id and corner positions
         (:func:`~meshfix.extract.exact.holes.split_open`); ``report["left_open"]`` lists those found.
+    deadline : meshfix.extract.exact.budget.Deadline, optional
+        Checked before the arrangement (against its estimated cost) and after each stage.
 
     Returns
     -------
@@ -106,6 +110,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     ------
     ExactError
         When a step cannot go on (an edge that cannot be paired, a loop that cannot be filled).
+    meshfix.extract.exact.budget.ExactTimeout
+        When ``deadline`` passes.
 
     Example
     -------
@@ -126,7 +132,7 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     _tick(progress, "arrangement", 0)
     # degenerate faces go before the arrangement (CGAL gets none) and again after it (its rounded slivers)
     clean = resolve_degenerate(V, F)
-    arr = arrange(V, clean.F, pairs=None if clean.changed else crossings)
+    arr = arrange(V, clean.F, pairs=None if clean.changed else crossings, deadline=deadline)
     arr = clean_arrangement(arr, clean.birth)
     cleanup = {"input": clean.report, "arrangement": arr.report["degenerate"]}
     _tick(progress, "arrangement", 1)
@@ -134,11 +140,14 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
 
     t = time.perf_counter()
     _tick(progress, "labels", 0)
-    lab = label_faces(arr.V, arr.F, arr.mult)
+    # the labels' winding numbers are native too (libigl's exact w on large arrangements)
+    lab = run_native(label_faces, arr.V, arr.F, arr.mult, deadline=deadline, stage="labels")
     Fk = arr.F[lab.keep]
     Fk = np.where(lab.flip[lab.keep][:, None], Fk[:, ::-1], Fk)
     _tick(progress, "labels", 1)
     timings["labels"] = time.perf_counter() - t
+    if deadline is not None:
+        deadline.check("labels")
     if len(Fk) == 0:
         raise ExactError("labels", "no input face bounds the solid w > 1/2")
     _check_kept_areas(arr.V, Fk)
@@ -169,6 +178,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
         raise ExactError("fill", str(exc)) from None
     _tick(progress, "fill", 1)
     timings["fill"] = time.perf_counter() - t
+    if deadline is not None:
+        deadline.check("fill")
 
     t = time.perf_counter()
     crossed = _crossed_dropped(fills, Fs, arr.F, lab)
@@ -283,7 +294,7 @@ def _check_kept_areas(V, Fk) -> None:
                                    "diagonal squared), which the certificate fails")
 
 
-def exact_union(V, F, *, progress=None) -> ExactResult:
+def exact_union(V, F, *, progress=None, deadline=None) -> ExactResult:
     """The closed-input path: libigl's exact boolean union of (V, F) with itself (w > 0).
 
     For a closed, outward input w is an integer and w > 1/2 is w >= 1, which is what
@@ -297,6 +308,8 @@ def exact_union(V, F, *, progress=None) -> ExactResult:
     V : (n, 3) float64
     F : (m, 3) int64
         Oriented and closed (no singular edge).
+    deadline : meshfix.extract.exact.budget.Deadline, optional
+        The CGAL call runs where Ctrl-C or this deadline can end it.
 
     Returns
     -------
@@ -306,8 +319,9 @@ def exact_union(V, F, *, progress=None) -> ExactResult:
 
     t = time.perf_counter()
     _tick(progress, "arrangement", 0)
-    VO, FO, J = igl.copyleft.cgal.mesh_boolean(np.ascontiguousarray(V, np.float64), np.ascontiguousarray(F, np.int64),
-                                               np.zeros((0, 3)), np.zeros((0, 3), np.int64), "union")
+    VO, FO, J = run_native(igl.copyleft.cgal.mesh_boolean, np.ascontiguousarray(V, np.float64),
+                           np.ascontiguousarray(F, np.int64), np.zeros((0, 3)), np.zeros((0, 3), np.int64), "union",
+                           deadline=deadline, stage="union")
     _tick(progress, "arrangement", 1)
     VO, FO, J = np.asarray(VO, np.float64), np.asarray(FO, np.int64), np.asarray(J, np.int64)
     # CGAL's rounded slivers, as after the arrangement; the union's faces are closed, and stay so
@@ -320,28 +334,53 @@ def exact_union(V, F, *, progress=None) -> ExactResult:
         V2, F2, split = split_sheets(VO, FO)
         if unpaired_edge_count(F2) < unpaired_edge_count(FO):  # only where it mends, as after filling
             VO, FO, sheets = V2, F2, split
+    return union_result(V, F, VO, FO, np.where(J < len(F), J, -1),
+                        {"via": "igl.copyleft.cgal.mesh_boolean union", "faces_out": len(FO)},
+                        "libigl cell winding numbers", time.perf_counter() - t, cleanup=cleanup, sheets=sheets)
+
+
+def union_result(V, F, VO, FO, birth, arrangement: dict, labels: str, seconds: float, *, cleanup=None,
+                 sheets=None) -> ExactResult:
+    """The :class:`ExactResult` of a union (VO, FO) of the closed input (V, F): no fill.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    VO : (p, 3) float64
+    FO : (q, 3) int64
+    birth : (q,) int64
+        The input face each output face is part of; -1 for none.
+    arrangement : dict
+        ``report["arrangement"]``.
+    labels : str
+        How the cells were chosen, for ``report["labels"]["via"]``.
+    seconds : float
+        ``report["timings"]["union"]``.
+    cleanup, sheets : dict, optional
+        What the degenerate-face cleanup and the sheet split did to the union's output.
+    """
     kept_input = np.zeros(len(F), bool)
-    kept_input[J[J < len(F)]] = True
+    kept_input[birth[birth >= 0]] = True
     in_area = float(_areas(V, F).sum())
     kept_area = float(_areas(VO, FO).sum()) if len(FO) else 0.0
     report = {
-        "arrangement": {"via": "igl.copyleft.cgal.mesh_boolean union", "faces_out": len(FO)},
+        "arrangement": arrangement,
         "cleanup": {"input": None, "arrangement": cleanup},
-        "labels": {"via": "libigl cell winding numbers"},
-        "sheets": sheets,
+        "labels": {"via": labels},
+        "sheets": sheets if sheets is not None else {"nonmanifold_edges": None, "split_vertices": None},
         "kept": {"faces": len(FO), "area": kept_area,
                  "share_of_input_area": kept_area / in_area if in_area > 0 else 0.0,
                  "input_faces_kept": int(kept_input.sum()), "mixed_patches": 0},
         "added": {"fill": None, "loops": 0, "faces": 0, "interior_vertices": 0, "area": 0.0,
                   "largest": None, "min_angle_deg": None},
-        "timings": {"union": time.perf_counter() - t},
+        "timings": {"union": seconds},
     }
-    birth = np.where(J < len(F), J, -1)
     return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, birth=birth,
                        fill_interior=np.zeros(0, np.int64))
 
 
-def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None) -> ExactResult:
+def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None, deadline=None) -> ExactResult:
     """Arrange the kept faces and their fills again, and keep the solid they enclose.
 
     Fills that cross kept faces or each other (a fill through a part that pokes out of its hole,
@@ -367,7 +406,7 @@ def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None) -> 
         With ``report["second_pass"]``; ``kept`` and ``added`` recounted on the new faces.
     """
     t = time.perf_counter()
-    u = exact_union(res.V, res.F, progress=progress)
+    u = exact_union(res.V, res.F, progress=progress, deadline=deadline)
     src = np.where(u.birth >= 0, u.birth, len(res.F))  # faces of res.F, or new
     birth = np.r_[res.birth, -1][src]
     kept = birth >= 0

@@ -20,6 +20,7 @@ import numpy as np
 from meshfix.decimate import decimate_step
 from meshfix.extract.certify import certify
 from meshfix.extract.certify_open import certify_open
+from meshfix.extract.exact.budget import Deadline, ExactTimeout, arrangement_seconds, run_native
 from meshfix.extract.exact.pipeline import (
     DEFAULT_FILL,
     ExactError,
@@ -29,14 +30,13 @@ from meshfix.extract.exact.pipeline import (
 )
 from meshfix.progress import tick as _tick
 from meshfix.result import Repair, fate_records
-from meshfix.topology import compact as _compact
 from meshfix.topology import face_components
 from meshfix.winding import singular_edges, winding_number
 from meshfix.winding.orient import orient_input
 
 
 def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = None, progress=None,
-                 oriented=None, leave_open=None):
+                 oriented=None, leave_open=None, deadline=None):
     """Exact repair of a validated mesh, certified.
 
     Parameters
@@ -51,6 +51,9 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     leave_open : list of (int, (k, 3) float64), optional
         Input holes to leave open, by id and corner positions (issue 22); when any is left open the
         result gets the open certificate (:func:`meshfix.extract.certify_open.certify_open`).
+    deadline : meshfix.extract.exact.budget.Deadline, optional
+        The attempt's budget (``auto``: the grid's estimated time): native calls run where it, or
+        Ctrl-C, ends them, and a step whose estimated cost exceeds the time left does not start.
 
     Returns
     -------
@@ -65,13 +68,19 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     o, report_input, timings["orient"] = orient_input(V, F, progress=progress) if oriented is None else oriented
     Fo, closed = o.F, report_input["boundary_edges"] == 0
     t = time.perf_counter()
-    res, pairs = _union_first(V, Fo, timings, progress) if closed else (None, None)
-    if res is not None:
-        first, cert = None, None
-    else:
-        res, first, cert = _labelled(V, Fo, closed, fill, timings, progress, t, pairs, leave_open)
-        if res is None:
-            return None, first
+    union_note = {"applied": False, "reason": "the input has boundary edges"}
+    deadline = deadline or Deadline()
+    try:
+        res, pairs, cert = (_union_first(V, Fo, timings, progress, union_note, deadline) if closed
+                            else (None, None, None))
+        if res is not None:
+            first = None
+        else:
+            res, first, cert = _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_open)
+    except ExactTimeout as exc:
+        return None, str(exc)
+    if res is None:
+        return None, first
     if first is not None:  # the closed-input path ran
         res.report["kept"]["first_attempt"] = first
     for k, v in res.report.pop("timings").items():
@@ -105,7 +114,7 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         "input": report_input,
         "orientation": o.report,
         "grid": None,
-        "extraction": {k: res.report[k] for k in ("arrangement", "labels", "sheets")},
+        "extraction": {**{k: res.report[k] for k in ("arrangement", "labels", "sheets")}, "shells_union": union_note},
         "cleanup": res.report.get("cleanup"),
         "second_pass": res.report.get("second_pass"),
         "kept": res.report["kept"],
@@ -125,8 +134,9 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     return r, reason
 
 
-def _union_first(V, Fo, timings, progress):
-    """A closed input with coplanar crossings: libigl's exact union, when it succeeds and certifies.
+def _union_first(V, Fo, timings, progress, shells, deadline):
+    """A closed input: manifold3d's union of its shells (:func:`_shells_first`), or, with coplanar
+    crossings, libigl's exact union, when it succeeds and certifies.
 
     For a closed input both paths give the union of its own triangles split along the crossing
     curves (the same faces on self_intersectA, where the labelled path is 15% faster). The union
@@ -139,29 +149,70 @@ def _union_first(V, Fo, timings, progress):
     res : ExactResult or None
     P : (k, 2) int64
         The input's crossing pairs, which the labelled path's arrangement then reuses.
+    cert : dict or None
+        The certificate of ``res``, when already computed.
+
+    ``shells`` (a dict) is updated with whether manifold3d's union applied, and why not.
     """
     from meshfix.extract.crossing_filter import coplanar_pairs
     from meshfix.extract.intersections import crossing_pairs
 
+    res, cert = _shells_first(V, Fo, timings, progress, shells, deadline)
+    if res is not None:
+        return res, None, cert
     t = time.perf_counter()
     P = crossing_pairs(V, Fo)
+    timings["exact.crossing_test"] = time.perf_counter() - t
     if len(P) == 0 or not coplanar_pairs(V, Fo, P).any():
-        timings["exact.crossing_test"] = time.perf_counter() - t
-        return None, P  # the labels keep the input and drop what is inside, or split it along the curves
+        return None, P, None  # the labels keep the input and drop what is inside, or split it along the curves
+    deadline.check_estimate("union", arrangement_seconds(len(P)),
+                            f"libigl's exact union of {len(P)} crossing pairs")
+    t = time.perf_counter()
     try:
-        res = exact_union(V, Fo, progress=progress)
+        res = exact_union(V, Fo, progress=progress, deadline=deadline)
     except RuntimeError:  # "Mesh boolean failed"
         timings["exact.union_refused"] = time.perf_counter() - t
-        return None, P
+        return None, P, None
     if not _certify_compact(res, (V, Fo))["ok"]:
         timings["exact.union_uncertified"] = time.perf_counter() - t
-        return None, P
-    res.report["timings"]["crossing_test_and_union"] = time.perf_counter() - t
+        return None, P, None
+    res.report["timings"]["union"] = time.perf_counter() - t
     res.report["arrangement"]["crossing_pairs"] = len(P)
-    return res, P
+    return res, P, None
 
 
-def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None, leave_open=None):
+def _shells_first(V, Fo, timings, progress, shells, deadline):
+    """Closed shells that cross only one another: manifold3d's union (:mod:`~meshfix.extract.exact.union`),
+    when it applies and certifies (crossings included).
+
+    Returns
+    -------
+    res : ExactResult or None
+    cert : dict or None
+        Its certificate.
+    """
+    from meshfix.extract.exact.union import shells_union
+
+    t = time.perf_counter()
+    _tick(progress, "union", 0)  # the worker's own ticks do not reach this process
+    res, why = run_native(shells_union, V, Fo, deadline=deadline, stage="shells union")
+    _tick(progress, "union", 1)
+    if res is None:
+        shells["reason"] = why
+        timings["exact.shells_union"] = time.perf_counter() - t
+        return None, None
+    tc = time.perf_counter()
+    cert = _certify_compact(res, (V, Fo))
+    if not cert["ok"]:
+        shells["reason"] = "manifold3d's union did not certify: " + ", ".join(cert["failed"])
+        timings["exact.shells_union"] = time.perf_counter() - t
+        return None, None
+    timings["certify"] = time.perf_counter() - tc
+    shells.update(applied=True, reason=None)
+    return res, cert
+
+
+def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_open=None):
     """The labelled path (with the union after it for a closed input it cannot do); ``pairs`` are
     the input's crossing pairs when :func:`_union_first` computed them.
 
@@ -175,12 +226,13 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None, leave_open=
         The certificate of ``res``, when already computed.
     """
     try:
-        res = exact_repair(V, Fo, fill=fill, progress=progress, crossings=pairs, leave_open=leave_open)
+        res = exact_repair(V, Fo, fill=fill, progress=progress, crossings=pairs, leave_open=leave_open,
+                           deadline=deadline)
     except ExactError as exc:
         if not closed:
             return None, str(exc), None
         timings["exact.first_attempt"] = time.perf_counter() - t
-        return exact_union(V, Fo, progress=progress), str(exc), None
+        return exact_union(V, Fo, progress=progress, deadline=deadline), str(exc), None
     if res.report.get("left_open"):
         return res, None, None  # open on purpose: repair_exact certifies it open
     tc = time.perf_counter()
@@ -188,11 +240,11 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs=None, leave_open=
     timings["certify"] = time.perf_counter() - tc
     if not cert["ok"] and closed:
         timings["exact.first_attempt"] = time.perf_counter() - t
-        return exact_union(V, Fo, progress=progress), "labelled patches did not certify", None
+        return exact_union(V, Fo, progress=progress, deadline=deadline), "labelled patches did not certify", None
     if not cert["ok"] and _second_pass_applies(res, cert):
         # kept faces and fills close up, but provisional ones cross: arrange them again
         res = second_pass(res, V, Fo, "crossing faces, each pair with a provisional face "
-                          f"({int(res.provisional.sum())} provisional)", progress=progress)
+                          f"({int(res.provisional.sum())} provisional)", progress=progress, deadline=deadline)
         return res, None, None
     return res, None, cert
 
