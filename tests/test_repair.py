@@ -113,11 +113,11 @@ def test_double_sided_sheet(sphere):
     assert surface_distance(r.V, r.F, V, F, samples=5000).hausdorff < 0.01
 
 
-@pytest.mark.parametrize("method, rel", [("exact", 1e-9), ("mc", 0.01)])
+@pytest.mark.parametrize("method, rel", [("exact", 1e-9), ("harnack", 0.01)])
 def test_open_cube_far_from_origin(method, rel):
     """A cube missing one side, scaled 1e3 and moved far away, is closed flat on its open side: its
     volume is the cube's, exactly up to rounding for exact (the input's faces plus a flat fill),
-    within 1% for marching cubes (which rounds the 12 edges)."""
+    within 1% for harnack (its vertices lie on the faces; only the 12 edges are rounded)."""
     V, F = synthetic.cube()
     F = F[~(V[F][:, :, 0] == -0.5).all(axis=1)]  # the two triangles of the side x = -1/2
     V = V * 1e3 + 1e5

@@ -184,7 +184,7 @@ def run_batch(
     timeout : float or None
         Seconds the repair of one file may take (read, repair, write) before
         its child is killed. A warm child's start-up is not counted; it has
-        its own bound, ``meshfix.batch.jobs.STARTUP_TIMEOUT``.
+        its own bound, ``meshfix.batch.job.STARTUP_TIMEOUT``.
     max_memory : int or None
         Address-space limit per child in bytes (``RLIMIT_AS``), set once the
         child has started. On the local pool a limit under

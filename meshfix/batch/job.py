@@ -186,7 +186,8 @@ def timed_out(limits: Limits) -> dict:
     return {
         "status": "failed",
         "error_kind": "timeout",
-        "error": f"timed out after {limits.timeout:g} s (see --timeout)",
+        "error": f"timed out after {limits.timeout:g} s (see --timeout)" if limits.timeout is not None
+                 else "timed out",
     }
 
 

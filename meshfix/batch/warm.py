@@ -20,7 +20,7 @@ Isolation stays per file where it matters:
 
 The start-up (interpreter, imports and, with the default job worker, a
 small repair that loads the numba kernels the batch's method uses) ends with
-a "ready" answer. It is bounded by ``meshfix.batch.jobs.STARTUP_TIMEOUT``, not
+a "ready" answer. It is bounded by ``meshfix.batch.job.STARTUP_TIMEOUT``, not
 by the per-file timeout, whose clock starts only when a job is sent. The
 memory limit is set after the start-up: a child whose address space is
 already over it answers with a ``memory`` failure instead (see
@@ -123,7 +123,7 @@ class WarmChild:
             "status": "failed",
             "error_kind": "timeout",
             "error": f"the batch child did not start within {STARTUP_TIMEOUT:g} s (interpreter, imports, "
-                     "numba kernels; meshfix.batch.jobs.STARTUP_TIMEOUT)",
+                     "numba kernels; meshfix.batch.job.STARTUP_TIMEOUT)",
         })
         self.startup_seconds = time.monotonic() - t0
         if answer.get("status") == "ready":

@@ -244,10 +244,10 @@ def test_warm_start_up_is_not_counted_against_the_timeout(tmp_path, monkeypatch)
 
 def test_hung_start_up_is_caught_by_its_own_bound(tmp_path, monkeypatch):
     """A start-up that runs past STARTUP_TIMEOUT (lowered to 1 s here) kills the child and fails the file as 'timeout', saying the child did not start."""
-    import meshfix.batch.jobs
+    import meshfix.batch.job
     from meshfix.batch import warm
 
-    monkeypatch.setattr(meshfix.batch.jobs, "STARTUP_TIMEOUT", 1.0)
+    monkeypatch.setattr(meshfix.batch.job, "STARTUP_TIMEOUT", 1.0)
     _slow_interpreter_start(tmp_path, monkeypatch, 30.0)
     before = set(warm._ALL)
     rec = run_isolated(_job(tmp_path, "quick.obj"), Settings(), Limits(timeout=None), worker=workers.noop_worker,
