@@ -109,3 +109,19 @@ def test_soup_stl_repairs(tmp_path, capsys):
     assert "-> 1 shells" in capsys.readouterr().out
     V = read_mesh(out).V
     assert np.isclose(V[:, 0].max(), 1.8, atol=0.05) and np.isclose(V[:, 0].min(), -1.0, atol=0.05)
+
+
+def test_a_check_not_run_is_named_with_its_reason(monkeypatch):
+    """The error line for an uncertified mesh names a check that did not run with why it did not,
+    so 'not run' never reads as 'passed' nor as 'found a defect'."""
+    import functools
+
+    import meshfix.extract.intersections as ix
+    from meshfix import synthetic
+    from meshfix.cli.repair import failed_checks
+    from meshfix.extract.certify import certify
+
+    monkeypatch.setattr(ix, "crossing_check", functools.partial(ix.crossing_check, max_faces=10))
+    V, F = synthetic.icosphere(1)
+    assert failed_checks(certify(V, F)) == "no_crossings (not run: 80 faces > 10)"
+    assert failed_checks(certify(V, F[1:])).startswith("edges_two_faces_opposite, manifold3d")
