@@ -308,16 +308,16 @@ def test_part_poking_out_of_a_hole_keeps_its_top(z, path):
 def test_auto_fallback_orients_once(monkeypatch):
     """When auto falls back to the grid, the grid method reuses the exact attempt's orientation
     (it cost 3.6 s a second time on a 4.4M-face input)."""
-    import meshfix.pipeline as pl
+    import meshfix.winding.orient as wo
 
     calls = []
-    real = pl.orient
+    real = wo.orient
 
     def counting(V, F, **kw):
         calls.append(len(F))
         return real(V, F, **kw)
 
-    monkeypatch.setattr(pl, "orient", counting)
+    monkeypatch.setattr(wo, "orient", counting)  # what orient_input, the first step of every method, calls
     V, F = synthetic.icosphere(3)
     F = F[np.abs(V[F].mean(axis=1)[:, 2]) > 0.12]  # the band hole: exact does not certify
     r = repair(V, F, method="auto", resolution=32)
