@@ -47,7 +47,7 @@ from meshfix.errors import MeshError
 from meshfix.winding.cracks import SlopeChain, slope_chain
 from meshfix.winding.kernels import (
     CHUNK,
-    PRODUCT_BLOCK,
+    PRODUCT_BLOCK,  # noqa: F401  the module docstring's block size, importable from here as before
     biot_savart,
     cone_triangles,
     phase,
