@@ -112,6 +112,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from meshfix.winding.edge_tree import walk_tree
 from meshfix.winding.kernels import FACTOR_MIN, biot_savart, mod_4pi, phase
 
 FOUR_PI = 4.0 * np.pi
@@ -270,6 +271,12 @@ def _far_node(x0, x1, x2, P, j, delta, acc):  # pragma: no cover - compiled
     return True
 
 
+@numba.njit(cache=True, inline="always")
+def _far_node_test(x0, x1, x2, rr, P, j, delta, acc, leaf):  # pragma: no cover - compiled
+    """:func:`_far_node` as the far test of :func:`meshfix.winding.edge_tree.walk_tree` (a point: rr = 0)."""
+    return _far_node(x0, x1, x2, P, j, delta, acc)
+
+
 @numba.njit(cache=True)
 def tree_skip(x0, x1, x2, CP, NP, lo, hi, child, target, stack, gb, ab):  # pragma: no cover - compiled
     """Largest s with Σ_cut A/(G − s)² < target over a cut of the tree (0 if x itself fails)."""
@@ -335,24 +342,7 @@ def near_far_point(x0, x1, x2, T, delta, scratch):  # pragma: no cover - compile
     for j in range(8):
         acc[j] = 0.0
     acc[8] = np.inf
-    nn = 0
-    top = 0
-    stack[0] = 0
-    while top >= 0:
-        nd = stack[top]
-        top -= 1
-        if _far_node(x0, x1, x2, NP, nd, delta, acc):
-            continue
-        if child[nd, 0] >= 0 and top + 2 < stack.shape[0]:
-            top += 1
-            stack[top] = child[nd, 1]
-            top += 1
-            stack[top] = child[nd, 0]
-            continue
-        for q in range(lo[nd], hi[nd]):
-            if not _far_node(x0, x1, x2, CP, q, delta, acc):
-                near[nn] = q
-                nn += 1
+    nn = walk_tree(_far_node_test, x0, x1, x2, 0.0, delta, CP, NP, lo, hi, child, stack, near, acc)
     ne = 0
     own = 0
     t = 0

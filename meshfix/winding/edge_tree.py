@@ -516,13 +516,41 @@ def _near_clusters(x0, x1, x2, rr, CP, node_lo, node_hi, node_child, NP, far_rem
     acc[2] = 0.0
     acc[3] = np.inf
     acc[4] = 0.0
+    return walk_tree(_far_or_area, x0, x1, x2, rr, far_remainder, CP, NP, node_lo, node_hi, node_child, stack,
+                     near, acc)
+
+
+@numba.njit(cache=True, inline="always")
+def _far_or_area(x0, x1, x2, rr, P, j, far_remainder, acc, leaf):  # pragma: no cover - compiled
+    """:func:`_far`; a near cluster (``leaf``) adds its area bound A/G² to acc[4] instead."""
+    if _far(x0, x1, x2, rr, P, j, far_remainder, acc):
+        return True
+    if leaf:
+        d0, d1, d2 = x0 - P[j, 0], x1 - P[j, 1], x2 - P[j, 2]
+        G = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - P[j, 3] - rr
+        acc[4] += P[j, 4] / (G * G) if G > 0.0 else np.inf
+    return False
+
+
+@numba.njit(cache=True, inline="always")
+def walk_tree(far, x0, x1, x2, rr, limit, CP, NP, node_lo, node_hi, node_child, stack, near,
+              acc):  # pragma: no cover - compiled
+    """The near clusters of the ball B(x, rr) in the cluster tree, in tree order; returns their count.
+
+    Depth first from the root: a node or cluster j for which ``far(x0, x1, x2, rr, P, j, limit, acc,
+    leaf)`` is True (P is NP for nodes, CP for clusters, ``leaf`` says which) is summed by ``far``
+    into ``acc`` and not opened; another node opens into its two children (a node deeper than the
+    stack is taken as a leaf), another cluster goes into ``near``. The one walk of the far-field
+    bounds here (:func:`_far`) and of the fill march (``meshfix.trace.far_field``), which differ
+    only in ``far``.
+    """
     nn = 0
     top = 0
     stack[0] = 0
     while top >= 0:
         nd = stack[top]
         top -= 1
-        if _far(x0, x1, x2, rr, NP, nd, far_remainder, acc):
+        if far(x0, x1, x2, rr, NP, nd, limit, acc, False):
             continue
         if node_child[nd, 0] >= 0 and top + 2 < stack.shape[0]:
             top += 1
@@ -531,10 +559,7 @@ def _near_clusters(x0, x1, x2, rr, CP, node_lo, node_hi, node_child, NP, far_rem
             stack[top] = node_child[nd, 0]
             continue
         for q in range(node_lo[nd], node_hi[nd]):
-            if not _far(x0, x1, x2, rr, CP, q, far_remainder, acc):
+            if not far(x0, x1, x2, rr, CP, q, limit, acc, True):
                 near[nn] = q
                 nn += 1
-                d0, d1, d2 = x0 - CP[q, 0], x1 - CP[q, 1], x2 - CP[q, 2]
-                G = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - CP[q, 3] - rr
-                acc[4] += CP[q, 4] / (G * G) if G > 0.0 else np.inf
     return nn
