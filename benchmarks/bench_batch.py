@@ -136,7 +136,9 @@ def main() -> int:
         ],
     }
     OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(result, indent=2, ensure_ascii=False) + "\n")
+    from _results import stamp
+
+    OUT.write_text(json.dumps(stamp(result), indent=2, ensure_ascii=False) + "\n")
     for r in runs:
         print(f"{r['name']:<55} {r['files_per_min']:7.2f} files/min  x{r['ratio_to_baseline']}  "
               f"ok {r['ok']} failed {r['failed']}  cpu {r['cpu_s_total']} s  peak {r['peak_rss_mib_max']} MiB")

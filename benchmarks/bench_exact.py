@@ -32,6 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _cases import PAIRS, generated, shared
+from _results import stamp, stamp_line
 
 from meshfix.extract.certify import certify
 from meshfix.extract.intersections import crossing_pairs
@@ -198,10 +199,10 @@ def main(argv=None) -> int:
         old = json.loads((RESULTS / "bench_exact.json").read_text())
         fresh = {c["case"]: c for c in rows}
         rows = [fresh.pop(c["case"], c) for c in old["rows"]] + list(fresh.values())
-    result = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                          "note": "2 shared cores, other jobs running; 1-minute load average per case"},
-              "resolution": args.resolution, "mc_resolution": args.mc_resolution, "repeat": args.repeat,
-              "pairs": PAIRS, "rows": rows}
+    result = stamp({"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                                "note": "2 shared cores, other jobs running; 1-minute load average per case"},
+                    "resolution": args.resolution, "mc_resolution": args.mc_resolution, "repeat": args.repeat,
+                    "pairs": PAIRS, "rows": rows})
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "bench_exact.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     (RESULTS / "bench_exact.md").write_text(markdown(result, tools))
@@ -224,7 +225,7 @@ def _cell(r: dict) -> str:
 
 
 def markdown(result: dict, tools) -> str:
-    lines = ["# bench_exact", "",
+    lines = ["# bench_exact", "", stamp_line(result), "",
              f"One run, shared 2-core machine (load per case in the JSON); {', '.join(TIMED)}: median of "
              f"{result.get('repeat', 1)} runs. harnack at N={result['resolution']}, "
              f"marching cubes at N={result['mc_resolution']}. Each cell: time / certificate / faces out ÷ faces in / "

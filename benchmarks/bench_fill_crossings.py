@@ -22,6 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _cases import spot_4_holes
+from _results import stamp
 
 from meshfix import synthetic
 from meshfix.pipeline import repair
@@ -82,7 +83,7 @@ def main():
              ("spot_4_holes", *spot_4_holes()[:2], 256)]
     rows = [run(*c) for c in cases]
     RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "bench_fill_crossings.json").write_text(json.dumps({"rows": rows}, indent=2) + "\n")
+    (RESULTS / "bench_fill_crossings.json").write_text(json.dumps(stamp({"rows": rows}), indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _cases import PAIRS, generated, shared
+from _results import stamp, stamp_line
 
 from meshfix import synthetic
 from meshfix.extract.certify import certify
@@ -128,12 +129,12 @@ def speed(cases, n, repeat):
         rows.append(row)
         print(json.dumps({k: v for k, v in row.items() if k not in ("mc", "harnack")} | {
             "harnack_s": row["harnack"]["all_seconds"], "mc_s": row["mc"]["seconds"]}), flush=True)
-    result = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                          "note": "2 shared cores; load averages recorded per run; ratios from this run"},
-              "resolution": n, "repeat": repeat, "rows": rows}
+    result = stamp({"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                                "note": "2 shared cores; load averages recorded per run; ratios from this run"},
+                    "resolution": n, "repeat": repeat, "rows": rows})
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "bench_repair_speed.json").write_text(json.dumps(result, indent=2) + "\n")
-    lines = ["# bench_repair --speed", "", f"End-to-end `meshfix.repair` at N={n}: sparse certified extraction "
+    lines = ["# bench_repair --speed", "", stamp_line(result), "", f"End-to-end `meshfix.repair` at N={n}: sparse certified extraction "
              f"(`harnack`, median of {repeat}) against dense libigl marching cubes (`mc`, once), both certified, "
              "same run, shared 2-core machine.", "",
              "| case | mc s | harnack s (all runs) | ratio | extract ratio | certified | load (1 min) |",
@@ -186,13 +187,13 @@ def main(argv=None):
                        **measure(tool, V, F, ref, n)}
                 rows.append(row)
                 print(json.dumps(row), flush=True)
-    result = {
+    result = stamp({
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                     "note": "2 shared cores; other jobs were running; compare ratios within this run"},
         "resolution": args.resolution, "hi_resolution": args.hi, "samples": SAMPLES,
         "input_to_reference": floors,
         "rows": rows, "summary": summarize(rows, args.resolution, args.hi),
-    }
+    })
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "bench_repair.json").write_text(json.dumps(result, indent=2) + "\n")
     (RESULTS / "bench_repair.md").write_text(markdown(result))
@@ -242,7 +243,7 @@ def summarize(rows, n, hi):
 
 
 def markdown(result):
-    lines = ["# bench_repair", "",
+    lines = ["# bench_repair", "", stamp_line(result), "",
              f"Grid resolution N={result['resolution']} (and N={result['hi_resolution']} for the pairs and "
              "spot). Distances: Chamfer / Hausdorff as fractions of the reference's bbox diagonal; "
              "`distance_to` says against what. `cert` is meshfix's certificate applied to every tool's "

@@ -38,6 +38,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _cases import SHARED, spot_4_holes
+from _results import stamp, stamp_line
 
 from meshfix import synthetic
 from meshfix.extract.grid import make_grid
@@ -201,14 +202,14 @@ def run_axis(axis, n, max_faces):
         if r1 and r64:
             targets["x64_over_x1_harnack"] = r64["harnack"]["seconds"] / r1["harnack"]["seconds"]
             targets["goal"] = "<= 10"
-    result = {"axis": axis, "resolution": n, "warm_resolution": WARM_RESOLUTION,
+    result = stamp({"axis": axis, "resolution": n, "warm_resolution": WARM_RESOLUTION,
               "note": "shared 2-core machine; load varies; ratios from the same run; each run in its own child "
               "process, warmed on the same case at warm_resolution first (peak RSS includes imports, the numba "
               "caches and the warm-up)",
-              "rows": rows, "fit": fit, "targets": targets}
+              "rows": rows, "fit": fit, "targets": targets})
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / f"bench_scaling_{axis}.json").write_text(json.dumps(result, indent=2) + "\n")
-    lines = [f"# bench_scaling --axis {axis}", "", f"`repair(method=...)` at N={n}, each run in a child process "
+    lines = [f"# bench_scaling --axis {axis}", "", stamp_line(result), "", f"`repair(method=...)` at N={n}, each run in a child process "
              f"that first repairs the same case with the same method at N={WARM_RESOLUTION} (untimed), so "
              "both methods are timed at steady state; peak RSS is the child's maximum resident set "
              "(imports, numba caches and the warm-up included, about the `before` figure).", "",
@@ -253,14 +254,14 @@ def main():
     if bunny.exists() and not args.spot_only:
         m = read_mesh(bunny)
         cases.append(("stanford_bunny_res1_holes", np.array(m.V), np.array(m.F)))
-    result = {"note": "shared 2-core machine; times noisy; ratios from the same run", "cases": {}}
+    result = stamp({"note": "shared 2-core machine; times noisy; ratios from the same run", "cases": {}})
     for name, V, F in cases:
         rows, fit, ratios = run_case(name, V, F)
         result["cases"][name] = {"rows": rows, "fit": fit, "speedup": ratios}
         print(json.dumps({name: {"fit": fit, "speedup": ratios}}, indent=2), flush=True)
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "bench_scaling.json").write_text(json.dumps(result, indent=2) + "\n")
-    lines = ["# bench_scaling", "", "Sparse extraction (meshfix) against N; dense marching cubes as baseline.", ""]
+    lines = ["# bench_scaling", "", stamp_line(result), "", "Sparse extraction (meshfix) against N; dense marching cubes as baseline.", ""]
     for name, c in result["cases"].items():
         lines += [f"## {name}", "", "| method | N | total s | extract s | active cells | dense cells | "
                   "peak MiB | dense MiB (est.) | faces | certified |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]

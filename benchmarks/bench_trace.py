@@ -466,7 +466,9 @@ def main():
     res[machine]["load_average_after"] = os.getloadavg()
     OUT.parent.mkdir(parents=True, exist_ok=True)
     tmp = OUT.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(res, indent=2))
+    from _results import stamp
+
+    tmp.write_text(json.dumps(stamp(res), indent=2))
     os.replace(tmp, OUT)
     print(f"wrote {OUT}")
 

@@ -129,7 +129,9 @@ def main() -> dict:
 
     OUT.parent.mkdir(parents=True, exist_ok=True)
     tmp = OUT.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(result, indent=2) + "\n")
+    from _results import stamp
+
+    tmp.write_text(json.dumps(stamp(result), indent=2) + "\n")
     os.replace(tmp, OUT)
     return result
 

@@ -86,8 +86,7 @@ def undecided_faces(V, F) -> np.ndarray:
     if m < 2:
         return np.zeros(0, np.int64)
     T = V[F]  # (m, 3, 3)
-    lo, hi = T.min(axis=1), T.max(axis=1)
-    ext = (hi - lo).max(axis=1)
+    lo, hi, ext = _boxes(T)
     size = float(np.median(ext)) * CELL_FACTOR
     if not np.isfinite(size) or size <= 0:
         size = float(max(ext.max(), 1e-300))
@@ -102,17 +101,59 @@ def undecided_faces(V, F) -> np.ndarray:
     big = span > MAX_CELLS
     small = np.flatnonzero(~big)
     dims = c1.max(axis=0) + 1
-    # one (cell, face) entry per cell a small box covers
+    # one (cell, face) entry per cell a small box covers, grouped by cell
     cell, face = _entries(c0, c1, small, dims, int(span[small].sum()))
-    order = np.argsort(cell, kind="stable")
-    cell, face = cell[order], face[order]
+    if float(np.prod(dims.astype(np.float64))) <= 4.0 * len(cell) + 1024:
+        cell, face = _counting_sort(cell, face, int(np.prod(dims)))
+    else:
+        order = np.argsort(cell, kind="stable")
+        cell, face = cell[order], face[order]
     starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1], True])
     flag = np.zeros(m, np.bool_)
-    _grid_pairs(T, F, lo, hi, c0, cell, dims, face, starts, flag)
+    N, M = _planes(T)
+    _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
     bigs = np.flatnonzero(big)
     if len(bigs):
         _big_pairs(T, F, lo, hi, bigs, flag)
     return np.flatnonzero(flag)
+
+
+@numba.njit(cache=True)
+def _boxes(T):  # pragma: no cover - compiled
+    """Each face's box: lo (m, 3), hi (m, 3), and its largest extent (m,)."""
+    m = T.shape[0]
+    lo = np.empty((m, 3))
+    hi = np.empty((m, 3))
+    ext = np.empty(m)
+    for f in range(m):
+        e = 0.0
+        for k in range(3):
+            a, b = T[f, 0, k], T[f, 0, k]
+            for i in (1, 2):
+                a = min(a, T[f, i, k])
+                b = max(b, T[f, i, k])
+            lo[f, k], hi[f, k] = a, b
+            e = max(e, b - a)
+        ext[f] = e
+    return lo, hi, ext
+
+
+@numba.njit(cache=True)
+def _counting_sort(cell, face, n):  # pragma: no cover - compiled
+    """(cell, face) entries stably sorted by cell id, ids in [0, n)."""
+    ptr = np.zeros(n + 1, np.int64)
+    for c in cell:
+        ptr[c + 1] += 1
+    for i in range(n):
+        ptr[i + 1] += ptr[i]
+    oc = np.empty_like(cell)
+    of = np.empty_like(face)
+    for k in range(len(cell)):
+        c = cell[k]
+        oc[ptr[c]] = c
+        of[ptr[c]] = face[k]
+        ptr[c] += 1
+    return oc, of
 
 
 @numba.njit(cache=True)
@@ -145,6 +186,61 @@ def _orient(a, b, c, p):  # pragma: no cover - compiled
     if d < -bound:
         return -1
     return 0
+
+
+@numba.njit(cache=True)
+def _planes(T):  # pragma: no cover - compiled
+    """Each face's orientation minors: N (m, 3), and M (m, 3), their absolute products' sums.
+
+    With u = b − a, v = c − a of face (a, b, c) and w = p − a, orient(a, b, c, p) = w · N with
+    N = u × v, each minor rounded as fl(fl(u_i v_j) − fl(u_j v_i)); its permanent is
+    Σ_k |w_k| M_k with M_k = |fl(u_i v_j)| + |fl(u_j v_i)|. This is Shewchuk's orient3d evaluation
+    (expanded along the row w instead of the row u of :func:`_orient`; the error bound is the
+    same for either row), so :func:`_side` is certain exactly where its bound says so.
+    """
+    m = T.shape[0]
+    N = np.empty((m, 3))
+    M = np.empty((m, 3))
+    for f in range(m):
+        ux, uy, uz = T[f, 1, 0] - T[f, 0, 0], T[f, 1, 1] - T[f, 0, 1], T[f, 1, 2] - T[f, 0, 2]
+        vx, vy, vz = T[f, 2, 0] - T[f, 0, 0], T[f, 2, 1] - T[f, 0, 1], T[f, 2, 2] - T[f, 0, 2]
+        p0, q0 = uy * vz, uz * vy
+        p1, q1 = uz * vx, ux * vz
+        p2, q2 = ux * vy, uy * vx
+        N[f, 0], N[f, 1], N[f, 2] = p0 - q0, p1 - q1, p2 - q2
+        M[f, 0], M[f, 1], M[f, 2] = abs(p0) + abs(q0), abs(p1) + abs(q1), abs(p2) + abs(q2)
+    return N, M
+
+
+@numba.njit(cache=True, inline="always")
+def _side(T, N, M, f, g, i):  # pragma: no cover - compiled
+    """Certain sign (-1, 0 = unknown, +1) of orient(face f's corners, corner i of face g)."""
+    wx = T[g, i, 0] - T[f, 0, 0]
+    wy = T[g, i, 1] - T[f, 0, 1]
+    wz = T[g, i, 2] - T[f, 0, 2]
+    d = wx * N[f, 0] + wy * N[f, 1] + wz * N[f, 2]
+    bound = ERR_BOUND * (abs(wx) * M[f, 0] + abs(wy) * M[f, 1] + abs(wz) * M[f, 2])
+    if d > bound:
+        return 1
+    if d < -bound:
+        return -1
+    return 0
+
+
+@numba.njit(cache=True, inline="always")
+def _plane_apart(T, F, N, M, f, g):  # pragma: no cover - compiled
+    """Whether the corners of face g not shared with face f (by index) are strictly on one side of
+    f's plane, at least one of them: the first proof of :func:`_apart`, from precomputed minors."""
+    s = 0
+    for i in range(3):
+        v = F[g, i]
+        if v == F[f, 0] or v == F[f, 1] or v == F[f, 2]:
+            continue
+        o = _side(T, N, M, f, g, i)
+        if o == 0 or (s != 0 and o != s):
+            return False
+        s = o
+    return s != 0
 
 
 @numba.njit(cache=True)
@@ -241,7 +337,7 @@ def _overlap(lo, hi, a, b):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _grid_pairs(T, F, lo, hi, c0, cell, dims, face, starts, flag):  # pragma: no cover - compiled
+def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # pragma: no cover - compiled
     for r in range(len(starts) - 1):
         s, e = starts[r], starts[r + 1]
         cid = cell[s]
@@ -257,6 +353,8 @@ def _grid_pairs(T, F, lo, hi, c0, cell, dims, face, starts, flag):  # pragma: no
                 # test the pair once: in the lowest cell the two boxes have in common
                 if (max(c0[a, 0], c0[b, 0]) != here[0] or max(c0[a, 1], c0[b, 1]) != here[1]
                         or max(c0[a, 2], c0[b, 2]) != here[2]):
+                    continue
+                if _plane_apart(T, F, N, M, a, b) or _plane_apart(T, F, N, M, b, a):
                     continue
                 if not _apart(T[a], T[b], F[a], F[b]):
                     flag[a] = True

@@ -112,7 +112,7 @@ def remove_needles(V, F, h: float, *, degrees: float = NEEDLE_DEGREES,
     vhe = np.full(len(V), -1, np.int64)
     vhe[F.reshape(-1)] = np.arange(3 * len(F))  # one outgoing half-edge of each vertex
     frozen = _fans(opp, vhe, np.bincount(F.reshape(-1), minlength=len(V)))
-    ang = _min_angles(V, F)  # (m,) radians
+    ang = _needle_angles(V, F, min_angle)  # (m,) radians where under ~min_angle, else inf
     stats["needles_before"] = int((ang < min_angle).sum())
     for _ in range(int(rounds)):
         cand = np.flatnonzero(alive & (ang < min_angle))
@@ -125,8 +125,8 @@ def remove_needles(V, F, h: float, *, degrees: float = NEEDLE_DEGREES,
         stats["flips"] += int(n_flip)
         if n_col + n_flip == 0:
             break
-        ang = _min_angles(V, F)
-    ang = _min_angles(V, F[alive])
+        ang = _needle_angles(V, F, min_angle)
+    ang = _needle_angles(V, F[alive], min_angle)
     stats["needles_after"] = int((ang < min_angle).sum())
     F = F[alive]
     used = np.zeros(len(V), bool)
@@ -144,9 +144,41 @@ def _min_angles(V, F):  # pragma: no cover - compiled
     return out
 
 
+@numba.njit(cache=True)
+def _needle_angles(V, F, min_angle):  # pragma: no cover - compiled
+    """(m,) float64: each face's smallest angle (as :func:`_min_angles`, bit for bit) where it may be
+    under ``min_angle``, +inf where it certainly is not.
+
+    With L1, L2 the two longest edges and s = |cross|, the smallest angle θ (between them) has
+    sin θ = s / (L1 L2) ≤ θ; a face with s² ≥ (1.01 min_angle)² L1² L2² is therefore no needle
+    (the 1% margin dwarfs the rounding), with no arctan spent on it.
+    """
+    out = np.empty(F.shape[0])
+    c2 = (1.01 * min_angle) ** 2
+    for f in range(F.shape[0]):
+        p, q, r = F[f, 0], F[f, 1], F[f, 2]
+        ux, uy, uz = V[q, 0] - V[p, 0], V[q, 1] - V[p, 1], V[q, 2] - V[p, 2]
+        vx, vy, vz = V[r, 0] - V[p, 0], V[r, 1] - V[p, 1], V[r, 2] - V[p, 2]
+        wx, wy, wz = V[r, 0] - V[q, 0], V[r, 1] - V[q, 1], V[r, 2] - V[q, 2]
+        nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        a, b, c = ux * ux + uy * uy + uz * uz, vx * vx + vy * vy + vz * vz, wx * wx + wy * wy + wz * wz
+        longest2 = a * b * c / min(a, min(b, c)) if min(a, min(b, c)) > 0 else 0.0
+        if nx * nx + ny * ny + nz * nz >= c2 * longest2 and longest2 > 0:
+            out[f] = np.inf
+        else:
+            out[f] = _tri(V, p, q, r)[0]
+    return out
+
+
 def _twins(F, n):
     """(3m,) int64 twin of each half-edge 3f + j (F[f, j] → F[f, j+1]), or None when some edge is
     not used exactly twice in opposite directions."""
+    opp = _twins_compiled(np.ascontiguousarray(F, np.int64), int(n))
+    return None if opp[0] == -2 else opp
+
+
+def _twins_reference(F, n):
+    """:func:`_twins` by one sort of all half-edge keys (the reference the compiled pairing matches)."""
     src = F.reshape(-1)  # (3m,) origin of half-edge 3f + j
     dst = F[:, [1, 2, 0]].reshape(-1)
     lo, hi = np.minimum(src, dst), np.maximum(src, dst)
@@ -160,6 +192,53 @@ def _twins(F, n):
         return None  # two faces use the edge in the same direction
     opp = np.empty(len(src), np.int64)
     opp[a], opp[b] = b, a
+    return opp
+
+
+@numba.njit(cache=True)
+def _twins_compiled(F, n):  # pragma: no cover - compiled
+    """:func:`_twins_reference` without the global sort: half-edges bucketed by their smaller
+    vertex (a counting sort), each bucket sorted by (larger vertex, half-edge), then paired in
+    order, exactly as the reference pairs its stably sorted keys. opp[0] = -2 means None."""
+    m3 = 3 * F.shape[0]
+    src = F.reshape(-1)
+    ptr = np.zeros(n + 1, np.int64)
+    for h in range(m3):
+        d = F[h // 3, (h % 3 + 1) % 3]
+        ptr[min(src[h], d) + 1] += 1
+    for v in range(n):
+        ptr[v + 1] += ptr[v]
+    fill = ptr[:-1].copy()
+    hk = np.empty(m3, np.int64)  # larger vertex
+    hh = np.empty(m3, np.int64)  # half-edge
+    for h in range(m3):  # increasing h: each bucket starts sorted by half-edge
+        d = F[h // 3, (h % 3 + 1) % 3]
+        lo = min(src[h], d)
+        hk[fill[lo]] = max(src[h], d)
+        hh[fill[lo]] = h
+        fill[lo] += 1
+    opp = np.empty(m3, np.int64)
+    bad = np.full(1, -2, np.int64)
+    if m3 == 0:
+        return opp
+    for v in range(n):
+        s, e = ptr[v], ptr[v + 1]
+        for i in range(s + 1, e):  # stable insertion sort by larger vertex
+            x, y = hk[i], hh[i]
+            k = i - 1
+            while k >= s and hk[k] > x:
+                hk[k + 1], hh[k + 1] = hk[k], hh[k]
+                k -= 1
+            hk[k + 1], hh[k + 1] = x, y
+        if (e - s) % 2:
+            return bad
+        for i in range(s, e, 2):
+            if hk[i] != hk[i + 1] or (i + 2 < e and hk[i + 2] == hk[i + 1]):
+                return bad
+            a, b = hh[i], hh[i + 1]
+            if src[a] != F[b // 3, (b % 3 + 1) % 3]:
+                return bad  # two faces use the edge in the same direction
+            opp[a], opp[b] = b, a
     return opp
 
 
