@@ -9,7 +9,7 @@ r_new > 1.25 r_old, a higher-is-better one when r_new < r_old / 1.25.
 
 Probes (default: about a minute or two on the shared 2-core machine):
 
-- ``scaling``: bench_scaling.json, spot with 4 holes at N = 64 and 128, harnack against dense marching
+- ``scaling``: bench_scaling.json, spot with 4 holes at N = 128, harnack against dense marching
   cubes (``total_mc_over_meshfix`` and ``extract_mc_over_meshfix``, higher is better);
 - ``repair``: bench_repair.json, the generated holey sphere at N = 128, meshfix against libigl
   marching cubes (time ratio, lower is better);
@@ -121,8 +121,8 @@ def probe_scaling():
     V, F, _ = spot_4_holes()
     committed = _load("bench_scaling.json")["cases"]["spot_4_holes"]["speedup"]
     out = []
-    for n in (64, 128):
-        h = _repair_seconds(V, F, n, "harnack", repeat=2)
+    for n in (128,):  # N = 64 takes ~0.05 s to extract: too short to time on the loaded machine
+        h = _repair_seconds(V, F, n, "harnack", repeat=3)  # the least disturbed of a few short runs
         m = _repair_seconds(V, F, n, "mc")
         c = committed[f"N={n}"]
         out.append(Figure(f"bench_scaling spot_4_holes N={n} total_mc_over_meshfix",
