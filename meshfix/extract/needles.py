@@ -174,7 +174,7 @@ def _twins(F, n):
     """(3m,) int64 twin of each half-edge 3f + j (F[f, j] → F[f, j+1]), or None when some edge is
     not used exactly twice in opposite directions."""
     opp = _twins_compiled(np.ascontiguousarray(F, np.int64), int(n))
-    return None if opp[0] == -2 else opp
+    return None if len(opp) == 1 else opp  # a 1-entry array is the compiled pairing's None
 
 
 def _twins_reference(F, n):
@@ -199,7 +199,7 @@ def _twins_reference(F, n):
 def _twins_compiled(F, n):  # pragma: no cover - compiled
     """:func:`_twins_reference` without the global sort: half-edges bucketed by their smaller
     vertex (a counting sort), each bucket sorted by (larger vertex, half-edge), then paired in
-    order, exactly as the reference pairs its stably sorted keys. opp[0] = -2 means None."""
+    order, exactly as the reference pairs its stably sorted keys. A one-entry array means None."""
     m3 = 3 * F.shape[0]
     src = F.reshape(-1)
     ptr = np.zeros(n + 1, np.int64)

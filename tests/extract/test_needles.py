@@ -111,3 +111,51 @@ def test_open_or_nonmanifold_input_is_returned_unchanged():
     F2[0] = F2[0, ::-1]
     _, FO, st = remove_needles(V, F2, 1.0)
     assert np.array_equal(FO, F2) and st["skipped"]
+
+
+def _twin_cases():
+    V, F = synthetic.icosphere(2)
+    rng = np.random.default_rng(3)
+    yield "closed", F, len(V)
+    yield "open", F[1:], len(V)
+    yield "flipped face", np.concatenate([F[:1, ::-1], F[1:]]), len(V)
+    yield "doubled", np.concatenate([F, F[:, ::-1]]), len(V)
+    yield "shuffled", F[rng.permutation(len(F))][:, [1, 2, 0]], len(V)
+    yield "repeated corner", np.array([[0, 0, 1], [1, 0, 0], [0, 1, 2], [2, 1, 0]]), 3
+    yield "empty", np.zeros((0, 3), np.int64), 0
+
+
+@pytest.mark.parametrize("case", list(_twin_cases()), ids=lambda c: c[0])
+def test_compiled_twins_match_the_sorting_reference(case):
+    """The compiled half-edge pairing returns the same twins as one global sort of the edge keys,
+    and None exactly when the reference does (open, same-direction and over-used edges)."""
+    from meshfix.extract.needles import _twins, _twins_reference
+
+    _, F, n = case
+    F = np.ascontiguousarray(F, np.int64)
+    got = _twins(F, n)
+    ref = _twins_reference(F, n) if len(F) else got
+    assert (got is None) == (ref is None)
+    if got is not None:
+        np.testing.assert_array_equal(got, ref)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_needle_angles_are_exact_below_the_threshold(seed):
+    """``_needle_angles`` equals ``_min_angles`` bit for bit wherever it does not say +inf, and says
+    +inf only for faces whose smallest angle is at least the threshold (slivers, caps, degenerate
+    faces and ordinary faces mixed)."""
+    from meshfix.extract.needles import _needle_angles
+
+    rng = np.random.default_rng(seed)
+    V = rng.normal(size=(300, 3))
+    V[200:] = V[:100] + rng.normal(scale=1e-3, size=(100, 3))  # near-duplicates make needles
+    F = rng.integers(0, 300, size=(2000, 3))
+    F[:100, 1] = F[:100, 0]  # repeated corners: zero area
+    for deg in (0.5, 2.0, 20.0):
+        lim = np.radians(deg)
+        got, ref = _needle_angles(V, F, lim), _min_angles(V, F)
+        fin = np.isfinite(got)
+        np.testing.assert_array_equal(got[fin], ref[fin])
+        assert (ref[~fin] >= lim).all()
+        assert (ref < lim).sum() == (got < lim).sum()
