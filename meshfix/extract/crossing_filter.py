@@ -39,6 +39,11 @@ decides it, when:
   face's corners strictly on the other, except corners that are a_i or a_j by
   index: the faces then meet only in those.
 
+The first proof, tried on every candidate pair, reads each face's orientation minors computed
+once (:func:`_planes`); the others run only on the pairs it leaves (about 15% of them on a grid
+output). Measured on the 347,782-face grid output of spot with 4 holes at N = 256 (2.5M candidate
+pairs, 1183 faces left to CGAL; 2 cores at load 12–17): 3.2 s before, 2.3 s after.
+
 Degenerate faces, repeated faces and what no such plane separates stay
 undecided and go to the exact test. So the filter never changes the exact test's answer: it
 only removes pairs whose answer is "no crossing" with certainty.
