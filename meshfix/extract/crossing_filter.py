@@ -54,6 +54,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from meshfix.extract.threads import threads_for
+
 EPS = np.finfo(np.float64).eps / 2  # the unit roundoff
 ERR_BOUND = 2.0 * (7.0 + 56.0 * EPS) * EPS
 """Twice Shewchuk's orient3d error bound A, relative to the permanent."""
@@ -63,6 +65,10 @@ MAX_CELLS = 64
 
 CELL_FACTOR = 2.0
 """Grid cells are this many times the median box extent."""
+
+PAIR_WORK = 8
+"""Work per (cell, face) entry, in :func:`meshfix.extract.threads.threads_for` units: the pair loop
+runs on every thread from about 125k entries (a 50k-face mesh) up."""
 
 
 def undecided_faces(V, F) -> np.ndarray:
@@ -116,7 +122,8 @@ def undecided_faces(V, F) -> np.ndarray:
     starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1], True])
     flag = np.zeros(m, np.bool_)
     N, M = _planes(T)
-    _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
+    with threads_for(PAIR_WORK * len(cell)):
+        _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
     bigs = np.flatnonzero(big)
     if len(bigs):
         _big_pairs(T, F, lo, hi, bigs, flag)
@@ -341,9 +348,11 @@ def _overlap(lo, hi, a, b):  # pragma: no cover - compiled
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # pragma: no cover - compiled
-    for r in range(len(starts) - 1):
+    # cells in parallel: threads only ever set flags to True, and a pair is skipped only when both
+    # of its faces are flagged already, so the flagged set does not depend on the schedule
+    for r in numba.prange(len(starts) - 1):
         s, e = starts[r], starts[r + 1]
         cid = cell[s]
         here = (cid // (dims[1] * dims[2]), (cid // dims[2]) % dims[1], cid % dims[2])
