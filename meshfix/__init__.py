@@ -2,12 +2,20 @@
 
 Public names are imported lazily so that ``import meshfix`` stays light and
 heavy back ends (Embree, numba kernels) load only when used.
+
+numba's parallel kernels run on a fork-safe threading layer (TBB where it is installed, else
+numba's workqueue), unless ``NUMBA_THREADING_LAYER`` says otherwise: the exact method runs native
+calls in forked children that Ctrl-C can end (:func:`meshfix.extract.exact.budget.run_native`), and
+GNU OpenMP, numba's default on Linux, aborts a forked child that launches a parallel kernel.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 from importlib.metadata import PackageNotFoundError, version
+
+os.environ.setdefault("NUMBA_THREADING_LAYER", "forksafe")  # read by numba when it is first imported
 
 try:
     __version__ = version("meshfix")

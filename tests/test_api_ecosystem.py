@@ -145,9 +145,10 @@ def test_cli_report_to_stdout(tmp_path, holey, capsys):
 def test_cli_force_writes_an_uncertified_mesh(tmp_path, holey, repaired, monkeypatch, capsys):
     """Without --force an uncertified result is not written (exit 3); with --force it is written,
     stderr says so, and the exit code is still 3."""
-    import meshfix.cli.repair as cli_repair
+    import meshfix.pipeline
 
-    monkeypatch.setattr(cli_repair, "repair", lambda *a, **k: _uncertified(repaired))
+    # the CLI imports repair from meshfix.pipeline when it runs
+    monkeypatch.setattr(meshfix.pipeline, "repair", lambda *a, **k: _uncertified(repaired))
     src = write_mesh(tmp_path / "h.obj", holey)
     out = tmp_path / "o.ply"
     assert main(["repair", str(src), "-o", str(out), "-q"]) == 3 and not out.exists()

@@ -74,15 +74,19 @@ def test_estimate_refuses_an_arrangement_over_budget():
     assert reason.startswith("arrangement: estimated") and "crossing pairs" in reason
 
 
-def test_auto_stops_exact_at_its_budget_and_takes_the_grid():
-    """A self-crossing spindle torus with a sphere: auto's exact attempt stops at its budget (the
-    grid's estimated time, at least GRID_MIN_SECONDS), or before it by the estimate, the grid answers,
-    certified, and the fallback says why."""
+def test_auto_stops_exact_at_its_budget_and_takes_the_grid(monkeypatch):
+    """A self-crossing spindle torus with a sphere, whose exact attempt (CGAL arrangement and slivers,
+    about 16 s here) is given a budget of 2 s: auto's exact attempt stops at its budget (or before it,
+    by the estimate), the grid answers, certified, and the fallback says why."""
+    import meshfix.extract.exact.budget as budget
+
+    monkeypatch.setattr(budget, "GRID_MIN_SECONDS", 2.0)  # read by auto when it sets the budget
+    monkeypatch.setattr(budget, "grid_seconds", lambda *a, **k: 0.0)
     r = repair(*_spindle_and_sphere(), method="auto", resolution=48)
     assert r.certified
     fb = r.report["fallback"]
     assert r.report["chosen"] == "harnack"
-    assert "budget" in fb["reason"] and fb["exact_budget_seconds"] >= GRID_MIN_SECONDS
+    assert "budget" in fb["reason"] and fb["exact_budget_seconds"] == 2.0
     assert fb["exact_seconds"] <= fb["exact_budget_seconds"] + 5.0
 
 

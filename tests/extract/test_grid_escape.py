@@ -25,13 +25,15 @@ def test_escaped_corners_are_the_outer_inside_ones():
 def test_repair_grows_the_grid(monkeypatch, method):
     """When the first grid is too small (here: made over a box half the sphere's size), repair
     grows the padding and certifies; the report lists each grid that was too small."""
-    real = pipeline.make_grid
+    import meshfix.extract.grid_repair as grid_repair
+
+    real = grid_repair.make_grid
 
     def small_grid(V, resolution, *, pad):
         c = V.mean(axis=0)
         return real(c + 0.5 * (V - c), resolution, pad=pad)
 
-    monkeypatch.setattr(pipeline, "make_grid", small_grid)
+    monkeypatch.setattr(grid_repair, "make_grid", small_grid)  # where the grid repair calls it
     r = pipeline.repair(*synthetic.icosphere(3), method=method, resolution=16)
     grown = r.report["extraction"]["grid_grown"]
     assert r.certified and len(grown) >= 1 and all(g["escaped_corners"] > 0 for g in grown)

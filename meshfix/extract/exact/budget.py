@@ -146,7 +146,8 @@ def run_native(fn, *args, deadline: Deadline | None = None, stage: str = "native
     """
     deadline = deadline or Deadline()
     deadline.check(stage)
-    if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.current_process().daemon:
+    if ("fork" not in multiprocessing.get_all_start_methods() or multiprocessing.current_process().daemon
+            or not _fork_safe_threads()):
         return fn(*args, **kwargs)
     ctx = multiprocessing.get_context("fork")
     recv, send = ctx.Pipe(duplex=False)
@@ -174,6 +175,21 @@ def run_native(fn, *args, deadline: Deadline | None = None, stage: str = "native
         if child.is_alive():
             child.kill()
         child.join()
+
+
+def _fork_safe_threads() -> bool:
+    """False when this process already runs numba's parallel kernels on GNU OpenMP, which aborts a
+    forked child that launches one (numba was imported, and a kernel run, before ``meshfix`` set its
+    fork-safe default)."""
+    import sys
+
+    numba = sys.modules.get("numba")
+    if numba is None:
+        return True
+    try:
+        return numba.threading_layer() != "omp"
+    except ValueError:  # no parallel kernel has run yet: the layer is chosen later, by the config
+        return numba.config.THREADING_LAYER != "omp"
 
 
 def _child(send, fn, args, kwargs) -> None:  # pragma: no cover - runs in the forked child

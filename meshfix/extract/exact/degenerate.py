@@ -162,10 +162,11 @@ def _round(V, F, mult, birth, bad, threshold):
     remove, split_f, split_j, split_v = [], [], [], []
     stats = {"merged_vertices": 0, "collinear_faces": 0, "caps_split": 0, "edges_collapsed": 0,
              "longest_collapsed_edge": 0.0}
-    for f in bad.tolist():
+    shapes = _Shapes(V, F[bad])
+    for k, f in enumerate(bad.tolist()):
         if dirty[F[f]].any():
             continue
-        shape = _shape(V, F[f])
+        shape = shapes[k]
         if shape.cap and not shape.zero_edge:
             j = shape.long
             a, b, v = (int(x) for x in F[f, [j, (j + 1) % 3, (j + 2) % 3]])
@@ -236,19 +237,45 @@ edge is at most this share of its shortest edge; otherwise (a needle, or a face 
 round) its shortest edge collapses."""
 
 
-def _shape(V, face) -> _Shape:
-    """Longest and shortest edge (index j: corner j to j + 1), collinearity, and cap or not, exactly:
-    squared lengths and the cross product in rational arithmetic on the float coordinates."""
+class _Shapes:
+    """The :class:`_Shape` of each face of G (k, 3), computed in floats for all of them at once.
+
+    Longest and shortest edge (index j: corner j to j + 1) and cap or not are choices between two
+    valid operations, so floats decide them. A zero-length edge is exact in floats too (the
+    difference of two floats is zero only when they are equal). Collinearity is decided exactly: a
+    float cross product component above its rounding bound proves the corners are not collinear, and
+    the rest (exactly collinear faces, mostly) are decided in rational arithmetic by :func:`_collinear`.
+    """
+
+    def __init__(self, V, G):
+        self.V, self.G = V, G
+        P0, P1, P2 = V[G[:, 0]], V[G[:, 1]], V[G[:, 2]]
+        u, w = P1 - P0, P2 - P0
+        cross = np.cross(u, w)  # (k, 3)
+        L = np.stack([((P1 - P0) ** 2).sum(1), ((P2 - P1) ** 2).sum(1), ((P0 - P2) ** 2).sum(1)], axis=1)
+        self.long = L.argmax(axis=1)
+        self.short = L.argmin(axis=1)
+        Ls, Ll = L[np.arange(len(G)), self.short], L[np.arange(len(G)), self.long]
+        area4 = (cross**2).sum(1)  # (2 · area)²; the height over the long edge is 2 · area / |long|
+        self.cap = area4 <= CAP_HEIGHT**2 * Ls * Ll
+        self.zero_edge = Ls == 0
+        # each component of the float cross product is within 12 eps |u| |w| of the exact one
+        bound = 16 * np.finfo(np.float64).eps * np.sqrt((u**2).sum(1) * (w**2).sum(1))
+        self.proven_apart = (np.abs(cross) > bound[:, None]).any(axis=1)
+
+    def __getitem__(self, k: int) -> _Shape:
+        collinear = False if self.proven_apart[k] else _collinear(self.V, self.G[k])
+        return _Shape(long=int(self.long[k]), short=int(self.short[k]), collinear=collinear,
+                      cap=bool(self.cap[k]) or collinear, zero_edge=bool(self.zero_edge[k]))
+
+
+def _collinear(V, face) -> bool:
+    """Whether the three corners are exactly collinear: the cross product in rational arithmetic on
+    the float coordinates."""
     P = [[Fraction(float(c)) for c in V[i]] for i in face]
     u = [P[1][i] - P[0][i] for i in range(3)]
     w = [P[2][i] - P[0][i] for i in range(3)]
-    cross = (u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0])
-    L = [sum((P[(j + 1) % 3][i] - P[j][i]) ** 2 for i in range(3)) for j in range(3)]  # squared lengths
-    long = max(range(3), key=L.__getitem__)
-    short = min(range(3), key=L.__getitem__)
-    area4 = sum(c * c for c in cross)  # (2 · area)²; the height over the long edge is 2 · area / |long|
-    cap = area4 <= CAP_HEIGHT**2 * L[short] * L[long]
-    return _Shape(long=long, short=short, collinear=area4 == 0, cap=bool(cap), zero_edge=L[short] == 0)
+    return u[1] * w[2] == u[2] * w[1] and u[2] * w[0] == u[0] * w[2] and u[0] * w[1] == u[1] * w[0]
 
 
 def _split_makes_degenerate(V, G, edge_at, v, threshold) -> bool:
