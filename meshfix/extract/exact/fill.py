@@ -261,7 +261,10 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops) -> Fills:
     """:func:`fill_loops` with one construction: loops in ``planar_loops`` by
     :func:`~meshfix.extract.exact.triangulate.planar_triangulation` where it applies, the rest by the
     least-area triangulation refined."""
-    patches = [_patch(V, n, edges, [loop], [li], planar=li in planar_loops) for li, loop in enumerate(loops)]
+    patches, chords = [], np.zeros(0, np.int64)
+    for li, loop in enumerate(loops):  # loops that share vertices: no chord of one fill is used by another
+        patches.append(_patch(V, n, edges, [loop], [li], planar=li in planar_loops, taken=chords))
+        chords = np.union1d(chords, _chords(patches[-1], n))
     VV, FF, interior, owner, group, radius, spacing, planar = _assemble(V, patches)
     stats = {"annulus_fills": 0, "off_sheet_fills": 0}
     face_patch = np.repeat(np.arange(len(patches)), [len(p["T"]) for p in patches])
@@ -344,9 +347,22 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops) -> Fills:
     return Fills(V=VV, F=FF, loop_of_face=owner, interior=interior, report=report, provisional=prov)
 
 
-def _patch(V, n, edges, group, ids, *, planar: bool = False) -> dict:
+def _chords(patch, n) -> np.ndarray:
+    """Sorted keys (min · n + max) of a disk's edges between two of its loop vertices that are not loop edges."""
+    k = len(patch["fixed"])
+    T = np.asarray(patch["T"], np.int64)
+    a, b = T.ravel(), np.roll(T, -1, axis=1).ravel()
+    both = (a < k) & (b < k) & (np.abs(a - b) != 1) & (np.abs(a - b) != k - 1)
+    ga, gb = patch["fixed"][a[both]], patch["fixed"][b[both]]
+    return np.unique(np.minimum(ga, gb) * n + np.maximum(ga, gb))
+
+
+def _patch(V, n, edges, group, ids, *, planar: bool = False, taken=None) -> dict:
     """Triangulate and refine the fill of one loop (a disk) or of two loops (an annulus strip); with
-    ``planar``, a disk whose loop projects simply on its plane is Triangle's quality mesh there."""
+    ``planar``, a disk whose loop projects simply on its plane is Triangle's quality mesh there.
+    A disk uses no chord that is a kept edge (``edges``); a planar one none in ``taken`` either (sorted
+    keys, the chords of fills already made: two loops that share two vertices must not both join them;
+    the least-area disk is refined, which splits every chord)."""
     if len(group) == 1:
         loop = group[0]
         k = len(loop)
@@ -357,7 +373,9 @@ def _patch(V, n, edges, group, ids, *, planar: bool = False) -> dict:
         np.fill_diagonal(forbidden, False)
         fixed = loop
         L = np.linalg.norm(P - np.roll(P, -1, axis=0), axis=1)
-        X, T = planar_triangulation(P, forbidden) if planar else (None, None)
+        X, T = None, None
+        if planar:
+            X, T = planar_triangulation(P, forbidden if taken is None else forbidden | np.isin(key, taken))
         if X is not None:  # a simple projection: Triangle's quality mesh, graded, lifted later
             _, sv, vt = np.linalg.svd(P - P.mean(axis=0), full_matrices=False)
             return {"X": X, "T": T[:, ::-1], "normal": vt[-1], "fixed": fixed, "ids": ids, "target": float(L.mean()),

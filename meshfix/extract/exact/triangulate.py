@@ -17,6 +17,12 @@ from meshfix.errors import MeshError
 MAX_LOOP = 4000
 """Longest loop triangulated (the table is k² floats)."""
 
+FLAT_SINE = 1e-10
+"""A triangle whose doubled area is at most this times the square of its longest edge (the sine of
+its largest angle, near 180°, or of its smallest, near 0°, below about this) is flat. Float rounding
+of the cross product is a few 1e-16 of that square, so every triangle of three exactly collinear
+corners is flat; the DP uses no flat triangle where the loop has a triangulation without one."""
+
 
 def min_area_triangulation(P, forbidden=None) -> np.ndarray:
     """Triangles over the loop P[0] → P[1] → ... → P[k-1] → P[0] with least total area.
@@ -32,6 +38,8 @@ def min_area_triangulation(P, forbidden=None) -> np.ndarray:
     -------
     T : (k - 2, 3) int64
         Local corner indices; each triangle (i, j, l), i < j < l, runs the same way round as the loop.
+        No triangle is flat (:data:`FLAT_SINE`: three collinear corners make a zero-area triangle,
+        which the least-area recurrence would otherwise take for free) unless every triangulation has one.
 
     Raises
     ------
@@ -52,7 +60,10 @@ def min_area_triangulation(P, forbidden=None) -> np.ndarray:
         raise MeshError(f"a loop of {k} vertices is longer than {MAX_LOOP}")
     if forbidden is None:
         forbidden = np.zeros((k, k), np.bool_)
-    T, ok = _dp(P, np.ascontiguousarray(forbidden, np.bool_))
+    forbidden = np.ascontiguousarray(forbidden, np.bool_)
+    T, ok = _dp(P, forbidden, FLAT_SINE)
+    if not ok:  # every triangulation has a flat triangle (or a forbidden chord): allow flat ones
+        T, ok = _dp(P, forbidden, -1.0)
     if not ok:
         raise MeshError(f"a loop of {k} vertices has no triangulation without a repeated edge")
     return T
@@ -69,7 +80,16 @@ def _area(P, i, j, k):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _dp(P, forbidden):  # pragma: no cover - compiled
+def _flat(P, i, j, k, area, sine):  # pragma: no cover - compiled
+    longest = 0.0
+    for a, b in ((i, j), (j, k), (k, i)):
+        d0, d1, d2 = P[a, 0] - P[b, 0], P[a, 1] - P[b, 1], P[a, 2] - P[b, 2]
+        longest = max(longest, d0 * d0 + d1 * d1 + d2 * d2)
+    return 2.0 * area <= sine * longest
+
+
+@numba.njit(cache=True)
+def _dp(P, forbidden, sine):  # pragma: no cover - compiled
     k = P.shape[0]
     cost = np.full((k, k), np.inf)
     arg = -np.ones((k, k), np.int64)
@@ -85,8 +105,9 @@ def _dp(P, forbidden):  # pragma: no cover - compiled
             for m in range(i + 1, j):
                 c = cost[i, m] + cost[m, j]
                 if c < best:
-                    c += _area(P, i, m, j)
-                    if c < best:
+                    a = _area(P, i, m, j)
+                    c += a
+                    if c < best and not (sine >= 0.0 and _flat(P, i, m, j, a, sine)):
                         best = c
                         bm = m
             cost[i, j] = best
