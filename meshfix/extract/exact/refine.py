@@ -210,13 +210,18 @@ def refine_patch(X, T, n_loop: int, target: float, *, smooth: int = SMOOTH_ITERA
     return X, T
 
 
-def _distance_to(points, Q, block: int = 2048) -> np.ndarray:
-    """(q,) distance from each row of Q to the nearest of ``points`` (in blocks: q × k floats each)."""
-    out = np.empty(len(Q))
-    for s in range(0, len(Q), block):
-        D = ((Q[s:s + block, None, :] - points[None, :, :]) ** 2).sum(axis=2)
-        out[s:s + block] = np.sqrt(D.min(axis=1))
-    return out
+def _distance_to(points, Q) -> np.ndarray:
+    """(q,) distance from each row of Q to the nearest of ``points``.
+
+    The nearest point comes from a k-d tree (O(q log k): a loop of a thousand corners refined to
+    tens of thousands of edges took a minute by the q × k table); the distance is then computed
+    from the coordinates as the table did, so the limits it gives are the same numbers."""
+    from scipy.spatial import cKDTree
+
+    if len(Q) == 0:
+        return np.zeros(0)
+    _, nearest = cKDTree(points).query(Q)
+    return np.sqrt(((Q - points[nearest]) ** 2).sum(axis=1))
 
 
 def flip_patch(X, T, free) -> np.ndarray:
