@@ -167,33 +167,87 @@ def markdown(result: dict) -> str:
 
 
 def plot(result: dict, path: Path) -> None:
-    """Error and time against resolution (exact as a level line), and faces against error (matplotlib, Agg)."""
+    """Write :func:`figure` as a PNG, atomically."""
     import io
 
+    import matplotlib.pyplot as plt
+
+    fig = figure(result)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _log_ticks(axis, values, *, base=10) -> None:
+    """Major ticks that label a log axis without crowding; minor ticks unlabelled.
+
+    ``base=2`` (the resolutions) puts one tick at each measured value, labelled plainly. A
+    base-10 axis labels decades (every k-th one, at most 6), or 1-2-5 steps, or 1-9 steps: the
+    first of these that puts at least two ticks within the data's range.
+    """
+    import numpy as np
+    from matplotlib.ticker import FixedLocator, LogFormatterSciNotation, NullFormatter, NullLocator, ScalarFormatter
+
+    v = np.asarray([x for x in values if x > 0], dtype=np.float64)
+    if not len(v):
+        return
+    if base == 2:
+        axis.set_major_locator(FixedLocator(sorted(set(v.tolist()))))
+        axis.set_major_formatter(ScalarFormatter())
+        axis.set_minor_locator(NullLocator())
+        return
+    lo, hi = v.min(), v.max()
+    decades = np.arange(np.floor(np.log10(lo)), np.ceil(np.log10(hi)) + 1)
+    ticks = 10.0 ** decades
+    for subs in ((1.0,), (1.0, 2.0, 5.0), tuple(range(1, 10))):
+        ticks = np.array([s * 10.0 ** d for d in decades for s in subs])
+        ticks = ticks[(ticks >= lo / 1.05) & (ticks <= hi * 1.05)]
+        if len(ticks) >= 2:
+            break
+    if len(subs) == 1:
+        ticks = ticks[:: int(np.ceil(len(ticks) / 6))]
+    axis.set_major_locator(FixedLocator(ticks))
+    axis.set_major_formatter(LogFormatterSciNotation(labelOnlyBase=False))
+    axis.set_minor_formatter(NullFormatter())
+
+
+def figure(result: dict):
+    """Error and time against resolution (exact as a level line), and faces against error (matplotlib, Agg).
+
+    Each panel's legend sits below it, outside the data region; its log axes label at most a
+    few ticks (see :func:`_log_ticks`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax_e, ax_t, ax_f) = plt.subplots(1, 3, figsize=(15, 4), constrained_layout=True)
+    fig, (ax_e, ax_t, ax_f) = plt.subplots(1, 3, figsize=(15, 5.2), constrained_layout=True)
     floor = 1e-16  # an exact copy measures 0, which a log axis cannot show
     labels = {"harnack": "meshfix harnack (sparse grid, exact crossings)", "mc": "libigl marching cubes (dense)",
               "exact": "meshfix exact (input triangles + fills)"}
-    exact = [r for r in result["rows"] if r["method"] == "exact" and "error" not in r]
+    ok = [r for r in result["rows"] if "error" not in r]
+    exact = [r for r in ok if r["method"] == "exact"]
     for r in exact:
         ax_e.axhline(max(r["chamfer"], floor), color="C2", label=f"{labels['exact']}: Chamfer")
         ax_e.axhline(max(r["hausdorff"], floor), color="C2", alpha=0.35, label=f"{labels['exact']}: Hausdorff")
         ax_t.axhline(r["seconds"], color="C2", label=labels["exact"])
     for method, style, color in (("exact", "D", "C2"), ("harnack", "o-", "C0"), ("mc", "s--", "C1")):
-        rows = [r for r in result["rows"] if r["method"] == method and "error" not in r]
+        rows = [r for r in ok if r["method"] == method]
         if rows:
             ax_f.plot([r["faces"] for r in rows], [max(r["chamfer"], floor) for r in rows], style, color=color,
                       label=labels[method])
             for r in rows:
                 if r["resolution"] is not None:
-                    ax_f.annotate(f"N={r['resolution']}", (r["faces"], max(r["chamfer"], floor)), fontsize=6)
+                    ax_f.annotate(f"N={r['resolution']}", (r["faces"], max(r["chamfer"], floor)), fontsize=6,
+                                  xytext=(3, 3), textcoords="offset points")
     for method, style, color in (("harnack", "o-", "C0"), ("mc", "s--", "C1")):
-        rows = [r for r in result["rows"] if r["method"] == method and "error" not in r]
+        rows = [r for r in ok if r["method"] == method]
         if not rows:
             continue
         n = [r["resolution"] for r in rows]
@@ -201,24 +255,26 @@ def plot(result: dict, path: Path) -> None:
         ax_e.plot(n, [r["chamfer"] for r in rows], style, color=color, label=f"{label}: Chamfer")
         ax_e.plot(n, [r["hausdorff"] for r in rows], style, color=color, alpha=0.35, label=f"{label}: Hausdorff")
         ax_t.plot(n, [r["seconds"] for r in rows], style, color=color, label=label)
-    for ax in (ax_e, ax_t):
+    resolutions = [r["resolution"] for r in ok if r["resolution"] is not None]
+    errors = [max(r[k], floor) for r in ok for k in ("chamfer", "hausdorff")]
+    for ax, ys in ((ax_e, errors), (ax_t, [r["seconds"] for r in ok])):
         ax.set_xscale("log", base=2)
         ax.set_yscale("log")
+        if resolutions:
+            _log_ticks(ax.xaxis, resolutions, base=2)
+        _log_ticks(ax.yaxis, ys)
         ax.set_xlabel("resolution N (cells along the longest side)")
-        ax.grid(True, which="both", alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
     ax_e.set_ylabel(f"distance to the {result['distances_against']} / bbox diagonal")
     ax_t.set_ylabel("repair time (s)")
     ax_f.set_xscale("log")
     ax_f.set_yscale("log")
+    _log_ticks(ax_f.xaxis, [r["faces"] for r in ok])
+    _log_ticks(ax_f.yaxis, [max(r["chamfer"], floor) for r in ok])
     ax_f.set_xlabel("faces out")
     ax_f.set_ylabel(f"Chamfer to the {result['distances_against']} / bbox diagonal")
-    ax_f.grid(True, which="both", alpha=0.3)
-    if ax_f.get_legend_handles_labels()[0]:
-        ax_f.legend(fontsize=7)
+    for ax in (ax_e, ax_t, ax_f):
+        ax.grid(True, which="both", alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     fig.suptitle(Path(result["input"]).name)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
+    return fig

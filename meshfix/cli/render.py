@@ -70,9 +70,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("--view", default=f"{DEFAULT_VIEW[0]:g},{DEFAULT_VIEW[1]:g}", metavar="AZ,EL",
                    help="azimuth and elevation in degrees (default %(default)s; write "
                         "negative ones as --view=-60,-30)")
-    p.add_argument("--up", choices=("x", "y", "z"), default="z", help="world axis up (default z)")
+    p.add_argument("--up", choices=("auto", "x", "y", "z"), default="auto",
+                   help="world axis up (default auto: the file's convention, +y for glTF/GLB and OBJ, "
+                        "+z for STL and 3MF; else the axis of least extent; z for --function)")
     p.add_argument("--fov", type=float, default=DEFAULT_FOV, metavar="DEG",
-                   help="vertical field of view (default %(default)s)")
+                   help="vertical field of view (default %(default)s); the model is framed at any fov, "
+                        "so a narrow one looks from far (flat perspective), a wide one from close up")
     p.add_argument("--highlight-fills", action="store_true",
                    help="draw the fill surfaces over holes in orange")
     p.add_argument("--depth", metavar="DEPTH.npy", help="also save the (h, w) float64 depth (inf = miss)")
@@ -204,7 +207,7 @@ def parse_function(spec: str, *, level: float | None = None):
 def run(args) -> int:
     import numpy as np
 
-    from meshfix.trace import orbit_camera, render_function, render_mesh, write_png
+    from meshfix.trace import auto_up, orbit_camera, render_function, render_mesh, write_png
     from meshfix.trace.harnack import REASONS
     from meshfix.trace.render_budget import check_render_budget
 
@@ -228,7 +231,8 @@ def run(args) -> int:
     if args.function is not None:
         fn = parse_function(args.function, level=args.level)
         name = args.function
-        camera = orbit_camera(fn.bounds, view=view, fov=args.fov, size=size, up=args.up)
+        up = "z" if args.up == "auto" else args.up  # functions are defined z-up
+        camera = orbit_camera(fn.bounds, view=view, fov=args.fov, size=size, up=up)
         with progress_bar(args.quiet) as progress:
             r = render_function(fn, camera, level=args.level, epsilon=args.epsilon,
                                 max_steps=args.max_steps, progress=progress)
@@ -242,8 +246,9 @@ def run(args) -> int:
             o = orient(mesh.V, mesh.F)
             F = o.F
             extra["orientation"] = o.report
+        up = auto_up(mesh.V, args.mesh) if args.up == "auto" else args.up
         camera = orbit_camera(np.stack([mesh.V.min(axis=0), mesh.V.max(axis=0)]), view=view,
-                              fov=args.fov, size=size, up=args.up)
+                              fov=args.fov, size=size, up=up, points=mesh.V)
         with progress_bar(args.quiet) as progress:
             r = render_mesh(mesh.V, F, camera, highlight_fills=args.highlight_fills,
                             epsilon=args.epsilon, max_steps=args.max_steps, progress=progress)

@@ -4,7 +4,7 @@ Gillespie, Yang, Botsch, Crane, "Ray Tracing Harmonic Functions", SIGGRAPH 2024.
 """
 
 from meshfix.trace.baselines import brute_force_mesh, brute_force_trace, ray_march, sphere_trace
-from meshfix.trace.camera import Camera, orbit_camera
+from meshfix.trace.camera import Camera, auto_up, orbit_camera
 from meshfix.trace.functions import (
     DipoleSum,
     FillSolidAngle,
@@ -65,6 +65,7 @@ __all__ = [
     "harnack_step",
     "harnack_trace",
     "orbit_camera",
+    "auto_up",
     "polygon_solid_angle",
     "ray_march",
     "read_loops",

@@ -187,3 +187,44 @@ def test_riemann_spec_parsing():
     assert parse_function("riemann:SQRT").sheets == 2
     g = parse_function("hsph:4,2,-2,0.5")
     assert (g.l, g.m1, g.m2, g.w, g.dim) == (4, 2, -2, 0.5, 4)
+
+
+def test_fov_changes_the_image(tmp_path):
+    """--fov is visible: a cube framed at 15° and at 80° differs in many pixels (the wide view is a
+    close-up with strong perspective), and each fills most of the image's height."""
+    V, F = synthetic.cube(2.0)
+    mesh = tmp_path / "cube.ply"
+    write_mesh(mesh, (V, F))
+    masks, images = [], []
+    for fov in (15, 80):
+        out, depth = tmp_path / f"f{fov}.png", tmp_path / f"f{fov}.npy"
+        assert main(["render", str(mesh), "-o", str(out), "--size", "80x60", "--fov", str(fov),
+                     "--depth", str(depth), "-q"]) == 0
+        masks.append(np.isfinite(np.load(depth)))
+        images.append(np.asarray(Image.open(out)).astype(int))
+    for m in masks:
+        rows = np.flatnonzero(m.any(axis=1))
+        assert rows[-1] - rows[0] + 1 >= 0.6 * 60
+    assert (masks[0] != masks[1]).mean() > 0.03
+    assert (np.abs(images[0] - images[1]).sum(axis=2) > 30).mean() > 0.05
+
+
+def test_auto_up_and_forced_up(tmp_path):
+    """A generated slab (2 x 4 x 0.5 along x, y, z) saved as PLY (no convention): --up auto takes its
+    thin axis z as up, so seen from the side it is wide and flat; --up y forces y, and its 4-long side
+    stands vertical."""
+    V, F = synthetic.cube(1.0)
+    V = V * [2.0, 4.0, 0.5]  # thin along z: auto takes z up, like a slab lying on a table
+    mesh = tmp_path / "slab.ply"
+    write_mesh(mesh, (V, F))
+    spans = {}
+    for up in ("auto", "y"):
+        depth = tmp_path / f"{up}.npy"
+        assert main(["render", str(mesh), "-o", str(tmp_path / f"{up}.png"), "--size", "60x60", "--up", up,
+                     "--view", "0,10", "--depth", str(depth), "-q"]) == 0
+        m = np.isfinite(np.load(depth))
+        rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+        spans[up] = (rows[-1] - rows[0] + 1, cols[-1] - cols[0] + 1)
+    # seen from the side with z up, the slab is wide and flat; with y up, the 4-long side is vertical
+    assert spans["auto"][0] < 0.5 * spans["auto"][1]
+    assert spans["y"][0] > spans["y"][1]
