@@ -140,7 +140,7 @@ def _grid_shell(size):
 
 def _dipoles(size):
     """Surface reconstruction from oriented points (Barill et al. 2018): the holey torus's face samples."""
-    V, F = synthetic.torus(n_major=28, n_minor=14)
+    V, F = synthetic.torus(n_major=22, n_minor=11)
     V, F = synthetic.remove_faces(V, F, [[1.0, 0.0, 0.35], [-0.7, 0.7, 0.0]], 0.35)
     T = V[F]
     N = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
