@@ -8,7 +8,7 @@ repository's root::
     python examples/make_gallery.py --size 160x120 -o /tmp/gallery
 
 It takes about two and a half minutes of CPU at the default 320x240 (most of it in the
-dipole sum, where each step sums over all 780 points, and in the spherical and
+dipole sum, where each step sums over all 456 points, and in the spherical and
 hyperspherical harmonics, whose rays near critical points converge slowly) and
 prints each image's time, hit fraction and size. Loops and points are drawn over the
 image where the surface does not hide them, and each image has its colour key.
