@@ -97,7 +97,7 @@ def _brute_force_sheets(fn, origins, directions, samples=4000):
     return t
 
 
-def _rays(fn, size=(24, 18), view=(35, 25)):
+def _rays(fn, size=(32, 24), view=(35, 25)):
     lo, hi = fn.bounds
     c, r = 0.5 * (lo + hi), 0.5 * (hi - lo)
     return orbit_camera(np.stack([c - 0.6 * r, c + 0.6 * r]), size=size, view=view).rays()
