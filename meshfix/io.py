@@ -357,6 +357,17 @@ def _obj_index(token: str, n: int, p: Path, lineno: int) -> int:
     return n + i
 
 
+def _obj_face(parts: list[str], n: int, p: Path, lineno: int) -> list[int]:
+    """0-based corners of one ``f`` line: plain positive indices at once, others by :func:`_obj_index`."""
+    try:
+        idx = [int(t) for t in parts[1:]]
+    except ValueError:  # v/vt/vn tokens or a bad index
+        idx = None
+    if idx and min(idx) > 0 and max(idx) <= MAX_INDEX:
+        return [i - 1 for i in idx]
+    return [_obj_index(t, n, p, lineno) for t in parts[1:]]
+
+
 def _read_obj(p: Path, max_faces: int | None) -> tuple[np.ndarray, list[list[int]]]:
     """Positions and polygons from ``v`` and ``f`` lines; ``vt``/``vn`` indices are ignored."""
     verts: list[list[float]] = []
@@ -375,8 +386,7 @@ def _read_obj(p: Path, max_faces: int | None) -> tuple[np.ndarray, list[list[int
                 except ValueError:
                     raise MeshError(f"{p}:{lineno}: bad vertex coordinates") from None
             elif parts[0] == "f":
-                n = len(verts)
-                polys.append([_obj_index(t, n, p, lineno) for t in parts[1:]])
+                polys.append(_obj_face(parts, len(verts), p, lineno))
                 n_tris += max(len(parts) - 3, 1)
                 if max_faces is not None and n_tris > max_faces:
                     raise MeshError(_too_many(p, None, max_faces))
@@ -528,6 +538,11 @@ def _triangulate(polys, p: Path) -> tuple[np.ndarray, int]:
         fan = np.stack([np.zeros(k - 2, int), np.arange(1, k - 1), np.arange(2, k)], 1)  # (k-2, 3)
         tris = polys.reshape(-1, k)[:, fan].reshape(-1, 3)
         return tris.astype(np.int64), len(polys) if k > 3 else 0
+    if all(len(poly) == 3 for poly in polys):  # triangles only: no fan to build
+        try:
+            return np.array(polys, dtype=np.int64).reshape(-1, 3), 0
+        except OverflowError:
+            pass  # the loop below names the index
     tris: list[list[int]] = []
     n_polygons = 0
     for poly in polys:
