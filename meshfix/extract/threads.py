@@ -16,8 +16,7 @@ from contextlib import contextmanager
 
 import numba
 
-PARALLEL_MIN_WORK = 1_000_000
-"""Kernel work (points times boundary edges) below which a batch runs on one thread."""
+from meshfix.winding.fill import PARALLEL_MIN_WORK  # noqa: F401  below it a batch runs on one thread
 
 
 @contextmanager

@@ -56,6 +56,13 @@ from meshfix.winding.kernels import (
 )
 from meshfix.winding.singular import edge_components
 
+PARALLEL_MIN_WORK = 1_000_000
+"""Kernel work (points times boundary edges) below which Ω and ∇Ω run their one-thread kernels.
+
+The serial kernels share the parallel ones' loop body, so the figures are the same bit for bit; on
+small batches they skip waking the thread team (:mod:`meshfix.extract.threads`) and, on a first run,
+the ``parallel=True`` compile (about 5 s of the exact repair's first run went to those two kernels)."""
+
 
 
 @dataclass(frozen=True)
@@ -98,7 +105,8 @@ class Boundary:
     def solid_angle(self, Q) -> np.ndarray:
         """Ω_C mod 4π at Q, in [0, 4π); see :func:`fill_solid_angle`."""
         Q = as_points(Q)
-        return _cone_solid_angle(Q, self._soa, self.m)
+        kernel = _cone_solid_angle if len(Q) * self.n_edges >= PARALLEL_MIN_WORK else _cone_solid_angle_serial
+        return kernel(Q, self._soa, self.m)
 
     def ball_bounds(self, Q, r=0.0) -> BallBounds:
         """Ω mod 4π at the centres Q, their distance to ∂M and a bound on |∇Ω| over B(Q, r).
@@ -137,7 +145,7 @@ class Boundary:
     def gradient(self, Q) -> np.ndarray:
         """∇Ω at Q by Biot–Savart; see :func:`fill_solid_angle_gradient`."""
         Q = as_points(Q)
-        return _biot_savart(Q, _edge_rows(self.A, self.B), self.m)
+        return _gradient(Q, _edge_rows(self.A, self.B), self.m)
 
     def area_bound(self, Q, r=0.0) -> np.ndarray:
         """Upper bound on |Ω_C| over the ball B(x, r): Σ_i A_i / (|x − c_i| − r_i − r)².
@@ -273,7 +281,13 @@ def fill_solid_angle_gradient(V, E, m, Q) -> np.ndarray:
     E = np.asarray(E, dtype=np.int64).reshape(-1, 2)
     m = np.asarray(m, dtype=np.float64).reshape(-1)
     Q = as_points(Q)
-    return _biot_savart(Q, _edge_rows(V[E[:, 0]], V[E[:, 1]]), m)
+    return _gradient(Q, _edge_rows(V[E[:, 0]], V[E[:, 1]]), m)
+
+
+def _gradient(Q, S, m):
+    """Biot–Savart ∇Ω, on one thread below :data:`PARALLEL_MIN_WORK` (the same figures either way)."""
+    kernel = _biot_savart if len(Q) * S.shape[1] >= PARALLEL_MIN_WORK else _biot_savart_serial
+    return kernel(Q, S, m)
 
 
 def _edge_rows(A, B):
@@ -283,16 +297,30 @@ def _edge_rows(A, B):
 
 
 
+@numba.njit(cache=True, fastmath=False, inline="always")
+def _cone_rows(Q, S, m, out, lo, hi):  # pragma: no cover - compiled
+    """Ω_C mod 4π at rows lo:hi of Q into ``out``: the one loop body of both kernels below."""
+    D, X, U, W = np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1])
+    for i in range(lo, hi):
+        own = cone_triangles(Q[i, 0], Q[i, 1], Q[i, 2], S, m, D, X, U, W)
+        out[i] = phase(D, X, U, W, m, own)
+
+
 @numba.njit(parallel=True, cache=True, fastmath=False)
 def _cone_solid_angle(Q, S, m):  # pragma: no cover - compiled
     """Ω_C mod 4π, in [0, 4π), for the (11, k) edge rows S of Boundary._soa."""
     k = Q.shape[0]
     out = np.zeros(k)
     for c in numba.prange((k + CHUNK - 1) // CHUNK):
-        D, X, U, W = np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1])
-        for i in range(c * CHUNK, min(k, (c + 1) * CHUNK)):
-            own = cone_triangles(Q[i, 0], Q[i, 1], Q[i, 2], S, m, D, X, U, W)
-            out[i] = phase(D, X, U, W, m, own)
+        _cone_rows(Q, S, m, out, c * CHUNK, min(k, (c + 1) * CHUNK))
+    return out
+
+
+@numba.njit(cache=True, fastmath=False)
+def _cone_solid_angle_serial(Q, S, m):  # pragma: no cover - compiled
+    """:func:`_cone_solid_angle` on one thread, for small batches (no parallel compile, no team wake-up)."""
+    out = np.zeros(Q.shape[0])
+    _cone_rows(Q, S, m, out, 0, Q.shape[0])
     return out
 
 
@@ -314,15 +342,29 @@ def _ball_bounds(Q, r, S, m, T, SL):  # pragma: no cover - compiled
     return om, dist, slope
 
 
+@numba.njit(cache=True, fastmath=False, inline="always")
+def _biot_savart_row(Q, S, m, out, i):  # pragma: no cover - compiled
+    g0, g1, g2 = biot_savart(Q[i, 0], Q[i, 1], Q[i, 2], S, m, 0, S.shape[1], 0.0, 0.0, 0.0)
+    out[i, 0] = g0
+    out[i, 1] = g1
+    out[i, 2] = g2
+
+
 @numba.njit(parallel=True, cache=True, fastmath=False)
 def _biot_savart(Q, S, m):  # pragma: no cover - compiled
     """∇Ω at each row of Q over the edges of S (rows A, B at least), :func:`~meshfix.winding.kernels.biot_savart`."""
     out = np.zeros((Q.shape[0], 3))
     for i in numba.prange(Q.shape[0]):
-        g0, g1, g2 = biot_savart(Q[i, 0], Q[i, 1], Q[i, 2], S, m, 0, S.shape[1], 0.0, 0.0, 0.0)
-        out[i, 0] = g0
-        out[i, 1] = g1
-        out[i, 2] = g2
+        _biot_savart_row(Q, S, m, out, i)
+    return out
+
+
+@numba.njit(cache=True, fastmath=False)
+def _biot_savart_serial(Q, S, m):  # pragma: no cover - compiled
+    """:func:`_biot_savart` on one thread, for small batches."""
+    out = np.zeros((Q.shape[0], 3))
+    for i in range(Q.shape[0]):
+        _biot_savart_row(Q, S, m, out, i)
     return out
 
 
