@@ -35,8 +35,31 @@ def face_components(F, n_vertices: int) -> tuple[int, np.ndarray]:
     F = np.ascontiguousarray(F, dtype=np.int64).reshape(-1, 3)
     if len(F) == 0:
         return 0, np.zeros(0, np.int64)
+    if len(F) <= NUMPY_MAX_FACES:
+        return _face_components_sparse(F, int(n_vertices))
     count, label = _face_components(F, int(n_vertices))
     return int(count), label
+
+
+NUMPY_MAX_FACES = 10_000
+"""Faces up to which :func:`face_components` uses scipy's connected components (the same labels, as
+fast at that size, and no first-run compile of the union-find kernel: 0.9 s, issue 19)."""
+
+
+def _face_components_sparse(F, n: int) -> tuple[int, np.ndarray]:
+    """:func:`face_components` by scipy's connected components of the vertices, renumbered by first face."""
+    import scipy.sparse
+    import scipy.sparse.csgraph
+
+    rows = np.concatenate([F[:, 0], F[:, 0]])
+    cols = np.concatenate([F[:, 1], F[:, 2]])
+    graph = scipy.sparse.coo_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n))
+    _, vertex_label = scipy.sparse.csgraph.connected_components(graph, directed=False)
+    comp = vertex_label[F[:, 0]]
+    _, first, inv = np.unique(comp, return_index=True, return_inverse=True)
+    rank = np.empty(len(first), np.int64)
+    rank[np.argsort(first)] = np.arange(len(first))
+    return len(first), rank[inv.ravel()]
 
 
 @numba.njit(cache=True)

@@ -23,6 +23,10 @@ from meshfix.topology import face_components
 __all__ = ["CHECKS", "DEGENERATE_AREA", "certify", "face_components", "signed_volumes"]
 from meshfix.winding.net_edges import heapsort
 
+NUMPY_MAX_HALF_EDGES = 30_000
+"""Half-edges up to which the edge check runs the numpy reference (:func:`_edge_counts`) alone: as fast
+at that size, and no first-run compile of :func:`_half_edges_paired` (0.6 s, issue 19)."""
+
 DEGENERATE_AREA = 1e-14
 """A face is degenerate when its area is below this fraction of the squared bbox diagonal
 (or when two of its corners are the same vertex)."""
@@ -152,6 +156,8 @@ def _edge_check(F, n: int) -> dict:
     :func:`_edge_counts` are computed only to explain a failure.
     """
     F = np.ascontiguousarray(F, dtype=np.int64)
+    if 3 * len(F) <= NUMPY_MAX_HALF_EDGES:  # the reference decides: the same answer, nothing to compile
+        return _edge_counts(F, n)
     if _half_edges_paired(F, n):
         return {"ok": True, "edges": 3 * len(F) // 2, "edges_not_two_faces": 0,
                 "edges_same_direction": 0, "boundary_edges": 0}

@@ -6,6 +6,10 @@ edge keys costs O(m log m) (3.5 s at 4.4M faces, run twice per repair); here the
 directed edges are bucketed by their smaller corner (a counting sort over the
 vertices) and sorted by their larger corner within each bucket, which is linear
 for meshes (a vertex has a few edges) and gives the same (lo, hi) order.
+
+Small face lists (up to :data:`NUMPY_MAX_SIDES` face sides) take one numpy sort instead: the same
+edges in the same order, as fast at that size, and no first-run compile of the kernel (1.7 s of the
+first exact repair, issue 19).
 """
 
 from __future__ import annotations
@@ -16,6 +20,10 @@ import numpy as np
 SMALL_BUCKET = 32
 """Buckets up to this size are insertion-sorted; larger ones (a fan's apex) are heap-sorted
 (O(k log k); np.sort inside the kernel would add 6 s to its first-run compile)."""
+
+
+NUMPY_MAX_SIDES = 30_000
+"""Face sides (3 per face) up to which :func:`net_edges` sorts with numpy rather than the kernel."""
 
 
 def net_edges(F, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -41,8 +49,25 @@ def net_edges(F, n: int) -> tuple[np.ndarray, np.ndarray]:
     >>> E.tolist(), m.tolist()
     ([[0, 1], [3, 0], [1, 2], [2, 3]], [1, 1, 1, 1])
     """
-    F = np.ascontiguousarray(F, dtype=np.int64)
+    F = np.ascontiguousarray(F, dtype=np.int64).reshape(-1, 3)
+    if 3 * len(F) <= NUMPY_MAX_SIDES and int(n) < 2**31:
+        return _net_edges_sorted(F, int(n))
     return _net_edges(F, int(n), SMALL_BUCKET)
+
+
+def _net_edges_sorted(F, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`net_edges` by one sort of the undirected edge keys (n < 2³¹ keeps lo·n + hi in int64)."""
+    a, b = F.ravel(), F[:, [1, 2, 0]].ravel()  # (3m,) directed sides a -> b
+    proper = a != b
+    a, b = a[proper], b[proper]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    keys, inv = np.unique(lo * n + hi, return_inverse=True)
+    net = np.bincount(inv.ravel(), weights=np.where(a < b, 1.0, -1.0), minlength=len(keys))
+    net = net.astype(np.int64)  # exact: counts far below 2^53
+    keep = net != 0
+    lo, hi, net = keys[keep] // n, keys[keep] % n, net[keep]
+    E = np.where((net > 0)[:, None], np.stack([lo, hi], 1), np.stack([hi, lo], 1))
+    return np.ascontiguousarray(E, np.int64), np.abs(net)
 
 
 @numba.njit(cache=True)

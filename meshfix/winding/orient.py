@@ -191,8 +191,17 @@ def _first_of_equal_rows(K):
     if len(K) == 0:
         return np.zeros(0, np.int64), 0
     K = np.ascontiguousarray(K).view(np.uint64).reshape(len(K), -1)
+    if len(K) <= NUMPY_MAX_ROWS:  # one numpy sort: as fast here, and nothing to compile on a first run
+        _, first, inv = np.unique(K, axis=0, return_index=True, return_inverse=True)
+        return first[inv.ravel()].astype(np.int64), len(first)
     rep, n = _first_equal_kernel(K)
     return rep, int(n)
+
+
+NUMPY_MAX_ROWS = 10_000
+"""Rows up to which :func:`_first_of_equal_rows` and :func:`_first_equal_faces` use numpy's sort (the
+first row of each distinct value, the same answer) instead of their kernels, whose first compile costs
+about 1.3 s of a first exact repair (issue 19)."""
 
 
 BUCKET_MAX = 64
@@ -206,8 +215,8 @@ def _first_equal_faces(S, n):
     The faces are bucketed by their smallest corner (a counting sort over the n vertices), in face
     order, and compared pairwise within each bucket: half the time of the hash table of
     :func:`_first_of_equal_rows` on the 4.4M-face bunny, whose answer it equals."""
-    if len(S) == 0:
-        return np.zeros(0, np.int64)
+    if len(S) <= NUMPY_MAX_ROWS:
+        return _first_of_equal_rows(S)[0]
     first = _first_equal_kernel_buckets(np.ascontiguousarray(S, dtype=np.int64), int(n), BUCKET_MAX)
     if len(first) != len(S):
         first, _ = _first_of_equal_rows(S)

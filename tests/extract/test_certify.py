@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from meshfix import synthetic
 from meshfix.extract.certify import CHECKS, certify
@@ -145,10 +146,15 @@ def test_fast_edge_check_high_degree_vertex():
     assert not _half_edges_paired(F, len(V)) and not _edge_counts(F, len(V))["ok"]
 
 
-def test_face_components_match_bipartite_graph(rng):
-    """Union-find shells equal the face–vertex graph's components, numbered by first face,
-    on closed, broken and soup meshes (a soup's faces each form their own shell)."""
+@pytest.mark.parametrize("path", ["kernel", "scipy"])
+def test_face_components_match_bipartite_graph(rng, path, monkeypatch):
+    """Union-find shells (and, on small inputs, scipy's vertex components) equal the face–vertex
+    graph's components, numbered by first face, on closed, broken and soup meshes (a soup's faces
+    each form their own shell)."""
+    from meshfix import topology
     from meshfix.extract.certify import face_components
+
+    monkeypatch.setattr(topology, "NUMPY_MAX_FACES", 0 if path == "kernel" else 10**9)
 
     cases = [(V, F) for _, V, F in _mutations(rng)]
     cases.append(synthetic.soup(*synthetic.icosphere(1)))

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from meshfix import synthetic
+from meshfix.winding import net_edges as net_edges_module
 from meshfix.winding.net_edges import SMALL_BUCKET, net_edges
+from meshfix.winding import orient as orient_module
 from meshfix.winding.orient import (
     BUCKET_MAX,
     _first_equal_faces,
@@ -52,10 +54,12 @@ CASES = {
 }
 
 
+@pytest.mark.parametrize("path", ["kernel", "numpy"])
 @pytest.mark.parametrize("name", list(CASES))
-def test_singular_edges_equal_the_sort(name, rng):
-    """singular_edges (counting sort by smaller corner) returns the same edges, orientations,
-    multiplicities and order as one sort of all directed edge keys."""
+def test_singular_edges_equal_the_sort(name, path, rng, monkeypatch):
+    """singular_edges (counting sort by smaller corner, or numpy's sort on small inputs) returns the
+    same edges, orientations, multiplicities and order as one sort of all directed edge keys."""
+    monkeypatch.setattr(net_edges_module, "NUMPY_MAX_SIDES", 0 if path == "kernel" else 10**9)
     F = np.asarray(CASES[name](rng), dtype=np.int64)
     E, m = singular_edges(F)
     E_ref, m_ref = _net_edges_by_sort(F)
@@ -65,14 +69,18 @@ def test_singular_edges_equal_the_sort(name, rng):
 
 
 @pytest.mark.parametrize("name", list(CASES))
-def test_first_equal_faces_equal_the_hash(name, rng):
+def test_first_equal_faces_equal_the_hash(name, rng, monkeypatch):
     """Bucketing faces by their smallest corner finds, for every face, the same first face on the
-    same three corners as the hash table of the rows (and falls back to it for a fan's apex)."""
+    same three corners as the hash table of the rows (and falls back to it for a fan's apex); numpy's
+    sort (small inputs) finds the same faces and the same count of distinct rows."""
     F = np.asarray(CASES[name](rng), dtype=np.int64)
     F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])]
     S, _ = _sorted_corners(F)
+    ref_np, n_np = _first_of_equal_rows(S)
+    monkeypatch.setattr(orient_module, "NUMPY_MAX_ROWS", 0)  # the kernels from here on
     first = _first_equal_faces(S, int(F.max()) + 1)
-    ref, _ = _first_of_equal_rows(S)
+    ref, n = _first_of_equal_rows(S)
     assert np.array_equal(first, ref)
+    assert np.array_equal(ref_np, ref) and n_np == n
     if name.startswith("random_small"):
         assert (first != np.arange(len(F))).sum() > 100  # duplicates were there to find
