@@ -105,11 +105,14 @@ def orient(V, F) -> Orientation:
     welded = int(len(V) - n_unique)
 
     # 2. drop repeated corners, merge duplicates and reversed twins
-    G, src = _welded_faces(rep, F)  # src: input face of each kept face
+    small = len(F) <= NUMPY_MAX_ROWS  # numpy on small inputs: the same arrays, nothing to compile
+    G, src = (_welded_faces_np if small else _welded_faces)(rep, F)  # src: input face of each kept face
     n_ok = len(G)
-    S, parity = _sorted_corners(G)  # parity: G is a cyclic rotation of its sorted corners S
+    # parity: G is a cyclic rotation of its sorted corners S
+    S, parity = (_sorted_corners_np if small else _sorted_corners)(G)
     first = _first_equal_faces(S, len(V))  # each face's first face on the same corners
-    keep, twins, dupes = _merge_counts(first, parity)  # keep: the first of each, in face order
+    # keep: the first of each, in face order
+    keep, twins, dupes = (_merge_counts_np if small else _merge_counts)(first, parity)
     if len(keep) < len(G):  # the gathers cost 0.2 s at 4.4M faces when nothing is merged
         G, src = G[keep], src[keep]
 
@@ -301,6 +304,37 @@ def _first_equal_kernel(K):  # pragma: no cover - compiled
                 break
             slot = (slot + np.uint64(1)) & mask
     return rep, n
+
+
+def _welded_faces_np(rep, F):
+    """:func:`_welded_faces` in numpy (small inputs)."""
+    G = rep[F]
+    ok = (G[:, 0] != G[:, 1]) & (G[:, 1] != G[:, 2]) & (G[:, 2] != G[:, 0])
+    return np.ascontiguousarray(G[ok], np.int64), np.flatnonzero(ok).astype(np.int64)
+
+
+def _merge_counts_np(first, even):
+    """:func:`_merge_counts` in numpy (small inputs)."""
+    m = len(first)
+    n_all = np.bincount(first, minlength=m)
+    n_even = np.bincount(first[even], minlength=m)
+    keep = np.flatnonzero(first == np.arange(m)).astype(np.int64)
+    extra = int((n_all[keep] - 1).sum())
+    twins = int(((n_even[keep] > 0) & (n_even[keep] < n_all[keep])).sum())
+    return keep, twins, extra - twins
+
+
+def _sorted_corners_np(G):
+    """:func:`_sorted_corners` in numpy (small inputs)."""
+    a, b, c = G[:, 0], G[:, 1], G[:, 2]
+    first_a = (a <= b) & (a <= c)
+    first_b = ~first_a & (b <= c)
+    x = np.where(first_a, a, np.where(first_b, b, c))
+    y = np.where(first_a, b, np.where(first_b, c, a))
+    z = np.where(first_a, c, np.where(first_b, a, b))
+    even = y <= z
+    S = np.stack([x, np.minimum(y, z), np.maximum(y, z)], 1).astype(np.int64)
+    return S, even
 
 
 @numba.njit(cache=True)

@@ -84,3 +84,23 @@ def test_first_equal_faces_equal_the_hash(name, rng, monkeypatch):
     assert np.array_equal(ref_np, ref) and n_np == n
     if name.startswith("random_small"):
         assert (first != np.arange(len(F))).sum() > 100  # duplicates were there to find
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_numpy_face_merging_equals_the_kernels(name, rng):
+    """The numpy versions of welding, sorting corners and merge counts (small inputs) return the
+    kernels' arrays and counts exactly, on soups with repeated corners, duplicates and twins."""
+    F = np.asarray(CASES[name](rng), dtype=np.int64)
+    n = int(F.max()) + 1
+    rep = np.arange(n)
+    rep[1::7] = rep[0::7][: len(rep[1::7])]  # some vertices welded into others
+    for a, b in zip(orient_module._welded_faces(rep, F), orient_module._welded_faces_np(rep, F)):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+    G, _ = orient_module._welded_faces(rep, F)
+    S, even = _sorted_corners(G)
+    S2, even2 = orient_module._sorted_corners_np(G)
+    assert np.array_equal(S, S2) and np.array_equal(even, even2)
+    first, _ = _first_of_equal_rows(S)
+    keep, twins, extra = orient_module._merge_counts(first, even)
+    keep2, twins2, extra2 = orient_module._merge_counts_np(first, even)
+    assert np.array_equal(keep, keep2) and (twins, extra) == (twins2, extra2)
