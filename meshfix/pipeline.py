@@ -196,7 +196,7 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
     when the crossing test's estimate says its arrangement would; ``exact`` has no time limit. Either
     way the native calls run where Ctrl-C ends them (:func:`meshfix.extract.exact.budget.run_native`).
     """
-    from meshfix.extract.exact.budget import GRID_MIN_SECONDS, Deadline, grid_seconds
+    from meshfix.extract.exact.budget import GRID_MIN_SECONDS, Deadline, compile_seconds, grid_seconds
     from meshfix.extract.exact.pipeline import DEFAULT_FILL
     from meshfix.extract.exact.repair import repair_exact
 
@@ -206,6 +206,7 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
         oriented = orient_input(V, F, progress=progress)  # once, for exact and for the fallback
     bounded = method == "auto" and not exact_only  # with no fallback, exact runs to its end
     budget = max(GRID_MIN_SECONDS, grid_seconds(V, oriented[0].F, resolution)) if bounded else None
+    compiled = compile_seconds()  # kernels compiled during the attempt do not count against its budget
     r, reason = repair_exact(V, F, fill=fill, target_faces=target_faces, progress=progress, oriented=oriented,
                              leave_open=leave_open, deadline=Deadline.after(budget))
     if r is not None:
@@ -232,7 +233,8 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
                         f"falls back to cannot either: {exc}") from None
     report = dict(g.report, method="auto", chosen="harnack",
                   fallback={"from": "exact", "to": "harnack", "reason": reason, "exact_seconds": spent,
-                            "exact_budget_seconds": budget})
+                            "exact_budget_seconds": budget,
+                            "exact_compile_seconds": compile_seconds() - compiled})
     report["timings"] = dict(g.report["timings"], exact_attempt=spent,
                              total=g.report["timings"]["total"] + spent)
     return Repair(V=g.V, F=g.F, report=report)

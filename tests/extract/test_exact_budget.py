@@ -76,14 +76,15 @@ def test_estimate_refuses_an_arrangement_over_budget():
 
 def test_auto_stops_exact_at_its_budget_and_takes_the_grid():
     """A self-crossing spindle torus with a sphere: auto's exact attempt stops at its budget (the
-    grid's estimated time, at least GRID_MIN_SECONDS), or before it by the estimate, the grid answers,
+    grid's estimated time, at least GRID_MIN_SECONDS, numba compiles not counted), or before it by the estimate, the grid answers,
     certified, and the fallback says why."""
     r = repair(*_spindle_and_sphere(), method="auto", resolution=48)
     assert r.certified
     fb = r.report["fallback"]
     assert r.report["chosen"] == "harnack"
     assert "budget" in fb["reason"] and fb["exact_budget_seconds"] >= GRID_MIN_SECONDS
-    assert fb["exact_seconds"] <= fb["exact_budget_seconds"] + 5.0
+    # numba compiles on a first run do not count against the budget (issue 19)
+    assert fb["exact_seconds"] - fb["exact_compile_seconds"] <= fb["exact_budget_seconds"] + 5.0
 
 
 def test_rotated_icospheres_answer_exact():
@@ -138,3 +139,24 @@ def test_ctrl_c_ends_repair_at_once(tmp_path):
     assert proc.returncode != 0 and not out.exists()
     assert not any(Path(f"/proc/{w}").exists() and "Z" not in Path(f"/proc/{w}/stat").read_text().split()[2]
                    for w in worker)
+
+
+def test_deadline_does_not_count_numba_compiles():
+    """Time spent compiling numba kernels is not the exact attempt's: a deadline made before a
+    compile has the budget less only the wall time outside compiles left after it."""
+    import time
+
+    import numba
+
+    from meshfix.extract.exact.budget import compile_seconds
+
+    t0 = time.perf_counter()
+    c0 = compile_seconds()
+    d = Deadline.after(5.0)
+    kernel = numba.njit(lambda x: x * 2 + 1)  # a fresh function: a real compile, no cache
+    assert kernel(3) == 7
+    compiled = compile_seconds() - c0
+    elapsed = time.perf_counter() - t0
+    assert compiled > 0
+    left = d.left()
+    assert 5.0 - (elapsed - compiled) - 0.05 <= left <= 5.0 + 1e-9

@@ -46,9 +46,45 @@ class ExactTimeout(MeshError):
     """The exact attempt ran over its budget (or would, by the estimate); the message says which."""
 
 
+_COMPILING = {"depth": 0, "since": 0.0, "seconds": 0.0}
+"""Wall seconds this process spent in numba compiles (outermost compiles only), for :class:`Deadline`."""
+
+
+def compile_seconds() -> float:
+    """Wall seconds spent compiling numba kernels in this process so far (a listener counts them).
+
+    A first run after an install compiles the exact repair's kernels (seconds, a minute on a loaded
+    machine); that time is not the attempt's, so a :class:`Deadline` does not count it: otherwise
+    a first ``auto`` repair fell back to the grid, a different result (issue 19).
+    """
+    _listen()
+    c = _COMPILING
+    return c["seconds"] + (time.perf_counter() - c["since"] if c["depth"] else 0.0)
+
+
+def _listen() -> None:
+    if "listener" in _COMPILING:
+        return
+    from numba.core import event
+
+    class _Count(event.Listener):
+        def on_start(self, ev):
+            if _COMPILING["depth"] == 0:
+                _COMPILING["since"] = time.perf_counter()
+            _COMPILING["depth"] += 1
+
+        def on_end(self, ev):
+            _COMPILING["depth"] -= 1
+            if _COMPILING["depth"] == 0:
+                _COMPILING["seconds"] += time.perf_counter() - _COMPILING["since"]
+
+    _COMPILING["listener"] = _Count()
+    event.register("numba:compile", _COMPILING["listener"])
+
+
 @dataclass(frozen=True)
 class Deadline:
-    """When an exact attempt must end.
+    """When an exact attempt must end; time spent compiling numba kernels is not counted.
 
     Attributes
     ----------
@@ -56,19 +92,26 @@ class Deadline:
         ``time.perf_counter()`` time; None for no limit (``method="exact"``).
     seconds : float or None
         The budget it was made from, for messages.
+    compiled : float
+        :func:`compile_seconds` when it was made; later compiles push ``at`` back by their time.
     """
 
     at: float | None = None
     seconds: float | None = None
+    compiled: float = 0.0
 
     @classmethod
     def after(cls, seconds: float | None) -> Deadline:
         """A deadline ``seconds`` from now (None: no limit)."""
-        return cls() if seconds is None else cls(time.perf_counter() + seconds, float(seconds))
+        if seconds is None:
+            return cls()
+        return cls(time.perf_counter() + seconds, float(seconds), compile_seconds())
 
     def left(self) -> float | None:
         """Seconds left (may be negative), or None without a limit."""
-        return None if self.at is None else self.at - time.perf_counter()
+        if self.at is None:
+            return None
+        return self.at + (compile_seconds() - self.compiled) - time.perf_counter()
 
     def check(self, stage: str) -> None:
         """Raise :class:`ExactTimeout` when the deadline has passed."""
