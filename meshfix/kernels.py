@@ -89,6 +89,15 @@ def _exact() -> None:
     repair(V, F, method="exact")
     repair(*synthetic.overlapping_spheres(subdivisions=1), method="exact")  # crossings: the arrangement
     repair(*synthetic.overlapping_spheres(subdivisions=1), method="exact", fill="sheet")
+    # small inputs take numpy paths; a larger one, and a large batch of Ω and ∇Ω, reach the kernels
+    repair(*synthetic.with_holes(*synthetic.icosphere(5), rng=np.random.default_rng(0)), method="exact")
+    from meshfix.winding import singular_edges
+    from meshfix.winding.fill import PARALLEL_MIN_WORK, boundary
+
+    b = boundary(V, *singular_edges(F))
+    Q = np.random.default_rng(0).normal(size=(PARALLEL_MIN_WORK // max(b.n_edges, 1) + 1, 3))
+    b.solid_angle(Q)
+    b.gradient(Q)
 
 
 def _grid() -> None:
