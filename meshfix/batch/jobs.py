@@ -288,8 +288,7 @@ def warm_up(settings) -> int:
     Called in a child's start-up, before it says it is ready and before the
     clock of its first file starts, so that a file's timeout never covers a
     compile: :func:`meshfix.kernels.warmup` of :data:`WARM_GROUPS` (numba
-    loads each kernel at its first call), and pymeshlab when the settings
-    decimate. Not in the forkserver: the warm-up runs parallel kernels, whose
+    loads each kernel at its first call). Not in the forkserver: the warm-up runs parallel kernels, whose
     threads a fork must not inherit.
 
     Returns
@@ -303,9 +302,8 @@ def warm_up(settings) -> int:
         from meshfix.kernels import warmup
 
         compiled = sum(r["compiled"] for r in warmup(WARM_GROUPS).values())
-    if settings is not None and settings.target_faces is not None:
-        with contextlib.suppress(Exception):
-            import pymeshlab  # noqa: F401 - the decimation library, imported lazily by repair
+    # pymeshlab (decimation) is left to the first file that needs it: under --max-memory, a library
+    # that cannot be mapped must fail that file as "memory", which it cannot do in the start-up
     return compiled
 
 
