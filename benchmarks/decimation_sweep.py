@@ -15,12 +15,16 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
 from meshfix.decimate import decimate_step
 from meshfix.io import read_mesh
 from meshfix.pipeline import repair
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _results import stamp, stamp_line  # noqa: E402 - the benchmarks' own helper, beside this file
 
 ROOT = Path(__file__).resolve().parents[1]
 BROKEN = ROOT.parent / "shared" / "meshes" / "broken"
@@ -49,8 +53,9 @@ def main() -> None:
                              load=round(os.getloadavg()[0], 1)))
             print(json.dumps(rows[-1]), flush=True)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "decimation_sweep.json").write_text(json.dumps(rows, indent=1) + "\n")
-    lines = ["| file | method | faces repaired | target | faces | reached | stages | certified | s |",
+    result = stamp({"rows": rows})
+    (RESULTS / "decimation_sweep.json").write_text(json.dumps(result, indent=1) + "\n")
+    lines = [stamp_line(result), "", "| file | method | faces repaired | target | faces | reached | stages | certified | s |",
              "|---|---|---|---|---|---|---|---|---|"]
     lines += [f"| {r['file']} | {r['method']} | {r['faces_repaired']} | {r['target']} | {r['faces']} | "
               f"{'yes' if r['reached'] else 'no'} | {r['stages']} | {'yes' if r['certified'] else 'NO'} | "
