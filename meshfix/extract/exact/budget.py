@@ -149,6 +149,7 @@ def grid_seconds(V, F, resolution: int) -> float:
     True
     """
     from meshfix.extract.budget import SPARSE_CELLS_PER_AREA
+    from meshfix.geometry import face_areas
 
     V = np.asarray(V, np.float64)
     F = np.asarray(F, np.int64).reshape(-1, 3)
@@ -156,7 +157,7 @@ def grid_seconds(V, F, resolution: int) -> float:
         return 0.0
     used = V[np.unique(F)]
     h = float((used.max(axis=0) - used.min(axis=0)).max()) / resolution
-    area = 0.5 * float(np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1).sum())
+    area = float(face_areas(V, F).sum())
     return GRID_SECONDS_PER_CELL * SPARSE_CELLS_PER_AREA * area / max(h * h, 1e-300)
 
 

@@ -40,6 +40,8 @@ from fractions import Fraction
 
 import numpy as np
 
+from meshfix.geometry import face_areas as _areas
+
 MAX_ROUNDS = 64
 """Rounds of independent operations; a chain of degenerate neighbours takes one round per link."""
 
@@ -297,13 +299,6 @@ def _collapse_keeps_orientation(V, Fu, u, w, threshold) -> bool:
     n1 = np.cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])
     real = 0.5 * np.linalg.norm(n0, axis=1) > threshold
     return bool(((n0 * n1).sum(axis=1)[real] > 0).all())
-
-
-def _areas(V, F) -> np.ndarray:
-    if len(F) == 0:
-        return np.zeros(0)
-    return 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
-
 
 def clean_merged(V, F, mult, birth, *, threshold: float | None = None):
     """:func:`resolve_degenerate` on merged faces, merged again (a split or a collapse can land on a face
