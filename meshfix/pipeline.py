@@ -15,6 +15,7 @@ the methods.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -210,7 +211,7 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
     r, reason = repair_exact(V, F, fill=fill, target_faces=target_faces, progress=progress, oriented=oriented,
                              leave_open=leave_open, deadline=Deadline.after(budget))
     if r is not None:
-        r = Repair(V=r.V, F=r.F, report=make_report(**r.report))
+        r = replace(r, report=make_report(**r.report))
     if method == "exact" or exact_only:
         if r is None:
             why = "" if method == "exact" else (" (hole limits need the exact method: the grid methods "
@@ -237,4 +238,4 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
                             "exact_compile_seconds": compile_seconds() - compiled})
     report["timings"] = dict(g.report["timings"], exact_attempt=spent,
                              total=g.report["timings"]["total"] + spent)
-    return Repair(V=g.V, F=g.F, report=report)
+    return replace(g, report=report)

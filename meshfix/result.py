@@ -8,7 +8,7 @@ never a missing key.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -17,7 +17,8 @@ REPORT_KEYS = ("method", "chosen", "fallback", "input", "orientation", "grid", "
                "timings")
 """The keys of every repair report, in this order."""
 
-OUTPUT_KEYS = ("faces", "vertices", "shells", "holes_filled", "decimation", "kept_faces", "fill_faces")
+OUTPUT_KEYS = ("faces", "vertices", "shells", "holes_filled", "decimation", "kept_faces", "fill_faces",
+               "face_source")
 """The keys of every report's ``output``."""
 
 
@@ -32,11 +33,22 @@ class Repair:
         Closed, oriented outward.
     report : dict
         JSON-serializable, with every key of :data:`REPORT_KEYS` (:func:`make_report`).
+    face_source : (m,) int64
+        For each output face, the row of the input F (the F that :func:`meshfix.repair` received;
+        for a file, that of :func:`meshfix.io.read_mesh`) that it is part of, or -1 for an added
+        face (a hole fill; every face of the grid methods, which carry no attribute).
+    corner_bary : (m, 3, 3) float64
+        Row ``[i, j]``: the barycentric coordinates of output corner ``j`` with respect to the three
+        corners of ``F_in[face_source[i]]``, in their F order; exactly 0/1 where the corner is one of
+        them, NaN rows for added faces (:mod:`meshfix.face_source`).
+        ``report["output"]["face_source"]`` says how many faces trace to the input.
     """
 
     V: np.ndarray
     F: np.ndarray
     report: dict
+    face_source: np.ndarray | None = field(default=None, repr=False)
+    corner_bary: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def certified(self) -> bool:

@@ -297,6 +297,8 @@ class Plan:
         Ids of the holes to leave open (over a limit or not named), in kept components.
     report : dict
         ``holes`` (each hole with its ``action``) and ``components_dropped``.
+    faces : (m',) int64
+        The row of the oriented input of each face of ``F`` (for the map to the input faces).
     """
 
     F: np.ndarray
@@ -304,6 +306,7 @@ class Plan:
     fill: list
     open: list
     report: dict
+    faces: np.ndarray
 
     def open_loops(self) -> list[tuple[int, np.ndarray]]:
         """(id, loop) of each hole to leave open."""
@@ -370,7 +373,8 @@ def plan_selection(V, Fo, sel: Selection) -> Plan:
         records.append({**h.as_dict(), "action": action, "over": over})
     report = {"options": sel.as_dict(), "reference": {"diagonal": diag, "area": area},
               "holes": records, "components_dropped": dropped}
-    return Plan(F=Fo[keep[label]], holes=holes, fill=fill, open=left, report=report)
+    faces = np.flatnonzero(keep[label])
+    return Plan(F=Fo[faces], holes=holes, fill=fill, open=left, report=report, faces=faces)
 
 
 def _kept_components(V, Fo, label, count, sel: Selection, diag: float) -> np.ndarray:
@@ -413,7 +417,7 @@ def apply_plan(oriented, plan: Plan):
     Returns
     -------
     tuple
-        The same triple, ``o.F`` replaced by ``plan.F``; ``report_input`` recounts
+        The same triple, ``o.F`` replaced by ``plan.F`` (and ``o.source`` by its rows); ``report_input`` recounts
         ``boundary_edges`` and ``holes`` on it and adds ``components_dropped``.
     """
     from meshfix.winding import edge_components, singular_edges
@@ -425,7 +429,7 @@ def apply_plan(oriented, plan: Plan):
     n_loops, _ = edge_components(E)
     ri = dict(report_input, boundary_edges=len(E), holes=int(n_loops),
               components_dropped=len(plan.report["components_dropped"]))
-    return replace(o, F=plan.F), ri, seconds
+    return replace(o, F=plan.F, source=o.source[plan.faces]), ri, seconds
 
 
 def list_holes(V, F) -> dict:

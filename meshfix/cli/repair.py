@@ -23,6 +23,7 @@ from meshfix.cli._common import (
     stdout,
 )
 from meshfix.errors import MeshError
+from meshfix.face_source import check_face_map_path, write_face_map
 from meshfix.io import FLOAT32_FORMATS, WRITE_FORMATS, TopologyLostWarning, atomic_write_bytes, check_write_format, mesh_bytes
 from meshfix.mesh import Mesh
 
@@ -60,6 +61,13 @@ def add_parser(subparsers) -> None:
                    help="write the full report (certificate, timings, ...) here ('-': to stdout, the "
                         "summary line then goes to stderr); it is written also when the certificate "
                         "fails, and then names the failed checks")
+    p.add_argument("--face-map", metavar="MAP",
+                   help="also write, with the mesh, the input face of each output face: MAP.npy holds "
+                        "face_source, (m,) int64, the row of IN's faces (as meshfix reads them, polygons "
+                        "split into triangles) that output face i is part of, -1 for added faces (hole "
+                        "fills; every face of the grid methods); MAP.npz holds it and corner_bary, "
+                        "(m, 3, 3) float64, the barycentric coordinates of each output corner in its "
+                        "source face's three corners (NaN rows for added faces)")
     p.add_argument("--force", action="store_true",
                    help="write the mesh even when it fails its certificate (stderr warns; the exit "
                         "code is still 3)")
@@ -114,6 +122,10 @@ def run(args) -> int:
     if args.report and args.report != "-":
         check_distinct([src], [out, args.report])
         check_writable(args.report, what="report")
+    if args.face_map:
+        check_face_map_path(args.face_map)
+        check_distinct([src], [out, None if args.report == "-" else args.report, args.face_map])
+        check_writable(args.face_map, what="face map")
     mesh = read_input(src, args)
     with progress_bar(args.quiet) as progress:
         r = repair(mesh, resolution=args.resolution, method=args.method,
@@ -136,6 +148,8 @@ def run(args) -> int:
             write_error = exc
     if data is not None and out is not None:  # OUT was checked before the work: distinct and writable
         atomic_write_bytes(out, data)
+    if data is not None and args.face_map:  # with the mesh it describes, never without it
+        write_face_map(args.face_map, r)
     written = data is not None
     report = dict(r.report, source=str(src), output_path=str(shown) if written else None,
                   write_error=None if write_error is None else str(write_error))

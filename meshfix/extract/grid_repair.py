@@ -26,6 +26,7 @@ from meshfix.decimate import decimate_step
 from meshfix.errors import MeshError
 from meshfix.extract.certify import certify
 from meshfix.extract.grid import MAX_PAD_CELLS, PAD_CELLS, LevelSetEscapes, make_grid
+from meshfix.face_source import source_report, untraced
 from meshfix.progress import tick
 from meshfix.result import Repair, fate_records, make_report
 from meshfix.topology import compact, face_components, used_vertices
@@ -34,6 +35,10 @@ from meshfix.winding.orient import orient_input
 
 ON_SURFACE_CELLS = 2.0
 """An input face lies on the output when an output vertex is within this many cells of it."""
+
+NOT_CARRIED = ("the grid methods extract a new surface (the level set w = 1/2): no output face lies on an "
+               "input face, so no attribute (UV, normal, colour, material) is carried")
+"""``report["output"]["face_source"]["reason"]`` of the grid methods."""
 
 COMPONENT_SAMPLES = 64
 """Face centroids sampled per input component to say what became of it."""
@@ -96,6 +101,7 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
     timings["total"] = time.perf_counter() - t_all + (0.0 if oriented is None else timings["orient"])
 
     shells = cert["checks"]["components"].get("shells", 0)
+    face_source, corner_bary = untraced(len(FO))
     report = make_report(
         method=method,
         input=report_input,
@@ -104,12 +110,13 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
               "origin": grid.origin.tolist()},
         extraction=stats,
         output={"faces": len(FO), "vertices": len(VO), "shells": int(shells),
-                "holes_filled": int(n_loops) if cert["ok"] else 0, "decimation": decimated},
+                "holes_filled": int(n_loops) if cert["ok"] else 0, "decimation": decimated,
+                "face_source": source_report(V, F, VO, FO, face_source, corner_bary, reason=NOT_CARRIED)},
         components=components,
         certificate=cert,
         timings=timings,
     )
-    return Repair(V=VO, F=FO, report=report)
+    return Repair(V=VO, F=FO, report=report, face_source=face_source, corner_bary=corner_bary)
 
 
 def _extract(V, Fo, grid, method, progress):

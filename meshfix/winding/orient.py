@@ -72,10 +72,15 @@ class Orientation:
         ``degenerate_dropped``, ``duplicates_removed``, ``merged_twins``, ``t_junctions_split``, ``patches``,
         ``closed_patches``, ``flipped_faces``, ``flipped_patches``, ``non_orientable_patches``,
         ``ambiguous_patches``, ``inverted``.
+    source : (m',) int64
+        The face of the input F that each face of ``F`` is (or, split at a T-junction, is part of):
+        the first of merged duplicates and twins; ``F[i]`` is ``F_in[source[i]]`` on welded
+        indices, reversed where the face was flipped.
     """
 
     F: np.ndarray
     report: dict
+    source: np.ndarray
 
 
 def orient(V, F) -> Orientation:
@@ -120,7 +125,8 @@ def orient(V, F) -> Orientation:
     flip, patch, n_patches, conflicts, closed, open_face = _orient_patches(G, len(V))
     junctions = 0
     if open_face.any():  # a vertex on a boundary edge of another face: split there, then walk again
-        G, junctions = split_t_junctions(V, G)
+        G, junctions, parent = split_t_junctions(V, G)
+        src = src[parent]
         if junctions:
             flip, patch, n_patches, conflicts, closed, open_face = _orient_patches(G, len(V))
     G = _reversed_where(G, flip)
@@ -175,7 +181,8 @@ def orient(V, F) -> Orientation:
         "ambiguous_patches": int(ambiguous),
         "inverted": bool(flipped_area > 0.5 * area.sum()),
     }
-    return Orientation(F=np.ascontiguousarray(G, dtype=np.int64), report=report)
+    return Orientation(F=np.ascontiguousarray(G, dtype=np.int64), report=report,
+                       source=np.ascontiguousarray(src, dtype=np.int64))
 
 
 def _reversed_where(G, flip):

@@ -21,7 +21,7 @@ MAX_PASSES = 8
 """Splits per face edge happen one per pass; at most this many passes."""
 
 
-def split_t_junctions(V, F, *, tol: float = ON_EDGE) -> tuple[np.ndarray, int]:
+def split_t_junctions(V, F, *, tol: float = ON_EDGE) -> tuple[np.ndarray, int, np.ndarray]:
     """Split faces at vertices that lie on their boundary edges.
 
     Parameters
@@ -39,28 +39,34 @@ def split_t_junctions(V, F, *, tol: float = ON_EDGE) -> tuple[np.ndarray, int]:
         the fan of faces from its opposite corner; faces without one keep their place and order.
     splits : int
         Junction vertices inserted.
+    parent : (m',) int64
+        The face of the input F that each face is part of.
 
     Example
     -------
     >>> V = np.array([[0, 0, 0], [2, 0, 0], [1, 1, 0], [1, 0, 0], [1, -1, 0]], float)
     >>> F = np.array([[0, 1, 2], [0, 4, 3], [3, 4, 1]])  # edge 0-1 above, 0-3-1 below
-    >>> G, n = split_t_junctions(V, F)
-    >>> n, G.tolist()
-    (1, [[0, 3, 2], [3, 1, 2], [0, 4, 3], [3, 4, 1]])
+    >>> G, n, parent = split_t_junctions(V, F)
+    >>> n, G.tolist(), parent.tolist()
+    (1, [[0, 3, 2], [3, 1, 2], [0, 4, 3], [3, 4, 1]], [0, 0, 1, 2])
     """
     V = np.asarray(V, np.float64)
     F = np.asarray(F, np.int64).reshape(-1, 3)
+    parent = np.arange(len(F), dtype=np.int64)
     total = 0
     for _ in range(MAX_PASSES):
-        F, n = _split_pass(V, F, tol)
+        F, n, rows = _split_pass(V, F, tol)
+        parent = parent[rows]
         total += n
         if n == 0:
             break
-    return F, total
+    return F, total, parent
 
 
 def _split_pass(V, F, tol):
-    """One pass: each face splits at most one edge, at the junction vertex nearest its middle."""
+    """One pass: each face splits at most one edge, at the junction vertex nearest its middle.
+
+    Returns the faces, the splits, and (m',) the row of F each face is part of."""
     from scipy.spatial import cKDTree
 
     m = len(F)
@@ -71,7 +77,7 @@ def _split_pass(V, F, tol):
     lone = np.flatnonzero(cnt[inv.ravel()] == 1)  # boundary sides
     lone = lone[sides[lone, 0] != sides[lone, 1]]
     if len(lone) == 0:
-        return F, 0
+        return F, 0, np.arange(m, dtype=np.int64)
     ends = np.unique(sides[lone])  # junction vertices are ends of boundary edges
     a, b = V[sides[lone, 0]], V[sides[lone, 1]]
     length = np.linalg.norm(b - a, axis=1)
@@ -96,7 +102,7 @@ def _split_pass(V, F, tol):
         best_v[e[head]] = p[head]
     hit = np.flatnonzero(best_v >= 0)
     if len(hit) == 0:
-        return F, 0
+        return F, 0, np.arange(m, dtype=np.int64)
     face, side = lone[hit] // 3, lone[hit] % 3
     # one split per face per pass: the first of its sides that has one
     first = np.unique(face, return_index=True)[1]
@@ -109,5 +115,7 @@ def _split_pass(V, F, tol):
     # the split faces go where they were, so the order of the rest is kept
     slot = np.concatenate([face, face]).astype(np.float64) + np.repeat([0.25, 0.5], len(face))
     allF = np.concatenate([F[keep], new])
+    rows = np.concatenate([np.flatnonzero(keep), face, face])
     pos = np.concatenate([np.flatnonzero(keep).astype(np.float64), slot])
-    return allF[np.argsort(pos, kind="stable")], len(face)
+    order = np.argsort(pos, kind="stable")
+    return allF[order], len(face), rows[order]

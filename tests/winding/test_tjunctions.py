@@ -40,7 +40,7 @@ def test_split_pairs_every_edge():
     surface (area, volume) is the same."""
     V, F = _box_with_t_junctions()
     assert diagnose(V, F, self_intersections=False).boundary_edges > 0
-    G, n = split_t_junctions(V, F)
+    G, n, _ = split_t_junctions(V, F)
     d = diagnose(V, G, self_intersections=False)
     assert n == 8 and d.boundary_edges == 0 and d.watertight
     assert d.signed_volume == pytest.approx(1.0)
@@ -65,5 +65,5 @@ def test_repair_certifies_box_with_t_junctions(method):
 def test_no_junction_no_change(open_cube):
     """A hole that is a real hole (no vertex on its edges) is left alone."""
     V, F = open_cube
-    G, n = split_t_junctions(V, F)
+    G, n, _ = split_t_junctions(V, F)
     assert n == 0 and np.array_equal(G, F)

@@ -28,6 +28,7 @@ from meshfix.extract.exact.pipeline import (
     exact_union,
     second_pass,
 )
+from meshfix.face_source import contained_sources, corner_barycentrics, source_report
 from meshfix.progress import tick as _tick
 from meshfix.result import Repair, fate_records
 from meshfix.topology import face_components
@@ -105,7 +106,14 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         cert = certify(VO, FO, disjoint=res.disjoint, reference=(V, Fo, n_kept))
         timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - t
     _tick(progress, "certify", 1)
+    source = np.where(res.birth >= 0, o.source[np.maximum(res.birth, 0)], -1)  # into the input F
+    F_before = FO
     VO, FO, cert, decimated = decimate_step(VO, FO, cert, target_faces, timings, progress)
+    t = time.perf_counter()
+    if FO is not F_before:  # decimated: a face keeps its source where it still lies in it
+        source = contained_sources(V, F, VO, FO, source[source >= 0])
+    bary = corner_barycentrics(V, F, VO, FO, source)
+    timings["face_source"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t_all
     shells = cert["checks"]["components"].get("shells", 0)
     added = res.report["added"]
@@ -122,14 +130,15 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         "output": {"faces": len(FO), "vertices": len(VO), "shells": int(shells),
                    "holes_filled": int(added["loops"]) if cert["ok"] else 0, "decimation": decimated,
                    "kept_faces": int(n_kept) if decimated is None else None,
-                   "fill_faces": int(added["faces"]) if decimated is None else None},
+                   "fill_faces": int(added["faces"]) if decimated is None else None,
+                   "face_source": source_report(V, F, VO, FO, source, bary)},
         "components": components,
         "certificate": cert,
         "timings": timings,
     }
     if left_open is not None:
         report["output"]["holes_left_open"] = left_open
-    r = Repair(V=VO, F=FO, report=report)
+    r = Repair(V=VO, F=FO, report=report, face_source=source, corner_bary=bary)
     reason = None if cert["ok"] else "certificate failed: " + ", ".join(cert["failed"])
     return r, reason
 

@@ -1,0 +1,240 @@
+"""The map from every output face to the input face it lies on (issue 21), for attribute transfer.
+
+:attr:`meshfix.Repair.face_source` ``[i]`` is the row of the input F (the F that
+:func:`meshfix.repair` received; for a file, that of :func:`meshfix.io.read_mesh`) that output
+face ``i`` is part of, or -1 for a face that lies on no input face (a hole fill; every face of
+the grid methods). :attr:`meshfix.Repair.corner_bary` ``[i, j]`` holds the barycentric
+coordinates of output corner ``j`` (the position ``V[F[i, j]]``) with respect to the three
+corners of its source face, in that face's F order; NaN rows for faces without a source.
+An attribute ``A`` per input corner, (m_in, 3, k), is carried to the output corners by
+``einsum("mjc,mck->mjk", corner_bary, A[face_source])``.
+
+The exact method carries each face's source through its steps (orientation, the arrangement,
+the degenerate-face cleanup, the unions, the sheet splits, the second pass); the coordinates
+are computed here at the end from the positions:
+
+* an output corner bit-identical to a corner of its source face gets exactly 1 there and 0 at
+  the others, so a kept, unsplit face's matrix is a permutation matrix and its corners copy
+  their attributes bit for bit; a face turned over by the orientation gets an odd permutation
+  (``det(corner_bary[i]) < 0``: its normals are to be flipped);
+* any other corner (a point on an intersection curve, where the arrangement split the face)
+  gets the coordinates of its position in the source face's plane, normalized to sum to 1.
+  Such points lie on the plane up to their rounding to float64; steps that move a vertex
+  (a T-junction vertex within :data:`meshfix.winding.tjunctions.ON_EDGE` of an edge, a needle's
+  edge collapse in the cleanup) leave it slightly off, and ``report["output"]["face_source"]``
+  gives the largest distance off the source planes, relative to the input's diagonal.
+
+A decimated output no longer lies on the input's faces in general: a decimated face keeps a
+source only where its three corners still lie in one input face (:func:`contained_sources`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+ON_SOURCE = 1e-12
+"""A decimated face keeps a source when its corners lie within this fraction of the input's
+diagonal of the source face's plane and their barycentric coordinates are all at least
+``-ON_SOURCE``."""
+
+
+def untraced(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """``face_source`` and ``corner_bary`` of ``m`` faces with no source: -1 and NaN."""
+    return np.full(m, -1, np.int64), np.full((m, 3, 3), np.nan)
+
+
+def corner_barycentrics(V, F, VO, FO, face_source) -> np.ndarray:
+    """The barycentric coordinates of each output corner in its source face.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m_in, 3) int64
+        The input.
+    VO : (p, 3) float64
+    FO : (m, 3) int64
+        The output.
+    face_source : (m,) int64
+        Rows of F, -1 for none.
+
+    Returns
+    -------
+    (m, 3, 3) float64
+        Row ``[i, j]``: corner j of output face i in the corners of ``F[face_source[i]]``; exactly
+        0/1 where the corner is bit-identical to one of them; NaN rows where ``face_source`` is -1
+        (or the source face has zero area, which no repair method gives).
+
+    Example
+    -------
+    >>> V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
+    >>> F = np.array([[0, 1, 2]])
+    >>> VO = np.array([[0, 1, 0], [0, 0, 0], [0.5, 0, 0]])
+    >>> corner_barycentrics(V, F, VO, np.array([[0, 1, 2]]), np.array([0])).tolist()
+    [[[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.5, 0.5, 0.0]]]
+    """
+    face_source = np.asarray(face_source, np.int64)
+    m = len(face_source)
+    out = np.full((m, 3, 3), np.nan)
+    live = np.flatnonzero(face_source >= 0)
+    if len(live) == 0:
+        return out
+    X = V[F[face_source[live]]]  # (k, 3, 3) source corners
+    P = VO[FO[live]]  # (k, 3, 3) output corners
+    A, B, C = X[:, None, 0], X[:, None, 1], X[:, None, 2]  # (k, 1, 3)
+    n = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])[:, None]  # (k, 1, 3)
+    nn = (n * n).sum(axis=2)  # (k, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # signed areas of the sub-triangles opposite each corner, on the face's normal
+        lam = np.stack([(np.cross(C - B, P - B) * n).sum(axis=2),
+                        (np.cross(A - C, P - C) * n).sum(axis=2),
+                        (np.cross(B - A, P - A) * n).sum(axis=2)], axis=2) / nn[:, :, None]  # (k, 3, 3)
+        lam /= lam.sum(axis=2, keepdims=True)
+    same = (P[:, :, None, :] == X[:, None, :, :]).all(axis=3)  # (k, 3, 3) corner j is source corner c
+    hit = same.any(axis=2)
+    lam[hit] = same[hit]
+    out[live] = lam
+    return out
+
+
+def off_plane(V, F, VO, FO, face_source) -> np.ndarray:
+    """(m,) the largest distance of each output face's corners from its source face's plane, in
+    float64 (NaN without a source); 0 for a corner bit-identical to a corner of the source face,
+    which is on it exactly."""
+    face_source = np.asarray(face_source, np.int64)
+    d = np.full(len(face_source), np.nan)
+    live = np.flatnonzero(face_source >= 0)
+    if len(live):
+        X = V[F[face_source[live]]]
+        P = VO[FO[live]]
+        n = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            n /= np.linalg.norm(n, axis=1, keepdims=True)
+        dist = np.abs(np.einsum("kjx,kx->kj", P - X[:, None, 0], n))  # (k, 3)
+        dist[(P[:, :, None, :] == X[:, None, :, :]).all(axis=3).any(axis=2)] = 0.0
+        d[live] = dist.max(axis=1)
+    return d
+
+
+def contained_sources(V, F, VO, FO, candidates, *, tol: float = ON_SOURCE) -> np.ndarray:
+    """The source of each face of (VO, FO) that lies in one of the input faces ``candidates``.
+
+    For a mesh that moved off the input (decimation): each output face's centroid is matched to
+    its nearest candidate face, and kept there when all three corners lie in it (within ``tol``,
+    :data:`ON_SOURCE`).
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m_in, 3) int64
+    VO : (p, 3) float64
+    FO : (m, 3) int64
+    candidates : (c,) int64
+        Rows of F.
+    tol : float
+
+    Returns
+    -------
+    (m,) int64
+        Rows of F, -1 where the face lies in no candidate.
+    """
+    import igl
+
+    source = np.full(len(FO), -1, np.int64)
+    candidates = np.unique(np.asarray(candidates, np.int64))
+    if len(candidates) == 0 or len(FO) == 0:
+        return source
+    Fc = np.ascontiguousarray(F[candidates])
+    centroid = VO[FO].mean(axis=1)  # (m, 3)
+    _, nearest, _ = igl.point_mesh_squared_distance(centroid, np.ascontiguousarray(V, np.float64), Fc)
+    guess = candidates[np.asarray(nearest, np.int64).ravel()]
+    lam = corner_barycentrics(V, F, VO, FO, guess)
+    used = np.unique(F[candidates])
+    diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
+    ok = (off_plane(V, F, VO, FO, guess) <= tol * diag) & (lam.reshape(len(FO), -1).min(axis=1) >= -tol)
+    source[ok] = guess[ok]
+    return source
+
+
+def source_report(V, F, VO, FO, face_source, corner_bary, *, reason: str | None = None) -> dict:
+    """``report["output"]["face_source"]``: how many output faces trace to an input face, and how well.
+
+    Returns
+    -------
+    dict
+        ``attributes_carried`` (whether any face has a source), ``traced_faces``, ``added_faces``,
+        ``input_faces`` (distinct sources), ``exact_corners`` (output corners that are corners of
+        their source face, copied bit for bit), ``max_off_plane`` (the largest distance of a traced
+        corner from its source face's plane, over the input's diagonal; None without a traced face)
+        and ``reason`` (why no attribute is carried, or None).
+    """
+    traced = face_source >= 0
+    k = int(traced.sum())
+    rel = None
+    exact = 0
+    if k:
+        used = np.unique(F[face_source[traced]])
+        diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
+        d = off_plane(V, F, VO, FO, face_source)[traced]
+        rel = float(np.nanmax(d) / diag) if diag > 0 and np.isfinite(d).any() else 0.0
+        B = corner_bary[traced]
+        exact = int((((B == 1.0).sum(axis=2) == 1) & ((B == 0.0).sum(axis=2) == 2)).sum())
+    return {"attributes_carried": k > 0, "traced_faces": k, "added_faces": int(len(face_source) - k),
+            "input_faces": int(len(np.unique(face_source[traced]))), "exact_corners": exact,
+            "max_off_plane": rel, "reason": reason}
+
+
+FACE_MAP_FORMATS = ("npy", "npz")
+"""``.npy``: ``face_source`` alone; ``.npz``: ``face_source`` and ``corner_bary``."""
+
+
+def check_face_map_path(path) -> str:
+    """The format of a face-map path (``"npy"`` or ``"npz"``); a :class:`~meshfix.errors.MeshError` otherwise."""
+    from pathlib import Path
+
+    from meshfix.errors import MeshError
+
+    fmt = Path(path).suffix.lower().lstrip(".")
+    if fmt not in FACE_MAP_FORMATS:
+        raise MeshError(f"{path}: a face map is written as .npy (face_source) or .npz (face_source and "
+                        f"corner_bary), got {'.' + fmt if fmt else 'no extension'}")
+    return fmt
+
+
+def write_face_map(path, repair):
+    """Write a repair's map to its input faces, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.npy``: ``repair.face_source``, (m,) int64 (``numpy.load`` reads it back); ``.npz``: the
+        arrays ``face_source`` and ``corner_bary`` ((m, 3, 3) float64).
+    repair : meshfix.Repair
+
+    Returns
+    -------
+    Path
+
+    Example
+    -------
+    >>> import meshfix, tempfile, os
+    >>> from meshfix import synthetic
+    >>> r = meshfix.repair(*synthetic.remove_faces(*synthetic.cube(), [[0, 0, -0.5]], 0.3), method="exact")
+    >>> p = write_face_map(os.path.join(tempfile.mkdtemp(), "map.npy"), r)
+    >>> np.load(p).tolist()  # the ten kept faces (rows of the F given), then the four fill faces
+    [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, -1, -1, -1, -1]
+    """
+    import io
+    from pathlib import Path
+
+    from meshfix.io import atomic_write_bytes
+
+    fmt = check_face_map_path(path)
+    buf = io.BytesIO()
+    if fmt == "npy":
+        np.save(buf, np.asarray(repair.face_source, np.int64))
+    else:
+        np.savez_compressed(buf, face_source=np.asarray(repair.face_source, np.int64),
+                            corner_bary=np.asarray(repair.corner_bary, np.float64))
+    p = Path(path)
+    atomic_write_bytes(p, buf.getvalue())
+    return p
