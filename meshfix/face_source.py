@@ -19,10 +19,15 @@ are computed here at the end from the positions:
   (``det(corner_bary[i]) < 0``: its normals are to be flipped);
 * any other corner (a point on an intersection curve, where the arrangement split the face)
   gets the coordinates of its position in the source face's plane, normalized to sum to 1.
-  Such points lie on the plane up to their rounding to float64; steps that move a vertex
-  (a T-junction vertex within :data:`meshfix.winding.tjunctions.ON_EDGE` of an edge, a needle's
-  edge collapse in the cleanup) leave it slightly off, and ``report["output"]["face_source"]``
-  gives the largest distance off the source planes, relative to the input's diagonal.
+  Such points lie on the plane up to their rounding to float64 (self_intersectA: 2e-17 of the
+  diagonal). Steps that move a vertex leave it off the plane or outside the face, and the
+  coordinates then extrapolate: a T-junction vertex is within
+  :data:`meshfix.winding.tjunctions.ON_EDGE` of the edge it splits, and the cleanup's collapse of
+  a CGAL sliver's short edge (:mod:`meshfix.extract.exact.degenerate`) moves a corner by up to
+  ``cleanup.arrangement.longest_collapsed_edge`` (boolean_parts_overlap in ../shared: 1.3e-7 of
+  the diagonal off the plane, a coordinate of -2.2e-5). ``report["output"]["face_source"]`` gives
+  the largest distance off the source planes (relative to the input's diagonal) and the smallest
+  coordinate.
 
 A decimated output no longer lies on the input's faces in general: a decimated face keeps a
 source only where its three corners still lie in one input face (:func:`contained_sources`).
@@ -164,12 +169,16 @@ def source_report(V, F, VO, FO, face_source, corner_bary, *, reason: str | None 
         ``attributes_carried`` (whether any face has a source), ``traced_faces``, ``added_faces``,
         ``input_faces`` (distinct sources), ``exact_corners`` (output corners that are corners of
         their source face, copied bit for bit), ``max_off_plane`` (the largest distance of a traced
-        corner from its source face's plane, over the input's diagonal; None without a traced face)
-        and ``reason`` (why no attribute is carried, or None).
+        corner from its source face's plane, over the input's diagonal), ``min_barycentric`` (the
+        smallest coordinate: below 0 where a corner lies outside its source face, and attributes
+        are extrapolated; both None without a traced face) and ``reason`` (why no attribute is
+        carried, or None).
     """
+    if reason is None and not (face_source >= 0).any():
+        reason = "no output face lies on an input face"
     traced = face_source >= 0
     k = int(traced.sum())
-    rel = None
+    rel = low = None
     exact = 0
     if k:
         used = np.unique(F[face_source[traced]])
@@ -177,10 +186,11 @@ def source_report(V, F, VO, FO, face_source, corner_bary, *, reason: str | None 
         d = off_plane(V, F, VO, FO, face_source)[traced]
         rel = float(np.nanmax(d) / diag) if diag > 0 and np.isfinite(d).any() else 0.0
         B = corner_bary[traced]
+        low = float(np.nanmin(B)) if np.isfinite(B).any() else None
         exact = int((((B == 1.0).sum(axis=2) == 1) & ((B == 0.0).sum(axis=2) == 2)).sum())
     return {"attributes_carried": k > 0, "traced_faces": k, "added_faces": int(len(face_source) - k),
             "input_faces": int(len(np.unique(face_source[traced]))), "exact_corners": exact,
-            "max_off_plane": rel, "reason": reason}
+            "max_off_plane": rel, "min_barycentric": low, "reason": reason}
 
 
 FACE_MAP_FORMATS = ("npy", "npz")

@@ -132,7 +132,11 @@ def repair(mesh_or_V, F=None, *, resolution: int = DEFAULT_RESOLUTION, method: s
     Repair
         Its report has every key of :data:`meshfix.result.REPORT_KEYS` (``None`` where a part
         does not apply to the method); ``certified`` is true only when every check of the
-        certificate ran and passed.
+        certificate ran and passed. ``face_source`` ((m,) int64) gives, for each output face, the
+        row of ``F`` it is part of (-1 for hole fills, and for every face of the grid methods),
+        and ``corner_bary`` ((m, 3, 3) float64) the barycentric coordinates of its corners in that
+        face, exactly 0/1 at the input's own corners (:mod:`meshfix.face_source`), to carry UVs,
+        normals or colours over.
 
     References
     ----------

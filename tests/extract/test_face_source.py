@@ -148,6 +148,7 @@ def test_split_faces_interpolate_linear_attributes(case, path):
         assert (~live).sum() == r.report["added"]["faces"] > 0
 
 
+@pytest.mark.shared
 def test_self_intersect_a_traces_every_face():
     """../shared's self_intersectA: every output face traces to an input face, and an affine attribute
     interpolates exactly (issue 21's prototype: 16,948 faces from 16,431 input faces, 8.9e-16)."""
