@@ -226,3 +226,21 @@ def test_cli_face_map(tmp_path, capsys):
     assert main(["repair", str(src), "-o", str(tmp_path / "o2.ply"), "--face-map", str(bad), "-q"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and ".npy" in err[0] and not bad.exists() and not (tmp_path / "o2.ply").exists()
+
+
+def test_auto_fallback_to_the_grid_carries_no_attribute(monkeypatch, holey_sphere):
+    """When auto falls back to harnack, the map is the grid's: one -1 per output face, NaN coordinates,
+    and the report says no attribute was carried."""
+    import meshfix.extract.exact.repair as er
+    from meshfix.extract.exact.pipeline import ExactError
+
+    def fail(*args, **kwargs):
+        raise ExactError("fill", "forced")
+
+    monkeypatch.setattr(er, "exact_repair", fail)
+    V, F = holey_sphere
+    r = repair(V, F, method="auto", resolution=16)
+    assert r.report["chosen"] == "harnack"
+    s, B = _check_map(V, F, r)
+    assert (s == -1).all() and np.isnan(B).all()
+    assert not r.report["output"]["face_source"]["attributes_carried"]
