@@ -78,13 +78,35 @@ def corner_barycentrics(V, F, VO, FO, face_source) -> np.ndarray:
     [[[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.5, 0.5, 0.0]]]
     """
     face_source = np.asarray(face_source, np.int64)
-    m = len(face_source)
-    out = np.full((m, 3, 3), np.nan)
+    out = np.full((len(face_source), 3, 3), np.nan)
     live = np.flatnonzero(face_source >= 0)
-    if len(live) == 0:
-        return out
-    X = V[F[face_source[live]]]  # (k, 3, 3) source corners
-    P = VO[FO[live]]  # (k, 3, 3) output corners
+    for lo in range(0, len(live), CHUNK):  # the temporaries are (k, 3, 3, 3): a block at a time
+        rows = live[lo : lo + CHUNK]
+        X, P = V[F[face_source[rows]]], VO[FO[rows]]  # (k, 3, 3) source and output corners
+        same = _same_corners(X, P)
+        lam = same.astype(np.float64)
+        new = np.flatnonzero(~same.any(axis=2).all(axis=1))  # faces with a corner of their own
+        if len(new):
+            B = _barycentrics(X[new], P[new])
+            copied = same[new].any(axis=2)
+            lam[new] = np.where(copied[:, :, None], lam[new], B)
+        out[rows] = lam
+    return out
+
+
+CHUNK = 1 << 18
+"""Faces per block of :func:`corner_barycentrics` and :func:`off_plane`."""
+
+
+def _same_corners(X, P) -> np.ndarray:
+    """(k, 3, 3) bool: output corner j (of P) is bit-identical to source corner c (of X)."""
+    # per coordinate: (k, 3, 3) comparisons, 3x faster than one (k, 3, 3, 3) and a reduction
+    return ((P[:, :, None, 0] == X[:, None, :, 0]) & (P[:, :, None, 1] == X[:, None, :, 1])
+            & (P[:, :, None, 2] == X[:, None, :, 2]))
+
+
+def _barycentrics(X, P):
+    """(k, 3, 3) coordinates of the corners P (k, 3, 3) in the triangles X (k, 3, 3), in the plane."""
     A, B, C = X[:, None, 0], X[:, None, 1], X[:, None, 2]  # (k, 1, 3)
     n = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])[:, None]  # (k, 1, 3)
     nn = (n * n).sum(axis=2)  # (k, 1)
@@ -94,11 +116,7 @@ def corner_barycentrics(V, F, VO, FO, face_source) -> np.ndarray:
                         (np.cross(A - C, P - C) * n).sum(axis=2),
                         (np.cross(B - A, P - A) * n).sum(axis=2)], axis=2) / nn[:, :, None]  # (k, 3, 3)
         lam /= lam.sum(axis=2, keepdims=True)
-    same = (P[:, :, None, :] == X[:, None, :, :]).all(axis=3)  # (k, 3, 3) corner j is source corner c
-    hit = same.any(axis=2)
-    lam[hit] = same[hit]
-    out[live] = lam
-    return out
+    return lam
 
 
 def off_plane(V, F, VO, FO, face_source) -> np.ndarray:
@@ -108,15 +126,19 @@ def off_plane(V, F, VO, FO, face_source) -> np.ndarray:
     face_source = np.asarray(face_source, np.int64)
     d = np.full(len(face_source), np.nan)
     live = np.flatnonzero(face_source >= 0)
-    if len(live):
-        X = V[F[face_source[live]]]
-        P = VO[FO[live]]
-        n = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            n /= np.linalg.norm(n, axis=1, keepdims=True)
-        dist = np.abs(np.einsum("kjx,kx->kj", P - X[:, None, 0], n))  # (k, 3)
-        dist[(P[:, :, None, :] == X[:, None, :, :]).all(axis=3).any(axis=2)] = 0.0
-        d[live] = dist.max(axis=1)
+    for lo in range(0, len(live), CHUNK):
+        rows = live[lo : lo + CHUNK]
+        X, P = V[F[face_source[rows]]], VO[FO[rows]]
+        copied = _same_corners(X, P).any(axis=2)  # (k, 3)
+        dist = np.zeros((len(rows), 3))
+        new = np.flatnonzero(~copied.all(axis=1))
+        if len(new):
+            Xn = X[new]
+            n = np.cross(Xn[:, 1] - Xn[:, 0], Xn[:, 2] - Xn[:, 0])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                n /= np.linalg.norm(n, axis=1, keepdims=True)
+            dist[new] = np.where(copied[new], 0.0, np.abs(np.einsum("kjx,kx->kj", P[new] - Xn[:, None, 0], n)))
+        d[rows] = dist.max(axis=1)
     return d
 
 
@@ -174,23 +196,28 @@ def source_report(V, F, VO, FO, face_source, corner_bary, *, reason: str | None 
         are extrapolated; both None without a traced face) and ``reason`` (why no attribute is
         carried, or None).
     """
-    if reason is None and not (face_source >= 0).any():
+    face_source = np.asarray(face_source, np.int64)
+    traced = np.flatnonzero(face_source >= 0)
+    k = len(traced)
+    if reason is None and k == 0:
         reason = "no output face lies on an input face"
-    traced = face_source >= 0
-    k = int(traced.sum())
     rel = low = None
     exact = 0
     if k:
-        used = np.unique(F[face_source[traced]])
-        diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
-        d = off_plane(V, F, VO, FO, face_source)[traced]
-        rel = float(np.nanmax(d) / diag) if diag > 0 and np.isfinite(d).any() else 0.0
-        B = corner_bary[traced]
+        B = corner_bary[traced]  # (k, 3, 3)
+        one = B == 1.0
+        copied = (one | (B == 0.0)).all(axis=2) & (one.sum(axis=2) == 1)  # (k, 3) corners copied
+        exact = int(copied.sum())
         low = float(np.nanmin(B)) if np.isfinite(B).any() else None
-        exact = int((((B == 1.0).sum(axis=2) == 1) & ((B == 0.0).sum(axis=2) == 2)).sum())
+        rest = traced[~copied.all(axis=1)]  # faces with a corner of their own: the only ones off a plane
+        d = off_plane(V, F, VO, FO[rest], face_source[rest])
+        used = np.flatnonzero(np.bincount(F[face_source[traced]].ravel(), minlength=len(V)))
+        diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
+        rel = float(np.nanmax(d) / diag) if len(d) and diag > 0 and np.isfinite(d).any() else 0.0
+    sources = np.count_nonzero(np.bincount(face_source[traced], minlength=len(F)))
     return {"attributes_carried": k > 0, "traced_faces": k, "added_faces": int(len(face_source) - k),
-            "input_faces": int(len(np.unique(face_source[traced]))), "exact_corners": exact,
-            "max_off_plane": rel, "min_barycentric": low, "reason": reason}
+            "input_faces": int(sources), "exact_corners": exact, "max_off_plane": rel,
+            "min_barycentric": low, "reason": reason}
 
 
 FACE_MAP_FORMATS = ("npy", "npz")

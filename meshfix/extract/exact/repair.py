@@ -113,6 +113,7 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     if FO is not F_before:  # decimated: a face keeps its source where it still lies in it
         source = contained_sources(V, F, VO, FO, source[source >= 0])
     bary = corner_barycentrics(V, F, VO, FO, source)
+    traced = source_report(V, F, VO, FO, source, bary)
     timings["face_source"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t_all
     shells = cert["checks"]["components"].get("shells", 0)
@@ -131,7 +132,7 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
                    "holes_filled": int(added["loops"]) if cert["ok"] else 0, "decimation": decimated,
                    "kept_faces": int(n_kept) if decimated is None else None,
                    "fill_faces": int(added["faces"]) if decimated is None else None,
-                   "face_source": source_report(V, F, VO, FO, source, bary)},
+                   "face_source": traced},
         "components": components,
         "certificate": cert,
         "timings": timings,
