@@ -244,3 +244,27 @@ def test_auto_fallback_to_the_grid_carries_no_attribute(monkeypatch, holey_spher
     s, B = _check_map(V, F, r)
     assert (s == -1).all() and np.isnan(B).all()
     assert not r.report["output"]["face_source"]["attributes_carried"]
+
+
+def test_faces_split_at_t_junctions_keep_their_source():
+    """A box whose top is tiled 2 x 2 while its sides keep their long top edges: the orientation splits
+    the side faces at the junction vertices, and each piece maps to the side face it is part of."""
+    V, F = synthetic.cube()
+    F = F[~np.isclose(V[F].mean(axis=1)[:, 2], 0.5)]  # the top goes
+    u = np.array([-0.5, 0.0, 0.5])
+    grid = np.array([[x, y, 0.5] for x in u for y in u])
+    idx = [int(np.flatnonzero((V == p).all(axis=1))[0]) if (V == p).all(axis=1).any() else len(V) + k
+           for k, p in enumerate(grid)]
+    V = np.vstack([V, grid])
+    T = []
+    for a in range(2):
+        for b in range(2):
+            q = [idx[3 * a + b], idx[3 * (a + 1) + b], idx[3 * (a + 1) + b + 1], idx[3 * a + b + 1]]
+            T += [(q[0], q[1], q[2]), (q[0], q[2], q[3])]
+    F = np.vstack([F, T])
+    r = repair(V, F, method="exact")
+    assert r.certified and r.report["orientation"]["t_junctions_split"] == 4
+    s, _ = _check_map(V, F, r)
+    assert (s >= 0).all() and len(np.unique(s)) == len(F) < len(r.F)
+    assert _linear_error(V, F, r) <= 1e-12
+    _check_on_sources(V, F, r)
