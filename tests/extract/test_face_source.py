@@ -157,7 +157,33 @@ def test_self_intersect_a_traces_every_face():
     m = read_mesh(shared_mesh("broken/self_intersectA_manifold.obj"))
     r = repair(m.V, m.F, method="exact")
     assert r.certified
-    assert (r.face_source >= 0).all()
+    assert (r.face_source >= 0).all() and len(r.F) == 16948 and len(np.unique(r.face_source)) == 16431
+    assert _linear_error(m.V, m.F, r) <= 1e-12
+    _check_on_sources(m.V, m.F, r)
+
+
+@pytest.mark.shared
+def test_cube_no_bottom_kept_faces_are_exact():
+    """cube_no_bottom: the 40 kept faces trace to their input faces with coordinates exactly 0 or 1."""
+    from meshfix.io import read_mesh
+
+    m = read_mesh(shared_mesh("broken/cube_no_bottom.obj"))
+    r = repair(m.V, m.F, method="exact")
+    s, B = _check_map(m.V, m.F, r)
+    assert r.certified and (s >= 0).sum() == 40 and set(np.unique(B[s >= 0]).tolist()) == {0.0, 1.0}
+
+
+@pytest.mark.shared
+@pytest.mark.slow
+def test_teapot_second_pass_keeps_sources():
+    """The teapot goes through the second arrangement pass (its handle's fill crosses the body): the
+    faces it splits keep their input faces, and lie on them."""
+    from meshfix.io import read_mesh
+
+    m = read_mesh(shared_mesh("broken/teapot.obj"))
+    r = repair(m.V, m.F, method="exact")
+    assert r.certified and r.report["second_pass"] is not None
+    assert (r.face_source >= 0).sum() == r.report["kept"]["faces"]
     assert _linear_error(m.V, m.F, r) <= 1e-12
     _check_on_sources(m.V, m.F, r)
 
