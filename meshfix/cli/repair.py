@@ -153,6 +153,8 @@ def run(args) -> int:
     written = data is not None
     report = dict(r.report, source=str(src), output_path=str(shown) if written else None,
                   write_error=None if write_error is None else str(write_error))
+    if args.face_map:
+        report["face_map_path"] = str(args.face_map) if written else None
     report_text = json.dumps(report, indent=2) + "\n"
     if args.report and args.report != "-":
         # written either way: when the certificate fails it says which check

@@ -3,6 +3,8 @@ it lies on, with its corners' barycentric coordinates there, on every method."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -238,7 +240,10 @@ def test_cli_face_map(tmp_path, capsys):
     src, out = tmp_path / "in.obj", tmp_path / "out.ply"
     V, F = synthetic.remove_faces(*synthetic.icosphere(2), [[0, 0, 1]], 0.3)
     write_mesh(src, (V, F))
-    assert main(["repair", str(src), "-o", str(out), "--face-map", str(tmp_path / "map.npy"), "-q"]) == 0
+    rep = tmp_path / "report.json"
+    assert main(["repair", str(src), "-o", str(out), "--face-map", str(tmp_path / "map.npy"), "--report", str(rep),
+                 "-q"]) == 0
+    assert json.loads(rep.read_text())["face_map_path"] == str(tmp_path / "map.npy")
     s = np.load(tmp_path / "map.npy")
     m_in, m_out = read_mesh(src), read_mesh(out)
     assert s.dtype == np.int64 and len(s) == len(m_out.F) and s.max() < len(m_in.F) and (s == -1).any()
