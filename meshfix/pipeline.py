@@ -15,6 +15,7 @@ the methods.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -131,7 +132,11 @@ def repair(mesh_or_V, F=None, *, resolution: int = DEFAULT_RESOLUTION, method: s
     Repair
         Its report has every key of :data:`meshfix.result.REPORT_KEYS` (``None`` where a part
         does not apply to the method); ``certified`` is true only when every check of the
-        certificate ran and passed.
+        certificate ran and passed. ``face_source`` ((m,) int64) gives, for each output face, the
+        row of ``F`` it is part of (-1 for hole fills, and for every face of the grid methods),
+        and ``corner_bary`` ((m, 3, 3) float64) the barycentric coordinates of its corners in that
+        face, exactly 0/1 at the input's own corners (:mod:`meshfix.face_source`), to carry UVs,
+        normals or colours over.
 
     References
     ----------
@@ -210,7 +215,7 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
     r, reason = repair_exact(V, F, fill=fill, target_faces=target_faces, progress=progress, oriented=oriented,
                              leave_open=leave_open, deadline=Deadline.after(budget))
     if r is not None:
-        r = Repair(V=r.V, F=r.F, report=make_report(**r.report))
+        r = replace(r, report=make_report(**r.report))
     if method == "exact" or exact_only:
         if r is None:
             why = "" if method == "exact" else (" (hole limits need the exact method: the grid methods "
@@ -237,4 +242,4 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
                             "exact_compile_seconds": compile_seconds() - compiled})
     report["timings"] = dict(g.report["timings"], exact_attempt=spent,
                              total=g.report["timings"]["total"] + spent)
-    return Repair(V=g.V, F=g.F, report=report)
+    return replace(g, report=report)
