@@ -230,7 +230,7 @@ def mesh_bytes(mesh, fmt: str, *, certified: bool = False, name="output") -> byt
     if not isinstance(mesh, Mesh):
         mesh = Mesh(*mesh_arrays(mesh))
     if certified and fmt in FLOAT32_FORMATS:
-        _check_float32(Path(str(name)), fmt, mesh.V, mesh.F)
+        check_float32(Path(str(name)), fmt, mesh.V, mesh.F)
     if fmt == "stl":
         _warn_coincident(Path(str(name)), mesh.V, mesh.F)
     if fmt == "off":
@@ -602,7 +602,7 @@ def _warn_coincident(p: Path, V: np.ndarray, F: np.ndarray) -> None:
                       TopologyLostWarning, stacklevel=4)
 
 
-def _check_float32(p: Path, fmt: str, V: np.ndarray, F: np.ndarray) -> None:
+def check_float32(p: Path, fmt: str, V: np.ndarray, F: np.ndarray) -> None:
     """Refuse a float32 write that would break a certified mesh: certify it as rounded."""
     from meshfix.extract.certify import certify
 

@@ -1,0 +1,184 @@
+"""Read -> identity transfer -> write -> read keeps every attribute of every corner bit for bit, and
+trimesh sees the same visual in the written file as in the original."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from meshfix.attributes import read_attributes, transfer_attributes, write_attributed
+from meshfix.io import read_mesh
+from tests.attributes._files import write_color_ply, write_textured_glb, write_textured_obj
+
+
+def identity(mesh, attrs):
+    """The transfer of a repair that kept every face as it was."""
+    m = len(mesh.F)
+    return transfer_attributes(mesh.V, mesh.F, attrs, mesh.V, mesh.F, np.arange(m),
+                               np.broadcast_to(np.eye(3), (m, 3, 3)))
+
+
+def round_trip(src, out):
+    mesh = read_mesh(src)
+    attrs = read_attributes(src, mesh)
+    moved, report = identity(mesh, attrs)
+    assert report["kept"] == len(mesh.F) and report["interpolated"] == 0
+    assert write_attributed(out, mesh.V, mesh.F, moved) == []
+    mesh2 = read_mesh(out)
+    return mesh, attrs, mesh2, read_attributes(out, mesh2)
+
+
+def assert_same(a, b):
+    """Every array of ``a`` and ``b`` is bit-identical (NaN where NaN)."""
+    assert a.names() == b.names()
+    for name in ("uv", "normal", "color", "material"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert (x is None) == (y is None), name
+        if x is not None:
+            assert x.dtype == y.dtype and x.shape == y.shape, name
+            assert x.tobytes() == y.tobytes(), name
+    for da, db in ((a.corner_properties, b.corner_properties), (a.face_properties, b.face_properties)):
+        assert list(da) == list(db)
+        for k in da:
+            assert da[k].tobytes() == db[k].tobytes(), k
+    assert [m.name for m in a.materials] == [m.name for m in b.materials]
+    for ma, mb in zip(a.materials, b.materials):
+        assert ma.params == mb.params
+        assert ma.textures == mb.textures
+
+
+def trimesh_view(path, *, anywhere=False):
+    """What trimesh shows: per material name, the sorted rows (corner positions, corner UVs or
+    colours) of its faces, and the texture pixels (``anywhere``: textures outside the file's folder
+    too, which trimesh refuses by default)."""
+    resolver = trimesh.resolvers.FilePathResolver(str(path), allow_anywhere=anywhere)
+    loaded = trimesh.load(str(path), process=False, force="scene", resolver=resolver)
+    out = {}
+    for node in loaded.graph.nodes_geometry:
+        _, name = loaded.graph[node]
+        g = loaded.geometry[name]
+        vis = g.visual
+        mat = getattr(vis, "material", None)
+        key = getattr(mat, "name", None) or "-"
+        cols = [np.asarray(g.vertices)[g.faces].reshape(len(g.faces), -1)]
+        if getattr(vis, "uv", None) is not None:
+            cols.append(np.asarray(vis.uv)[g.faces].reshape(len(g.faces), -1))
+        if vis.kind == "vertex":
+            cols.append(np.asarray(vis.vertex_colors, dtype=np.float64)[g.faces].reshape(len(g.faces), -1))
+        rows = np.concatenate(cols, axis=1)
+        image = getattr(mat, "image", None) if mat is not None else None
+        if image is None and mat is not None:
+            image = getattr(mat, "baseColorTexture", None)
+        prev = out.get(key, (np.zeros((0, rows.shape[1])), None))[0]
+        out[key] = (np.concatenate([prev, rows]), None if image is None else np.asarray(image.convert("RGB")))
+    return {k: (rows[np.lexsort(rows.T[::-1])], img) for k, (rows, img) in out.items()}
+
+
+def assert_same_view(p, q, *, anywhere=False):
+    a, b = trimesh_view(p), trimesh_view(q, anywhere=anywhere)
+    assert sorted(a) == sorted(b)
+    for k in a:
+        np.testing.assert_array_equal(a[k][0], b[k][0])
+        assert (a[k][1] is None) == (b[k][1] is None)
+        if a[k][1] is not None:
+            np.testing.assert_array_equal(a[k][1], b[k][1])
+
+
+def test_obj_with_seams_normals_and_two_materials(tmp_path, rng):
+    """An OBJ with a UV seam on every cube edge, flat normals and two materials (one textured)
+    reads as the arrays it encodes and survives the round trip bit for bit; the .mtl written beside
+    it names the texture by a relative path."""
+    made = write_textured_obj(tmp_path, rng)
+    out = tmp_path / "cube_fixed.obj"
+    mesh, attrs, _, back = round_trip(made["path"], out)
+    np.testing.assert_array_equal(attrs.uv, made["uv"])
+    np.testing.assert_array_equal(attrs.normal, made["normal"])
+    np.testing.assert_array_equal(attrs.material, made["material"])
+    assert len(np.unique(attrs.uv.reshape(-1, 2), axis=0)) == 24 > len(mesh.V) == 8  # seams survive welding
+    assert attrs.materials[1].textures["map_Kd"] == str(made["texture"].resolve())
+    assert "map_Kd textures/wood.png" in out.with_suffix(".mtl").read_text()
+    assert_same(attrs, back)
+    assert_same_view(made["path"], out)
+    away = tmp_path / "out" / "cube_fixed.obj"  # in another folder: the path goes up
+    away.parent.mkdir()
+    _, _, _, back = round_trip(made["path"], away)
+    assert "map_Kd ../textures/wood.png" in away.with_suffix(".mtl").read_text()
+    assert_same(attrs, back)
+    assert_same_view(made["path"], away, anywhere=True)
+
+
+@pytest.mark.parametrize("binary", [False, True], ids=["ascii", "binary"])
+def test_ply_with_colours_normals_and_properties(tmp_path, rng, binary):
+    """A PLY with 8-bit RGBA colours, float normals, a vertex 'quality' and a face 'flags' reads
+    them per corner and per face, and survives the round trip bit for bit, vertex order included."""
+    made = write_color_ply(tmp_path / "in.ply", rng, binary=binary)
+    out = tmp_path / "out.ply"
+    mesh, attrs, mesh2, back = round_trip(made["path"], out)
+    F = made["F"]
+    np.testing.assert_array_equal(attrs.color, made["color"][F] / 255.0)
+    np.testing.assert_array_equal(attrs.normal, made["normal"][F])
+    np.testing.assert_array_equal(attrs.corner_properties["quality"], made["quality"][F])
+    np.testing.assert_array_equal(attrs.face_properties["flags"], made["flags"])
+    assert_same(attrs, back)
+    np.testing.assert_array_equal(mesh2.F, mesh.F)
+    assert_same_view(made["path"], out)
+
+
+def test_glb_with_uvs_and_texture(tmp_path, rng):
+    """A GLB with float32 UVs, normals and a base colour texture survives the round trip bit for
+    bit, and trimesh sees the same UVs and texture pixels; written as OBJ, the embedded texture
+    goes beside it as a PNG that the .mtl names."""
+    made = write_textured_glb(tmp_path / "in.glb", rng)
+    out = tmp_path / "out.glb"
+    mesh, attrs, _, back = round_trip(made["path"], out)
+    assert attrs.uv.shape == (12, 3, 2) and attrs.normal is not None
+    assert list(attrs.materials[0].images) == ["map_Kd"]
+    assert_same(attrs, back)
+    assert back.materials[0].images["map_Kd"] == attrs.materials[0].images["map_Kd"]
+    assert_same_view(made["path"], out)
+    obj = tmp_path / "as.obj"
+    write_attributed(obj, mesh.V, mesh.F, attrs)
+    assert "map_Kd as_0_map_Kd.png" in (tmp_path / "as.mtl").read_text()
+    again = read_attributes(obj, read_mesh(obj))
+    np.testing.assert_array_equal(again.uv, attrs.uv)
+    assert again.materials[0].textures["map_Kd"] == str((tmp_path / "as_0_map_Kd.png").resolve())
+
+
+def test_glb_keeps_materials_over_material_runs(tmp_path, rng):
+    """Faces whose materials alternate are written as one primitive per run (in face order); read
+    back (trimesh lists the primitives in another order), every face has its corners' UVs and its
+    material, rounded to float32 as GLB stores them (v flipped)."""
+    made = write_textured_obj(tmp_path, rng)
+    mesh = read_mesh(made["path"])
+    attrs = read_attributes(made["path"], mesh)
+    out = tmp_path / "runs.glb"
+    write_attributed(out, mesh.V, mesh.F, attrs)
+    mesh2 = read_mesh(out)
+    back = read_attributes(out, mesh2)
+    assert len(mesh2.F) == len(mesh.F)
+    names = [m.name for m in attrs.materials]
+    assert sorted(m.name for m in back.materials) == names
+    back_names = np.array([back.materials[i].name for i in back.material])
+
+    def rows(V, F, uv, mats):
+        r = np.concatenate([V[F].reshape(len(F), -1), uv.reshape(len(F), -1),
+                            np.array([names.index(n) for n in mats])[:, None]], axis=1)
+        return r[np.lexsort(r.T[::-1])]
+
+    f32 = lambda a: a.astype(np.float32).astype(np.float64)  # noqa: E731
+    stored = np.stack([f32(attrs.uv[..., 0]), 1.0 - f32(1.0 - attrs.uv[..., 1])], axis=-1)  # glTF's v is 1 - v
+    np.testing.assert_array_equal(rows(mesh2.V, mesh2.F, back.uv, back_names),
+                                  rows(f32(mesh.V), mesh.F, stored, [names[i] for i in attrs.material]))
+    assert back.materials[names.index("wood") if back.materials[0].name != "wood" else 0].images
+
+
+def test_formats_without_attributes_say_what_they_drop(tmp_path, rng):
+    """Writing attributes to .off gives the geometry alone and lists every attribute as dropped."""
+    made = write_textured_obj(tmp_path, rng)
+    mesh = read_mesh(made["path"])
+    attrs = read_attributes(made["path"], mesh)
+    with pytest.warns(UserWarning, match="carry no attributes"):
+        dropped = write_attributed(tmp_path / "x.off", mesh.V, mesh.F, attrs)
+    assert [d["attribute"] for d in dropped] == ["uv", "normal", "material"]
+    assert read_attributes(tmp_path / "x.off", read_mesh(tmp_path / "x.off")).empty
