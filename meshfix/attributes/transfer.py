@@ -300,15 +300,16 @@ class _Patches:
         Fs = self.F[sel]
         verts = np.unique(Fs)
         fixed = count[verts] > 0
-        if single:
-            lo = np.full((n, w), np.inf)
-            hi = np.full((n, w), -np.inf)
-            np.minimum.at(lo, Fk.ravel()[ok], Ak[ok])
-            np.maximum.at(hi, Fk.ravel()[ok], Ak[ok])
-            if (lo[verts[fixed]] != hi[verts[fixed]]).any():
-                return None
+        lo = np.full((n, w), np.inf)
+        hi = np.full((n, w), -np.inf)
+        np.minimum.at(lo, Fk.ravel()[ok], Ak[ok])
+        np.maximum.at(hi, Fk.ravel()[ok], Ak[ok])
+        vf = verts[fixed]
+        if single and (lo[vf] != hi[vf]).any():
+            return None
         value = np.full((n, w), np.nan)
-        value[verts[fixed]] = total[verts[fixed]] / count[verts[fixed], None]
+        # where the kept corners agree, their value exactly (a mean would round it)
+        value[vf] = np.where(lo[vf] == hi[vf], lo[vf], total[vf] / count[vf, None])
         free = verts[~fixed]
         if len(free):
             E = np.unique(np.sort(Fs[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1), axis=0)

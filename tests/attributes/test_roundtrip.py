@@ -167,7 +167,7 @@ def test_glb_keeps_materials_over_material_runs(tmp_path, rng):
         return r[np.lexsort(r.T[::-1])]
 
     f32 = lambda a: a.astype(np.float32).astype(np.float64)  # noqa: E731
-    stored = np.stack([f32(attrs.uv[..., 0]), 1.0 - f32(1.0 - attrs.uv[..., 1])], axis=-1)  # glTF's v is 1 - v
+    stored = np.stack([f32(attrs.uv[..., 0]), f32(1.0 - f32(1.0 - attrs.uv[..., 1]))], axis=-1)  # v is 1 - v, in float32
     np.testing.assert_array_equal(rows(mesh2.V, mesh2.F, back.uv, back_names),
                                   rows(f32(mesh.V), mesh.F, stored, [names[i] for i in attrs.material]))
     assert back.materials[names.index("wood") if back.materials[0].name != "wood" else 0].images
