@@ -7,6 +7,7 @@ import sys
 import warnings
 from pathlib import Path
 
+from meshfix.cli._attributes import carry, read_for_repair
 from meshfix.cli._common import (
     add_quiet,
     add_read_options,
@@ -63,6 +64,10 @@ def add_parser(subparsers) -> None:
     p.add_argument("--force", action="store_true",
                    help="write the mesh even when it fails its certificate (stderr warns; the exit "
                         "code is still 3)")
+    p.add_argument("--no-attributes", action="store_true",
+                   help="write the geometry alone; by default UVs, normals, colours, materials and PLY "
+                        "properties are carried to an .obj, .ply or .glb/.gltf output through the repair's "
+                        "face map, and the report's \"attributes\" says what was kept and dropped")
     add_selection_options(p)
     add_read_options(p)
     add_quiet(p)
@@ -115,18 +120,29 @@ def run(args) -> int:
         check_distinct([src], [out, args.report])
         check_writable(args.report, what="report")
     mesh = read_input(src, args)
+    attrs = read_for_repair(src, mesh, fmt, args)
     with progress_bar(args.quiet) as progress:
         r = repair(mesh, resolution=args.resolution, method=args.method,
                    target_faces=args.target_faces, fill=args.fill, progress=progress, **selection_options(args))
+    carried, attr_report = carry(mesh, attrs, r, to_stdout=to_stdout, fmt=fmt)
     shown = "stdout" if to_stdout else out
     write_error = None
     data = None
+    side: dict = {}  # files written beside OUT: an OBJ's .mtl and textures
     if r.certified or (args.force and len(r.F)):
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", TopologyLostWarning)
-                data = mesh_bytes(Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path), fmt,
-                                  certified=r.certified, name=shown)
+                if carried is not None:
+                    from meshfix.attributes import attributed_files
+
+                    main_path = out if out is not None else Path(f"stdout.{fmt}")
+                    side, dropped = attributed_files(main_path, r.V, r.F, carried, certified=r.certified)
+                    data = side.pop(main_path)
+                    attr_report["dropped"] = [*attr_report["dropped"], *dropped]
+                else:
+                    data = mesh_bytes(Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path), fmt,
+                                      certified=r.certified, name=shown)
             for w in caught:
                 if issubclass(w.category, TopologyLostWarning):
                     stderr.print(f"meshfix: warning: {w.message}", markup=False, soft_wrap=True)
@@ -135,10 +151,14 @@ def run(args) -> int:
         except MeshError as exc:  # the format cannot hold the certified mesh
             write_error = exc
     if data is not None and out is not None:  # OUT was checked before the work: distinct and writable
+        for path, extra in side.items():
+            atomic_write_bytes(path, extra)
         atomic_write_bytes(out, data)
     written = data is not None
     report = dict(r.report, source=str(src), output_path=str(shown) if written else None,
                   write_error=None if write_error is None else str(write_error))
+    if attr_report is not None:
+        report["attributes"] = dict(attr_report, written_beside=[str(p) for p in side] if written else [])
     report_text = json.dumps(report, indent=2) + "\n"
     if args.report and args.report != "-":
         # written either way: when the certificate fails it says which check
