@@ -110,11 +110,12 @@ class Attributes:
                                  f"got {mat.min()}..{mat.max()}")
             object.__setattr__(self, "material", mat)
         object.__setattr__(self, "materials", tuple(self.materials))
-        for props, shape in ((self.corner_properties, (m, 3)), (self.face_properties, (m,))):
-            for key in list(props):
-                props[key] = np.asarray(props[key], dtype=np.float64)
-                if props[key].shape != shape:
-                    raise ValueError(f"property {key!r} must have shape {shape}, got {props[key].shape}")
+        for name, shape in (("corner_properties", (m, 3)), ("face_properties", (m,))):
+            props = {k: np.asarray(v, dtype=np.float64) for k, v in getattr(self, name).items()}
+            for key, value in props.items():
+                if value.shape != shape:
+                    raise ValueError(f"property {key!r} must have shape {shape}, got {value.shape}")
+            object.__setattr__(self, name, props)
         object.__setattr__(self, "dropped", tuple(self.dropped))
 
     @property

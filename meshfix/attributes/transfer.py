@@ -121,12 +121,12 @@ def transfer_attributes(V_in, F_in, attrs: Attributes, V_out, F_out, face_source
         out["normal"] = N
     if attrs.color is not None:
         C = corners(attrs.color)
-        C[fill] = geometry.harmonic(C, kept)
+        C[fill] = geometry.harmonic(C, kept)[0]
         report["fill"]["color_unset"] = int(np.isnan(C[fill]).any(axis=2).sum())
         out["color"] = C
     for name, values in attrs.corner_properties.items():
         P = corners(values[..., None])
-        P[fill] = geometry.harmonic(P, kept)
+        P[fill] = geometry.harmonic(P, kept)[0]
         out["corner_properties"][name] = P[..., 0]
     if attrs.uv is not None:
         UV = corners(attrs.uv)
@@ -140,13 +140,13 @@ def transfer_attributes(V_in, F_in, attrs: Attributes, V_out, F_out, face_source
     if attrs.material is not None:
         mat = np.full(m, -1, dtype=np.int64)
         mat[kept] = attrs.material[src[kept]]
-        mat[fill] = geometry.majority(mat, kept, missing=-1)
+        mat[fill] = geometry.majority(mat, missing=-1)
         out["material"] = mat
         out["materials"] = attrs.materials
     for name, values in attrs.face_properties.items():
         P = np.full(m, np.nan)
         P[kept] = values[src[kept]]
-        P[fill] = geometry.majority(P, kept, missing=np.nan)
+        P[fill] = geometry.majority(P, missing=np.nan)
         out["face_properties"][name] = P
     result = Attributes(m, **out, source=attrs.source)
     report["carried"] = result.names()
@@ -277,13 +277,12 @@ class _Patches:
             N = N / np.linalg.norm(N, axis=2, keepdims=True)
         return N
 
-    def harmonic(self, A: np.ndarray, kept: np.ndarray, faces: np.ndarray | None = None,
-                 *, single: bool = False) -> np.ndarray | None:
+    def harmonic(self, A: np.ndarray, kept: np.ndarray, faces: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
         """(k, 3, w) values at the corners of the added faces (or of ``faces`` among them): at a
         vertex a kept face touches, the mean of its kept corners' values (``kept`` (m,) bool
         selects which kept faces count); inside, the harmonic interpolation of those; NaN where no
-        value reaches. With ``single``, None when the kept corners at one of those vertices
-        disagree (a UV seam runs through it)."""
+        value reaches. And (n,) bool: the vertices where those kept corners disagree (a seam)."""
         from scipy.sparse import coo_matrix
         from scipy.sparse.linalg import spsolve
 
@@ -305,8 +304,8 @@ class _Patches:
         np.minimum.at(lo, Fk.ravel()[ok], Ak[ok])
         np.maximum.at(hi, Fk.ravel()[ok], Ak[ok])
         vf = verts[fixed]
-        if single and (lo[vf] != hi[vf]).any():
-            return None
+        disagree = np.zeros(n, dtype=bool)
+        disagree[vf] = (lo[vf] != hi[vf]).any(axis=1)
         value = np.full((n, w), np.nan)
         # where the kept corners agree, their value exactly (a mean would round it)
         value[vf] = np.where(lo[vf] == hi[vf], lo[vf], total[vf] / count[vf, None])
@@ -352,7 +351,7 @@ class _Patches:
                                shape=(k, k)).tocsc()
                 x = spsolve(L, rhs)
                 value[free[solve]] = x.reshape(k, w)
-        return value[Fs]
+        return value[Fs], disagree
 
     def harmonic_by_chart(self, A: np.ndarray, kept: np.ndarray, chart: np.ndarray) -> np.ndarray:
         """(k, 3, w) values at the corners of the added faces, patch by patch, from the kept faces
@@ -361,28 +360,38 @@ class _Patches:
         (a vertex with two UVs)."""
         out = np.full((int(self.fill.sum()), 3, A.shape[-1]), np.nan)
         rank = np.cumsum(self.fill) - 1  # output face -> row of ``out``
-        for p in range(self.n_patches):
-            charts = np.unique(chart[self.loop_kept[self.loop_patch == p]])
-            if len(charts) != 1 or charts[0] < 0:
-                continue
-            faces = self.patch == p
-            values = self.harmonic(A, kept & (chart == charts[0]), faces, single=True)
-            if values is not None:
-                out[rank[faces]] = values
+        # the chart of each patch: the one of all its loop's kept faces, else -1
+        c = chart[self.loop_kept]
+        lo = np.full(self.n_patches, np.iinfo(np.int64).max)
+        hi = np.full(self.n_patches, -1)
+        np.minimum.at(lo, self.loop_patch, c)
+        np.maximum.at(hi, self.loop_patch, c)
+        patch_chart = np.where((lo == hi) & (hi >= 0), hi, -1)
+        face_chart = np.full(len(self.F), -1)
+        face_chart[self.fill] = patch_chart[self.patch[self.fill]]
+        for ch in np.unique(patch_chart[patch_chart >= 0]):
+            faces = face_chart == ch  # the patches of this chart, solved together
+            values, disagree = self.harmonic(A, kept & (chart == ch), faces)
+            seam = np.zeros(self.n_patches, dtype=bool)
+            seam[self.patch[faces][disagree[self.F[faces]].any(axis=1)]] = True
+            ok = ~seam[self.patch[faces]]
+            out[rank[faces][ok]] = values[ok]
         return out
 
-    def majority(self, values: np.ndarray, kept: np.ndarray, *, missing) -> np.ndarray:
+    def majority(self, values: np.ndarray, *, missing) -> np.ndarray:
         """(k,) per added face: the most common value of the kept faces around its patch (counted
         per loop edge; the smallest among ties; values equal to ``missing`` count only when there is
         nothing else), ``missing`` for a patch with none."""
         per_patch = np.full(self.n_patches, missing, dtype=values.dtype)
         v = values[self.loop_kept]
-        for p in range(self.n_patches):
-            here = v[self.loop_patch == p]
-            real = here[~_is_missing(here, missing)]
-            if len(real):
-                u, c = np.unique(real, return_counts=True)
-                per_patch[p] = u[np.argmax(c)]
+        real = ~_is_missing(v, missing)
+        pairs = np.stack([self.loop_patch[real].astype(np.float64), v[real].astype(np.float64)], axis=1)
+        if len(pairs):
+            rows, count = np.unique(pairs, axis=0, return_counts=True)
+            patch, value = rows[:, 0], rows[:, 1]
+            order = np.lexsort((value, -count, patch))  # per patch: most counted, then smallest
+            first = order[np.r_[True, patch[order][1:] != patch[order][:-1]]]
+            per_patch[patch[first].astype(np.int64)] = value[first].astype(values.dtype)
         return per_patch[self.patch[self.fill]]
 
 

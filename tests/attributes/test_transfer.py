@@ -24,9 +24,10 @@ def identity_map(m):
     return np.arange(m), np.broadcast_to(EYE, (m, 3, 3)).copy()
 
 
-def grid(n=8, kept_ring=2):
+def grid(n=8, kept_ring=2, hole=None):
     """A flat n x n vertex grid in [0, 1]^2 (z = 0) with every cell split on the same diagonal;
-    the faces within ``kept_ring`` cells of the border are the input, the rest a fill patch."""
+    the faces within ``kept_ring`` cells of the border are the input, the rest a fill patch (or
+    the cells (i, j) where ``hole(i, j)``)."""
     x = np.linspace(0.0, 1.0, n)
     X, Y = np.meshgrid(x, x, indexing="ij")
     V = np.stack([X.ravel(), Y.ravel(), np.zeros(n * n)], axis=1)
@@ -34,7 +35,7 @@ def grid(n=8, kept_ring=2):
     for i in range(n - 1):
         for j in range(n - 1):
             a, b, c, d = i * n + j, (i + 1) * n + j, (i + 1) * n + j + 1, i * n + j + 1
-            ring = min(i, j, n - 2 - i, n - 2 - j) < kept_ring
+            ring = min(i, j, n - 2 - i, n - 2 - j) < kept_ring if hole is None else not hole(i, j)
             F += [[a, b, c], [a, c, d]]
             inner += [not ring, not ring]
     F = np.array(F, dtype=np.int64)
@@ -244,3 +245,45 @@ def test_bad_maps_are_refused(rng):
         transfer_attributes(V, F, attrs, V, F, src, bary[:, :2])
     with pytest.raises(MeshError, match="face_source must be an integer array"):
         transfer_attributes(V, F, attrs, V, F, src[:-1], bary)
+
+
+def test_two_patches_each_get_their_own_material_and_chart(rng):
+    """Two holes, one in a region of material 0 and UV chart A, the other in material 1 and chart
+    B: each fill patch takes its own surroundings' material, and its UVs from its own chart's
+    affine map, exactly."""
+    n = 14
+    V, F, fill, src, bary = grid(n, hole=lambda i, j: 3 <= j <= 8 and (3 <= i <= 4 or 8 <= i <= 9))
+    F_in = F[~fill]
+    m_in = len(F_in)
+    right = V[F_in].mean(axis=1)[:, 0] > 0.5  # the second hole's side
+    uv_a, _ = affine(V[F_in], rng, 2)
+    uv_b, _ = affine(V[F_in], rng, 2)
+    uv = np.where(right[:, None, None], uv_b, uv_a)
+    attrs = Attributes(m_in, uv=uv, material=right.astype(np.int64), materials=[Material("a"), Material("b")])
+    assert len(np.unique(uv_charts(F_in, uv))) == 2
+    out, report = transfer_attributes(V, F_in, attrs, V, F, src, bary)
+    assert report["fill"]["patches"] == 2 and report["fill"]["uv_mapped"] == int(fill.sum())
+    hole_right = V[F].mean(axis=1)[:, 0] > 0.5
+    np.testing.assert_array_equal(out.material[fill], hole_right[fill].astype(np.int64))
+    for side, uv_side in ((False, uv_a), (True, uv_b)):
+        sel = fill & (hole_right == side)
+        mask = right == side
+        A = np.linalg.lstsq(np.c_[V[F_in[mask]].reshape(-1, 3)[:, :2], np.ones(3 * int(mask.sum()))],
+                            uv_side[mask].reshape(-1, 2), rcond=None)[0]
+        expect = np.c_[V[F[sel]].reshape(-1, 3)[:, :2], np.ones(3 * int(sel.sum()))] @ A
+        assert np.abs(out.uv[sel].reshape(-1, 2) - expect).max() <= 1e-12
+
+
+def test_majority_ties_go_to_the_smaller_index():
+    """A patch whose loop is half material 1, half material 2 takes material 1."""
+    V, F, fill, src, bary = grid(6, kept_ring=1)
+    F_in = F[~fill]
+    left = V[F_in].mean(axis=1)[:, 0] < 0.5
+    attrs = Attributes(len(F_in), material=np.where(left, 2, 1), materials=[Material(c) for c in "abc"])
+    out, _ = transfer_attributes(V, F_in, attrs, V, F, src, bary)
+    edges = lambda faces: {frozenset(e) for f in faces for e in ((f[0], f[1]), (f[1], f[2]), (f[2], f[0]))}  # noqa: E731
+    loop = edges(F[fill].tolist())
+    counts = [sum(1 for f, mat in zip(F_in.tolist(), attrs.material) if mat == k and edges([f]) & loop)
+              for k in (1, 2)]
+    assert counts[0] == counts[1] > 0  # a tie around the loop
+    assert np.all(out.material[fill] == 1)
