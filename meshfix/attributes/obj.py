@@ -245,35 +245,39 @@ def obj_files(path: Path, V: np.ndarray, F: np.ndarray, attrs: Attributes) -> di
         lines += [f"v {x!r} {y!r} {z!r} {r!r} {g!r} {b!r}" for (x, y, z), (r, g, b) in zip(V.tolist(), col.tolist())]
     else:
         lines += [f"v {x!r} {y!r} {z!r}" for x, y, z in V.tolist()]
-    refs = [(F + 1).astype(str)]  # (m, 3) the v part of each corner
+    m = len(F)
+    refs = [F + 1]  # (m, 3) 1-based v, then vt and vn (0: none)
     for values, key in ((attrs.uv, "vt"), (attrs.normal, "vn")):
-        if values is None:
-            refs.append(None)
-            continue
-        ok = np.isfinite(values).all(axis=(1, 2))  # (m,) faces that have this attribute
-        table, index = unique_rows(values[ok].reshape(-1, values.shape[-1]))
-        lines += [f"{key} " + " ".join(repr(x) for x in row) for row in table.tolist()]
-        idx = np.full((len(F), 3), "", dtype=object)
-        idx[ok] = (index + 1).astype(str).reshape(-1, 3)
+        idx = np.zeros((m, 3), dtype=np.int64)
+        if values is not None:
+            ok = np.isfinite(values).all(axis=(1, 2))  # (m,) faces that have this attribute
+            table, index = unique_rows(values[ok].reshape(-1, values.shape[-1]))
+            lines += [f"{key} " + " ".join(repr(x) for x in row) for row in table.tolist()]
+            idx[ok] = index.reshape(-1, 3) + 1
         refs.append(idx)
-    uv_ref, n_ref = refs[1], refs[2]
+    v, t, n = refs
+    has_t, has_n = t[:, 0] > 0, n[:, 0] > 0  # (m,)
+    faces = np.empty(m, dtype=object)
+    for kind, template, cols in ((~has_t & ~has_n, "f %d %d %d", [v]),
+                                 (has_t & ~has_n, "f %d/%d %d/%d %d/%d", [v, t]),
+                                 (~has_t & has_n, "f %d//%d %d//%d %d//%d", [v, n]),
+                                 (has_t & has_n, "f %d/%d/%d %d/%d/%d %d/%d/%d", [v, t, n])):
+        if kind.any():
+            rows = np.stack([c[kind] for c in cols], axis=2).reshape(int(kind.sum()), -1)
+            faces[kind] = [template % tuple(r) for r in rows.tolist()]
     mats = attrs.material if attrs.material is not None and attrs.materials else None
-    current = -1
-    for f in range(len(F)):
-        if mats is not None and mats[f] != current and mats[f] >= 0:
-            current = mats[f]
-            lines.append(f"usemtl {attrs.materials[current].name}")
-        t = uv_ref[f] if uv_ref is not None else ("", "", "")
-        n = n_ref[f] if n_ref is not None else ("", "", "")
-        corners = []
-        for j in range(3):
-            c = refs[0][f, j]
-            if n[j]:
-                c += f"/{t[j]}/{n[j]}"
-            elif t[j]:
-                c += f"/{t[j]}"
-            corners.append(c)
-        lines.append("f " + " ".join(corners))
+    if mats is None:
+        lines += faces.tolist()
+    else:
+        # a usemtl line where the material changes (faces without one stay under the last)
+        named = np.flatnonzero(mats >= 0)
+        change = named[np.r_[True, mats[named][1:] != mats[named][:-1]]] if len(named) else named
+        start = 0
+        for f in change.tolist():
+            lines += faces[start:f].tolist()
+            lines.append(f"usemtl {attrs.materials[mats[f]].name}")
+            start = f
+        lines += faces[start:].tolist()
     files[path] = ("\n".join(lines) + "\n").encode()
     return files
 
