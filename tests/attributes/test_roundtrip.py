@@ -182,3 +182,38 @@ def test_formats_without_attributes_say_what_they_drop(tmp_path, rng):
         dropped = write_attributed(tmp_path / "x.off", mesh.V, mesh.F, attrs)
     assert [d["attribute"] for d in dropped] == ["uv", "normal", "material"]
     assert read_attributes(tmp_path / "x.off", read_mesh(tmp_path / "x.off")).empty
+
+
+@pytest.mark.parametrize("ext", ["glb", "gltf"])
+def test_gltf_vertex_colours_round_trip(tmp_path, rng, ext):
+    """PLY 8-bit colours written as glTF COLOR_0 (with normals) read back bit for bit, in both
+    the binary and the text container, and trimesh sees the same vertex colours."""
+    made = write_color_ply(tmp_path / "c.ply", rng, binary=True)
+    mesh = read_mesh(made["path"])
+    attrs = read_attributes(made["path"], mesh)
+    out = tmp_path / f"c.{ext}"
+    with pytest.warns(UserWarning, match="keep no extra properties"):
+        write_attributed(out, mesh.V, mesh.F, attrs)
+    back = read_attributes(out, read_mesh(out))
+    assert back.color.tobytes() == attrs.color.tobytes()
+    np.testing.assert_array_equal(back.normal, attrs.normal)  # float32 in both files
+    g = trimesh.load(str(out), process=False, force="mesh")
+    np.testing.assert_array_equal(np.asarray(g.visual.vertex_colors)[g.faces], made["color"][made["F"]])
+
+
+def test_gltf_node_transform_moves_normals_with_positions(tmp_path):
+    """A GLB whose node rotates its mesh: positions (as read_mesh reads them) and normals are
+    both rotated, so each normal stays perpendicular to its face."""
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype=np.float64)
+    tm = trimesh.Trimesh(V, [[0, 1, 2]], process=False, vertex_normals=np.tile([0.0, 0.0, 1.0], (3, 1)))
+    R = trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0])
+    scene = trimesh.Scene()
+    scene.add_geometry(tm, transform=R)
+    p = tmp_path / "r.glb"
+    p.write_bytes(scene.export(file_type="glb", include_normals=True))
+    mesh = read_mesh(p)
+    attrs = read_attributes(p, mesh)
+    P = mesh.V[mesh.F[0]]
+    n = np.cross(P[1] - P[0], P[2] - P[0])
+    np.testing.assert_allclose(attrs.normal[0], np.tile(n / np.linalg.norm(n), (3, 1)), atol=1e-7)
+    np.testing.assert_allclose(attrs.normal[0, 0], [0, -1, 0], atol=1e-7)
