@@ -46,17 +46,19 @@ def read_gltf_attributes(p: Path, fmt: str) -> tuple[Attributes, np.ndarray]:
                 N = N @ np.linalg.inv(transform[:3, :3])  # normals go by the inverse transpose
                 N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
             part["normal"] = N[F]
-        colors = None
+        colors, per, count = None, F, len(geom.vertices)
         if getattr(visual, "kind", None) == "vertex":
             colors = visual.vertex_colors
+        elif getattr(visual, "kind", None) == "face":
+            colors, per, count = visual.face_colors, np.repeat(np.arange(len(F))[:, None], 3, axis=1), len(F)
         elif "color" in getattr(visual, "vertex_attributes", {}):
             colors = visual.vertex_attributes["color"]
-        if colors is not None and len(colors) == len(geom.vertices):
+        if colors is not None and len(colors) == count:
             c = np.asarray(colors)
             c = c.astype(np.float64) / 255.0 if np.issubdtype(c.dtype, np.integer) else c.astype(np.float64)
             if c.shape[1] == 3:
                 c = np.concatenate([c, np.ones((len(c), 1))], axis=1)
-            part["color"] = c[F]
+            part["color"] = c[per]
         mat = getattr(visual, "material", None)
         if mat is not None:
             if id(mat) not in mat_index:

@@ -217,3 +217,21 @@ def test_gltf_node_transform_moves_normals_with_positions(tmp_path):
     n = np.cross(P[1] - P[0], P[2] - P[0])
     np.testing.assert_allclose(attrs.normal[0], np.tile(n / np.linalg.norm(n), (3, 1)), atol=1e-7)
     np.testing.assert_allclose(attrs.normal[0, 0], [0, -1, 0], atol=1e-7)
+
+
+def test_glb_colours_match_what_trimesh_shows(tmp_path, rng):
+    """A GLB written from face colours (trimesh's exporter stores them per vertex): each corner
+    has the colour trimesh shows for it."""
+    from meshfix import synthetic
+
+    V, F = synthetic.cube()
+    fc = rng.integers(0, 256, (len(F), 4)).astype(np.uint8)
+    tm = trimesh.Trimesh(V, F, process=False, face_colors=fc)
+    p = tmp_path / "f.glb"
+    p.write_bytes(tm.export(file_type="glb"))
+    g = trimesh.load(str(p), process=False, force="mesh")
+    mesh = read_mesh(p)
+    attrs = read_attributes(p, mesh)
+    expect = np.asarray(g.visual.face_colors if g.visual.kind == "face" else g.visual.vertex_colors[g.faces])
+    expect = expect.reshape(len(F), -1, 4) / 255.0
+    np.testing.assert_array_equal(attrs.color, np.broadcast_to(expect, (len(F), 3, 4)))
