@@ -78,6 +78,9 @@ class Attributes:
         not be used.
     source : str or None
         The file they were read from.
+    files : tuple of str
+        The other files they were read from (an OBJ's ``.mtl`` libraries and textures), which a
+        writer must not overwrite.
     """
 
     n_faces: int
@@ -90,6 +93,7 @@ class Attributes:
     face_properties: dict = field(default_factory=dict)
     dropped: tuple = ()
     source: str | None = None
+    files: tuple = ()
 
     def __post_init__(self):
         m = int(self.n_faces)
@@ -117,6 +121,7 @@ class Attributes:
                     raise ValueError(f"property {key!r} must have shape {shape}, got {value.shape}")
             object.__setattr__(self, name, props)
         object.__setattr__(self, "dropped", tuple(self.dropped))
+        object.__setattr__(self, "files", tuple(str(f) for f in self.files))
 
     @property
     def empty(self) -> bool:

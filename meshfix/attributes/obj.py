@@ -117,12 +117,13 @@ def read_obj_attributes(p: Path) -> tuple[Attributes, np.ndarray]:
             table = table / 255.0
         table = np.concatenate([table, np.ones((len(table), 1))], axis=1)
         color = table[F]
-    material, materials = None, ()
+    material, materials, files = None, (), []
     if names:
         material = np.array(face_mat, dtype=np.int64)
-        materials = _materials(p, list(names), mtllibs, dropped)
+        materials = _materials(p, list(names), mtllibs, dropped, files)
+        files += [t for mat in materials for t in mat.textures.values()]
     attrs = Attributes(m, uv=uv, normal=normal, color=color, material=material, materials=materials,
-                       dropped=dropped, source=where)
+                       dropped=dropped, source=where, files=files)
     return attrs, V[F]
 
 
@@ -157,11 +158,17 @@ def _gather(table: list, idx: np.ndarray, index: _Index, width: int, name: str, 
     return out
 
 
-def _materials(p: Path, names: list[str], mtllibs: list[str], dropped: list) -> tuple:
-    """The materials named by ``usemtl``, in order of first use, with what the ``.mtl`` files say."""
+def _materials(p: Path, names: list[str], mtllibs: list[str], dropped: list, files: list) -> tuple:
+    """The materials named by ``usemtl``, in order of first use, with what the ``.mtl`` files say
+    (their paths go into ``files``)."""
     found: dict[str, Material] = {}
-    for lib in mtllibs:
+    libs = []
+    for lib in mtllibs:  # "mtllib a.mtl b.mtl" names two files, unless one file has that name
+        libs += [lib] if _find(p.parent, lib) is not None else lib.split()
+    for lib in libs:
         path = _find(p.parent, lib)
+        if path is not None:
+            files.append(str(path))
         if path is None:
             dropped.append({"attribute": "mtl", "reason": f"material library {lib!r} not found beside "
                             f"{p.name}: materials kept by name only"})

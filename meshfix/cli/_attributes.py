@@ -8,12 +8,14 @@ method, whose faces are all new) carries nothing and says so.
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
-from meshfix.cli._common import stderr
+from meshfix.cli._common import check_distinct, stderr
 
 
-def read_for_repair(path, mesh, fmt: str, args):
-    """The input's attributes when the output can hold them (and --no-attributes is not given), else None."""
+def read_for_repair(path, mesh, fmt: str, args, out):
+    """The input's attributes when the output can hold them (and --no-attributes is not given), else
+    None. Fails before the work when an OBJ output's ``.mtl`` would overwrite a file of the input."""
     from meshfix.attributes import ATTRIBUTE_FORMATS, AttributeWarning, read_attributes
 
     if getattr(args, "no_attributes", False) or fmt not in ATTRIBUTE_FORMATS:
@@ -22,6 +24,8 @@ def read_for_repair(path, mesh, fmt: str, args):
         warnings.simplefilter("always", AttributeWarning)
         attrs = read_attributes(path, mesh)
     say(caught)
+    if out is not None and fmt == "obj" and attrs.material is not None:
+        check_distinct([path, *attrs.files], [out, Path(out).with_suffix(".mtl")])
     return None if attrs.empty else attrs
 
 

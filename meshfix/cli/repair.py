@@ -120,7 +120,7 @@ def run(args) -> int:
         check_distinct([src], [out, args.report])
         check_writable(args.report, what="report")
     mesh = read_input(src, args)
-    attrs = read_for_repair(src, mesh, fmt, args)
+    attrs = read_for_repair(src, mesh, fmt, args, out)
     with progress_bar(args.quiet) as progress:
         r = repair(mesh, resolution=args.resolution, method=args.method,
                    target_faces=args.target_faces, fill=args.fill, progress=progress, **selection_options(args))

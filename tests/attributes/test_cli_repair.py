@@ -125,3 +125,14 @@ def test_no_attributes_flag_writes_geometry_alone(open_textured_cube, tmp_path, 
                  "--report", str(tmp_path / "r.json")]) == 0
     assert "attributes" not in capsys.readouterr().err
     assert "attributes" not in json.loads((tmp_path / "r.json").read_text())
+
+
+def test_an_obj_output_never_overwrites_the_inputs_mtl(open_textured_cube, tmp_path, capsys):
+    """An output whose .mtl would be the input's own material library is refused before the work,
+    with one error line, and nothing is written."""
+    (tmp_path / "lib.obj").write_text(open_textured_cube.read_text())  # its library is open.mtl
+    code = main(["repair", str(tmp_path / "lib.obj"), "-o", str(tmp_path / "open.obj"), "-q"])
+    err = capsys.readouterr().err
+    assert code == 1 and "refusing to overwrite the input file" in err and "open.mtl" in err
+    assert (tmp_path / "open.mtl").read_text() == "newmtl a\nKd 1 0 0\nnewmtl b\nKd 0 0 1\n"
+    assert not (tmp_path / "open.obj").read_text().startswith("# written by meshfix")

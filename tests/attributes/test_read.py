@@ -228,3 +228,20 @@ def test_cube_no_bottom_transfer_keeps_kept_corners_and_counts_the_fill():
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     np.testing.assert_allclose(out.normal[m:], np.repeat(n[:, None], 3, axis=1), atol=1e-15)
     assert (V_out[F_out[m:]].mean(axis=1) @ n[0] > 0).all()  # pointing out of the cube
+
+
+def test_mtl_libraries_on_one_line_and_texture_options(tmp_path):
+    """``mtllib a.mtl b.mtl`` reads both libraries; a texture's options are kept and written back
+    before its path."""
+    (tmp_path / "bump.png").write_bytes(b"")
+    (tmp_path / "a.mtl").write_text("newmtl one\nKd 1 0 0\n")
+    (tmp_path / "b.mtl").write_text("newmtl two\nmap_Bump -bm 0.5 bump.png\n")
+    p = tmp_path / "m.obj"
+    p.write_text("mtllib a.mtl b.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl one\nf 1 2 3\nusemtl two\nf 1 3 2\n")
+    mesh, attrs = read(p)
+    assert attrs.materials[0].params == {"Kd": "1 0 0"}
+    assert attrs.materials[1].textures == {"map_Bump": str((tmp_path / "bump.png").resolve())}
+    assert attrs.materials[1].texture_options == {"map_Bump": "-bm 0.5"}
+    assert set(attrs.files) == {str(tmp_path / n) for n in ("a.mtl", "b.mtl", "bump.png")}
+    write_attributed(tmp_path / "out.obj", mesh.V, mesh.F, attrs)
+    assert "map_Bump -bm 0.5 bump.png" in (tmp_path / "out.mtl").read_text()
