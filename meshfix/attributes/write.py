@@ -36,13 +36,20 @@ def attributed_files(path, V, F, attrs: Attributes | None, *, certified: bool = 
         return {p: mesh_bytes((V, F), fmt, certified=certified, name=p)}, dropped
     if certified and fmt in FLOAT32_FORMATS:
         check_float32(p, fmt, V, F)
-    if fmt == "obj":
-        files = obj_files(p, V, F, attrs)
-        files[p] = files.pop(p)  # last
-    elif fmt == "ply":
-        files = {p: ply_bytes(V, F, attrs)}
-    else:
-        files = {p: gltf_bytes(V, F, attrs, fmt, dropped)}
+    try:
+        if fmt == "obj":
+            files = obj_files(p, V, F, attrs)
+            files[p] = files.pop(p)  # last
+        elif fmt == "ply":
+            files = {p: ply_bytes(V, F, attrs)}
+        else:
+            files = {p: gltf_bytes(V, F, attrs, fmt, dropped)}
+    except MeshError:
+        raise
+    except Exception as exc:  # a third-party exporter failing on odd attribute data: keep the geometry
+        reason = f"cannot write them ({type(exc).__name__}: {exc})"
+        dropped = [{"attribute": n, "reason": reason} for n in attrs.names()]
+        return {p: mesh_bytes((V, F), fmt, certified=certified, name=p)}, dropped
     if fmt == "ply" and attrs.material is not None:
         dropped.append({"attribute": "material", "reason": ".ply files have no materials"})
     if fmt in ("glb", "gltf") and (attrs.corner_properties or attrs.face_properties):

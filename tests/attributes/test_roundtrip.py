@@ -235,3 +235,22 @@ def test_glb_colours_match_what_trimesh_shows(tmp_path, rng):
     expect = np.asarray(g.visual.face_colors if g.visual.kind == "face" else g.visual.vertex_colors[g.faces])
     expect = expect.reshape(len(F), -1, 4) / 255.0
     np.testing.assert_array_equal(attrs.color, np.broadcast_to(expect, (len(F), 3, 4)))
+
+
+def test_an_exporter_failure_keeps_the_geometry(tmp_path, rng, monkeypatch):
+    """When writing the attributes fails inside a third-party exporter, the geometry is written
+    alone and every attribute is listed as dropped, with the reason."""
+    import meshfix.attributes.write as write
+
+    made = write_textured_glb(tmp_path / "in.glb", rng)
+    mesh = read_mesh(made["path"])
+    attrs = read_attributes(made["path"], mesh)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("exporter broke")
+
+    monkeypatch.setattr(write, "gltf_bytes", broken)
+    with pytest.warns(UserWarning, match="exporter broke"):
+        dropped = write_attributed(tmp_path / "out.glb", mesh.V, mesh.F, attrs)
+    assert {d["attribute"] for d in dropped} == {"uv", "normal", "material"}
+    assert len(read_mesh(tmp_path / "out.glb").F) == len(mesh.F)
