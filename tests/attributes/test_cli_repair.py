@@ -66,12 +66,12 @@ def open_textured_cube(tmp_path, rng):
     return tmp_path / "open.obj"
 
 
-def test_repair_without_face_map_says_attributes_are_not_carried(open_textured_cube, tmp_path, capsys):
-    """Without a face map the output is the geometry alone, a warning says why, and the report
-    lists each dropped attribute."""
+def test_grid_repair_says_attributes_are_not_carried(open_textured_cube, tmp_path, capsys):
+    """A grid method maps no output face to an input face: the output is the geometry alone, a
+    warning says why, and the report lists each dropped attribute."""
     out = tmp_path / "fixed.obj"
     code = main(["repair", str(open_textured_cube), "-o", str(out), "--report", str(tmp_path / "r.json"),
-                 "-q", "--method", "exact"])
+                 "-q", "--method", "harnack", "--resolution", "24"])
     assert code == 0
     err = capsys.readouterr().err
     assert "attributes not carried: uv, normal, material" in err
