@@ -224,6 +224,13 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
         r.report["chosen"] = "exact"
         r.report["fallback"] = None
         return r
+    if r is not None:  # only the regions that fail go to the grid (issue 16 §4)
+        from meshfix.extract.local_fallback import repair_local
+
+        local = repair_local(V, oriented[0].F, r, reason, resolution=resolution, target_faces=target_faces,
+                             progress=progress)
+        if local is not None:
+            return local
     spent = time.perf_counter() - t - oriented[2]  # the exact attempt; the orientation is the grid's too
     try:
         g = repair_grid(V, F, resolution=resolution, method="harnack", target_faces=target_faces,

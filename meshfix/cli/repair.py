@@ -218,7 +218,11 @@ def _how(report: dict) -> str:
     else:
         how = f"exact, {100 * report['kept']['share_of_input_area']:.1f}% of the input kept"
     fallback = report.get("fallback")
-    if fallback:
+    if fallback and fallback["to"] == "local":
+        regions = fallback["regions"]
+        how = (f"auto: {how}; {plural(len(regions), 'region')} ({fallback['faces_replaced']} faces) resampled "
+               f"on a local grid where exact did not certify: {fallback['reason']}")
+    elif fallback:
         how = f"auto: {how}; exact fell back: {fallback['reason']}"
     elif report["method"] == "auto":
         how = f"auto: {how}"

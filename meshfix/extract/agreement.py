@@ -74,6 +74,31 @@ def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, sample
     >>> winding_agreement(V, F, V, F)["disagreeing"]
     0
     """
+    Q, inside_out, inside_in, differ = _disagreement(V, F, V_in, F_in, fills_from, samples, seed, band)
+    a = int((inside_out[differ] & ~inside_in[differ]).sum())
+    b = len(differ) - a
+    share = (a + b) / samples
+    return {"ok": bool(share <= max_share), "run": True, "samples": int(samples),
+            "disagreeing": a + b, "share": float(share), "max_share": float(max_share),
+            "output_inside_input_outside": a, "output_outside_input_inside": b, "band": float(band),
+            "fill_band": FILL_BAND if fills_from is not None and fills_from < len(F) else None}
+
+
+def disagreeing_points(V, F, V_in, F_in, fills_from: int | None = None, *, samples: int = SAMPLES,
+                       seed: int = SEED, band: float = BAND) -> np.ndarray:
+    """The sampled points that :func:`winding_agreement` counts as disagreeing.
+
+    Returns
+    -------
+    Q : (k, 3) float64
+        Points off the bands where the closed output's inside and the input's w > 1/2 differ.
+    """
+    Q, _, _, differ = _disagreement(V, F, V_in, F_in, fills_from, samples, seed, band)
+    return Q[differ]
+
+
+def _disagreement(V, F, V_in, F_in, fills_from, samples, seed, band):
+    """The samples Q, the two insides, and the indices of the disagreeing points off the bands."""
     import igl
 
     from meshfix.winding import winding_number
@@ -102,10 +127,4 @@ def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, sample
         P = V[fills]
         size = np.sqrt(0.5 * np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1))
         differ = differ[np.sqrt(np.asarray(d_fill).ravel()) > FILL_BAND * size[np.asarray(nearest).ravel()]]
-    a = int((inside_out[differ] & ~inside_in[differ]).sum())
-    b = len(differ) - a
-    share = (a + b) / samples
-    return {"ok": bool(share <= max_share), "run": True, "samples": int(samples),
-            "disagreeing": a + b, "share": float(share), "max_share": float(max_share),
-            "output_inside_input_outside": a, "output_outside_input_inside": b, "band": float(band),
-            "fill_band": FILL_BAND if len(fills) else None}
+    return Q, inside_out, inside_in, differ

@@ -1,0 +1,597 @@
+"""Local fallback: where the exact output fails its certificate, resample only those regions on a grid.
+
+Issue 16 §4. The exact method (DESIGN.md §7) keeps the input's own triangles; when
+its output does not certify, the faces the certificate blames (crossing pairs,
+edges not used by two opposite faces, degenerate faces, unclean contacts at
+coincident vertices, fills where the inside disagrees with w > 1/2) are grown by
+a few rings into regions whose complement K is a surface bounded by simple closed
+loops of kept edges. Each region is then replaced:
+
+1. w of the input is computed at the corners of a small grid around the region
+   (libigl's exact winding number where affordable) and marching cubes extracts
+   w = 1/2 there;
+2. that surface is clipped to its part farther than ``MARGIN_CELLS`` cells from K,
+   whose boundary curves run along the region's loops;
+3. each loop is stitched to its curve by a band of triangles (the optimal
+   two-contour triangulation of Fuchs, Kedem and Uselton, 1977, by shortest
+   diagonals), so the patch's boundary vertices are the loop's vertices exactly.
+
+The whole result is certified (:func:`meshfix.extract.certify.certify`, with the
+no-crossing test and the winding agreement on the mesh as written); if it fails,
+the regions grow and the attempt repeats, and after ``RINGS`` the caller falls
+back to the grid for the whole mesh.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from meshfix.extract.certify import DEGENERATE_AREA, certify
+from meshfix.extract.grid import ORIGIN_JITTER
+from meshfix.geometry import face_areas
+from meshfix.topology import face_components
+
+ATTEMPTS = ((0, False, False), (0, False, True), (1, False, False), (2, False, True), (4, True, False),
+            (8, True, True))
+"""The attempts, in turn, until one certifies: rings of faces grown around the failing faces;
+whether a kept input face that only a fill crosses is blamed too (at first only the fill is);
+whether the cells are at most the whole mesh's grid size (at first they are as coarse as the
+region's loop edges)."""
+
+MARGIN_CELLS = 1.5
+"""The grid surface is kept only farther than this many cells from the kept faces."""
+
+REGION_CELLS = 16
+"""A region spans at least this many cells of its grid along its longest side."""
+
+PAD_CELLS = 3
+"""Cells of the local grid around the region's bounding box."""
+
+MAX_CORNERS = 1_500_000
+"""The local grid is coarsened until it has at most this many corners."""
+
+EXACT_WINDING_WORK = 3e9
+"""Corners times input faces up to which the corners get libigl's exact winding number (the fast
+one can be off by one near holes); above it, the fast one."""
+
+MAX_REPLACED_SHARE = 0.5
+"""No local fallback when its regions would replace more than this share of the exact output."""
+
+
+@dataclass(frozen=True)
+class LocalRepair:
+    """Result of :func:`local_fallback`.
+
+    Attributes
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        The exact output's faces outside the regions (kept input faces first, then fills), then
+        the regions' patches.
+    fills_from : int
+        ``F[fills_from:]`` are not input triangles (fills and patches).
+    regions : list of dict
+        Per region: ``faces_replaced``, ``reason`` (what failed there), ``resolution`` (cells
+        along the longest side of the input's bounding box at the local cell size), ``cells``,
+        ``patch_faces``, ``band_faces``, ``loops``.
+    certificate : dict
+        :func:`meshfix.extract.certify.certify` of (V, F) against the input.
+    report : dict
+        ``{"regions", "rings", "attempts", "faces_replaced", "faces_added", "seconds"}``.
+    """
+
+    V: np.ndarray
+    F: np.ndarray
+    fills_from: int
+    regions: list
+    certificate: dict
+    report: dict
+
+
+class _Unstitchable(Exception):
+    """A region's grid surface does not meet its loops as one curve each."""
+
+
+def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int,
+                   attempts=ATTEMPTS) -> LocalRepair | None:
+    """Replace the failing regions of an exact output by certified grid patches.
+
+    Parameters
+    ----------
+    V_in : (n, 3) float64
+    F_in : (m, 3) int64
+        The oriented input (w > 1/2 is the solid).
+    VO : (p, 3) float64
+    FO : (q, 3) int64
+        The exact output that failed its certificate: kept input faces first, fills from
+        ``fills_from`` on.
+    fills_from : int
+    resolution : int
+        The grid resolution of the whole mesh: a region's cells are at most this fine's size.
+    attempts : sequence of (int, bool, bool)
+        :data:`ATTEMPTS`.
+
+    Returns
+    -------
+    LocalRepair or None
+        None when no attempt certifies (or the regions would replace most of the output).
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> V, F = synthetic.icosphere(3)
+    >>> local_fallback(V, F, V, F, len(F), resolution=64) is None  # nothing fails: nothing to replace
+    True
+    """
+    t0 = time.perf_counter()
+    V_in = np.ascontiguousarray(V_in, np.float64)
+    F_in = np.ascontiguousarray(F_in, np.int64)
+    VO = np.ascontiguousarray(VO, np.float64)
+    FO = np.ascontiguousarray(FO, np.int64)
+    blamed = failing_faces(VO, FO, V_in, F_in, fills_from)
+    spared = blamed.pop("crossed_by_fill") | blamed.pop("nearest_disagreement")
+    bad = np.zeros(len(FO), bool)
+    for mask in blamed.values():
+        bad |= mask
+    bad = _whole_fills(FO, len(VO), fills_from, bad)
+    if not bad.any():
+        return None
+    lo, hi = V_in[np.unique(F_in)].min(axis=0), V_in[np.unique(F_in)].max(axis=0)
+    h_global = float((hi - lo).max()) / resolution
+    tried = []
+    for k, both_sides, fine in attempts:
+        region = _closed_region(FO, _grow(FO, len(VO), bad | (spared if both_sides else False), k))
+        note = {"rings": k, "kept_faces_crossed_by_fills": both_sides, "fine": fine}
+        if region.sum() > MAX_REPLACED_SHARE * len(FO):
+            tried.append(dict(note, failed=f"the regions cover {int(region.sum())} of {len(FO)} faces"))
+            continue
+        try:
+            V, F, first, regions = _replace(V_in, F_in, VO, FO, fills_from, region, blamed, h_global, hi - lo,
+                                            fine)
+        except _Unstitchable as exc:
+            tried.append(dict(note, failed=str(exc)))
+            continue
+        cert = certify(V, F, reference=(V_in, F_in, first))
+        if cert["ok"]:
+            report = {"regions": regions, "rings": k, "attempts": tried,
+                      "faces_replaced": int(region.sum()), "faces_added": len(F) - (len(FO) - int(region.sum())),
+                      "seconds": time.perf_counter() - t0}
+            return LocalRepair(V=V, F=F, fills_from=first, regions=regions, certificate=cert, report=report)
+        tried.append(dict(note, failed="certificate failed: " + ", ".join(cert["failed"])))
+    return None
+
+
+def failing_faces(V, F, V_in, F_in, fills_from: int) -> dict[str, np.ndarray]:
+    """The faces of the output (V, F) that its certificate's failures point at, by reason.
+
+    Returns
+    -------
+    blamed : dict of str to (m,) bool
+        ``"edges"`` (on an edge not used by exactly two opposite faces), ``"degenerate"``,
+        ``"crossings"`` (in a crossing pair, except a kept face crossed only by fills),
+        ``"crossed_by_fill"`` (those kept faces), ``"contacts"`` (at a vertex sharing its position
+        with another, when that contact is not clean), ``"winding"`` (the fill nearest to a
+        point where the inside disagrees with the input's w > 1/2, or the face nearest to it when
+        there is no fill), ``"nearest_disagreement"`` (the kept face nearest to such a point).
+    """
+    from meshfix.extract.contacts import coincident_check
+    from meshfix.extract.intersections import crossing_pairs
+
+    m = len(F)
+    out = {}
+    D = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2) half-edges
+    n = len(V)
+    key = np.minimum(D[:, 0], D[:, 1]) * n + np.maximum(D[:, 0], D[:, 1])
+    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    inv = inv.ravel()
+    fwd = np.bincount(inv, weights=D[:, 0] < D[:, 1], minlength=len(cnt))
+    bad_edge = (cnt != 2) | (fwd != 1)
+    out["edges"] = bad_edge[inv].reshape(m, 3).any(axis=1)
+    diag = float(np.linalg.norm(V[np.unique(F)].max(axis=0) - V[np.unique(F)].min(axis=0)))
+    repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    out["degenerate"] = repeated | (face_areas(V, F) <= DEGENERATE_AREA * diag * diag)
+    crossing = np.zeros(m, bool)
+    P = crossing_pairs(V, F)
+    crossing[P.ravel()] = True
+    # a kept input face is on the w = 1/2 surface: where only fills cross it, the fills are to blame
+    is_fill = np.arange(m) >= fills_from
+    mixed = is_fill[P].sum(axis=1) == 1
+    others = np.zeros(m, bool)
+    others[P[~mixed].ravel()] = True
+    spared = crossing & ~is_fill & ~others
+    out["crossings"] = crossing & ~spared
+    out["crossed_by_fill"] = spared
+    contacts = np.zeros(m, bool)
+    if not coincident_check(V, F)["ok"]:
+        used = np.unique(F)
+        _, vinv, vcnt = np.unique(V[used] + 0.0, axis=0, return_inverse=True, return_counts=True)
+        shared = np.zeros(n, bool)
+        shared[used] = vcnt[vinv.ravel()] > 1
+        contacts = shared[F].any(axis=1)
+    out["contacts"] = contacts
+    if out["edges"].any():  # an open output has no inside to compare
+        out["winding"] = out["nearest_disagreement"] = np.zeros(m, bool)
+    else:
+        out["winding"], out["nearest_disagreement"] = _disagreeing_faces(V, F, V_in, F_in, fills_from)
+    return out
+
+
+def _disagreeing_faces(V, F, V_in, F_in, fills_from) -> tuple[np.ndarray, np.ndarray]:
+    """Where the closed output's inside disagrees with the input's w > 1/2
+    (:func:`meshfix.extract.agreement.disagreeing_points`): the whole fills nearest to those points
+    (the faces nearest to them when there is no fill), and the faces nearest to them."""
+    import igl
+
+    from meshfix.extract.agreement import disagreeing_points
+
+    fills, nearest = np.zeros(len(F), bool), np.zeros(len(F), bool)
+    Q = disagreeing_points(V, F, V_in, F_in, fills_from)
+    if len(Q) == 0:
+        return fills, nearest
+    nearest[np.asarray(igl.point_mesh_squared_distance(Q, V, F)[1], np.int64).ravel()] = True
+    if fills_from >= len(F):
+        return nearest, np.zeros(len(F), bool)
+    # a fill that leaves the sheet stands whole for the volume it gets wrong
+    hit = np.asarray(igl.point_mesh_squared_distance(Q, V, F[fills_from:])[1], np.int64).ravel()
+    _, label = face_components(F[fills_from:], len(V))
+    fills[fills_from + np.flatnonzero(np.isin(label, np.unique(label[hit])))] = True
+    return fills, nearest & ~fills
+
+
+def _whole_fills(F, n, fills_from, faces) -> np.ndarray:
+    """``faces`` (m,) bool with every fill that has a face among them added whole: a fill is one
+    patch, and what is left of it would hold the grid surface away from the loops."""
+    out = faces.copy()
+    if fills_from >= len(F) or not faces[fills_from:].any():
+        return out
+    _, label = face_components(F[fills_from:], n)
+    out[fills_from:] |= np.isin(label, np.unique(label[faces[fills_from:]]))
+    return out
+
+
+def _grow(F, n, faces, rings: int) -> np.ndarray:
+    """``faces`` (m,) bool grown by ``rings`` rings of faces sharing a vertex."""
+    grown = faces.copy()
+    for _ in range(rings):
+        at = np.zeros(n, bool)
+        at[F[grown].ravel()] = True
+        grown |= at[F].any(axis=1)
+    return grown
+
+
+def _closed_region(F, region) -> np.ndarray:
+    """``region`` (m,) bool grown until the other faces are bounded by simple loops: no vertex has
+    more than one boundary edge out of the kept faces (two wedges meeting at a vertex)."""
+    n = int(F.max()) + 1
+    region = region.copy()
+    for _ in range(100):
+        bnd = _boundary_edges(F[~region])
+        out_deg = np.bincount(bnd[:, 0], minlength=n)
+        pinched = out_deg > 1
+        if not pinched.any():
+            return region
+        region |= pinched[F].any(axis=1)
+    return region
+
+
+def _boundary_edges(F) -> np.ndarray:
+    """(k, 2) int64 half-edges of F whose reverse F does not have."""
+    D = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    if len(D) == 0:
+        return D
+    n = int(D.max()) + 1
+    fwd = D[:, 0] * n + D[:, 1]
+    rev = D[:, 1] * n + D[:, 0]
+    return D[~np.isin(fwd, rev)]
+
+
+def _loops(E) -> list[np.ndarray]:
+    """Vertex cycles of the half-edges E (k, 2), where each vertex has at most one out-edge."""
+    nxt = dict(zip(E[:, 0].tolist(), E[:, 1].tolist(), strict=True))
+    loops, seen = [], set()
+    for s in E[:, 0].tolist():
+        if s in seen:
+            continue
+        cyc, v = [], s
+        while v not in seen:
+            seen.add(v)
+            cyc.append(v)
+            v = nxt.get(v)
+            if v is None:
+                raise _Unstitchable("a boundary that does not close")
+        if v != s:
+            raise _Unstitchable("a boundary that does not close")
+        loops.append(np.asarray(cyc, np.int64))
+    return loops
+
+
+def _replace(V_in, F_in, VO, FO, fills_from, region, blamed, h_global, extent, fine):
+    """(V, F, fills_from, regions): the output with each connected region replaced by its patch."""
+    keep = ~region
+    Fk = FO[keep]
+    first = int((np.flatnonzero(keep) < fills_from).sum())
+    Vs, Fs, regions = [VO], [Fk], []
+    base = len(VO)
+    comp = _region_components(VO, FO, region)
+    for c in np.unique(comp[comp >= 0]):
+        faces = np.flatnonzero(comp == c)
+        Vp, Fp, info = _patch(V_in, F_in, VO, Fk, FO[faces], h_global, base, fine)
+        why = sorted(k for k, m in blamed.items() if m[faces].any()) or ["grown around a failing region"]
+        info.update(faces_replaced=len(faces), reason=why,
+                    resolution=int(np.ceil(float(extent.max()) / info.pop("h"))))
+        regions.append(info)
+        Vs.append(Vp)
+        Fs.append(Fp)
+        base += len(Vp)
+    V = np.concatenate(Vs)
+    F = np.concatenate(Fs)
+    used = np.bincount(F.ravel(), minlength=len(V)) > 0
+    new = np.cumsum(used) - 1
+    return V[used], new[F], first, regions
+
+
+def _region_components(V, F, region) -> np.ndarray:
+    """(m,) int64 region label of each region face, -1 outside: faces sharing a vertex are one
+    region, and so are regions whose bounding boxes overlap (two fills through each other are one
+    region, whose grid surface may join their loops)."""
+    lab = np.full(len(F), -1, np.int64)
+    idx = np.flatnonzero(region)
+    count, sub = face_components(F[idx], len(V))
+    P = V[F[idx]]  # (r, 3, 3)
+    lo = np.full((count, 3), np.inf)
+    hi = np.full((count, 3), -np.inf)
+    np.minimum.at(lo, sub, P.min(axis=1))
+    np.maximum.at(hi, sub, P.max(axis=1))
+    pad = 0.1 * (hi - lo).max(axis=1, keepdims=True)
+    lo, hi = lo - pad, hi + pad
+    root = np.arange(count)
+    for a in range(count):
+        for b in np.flatnonzero((lo[a] <= hi).all(axis=1) & (lo <= hi[a]).all(axis=1)):
+            ra, rb = _root(root, a), _root(root, int(b))
+            root[max(ra, rb)] = min(ra, rb)
+    lab[idx] = np.asarray([_root(root, int(c)) for c in range(count)])[sub]
+    return lab
+
+
+def _root(root, a: int) -> int:
+    while root[a] != a:
+        a = root[a]
+    return a
+
+
+def _patch(V_in, F_in, VO, Fk, Fr, h_global, base, fine):
+    """The grid patch of one region (faces ``Fr`` of the output, kept faces ``Fk`` around them).
+
+    Returns
+    -------
+    Vp : (a, 3) float64
+        New vertices, numbered from ``base``.
+    Fp : (b, 3) int64
+        The patch's faces: the clipped grid surface and the bands, whose outer boundary is the
+        region's loops of kept vertices (indices into VO).
+    info : dict
+    """
+    import igl
+
+    from meshfix.winding import winding_number
+
+    loops = [lp[::-1] for lp in _loops(_boundary_edges(Fk)) if np.isin(lp, Fr).all()]
+    # loops in the patch's direction: a kept boundary edge a -> b is b -> a in the patch
+    P = VO[np.unique(Fr)]
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    # cells as coarse as the loops' edges (the patch as fine as the faces around it), or finer
+    seg = np.concatenate([np.linalg.norm(VO[lp] - VO[np.roll(lp, -1)], axis=1) for lp in loops]) if loops else []
+    h = h_global if fine or not len(seg) else max(h_global, float(np.median(seg)))
+    h = min(h, float((hi - lo).max()) / REGION_CELLS)
+    while True:
+        origin = lo - (PAD_CELLS + ORIGIN_JITTER) * h
+        shape = np.ceil((hi - origin) / h).astype(np.int64) + PAD_CELLS
+        if np.prod(shape + 1) <= MAX_CORNERS:
+            break
+        h *= 1.25
+    cx, cy, cz = (int(s) + 1 for s in shape)
+    k, j, i = np.meshgrid(np.arange(cz), np.arange(cy), np.arange(cx), indexing="ij")
+    GV = origin + h * np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1).astype(np.float64)
+    method = "exact" if len(GV) * len(F_in) <= EXACT_WINDING_WORK else "fast"
+    S = winding_number(V_in, F_in, GV, method=method)
+    VG, FG, _ = igl.marching_cubes(S, GV, cx, cy, cz, 0.5)
+    VG = np.asarray(VG, np.float64)
+    FG = np.ascontiguousarray(np.asarray(FG, np.int64)[:, ::-1])  # outward, as the grid methods
+    if len(FG) == 0:
+        raise _Unstitchable("no grid surface in a region")
+    # the kept faces near the box, for the distances
+    box_lo, box_hi = origin, origin + h * shape
+    T = VO[Fk]
+    near = ((T.max(axis=1) >= box_lo - h) & (T.min(axis=1) <= box_hi + h)).all(axis=1)
+    margin = MARGIN_CELLS * h
+    if near.any():
+        d2 = np.asarray(igl.point_mesh_squared_distance(VG, VO, Fk[near])[0]).ravel()
+    else:
+        d2 = np.full(len(VG), np.inf)
+    inner = (VG > box_lo + 1.5 * h).all(axis=1) & (VG < box_hi - 1.5 * h).all(axis=1)
+    ok = (d2 > margin * margin) & inner
+    FG = _clean_clip(FG[ok[FG].all(axis=1)])
+    if len(FG) == 0:
+        raise _Unstitchable("the grid surface lies within the margin of the kept faces")
+    curves = _loops(_boundary_edges(FG))
+    comp_n, comp = face_components(FG, len(VG))
+    # which component each boundary curve belongs to
+    vcomp = np.full(len(VG), -1, np.int64)
+    vcomp[FG.ravel()] = np.repeat(comp, 3)
+    match = _match(VO, loops, VG, curves, h, margin)
+    used_comp = {int(vcomp[curves[ci][0]]) for ci in match.values()}
+    for ci, cv in enumerate(curves):  # a kept component's every curve must meet a loop
+        if int(vcomp[cv[0]]) in used_comp and ci not in match.values():
+            raise _Unstitchable("a grid surface curve that meets no loop")
+    keepG = np.isin(comp, list(used_comp))
+    closed_dropped = comp_n - len(used_comp)
+    bands = []
+    for li, ci in match.items():
+        bands.append(_band(VO, loops[li], VG, curves[ci], base))
+    Fp = np.concatenate([FG[keepG] + base] + bands)
+    info = {"h": h, "cells": shape.tolist(), "winding": method, "loops": len(loops),
+            "patch_faces": int(keepG.sum()), "band_faces": int(sum(len(b) for b in bands)),
+            "grid_pieces_dropped": int(closed_dropped)}
+    return VG, Fp, info
+
+
+def _clean_clip(F) -> np.ndarray:
+    """The clipped grid faces with pinched boundary vertices and ears cut away, so the boundary
+    is simple loops that run smoothly."""
+    for _ in range(50):
+        if len(F) == 0:
+            return F
+        D = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+        n = int(F.max()) + 1
+        free = ~np.isin(D[:, 0] * n + D[:, 1], D[:, 1] * n + D[:, 0])  # (3m,) boundary half-edges
+        pinched = np.bincount(D[free, 0], minlength=n) > 1
+        ear = free.reshape(-1, 3).sum(axis=1) >= 2  # a spike of the boundary
+        drop = pinched[F].any(axis=1) | ear
+        if not drop.any():
+            return F
+        F = F[~drop]
+    return F
+
+
+def _match(VO, loops, VG, curves, h, margin) -> dict[int, int]:
+    """Each loop's curve: the one nearest to it (mean distance within a few cells); every loop
+    must have exactly one."""
+    if not loops:
+        raise _Unstitchable("a region with no loop of kept edges")
+    best = {}
+    for ci, cv in enumerate(curves):
+        Q = VG[cv]
+        d = [float(np.mean(_to_polyline(Q, VO[lp]))) for lp in loops]
+        li = int(np.argmin(d))
+        if d[li] <= margin + 3 * h and (li not in best or d[li] < best[li][1]):
+            if li in best:
+                raise _Unstitchable("two grid surface curves along one loop")
+            best[li] = (ci, d[li])
+    if len(best) != len(loops):
+        raise _Unstitchable(f"{len(loops) - len(best)} of {len(loops)} loops meet no grid surface curve")
+    return {li: ci for li, (ci, _) in best.items()}
+
+
+def _to_polyline(Q, P) -> np.ndarray:
+    """(k,) distance from each point Q to the closed polyline P."""
+    A, B = P, np.roll(P, -1, axis=0)
+    AB = B - A  # (s, 3)
+    AQ = Q[:, None, :] - A[None, :, :]  # (k, s, 3)
+    t = np.clip((AQ * AB).sum(axis=2) / np.maximum((AB * AB).sum(axis=1), 1e-300), 0.0, 1.0)
+    X = A[None] + t[..., None] * AB[None]
+    return np.sqrt(((Q[:, None, :] - X) ** 2).sum(axis=2).min(axis=1))
+
+
+def _band(VO, loop, VG, curve, base) -> np.ndarray:
+    """Triangles between ``loop`` (indices into VO, the patch's direction) and ``curve`` (indices
+    into VG, the clipped surface's boundary direction), by the shortest total of diagonals
+    (Fuchs, Kedem, Uselton 1977): each triangle has one edge on the loop or one on the curve.
+
+    Returns
+    -------
+    (len(loop) + len(curve), 3) int64
+        Faces with loop vertices as they are and curve vertices offset by ``base``.
+    """
+    A, B = VO[loop], VG[curve]
+    na, nb = len(A), len(B)
+    start = int(np.argmin(((B - A[0]) ** 2).sum(axis=1)))
+    curve = np.roll(curve, -start)
+    B = np.roll(B, -start, axis=0)
+    # both must wind the same way: the nearest curve vertex advances along the loop
+    near = np.argmin(((A[:, None, :] - B[None, :, :]) ** 2).sum(axis=2), axis=1)
+    step = np.diff(np.r_[near, near[0]])
+    step = (step + nb // 2) % nb - nb // 2
+    if step.sum() <= 0:
+        raise _Unstitchable("a grid surface curve runs against its loop")
+    Ai = np.r_[np.arange(na), 0]
+    Bi = np.r_[np.arange(nb), 0]
+    Ae, Be = A[Ai], B[Bi]
+    D = np.sqrt(((Ae[:, None, :] - Be[None, :, :]) ** 2).sum(axis=2))  # (na+1, nb+1) diagonals
+    cost = np.full((na + 1, nb + 1), np.inf)
+    move = np.zeros((na + 1, nb + 1), np.int8)
+    cost[0, 0] = D[0, 0]
+    for i in range(na + 1):
+        for j in range(nb + 1):
+            if i == 0 and j == 0:
+                continue
+            ci = cost[i - 1, j] if i else np.inf
+            cj = cost[i, j - 1] if j else np.inf
+            if ci <= cj:
+                cost[i, j], move[i, j] = ci + D[i, j], 0
+            else:
+                cost[i, j], move[i, j] = cj + D[i, j], 1
+    faces = []
+    i, j = na, nb
+    la, lb = loop[Ai], curve[Bi] + base
+    while i or j:
+        if move[i, j] == 0:  # a loop edge l(i-1) -> l(i), apex c(j)
+            faces.append((la[i - 1], la[i], lb[j]))
+            i -= 1
+        else:  # a curve edge used backwards c(j) -> c(j-1), apex l(i)
+            faces.append((lb[j], lb[j - 1], la[i]))
+            j -= 1
+    return np.asarray(faces[::-1], np.int64)
+
+
+def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=None, progress=None):
+    """``auto``'s local fallback: :func:`local_fallback` on an exact repair that did not certify.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    Fo : (m, 3) int64
+        The oriented input.
+    exact : meshfix.result.Repair
+        :func:`meshfix.extract.exact.repair.repair_exact`'s result (not decimated: an output that
+        does not certify is not).
+    reason : str
+        Why it did not certify, for ``report["fallback"]``.
+    resolution : int
+    target_faces : int, optional
+        Decimate the certified result, as the other methods do.
+
+    Returns
+    -------
+    meshfix.result.Repair or None
+        With ``report["fallback"] = {"from": "exact", "to": "local", "reason", "regions", ...}``;
+        None when no local repair certifies.
+    """
+    from meshfix.decimate import decimate_step
+    from meshfix.progress import tick
+    from meshfix.result import Repair, make_report
+
+    n_kept = exact.report["output"].get("kept_faces")
+    if n_kept is None or len(exact.F) == 0:
+        return None
+    t = time.perf_counter()
+    tick(progress, "local fallback", 0)
+    loc = local_fallback(V, Fo, exact.V, exact.F, int(n_kept), resolution=resolution)
+    tick(progress, "local fallback", 1)
+    if loc is None:
+        return None
+    timings = dict(exact.report["timings"])
+    timings["local"] = time.perf_counter() - t
+    VO, FO, cert, decimated = decimate_step(loc.V, loc.F, loc.certificate, target_faces, timings, progress)
+    timings["total"] = timings.get("total", 0.0) + time.perf_counter() - t
+    area = face_areas(loc.V, loc.F)
+    in_area = float(face_areas(V, Fo).sum())
+    kept_area = float(area[: loc.fills_from].sum())
+    kept = dict(exact.report["kept"], faces=loc.fills_from, area=kept_area,
+                share_of_input_area=kept_area / in_area if in_area > 0 else 0.0)
+    added = exact.report["added"]
+    report = {k: v for k, v in exact.report.items()}
+    report.update(
+        method="auto", chosen="exact", kept=kept, certificate=cert, timings=timings,
+        fallback={"from": "exact", "to": "local", "reason": reason, "regions": loc.regions,
+                  "faces_replaced": loc.report["faces_replaced"], "faces_added": loc.report["faces_added"],
+                  "rings": loc.report["rings"], "attempts": loc.report["attempts"],
+                  "seconds": loc.report["seconds"]},
+        output={"faces": len(FO), "vertices": len(VO), "shells": int(cert["checks"]["components"].get("shells", 0)),
+                "holes_filled": int(added["loops"]) if cert["ok"] else 0, "decimation": decimated,
+                "kept_faces": loc.fills_from if decimated is None else None,
+                "fill_faces": len(loc.F) - loc.fills_from if decimated is None else None},
+    )
+    return Repair(V=VO, F=FO, report=make_report(**report))
