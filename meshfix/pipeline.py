@@ -224,11 +224,12 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
         r.report["chosen"] = "exact"
         r.report["fallback"] = None
         return r
+    local_tried = None
     if r is not None:  # only the regions that fail go to the grid (issue 16 §4)
         from meshfix.extract.local_fallback import repair_local
 
-        local = repair_local(V, oriented[0].F, r, reason, resolution=resolution, target_faces=target_faces,
-                             progress=progress)
+        local, local_tried = repair_local(V, oriented[0].F, r, reason, resolution=resolution,
+                                          target_faces=target_faces, progress=progress)
         if local is not None:
             return local
     spent = time.perf_counter() - t - oriented[2]  # the exact attempt; the orientation is the grid's too
@@ -241,7 +242,7 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
     report = dict(g.report, method="auto", chosen="harnack",
                   fallback={"from": "exact", "to": "harnack", "reason": reason, "exact_seconds": spent,
                             "exact_budget_seconds": budget,
-                            "exact_compile_seconds": compile_seconds() - compiled})
+                            "exact_compile_seconds": compile_seconds() - compiled, "local_attempts": local_tried})
     report["timings"] = dict(g.report["timings"], exact_attempt=spent,
                              total=g.report["timings"]["total"] + spent)
     return Repair(V=g.V, F=g.F, report=report)

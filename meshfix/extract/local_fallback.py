@@ -96,7 +96,7 @@ class _Unstitchable(Exception):
 
 
 def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int,
-                   attempts=ATTEMPTS) -> LocalRepair | None:
+                   attempts=ATTEMPTS) -> tuple[LocalRepair | None, list]:
     """Replace the failing regions of an exact output by certified grid patches.
 
     Parameters
@@ -116,15 +116,17 @@ def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int,
 
     Returns
     -------
-    LocalRepair or None
+    result : LocalRepair or None
         None when no attempt certifies (or the regions would replace most of the output).
+    tried : list of dict
+        The attempts that failed, and why.
 
     Example
     -------
     >>> from meshfix import synthetic
     >>> V, F = synthetic.icosphere(3)
-    >>> local_fallback(V, F, V, F, len(F), resolution=64) is None  # nothing fails: nothing to replace
-    True
+    >>> local_fallback(V, F, V, F, len(F), resolution=64)  # nothing fails: nothing to replace
+    (None, [])
     """
     t0 = time.perf_counter()
     V_in = np.ascontiguousarray(V_in, np.float64)
@@ -138,7 +140,7 @@ def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int,
         bad |= mask
     bad = _whole_fills(FO, len(VO), fills_from, bad)
     if not bad.any():
-        return None
+        return None, []
     lo, hi = V_in[np.unique(F_in)].min(axis=0), V_in[np.unique(F_in)].max(axis=0)
     h_global = float((hi - lo).max()) / resolution
     tried = []
@@ -159,9 +161,9 @@ def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int,
             report = {"regions": regions, "rings": k, "attempts": tried,
                       "faces_replaced": int(region.sum()), "faces_added": len(F) - (len(FO) - int(region.sum())),
                       "seconds": time.perf_counter() - t0}
-            return LocalRepair(V=V, F=F, fills_from=first, regions=regions, certificate=cert, report=report)
+            return LocalRepair(V=V, F=F, fills_from=first, regions=regions, certificate=cert, report=report), tried
         tried.append(dict(note, failed="certificate failed: " + ", ".join(cert["failed"])))
-    return None
+    return None, tried
 
 
 def failing_faces(V, F, V_in, F_in, fills_from: int) -> dict[str, np.ndarray]:
@@ -430,7 +432,7 @@ def _patch(V_in, F_in, VO, Fk, Fr, h_global, base, fine):
     closed_dropped = comp_n - len(used_comp)
     bands = []
     for li, ci in match.items():
-        bands.append(_band(VO, loops[li], VG, curves[ci], base))
+        bands.append(band(VO, loops[li], VG, curves[ci], base))
     Fp = np.concatenate([FG[keepG] + base] + bands)
     info = {"h": h, "cells": shape.tolist(), "winding": method, "loops": len(loops),
             "patch_faces": int(keepG.sum()), "band_faces": int(sum(len(b) for b in bands)),
@@ -485,7 +487,7 @@ def _to_polyline(Q, P) -> np.ndarray:
     return np.sqrt(((Q[:, None, :] - X) ** 2).sum(axis=2).min(axis=1))
 
 
-def _band(VO, loop, VG, curve, base) -> np.ndarray:
+def band(VO, loop, VG, curve, base) -> np.ndarray:
     """Triangles between ``loop`` (indices into VO, the patch's direction) and ``curve`` (indices
     into VG, the clipped surface's boundary direction), by the shortest total of diagonals
     (Fuchs, Kedem, Uselton 1977): each triangle has one edge on the loop or one on the curve.
@@ -555,9 +557,11 @@ def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=Non
 
     Returns
     -------
-    meshfix.result.Repair or None
+    repair : meshfix.result.Repair or None
         With ``report["fallback"] = {"from": "exact", "to": "local", "reason", "regions", ...}``;
         None when no local repair certifies.
+    tried : list of dict
+        The local attempts that failed, and why (for the whole-mesh fallback's report).
     """
     from meshfix.decimate import decimate_step
     from meshfix.progress import tick
@@ -565,13 +569,13 @@ def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=Non
 
     n_kept = exact.report["output"].get("kept_faces")
     if n_kept is None or len(exact.F) == 0:
-        return None
+        return None, [{"failed": "no undecimated exact output"}]
     t = time.perf_counter()
     tick(progress, "local fallback", 0)
-    loc = local_fallback(V, Fo, exact.V, exact.F, int(n_kept), resolution=resolution)
+    loc, tried = local_fallback(V, Fo, exact.V, exact.F, int(n_kept), resolution=resolution)
     tick(progress, "local fallback", 1)
     if loc is None:
-        return None
+        return None, tried
     timings = dict(exact.report["timings"])
     timings["local"] = time.perf_counter() - t
     VO, FO, cert, decimated = decimate_step(loc.V, loc.F, loc.certificate, target_faces, timings, progress)
@@ -594,4 +598,4 @@ def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=Non
                 "kept_faces": loc.fills_from if decimated is None else None,
                 "fill_faces": len(loc.F) - loc.fills_from if decimated is None else None},
     )
-    return Repair(V=VO, F=FO, report=make_report(**report))
+    return Repair(V=VO, F=FO, report=make_report(**report)), tried

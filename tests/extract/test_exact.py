@@ -282,8 +282,15 @@ def test_band_hole_exact_does_not_certify():
     assert r.report["certificate"]["checks"]["no_crossings"]["crossing_pairs"] > 0
 
 
-def test_band_hole_falls_back_under_auto():
-    """auto on the band hole returns the certified grid result, with the failed check as the reason."""
+def test_band_hole_falls_back_under_auto(monkeypatch):
+    """auto on the band hole returns a certified result with the failed check as the reason: the
+    local fallback (tests/extract/test_local_fallback.py), or without it the grid's."""
+    r = repair(*_band_hole(), method="auto", resolution=32)
+    assert r.certified and r.report["chosen"] == "exact" and r.report["fallback"]["to"] == "local"
+    assert r.report["fallback"]["reason"] == "certificate failed: no_crossings"
+    import meshfix.extract.local_fallback as lf
+
+    monkeypatch.setattr(lf, "repair_local", lambda *a, **k: (None, []))
     r = repair(*_band_hole(), method="auto", resolution=32)
     assert r.certified and r.report["chosen"] == "harnack"
     assert r.report["fallback"]["reason"] == "certificate failed: no_crossings"
@@ -350,6 +357,9 @@ def test_auto_fallback_orients_once(monkeypatch):
         return real(V, F, **kw)
 
     monkeypatch.setattr(wo, "orient", counting)  # what orient_input, the first step of every method, calls
+    import meshfix.extract.local_fallback as lf
+
+    monkeypatch.setattr(lf, "repair_local", lambda *a, **k: (None, []))  # to the grid for the whole mesh
     V, F = synthetic.icosphere(3)
     F = F[np.abs(V[F].mean(axis=1)[:, 2]) > 0.12]  # the band hole: exact does not certify
     r = repair(V, F, method="auto", resolution=32)
