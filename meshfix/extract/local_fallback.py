@@ -16,10 +16,12 @@ loops of kept edges. Each region is then replaced:
    two-contour triangulation of Fuchs, Kedem and Uselton, 1977, by shortest
    diagonals), so the patch's boundary vertices are the loop's vertices exactly.
 
-The whole result is certified (:func:`meshfix.extract.certify.certify`, with the
-no-crossing test and the winding agreement on the mesh as written); if it fails,
-the regions grow and the attempt repeats, and after ``RINGS`` the caller falls
-back to the grid for the whole mesh.
+A patch that crosses itself or the kept faces near it, or whose grid surface does
+not meet the loops as one curve each, is tried again with a larger region or finer
+cells (:data:`ATTEMPTS`). The whole result is certified
+(:func:`meshfix.extract.certify.certify`, with the no-crossing test and the winding
+agreement on the mesh as written); when a region runs out of attempts or the result
+does not certify, the caller falls back to the grid for the whole mesh.
 """
 
 from __future__ import annotations
@@ -34,12 +36,12 @@ from meshfix.extract.grid import ORIGIN_JITTER
 from meshfix.geometry import face_areas
 from meshfix.topology import face_components
 
-ATTEMPTS = ((0, False, False), (0, False, True), (1, False, False), (2, False, True), (4, True, False),
-            (8, True, True))
-"""The attempts, in turn, until one certifies: rings of faces grown around the failing faces;
-whether a kept input face that only a fill crosses is blamed too (at first only the fill is);
-whether the cells are at most the whole mesh's grid size (at first they are as coarse as the
-region's loop edges)."""
+ATTEMPTS = ((0, False, 0), (0, False, 1), (1, False, 0), (1, False, 2), (2, False, 1), (2, False, 4),
+            (4, True, 2), (8, True, 4))
+"""A region's attempts, in turn, until its patch meets the faces around it cleanly: rings of faces
+grown around its failing faces; whether a kept input face that only a fill crosses is replaced too
+(at first only the fill is); and the cells: 0 for as coarse as the region's loop edges (the patch
+as fine as the faces around it), k for the whole mesh's grid cell over k (thin parts)."""
 
 MARGIN_CELLS = 1.5
 """The grid surface is kept only farther than this many cells from the kept faces."""
@@ -76,11 +78,12 @@ class LocalRepair:
     regions : list of dict
         Per region: ``faces_replaced``, ``reason`` (what failed there), ``resolution`` (cells
         along the longest side of the input's bounding box at the local cell size), ``cells``,
-        ``patch_faces``, ``band_faces``, ``loops``.
+        ``patch_faces``, ``band_faces``, ``loops``, and the ``rings`` and ``refine`` of its attempt.
     certificate : dict
         :func:`meshfix.extract.certify.certify` of (V, F) against the input.
     report : dict
-        ``{"regions", "rings", "attempts", "faces_replaced", "faces_added", "seconds"}``.
+        ``{"regions", "attempts", "faces_replaced", "faces_added", "seconds"}``; ``attempts`` are the
+        regions' attempts that failed before the ones used.
     """
 
     V: np.ndarray
@@ -111,7 +114,7 @@ def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int,
     fills_from : int
     resolution : int
         The grid resolution of the whole mesh: a region's cells are at most this fine's size.
-    attempts : sequence of (int, bool, bool)
+    attempts : sequence of (int, bool, int)
         :data:`ATTEMPTS`.
 
     Returns
@@ -128,46 +131,118 @@ def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int,
     >>> local_fallback(V, F, V, F, len(F), resolution=64)  # nothing fails: nothing to replace
     (None, [])
     """
+    from meshfix.extract.intersections import crossing_pairs
+
     t0 = time.perf_counter()
     V_in = np.ascontiguousarray(V_in, np.float64)
     F_in = np.ascontiguousarray(F_in, np.int64)
     VO = np.ascontiguousarray(VO, np.float64)
     FO = np.ascontiguousarray(FO, np.int64)
-    blamed = failing_faces(VO, FO, V_in, F_in, fills_from)
+    n = len(VO)
+    pairs = crossing_pairs(VO, FO)
+    blamed = failing_faces(VO, FO, V_in, F_in, fills_from, pairs=pairs)
     spared = blamed.pop("crossed_by_fill") | blamed.pop("nearest_disagreement")
     bad = np.zeros(len(FO), bool)
     for mask in blamed.values():
         bad |= mask
-    bad = _whole_fills(FO, len(VO), fills_from, bad)
+    bad = _whole_fills(FO, n, fills_from, bad)
     if not bad.any():
         return None, []
     lo, hi = V_in[np.unique(F_in)].min(axis=0), V_in[np.unique(F_in)].max(axis=0)
     h_global = float((hi - lo).max()) / resolution
-    tried = []
-    for k, both_sides, fine in attempts:
-        region = _closed_region(FO, _grow(FO, len(VO), bad | (spared if both_sides else False), k))
-        note = {"rings": k, "kept_faces_crossed_by_fills": both_sides, "fine": fine}
-        if region.sum() > MAX_REPLACED_SHARE * len(FO):
-            tried.append(dict(note, failed=f"the regions cover {int(region.sum())} of {len(FO)} faces"))
-            continue
-        try:
-            V, F, first, regions = _replace(V_in, F_in, VO, FO, fills_from, region, blamed, h_global, hi - lo,
-                                            fine)
-        except _Unstitchable as exc:
-            tried.append(dict(note, failed=str(exc)))
-            continue
-        cert = certify(V, F, reference=(V_in, F_in, first))
-        if cert["ok"]:
-            report = {"regions": regions, "rings": k, "attempts": tried,
-                      "faces_replaced": int(region.sum()), "faces_added": len(F) - (len(FO) - int(region.sum())),
-                      "seconds": time.perf_counter() - t0}
-            return LocalRepair(V=V, F=F, fills_from=first, regions=regions, certificate=cert, report=report), tried
-        tried.append(dict(note, failed="certificate failed: " + ", ".join(cert["failed"])))
-    return None, tried
+    seeds = _region_components(VO, FO, _closed_region(FO, bad))
+    region = seeds >= 0
+    tried, patches = [], []
+    # each region on its own: its attempts go on until its patch meets the faces around it cleanly
+    for c in np.unique(seeds[region]):
+        seed = seeds == c
+        # the kept faces that a fill of this region crosses
+        partners = np.zeros(len(FO), bool)
+        hit = seed[pairs].any(axis=1)
+        partners[pairs[hit].ravel()] = True
+        partners &= spared
+        got = None
+        for k, both_sides, refine in attempts:
+            note = {"region": int(c), "rings": k, "kept_faces_crossed_by_fills": both_sides, "refine": refine}
+            others = region & ~seed
+            mine = _closed_region(FO, _grow(FO, n, seed | (partners if both_sides else False), k) | others) & ~others
+            at = np.zeros(n, bool)
+            at[FO[others].ravel()] = True
+            if at[FO[mine]].any():
+                tried.append(dict(note, failed="the grown region meets another region"))
+                continue
+            if mine.sum() > MAX_REPLACED_SHARE * len(FO):
+                tried.append(dict(note, failed=f"the region covers {int(mine.sum())} of {len(FO)} faces"))
+                continue
+            Fk = FO[~(others | mine)]
+            try:
+                Vp, Fp, info = _patch(V_in, F_in, VO, Fk, FO[mine], h_global, n, refine)
+                _check_patch(VO, Vp, Fp, Fk)
+            except _Unstitchable as exc:
+                tried.append(dict(note, failed=str(exc)))
+                continue
+            why = sorted(r for r, m in blamed.items() if m[mine].any()) or ["grown around a failing region"]
+            info.update(faces_replaced=int(mine.sum()), reason=why, rings=k, refine=refine,
+                        resolution=int(np.ceil(float((hi - lo).max()) / info.pop("h"))))
+            got = (mine, Vp, Fp, info)
+            region = others | mine
+            break
+        if got is None:
+            return None, tried
+        patches.append(got)
+    V, F, first = _assemble(VO, FO, fills_from, region, patches)
+    cert = certify(V, F, reference=(V_in, F_in, first))
+    if not cert["ok"]:
+        tried.append({"failed": "certificate failed: " + ", ".join(cert["failed"])})
+        return None, tried
+    regions = [p[3] for p in patches]
+    report = {"regions": regions, "attempts": tried, "faces_replaced": int(region.sum()),
+              "faces_added": len(F) - (len(FO) - int(region.sum())), "seconds": time.perf_counter() - t0}
+    return LocalRepair(V=V, F=F, fills_from=first, regions=regions, certificate=cert, report=report), tried
 
 
-def failing_faces(V, F, V_in, F_in, fills_from: int) -> dict[str, np.ndarray]:
+def _check_patch(VO, Vp, Fp, Fk) -> None:
+    """Raise :class:`_Unstitchable` when the patch crosses itself or a kept face near it."""
+    from meshfix.extract.intersections import crossing_pairs
+
+    n = len(VO)
+    P = np.concatenate([VO, Vp])
+    T = P[Fp]
+    lo, hi = T.min(axis=(0, 1)), T.max(axis=(0, 1))
+    K = VO[Fk]
+    near = Fk[((K.max(axis=1) >= lo) & (K.min(axis=1) <= hi)).all(axis=1)]
+    sub = np.concatenate([near, Fp])
+    used = np.unique(sub)
+    local = np.zeros(len(P), np.int64)
+    local[used] = np.arange(len(used))
+    pairs = crossing_pairs(P[used], local[sub])
+    crossing = int((pairs >= len(near)).any(axis=1).sum())
+    del n
+    if crossing:
+        raise _Unstitchable(f"the patch makes {crossing} crossing pairs")
+
+
+def _assemble(VO, FO, fills_from, region, patches):
+    """(V, F, fills_from): the faces outside the regions (kept input faces first, as in FO), then
+    each patch, its new vertices renumbered after those before it; unused vertices dropped."""
+    n = len(VO)
+    keep = ~region
+    Vs, Fs = [VO], [FO[keep]]
+    base = n
+    for _, Vp, Fp, _ in patches:
+        Fs.append(np.where(Fp >= n, Fp - n + base, Fp))
+        Vs.append(Vp)
+        base += len(Vp)
+    V, F = np.concatenate(Vs), np.concatenate(Fs)
+    used = np.bincount(F.ravel(), minlength=len(V)) > 0
+    new = np.cumsum(used) - 1
+    return V[used], new[F], int((np.flatnonzero(keep) < fills_from).sum())
+
+
+def failing_faces(V, F, V_in, F_in, fills_from: int, *, pairs=None) -> dict[str, np.ndarray]:
     """The faces of the output (V, F) that its certificate's failures point at, by reason.
+
+    ``pairs`` (k, 2) int64 are the crossing pairs of (V, F), when the caller has them.
 
     Returns
     -------
@@ -196,7 +271,7 @@ def failing_faces(V, F, V_in, F_in, fills_from: int) -> dict[str, np.ndarray]:
     repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
     out["degenerate"] = repeated | (face_areas(V, F) <= DEGENERATE_AREA * diag * diag)
     crossing = np.zeros(m, bool)
-    P = crossing_pairs(V, F)
+    P = crossing_pairs(V, F) if pairs is None else pairs
     crossing[P.ravel()] = True
     # a kept input face is on the w = 1/2 surface: where only fills cross it, the fills are to blame
     is_fill = np.arange(m) >= fills_from
@@ -310,31 +385,6 @@ def _loops(E) -> list[np.ndarray]:
     return loops
 
 
-def _replace(V_in, F_in, VO, FO, fills_from, region, blamed, h_global, extent, fine):
-    """(V, F, fills_from, regions): the output with each connected region replaced by its patch."""
-    keep = ~region
-    Fk = FO[keep]
-    first = int((np.flatnonzero(keep) < fills_from).sum())
-    Vs, Fs, regions = [VO], [Fk], []
-    base = len(VO)
-    comp = _region_components(VO, FO, region)
-    for c in np.unique(comp[comp >= 0]):
-        faces = np.flatnonzero(comp == c)
-        Vp, Fp, info = _patch(V_in, F_in, VO, Fk, FO[faces], h_global, base, fine)
-        why = sorted(k for k, m in blamed.items() if m[faces].any()) or ["grown around a failing region"]
-        info.update(faces_replaced=len(faces), reason=why,
-                    resolution=int(np.ceil(float(extent.max()) / info.pop("h"))))
-        regions.append(info)
-        Vs.append(Vp)
-        Fs.append(Fp)
-        base += len(Vp)
-    V = np.concatenate(Vs)
-    F = np.concatenate(Fs)
-    used = np.bincount(F.ravel(), minlength=len(V)) > 0
-    new = np.cumsum(used) - 1
-    return V[used], new[F], first, regions
-
-
 def _region_components(V, F, region) -> np.ndarray:
     """(m,) int64 region label of each region face, -1 outside: faces sharing a vertex are one
     region, and so are regions whose bounding boxes overlap (two fills through each other are one
@@ -364,7 +414,7 @@ def _root(root, a: int) -> int:
     return a
 
 
-def _patch(V_in, F_in, VO, Fk, Fr, h_global, base, fine):
+def _patch(V_in, F_in, VO, Fk, Fr, h_global, base, refine):
     """The grid patch of one region (faces ``Fr`` of the output, kept faces ``Fk`` around them).
 
     Returns
@@ -386,7 +436,10 @@ def _patch(V_in, F_in, VO, Fk, Fr, h_global, base, fine):
     lo, hi = P.min(axis=0), P.max(axis=0)
     # cells as coarse as the loops' edges (the patch as fine as the faces around it), or finer
     seg = np.concatenate([np.linalg.norm(VO[lp] - VO[np.roll(lp, -1)], axis=1) for lp in loops]) if loops else []
-    h = h_global if fine or not len(seg) else max(h_global, float(np.median(seg)))
+    if refine:
+        h = h_global / refine
+    else:
+        h = max(h_global, float(np.median(seg))) if len(seg) else h_global
     h = min(h, float((hi - lo).max()) / REGION_CELLS)
     while True:
         origin = lo - (PAD_CELLS + ORIGIN_JITTER) * h
@@ -591,7 +644,7 @@ def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=Non
         method="auto", chosen="exact", kept=kept, certificate=cert, timings=timings,
         fallback={"from": "exact", "to": "local", "reason": reason, "regions": loc.regions,
                   "faces_replaced": loc.report["faces_replaced"], "faces_added": loc.report["faces_added"],
-                  "rings": loc.report["rings"], "attempts": loc.report["attempts"],
+                  "attempts": loc.report["attempts"],
                   "seconds": loc.report["seconds"]},
         output={"faces": len(FO), "vertices": len(VO), "shells": int(cert["checks"]["components"].get("shells", 0)),
                 "holes_filled": int(added["loops"]) if cert["ok"] else 0, "decimation": decimated,
