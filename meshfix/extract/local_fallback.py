@@ -46,6 +46,9 @@ as fine as the faces around it), k for the whole mesh's grid cell over k (thin p
 MARGIN_CELLS = 1.5
 """The grid surface is kept only farther than this many cells from the kept faces."""
 
+PEELS = 3
+"""Times the grid faces that a band crosses are cut away before a region's attempt gives up."""
+
 REGION_CELLS = 16
 """A region spans at least this many cells of its grid along its longest side."""
 
@@ -98,8 +101,8 @@ class _Unstitchable(Exception):
     """A region's grid surface does not meet its loops as one curve each."""
 
 
-def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int,
-                   attempts=ATTEMPTS) -> tuple[LocalRepair | None, list]:
+def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int, attempts=ATTEMPTS,
+                   deadline=None) -> tuple[LocalRepair | None, list]:
     """Replace the failing regions of an exact output by certified grid patches.
 
     Parameters
@@ -116,6 +119,9 @@ def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int,
         The grid resolution of the whole mesh: a region's cells are at most this fine's size.
     attempts : sequence of (int, bool, int)
         :data:`ATTEMPTS`.
+    deadline : meshfix.extract.exact.budget.Deadline, optional
+        No attempt starts once it has passed (``auto``: the whole-mesh grid's estimated time, so
+        that trying locally never costs much more than the grid would).
 
     Returns
     -------
@@ -164,6 +170,10 @@ def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int,
         got = None
         for k, both_sides, refine in attempts:
             note = {"region": int(c), "rings": k, "kept_faces_crossed_by_fills": both_sides, "refine": refine}
+            left = deadline.left() if deadline is not None else None
+            if left is not None and left <= 0:
+                tried.append(dict(note, failed=f"the local attempts ran over their budget of {deadline.seconds:.1f} s"))
+                return None, tried
             others = region & ~seed
             mine = _closed_region(FO, _grow(FO, n, seed | (partners if both_sides else False), k) | others) & ~others
             at = np.zeros(n, bool)
@@ -177,7 +187,6 @@ def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int,
             Fk = FO[~(others | mine)]
             try:
                 Vp, Fp, info = _patch(V_in, F_in, VO, Fk, FO[mine], h_global, n, refine)
-                _check_patch(VO, Vp, Fp, Fk)
             except _Unstitchable as exc:
                 tried.append(dict(note, failed=str(exc)))
                 continue
@@ -199,27 +208,6 @@ def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int,
     report = {"regions": regions, "attempts": tried, "faces_replaced": int(region.sum()),
               "faces_added": len(F) - (len(FO) - int(region.sum())), "seconds": time.perf_counter() - t0}
     return LocalRepair(V=V, F=F, fills_from=first, regions=regions, certificate=cert, report=report), tried
-
-
-def _check_patch(VO, Vp, Fp, Fk) -> None:
-    """Raise :class:`_Unstitchable` when the patch crosses itself or a kept face near it."""
-    from meshfix.extract.intersections import crossing_pairs
-
-    n = len(VO)
-    P = np.concatenate([VO, Vp])
-    T = P[Fp]
-    lo, hi = T.min(axis=(0, 1)), T.max(axis=(0, 1))
-    K = VO[Fk]
-    near = Fk[((K.max(axis=1) >= lo) & (K.min(axis=1) <= hi)).all(axis=1)]
-    sub = np.concatenate([near, Fp])
-    used = np.unique(sub)
-    local = np.zeros(len(P), np.int64)
-    local[used] = np.arange(len(used))
-    pairs = crossing_pairs(P[used], local[sub])
-    crossing = int((pairs >= len(near)).any(axis=1).sum())
-    del n
-    if crossing:
-        raise _Unstitchable(f"the patch makes {crossing} crossing pairs")
 
 
 def _assemble(VO, FO, fills_from, region, patches):
@@ -469,28 +457,70 @@ def _patch(V_in, F_in, VO, Fk, Fr, h_global, base, refine):
     inner = (VG > box_lo + 1.5 * h).all(axis=1) & (VG < box_hi - 1.5 * h).all(axis=1)
     ok = (d2 > margin * margin) & inner
     FG = _clean_clip(FG[ok[FG].all(axis=1)])
-    if len(FG) == 0:
-        raise _Unstitchable("the grid surface lies within the margin of the kept faces")
+    near_k = Fk[near]
+    for peel in range(PEELS + 1):
+        if len(FG) == 0:
+            raise _Unstitchable("the grid surface lies within the margin of the kept faces")
+        FGk, bands, dropped = _stitch(VO, loops, VG, FG, h, margin, base)
+        Fp = np.concatenate([FGk + base] + bands)
+        pairs = _patch_crossings(VO, VG, Fp, near_k)
+        if len(pairs) == 0:
+            break
+        if peel == PEELS:
+            raise _Unstitchable(f"the patch makes {len(pairs)} crossing pairs")
+        # the grid faces a band crosses, and those at the band's curve vertices, give way
+        hit = np.unique(pairs[(pairs >= 0) & (pairs < len(FGk))])
+        at = np.zeros(len(VG), bool)
+        B = Fp[len(FGk):]
+        crossed_bands = np.unique(pairs[pairs >= len(FGk)] - len(FGk))
+        corners = B[crossed_bands[crossed_bands < len(B)]].ravel()
+        at[corners[corners >= base] - base] = True
+        gone = at[FGk].any(axis=1)
+        gone[hit] = True
+        keep_rows = _rows(FG, FGk[~gone])
+        FG = _clean_clip(FG[keep_rows])
+    info = {"h": h, "cells": shape.tolist(), "winding": method, "loops": len(loops),
+            "patch_faces": len(FGk), "band_faces": int(sum(len(b) for b in bands)),
+            "grid_pieces_dropped": dropped, "peeled": peel}
+    return VG, Fp, info
+
+
+def _rows(F, sub) -> np.ndarray:
+    """(len(F),) bool: the rows of F that are rows of ``sub`` (the same corner order)."""
+    n = int(max(F.max(initial=0), sub.max(initial=0))) + 1
+    key = lambda X: (X[:, 0] * n + X[:, 1]) * n + X[:, 2]  # noqa: E731
+    return np.isin(key(F), key(sub))
+
+
+def _stitch(VO, loops, VG, FG, h, margin, base):
+    """The grid faces kept (those of the components that meet the loops), each loop's band, and
+    how many grid components were dropped."""
     curves = _loops(_boundary_edges(FG))
     comp_n, comp = face_components(FG, len(VG))
-    # which component each boundary curve belongs to
-    vcomp = np.full(len(VG), -1, np.int64)
+    vcomp = np.full(len(VG), -1, np.int64)  # which component each boundary curve belongs to
     vcomp[FG.ravel()] = np.repeat(comp, 3)
     match = _match(VO, loops, VG, curves, h, margin)
     used_comp = {int(vcomp[curves[ci][0]]) for ci in match.values()}
     for ci, cv in enumerate(curves):  # a kept component's every curve must meet a loop
         if int(vcomp[cv[0]]) in used_comp and ci not in match.values():
             raise _Unstitchable("a grid surface curve that meets no loop")
-    keepG = np.isin(comp, list(used_comp))
-    closed_dropped = comp_n - len(used_comp)
-    bands = []
-    for li, ci in match.items():
-        bands.append(band(VO, loops[li], VG, curves[ci], base))
-    Fp = np.concatenate([FG[keepG] + base] + bands)
-    info = {"h": h, "cells": shape.tolist(), "winding": method, "loops": len(loops),
-            "patch_faces": int(keepG.sum()), "band_faces": int(sum(len(b) for b in bands)),
-            "grid_pieces_dropped": int(closed_dropped)}
-    return VG, Fp, info
+    bands = [band(VO, loops[li], VG, curves[ci], base) for li, ci in match.items()]
+    return FG[np.isin(comp, list(used_comp))], bands, comp_n - len(used_comp)
+
+
+def _patch_crossings(VO, VG, Fp, near_k) -> np.ndarray:
+    """Crossing pairs of the patch Fp (indices into VO then VG) with itself and with the kept faces
+    ``near_k``, as rows into Fp (a kept face is -1 - its row in ``near_k``)."""
+    from meshfix.extract.intersections import crossing_pairs
+
+    P = np.concatenate([VO, VG])
+    sub = np.concatenate([Fp, near_k])
+    used = np.unique(sub)
+    local = np.zeros(len(P), np.int64)
+    local[used] = np.arange(len(used))
+    pairs = crossing_pairs(P[used], local[sub])
+    pairs = pairs[(pairs < len(Fp)).any(axis=1)]
+    return np.where(pairs < len(Fp), pairs, -1 - (pairs - len(Fp)))
 
 
 def _clean_clip(F) -> np.ndarray:
@@ -591,7 +621,7 @@ def band(VO, loop, VG, curve, base) -> np.ndarray:
     return np.asarray(faces[::-1], np.int64)
 
 
-def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=None, progress=None):
+def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=None, progress=None, seconds=None):
     """``auto``'s local fallback: :func:`local_fallback` on an exact repair that did not certify.
 
     Parameters
@@ -607,6 +637,8 @@ def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=Non
     resolution : int
     target_faces : int, optional
         Decimate the certified result, as the other methods do.
+    seconds : float, optional
+        The local attempts' budget (:func:`local_fallback`'s ``deadline``); None for none.
 
     Returns
     -------
@@ -625,7 +657,10 @@ def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=Non
         return None, [{"failed": "no undecimated exact output"}]
     t = time.perf_counter()
     tick(progress, "local fallback", 0)
-    loc, tried = local_fallback(V, Fo, exact.V, exact.F, int(n_kept), resolution=resolution)
+    from meshfix.extract.exact.budget import Deadline
+
+    loc, tried = local_fallback(V, Fo, exact.V, exact.F, int(n_kept), resolution=resolution,
+                                deadline=Deadline.after(seconds))
     tick(progress, "local fallback", 1)
     if loc is None:
         return None, tried
