@@ -36,12 +36,16 @@ from meshfix.extract.grid import ORIGIN_JITTER
 from meshfix.geometry import face_areas
 from meshfix.topology import face_components
 
-ATTEMPTS = ((0, False, 0), (0, False, 1), (1, False, 0), (1, False, 2), (2, False, 1), (2, False, 4),
-            (4, True, 2), (8, True, 4))
+ATTEMPTS = ((0, False, 0), (0, False, 1), (0, False, 2), (1, False, 1), (1, False, 3), (2, False, 2),
+            (4, True, 3), (8, True, 4))
 """A region's attempts, in turn, until its patch meets the faces around it cleanly: rings of faces
 grown around its failing faces; whether a kept input face that only a fill crosses is replaced too
-(at first only the fill is); and the cells: 0 for as coarse as the region's loop edges (the patch
-as fine as the faces around it), k for the whole mesh's grid cell over k (thin parts)."""
+(at first only the fill is); and k for cells of the loops' median edge length over 2^k (the patch
+about as fine as the faces around it, then finer for thin parts), but not below
+:data:`FINEST_CELL` of the whole mesh's grid cell."""
+
+FINEST_CELL = 0.25
+"""The local cells are at least this fraction of the whole mesh's grid cell (``resolution``)."""
 
 MARGIN_CELLS = 1.5
 """The grid surface is kept only farther than this many cells from the kept faces."""
@@ -424,10 +428,8 @@ def _patch(V_in, F_in, VO, Fk, Fr, h_global, base, refine):
     lo, hi = P.min(axis=0), P.max(axis=0)
     # cells as coarse as the loops' edges (the patch as fine as the faces around it), or finer
     seg = np.concatenate([np.linalg.norm(VO[lp] - VO[np.roll(lp, -1)], axis=1) for lp in loops]) if loops else []
-    if refine:
-        h = h_global / refine
-    else:
-        h = max(h_global, float(np.median(seg))) if len(seg) else h_global
+    edge = float(np.median(seg)) if len(seg) else h_global
+    h = max(edge * 0.5**refine, FINEST_CELL * h_global)
     h = min(h, float((hi - lo).max()) / REGION_CELLS)
     while True:
         origin = lo - (PAD_CELLS + ORIGIN_JITTER) * h
