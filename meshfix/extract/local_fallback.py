@@ -50,6 +50,9 @@ FINEST_CELL = 0.25
 MARGIN_CELLS = 1.5
 """The grid surface is kept only farther than this many cells from the kept faces."""
 
+BAND_TURN = 4.0
+"""A band triangle facing against the surfaces' normals costs this many mean diagonals more."""
+
 PEELS = 3
 """Times the grid faces that a band crosses are cut away before a region's attempt gives up."""
 
@@ -460,10 +463,11 @@ def _patch(V_in, F_in, VO, Fk, Fr, h_global, base, refine):
     ok = (d2 > margin * margin) & inner
     FG = _clean_clip(FG[ok[FG].all(axis=1)])
     near_k = Fk[near]
+    NO = _vertex_normals(VO, near_k)  # the kept surface's normals at the loops
     for peel in range(PEELS + 1):
         if len(FG) == 0:
             raise _Unstitchable("the grid surface lies within the margin of the kept faces")
-        FGk, bands, dropped = _stitch(VO, loops, VG, FG, h, margin, base)
+        FGk, bands, dropped = _stitch(VO, NO, loops, VG, FG, h, margin, base)
         Fp = np.concatenate([FGk + base] + bands)
         pairs = _patch_crossings(VO, VG, Fp, near_k)
         if len(pairs) == 0:
@@ -494,7 +498,7 @@ def _rows(F, sub) -> np.ndarray:
     return np.isin(key(F), key(sub))
 
 
-def _stitch(VO, loops, VG, FG, h, margin, base):
+def _stitch(VO, NO, loops, VG, FG, h, margin, base):
     """The grid faces kept (those of the components that meet the loops), each loop's band, and
     how many grid components were dropped."""
     curves = _loops(_boundary_edges(FG))
@@ -506,8 +510,10 @@ def _stitch(VO, loops, VG, FG, h, margin, base):
     for ci, cv in enumerate(curves):  # a kept component's every curve must meet a loop
         if int(vcomp[cv[0]]) in used_comp and ci not in match.values():
             raise _Unstitchable("a grid surface curve that meets no loop")
-    bands = [band(VO, loops[li], VG, curves[ci], base) for li, ci in match.items()]
-    return FG[np.isin(comp, list(used_comp))], bands, comp_n - len(used_comp)
+    FGk = FG[np.isin(comp, list(used_comp))]
+    NG = _vertex_normals(VG, FGk)
+    bands = [band(VO, loops[li], VG, curves[ci], base, NO=NO, NG=NG) for li, ci in match.items()]
+    return FGk, bands, comp_n - len(used_comp)
 
 
 def _patch_crossings(VO, VG, Fp, near_k) -> np.ndarray:
@@ -572,10 +578,14 @@ def _to_polyline(Q, P) -> np.ndarray:
     return np.sqrt(((Q[:, None, :] - X) ** 2).sum(axis=2).min(axis=1))
 
 
-def band(VO, loop, VG, curve, base) -> np.ndarray:
+def band(VO, loop, VG, curve, base, *, NO=None, NG=None) -> np.ndarray:
     """Triangles between ``loop`` (indices into VO, the patch's direction) and ``curve`` (indices
     into VG, the clipped surface's boundary direction), by the shortest total of diagonals
     (Fuchs, Kedem, Uselton 1977): each triangle has one edge on the loop or one on the curve.
+
+    ``NO`` (n, 3) and ``NG`` (k, 3), the surfaces' vertex normals where known, add to each
+    triangle's cost its turn away from them (up to :data:`BAND_TURN` times the mean edge for a
+    triangle facing backwards), so that the band does not fold over the surfaces it joins.
 
     Returns
     -------
@@ -597,6 +607,16 @@ def band(VO, loop, VG, curve, base) -> np.ndarray:
     Bi = np.r_[np.arange(nb), 0]
     Ae, Be = A[Ai], B[Bi]
     D = np.sqrt(((Ae[:, None, :] - Be[None, :, :]) ** 2).sum(axis=2))  # (na+1, nb+1) diagonals
+    PL = PC = np.zeros_like(D)  # the turns of the triangles that step along the loop, or the curve
+    if NO is not None and NG is not None:
+        scale = BAND_TURN * float(D.mean())
+        R = _unit(_unit(NO[loop][Ai])[:, None, :] + _unit(NG[curve][Bi])[None, :, :])  # (na+1, nb+1, 3)
+        nl = _unit(np.cross((Ae[1:] - Ae[:-1])[:, None, :], Be[None, :, :] - Ae[:-1, None, :]))
+        nc = _unit(np.cross((Be[:-1] - Be[1:])[None, :, :], Ae[:, None, :] - Be[None, 1:, :]))
+        PL = np.zeros_like(D)
+        PC = np.zeros_like(D)
+        PL[1:] = scale * (1.0 - (nl * R[1:]).sum(axis=2))
+        PC[:, 1:] = scale * (1.0 - (nc * R[:, 1:]).sum(axis=2))
     cost = np.full((na + 1, nb + 1), np.inf)
     move = np.zeros((na + 1, nb + 1), np.int8)
     cost[0, 0] = D[0, 0]
@@ -604,8 +624,8 @@ def band(VO, loop, VG, curve, base) -> np.ndarray:
         for j in range(nb + 1):
             if i == 0 and j == 0:
                 continue
-            ci = cost[i - 1, j] if i else np.inf
-            cj = cost[i, j - 1] if j else np.inf
+            ci = cost[i - 1, j] + PL[i, j] if i else np.inf
+            cj = cost[i, j - 1] + PC[i, j] if j else np.inf
             if ci <= cj:
                 cost[i, j], move[i, j] = ci + D[i, j], 0
             else:
@@ -621,6 +641,19 @@ def band(VO, loop, VG, curve, base) -> np.ndarray:
             faces.append((lb[j], lb[j - 1], la[i]))
             j -= 1
     return np.asarray(faces[::-1], np.int64)
+
+
+def _unit(X) -> np.ndarray:
+    return X / np.maximum(np.linalg.norm(X, axis=-1, keepdims=True), 1e-300)
+
+
+def _vertex_normals(V, F) -> np.ndarray:
+    """(n, 3) area-weighted vertex normals (zero where no face)."""
+    N = np.zeros_like(V)
+    C = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    for k in range(3):
+        np.add.at(N, F[:, k], C)
+    return N
 
 
 def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=None, progress=None, seconds=None):
