@@ -50,6 +50,13 @@ FINEST_CELL = 0.25
 MARGIN_CELLS = 1.5
 """The grid surface is kept only farther than this many cells from the kept faces."""
 
+SMALL_LOOP_CELLS = 6.0
+"""A loop at most this many cells across that no grid curve meets is closed by its least-area
+triangulation (:func:`meshfix.extract.exact.triangulate.min_area_triangulation`)."""
+
+MAX_CAP_CORNERS = 200
+"""... and at most this many corners (the triangulation is cubic in them)."""
+
 BAND_TURN = 4.0
 """A band triangle facing against the surfaces' normals costs this many mean diagonals more."""
 
@@ -499,13 +506,23 @@ def _rows(F, sub) -> np.ndarray:
 
 
 def _stitch(VO, NO, loops, VG, FG, h, margin, base):
-    """The grid faces kept (those of the components that meet the loops), each loop's band, and
+    """The grid faces kept (those of the components that meet the loops), each loop's band (or
+    its own least-area triangulation, for a loop a few cells across that no grid curve meets), and
     how many grid components were dropped."""
+    from meshfix.extract.exact.triangulate import min_area_triangulation
+
     curves = _loops(_boundary_edges(FG))
     comp_n, comp = face_components(FG, len(VG))
     vcomp = np.full(len(VG), -1, np.int64)  # which component each boundary curve belongs to
     vcomp[FG.ravel()] = np.repeat(comp, 3)
     match = _match(VO, loops, VG, curves, h, margin)
+    caps = []
+    for li in sorted(set(range(len(loops))) - set(match)):
+        # a loop too small for the grid to resolve (a few cells across) is closed on its own
+        P = VO[loops[li]]
+        if float(np.linalg.norm(P.max(axis=0) - P.min(axis=0))) > SMALL_LOOP_CELLS * h or len(P) > MAX_CAP_CORNERS:
+            raise _Unstitchable(f"{len(loops) - len(match)} of {len(loops)} loops meet no grid surface curve")
+        caps.append(loops[li][min_area_triangulation(P)])
     used_comp = {int(vcomp[curves[ci][0]]) for ci in match.values()}
     for ci, cv in enumerate(curves):  # a kept component's every curve must meet a loop
         if int(vcomp[cv[0]]) in used_comp and ci not in match.values():
@@ -513,7 +530,7 @@ def _stitch(VO, NO, loops, VG, FG, h, margin, base):
     FGk = FG[np.isin(comp, list(used_comp))]
     NG = _vertex_normals(VG, FGk)
     bands = [band(VO, loops[li], VG, curves[ci], base, NO=NO, NG=NG) for li, ci in match.items()]
-    return FGk, bands, comp_n - len(used_comp)
+    return FGk, bands + caps, comp_n - len(used_comp)
 
 
 def _patch_crossings(VO, VG, Fp, near_k) -> np.ndarray:
@@ -550,8 +567,8 @@ def _clean_clip(F) -> np.ndarray:
 
 
 def _match(VO, loops, VG, curves, h, margin) -> dict[int, int]:
-    """Each loop's curve: the one nearest to it (mean distance within a few cells); every loop
-    must have exactly one."""
+    """Each loop's curve: the one nearest to it (mean distance within a few cells); no loop has
+    two."""
     if not loops:
         raise _Unstitchable("a region with no loop of kept edges")
     best = {}
@@ -563,8 +580,6 @@ def _match(VO, loops, VG, curves, h, margin) -> dict[int, int]:
             if li in best:
                 raise _Unstitchable("two grid surface curves along one loop")
             best[li] = (ci, d[li])
-    if len(best) != len(loops):
-        raise _Unstitchable(f"{len(loops) - len(best)} of {len(loops)} loops meet no grid surface curve")
     return {li: ci for li, (ci, _) in best.items()}
 
 
