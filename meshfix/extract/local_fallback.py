@@ -76,8 +76,8 @@ EXACT_WINDING_WORK = 3e9
 """Corners times input faces up to which the corners get libigl's exact winding number (the fast
 one can be off by one near holes); above it, the fast one."""
 
-MAX_REPLACED_SHARE = 0.5
-"""No local fallback when its regions would replace more than this share of the exact output."""
+MAX_REPLACED_SHARE = 0.3
+"""A region may replace at most this share of the exact output's kept faces (fills do not count)."""
 
 
 @dataclass(frozen=True)
@@ -195,8 +195,9 @@ def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int, atte
             if at[FO[mine]].any():
                 tried.append(dict(note, failed="the grown region meets another region"))
                 continue
-            if mine.sum() > MAX_REPLACED_SHARE * len(FO):
-                tried.append(dict(note, failed=f"the region covers {int(mine.sum())} of {len(FO)} faces"))
+            lost = int(mine[:fills_from].sum())
+            if lost > MAX_REPLACED_SHARE * fills_from:
+                tried.append(dict(note, failed=f"the region covers {lost} of the {fills_from} kept faces"))
                 continue
             Fk = FO[~(others | mine)]
             try:
@@ -567,8 +568,7 @@ def _clean_clip(F) -> np.ndarray:
 
 
 def _match(VO, loops, VG, curves, h, margin) -> dict[int, int]:
-    """Each loop's curve: the one nearest to it (mean distance within a few cells); no loop has
-    two."""
+    """Each loop's curve: of those nearest to it (mean distance within a few cells), the longest."""
     if not loops:
         raise _Unstitchable("a region with no loop of kept edges")
     best = {}
@@ -576,9 +576,9 @@ def _match(VO, loops, VG, curves, h, margin) -> dict[int, int]:
         Q = VG[cv]
         d = [float(np.mean(_to_polyline(Q, VO[lp]))) for lp in loops]
         li = int(np.argmin(d))
-        if d[li] <= margin + 3 * h and (li not in best or d[li] < best[li][1]):
-            if li in best:
-                raise _Unstitchable("two grid surface curves along one loop")
+        # of two curves along one loop the longer stays; the other's piece of surface is dropped
+        # with it, unless it meets a loop elsewhere (then the stitch refuses it)
+        if d[li] <= margin + 3 * h and (li not in best or len(cv) > len(curves[best[li][0]])):
             best[li] = (ci, d[li])
     return {li: ci for li, (ci, _) in best.items()}
 
