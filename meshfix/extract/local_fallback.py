@@ -721,8 +721,10 @@ def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=Non
     area = face_areas(loc.V, loc.F)
     in_area = float(face_areas(V, Fo).sum())
     kept_area = float(area[: loc.fills_from].sum())
+    # which input faces the replaced kept faces came from is not known here: no count rather than a stale one
     kept = dict(exact.report["kept"], faces=loc.fills_from, area=kept_area,
-                share_of_input_area=kept_area / in_area if in_area > 0 else 0.0)
+                share_of_input_area=kept_area / in_area if in_area > 0 else 0.0, input_faces_kept=None,
+                replaced_locally=int(n_kept) - loc.fills_from)
     added = exact.report["added"]
     report = {k: v for k, v in exact.report.items()}
     report.update(
