@@ -481,7 +481,12 @@ def _patch(V_in, F_in, VO, Fk, Fr, h_global, base, refine):
         if len(pairs) == 0:
             break
         if peel == PEELS:
-            raise _Unstitchable(f"the patch makes {len(pairs)} crossing pairs")
+            lofted = _loft(VO, NO, loops, FGk, len(VG), bands, base, near_k)
+            if lofted is None:
+                raise _Unstitchable(f"the patch makes {len(pairs)} crossing pairs")
+            return np.zeros((0, 3)), lofted, {"h": h, "cells": shape.tolist(), "winding": method,
+                                              "loops": len(loops), "patch_faces": 0, "band_faces": len(lofted),
+                                              "grid_pieces_dropped": dropped, "peeled": peel, "lofted": True}
         # the grid faces a band crosses, and those at the band's curve vertices, give way
         hit = np.unique(pairs[(pairs >= 0) & (pairs < len(FGk))])
         at = np.zeros(len(VG), bool)
@@ -495,8 +500,25 @@ def _patch(V_in, F_in, VO, Fk, Fr, h_global, base, refine):
         FG = _clean_clip(FG[keep_rows])
     info = {"h": h, "cells": shape.tolist(), "winding": method, "loops": len(loops),
             "patch_faces": len(FGk), "band_faces": int(sum(len(b) for b in bands)),
-            "grid_pieces_dropped": dropped, "peeled": peel}
+            "grid_pieces_dropped": dropped, "peeled": peel, "lofted": False}
     return VG, Fp, info
+
+
+def _loft(VO, NO, loops, FGk, n_grid, bands, base, near_k):
+    """One band straight from one loop to the other, when the grid surface is a tube joining the
+    region's two loops but its own bands cross (long loop edges against a fine curve): the tube's
+    topology, with only the loops' vertices. None when that does not apply or crosses too."""
+    if len(loops) != 2 or len(bands) != 2 or any((b < base).all() for b in bands):
+        return None
+    if face_components(FGk, n_grid)[0] != 1:
+        return None
+    try:
+        F = band(VO, loops[0], VO, loops[1][::-1], 0, NO=NO, NG=NO)
+    except _Unstitchable:
+        return None
+    if len(_patch_crossings(VO, np.zeros((0, 3)), F, near_k)):
+        return None
+    return F
 
 
 def _rows(F, sub) -> np.ndarray:
