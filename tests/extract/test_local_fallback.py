@@ -128,5 +128,6 @@ def test_band_stitches_two_loops_into_an_annulus():
     half = {tuple(e) for e in D.tolist()}
     assert len(half) == len(D)  # no half-edge twice
     free = [e for e in half if e[::-1] not in half]
-    want = {(a, b) for a, b in zip(loop, np.roll(loop, -1))} | {(b + 12, a + 12) for a, b in zip(curve, np.roll(curve, -1))}
+    want = {(a, b) for a, b in zip(loop, np.roll(loop, -1))}
+    want |= {(b + 12, a + 12) for a, b in zip(curve, np.roll(curve, -1))}
     assert set(free) == want
