@@ -473,8 +473,14 @@ def _patch(V_in, F_in, VO, Fk, Fr, h_global, base, refine):
     near_k = Fk[near]
     NO = _vertex_normals(VO, near_k)  # the kept surface's normals at the loops
     for peel in range(PEELS + 1):
-        if len(FG) == 0:
-            raise _Unstitchable("the grid surface lies within the margin of the kept faces")
+        if len(FG) == 0:  # no surface the grid resolves: small loops closed on their own, or nothing
+            caps = _caps(VO, loops) if all(_small(VO[lp], h) for lp in loops) else None
+            if caps is None or len(_patch_crossings(VO, np.zeros((0, 3)), caps, near_k)):
+                raise _Unstitchable("the grid surface lies within the margin of the kept faces")
+            return np.zeros((0, 3)), caps, {"h": h, "cells": shape.tolist(), "winding": method,
+                                            "loops": len(loops), "patch_faces": 0, "band_faces": 0,
+                                            "cap_faces": len(caps), "grid_pieces_dropped": 0, "peeled": peel,
+                                            "lofted": False}
         FGk, bands, dropped = _stitch(VO, NO, loops, VG, FG, h, margin, base)
         Fp = np.concatenate([FGk + base] + bands)
         pairs = _patch_crossings(VO, VG, Fp, near_k)
@@ -502,6 +508,24 @@ def _patch(V_in, F_in, VO, Fk, Fr, h_global, base, refine):
             "patch_faces": len(FGk), "band_faces": int(sum(len(b) for b in bands)),
             "grid_pieces_dropped": dropped, "peeled": peel, "lofted": False}
     return VG, Fp, info
+
+
+def _small(P, h) -> bool:
+    """Whether the loop P is at most :data:`SMALL_LOOP_CELLS` cells across."""
+    return float(np.linalg.norm(P.max(axis=0) - P.min(axis=0))) <= SMALL_LOOP_CELLS * h
+
+
+def _caps(VO, loops):
+    """Each loop's least-area triangulation, or None when a loop is too long for it."""
+    from meshfix.errors import MeshError
+    from meshfix.extract.exact.triangulate import min_area_triangulation
+
+    if any(len(lp) > MAX_CAP_CORNERS for lp in loops):
+        return None
+    try:
+        return np.concatenate([lp[min_area_triangulation(VO[lp])] for lp in loops])
+    except MeshError:
+        return None
 
 
 def _loft(VO, NO, loops, FGk, n_grid, bands, base, near_k):
@@ -541,9 +565,10 @@ def _stitch(VO, NO, loops, VG, FG, h, margin, base):
     match = _match(VO, loops, VG, curves, h, margin)
     caps = []
     for li in sorted(set(range(len(loops))) - set(match)):
-        # a loop too small for the grid to resolve (a few cells across) is closed on its own
+        # a loop too small for the grid to resolve (a few cells across) is closed on its own, as the
+        # exact method fills a hole
         P = VO[loops[li]]
-        if float(np.linalg.norm(P.max(axis=0) - P.min(axis=0))) > SMALL_LOOP_CELLS * h or len(P) > MAX_CAP_CORNERS:
+        if not _small(P, h) or len(P) > MAX_CAP_CORNERS:
             raise _Unstitchable(f"{len(loops) - len(match)} of {len(loops)} loops meet no grid surface curve")
         caps.append(loops[li][min_area_triangulation(P)])
     used_comp = {int(vcomp[curves[ci][0]]) for ci in match.values()}
