@@ -234,7 +234,8 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
         from meshfix.extract.local_fallback import repair_local
 
         local, local_tried = repair_local(V, oriented[0].F, r, reason, resolution=resolution,
-                                          target_faces=target_faces, progress=progress, seconds=budget)
+                                          target_faces=target_faces, progress=progress, seconds=budget,
+                                          F_input=F)
         if local is not None:
             return local
     spent = time.perf_counter() - t - oriented[2]  # the exact attempt; the orientation is the grid's too

@@ -92,6 +92,9 @@ class LocalRepair:
         the regions' patches.
     fills_from : int
         ``F[fills_from:]`` are not input triangles (fills and patches).
+    rows : (k,) int64
+        ``F[:k]`` are the exact output's faces ``FO[rows]``, in order (so face maps carry over);
+        the rest are the regions' patches.
     regions : list of dict
         Per region: ``faces_replaced``, ``reason`` (what failed there), ``resolution`` (cells
         along the longest side of the input's bounding box at the local cell size), ``cells``,
@@ -106,6 +109,7 @@ class LocalRepair:
     V: np.ndarray
     F: np.ndarray
     fills_from: int
+    rows: np.ndarray
     regions: list
     certificate: dict
     report: dict
@@ -222,7 +226,8 @@ def local_fallback(V_in, F_in, VO, FO, fills_from: int, *, resolution: int, atte
     regions = [p[3] for p in patches]
     report = {"regions": regions, "attempts": tried, "faces_replaced": int(region.sum()),
               "faces_added": len(F) - (len(FO) - int(region.sum())), "seconds": time.perf_counter() - t0}
-    return LocalRepair(V=V, F=F, fills_from=first, regions=regions, certificate=cert, report=report), tried
+    return LocalRepair(V=V, F=F, fills_from=first, rows=np.flatnonzero(~region), regions=regions,
+                       certificate=cert, report=report), tried
 
 
 def _assemble(VO, FO, fills_from, region, patches):
@@ -718,7 +723,8 @@ def _vertex_normals(V, F) -> np.ndarray:
     return N
 
 
-def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=None, progress=None, seconds=None):
+def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=None, progress=None, seconds=None,
+                 F_input=None):
     """``auto``'s local fallback: :func:`local_fallback` on an exact repair that did not certify.
 
     Parameters
@@ -736,6 +742,9 @@ def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=Non
         Decimate the certified result, as the other methods do.
     seconds : float, optional
         The local attempts' budget (:func:`local_fallback`'s ``deadline``); None for none.
+    F_input : (m0, 3) int64, optional
+        The faces ``repair`` was given, which ``exact.face_source`` indexes (default ``Fo``). The
+        faces outside the regions keep their source; the patches have none (-1).
 
     Returns
     -------
@@ -746,6 +755,7 @@ def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=Non
         The local attempts that failed, and why (for the whole-mesh fallback's report).
     """
     from meshfix.decimate import decimate_step
+    from meshfix.face_source import contained_sources, corner_barycentrics, source_report
     from meshfix.progress import tick
     from meshfix.result import Repair, make_report
 
@@ -763,7 +773,14 @@ def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=Non
         return None, tried
     timings = dict(exact.report["timings"])
     timings["local"] = time.perf_counter() - t
+    F_input = Fo if F_input is None else F_input
+    source = np.full(len(loc.F), -1, np.int64)
+    if exact.face_source is not None:
+        source[: len(loc.rows)] = exact.face_source[loc.rows]
     VO, FO, cert, decimated = decimate_step(loc.V, loc.F, loc.certificate, target_faces, timings, progress)
+    if FO is not loc.F:  # decimated: a face keeps its source where it still lies in it
+        source = contained_sources(V, F_input, VO, FO, source[source >= 0])
+    bary = corner_barycentrics(V, F_input, VO, FO, source)
     timings["total"] = timings.get("total", 0.0) + time.perf_counter() - t
     area = face_areas(loc.V, loc.F)
     in_area = float(face_areas(V, Fo).sum())
@@ -783,6 +800,7 @@ def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=Non
         output={"faces": len(FO), "vertices": len(VO), "shells": int(cert["checks"]["components"].get("shells", 0)),
                 "holes_filled": int(added["loops"]) if cert["ok"] else 0, "decimation": decimated,
                 "kept_faces": loc.fills_from if decimated is None else None,
-                "fill_faces": len(loc.F) - loc.fills_from if decimated is None else None},
+                "fill_faces": len(loc.F) - loc.fills_from if decimated is None else None,
+                "face_source": source_report(V, F_input, VO, FO, source, bary)},
     )
-    return Repair(V=VO, F=FO, report=make_report(**report)), tried
+    return Repair(V=VO, F=FO, report=make_report(**report), face_source=source, corner_bary=bary), tried

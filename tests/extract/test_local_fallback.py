@@ -42,6 +42,13 @@ def _check_local(r, V, F, *, regions=1):
     # the certificate as reported is the mesh as written
     assert certify(r.V, r.F, reference=(V, F, r.report["output"]["kept_faces"]))["ok"]
     assert len(crossing_pairs(r.V, r.F)) == 0
+    # the faces outside the regions keep their source face (bit for bit), the patches have none
+    src = r.face_source
+    assert len(src) == len(r.F) and r.corner_bary.shape == (len(r.F), 3, 3)
+    mine = src >= 0
+    assert mine.sum() >= r.report["kept"]["faces"]
+    np.testing.assert_array_equal(np.sort(r.V[r.F[mine]], axis=1), np.sort(V[F[src[mine]]], axis=1))
+    assert np.isnan(r.corner_bary[~mine]).all()
 
 
 def test_band_hole_is_mended_locally():
