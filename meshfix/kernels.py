@@ -51,7 +51,8 @@ class KernelGroup:
 GROUPS = (
     KernelGroup("exact", "the exact repair (the default)",
                 ("meshfix.winding", "meshfix.topology", "meshfix.geometry", "meshfix.extract.certify",
-                 "meshfix.extract.crossing_filter", "meshfix.extract.intersections", "meshfix.extract.exact"),
+                 "meshfix.extract.crossing_filter", "meshfix.extract.intersections", "meshfix.extract.agreement",
+                 "meshfix.extract.exact"),
                 13.0),
     KernelGroup("grid", "the grid methods (auto's fallback)", ("meshfix.extract", "meshfix.trace.steps"), 25.0),
     KernelGroup("tracer", "Harnack tracing of harmonic functions",

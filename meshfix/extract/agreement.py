@@ -18,10 +18,30 @@ face than ``FILL_BAND`` of its size (the square root of its area: a sliver's lon
 says nothing of how far it may be off the sheet) are not counted either. A fill that
 leaves the sheet by more than that (a balloon, a fill over the wrong branch) is
 what the check is for.
+
+**Screening by the faces that differ.** The winding number is a sum over faces, and a face's term
+depends only on its corners. Let D be the output's faces minus the input's (as oriented triangles
+with bit-identical corners, counted with multiplicity; an input face missing from the output enters
+reversed), so w_out = w_in + w_D exactly. The output is closed, so w_out is an integer k off its
+surface; if |w_D(q)| < 1/2 then w_in(q) = k − w_D(q) is on the same side of 1/2 as k: q cannot
+disagree. Two screens use this, each with the margin :data:`SCREEN` < 1/2:
+
+1. a bound: a face f subtends |Ω_f(q)| ≤ area(f) / dist(q, f)², so D's faces, grouped in balls
+   (centre c, radius r, area A), give |w_D(q)| ≤ Σ A / (4π (|q − c| − r)²); a sample whose bound is
+   below the margin is proven to agree, with no winding number computed;
+2. at the samples left, w_D exactly (van Oosterom–Strackee over D's faces); those where it
+   reaches the margin are classified by w_in (the fast winding number, as unscreened) and
+   w_out = w_in + w_D.
+
+The exact method keeps the input's faces, so D is its fills and the faces it split (a few
+hundred faces near the holes): on casting_inverted (10k faces, none changed) the check went from
+0.2 s to 5 ms. Above :data:`SCREEN_MAX_FACES` faces in D every sample is classified directly
+(``screen=False``: both fast winding numbers at every sample).
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 SAMPLES = 16384
@@ -38,9 +58,31 @@ FILL_BAND = 0.2
 
 SEED = 20240616
 
+SCREEN = 0.25
+"""A sample is classified only where the bound on |w_D| (the faces that differ), then |w_D| itself,
+reaches this; below 1/2 it cannot disagree (module docstring)."""
+
+SCREEN_MAX_FACES = 20_000
+"""Above this many faces that differ, every sample is classified directly."""
+
+BALL_CELLS = 32
+"""D's faces are grouped into balls by the cell of their centroid, on a grid of this many cells
+along the longest side of D's box."""
+
+COARSE = 4
+"""Cells per side of a coarse ball (of BALL_CELLS cells)."""
+
+DESCEND = 0.02
+"""A coarse ball whose term exceeds this share of the screen's limit is bounded by its cells."""
+
+DIRECT_PAIRS = 500
+"""When the samples left after the bound times D's faces exceed this many per sample, they are
+classified directly by both fast winding numbers (the exact w_D would cost more)."""
+
 
 def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, samples: int = SAMPLES,
-                      seed: int = SEED, band: float = BAND, max_share: float = MAX_DISAGREEMENT) -> dict:
+                      seed: int = SEED, band: float = BAND, max_share: float = MAX_DISAGREEMENT,
+                      screen: bool = True) -> dict:
     """Compare the inside of the closed output (V, F) with w > 1/2 of the input (V_in, F_in).
 
     Parameters
@@ -58,6 +100,9 @@ def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, sample
     band : float
         Fraction of the diagonal around either surface where points are not counted.
     max_share : float
+    screen : bool
+        Classify by the fast winding numbers only the samples where the faces that differ from the
+        input's can change the answer (module docstring); False classifies every sample.
 
     Returns
     -------
@@ -65,7 +110,9 @@ def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, sample
         ``{"ok", "run": True, "samples", "disagreeing", "share", "max_share",
         "output_inside_input_outside", "output_outside_input_inside", "band", "fill_band"}``:
         ``share`` is the disagreeing points off the bands over all the points (the share of the
-        bounding box's volume that is wrong, estimated).
+        bounding box's volume that is wrong, estimated); ``faces_differing`` (the faces of D, or
+        None unscreened) and ``classified`` (samples whose inside was computed; the others are
+        proven to agree).
 
     Example
     -------
@@ -82,13 +129,33 @@ def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, sample
     F = np.ascontiguousarray(F, np.int64)
     V_in = np.ascontiguousarray(V_in, np.float64)
     F_in = np.ascontiguousarray(F_in, np.int64)
-    lo = np.minimum(V[np.unique(F)].min(axis=0), V_in[np.unique(F_in)].min(axis=0))
-    hi = np.maximum(V[np.unique(F)].max(axis=0), V_in[np.unique(F_in)].max(axis=0))
+    used, used_in = V[_used(F, len(V))], V_in[_used(F_in, len(V_in))]
+    lo = np.minimum(used.min(axis=0), used_in.min(axis=0))
+    hi = np.maximum(used.max(axis=0), used_in.max(axis=0))
     diag = float(np.linalg.norm(hi - lo))
     rng = np.random.default_rng(seed)
     Q = lo + rng.random((samples, 3)) * (hi - lo)
-    inside_out = winding_number(V, F, Q) > 0.5
-    inside_in = winding_number(V_in, F_in, Q) > 0.5
+    D = face_difference(V, F, V_in, F_in) if screen else None
+    if D is not None and len(D[1]) > SCREEN_MAX_FACES:
+        D = None
+    inside_out = np.zeros(samples, bool)
+    inside_in = np.zeros(samples, bool)
+    if D is None:
+        look = np.arange(samples)
+        inside_out[:] = winding_number(V, F, Q) > 0.5
+        inside_in[:] = winding_number(V_in, F_in, Q) > 0.5
+    else:
+        look = np.flatnonzero(_screen(*D, Q, SCREEN)) if len(D[1]) else np.zeros(0, np.int64)
+        if len(look) * len(D[1]) > DIRECT_PAIRS * samples:  # the samples left, as unscreened
+            inside_out[look] = winding_number(V, F, Q[look]) > 0.5
+            inside_in[look] = winding_number(V_in, F_in, Q[look]) > 0.5
+        elif len(look):
+            w_D = winding_number(*D, Q[look], method="exact")
+            look, w_D = look[np.abs(w_D) >= SCREEN], w_D[np.abs(w_D) >= SCREEN]
+            if len(look):
+                w_in = winding_number(V_in, F_in, Q[look])
+                inside_in[look] = w_in > 0.5
+                inside_out[look] = w_in + w_D > 0.5
     # only the points that disagree need their distances to the surfaces (the costly part)
     differ = np.flatnonzero(inside_out != inside_in)
     h2 = (band * diag) ** 2
@@ -108,4 +175,122 @@ def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, sample
     return {"ok": bool(share <= max_share), "run": True, "samples": int(samples),
             "disagreeing": a + b, "share": float(share), "max_share": float(max_share),
             "output_inside_input_outside": a, "output_outside_input_inside": b, "band": float(band),
-            "fill_band": FILL_BAND if len(fills) else None}
+            "fill_band": FILL_BAND if len(fills) else None,
+            "faces_differing": None if D is None else len(D[1]), "classified": len(look)}
+
+
+def _screen(P, D, Q, limit: float) -> np.ndarray:
+    """(k,) bool: where the bound on |w_D| at Q reaches ``limit`` (the module docstring's screen 1).
+
+    The bound is Σ A / (4π (|q − c| − r)²) over balls (c, r) holding D's faces of area A (inf inside
+    a ball), from two levels of balls: the faces grouped by the cell of their centroid on a grid of
+    :data:`BALL_CELLS` cells, and those cells by :data:`COARSE` of them along each axis; a coarse
+    ball's own term is used when it is small, its cells' terms otherwise (each a valid bound on
+    its faces).
+    """
+    T = P[D]  # (d, 3, 3)
+    area = 0.5 * np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1) / (4.0 * np.pi)
+    lo, hi = T.min(axis=(0, 1)), T.max(axis=(0, 1))
+    size = float((hi - lo).max()) / BALL_CELLS or 1.0
+    cell = np.minimum(np.floor((T.mean(axis=1) - lo) / size).astype(np.int64), BALL_CELLS - 1)
+    coarse = cell // COARSE
+    nc = -(-BALL_CELLS // COARSE)
+    ckey = (coarse[:, 0] * nc + coarse[:, 1]) * nc + coarse[:, 2]
+    fkey = ckey * BALL_CELLS**3 + (cell[:, 0] * BALL_CELLS + cell[:, 1]) * BALL_CELLS + cell[:, 2]
+    fine_keys, fine = np.unique(fkey, return_inverse=True)
+    coarse_keys, of_fine = np.unique(fine_keys // BALL_CELLS**3, return_inverse=True)  # sorted: contiguous
+    fc, fr, fa = _balls(T, area, fine.ravel(), len(fine_keys))
+    cc, cr, ca = _balls(T, area, of_fine.ravel()[fine.ravel()], len(coarse_keys))
+    cptr = np.searchsorted(of_fine.ravel(), np.arange(len(coarse_keys) + 1))
+    return _screen_kernel(np.ascontiguousarray(Q), cc, cr, ca, cptr, fc, fr, fa, float(limit))
+
+
+def _balls(T, area, ball, nb):
+    """Centre (box centre of the corners), radius (largest corner distance, rounded up) and area of
+    the faces of each ball."""
+    bl = np.full((nb, 3), np.inf)
+    bh = np.full((nb, 3), -np.inf)
+    np.minimum.at(bl, ball, T.min(axis=1))
+    np.maximum.at(bh, ball, T.max(axis=1))
+    c = 0.5 * (bl + bh)
+    r = np.zeros(nb)
+    # every corner is within r of c, so every face (a convex hull of corners) is
+    np.maximum.at(r, np.repeat(ball, 3), np.linalg.norm(T.reshape(-1, 3) - c[np.repeat(ball, 3)], axis=1))
+    return c, r * (1.0 + 1e-9) + 1e-300, np.bincount(ball, weights=area, minlength=nb)
+
+
+@numba.njit(cache=True)
+def _screen_kernel(Q, cc, cr, ca, cptr, fc, fr, fa, limit):  # pragma: no cover - compiled
+    out = np.zeros(len(Q), np.bool_)
+    for i in range(len(Q)):
+        x, y, z = Q[i, 0], Q[i, 1], Q[i, 2]
+        tot = 0.0
+        for b in range(len(cr)):
+            d = np.sqrt((x - cc[b, 0]) ** 2 + (y - cc[b, 1]) ** 2 + (z - cc[b, 2]) ** 2) - cr[b]
+            t = ca[b] / (d * d) if d > 0.0 else np.inf
+            if t > DESCEND * limit:
+                t = 0.0
+                for k in range(cptr[b], cptr[b + 1]):
+                    d = np.sqrt((x - fc[k, 0]) ** 2 + (y - fc[k, 1]) ** 2 + (z - fc[k, 2]) ** 2) - fr[k]
+                    if d <= 0.0:
+                        t = np.inf
+                        break
+                    t += fa[k] / (d * d)
+            tot += t
+            if tot >= limit:
+                break
+        out[i] = tot >= limit
+    return out
+
+
+def _used(F, n: int) -> np.ndarray:
+    return np.bincount(F.ravel(), minlength=n) > 0
+
+
+def face_difference(V, F, V_in, F_in):
+    """The faces of (V, F) minus those of (V_in, F_in), as a soup (P, D) whose winding number is
+    w_(V, F) − w_(V_in, F_in) exactly.
+
+    Faces are compared as oriented triangles by their corner positions, bit for bit (a rotation of
+    the corners is the same triangle), with multiplicity: a face in F more often than in F_in enters
+    D as often as it is extra, one in F_in more often enters reversed (its term negated).
+
+    Returns
+    -------
+    P : (p, 3) float64
+    D : (d, 3) int64
+    """
+    from meshfix.extract.contacts import position_groups
+
+    F, F_in = F.reshape(-1, 3), F_in.reshape(-1, 3)
+    P, inv, _ = position_groups(np.concatenate([V, V_in]) + 0.0)  # -0.0 and 0.0: one position
+    T = np.concatenate([inv[F], inv[len(V) + F_in]])
+    side = np.concatenate([np.ones(len(F), np.int64), -np.ones(len(F_in), np.int64)])
+    T = _rotate_smallest_first(T)
+    if len(P) ** 3 < 2**62:
+        key, inverse = _int_keys(T, len(P))
+    else:  # pragma: no cover - over two million positions
+        key, inverse = np.unique(T, axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+    net = np.rint(np.bincount(inverse, weights=side, minlength=len(key))).astype(np.int64)
+    first = np.zeros(len(key), np.int64)
+    first[inverse] = np.arange(len(T))  # one face of each class (they are the same triangle)
+    extra = np.flatnonzero(net)
+    rows = T[first[np.repeat(extra, np.abs(net[extra]))]]
+    flip = np.repeat(net[extra] < 0, np.abs(net[extra]))
+    rows[flip] = rows[flip][:, ::-1]
+    return P, np.ascontiguousarray(rows)
+
+
+def _rotate_smallest_first(T):
+    """Each row rotated (the cyclic order kept) so that its smallest entry comes first."""
+    k = np.argmin(T, axis=1)
+    idx = (k[:, None] + np.arange(3)) % 3
+    return np.take_along_axis(T, idx, axis=1)
+
+
+def _int_keys(T, n: int):
+    """(classes, inverse) of the rows of T (entries below n, n³ < 2^62) through one int64 key each."""
+    key = (T[:, 0] * n + T[:, 1]) * n + T[:, 2]
+    uniq, inverse = np.unique(key, return_inverse=True)
+    return uniq, inverse.ravel()

@@ -103,11 +103,14 @@ def coincident_check(V, F) -> dict:
     """
     V = np.asarray(V, np.float64)
     F = np.asarray(F, np.int64).reshape(-1, 3)
-    used = np.unique(F)
-    P, inv, cnt = np.unique(V[used] + 0.0, axis=0, return_inverse=True, return_counts=True)
-    inv = inv.ravel()
-    out = {"ok": True, "groups": int((cnt > 1).sum()), "vertices": int(cnt[cnt > 1].sum()),
+    used = np.flatnonzero(np.bincount(F.ravel(), minlength=len(V)))
+    out = {"ok": True, "groups": 0, "vertices": 0,
            "edge_contacts": 0, "unclean_edges": 0, "vertex_contacts": 0, "kind": "none"}
+    X = V[used] + 0.0  # -0.0 and 0.0 are one position
+    if not _may_repeat(X):
+        return out
+    P, inv, cnt = position_groups(X)
+    out.update(groups=int((cnt > 1).sum()), vertices=int(cnt[cnt > 1].sum()))
     if out["groups"] == 0:
         return out
     weld = np.empty(len(V), np.int64)
@@ -120,3 +123,53 @@ def coincident_check(V, F) -> dict:
     out.update(ok=bool(clean.all()), edge_contacts=len(E), unclean_edges=int((~clean).sum()),
                vertex_contacts=vertex_contacts, kind=" and ".join(kinds) if kinds else "none")
     return out
+
+
+_HASH = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9], np.uint64)
+
+
+def _may_repeat(X) -> bool:
+    """False only when the rows of X (finite, no -0.0) are certainly pairwise distinct.
+
+    Equal rows have equal bits, so equal hashes of their bits: distinct hashes prove distinct
+    rows. A repeated hash (a repeated row, or a collision) returns True, and the caller groups
+    the rows exactly. One sort of a (n,) uint64 key: 8 ms on 174k vertices, where grouping the
+    rows by ``np.unique(axis=0)`` took 0.4 s.
+    """
+    if len(X) < 2:
+        return False
+    key = np.sort(_row_hash(X))
+    return bool((key[1:] == key[:-1]).any())
+
+
+def position_groups(X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The distinct rows of X, which row each row is, and how many times: ``np.unique(X, axis=0,
+    return_inverse=True, return_counts=True)`` up to the order of the distinct rows.
+
+    The rows are grouped by a hash of their bits (one 1-D sort), and the grouping is verified:
+    every row equal to its group's first row. Only when two distinct rows share a hash (never seen)
+    does it sort the rows lexicographically instead. 0.01 s on 175k rows, where ``np.unique(axis=0)``
+    took 0.4 s.
+    """
+    X = np.ascontiguousarray(X, np.float64).reshape(-1, 3)
+    if len(X) == 0:
+        return X.copy(), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    _, first, inv, cnt = np.unique(_row_hash(X), return_index=True, return_inverse=True, return_counts=True)
+    inv = inv.ravel()
+    if np.array_equal(X, X[first[inv]]):
+        return X[first], inv, cnt
+    order = np.lexsort((X[:, 2], X[:, 1], X[:, 0]))  # pragma: no cover - a hash collision
+    S = X[order]
+    new = np.empty(len(S), bool)
+    new[0] = True
+    np.any(S[1:] != S[:-1], axis=1, out=new[1:])
+    group = np.cumsum(new) - 1
+    inv = np.empty(len(X), np.int64)
+    inv[order] = group
+    return S[new], inv, np.bincount(group)
+
+
+def _row_hash(X) -> np.ndarray:
+    """(n,) uint64 hash of the bits of each row of the (n, 3) float64 X: equal rows, equal hashes."""
+    bits = np.ascontiguousarray(X).view(np.uint64).reshape(-1, 3)
+    return (bits[:, 0] * _HASH[0]) ^ (bits[:, 1] * _HASH[1]) ^ (bits[:, 2] * _HASH[2])  # wraps mod 2^64

@@ -1,0 +1,84 @@
+"""The certificate's winding agreement (meshfix.extract.agreement): the screening by the faces that
+differ from the input's gives the unscreened check's counts, passes a fill on the sheet and fails a
+balloon (issue 23)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from meshfix import synthetic
+from meshfix.extract.agreement import face_difference, winding_agreement
+from meshfix.extract.contacts import position_groups
+from meshfix.extract.exact.holes import hole_loops
+from meshfix.winding import winding_number
+
+
+def _filled(apex_offset: float):
+    """A unit sphere with one hole, and the same with the hole closed by a cone: its apex at the
+    hole's centre pushed out by ``apex_offset`` (0: nearly on the sheet; 1.5: a balloon)."""
+    V, F = synthetic.remove_faces(*synthetic.icosphere(3), [[1, 0, 0]], 0.4)
+    V, F = V[np.unique(F)], np.searchsorted(np.unique(F), F)
+    loop = hole_loops(F)[0]
+    c = V[loop].mean(axis=0)
+    apex = c + apex_offset * c / np.linalg.norm(c)
+    VO = np.vstack([V, apex])
+    a, b = loop[0], loop[1]
+    runs_ab = bool(((F == a) & (np.roll(F, -1, axis=1) == b)).any())  # the mesh's half-edge a -> b
+    nxt = np.roll(loop, -1)
+    # the fan runs each loop edge the other way
+    fan = np.stack([nxt, loop] if runs_ab else [loop, nxt], axis=1)
+    FO = np.vstack([F, np.column_stack([fan, np.full(len(loop), len(V))])])
+    return VO, FO, V, F
+
+
+@pytest.mark.parametrize("offset, ok", [(0.0, True), (1.5, False)])
+def test_screened_agreement_counts_as_unscreened(offset, ok):
+    """Invariant: screening changes which samples are classified, not the count of disagreeing
+    ones; a fill near the sheet passes, a balloon fails, and the screen classifies only a few
+    samples (the rest are proven to agree)."""
+    VO, FO, V, F = _filled(offset)
+    fast = winding_agreement(VO, FO, V, F, len(F))
+    full = winding_agreement(VO, FO, V, F, len(F), screen=False)
+    keys = ("ok", "disagreeing", "output_inside_input_outside", "output_outside_input_inside")
+    assert [fast[k] for k in keys] == [full[k] for k in keys]
+    assert fast["ok"] is ok and full["ok"] is ok
+    assert fast["faces_differing"] == len(FO) - len(F)
+    assert fast["classified"] < full["classified"] == full["samples"]
+    if not ok:
+        assert fast["output_inside_input_outside"] > 0.01 * fast["samples"]
+
+
+def test_same_faces_need_no_sample():
+    """An output with the input's faces (renumbered, corners rotated) agrees with no sample classified."""
+    V, F = synthetic.remove_faces(*synthetic.icosphere(2), [[0, 0, 1]], 0.5)
+    perm = np.random.default_rng(0).permutation(len(V))
+    inv = np.argsort(perm)
+    W, G = V[perm], np.roll(inv[F], 1, axis=1)[::-1]
+    a = winding_agreement(W, G, V, F)
+    assert a["ok"] and a["faces_differing"] == 0 and a["classified"] == 0 and a["disagreeing"] == 0
+
+
+def test_face_difference_is_the_difference_of_winding_numbers(rng):
+    """w of the difference soup equals w_out − w_in at random points, with a reversed face, a
+    duplicated face and a missing face."""
+    V, F = synthetic.icosphere(1)
+    G = F.copy()
+    G[3] = G[3, ::-1]
+    G = np.vstack([np.delete(G, 7, axis=0), G[:2]])
+    P, D = face_difference(V, G, V, F)
+    assert len(D) == 2 + 1 + 2  # the reversed face twice, the missing one reversed, two extra
+    Q = rng.uniform(-1.5, 1.5, (200, 3))
+    w = winding_number(V, G, Q, method="exact") - winding_number(V, F, Q, method="exact")
+    assert np.allclose(winding_number(P, D, Q, method="exact"), w, atol=1e-9)
+
+
+def test_position_groups_match_numpy_unique(rng):
+    """The grouping by hash gives np.unique's groups (up to their order), with -0.0 and 0.0 one
+    position as the callers pass them (+ 0.0)."""
+    X = (rng.integers(-2, 3, (400, 3)) * rng.choice([1.0, 0.5, -0.0], (400, 3))) + 0.0
+    P, inv, cnt = position_groups(X)
+    Pu, invu, cntu = np.unique(X, axis=0, return_inverse=True, return_counts=True)
+    assert np.array_equal(P[inv], X) and len(P) == len(Pu)
+    order = np.lexsort(P.T[::-1])
+    assert np.array_equal(P[order], Pu) and np.array_equal(cnt[order], cntu)
