@@ -142,6 +142,13 @@ def _may_repeat(X) -> bool:
     return bool((key[1:] == key[:-1]).any())
 
 
+def rows_distinct(X) -> bool:
+    """Whether the (n, 3) float64 rows of X are pairwise distinct positions (-0.0 and 0.0 one):
+    ``len(np.unique(X, axis=0)) == len(X)``, by a hash and, only if one repeats, an exact grouping."""
+    X = np.asarray(X, np.float64).reshape(-1, 3) + 0.0
+    return not _may_repeat(X) or len(position_groups(X)[0]) == len(X)
+
+
 def position_groups(X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The distinct rows of X, which row each row is, and how many times: ``np.unique(X, axis=0,
     return_inverse=True, return_counts=True)`` up to the order of the distinct rows.

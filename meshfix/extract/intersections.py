@@ -180,8 +180,10 @@ def _candidates(V, F, disjoint: Disjoint, first: int) -> np.ndarray | None:
     P = F[first : first + k]
     if k == 0 or len(P) != k or not np.array_equal(V[P], disjoint.corners):
         return None
-    ids = np.unique(P.ravel())
-    if len(np.unique(V[ids], axis=0)) != len(ids):
+    from meshfix.extract.contacts import rows_distinct
+
+    ids = np.flatnonzero(np.bincount(P.ravel(), minlength=len(V)))
+    if not rows_distinct(V[ids]):
         return None  # split vertices: index sharing differs from the tested mesh
     proven = np.zeros(len(F), bool)
     proven[first : first + k] = True
