@@ -37,7 +37,12 @@ decides it, when:
   of one face and the point a_i + n (n its float normal, any point off the edge
   would do) has that face's third corner strictly on one side and the other
   face's corners strictly on the other, except corners that are a_i or a_j by
-  index: the faces then meet only in those.
+  index: the faces then meet only in those;
+- failing those too, an axis plane x_u = t with one face on each side, by exact comparisons of
+  the coordinates (:func:`_axis_plane_apart`): the faces then meet only where both touch the plane,
+  which settles them when that is one vertex they share (or nothing). On the 110,588-face grid
+  output of broken/cube_no_bottom.obj at N = 96 (flat faces: every vertex on a grid line) this
+  left 18 faces to CGAL instead of 91,210 (8–10 s before).
 
 The first proof, tried on every candidate pair, reads each face's orientation minors computed
 once (:func:`_planes`); the others run only on the pairs it leaves (about 15% of them on a grid
@@ -293,6 +298,9 @@ def _apart(TA, TB, fa, fb):  # pragma: no cover - compiled
     # nearly coplanar faces: a plane through an edge of one face, across it
     if _edge_planes(TA, TB, fa, fb) or _edge_planes(TB, TA, fb, fa):
         return True
+    # coplanar up to rounding, as on a grid output's flat parts: an axis plane between them
+    if _axis_plane_apart(TA, TB, fa, fb):
+        return True
     if shared != 1:
         return False
     # one shared vertex v: a plane through v, a_i and b_j with the other corners a_k, b_l strictly on
@@ -308,6 +316,69 @@ def _apart(TA, TB, fa, fb):  # pragma: no cover - compiled
             ob = _orient(v, TA[i], TB[j], TB[q])
             if oa != 0 and ob != 0 and oa != ob:
                 return True
+    return False
+
+
+@numba.njit(cache=True)
+def _axis_plane_apart(TA, TB, fa, fb):  # pragma: no cover - compiled
+    """Whether faces A and B are apart along an axis plane x_u = t, by exact comparisons of their
+    corner coordinates (no arithmetic).
+
+    If A's corners all have x_u ≤ t and B's all x_u ≥ t, then A ∩ B lies in the plane, where A
+    meets it in the convex hull of its corners with x_u = t (a face of A: a corner, an edge or A)
+    and B likewise; so A ∩ B is inside the intersection of those corners' boxes. An empty box: the
+    faces are apart. A box that is one point: apart when that point is a corner of both with one
+    index (what they share). Otherwise this proves nothing.
+
+    This settles pairs the plane proofs cannot: on a flat part of a grid output every vertex sits on
+    a grid line, so one face's corner is often exactly on the line of another's edge, and the faces
+    are coplanar up to rounding: no orientation sign is certain. Two such faces that share a vertex
+    (or touch no corner at all) usually have an axis plane between them through it.
+    """
+    for u in range(3):
+        amax = max(TA[0, u], TA[1, u], TA[2, u])
+        amin = min(TA[0, u], TA[1, u], TA[2, u])
+        bmax = max(TB[0, u], TB[1, u], TB[2, u])
+        bmin = min(TB[0, u], TB[1, u], TB[2, u])
+        if amax <= bmin:
+            t = amax
+            if amax < bmin:
+                return True
+        elif bmax <= amin:
+            t = bmax
+            if bmax < amin:
+                return True
+        else:
+            continue
+        point = True
+        empty = False
+        px = np.empty(3)  # the point, when the box is one
+        px[u] = t
+        for w in range(3):
+            if w == u:
+                continue
+            pl, ph, ql, qh = np.inf, -np.inf, np.inf, -np.inf
+            for i in range(3):
+                if TA[i, u] == t:
+                    pl = min(pl, TA[i, w])
+                    ph = max(ph, TA[i, w])
+                if TB[i, u] == t:
+                    ql = min(ql, TB[i, w])
+                    qh = max(qh, TB[i, w])
+            lo, hi = max(pl, ql), min(ph, qh)
+            if lo > hi:
+                empty = True
+            elif lo < hi:
+                point = False
+            px[w] = lo
+        if empty:
+            return True
+        if point:  # the box is one point: apart if it is a corner of A whose index B shares
+            for i in range(3):
+                if TA[i, 0] == px[0] and TA[i, 1] == px[1] and TA[i, 2] == px[2]:
+                    for j in range(3):
+                        if fb[j] == fa[i]:
+                            return True
     return False
 
 

@@ -90,3 +90,53 @@ def test_coplanar_pairs_beyond_float_precision_are_left_to_the_exact_test():
         Fs.append(np.array([[0, 1, 2], [3, 4, 5]]) + 6 * k)
     V, F = np.concatenate(Vs), np.concatenate(Fs)
     assert len(_same(V, F)) > 0
+
+
+def _lattice_sheet(seed, k=12, extra=12):
+    """A k x k sheet of unit squares in z = 0, each split by a random diagonal (as a grid output's flat
+    part), and ``extra`` triangles on lattice points near it: corners welded to the sheet or distinct
+    vertices at its positions, some lifted off the plane (touching at shared and unshared vertices,
+    along segments, coplanar overlaps, crossings)."""
+    rng = np.random.default_rng(seed)
+    ii, jj = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
+    V = list(np.stack([ii.ravel(), jj.ravel(), np.zeros(ii.size)], axis=1).astype(float))
+    F = []
+    for i in range(k):
+        for j in range(k):
+            a, b, c, d = i * (k + 1) + j, (i + 1) * (k + 1) + j, (i + 1) * (k + 1) + j + 1, i * (k + 1) + j + 1
+            F += [[a, b, c], [a, c, d]] if rng.random() < 0.5 else [[a, b, d], [b, c, d]]
+    for _ in range(extra):
+        corners = []
+        base = rng.integers(0, k - 1, 2)
+        for _ in range(3):
+            p = np.array([*(base + rng.integers(0, 3, 2)), 0.0])
+            if rng.random() < 0.3:
+                p[2] = rng.choice([1.0, -1.0])
+            if p[2] == 0 and rng.random() < 0.5:
+                corners.append(int(p[0]) * (k + 1) + int(p[1]))
+            else:
+                V.append(p)
+                corners.append(len(V) - 1)
+        if len({tuple(V[c]) for c in corners}) == 3:
+            F.append(corners)
+    return np.array(V), np.array(F)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_lattice_sheets_on_axis_planes_give_the_exact_pairs(seed):
+    """A flat lattice sheet with lattice triangles on and off it: the axis-plane proof settles most
+    of the sheet's pairs (coplanar, every corner on a grid line: no orientation sign is certain) and
+    never drops a pair the exact test reports: filtered = exact, pair for pair."""
+    V, F = _lattice_sheet(seed)
+    assert len(_same(V, F)) > 5
+    assert len(undecided_faces(V, F)) < len(F) // 2
+
+
+def test_grid_output_flat_faces_need_no_exact_test():
+    """A cube's grid output (flat faces: every vertex on a grid line, faces coplanar in axis planes)
+    leaves no pair to the exact test: the axis-plane proof settles them."""
+    from meshfix.pipeline import repair
+
+    r = repair(*synthetic.cube(), method="harnack", resolution=24)
+    assert r.certified
+    assert len(undecided_faces(r.V, r.F)) == 0
