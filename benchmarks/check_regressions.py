@@ -16,11 +16,25 @@ Probes (default: about a minute or two on the shared 2-core machine):
 - ``exact``: bench_exact.json, ``broken/casting_inverted.off`` (needs ../shared), the exact and the
   harnack method against marching cubes at the file's resolutions (lower is better);
 - ``winding``: bench_winding.json, libigl's fast winding number in batches of 1000 against one-query
-  calls on the 82k-face sphere (higher is better).
+  calls on the 82k-face sphere (higher is better);
+- ``trace``: bench_trace.json part 2, ``trace_mesh`` on the holey bunny at 512² against one batched
+  fast winding number over as many points (needs ../shared; lower is better);
+- ``fill_crossings``: bench_fill_crossings.json, Harnack tracing of the fill edges against meshfix's
+  crossing stage on the holey sphere at N = 128 (higher is better);
+- ``assembly``: bench_assembly.json, auto against harnack on the 8 rotated icospheres (lower is better);
+- ``startup``: bench_startup.json, ``meshfix repair`` of the example torus in a fresh process against
+  pymeshfix's, in CPU time (lower is better).
 
-With ``--full`` also ``repair_speed``: bench_repair_speed.json, spot at N = 256 (harnack against
-dense marching cubes; the dense pass alone takes 20–120 s on the loaded machine). bench_trace,
-bench_batch and bench_fill_crossings have no probe yet.
+With ``--full`` also
+
+- ``repair_speed``: bench_repair_speed.json, spot at N = 256 (harnack against dense marching cubes;
+  the dense pass alone takes 20–120 s on the loaded machine);
+- ``batch``: bench_batch.json, ``meshfix batch`` over ../shared's broken meshes with one local worker,
+  warm children against fresh processes (higher is better): its 13 fresh processes take 10 s on a
+  quiet machine and 90 s at a load of 9, so it is not in the fast subset.
+
+decimation_sweep has no probe: it records which outputs certify at which target, not a time ratio
+(its tests check that). The tori case of bench_assembly (18 s for the grid) is left to its full run.
 
 ``--slow MODULE:NAME=SECONDS`` replaces the function ``NAME`` of ``MODULE`` by one that sleeps that
 long first (for showing that the guard catches a slowed kernel), e.g.
@@ -195,8 +209,112 @@ def probe_repair_speed():
                    h["total"] / m["total"], False)]
 
 
-PROBES = {"scaling": probe_scaling, "repair": probe_repair, "exact": probe_exact, "winding": probe_winding}
-FULL = {"repair_speed": probe_repair_speed}
+def probe_trace():
+    """bench_trace part 2: trace_mesh on the holey bunny at 512² against one batched fast winding number
+    over as many points (``ratio_to_reference_unit``, lower is better), as bench_trace times it."""
+    import bench_trace as bt
+    import igl
+
+    from meshfix.io import read_mesh
+    from meshfix.trace import MeshTracer, orbit_camera
+    from meshfix.trace.harnack import clip_to_box
+    from meshfix.winding.orient import orient
+
+    if not bt.BUNNY.exists():
+        return []
+    committed = _load("bench_trace.json")["part2_trace_mesh_bunny"]
+    m = read_mesh(bt.BUNNY)
+    V, F = m.V, orient(m.V, m.F).F
+    size = committed["size"][0]
+    box = np.stack([V.min(0), V.max(0)])
+    origins, directions = orbit_camera(box, size=(size, size), view=(-60, -30), up="y").rays()
+    MeshTracer(V, F).trace(*orbit_camera(box, size=(128, 128), view=(-60, -30), up="y").rays())  # kernels loaded
+    trace = _timed(lambda: MeshTracer(V, F).trace(origins, directions), 3)
+    b0, b1 = clip_to_box(origins, directions, V.min(0), V.max(0))
+    Q = origins + np.where(b1 > b0, 0.5 * (b0 + b1), 1.0)[:, None] * directions
+    unit = _timed(lambda: igl.fast_winding_number(V, F, Q), 3)
+    return [Figure(f"bench_trace bunny {size}x{size} trace_mesh/reference_unit seconds",
+                   committed["ratio_to_reference_unit"], trace / unit, False)]
+
+
+def probe_batch():
+    """bench_batch: one local worker with warm children against fresh processes over ../shared's broken
+    meshes, with the committed method and resolution (``ratio_to_baseline``, higher is better)."""
+    import tempfile
+
+    import bench_batch as bb
+
+    if not bb.BROKEN.is_dir():
+        return []
+    d = _load("bench_batch.json")
+    committed = next(r for r in d["runs"] if r["name"] == "local, 1 worker, warm children")["ratio_to_baseline"]
+    with tempfile.TemporaryDirectory() as tmp:
+        fresh = bb._run("fresh", [str(bb.BROKEN)], Path(tmp) / "f", jobs=1, isolation="fresh", **d["settings"])
+        warm = bb._run("warm", [str(bb.BROKEN)], Path(tmp) / "w", jobs=1, **d["settings"])
+    return [Figure("bench_batch local 1 worker warm children / fresh processes files_per_min", committed,
+                   warm["files_per_min"] / fresh["files_per_min"], True)]
+
+
+def probe_fill_crossings():
+    """bench_fill_crossings: Harnack tracing of the fill edges against meshfix's crossing stage on the
+    holey sphere at N = 128 (``harnack_seconds / meshfix_crossings_stage_seconds``, higher is better;
+    each the least of three runs: tens of milliseconds)."""
+    import bench_fill_crossings as bfc
+
+    from meshfix import synthetic
+
+    row = next(r for r in _load("bench_fill_crossings.json")["rows"] if r["case"] == "holey_sphere")
+    V, F = synthetic.with_holes(*synthetic.icosphere(4), n_holes=3, radius=0.25)
+    runs = [bfc.run("holey_sphere", V, F, row["resolution"]) for _ in range(3)]
+    mine = min(r["meshfix_crossings_stage_seconds"] for r in runs)
+    trace = min(r["harnack_seconds"] for r in runs)
+    return [Figure(f"bench_fill_crossings holey_sphere N={row['resolution']} harnack/meshfix crossing seconds",
+                   row["harnack_seconds"] / row["meshfix_crossings_stage_seconds"], trace / mine, True)]
+
+
+def probe_assembly():
+    """bench_assembly: auto (exact union) against harnack on the 8 rotated icospheres at the file's N
+    (``auto_over_grid``, lower is better)."""
+    import bench_assembly as ba
+
+    d = _load("bench_assembly.json")
+    case = next(c for c in d["cases"] if c["case"] == "8 rotated icospheres")
+    V, F = ba.rotated_icospheres()
+    from meshfix.pipeline import repair
+
+    auto = _timed(lambda: repair(V, F, method="auto", resolution=d["resolution"]), 2)
+    grid = _timed(lambda: repair(V, F, method="harnack", resolution=d["resolution"]))
+    return [Figure("bench_assembly 8 rotated icospheres auto/harnack seconds", case["auto_over_grid"],
+                   auto / grid, False)]
+
+
+def probe_startup():
+    """bench_startup: ``meshfix repair`` of the example torus (warm, a fresh process) against pymeshfix's
+    repair of it in a fresh process, in process CPU time (``repair_over_pymeshfix_cpu``, lower is better;
+    the median of 3 each)."""
+    import os
+    import tempfile
+
+    import bench_startup as bs
+
+    committed = _load("bench_startup.json").get("repair_over_pymeshfix_cpu")
+    if committed is None:
+        return []
+    env = dict(os.environ, PYTHONPATH=str(bs.REPO))
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "meshfix", "repair", "-q", str(bs.TORUS), "-o", str(Path(tmp) / "out.ply")]
+        bs.run_once(cmd, env)  # kernels compiled if needed
+        mine = bs.median_of(cmd, 3, env)["cpu_s"]
+        theirs = bs.median_of([sys.executable, "-c", bs.PYMESHFIX, str(bs.TORUS), str(Path(tmp) / "p.ply")], 3,
+                              env)["cpu_s"]
+    return [Figure("bench_startup repair torus_holes (warm) / pymeshfix cpu seconds", committed, mine / theirs,
+                   False)]
+
+
+PROBES = {"scaling": probe_scaling, "repair": probe_repair, "exact": probe_exact, "winding": probe_winding,
+          "trace": probe_trace, "fill_crossings": probe_fill_crossings, "assembly": probe_assembly,
+          "startup": probe_startup}
+FULL = {"repair_speed": probe_repair_speed, "batch": probe_batch}
 
 
 def slow_down(spec: str):
