@@ -31,12 +31,18 @@ disagree. Two screens use this, each with the margin :data:`SCREEN` < 1/2:
    below the margin is proven to agree, with no winding number computed;
 2. at the samples left, w_D exactly (van Oosterom–Strackee over D's faces); those where it
    reaches the margin are classified by w_in (the fast winding number, as unscreened) and
-   w_out = w_in + w_D.
+   w_out = w_in + w_D. When the samples left times D's faces exceed :data:`DIRECT_PAIRS` per
+   sample, those samples are classified as unscreened instead (both fast winding numbers).
 
-The exact method keeps the input's faces, so D is its fills and the faces it split (a few
-hundred faces near the holes): on casting_inverted (10k faces, none changed) the check went from
-0.2 s to 5 ms. Above :data:`SCREEN_MAX_FACES` faces in D every sample is classified directly
-(``screen=False``: both fast winding numbers at every sample).
+So the screened check counts the disagreeing samples the unscreened one counts, except samples
+that only the fast approximation would make disagree (they are proven to agree): on every mesh of
+../shared/meshes/broken that the exact method repairs, and in tests/extract/test_agreement.py
+(a fill on the sheet, a balloon), the counts are equal. The exact method keeps the input's faces,
+so D is its fills and the faces it split (a few hundred faces near the holes): on
+casting_inverted (10k faces, none changed) the check went from 0.22 s to 0.01 s, on camelhead
+from 0.25 s to 0.18 s (load 4–7). Above :data:`SCREEN_MAX_FACES` faces in D (the union of
+overlapping shells splits most faces) every sample is classified directly (``screen=False``: both
+fast winding numbers at every sample).
 """
 
 from __future__ import annotations
