@@ -38,11 +38,12 @@ decides it, when:
   would do) has that face's third corner strictly on one side and the other
   face's corners strictly on the other, except corners that are a_i or a_j by
   index: the faces then meet only in those;
-- failing those too, an axis plane x_u = t with one face on each side, by exact comparisons of
-  the coordinates (:func:`_axis_plane_apart`): the faces then meet only where both touch the plane,
-  which settles them when that is one vertex they share (or nothing). On the 110,588-face grid
-  output of broken/cube_no_bottom.obj at N = 96 (flat faces: every vertex on a grid line) this
-  left 18 faces to CGAL instead of 91,210 (8–10 s before).
+- an axis plane x_u = t with one face on each side, by exact comparisons of the coordinates
+  (:func:`_axis_plane_apart`; tried first, being only comparisons): the faces then meet only
+  where both touch the plane, which settles them when that is one vertex they share (or nothing).
+  On the 110,588-face grid output of broken/cube_no_bottom.obj at N = 96 (flat faces: every vertex
+  on a grid line, coplanar neighbours) it leaves no face to CGAL instead of 91,210 (8–10 s before),
+  and none of 53,774 on casting_inverted's 353,626-face output at N = 256.
 
 The first proof, tried on every candidate pair, reads each face's orientation minors computed
 once (:func:`_planes`); the others run only on the pairs it leaves (about 15% of them on a grid
@@ -298,9 +299,6 @@ def _apart(TA, TB, fa, fb):  # pragma: no cover - compiled
     # nearly coplanar faces: a plane through an edge of one face, across it
     if _edge_planes(TA, TB, fa, fb) or _edge_planes(TB, TA, fb, fa):
         return True
-    # coplanar up to rounding, as on a grid output's flat parts: an axis plane between them
-    if _axis_plane_apart(TA, TB, fa, fb):
-        return True
     if shared != 1:
         return False
     # one shared vertex v: a plane through v, a_i and b_j with the other corners a_k, b_l strictly on
@@ -352,8 +350,7 @@ def _axis_plane_apart(TA, TB, fa, fb):  # pragma: no cover - compiled
             continue
         point = True
         empty = False
-        px = np.empty(3)  # the point, when the box is one
-        px[u] = t
+        px, py, pz = t, t, t  # the point, when the box is one (coordinate u is t)
         for w in range(3):
             if w == u:
                 continue
@@ -370,12 +367,17 @@ def _axis_plane_apart(TA, TB, fa, fb):  # pragma: no cover - compiled
                 empty = True
             elif lo < hi:
                 point = False
-            px[w] = lo
+            if w == 0:
+                px = lo
+            elif w == 1:
+                py = lo
+            else:
+                pz = lo
         if empty:
             return True
         if point:  # the box is one point: apart if it is a corner of A whose index B shares
             for i in range(3):
-                if TA[i, 0] == px[0] and TA[i, 1] == px[1] and TA[i, 2] == px[2]:
+                if TA[i, 0] == px and TA[i, 1] == py and TA[i, 2] == pz:
                     for j in range(3):
                         if fb[j] == fa[i]:
                             return True
@@ -439,6 +441,10 @@ def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # prag
                 if (max(c0[a, 0], c0[b, 0]) != here[0] or max(c0[a, 1], c0[b, 1]) != here[1]
                         or max(c0[a, 2], c0[b, 2]) != here[2]):
                     continue
+                # an axis plane between them: comparisons only, so first (on a grid output's flat
+                # parts the pairs are coplanar and every orientation proof would be tried in vain)
+                if _axis_plane_apart(T[a], T[b], F[a], F[b]):
+                    continue
                 if _plane_apart(T, F, N, M, a, b) or _plane_apart(T, F, N, M, b, a):
                     continue
                 if not _apart(T[a], T[b], F[a], F[b]):
@@ -457,7 +463,7 @@ def _big_pairs(T, F, lo, hi, bigs, flag):  # pragma: no cover - compiled
                 continue
             if not _overlap(lo, hi, a, b):
                 continue
-            if not _apart(T[a], T[b], F[a], F[b]):
+            if not _axis_plane_apart(T[a], T[b], F[a], F[b]) and not _apart(T[a], T[b], F[a], F[b]):
                 flag[a] = True
                 flag[b] = True
 
