@@ -6,7 +6,8 @@ change of w - 1/2 and refining it by Illinois regula falsi on Ω. The design's
 alternative is to Harnack-trace the edge (``meshfix.trace.harnack_trace`` on
 ``FillSolidAngle``). This runs both on the same edges: every output vertex of a
 repaired mesh that lies off the input faces, traced from its edge's lower
-grid corner along the edge axis with tmax = h.
+grid corner along the edge axis with tmax = h. Each side is timed ``REPEATS`` times in the same
+process and the least time counts.
 
 Run: ``python benchmarks/bench_fill_crossings.py``; writes benchmarks/results/bench_fill_crossings.json.
 """
@@ -31,6 +32,9 @@ from meshfix.winding.orient import orient
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
+REPEATS = 3
+"""Runs of meshfix's repair and of the Harnack trace per case; the least time of each counts."""
+
 
 def run(name, V, F, n):
     import igl
@@ -38,7 +42,10 @@ def run(name, V, F, n):
     from meshfix.trace import harnack_trace
     from meshfix.trace.functions import FillSolidAngle
 
-    r = repair(V, F, resolution=n, method="harnack")
+    # the least of REPEATS runs of each side (tens of milliseconds: the first call of a kernel in a
+    # process, or a busy moment of the shared machine, would otherwise decide the ratio)
+    runs = [repair(V, F, resolution=n, method="harnack") for _ in range(REPEATS)]
+    r = min(runs, key=lambda x: x.report["timings"].get("extract.crossings", float("inf")))
     g = r.report["grid"]
     h, origin = g["h"], np.asarray(g["origin"])
     Fo = orient(V, F).F
@@ -56,9 +63,11 @@ def run(name, V, F, n):
     t_mine = X[rows, axis] - P0[rows, axis]
     E, m = singular_edges(Fo)
     fn = FillSolidAngle(boundary(V, E, m))
-    t0 = time.perf_counter()
-    hits = harnack_trace(fn, P0, D, tmax=h)
-    seconds = time.perf_counter() - t0
+    seconds = float("inf")
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        hits = harnack_trace(fn, P0, D, tmax=h)
+        seconds = min(seconds, time.perf_counter() - t0)
     ok = np.isfinite(hits.t)
     om = fn.boundary.solid_angle(X)
     out = {

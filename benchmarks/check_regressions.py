@@ -258,16 +258,15 @@ def probe_batch():
 def probe_fill_crossings():
     """bench_fill_crossings: Harnack tracing of the fill edges against meshfix's crossing stage on the
     holey sphere at N = 128 (``harnack_seconds / meshfix_crossings_stage_seconds``, higher is better;
-    each the least of three runs: tens of milliseconds)."""
+    each the least of the benchmark's repeated runs, as it times them)."""
     import bench_fill_crossings as bfc
 
     from meshfix import synthetic
 
     row = next(r for r in _load("bench_fill_crossings.json")["rows"] if r["case"] == "holey_sphere")
     V, F = synthetic.with_holes(*synthetic.icosphere(4), n_holes=3, radius=0.25)
-    runs = [bfc.run("holey_sphere", V, F, row["resolution"]) for _ in range(3)]
-    mine = min(r["meshfix_crossings_stage_seconds"] for r in runs)
-    trace = min(r["harnack_seconds"] for r in runs)
+    fresh = bfc.run("holey_sphere", V, F, row["resolution"])
+    mine, trace = fresh["meshfix_crossings_stage_seconds"], fresh["harnack_seconds"]
     return [Figure(f"bench_fill_crossings holey_sphere N={row['resolution']} harnack/meshfix crossing seconds",
                    row["harnack_seconds"] / row["meshfix_crossings_stage_seconds"], trace / mine, True)]
 
