@@ -37,7 +37,13 @@ decides it, when:
   of one face and the point a_i + n (n its float normal, any point off the edge
   would do) has that face's third corner strictly on one side and the other
   face's corners strictly on the other, except corners that are a_i or a_j by
-  index: the faces then meet only in those.
+  index: the faces then meet only in those;
+- an axis plane x_u = t with one face on each side, by exact comparisons of the coordinates
+  (:func:`_axis_plane_apart`; tried first, being only comparisons): the faces then meet only
+  where both touch the plane, which settles them when that is one vertex they share (or nothing).
+  On the 110,588-face grid output of broken/cube_no_bottom.obj at N = 96 (flat faces: every vertex
+  on a grid line, coplanar neighbours) it leaves no face to CGAL instead of 91,210 (8–10 s before),
+  and none of 53,774 on casting_inverted's 353,626-face output at N = 256.
 
 The first proof, tried on every candidate pair, reads each face's orientation minors computed
 once (:func:`_planes`); the others run only on the pairs it leaves (about 15% of them on a grid
@@ -312,6 +318,73 @@ def _apart(TA, TB, fa, fb):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
+def _axis_plane_apart(TA, TB, fa, fb):  # pragma: no cover - compiled
+    """Whether faces A and B are apart along an axis plane x_u = t, by exact comparisons of their
+    corner coordinates (no arithmetic).
+
+    If A's corners all have x_u ≤ t and B's all x_u ≥ t, then A ∩ B lies in the plane, where A
+    meets it in the convex hull of its corners with x_u = t (a face of A: a corner, an edge or A)
+    and B likewise; so A ∩ B is inside the intersection of those corners' boxes. An empty box: the
+    faces are apart. A box that is one point: apart when that point is a corner of both with one
+    index (what they share). Otherwise this proves nothing.
+
+    This settles pairs the plane proofs cannot: on a flat part of a grid output every vertex sits on
+    a grid line, so one face's corner is often exactly on the line of another's edge, and the faces
+    are coplanar up to rounding: no orientation sign is certain. Two such faces that share a vertex
+    (or touch no corner at all) usually have an axis plane between them through it.
+    """
+    for u in range(3):
+        amax = max(TA[0, u], TA[1, u], TA[2, u])
+        amin = min(TA[0, u], TA[1, u], TA[2, u])
+        bmax = max(TB[0, u], TB[1, u], TB[2, u])
+        bmin = min(TB[0, u], TB[1, u], TB[2, u])
+        if amax <= bmin:
+            t = amax
+            if amax < bmin:
+                return True
+        elif bmax <= amin:
+            t = bmax
+            if bmax < amin:
+                return True
+        else:
+            continue
+        point = True
+        empty = False
+        px, py, pz = t, t, t  # the point, when the box is one (coordinate u is t)
+        for w in range(3):
+            if w == u:
+                continue
+            pl, ph, ql, qh = np.inf, -np.inf, np.inf, -np.inf
+            for i in range(3):
+                if TA[i, u] == t:
+                    pl = min(pl, TA[i, w])
+                    ph = max(ph, TA[i, w])
+                if TB[i, u] == t:
+                    ql = min(ql, TB[i, w])
+                    qh = max(qh, TB[i, w])
+            lo, hi = max(pl, ql), min(ph, qh)
+            if lo > hi:
+                empty = True
+            elif lo < hi:
+                point = False
+            if w == 0:
+                px = lo
+            elif w == 1:
+                py = lo
+            else:
+                pz = lo
+        if empty:
+            return True
+        if point:  # the box is one point: apart if it is a corner of A whose index B shares
+            for i in range(3):
+                if TA[i, 0] == px and TA[i, 1] == py and TA[i, 2] == pz:
+                    for j in range(3):
+                        if fb[j] == fa[i]:
+                            return True
+    return False
+
+
+@numba.njit(cache=True)
 def _edge_planes(TA, TB, fa, fb):  # pragma: no cover - compiled
     """Whether some plane through an edge (i, j) of A and the point a_i + n_A (n_A: A's float normal)
     has A's third corner strictly on one side and every corner of B strictly on the other, except
@@ -368,6 +441,10 @@ def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # prag
                 if (max(c0[a, 0], c0[b, 0]) != here[0] or max(c0[a, 1], c0[b, 1]) != here[1]
                         or max(c0[a, 2], c0[b, 2]) != here[2]):
                     continue
+                # an axis plane between them: comparisons only, so first (on a grid output's flat
+                # parts the pairs are coplanar and every orientation proof would be tried in vain)
+                if _axis_plane_apart(T[a], T[b], F[a], F[b]):
+                    continue
                 if _plane_apart(T, F, N, M, a, b) or _plane_apart(T, F, N, M, b, a):
                     continue
                 if not _apart(T[a], T[b], F[a], F[b]):
@@ -386,7 +463,7 @@ def _big_pairs(T, F, lo, hi, bigs, flag):  # pragma: no cover - compiled
                 continue
             if not _overlap(lo, hi, a, b):
                 continue
-            if not _apart(T[a], T[b], F[a], F[b]):
+            if not _axis_plane_apart(T[a], T[b], F[a], F[b]) and not _apart(T[a], T[b], F[a], F[b]):
                 flag[a] = True
                 flag[b] = True
 
