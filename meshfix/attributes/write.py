@@ -52,6 +52,13 @@ def attributed_files(path, V, F, attrs: Attributes | None, *, certified: bool = 
         return {p: mesh_bytes((V, F), fmt, certified=certified, name=p)}, dropped
     if fmt == "ply" and attrs.material is not None:
         dropped.append({"attribute": "material", "reason": ".ply files have no materials"})
+    if fmt == "obj" and (attrs.corner_properties or attrs.face_properties):
+        dropped += [{"attribute": n, "reason": ".obj files keep no extra properties"}
+                    for n in (*attrs.corner_properties, *attrs.face_properties)]
+    if fmt == "obj" and attrs.color is not None:
+        alpha = attrs.color[..., 3]
+        if (np.isfinite(alpha) & (alpha != 1.0)).any():
+            dropped.append({"attribute": "color alpha", "reason": ".obj vertex colours have no alpha"})
     if fmt in ("glb", "gltf") and (attrs.corner_properties or attrs.face_properties):
         dropped += [{"attribute": n, "reason": f".{fmt} files keep no extra properties"}
                     for n in (*attrs.corner_properties, *attrs.face_properties)]

@@ -135,6 +135,9 @@ class BatchResult:
             # workers whose start-up compiled numba kernels (a first run after install), and how long
             # their start-ups took; neither is counted in any file's time or timeout
             "workers_compiled": sum(bool(r.get("kernels_compiled")) for r in ran),
+            # files whose attributes were carried to their output, and files that lost some
+            "attributes_carried": sum(bool((r.get("attributes") or {}).get("carried")) for r in done),
+            "attributes_dropped": sum(bool((r.get("attributes") or {}).get("dropped")) for r in done),
             "compile_seconds": sum(float((r.get("timings") or {}).get("child_start") or 0.0)
                                    for r in ran if r.get("kernels_compiled")),
         }
@@ -159,6 +162,7 @@ def run_batch(
     weld: bool = True,
     isolation: str = "warm",
     force: bool = False,
+    attributes: bool = True,
     progress: Callable[[str, float, float], None] | None = None,
     _worker=None,
     **selection,
@@ -218,6 +222,10 @@ def run_batch(
     force : bool
         Write outputs that fail their certificate; without it such a file fails with ``error_kind``
         ``"certificate"`` and nothing is written for it (as :func:`meshfix.write_mesh` refuses).
+    attributes : bool
+        Carry each input's UVs, normals, colours, materials and PLY properties to an OBJ, PLY or
+        GLB/glTF output through its repair's face map (see :func:`meshfix.attributes.carry_attributes`);
+        the file's record then has ``attributes``, what was kept and what was dropped and why.
     progress : callable or None
         ``progress(stage, done, total)``: stage ``"hashing"``, then ``"repairing"``.
 
@@ -244,7 +252,8 @@ def run_batch(
     if isinstance(inputs, (str, os.PathLike)):
         inputs = [inputs]  # one input, not a sequence of characters
     settings, limits = _check_options(
-        jobs, format, timeout, max_memory, resolution, method, target_faces, max_faces, weld, fill, force, selection
+        jobs, format, timeout, max_memory, resolution, method, target_faces, max_faces, weld, fill, force, selection,
+        attributes,
     )
     if isolation not in ISOLATION_MODES:
         raise OptionError("isolation", f"must be one of {', '.join(ISOLATION_MODES)}, got {isolation!r}")
@@ -344,7 +353,7 @@ def run_batch(
 
 
 def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_faces, max_faces, weld,
-                   fill=None, force=False, selection=None):
+                   fill=None, force=False, selection=None, attributes=True):
     from meshfix.io import FLOAT32_FORMATS
     from meshfix.pipeline import check_options
 
@@ -377,6 +386,7 @@ def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_fa
         format=fmt,
         force=bool(force),
         selection=tuple(sel.as_dict().items()) if sel.active else None,
+        attributes=bool(attributes),
     )
     return settings, Limits(timeout=timeout, max_memory=None if max_memory is None else int(max_memory))
 

@@ -61,6 +61,9 @@ class Settings:
     selection : tuple of (str, object) or None
         The selective-repair keywords of :func:`meshfix.pipeline.repair` (issue 22), when any is set;
         left out of :meth:`as_dict` when None, so that earlier reports' settings hashes still match.
+    attributes : bool
+        Carry the input's UVs, normals, colours, materials and PLY properties to an OBJ, PLY or
+        GLB/glTF output through the repair's face map (:func:`meshfix.attributes.carry_attributes`).
     """
 
     resolution: int = 256
@@ -72,6 +75,7 @@ class Settings:
     format: str = "ply"
     force: bool = False
     selection: tuple | None = None
+    attributes: bool = True
 
     def as_dict(self) -> dict:
         from meshfix import __version__
@@ -120,8 +124,12 @@ def repair_file(job: Job, settings: Settings) -> dict:
     dict
         Record fields: face and vertex counts in and out, ``certified``, ``write_warnings``
         (an STL write of coincident vertices, :class:`meshfix.io.TopologyLostWarning`),
-        ``certificate``, ``repair`` (the rest of the repair report) and
-        ``timings`` (read, repair, write and the repair's own stages, seconds).
+        ``certificate``, ``repair`` (the rest of the repair report),
+        ``timings`` (read, repair, write and the repair's own stages, seconds) and, when the input
+        and output formats hold attributes and ``settings.attributes`` is set, ``attributes``: what
+        was carried, faces kept bit for bit and interpolated, fill faces with and without UVs, and
+        what was dropped and why (as in the report of ``meshfix repair``), with ``written_beside``,
+        the files written beside the output (an OBJ's ``.mtl`` and textures).
 
     Raises
     ------
@@ -135,6 +143,7 @@ def repair_file(job: Job, settings: Settings) -> dict:
         mesh = read_mesh(job.input, weld=settings.weld, max_faces=settings.max_faces)
     except MeshError as exc:
         raise JobError("input", str(exc)) from None
+    attrs = _read_attributes(job, mesh, settings)
     t1 = time.perf_counter()
     try:
         from meshfix.pipeline import repair
@@ -161,10 +170,15 @@ def repair_file(job: Job, settings: Settings) -> dict:
     if not r.certified and not settings.force:  # as meshfix.write_mesh and `meshfix repair` do
         failed = ", ".join(r.report["certificate"]["failed"])
         raise JobError("certificate", f"certificate failed: {failed}; not written (--force writes it)")
+    carried, attr_report = (None, None) if attrs is None else _carry(mesh, attrs, r)
+    side: list = []  # files written beside the output: an OBJ's .mtl and textures
     try:
         with warnings.catch_warnings(record=True) as caught:  # kept in the record, not printed
             warnings.simplefilter("always", TopologyLostWarning)
-            write_mesh(job.output, (r.V, r.F), certified=r.certified)
+            if attr_report is None:
+                write_mesh(job.output, (r.V, r.F), certified=r.certified)
+            else:
+                side = _write_attributed(job, attrs, r, carried, attr_report)
     except (MeshError, OSError) as exc:
         raise JobError("write", f"{type(exc).__name__}: {exc}") from None
     t3 = time.perf_counter()
@@ -185,10 +199,53 @@ def repair_file(job: Job, settings: Settings) -> dict:
             "repair_stages": report.pop("timings", None),
         },
         "repair": report,
+        **({} if attr_report is None else {"attributes": dict(attr_report, written_beside=side)}),
         **({} if settings.selection is None else {
             "holes_left_open": r.report["output"].get("holes_left_open", []),
             "components_dropped": len((r.report.get("selection") or {}).get("components_dropped", []))}),
     }
+
+
+def _read_attributes(job: Job, mesh, settings: Settings):
+    """The input's attributes when the output format holds them, else None; what cannot be read is
+    in their ``dropped`` (the warnings are not printed: the record says it)."""
+    from pathlib import Path
+
+    from meshfix.attributes import ATTRIBUTE_FORMATS, read_attributes
+
+    if not settings.attributes or settings.format not in ATTRIBUTE_FORMATS:
+        return None
+    if Path(job.input).suffix.lower().lstrip(".") not in ATTRIBUTE_FORMATS:
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return read_attributes(job.input, mesh)
+
+
+def _carry(mesh, attrs, r):
+    """(the output's attributes or None, the record's ``attributes`` part or None)."""
+    from meshfix.attributes import carry_attributes
+
+    if attrs.empty and not attrs.dropped:
+        return None, None
+    carried, report = carry_attributes(mesh, attrs, r)
+    return (None if carried.empty else carried), report
+
+
+def _write_attributed(job: Job, attrs, r, carried, report: dict) -> list[str]:
+    """Write the output with its attributes, each file atomically, the mesh's own file last; the
+    paths written beside it."""
+    from pathlib import Path
+
+    from meshfix.attributes import carried_files
+    from meshfix.io import atomic_write_bytes
+
+    out = Path(job.output)
+    files = carried_files(out, r.V, r.F, carried, report, certified=r.certified,
+                          protect=[job.input, *attrs.files])
+    for path, data in files.items():
+        atomic_write_bytes(path, data)
+    return [str(p) for p in files if Path(p) != out]
 
 
 def failed_record(job: Job, kind: str, error: str) -> dict:

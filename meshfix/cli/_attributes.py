@@ -31,14 +31,11 @@ def read_for_repair(path, mesh, fmt: str, args, out):
 
 def carry(mesh, attrs, r, *, to_stdout: bool, fmt: str):
     """(attributes of the output or None, the report's ``attributes`` part or None)."""
-    from meshfix.attributes import transfer_attributes
+    from meshfix.attributes import carry_attributes
 
     if attrs is None:
         return None, None
-    # getattr: the face map is an addition to Repair; without it nothing is carried
-    out, report = transfer_attributes(mesh.V, mesh.F, attrs, r.V, r.F, getattr(r, "face_source", None),
-                                      getattr(r, "corner_bary", None))
-    report = dict(report, read_dropped=[dict(d) for d in attrs.dropped])
+    out, report = carry_attributes(mesh, attrs, r)
     if to_stdout and fmt == "obj" and out.material is not None:
         out = out.with_dropped("material", "an OBJ on stdout has no .mtl file beside it", warn=False)
         report["dropped"] = [*report["dropped"], out.dropped[-1]]

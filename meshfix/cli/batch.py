@@ -78,6 +78,10 @@ def add_parser(subparsers) -> None:
     p.add_argument("--force", action="store_true",
                    help="also write outputs that fail their certificate (without it such a file fails "
                         "as 'certificate' and nothing is written for it)")
+    p.add_argument("--no-attributes", action="store_true",
+                   help="write the geometry alone; by default UVs, normals, colours, materials and PLY properties "
+                        "are carried to an obj, ply or glb output as by 'meshfix repair', and each file's line "
+                        "in the report has \"attributes\": what was kept and what was dropped and why")
     p.add_argument("--dask-scheduler", metavar="ADDRESS",
                    help="submit to a running dask.distributed scheduler, e.g. tcp://127.0.0.1:8786 "
                         "(inputs and OUTDIR must be on a file system the workers share)")
@@ -115,6 +119,7 @@ def run(args) -> int:
                 weld=not args.no_weld,
                 isolation=args.isolation,
                 force=args.force,
+                attributes=not args.no_attributes,
                 progress=progress,
                 **selection_options(args),
             )
@@ -153,6 +158,9 @@ def _print_summary(result) -> None:
     table.add_row("certified", f"{t['certified']} of {t['ok'] + t['skipped']} outputs")
     table.add_row("faces in", f"{t['input_faces']:,}")
     table.add_row("faces out", f"{t['output_faces']:,}")
+    if t["attributes_carried"] or t["attributes_dropped"]:
+        table.add_row("attributes", f"carried in {t['attributes_carried']} outputs, some dropped in "
+                                    f"{t['attributes_dropped']} (see \"attributes\" in the report)")
     table.add_row("time", f"{t['elapsed']:.1f} s wall, {t['file_seconds']:.1f} s summed over files")
     if t["workers_compiled"]:
         table.add_row("kernels", f"compiled by {t['workers_compiled']} worker start-up(s), "
