@@ -78,6 +78,12 @@ def add_parser(subparsers) -> None:
                         "so a narrow one looks from far (flat perspective), a wide one from close up")
     p.add_argument("--highlight-fills", action="store_true",
                    help="draw the fill surfaces over holes in orange")
+    p.add_argument("--texture", default="none", metavar="auto|checker[:N]|IMAGE",
+                   help="colour the faces through their UVs (OBJ vt, PLY texture coordinates, glTF "
+                        "TEXCOORD_0): auto, each material's map_Kd image when it can be read (else shaded "
+                        "as usual); checker[:N], a generated checker of N squares a side (default 8; shows the UV layout and its seams); or "
+                        "an image file for every face with UVs. Fills over holes and faces without UVs "
+                        "are shaded as usual. Default none")
     p.add_argument("--depth", metavar="DEPTH.npy", help="also save the (h, w) float64 depth (inf = miss)")
     p.add_argument("--stats", action="store_true",
                    help="print detailed statistics as JSON on stdout (stdout is then only the JSON; "
@@ -204,6 +210,26 @@ def parse_function(spec: str, *, level: float | None = None):
     raise MeshError(f"--function must be one of {FUNCTIONS}, got {spec!r}")
 
 
+def _texture(args, mesh):
+    """The --texture of MESH (None: shaded as usual); with auto, a note when it has UVs but no
+    texture image can be read."""
+    import warnings
+
+    if args.texture == "none":
+        return None
+    from meshfix.attributes import AttributeWarning, read_attributes
+    from meshfix.trace import mesh_texture
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AttributeWarning)  # what cannot be read is said below
+        attrs = read_attributes(args.mesh, mesh)
+    texture = mesh_texture(mesh.V, mesh.F, attrs, args.texture)
+    if texture is None and attrs.uv is not None and not args.quiet:
+        stderr.print(f"meshfix: note: {args.mesh} has UVs but no texture image that can be read (map_Kd); "
+                     "shaded as usual (--texture checker shows the UVs)", markup=False, soft_wrap=True)
+    return texture
+
+
 def run(args) -> int:
     import numpy as np
 
@@ -219,6 +245,8 @@ def run(args) -> int:
         raise MeshError(f"--function is empty; give one of {FUNCTIONS}")
     # every output is checked before any work: distinct from the inputs and from each
     # other, and writable
+    if args.function is not None and args.texture != "none":
+        raise MeshError("--texture colours a mesh's faces; a --function has none")
     check_distinct([args.mesh, *function_inputs(args.function)], [args.output, args.depth])
     out = _check_output(args.output, ".png", "-o")
     depth_path = _check_output(args.depth, ".npy", "--depth")
@@ -240,18 +268,21 @@ def run(args) -> int:
         mesh = read_input(args.mesh, args)
         name = Path(args.mesh).name
         F = mesh.F
+        texture = _texture(args, mesh)
+        source = None
         if not args.no_orient:
             from meshfix.winding.orient import orient
 
             o = orient(mesh.V, mesh.F)
-            F = o.F
+            F, source = o.F, o.source
             extra["orientation"] = o.report
         up = auto_up(mesh.V, args.mesh) if args.up == "auto" else args.up
         camera = orbit_camera(np.stack([mesh.V.min(axis=0), mesh.V.max(axis=0)]), view=view,
                               fov=args.fov, size=size, up=up, points=mesh.V)
         with progress_bar(args.quiet) as progress:
             r = render_mesh(mesh.V, F, camera, highlight_fills=args.highlight_fills,
-                            epsilon=args.epsilon, max_steps=args.max_steps, progress=progress)
+                            epsilon=args.epsilon, max_steps=args.max_steps, progress=progress,
+                            texture=texture, texture_source=source)
     write_png(out, r.image)
     if depth_path is not None:
         buf = io.BytesIO()

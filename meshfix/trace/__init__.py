@@ -35,6 +35,7 @@ from meshfix.trace.hyperspherical import HypersphericalHarmonic
 from meshfix.trace.mesh_trace import MeshTracer, trace_mesh
 from meshfix.trace.rendering import Rendering, render, render_function, render_mesh, shade, write_png
 from meshfix.trace.riemann import RiemannGraph, riemann_surface
+from meshfix.trace.texture import Texture, checker_image, mesh_texture
 
 __all__ = [
     "KIND_FACE",
@@ -72,6 +73,9 @@ __all__ = [
     "render",
     "render_function",
     "render_mesh",
+    "Texture",
+    "checker_image",
+    "mesh_texture",
     "riemann_surface",
     "shade",
     "sphere_trace",

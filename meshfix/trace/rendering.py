@@ -63,7 +63,7 @@ class Rendering:
 
 
 def shade(hits: Hits, camera: Camera, *, highlight_fills: bool = True,
-          color=FACE_COLOR) -> np.ndarray:
+          color=FACE_COLOR, colors=None) -> np.ndarray:
     """Shade hits with a headlight and a key light; two-sided, fills optionally orange.
 
     Parameters
@@ -73,6 +73,8 @@ def shade(hits: Hits, camera: Camera, *, highlight_fills: bool = True,
     camera : Camera
     highlight_fills : bool
         Draw ``KIND_FILL`` hits in ``FILL_COLOR``.
+    colors : (k, 3) float64, optional
+        Each hit's own base colour (a texture's), used where finite instead of ``color``.
 
     Returns
     -------
@@ -92,6 +94,10 @@ def shade(hits: Hits, camera: Camera, *, highlight_fills: bool = True,
         key /= np.linalg.norm(key)
         lam = 0.55 * np.abs(facing) + 0.35 * np.abs(N @ key)
         base = np.tile(np.asarray(color, dtype=np.float64), (int(hit.sum()), 1))
+        if colors is not None:
+            own = np.asarray(colors, dtype=np.float64)[hit]
+            mine = np.isfinite(own).all(axis=1)
+            base[mine] = own[mine]
         if highlight_fills:
             base[hits.kind[hit] == KIND_FILL] = FILL_COLOR
         img[hit] = base * (AMBIENT + (1 - AMBIENT) * np.clip(lam, 0, 1))[:, None]
@@ -108,7 +114,8 @@ def _shade_level_set(hits, camera):
 
 
 def render_mesh(V, F, camera: Camera, *, highlight_fills: bool = True, epsilon=MESH_EPSILON,
-                max_steps=DEFAULT_MAX_STEPS, far_field="auto", progress=None) -> Rendering:
+                max_steps=DEFAULT_MAX_STEPS, far_field="auto", progress=None, texture=None,
+                texture_source=None) -> Rendering:
     """Render the w > 1/2 surface of a (possibly broken) mesh.
 
     Parameters
@@ -124,6 +131,12 @@ def render_mesh(V, F, camera: Camera, *, highlight_fills: bool = True, epsilon=M
         default) from :data:`meshfix.trace.fill_kernel.TREE_MIN_LOOPS` loops on.
     progress : callable, optional
         ``progress("trace", done, total)``.
+    texture : Texture, optional
+        Colours the face hits by their UVs (:mod:`meshfix.trace.texture`); fill surfaces and
+        untextured faces keep the usual colour.
+    texture_source : (m,) int64, optional
+        The face of ``texture`` each face of ``F`` is, or is part of (default: face ``i`` is
+        texture face ``i``); -1 for none.
 
     Returns
     -------
@@ -143,8 +156,17 @@ def render_mesh(V, F, camera: Camera, *, highlight_fills: bool = True, epsilon=M
     t0 = time.perf_counter()
     hits = trace_mesh(V, F, origins, directions, epsilon=epsilon, max_steps=max_steps, far_field=far_field,
                       progress=progress)
+    colors = None
+    if texture is not None:
+        from meshfix.trace.texture import hit_faces
+
+        source = np.arange(len(F)) if texture_source is None else np.asarray(texture_source, dtype=np.int64)
+        if source.shape != (len(F),):
+            raise MeshError(f"texture_source must have one entry per face of F ({len(F)}), got {source.shape}")
+        face = hit_faces(V, F, hits, origins, directions)
+        colors = texture.sample(np.where(face >= 0, source[face], -1), hits.position)
     dt = time.perf_counter() - t0
-    img = shade(hits, camera, highlight_fills=highlight_fills)
+    img = shade(hits, camera, highlight_fills=highlight_fills, colors=colors)
     return Rendering(image=img, depth=hits.t.reshape(camera.height, camera.width), hits=hits,
                      seconds=dt)
 
