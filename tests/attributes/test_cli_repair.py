@@ -66,9 +66,30 @@ def open_textured_cube(tmp_path, rng):
     return tmp_path / "open.obj"
 
 
-def test_repair_without_face_map_says_attributes_are_not_carried(open_textured_cube, tmp_path, capsys):
+@dataclass(frozen=True)
+class UnmappedRepair:
+    """A repair result without a face map (as Repair was before issue 21's point 2)."""
+
+    V: np.ndarray
+    F: np.ndarray
+    report: dict
+
+    @property
+    def certified(self):
+        return bool(self.report["certificate"]["ok"])
+
+
+def test_repair_without_face_map_says_attributes_are_not_carried(open_textured_cube, tmp_path, monkeypatch,
+                                                                  capsys):
     """Without a face map the output is the geometry alone, a warning says why, and the report
     lists each dropped attribute."""
+    real = meshfix.pipeline.repair
+
+    def unmapped(mesh, **kw):
+        r = real(mesh, **kw)
+        return UnmappedRepair(r.V, r.F, r.report)
+
+    monkeypatch.setattr(meshfix.pipeline, "repair", unmapped)
     out = tmp_path / "fixed.obj"
     code = main(["repair", str(open_textured_cube), "-o", str(out), "--report", str(tmp_path / "r.json"),
                  "-q", "--method", "exact"])
