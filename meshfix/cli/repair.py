@@ -146,12 +146,11 @@ def run(args) -> int:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", TopologyLostWarning)
                 if carried is not None:
-                    from meshfix.attributes import attributed_files
+                    from meshfix.attributes import carried_files
 
                     main_path = out if out is not None else Path(f"stdout.{fmt}")
-                    side, dropped = attributed_files(main_path, r.V, r.F, carried, certified=r.certified)
+                    side = carried_files(main_path, r.V, r.F, carried, attr_report, certified=r.certified)
                     data = side.pop(main_path)
-                    attr_report["dropped"] = [*attr_report["dropped"], *dropped]
                 else:
                     data = mesh_bytes(Mesh(V=r.V, F=r.F, name=mesh.name, path=mesh.path), fmt,
                                       certified=r.certified, name=shown)
