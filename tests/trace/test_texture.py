@@ -106,3 +106,30 @@ def test_render_cli_auto_uses_map_kd_and_notes_a_missing_one(tmp_path, rng, caps
                  "--texture", "auto"]) == 0
     assert "no texture image that can be read" in capsys.readouterr().err
     assert np.array_equal(np.asarray(Image.open(tmp_path / "gone.png")), plain)
+
+
+def test_orientation_flips_keep_each_face_its_uvs(tmp_path):
+    """An inside-out cube (every face's corners, with their UVs, in reverse order) renders through
+    the orientation's face map exactly as the outward one: the hit's UV comes from its source face."""
+    from PIL import Image
+
+    V, F, uv, _ = _top_textured_cube()
+    uv = np.where(np.isnan(uv), 0.25, uv)  # every face textured: the sides sample one texel
+
+    def write(path, F, uv):
+        lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in V.tolist()]
+        lines += [f"vt {u!r} {v!r}" for u, v in uv.reshape(-1, 2).tolist()]
+        lines += ["f " + " ".join(f"{F[f, j] + 1}/{3 * f + j + 1}" for j in range(3)) for f in range(len(F))]
+        path.write_text("\n".join(lines) + "\n")
+
+    write(tmp_path / "out.obj", F, uv)
+    write(tmp_path / "in.obj", F[:, ::-1], uv[:, ::-1])
+    from meshfix.winding.orient import orient
+
+    assert orient(V, F[:, ::-1]).report["flipped_faces"] == len(F)  # the render flips every face back
+    for name in ("out", "in"):
+        assert main(["render", str(tmp_path / f"{name}.obj"), "-o", str(tmp_path / f"{name}.png"), "--size",
+                     "40x30", "--texture", "checker:4", "-q"]) == 0
+    a, b = (np.asarray(Image.open(tmp_path / f"{n}.png")) for n in ("out", "in"))
+    assert np.array_equal(a, b)
+    assert len(np.unique(a.reshape(-1, 3), axis=0)) > 10  # textured, not flat
