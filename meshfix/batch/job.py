@@ -211,14 +211,14 @@ def _read_attributes(job: Job, mesh, settings: Settings):
     in their ``dropped`` (the warnings are not printed: the record says it)."""
     from pathlib import Path
 
-    from meshfix.attributes import ATTRIBUTE_FORMATS, read_attributes
+    from meshfix.attributes import ATTRIBUTE_FORMATS, AttributeWarning, read_attributes
 
     if not settings.attributes or settings.format not in ATTRIBUTE_FORMATS:
         return None
     if Path(job.input).suffix.lower().lstrip(".") not in ATTRIBUTE_FORMATS:
         return None
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+        warnings.simplefilter("ignore", AttributeWarning)
         return read_attributes(job.input, mesh)
 
 
