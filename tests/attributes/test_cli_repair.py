@@ -4,31 +4,14 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
-import meshfix.pipeline
 from meshfix.attributes import read_attributes
 from meshfix.cli import main
 from meshfix.io import read_mesh
 from tests.attributes._files import cube_parts
-
-
-@dataclass(frozen=True)
-class MappedRepair:
-    """A repair result with a face map, as Repair will carry it."""
-
-    V: np.ndarray
-    F: np.ndarray
-    report: dict
-    face_source: np.ndarray
-    corner_bary: np.ndarray
-
-    @property
-    def certified(self):
-        return bool(self.report["certificate"]["ok"])
 
 
 def position_map(V_in, F_in, V_out, F_out):
@@ -80,17 +63,10 @@ def test_grid_repair_says_attributes_are_not_carried(open_textured_cube, tmp_pat
     assert read_attributes(out, read_mesh(out)).empty
 
 
-def test_repair_with_face_map_carries_them(open_textured_cube, tmp_path, monkeypatch, capsys):
-    """With a face map, the kept faces keep their corners' UVs, normals and materials bit for bit,
-    the fill faces take the majority material and normals from the geometry, and the report counts
-    them; the .mtl is written beside the output."""
-    real = meshfix.pipeline.repair
-
-    def mapped(mesh, **kw):
-        r = real(mesh, **kw)
-        return MappedRepair(r.V, r.F, r.report, *position_map(mesh.V, mesh.F, r.V, r.F))
-
-    monkeypatch.setattr(meshfix.pipeline, "repair", mapped)
+def test_repair_with_face_map_carries_them(open_textured_cube, tmp_path, capsys):
+    """With the exact method's face map, the kept faces keep their corners' UVs, normals and
+    materials bit for bit, the fill faces take the majority material and normals from the
+    geometry, and the report counts them; the .mtl is written beside the output."""
     out = tmp_path / "fixed.obj"
     code = main(["repair", str(open_textured_cube), "-o", str(out), "--report", str(tmp_path / "r.json"),
                  "-q", "--method", "exact"])
