@@ -51,7 +51,8 @@ class KernelGroup:
 GROUPS = (
     KernelGroup("exact", "the exact repair (the default)",
                 ("meshfix.winding", "meshfix.topology", "meshfix.geometry", "meshfix.extract.certify",
-                 "meshfix.extract.crossing_filter", "meshfix.extract.intersections", "meshfix.extract.exact"),
+                 "meshfix.extract.crossing_filter", "meshfix.extract.crossing_kernels",
+                 "meshfix.extract.intersections", "meshfix.extract.exact"),
                 13.0),
     KernelGroup("grid", "the grid methods (auto's fallback)", ("meshfix.extract", "meshfix.trace.steps"), 25.0),
     KernelGroup("tracer", "Harnack tracing of harmonic functions",
@@ -91,13 +92,17 @@ def _exact() -> None:
     repair(*synthetic.overlapping_spheres(subdivisions=1), method="exact", fill="sheet")
     # small inputs take numpy paths; a larger one, and a large batch of Ω and ∇Ω, reach the kernels
     repair(*synthetic.with_holes(*synthetic.icosphere(5), rng=np.random.default_rng(0)), method="exact")
+    from meshfix.extract.crossing_filter import undecided_faces
     from meshfix.winding import singular_edges
-    from meshfix.winding.fill import PARALLEL_MIN_WORK, boundary
+    from meshfix.winding.fill import NUMPY_MAX_WORK, PARALLEL_MIN_WORK, boundary
 
+    undecided_faces(*synthetic.icosphere(2), compiled=True)  # the pair loop of large inputs
     b = boundary(V, *singular_edges(F))
-    Q = np.random.default_rng(0).normal(size=(PARALLEL_MIN_WORK // max(b.n_edges, 1) + 1, 3))
-    b.solid_angle(Q)
-    b.gradient(Q)
+    rng = np.random.default_rng(0)
+    for work in (NUMPY_MAX_WORK, PARALLEL_MIN_WORK):  # the serial kernels, then the parallel ones
+        Q = rng.normal(size=(work // max(b.n_edges, 1) + 1, 3))
+        b.solid_angle(Q)
+        b.gradient(Q)
 
 
 def _grid() -> None:

@@ -38,7 +38,10 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"meshfix: error: {message} (see '{self.prog} --help')\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The command-line parser; with ``command`` (a name from :data:`SUBCOMMANDS`) only that
+    subcommand's, which spares a run the other subcommands' imports (``meshfix batch``'s pool and
+    signal handling: about 0.1 s of every warm repair)."""
     parser = _Parser(
         prog="meshfix",
         description=(
@@ -50,7 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"meshfix {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for _name, module in SUBCOMMANDS:
+    for name, module in SUBCOMMANDS:
+        if command is not None and name != command:
+            continue
         try:
             mod = importlib.import_module(module)
         except ModuleNotFoundError as exc:
@@ -66,7 +71,9 @@ def main(argv: list[str] | None = None) -> int:
     # numba probes TBB first and warns when an older TBB (e.g. one that embreex bundles) is
     # loaded; it then uses another threading layer, so the warning says nothing to a user
     warnings.filterwarnings("ignore", message="The TBB threading layer requires")
-    parser = build_parser()
+    words = sys.argv[1:] if argv is None else argv
+    command = next((w for w in words if not w.startswith("-")), None)
+    parser = build_parser(command if command in dict(SUBCOMMANDS) else None)
     args = parser.parse_args(argv)
     if not getattr(args, "run", None):
         parser.print_help(sys.stderr)

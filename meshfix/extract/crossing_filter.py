@@ -41,8 +41,14 @@ decides it, when:
 
 The first proof, tried on every candidate pair, reads each face's orientation minors computed
 once (:func:`_planes`); the others run only on the pairs it leaves (about 15% of them on a grid
-output). Measured on the 347,782-face grid output of spot with 4 holes at N = 256 (2.5M candidate
-pairs, 1183 faces left to CGAL; 2 cores at load 12–17): 3.2 s before, 2.3 s after.
+output).
+
+Everything is vectorized numpy over chunks of candidate pairs (:data:`CHUNK`), with the
+arithmetic in the same order as a scalar loop would do it, so nothing compiles on a first run of a
+small mesh: this filter sits on the default exact path, where numba kernels cost seconds of
+compile after an install. From :data:`COMPILED_MIN_FACES` faces up the pair loop runs compiled
+instead (:mod:`meshfix.extract.crossing_kernels`, the same proofs and the same operations, about
+15 times faster: 0.07 s against 1.0 s on an 82k-face icosphere).
 
 Degenerate faces, repeated faces and what no such plane separates stay
 undecided and go to the exact test. So the filter never changes the exact test's answer: it
@@ -51,14 +57,10 @@ only removes pairs whose answer is "no crossing" with certainty.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
-from meshfix.extract.threads import threads_for
-
-EPS = np.finfo(np.float64).eps / 2  # the unit roundoff
-ERR_BOUND = 2.0 * (7.0 + 56.0 * EPS) * EPS
-"""Twice Shewchuk's orient3d error bound A, relative to the permanent."""
+from meshfix.extract import crossing_kernels
+from meshfix.extract.crossing_kernels import ERR_BOUND
 
 MAX_CELLS = 64
 """A box spanning more cells than this is tested against every other box instead."""
@@ -66,18 +68,24 @@ MAX_CELLS = 64
 CELL_FACTOR = 2.0
 """Grid cells are this many times the median box extent."""
 
-PAIR_WORK = 8
-"""Work per (cell, face) entry, in :func:`meshfix.extract.threads.threads_for` units: the pair loop
-runs on every thread from about 125k entries (a 50k-face mesh) up."""
+COMPILED_MIN_FACES = 10_000
+"""From this many faces up the pair loop runs compiled (:mod:`meshfix.extract.crossing_kernels`,
+a one-time compile of about 4 s); below it, numpy decides the same pairs in about 0.3 s or less."""
+
+CHUNK = 1 << 20
+"""Candidate pairs tested per numpy batch (about 200 MB of temporaries at most)."""
 
 
-def undecided_faces(V, F) -> np.ndarray:
+def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     """Faces of (V, F) in some pair that the float filter cannot prove apart.
 
     Parameters
     ----------
     V : (n, 3) float64
     F : (m, 3) int64
+    compiled : bool or None
+        Test the candidate pairs in the compiled loop (True) or in numpy (False): the same faces
+        either way. None: compiled from :data:`COMPILED_MIN_FACES` faces up.
 
     Returns
     -------
@@ -97,7 +105,8 @@ def undecided_faces(V, F) -> np.ndarray:
     if m < 2:
         return np.zeros(0, np.int64)
     T = V[F]  # (m, 3, 3)
-    lo, hi, ext = _boxes(T)
+    lo, hi = T.min(axis=1), T.max(axis=1)  # (m, 3) each
+    ext = (hi - lo).max(axis=1)  # (m,)
     size = float(np.median(ext)) * CELL_FACTOR
     if not np.isfinite(size) or size <= 0:
         size = float(max(ext.max(), 1e-300))
@@ -112,96 +121,91 @@ def undecided_faces(V, F) -> np.ndarray:
     big = span > MAX_CELLS
     small = np.flatnonzero(~big)
     dims = c1.max(axis=0) + 1
-    # one (cell, face) entry per cell a small box covers, grouped by cell
-    cell, face = _entries(c0, c1, small, dims, int(span[small].sum()))
-    if float(np.prod(dims.astype(np.float64))) <= 4.0 * len(cell) + 1024:
-        cell, face = _counting_sort(cell, face, int(np.prod(dims)))
-    else:
-        order = np.argsort(cell, kind="stable")
-        cell, face = cell[order], face[order]
-    starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1], True])
-    flag = np.zeros(m, np.bool_)
+    cell, face = _entries(c0, c1, small, dims)
+    order = np.argsort(cell, kind="stable")  # faces ascending within a cell: pairs come as a < b
+    cell, face = cell[order], face[order]
     N, M = _planes(T)
-    with threads_for(PAIR_WORK * len(cell)):
-        _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
-    bigs = np.flatnonzero(big)
-    if len(bigs):
-        _big_pairs(T, F, lo, hi, bigs, flag)
+    flag = np.zeros(m, np.bool_)
+    if compiled is None:
+        compiled = m >= COMPILED_MIN_FACES
+    if compiled:
+        starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1], True])
+        crossing_kernels.grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
+    else:
+        for a, b in _grid_pairs(cell, face, dims, lo, hi, c0):
+            keep = ~(_plane_apart(T, F, N, M, a, b) | _plane_apart(T, F, N, M, b, a))
+            a, b = a[keep], b[keep]
+            bad = ~_apart(T, F, a, b)
+            flag[a[bad]] = True
+            flag[b[bad]] = True
+    for a in np.flatnonzero(big):
+        b = np.flatnonzero(_overlap(lo, hi, a, slice(None)))
+        b = b[b != a]
+        for s in range(0, len(b), CHUNK):
+            bs = b[s:s + CHUNK]
+            bad = ~_apart(T, F, np.full(len(bs), a), bs)
+            flag[bs[bad]] = True
+            flag[a] |= bad.any()
     return np.flatnonzero(flag)
 
 
-@numba.njit(cache=True)
-def _boxes(T):  # pragma: no cover - compiled
-    """Each face's box: lo (m, 3), hi (m, 3), and its largest extent (m,)."""
-    m = T.shape[0]
-    lo = np.empty((m, 3))
-    hi = np.empty((m, 3))
-    ext = np.empty(m)
-    for f in range(m):
-        e = 0.0
-        for k in range(3):
-            a, b = T[f, 0, k], T[f, 0, k]
-            for i in (1, 2):
-                a = min(a, T[f, i, k])
-                b = max(b, T[f, i, k])
-            lo[f, k], hi[f, k] = a, b
-            e = max(e, b - a)
-        ext[f] = e
-    return lo, hi, ext
+def _entries(c0, c1, small, dims):
+    """(cell, face) int64: one entry per grid cell each small box covers, faces ascending."""
+    n = (c1 - c0 + 1)[small]  # (s, 3) cells per axis
+    count = n.prod(axis=1)
+    face = np.repeat(small, count)
+    k = np.arange(len(face)) - np.repeat(np.cumsum(count) - count, count)  # index within the box
+    n = np.repeat(n, count, axis=0)
+    i = c0[face, 0] + k // (n[:, 1] * n[:, 2])
+    j = c0[face, 1] + (k // n[:, 2]) % n[:, 1]
+    q = c0[face, 2] + k % n[:, 2]
+    return (i * dims[1] + j) * dims[2] + q, face
 
 
-@numba.njit(cache=True)
-def _counting_sort(cell, face, n):  # pragma: no cover - compiled
-    """(cell, face) entries stably sorted by cell id, ids in [0, n)."""
-    ptr = np.zeros(n + 1, np.int64)
-    for c in cell:
-        ptr[c + 1] += 1
-    for i in range(n):
-        ptr[i + 1] += ptr[i]
-    oc = np.empty_like(cell)
-    of = np.empty_like(face)
-    for k in range(len(cell)):
-        c = cell[k]
-        oc[ptr[c]] = c
-        of[ptr[c]] = face[k]
-        ptr[c] += 1
-    return oc, of
+def _grid_pairs(cell, face, dims, lo, hi, c0):
+    """Chunks (a, b) of the pairs of faces whose boxes overlap, each pair once (in the lowest cell
+    the two boxes have in common), a < b."""
+    end = np.r_[np.flatnonzero(cell[1:] != cell[:-1]) + 1, len(cell)]
+    group_end = np.repeat(end, np.diff(np.r_[0, end]))  # (e,) end of each entry's cell
+    partners = group_end - np.arange(len(cell)) - 1  # later entries in the same cell
+    total = np.cumsum(partners)
+    start = 0
+    while start < len(cell):
+        stop = int(np.searchsorted(total, (total[start - 1] if start else 0) + CHUNK, side="right"))
+        stop = max(stop, start + 1)
+        x = np.arange(start, stop)
+        cnt = partners[start:stop]
+        xs = np.repeat(x, cnt)
+        y = xs + 1 + np.arange(len(xs)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        start = stop
+        a, b = face[xs], face[y]
+        ok = _overlap(lo, hi, a, b)
+        cid, a, b = cell[xs[ok]], a[ok], b[ok]
+        here = np.stack([cid // (dims[1] * dims[2]), (cid // dims[2]) % dims[1], cid % dims[2]], axis=1)
+        lowest = (np.maximum(c0[a], c0[b]) == here).all(axis=1)
+        if lowest.any():
+            yield a[lowest], b[lowest]
 
 
-@numba.njit(cache=True)
-def _entries(c0, c1, small, dims, total):  # pragma: no cover - compiled
-    cell = np.empty(total, np.int64)
-    face = np.empty(total, np.int64)
-    k = 0
-    for f in small:
-        for i in range(c0[f, 0], c1[f, 0] + 1):
-            for j in range(c0[f, 1], c1[f, 1] + 1):
-                for q in range(c0[f, 2], c1[f, 2] + 1):
-                    cell[k] = (i * dims[1] + j) * dims[2] + q
-                    face[k] = f
-                    k += 1
-    return cell, face
+def _overlap(lo, hi, a, b):
+    """Whether the closed boxes of faces a and b overlap (broadcast over index arrays)."""
+    return ~((lo[a] > hi[b]) | (lo[b] > hi[a])).any(axis=-1)
 
 
-@numba.njit(cache=True, inline="always")
-def _orient(a, b, c, p):  # pragma: no cover - compiled
-    """(det, certain sign: -1, 0 = unknown, +1) of orient(a, b, c, p) in float64."""
-    ux, uy, uz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
-    vx, vy, vz = c[0] - a[0], c[1] - a[1], c[2] - a[2]
-    wx, wy, wz = p[0] - a[0], p[1] - a[1], p[2] - a[2]
+def _orient(a, b, c, p):
+    """Certain sign (-1, 0 = unknown, +1) of orient(a, b, c, p) = det[b − a, c − a, p − a] in
+    float64, for (k, 3) arrays of points."""
+    ux, uy, uz = (b - a).T
+    vx, vy, vz = (c - a).T
+    wx, wy, wz = (p - a).T
     d = ux * (vy * wz - vz * wy) + uy * (vz * wx - vx * wz) + uz * (vx * wy - vy * wx)
-    perm = (abs(ux) * (abs(vy * wz) + abs(vz * wy)) + abs(uy) * (abs(vz * wx) + abs(vx * wz))
-            + abs(uz) * (abs(vx * wy) + abs(vy * wx)))
+    perm = (np.abs(ux) * (np.abs(vy * wz) + np.abs(vz * wy)) + np.abs(uy) * (np.abs(vz * wx) + np.abs(vx * wz))
+            + np.abs(uz) * (np.abs(vx * wy) + np.abs(vy * wx)))
     bound = ERR_BOUND * perm
-    if d > bound:
-        return 1
-    if d < -bound:
-        return -1
-    return 0
+    return (d > bound).astype(np.int8) - (d < -bound).astype(np.int8)
 
 
-@numba.njit(cache=True)
-def _planes(T):  # pragma: no cover - compiled
+def _planes(T):
     """Each face's orientation minors: N (m, 3), and M (m, 3), their absolute products' sums.
 
     With u = b − a, v = c − a of face (a, b, c) and w = p − a, orient(a, b, c, p) = w · N with
@@ -210,185 +214,104 @@ def _planes(T):  # pragma: no cover - compiled
     (expanded along the row w instead of the row u of :func:`_orient`; the error bound is the
     same for either row), so :func:`_side` is certain exactly where its bound says so.
     """
-    m = T.shape[0]
-    N = np.empty((m, 3))
-    M = np.empty((m, 3))
-    for f in range(m):
-        ux, uy, uz = T[f, 1, 0] - T[f, 0, 0], T[f, 1, 1] - T[f, 0, 1], T[f, 1, 2] - T[f, 0, 2]
-        vx, vy, vz = T[f, 2, 0] - T[f, 0, 0], T[f, 2, 1] - T[f, 0, 1], T[f, 2, 2] - T[f, 0, 2]
-        p0, q0 = uy * vz, uz * vy
-        p1, q1 = uz * vx, ux * vz
-        p2, q2 = ux * vy, uy * vx
-        N[f, 0], N[f, 1], N[f, 2] = p0 - q0, p1 - q1, p2 - q2
-        M[f, 0], M[f, 1], M[f, 2] = abs(p0) + abs(q0), abs(p1) + abs(q1), abs(p2) + abs(q2)
-    return N, M
+    ux, uy, uz = (T[:, 1] - T[:, 0]).T
+    vx, vy, vz = (T[:, 2] - T[:, 0]).T
+    p = np.stack([uy * vz, uz * vx, ux * vy], axis=1)
+    q = np.stack([uz * vy, ux * vz, uy * vx], axis=1)
+    return p - q, np.abs(p) + np.abs(q)
 
 
-@numba.njit(cache=True, inline="always")
-def _side(T, N, M, f, g, i):  # pragma: no cover - compiled
+def _side(T, N, M, f, g, i):
     """Certain sign (-1, 0 = unknown, +1) of orient(face f's corners, corner i of face g)."""
-    wx = T[g, i, 0] - T[f, 0, 0]
-    wy = T[g, i, 1] - T[f, 0, 1]
-    wz = T[g, i, 2] - T[f, 0, 2]
-    d = wx * N[f, 0] + wy * N[f, 1] + wz * N[f, 2]
-    bound = ERR_BOUND * (abs(wx) * M[f, 0] + abs(wy) * M[f, 1] + abs(wz) * M[f, 2])
-    if d > bound:
-        return 1
-    if d < -bound:
-        return -1
-    return 0
+    w = T[g, i] - T[f, 0]  # (k, 3)
+    Nf, Mf = N[f], M[f]
+    d = w[:, 0] * Nf[:, 0] + w[:, 1] * Nf[:, 1] + w[:, 2] * Nf[:, 2]
+    aw = np.abs(w)
+    bound = ERR_BOUND * (aw[:, 0] * Mf[:, 0] + aw[:, 1] * Mf[:, 1] + aw[:, 2] * Mf[:, 2])
+    return (d > bound).astype(np.int8) - (d < -bound).astype(np.int8)
 
 
-@numba.njit(cache=True, inline="always")
-def _plane_apart(T, F, N, M, f, g):  # pragma: no cover - compiled
+def _shared(F, f, g):
+    """(k, 3) bool: which corners of face g are corners of face f, by index."""
+    Ff, Fg = F[f], F[g]
+    return (Fg[:, :, None] == Ff[:, None, :]).any(axis=2)
+
+
+def _one_sided(o, skip):
+    """Whether the signs o (k, 3) of the corners not marked skip (k, 3) are all nonzero and equal,
+    at least one of them."""
+    pos = ((o > 0) | skip).all(axis=1)
+    neg = ((o < 0) | skip).all(axis=1)
+    return (pos | neg) & ~skip.all(axis=1)
+
+
+def _plane_apart(T, F, N, M, f, g):
     """Whether the corners of face g not shared with face f (by index) are strictly on one side of
     f's plane, at least one of them: the first proof of :func:`_apart`, from precomputed minors."""
-    s = 0
-    for i in range(3):
-        v = F[g, i]
-        if v == F[f, 0] or v == F[f, 1] or v == F[f, 2]:
-            continue
-        o = _side(T, N, M, f, g, i)
-        if o == 0 or (s != 0 and o != s):
-            return False
-        s = o
-    return s != 0
+    o = np.stack([_side(T, N, M, f, g, i) for i in range(3)], axis=1)
+    return _one_sided(o, _shared(F, f, g))
 
 
-@numba.njit(cache=True)
-def _one_side(A, B, skip0, skip1, skip2):  # pragma: no cover - compiled
-    """Whether the corners of B other than those marked skip are strictly on one side of A's plane."""
-    s = 0
-    for i in range(3):
-        if (skip0, skip1, skip2)[i]:
-            continue
-        o = _orient(A[0], A[1], A[2], B[i])
-        if o == 0:
-            return False
-        if s == 0:
-            s = o
-        elif o != s:
-            return False
-    return s != 0
-
-
-@numba.njit(cache=True)
-def _apart(TA, TB, fa, fb):  # pragma: no cover - compiled
-    """Whether faces A and B provably meet only in what their indices share."""
-    sa0 = fa[0] == fb[0] or fa[0] == fb[1] or fa[0] == fb[2]
-    sa1 = fa[1] == fb[0] or fa[1] == fb[1] or fa[1] == fb[2]
-    sa2 = fa[2] == fb[0] or fa[2] == fb[1] or fa[2] == fb[2]
-    sb0 = fb[0] == fa[0] or fb[0] == fa[1] or fb[0] == fa[2]
-    sb1 = fb[1] == fa[0] or fb[1] == fa[1] or fb[1] == fa[2]
-    sb2 = fb[2] == fa[0] or fb[2] == fa[1] or fb[2] == fa[2]
-    sa = (sa0, sa1, sa2)
-    sb = (sb0, sb1, sb2)
-    shared = int(sa0) + int(sa1) + int(sa2)
-    if shared >= 3:
-        return False
+def _apart(T, F, a, b):
+    """Whether faces a and b (index arrays) provably meet only in what their indices share."""
+    out = np.zeros(len(a), np.bool_)
+    if len(a) == 0:
+        return out
+    TA, TB = T[a], T[b]  # (k, 3, 3)
+    sa, sb = _shared(F, b, a), _shared(F, a, b)  # corners of A in B, of B in A
+    shared = sa.sum(axis=1)
+    live = shared < 3
     # the unshared corners of one face strictly on one side of the other's plane (for a shared
     # edge: the fourth corner strictly off the other face's plane)
-    if _one_side(TA, TB, sb[0], sb[1], sb[2]) or _one_side(TB, TA, sa[0], sa[1], sa[2]):
-        return True
+    oa = np.stack([_orient(TA[:, 0], TA[:, 1], TA[:, 2], TB[:, i]) for i in range(3)], axis=1)
+    ob = np.stack([_orient(TB[:, 0], TB[:, 1], TB[:, 2], TA[:, i]) for i in range(3)], axis=1)
+    out |= live & (_one_sided(oa, sb) | _one_sided(ob, sa))
     # nearly coplanar faces: a plane through an edge of one face, across it
-    if _edge_planes(TA, TB, fa, fb) or _edge_planes(TB, TA, fb, fa):
-        return True
-    if shared != 1:
-        return False
+    todo = live & ~out
+    FA, FB = F[a], F[b]
+    out[todo] = (_edge_planes(TA[todo], TB[todo], FA[todo], FB[todo])
+                 | _edge_planes(TB[todo], TA[todo], FB[todo], FA[todo]))
     # one shared vertex v: a plane through v, a_i and b_j with the other corners a_k, b_l strictly on
     # opposite sides leaves A and B meeting only in [v, a_i] ∩ [v, b_j] = {v}
-    iv = 0 if sa0 else (1 if sa1 else 2)
-    jv = 0 if sb0 else (1 if sb1 else 2)
-    v = TA[iv]
-    for di in (1, 2):
-        i, k = (iv + di) % 3, (iv + 3 - di) % 3
-        for dj in (1, 2):
-            j, q = (jv + dj) % 3, (jv + 3 - dj) % 3
-            oa = _orient(v, TA[i], TB[j], TA[k])
-            ob = _orient(v, TA[i], TB[j], TB[q])
-            if oa != 0 and ob != 0 and oa != ob:
-                return True
-    return False
+    todo = np.flatnonzero(live & ~out & (shared == 1))
+    if len(todo):
+        iv = np.argmax(sa[todo], axis=1)
+        jv = np.argmax(sb[todo], axis=1)
+        A, B = TA[todo], TB[todo]
+        r = np.arange(len(todo))
+        v = A[r, iv]
+        hit = np.zeros(len(todo), np.bool_)
+        for di in (1, 2):
+            i, k = (iv + di) % 3, (iv + 3 - di) % 3
+            for dj in (1, 2):
+                j, q = (jv + dj) % 3, (jv + 3 - dj) % 3
+                o1 = _orient(v, A[r, i], B[r, j], A[r, k])
+                o2 = _orient(v, A[r, i], B[r, j], B[r, q])
+                hit |= (o1 != 0) & (o2 != 0) & (o1 != o2)
+        out[todo] = hit
+    return out
 
 
-@numba.njit(cache=True)
-def _edge_planes(TA, TB, fa, fb):  # pragma: no cover - compiled
+def _edge_planes(TA, TB, FA, FB):
     """Whether some plane through an edge (i, j) of A and the point a_i + n_A (n_A: A's float normal)
     has A's third corner strictly on one side and every corner of B strictly on the other, except
     corners that are a_i or a_j by index. Then A touches the plane only along [a_i, a_j], and B only
-    at those shared corners, so the faces meet only in what they share."""
-    ux, uy, uz = TA[1, 0] - TA[0, 0], TA[1, 1] - TA[0, 1], TA[1, 2] - TA[0, 2]
-    vx, vy, vz = TA[2, 0] - TA[0, 0], TA[2, 1] - TA[0, 1], TA[2, 2] - TA[0, 2]
-    n = np.empty(3)
-    n[0], n[1], n[2] = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
-    r = np.empty(3)
+    at those shared corners, so the faces meet only in what they share. (k, 3, 3) corners, (k, 3)
+    indices."""
+    ux, uy, uz = (TA[:, 1] - TA[:, 0]).T
+    vx, vy, vz = (TA[:, 2] - TA[:, 0]).T
+    n = np.stack([uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx], axis=1)
+    out = np.zeros(len(TA), np.bool_)
     for i in range(3):
         j, k = (i + 1) % 3, (i + 2) % 3
-        r[0], r[1], r[2] = TA[i, 0] + n[0], TA[i, 1] + n[1], TA[i, 2] + n[2]
-        sa = _orient(TA[i], TA[j], r, TA[k])
-        if sa == 0:
-            continue
-        ok = True
+        r = TA[:, i] + n
+        sa = _orient(TA[:, i], TA[:, j], r, TA[:, k])
+        ok = sa != 0
         for q in range(3):
-            if fb[q] == fa[i] or fb[q] == fa[j]:
-                continue
-            if _orient(TA[i], TA[j], r, TB[q]) != -sa:
-                ok = False
-                break
-        if ok:
-            return True
-    return False
-
-
-@numba.njit(cache=True, inline="always")
-def _overlap(lo, hi, a, b):  # pragma: no cover - compiled
-    for k in range(3):
-        if lo[a, k] > hi[b, k] or lo[b, k] > hi[a, k]:
-            return False
-    return True
-
-
-@numba.njit(cache=True, parallel=True)
-def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # pragma: no cover - compiled
-    # cells in parallel: threads only ever set flags to True, and a pair is skipped only when both
-    # of its faces are flagged already, so the flagged set does not depend on the schedule
-    for r in numba.prange(len(starts) - 1):
-        s, e = starts[r], starts[r + 1]
-        cid = cell[s]
-        here = (cid // (dims[1] * dims[2]), (cid // dims[2]) % dims[1], cid % dims[2])
-        for x in range(s, e):
-            a = face[x]
-            for y in range(x + 1, e):
-                b = face[y]
-                if flag[a] and flag[b]:
-                    continue
-                if not _overlap(lo, hi, a, b):
-                    continue
-                # test the pair once: in the lowest cell the two boxes have in common
-                if (max(c0[a, 0], c0[b, 0]) != here[0] or max(c0[a, 1], c0[b, 1]) != here[1]
-                        or max(c0[a, 2], c0[b, 2]) != here[2]):
-                    continue
-                if _plane_apart(T, F, N, M, a, b) or _plane_apart(T, F, N, M, b, a):
-                    continue
-                if not _apart(T[a], T[b], F[a], F[b]):
-                    flag[a] = True
-                    flag[b] = True
-
-
-@numba.njit(cache=True)
-def _big_pairs(T, F, lo, hi, bigs, flag):  # pragma: no cover - compiled
-    m = len(F)
-    for a in bigs:
-        for b in range(m):
-            if b == a:
-                continue
-            if flag[a] and flag[b]:
-                continue
-            if not _overlap(lo, hi, a, b):
-                continue
-            if not _apart(T[a], T[b], F[a], F[b]):
-                flag[a] = True
-                flag[b] = True
+            skip = (FB[:, q] == FA[:, i]) | (FB[:, q] == FA[:, j])
+            ok &= skip | (_orient(TA[:, i], TA[:, j], r, TB[:, q]) == -sa)
+        out |= ok
+    return out
 
 
 def coplanar_pairs(V, F, pairs) -> np.ndarray:
@@ -397,14 +320,5 @@ def coplanar_pairs(V, F, pairs) -> np.ndarray:
     V = np.ascontiguousarray(V, np.float64)
     F = np.ascontiguousarray(F, np.int64)
     pairs = np.ascontiguousarray(pairs, np.int64).reshape(-1, 2)
-    return _coplanar(V[F], pairs)
-
-
-@numba.njit(cache=True)
-def _coplanar(T, pairs):  # pragma: no cover - compiled
-    out = np.zeros(len(pairs), np.bool_)
-    for k in range(len(pairs)):
-        A, B = T[pairs[k, 0]], T[pairs[k, 1]]
-        out[k] = (_orient(A[0], A[1], A[2], B[0]) == 0 and _orient(A[0], A[1], A[2], B[1]) == 0
-                  and _orient(A[0], A[1], A[2], B[2]) == 0)
-    return out
+    A, B = V[F[pairs[:, 0]]], V[F[pairs[:, 1]]]  # (k, 3, 3)
+    return np.all([_orient(A[:, 0], A[:, 1], A[:, 2], B[:, i]) == 0 for i in range(3)], axis=0)

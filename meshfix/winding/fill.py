@@ -47,7 +47,9 @@ from meshfix.errors import MeshError
 from meshfix.winding.cracks import SlopeChain, slope_chain
 from meshfix.winding.kernels import (
     CHUNK,
-    PRODUCT_BLOCK,  # noqa: F401  the module docstring's block size, importable from here as before
+    FACTOR_MIN,
+    FOUR_PI,
+    PRODUCT_BLOCK,
     biot_savart,
     cone_triangles,
     phase,
@@ -62,6 +64,16 @@ PARALLEL_MIN_WORK = 1_000_000
 The serial kernels share the parallel ones' loop body, so the figures are the same bit for bit; on
 small batches they skip waking the thread team (:mod:`meshfix.extract.threads`) and, on a first run,
 the ``parallel=True`` compile (about 5 s of the exact repair's first run went to those two kernels)."""
+
+NUMPY_MAX_WORK = 65_536
+"""Work below which Ω runs in numpy (:func:`_cone_solid_angle_numpy`, the same figures bit for bit).
+
+Ten to thirty times slower than the serial kernel (0.3 µs per point and edge against 0.01-0.03), but it
+compiles nothing: a repair of a small input (the torus example: 60 batches, all below this, 0.07 s
+in all) then skips the serial kernel's first-run compile of about 2 s."""
+
+NUMPY_BLOCK = NUMPY_MAX_WORK
+"""Cone factors (points times edges) per chunk of the numpy Ω."""
 
 
 
@@ -105,7 +117,10 @@ class Boundary:
     def solid_angle(self, Q) -> np.ndarray:
         """Ω_C mod 4π at Q, in [0, 4π); see :func:`fill_solid_angle`."""
         Q = as_points(Q)
-        kernel = _cone_solid_angle if len(Q) * self.n_edges >= PARALLEL_MIN_WORK else _cone_solid_angle_serial
+        work = len(Q) * self.n_edges
+        if work < NUMPY_MAX_WORK:
+            return _cone_solid_angle_numpy(Q, self._soa, self.m)
+        kernel = _cone_solid_angle if work >= PARALLEL_MIN_WORK else _cone_solid_angle_serial
         return kernel(Q, self._soa, self.m)
 
     def ball_bounds(self, Q, r=0.0) -> BallBounds:
@@ -318,10 +333,70 @@ def _cone_solid_angle(Q, S, m):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, fastmath=False)
 def _cone_solid_angle_serial(Q, S, m):  # pragma: no cover - compiled
-    """:func:`_cone_solid_angle` on one thread, for small batches (no parallel compile, no team wake-up)."""
+    """:func:`_cone_solid_angle` on one thread, for mid-sized batches (no parallel compile, no team
+    wake-up)."""
     out = np.zeros(Q.shape[0])
     _cone_rows(Q, S, m, out, 0, Q.shape[0])
     return out
+
+
+def _cone_solid_angle_numpy(Q, S, m):
+    """:func:`_cone_solid_angle` in numpy, for small batches: no compile on a first run, no team
+    wake-up. The kernels' operations in their order (the factors elementwise, the product in the
+    same four chains rescaled at the same edges, the own angles summed in edge order), so the
+    figures are the same bit for bit. Rows of Q in chunks of about :data:`NUMPY_BLOCK` factors."""
+    k = S.shape[1]
+    out = np.zeros(len(Q))
+    rows = max(1, NUMPY_BLOCK // max(k, 1))
+    for lo in range(0, len(Q), rows):
+        x0, x1, x2 = (Q[lo:lo + rows, j, None] for j in range(3))  # (q, 1) each
+        a0, a1, a2 = S[0] - x0, S[1] - x1, S[2] - x2  # (q, k) each
+        b0, b1, b2 = S[3] - x0, S[4] - x1, S[5] - x2
+        c0, c1, c2 = S[6] - x0, S[7] - x1, S[8] - x2
+        la = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        lb = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+        lc = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
+        ab = a0 * b0 + a1 * b1 + a2 * b2
+        bc = b0 * c0 + b1 * c1 + b2 * c2
+        ca = c0 * a0 + c1 * a1 + c2 * a2
+        xr = la * lb * lc + ab * lc + bc * la + ca * lb  # (q, k)
+        t = np.abs(xr) + np.abs(det)
+        ok = ((m == 1.0) | (m == -1.0)) & (FACTOR_MIN < t) & (t < np.inf)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            s = np.where(ok, 1.0 / t, 0.0)
+        U = np.where(ok, xr * s, 1.0)
+        W = np.where(ok, det * m * s, 0.0)
+        angle = _product_angle(U, W)
+        if not ok.all():
+            own = np.where(ok, 0.0, m * 2.0 * np.arctan2(det, xr))
+            angle = angle + np.cumsum(own, axis=1)[:, -1]  # summed in edge order, as the kernel does
+        y = angle % FOUR_PI
+        out[lo:lo + rows] = np.where(y >= FOUR_PI, 0.0, y)
+    return out
+
+
+def _product_angle(U, W):
+    """2·arg Π_e (U_e + i·W_e) per row of (q, k) U, W: :func:`meshfix.winding.kernels.product_angle`
+    vectorized over the rows, with its four chains and rescaling."""
+    q, k = U.shape
+    r, i = np.ones((q, 4)), np.zeros((q, 4))
+    for start in range(0, k, PRODUCT_BLOCK):
+        stop = min(k, start + PRODUCT_BLOCK)
+        e = start
+        while e + 4 <= stop:  # four independent chains
+            u, w = U[:, e:e + 4], W[:, e:e + 4]
+            r, i = r * u - i * w, r * w + i * u
+            e += 4
+        while e < stop:
+            u, w = U[:, e], W[:, e]
+            r[:, 0], i[:, 0] = r[:, 0] * u - i[:, 0] * w, r[:, 0] * w + i[:, 0] * u
+            e += 1
+        s = 1.0 / (np.abs(r) + np.abs(i))  # rescaling by a positive real keeps the argument
+        r, i = r * s, i * s
+    ar, ai = r[:, 0] * r[:, 1] - i[:, 0] * i[:, 1], r[:, 0] * i[:, 1] + i[:, 0] * r[:, 1]
+    br, bi = r[:, 2] * r[:, 3] - i[:, 2] * i[:, 3], r[:, 2] * i[:, 3] + i[:, 2] * r[:, 3]
+    return 2.0 * np.arctan2(ar * bi + ai * br, ar * br - ai * bi)
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False)

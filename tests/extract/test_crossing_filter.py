@@ -16,6 +16,8 @@ def _same(V, F):
     assert np.array_equal(a, b), (len(a), len(b))
     u = undecided_faces(V, F)
     assert np.isin(b.ravel(), u).all()  # every crossing pair is left to the exact test
+    # the numpy pair tests (small meshes) and the compiled loop (large ones) decide the same pairs
+    assert np.array_equal(undecided_faces(V, F, compiled=False), undecided_faces(V, F, compiled=True))
     return a
 
 

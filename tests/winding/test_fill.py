@@ -186,6 +186,22 @@ def test_phase_kernel_equals_per_edge_sum(name, scale, offset, rng):
         assert b.n_edges > 8 * PRODUCT_BLOCK
 
 
+@pytest.mark.parametrize("name", ["holey_sphere", "doubled_holey", "holey_soup"])
+@pytest.mark.parametrize("scale, offset", [(1.0, 0.0), (1e4, 1e8)])
+def test_numpy_phase_equals_the_kernels_bit_for_bit(name, scale, offset, rng):
+    """Small batches take the numpy Ω (no compile on a first run): the serial and parallel kernels'
+    figures bit for bit, with multiplicity-2 edges (their own atan2) and many product blocks."""
+    from meshfix.winding.fill import _cone_solid_angle, _cone_solid_angle_numpy, _cone_solid_angle_serial
+
+    V, F = _broken_meshes()[name]
+    V = V * scale + offset
+    b = boundary(V, *singular_edges(F))
+    Q = np.concatenate([_queries(V, 200, rng), V[:20], b.Z[:2]])
+    got = _cone_solid_angle_numpy(Q, b._soa, b.m)
+    assert np.array_equal(got, _cone_solid_angle_serial(Q, b._soa, b.m))
+    assert np.array_equal(got, _cone_solid_angle(Q, b._soa, b.m))
+
+
 def _segment_distance(Y, A, B):
     """(q, k) distance from each point to each segment, by projection."""
     e = B - A

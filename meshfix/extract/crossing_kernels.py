@@ -1,0 +1,220 @@
+"""The compiled pair loop of :mod:`meshfix.extract.crossing_filter`, for large meshes.
+
+The filter's proofs on every candidate pair, as one numba loop over the grid cells (in parallel;
+threads only ever set flags to True). The numpy path of :func:`~meshfix.extract.crossing_filter.
+undecided_faces` decides exactly the same pairs with the same float operations (its tests compare
+the two); it needs no compile, so it serves inputs below
+:data:`~meshfix.extract.crossing_filter.COMPILED_MIN_FACES`, this loop the larger ones, where it is
+about 15 times faster (on an 82k-face icosphere: 0.07 s against 1.0 s, 2 cores).
+Its first call compiles for about 4 s (CPU, then cached).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+EPS = np.finfo(np.float64).eps / 2  # the unit roundoff
+ERR_BOUND = 2.0 * (7.0 + 56.0 * EPS) * EPS
+"""Twice Shewchuk's orient3d error bound A, relative to the permanent."""
+
+
+def grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):
+    """Flag both faces of every candidate pair in a common grid cell that the proofs leave undecided.
+
+    Parameters
+    ----------
+    T : (m, 3, 3) float64
+        Face corners.
+    F : (m, 3) int64
+    N, M : (m, 3) float64
+        Orientation minors and their permanents (``crossing_filter._planes``).
+    lo, hi : (m, 3) float64
+        Face boxes.
+    c0 : (m, 3) int64
+        Each box's lowest grid cell.
+    cell, face : (e,) int64
+        (cell, face) entries grouped by cell, faces ascending within a cell.
+    dims : (3,) int64
+    starts : (g + 1,) int64
+        Where each cell's entries start, and the end.
+    flag : (m,) bool
+        Set to True for the undecided faces (in place).
+    """
+    from meshfix.extract.threads import threads_for
+
+    with threads_for(PAIR_WORK * len(cell)):
+        _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
+
+
+PAIR_WORK = 8
+"""Work per (cell, face) entry, in :func:`meshfix.extract.threads.threads_for` units: the pair loop
+runs on every thread from about 125k entries (a 50k-face mesh) up."""
+
+
+@numba.njit(cache=True, inline="always")
+def _orient(a, b, c, p):  # pragma: no cover - compiled
+    """(det, certain sign: -1, 0 = unknown, +1) of orient(a, b, c, p) in float64."""
+    ux, uy, uz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    vx, vy, vz = c[0] - a[0], c[1] - a[1], c[2] - a[2]
+    wx, wy, wz = p[0] - a[0], p[1] - a[1], p[2] - a[2]
+    d = ux * (vy * wz - vz * wy) + uy * (vz * wx - vx * wz) + uz * (vx * wy - vy * wx)
+    perm = (abs(ux) * (abs(vy * wz) + abs(vz * wy)) + abs(uy) * (abs(vz * wx) + abs(vx * wz))
+            + abs(uz) * (abs(vx * wy) + abs(vy * wx)))
+    bound = ERR_BOUND * perm
+    if d > bound:
+        return 1
+    if d < -bound:
+        return -1
+    return 0
+
+
+@numba.njit(cache=True, inline="always")
+def _side(T, N, M, f, g, i):  # pragma: no cover - compiled
+    """Certain sign (-1, 0 = unknown, +1) of orient(face f's corners, corner i of face g)."""
+    wx = T[g, i, 0] - T[f, 0, 0]
+    wy = T[g, i, 1] - T[f, 0, 1]
+    wz = T[g, i, 2] - T[f, 0, 2]
+    d = wx * N[f, 0] + wy * N[f, 1] + wz * N[f, 2]
+    bound = ERR_BOUND * (abs(wx) * M[f, 0] + abs(wy) * M[f, 1] + abs(wz) * M[f, 2])
+    if d > bound:
+        return 1
+    if d < -bound:
+        return -1
+    return 0
+
+
+@numba.njit(cache=True, inline="always")
+def _plane_apart(T, F, N, M, f, g):  # pragma: no cover - compiled
+    """Whether the corners of face g not shared with face f (by index) are strictly on one side of
+    f's plane, at least one of them: the first proof of :func:`_apart`, from precomputed minors."""
+    s = 0
+    for i in range(3):
+        v = F[g, i]
+        if v == F[f, 0] or v == F[f, 1] or v == F[f, 2]:
+            continue
+        o = _side(T, N, M, f, g, i)
+        if o == 0 or (s != 0 and o != s):
+            return False
+        s = o
+    return s != 0
+
+
+@numba.njit(cache=True)
+def _one_side(A, B, skip0, skip1, skip2):  # pragma: no cover - compiled
+    """Whether the corners of B other than those marked skip are strictly on one side of A's plane."""
+    s = 0
+    for i in range(3):
+        if (skip0, skip1, skip2)[i]:
+            continue
+        o = _orient(A[0], A[1], A[2], B[i])
+        if o == 0:
+            return False
+        if s == 0:
+            s = o
+        elif o != s:
+            return False
+    return s != 0
+
+
+@numba.njit(cache=True)
+def _apart(TA, TB, fa, fb):  # pragma: no cover - compiled
+    """Whether faces A and B provably meet only in what their indices share."""
+    sa0 = fa[0] == fb[0] or fa[0] == fb[1] or fa[0] == fb[2]
+    sa1 = fa[1] == fb[0] or fa[1] == fb[1] or fa[1] == fb[2]
+    sa2 = fa[2] == fb[0] or fa[2] == fb[1] or fa[2] == fb[2]
+    sb0 = fb[0] == fa[0] or fb[0] == fa[1] or fb[0] == fa[2]
+    sb1 = fb[1] == fa[0] or fb[1] == fa[1] or fb[1] == fa[2]
+    sb2 = fb[2] == fa[0] or fb[2] == fa[1] or fb[2] == fa[2]
+    sa = (sa0, sa1, sa2)
+    sb = (sb0, sb1, sb2)
+    shared = int(sa0) + int(sa1) + int(sa2)
+    if shared >= 3:
+        return False
+    # the unshared corners of one face strictly on one side of the other's plane (for a shared
+    # edge: the fourth corner strictly off the other face's plane)
+    if _one_side(TA, TB, sb[0], sb[1], sb[2]) or _one_side(TB, TA, sa[0], sa[1], sa[2]):
+        return True
+    # nearly coplanar faces: a plane through an edge of one face, across it
+    if _edge_planes(TA, TB, fa, fb) or _edge_planes(TB, TA, fb, fa):
+        return True
+    if shared != 1:
+        return False
+    # one shared vertex v: a plane through v, a_i and b_j with the other corners a_k, b_l strictly on
+    # opposite sides leaves A and B meeting only in [v, a_i] ∩ [v, b_j] = {v}
+    iv = 0 if sa0 else (1 if sa1 else 2)
+    jv = 0 if sb0 else (1 if sb1 else 2)
+    v = TA[iv]
+    for di in (1, 2):
+        i, k = (iv + di) % 3, (iv + 3 - di) % 3
+        for dj in (1, 2):
+            j, q = (jv + dj) % 3, (jv + 3 - dj) % 3
+            oa = _orient(v, TA[i], TB[j], TA[k])
+            ob = _orient(v, TA[i], TB[j], TB[q])
+            if oa != 0 and ob != 0 and oa != ob:
+                return True
+    return False
+
+
+@numba.njit(cache=True)
+def _edge_planes(TA, TB, fa, fb):  # pragma: no cover - compiled
+    """Whether some plane through an edge (i, j) of A and the point a_i + n_A (n_A: A's float normal)
+    has A's third corner strictly on one side and every corner of B strictly on the other, except
+    corners that are a_i or a_j by index. Then A touches the plane only along [a_i, a_j], and B only
+    at those shared corners, so the faces meet only in what they share."""
+    ux, uy, uz = TA[1, 0] - TA[0, 0], TA[1, 1] - TA[0, 1], TA[1, 2] - TA[0, 2]
+    vx, vy, vz = TA[2, 0] - TA[0, 0], TA[2, 1] - TA[0, 1], TA[2, 2] - TA[0, 2]
+    n = np.empty(3)
+    n[0], n[1], n[2] = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    r = np.empty(3)
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        r[0], r[1], r[2] = TA[i, 0] + n[0], TA[i, 1] + n[1], TA[i, 2] + n[2]
+        sa = _orient(TA[i], TA[j], r, TA[k])
+        if sa == 0:
+            continue
+        ok = True
+        for q in range(3):
+            if fb[q] == fa[i] or fb[q] == fa[j]:
+                continue
+            if _orient(TA[i], TA[j], r, TB[q]) != -sa:
+                ok = False
+                break
+        if ok:
+            return True
+    return False
+
+
+@numba.njit(cache=True, inline="always")
+def _overlap(lo, hi, a, b):  # pragma: no cover - compiled
+    for k in range(3):
+        if lo[a, k] > hi[b, k] or lo[b, k] > hi[a, k]:
+            return False
+    return True
+
+
+@numba.njit(cache=True, parallel=True)
+def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # pragma: no cover - compiled
+    # cells in parallel: threads only ever set flags to True, and a pair is skipped only when both
+    # of its faces are flagged already, so the flagged set does not depend on the schedule
+    for r in numba.prange(len(starts) - 1):
+        s, e = starts[r], starts[r + 1]
+        cid = cell[s]
+        here = (cid // (dims[1] * dims[2]), (cid // dims[2]) % dims[1], cid % dims[2])
+        for x in range(s, e):
+            a = face[x]
+            for y in range(x + 1, e):
+                b = face[y]
+                if flag[a] and flag[b]:
+                    continue
+                if not _overlap(lo, hi, a, b):
+                    continue
+                # test the pair once: in the lowest cell the two boxes have in common
+                if (max(c0[a, 0], c0[b, 0]) != here[0] or max(c0[a, 1], c0[b, 1]) != here[1]
+                        or max(c0[a, 2], c0[b, 2]) != here[2]):
+                    continue
+                if _plane_apart(T, F, N, M, a, b) or _plane_apart(T, F, N, M, b, a):
+                    continue
+                if not _apart(T[a], T[b], F[a], F[b]):
+                    flag[a] = True
+                    flag[b] = True
