@@ -128,7 +128,7 @@ def orient(V, F) -> Orientation:
     # 4. outward per patch
     out_flip = np.zeros(n_patches, bool)
     centre = V.mean(0)
-    area, det = _area_and_det(V, G, centre)
+    area, det = (_area_and_det if len(G) >= COMPILED_MIN_FACES else _area_and_det_numpy)(V, G, centre)
     vol = np.bincount(patch, weights=det, minlength=n_patches) / 6.0
     shells = np.flatnonzero(closed)
     if len(shells):  # outermost shells outward, nested ones with their parent (cavities stay)
@@ -426,7 +426,7 @@ def _area_and_det(V, G, o):  # pragma: no cover - compiled
     return area, det
 
 
-def _orient_patches(G, n):
+def _orient_patches(G, n, *, compiled: bool | None = None):
     """Breadth-first orientation across manifold edges (edges with exactly two faces).
 
     Returns per-face flip flags, patch labels, the patch count, how many patches
@@ -434,7 +434,8 @@ def _orient_patches(G, n):
     manifold edge.
 
     Pairing, adjacency and the walk are one compiled pass (:func:`_pair_and_walk`), linear in
-    the faces. The walk visits patches in face order and each face's neighbours in increasing
+    the faces; below :data:`COMPILED_MIN_FACES` faces, numpy pairs and Python walks
+    (:func:`_pair_and_walk_small`, the same result), so a small input compiles nothing. The walk visits patches in face order and each face's neighbours in increasing
     face order, as the sparse-matrix walk it replaced did, so the flips and patch labels are
     the same (7.5 s of numpy on the 4.4M-face bunny before).
     """
@@ -442,10 +443,82 @@ def _orient_patches(G, n):
     G = np.ascontiguousarray(G, dtype=np.int64)
     # int32 half-edge and neighbour tables where they fit: a quarter less time at 4.4M faces
     small = 3 * m < 2**31 - 1 and n < 2**31 - 1
-    flip, patch, conflict, open_face = _pair_and_walk(G, n, np.zeros(0, np.int32 if small else np.int64))
+    if compiled is None:
+        compiled = m >= COMPILED_MIN_FACES
+    if compiled:
+        flip, patch, conflict, open_face = _pair_and_walk(G, n, np.zeros(0, np.int32 if small else np.int64))
+    else:
+        flip, patch, conflict, open_face = _pair_and_walk_small(G, n)
     n_patches = int(patch.max()) + 1 if m else 0
     closed = np.bincount(patch, weights=open_face, minlength=n_patches) == 0
     return flip.astype(bool), patch, n_patches, int(conflict.sum()), closed, open_face
+
+
+COMPILED_MIN_FACES = 10_000
+"""From this many faces up the orientation walk and the face measures run compiled (a one-time
+compile of about 3 s); below it numpy and a Python walk give the same figures in at most ~0.05 s."""
+
+
+def _area_and_det_numpy(V, G, o):
+    """:func:`_area_and_det` in numpy: the same operations in the same order (no compile)."""
+    a, b, c = V[G[:, 0]], V[G[:, 1]], V[G[:, 2]]
+    u, v = b - a, c - a
+    n0, n1, n2 = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2], u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    area = 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    a, u, v = a - o, b - o, c - o
+    c0 = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
+    c1 = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
+    c2 = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    return area, (a[:, 0] * c0 + a[:, 2] * c2) + a[:, 1] * c1
+
+
+def _pair_and_walk_small(G, n):
+    """:func:`_pair_and_walk` for small inputs: the half-edges paired by a sort of their edge keys
+    (numpy), then the same breadth-first walk in Python (seeds in face order, neighbours in
+    increasing face order), so the flips, patches and conflicts are the kernel's."""
+    m = len(G)
+    D = G[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2) half-edge 3f + c
+    key = D.min(axis=1) * max(n, 1) + D.max(axis=1)
+    order = np.argsort(key, kind="stable")
+    k = key[order]
+    start = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
+    count = np.diff(np.r_[start, len(k)])
+    a, b = order[start[count == 2]], order[start[count == 2] + 1]  # the two halves of each manifold edge
+    fwd = D[:, 0] < D[:, 1]
+    r = (fwd[a] == fwd[b]).astype(np.int8)  # 1: the neighbour must be flipped relative to us
+    nbr = np.full(3 * m, -1, np.int64)
+    rel = np.zeros(3 * m, np.int8)
+    nbr[a], rel[a] = b // 3, r
+    nbr[b], rel[b] = a // 3, r
+    nbr, rel = nbr.reshape(m, 3), rel.reshape(m, 3)
+    open_face = (nbr < 0).any(axis=1)
+    # each face's neighbours in increasing face order (missing ones, -1, first: skipped)
+    by = np.argsort(nbr, axis=1, kind="stable")
+    nbrs = np.take_along_axis(nbr, by, axis=1).tolist()
+    rels = np.take_along_axis(rel, by, axis=1).tolist()
+    flip = [0] * m
+    patch = [-1] * m
+    conflict = []
+    for s in range(m):
+        if patch[s] >= 0:
+            continue
+        p = len(conflict)
+        conflict.append(0)
+        patch[s] = p
+        queue = [s]
+        for f in queue:  # grows while it is walked: breadth first
+            for g, r_ in zip(nbrs[f], rels[f]):
+                if g < 0:
+                    continue
+                want = flip[f] ^ r_
+                if patch[g] < 0:
+                    patch[g] = p
+                    flip[g] = want
+                    queue.append(g)
+                elif flip[g] != want:
+                    conflict[p] = 1
+    return (np.array(flip, np.int8), np.array(patch, np.int64), np.array(conflict, np.int8),
+            open_face)
 
 
 @numba.njit(cache=True)

@@ -61,8 +61,6 @@ def split_t_junctions(V, F, *, tol: float = ON_EDGE) -> tuple[np.ndarray, int]:
 
 def _split_pass(V, F, tol):
     """One pass: each face splits at most one edge, at the junction vertex nearest its middle."""
-    from scipy.spatial import cKDTree
-
     m = len(F)
     sides = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2): side j of face f is row 3f + j
     lo, hi = sides.min(axis=1), sides.max(axis=1)
@@ -75,8 +73,7 @@ def _split_pass(V, F, tol):
     ends = np.unique(sides[lone])  # junction vertices are ends of boundary edges
     a, b = V[sides[lone, 0]], V[sides[lone, 1]]
     length = np.linalg.norm(b - a, axis=1)
-    tree = cKDTree(V[ends])
-    near = tree.query_ball_point(0.5 * (a + b), 0.5 * length * (1 + tol))
+    near = _in_balls(V[ends], 0.5 * (a + b), 0.5 * length * (1 + tol))
     counts = np.fromiter((len(h) for h in near), np.int64, count=len(near))
     many = np.flatnonzero(counts > 2)  # its own two ends are always in the ball
     best_v = -np.ones(len(lone), np.int64)
@@ -111,3 +108,23 @@ def _split_pass(V, F, tol):
     allF = np.concatenate([F[keep], new])
     pos = np.concatenate([np.flatnonzero(keep).astype(np.float64), slot])
     return allF[np.argsort(pos, kind="stable")], len(face)
+
+
+BRUTE_FORCE_PAIRS = 1_000_000
+"""Up to this many (point, ball) pairs :func:`_in_balls` tests them all in numpy."""
+
+
+def _in_balls(P, centres, radii) -> list:
+    """For each closed ball, the sorted indices of the points P (k, 3) inside it.
+
+    What ``cKDTree(P).query_ball_point(centres, radii)`` returns (sorted, for many balls); small
+    inputs test every pair in numpy instead, which spares a repair the import of scipy.spatial
+    (0.1-0.3 s of a warm run)."""
+    if len(P) * len(centres) > BRUTE_FORCE_PAIRS:
+        from scipy.spatial import cKDTree
+
+        return cKDTree(P).query_ball_point(centres, radii)
+    d = centres[:, None, :] - P[None, :, :]  # (b, k, 3)
+    inside = (d * d).sum(axis=2) <= (radii * radii)[:, None]
+    return [np.flatnonzero(row) for row in inside]
+

@@ -194,13 +194,15 @@ def _reference_patches(G, n):
     return flip.astype(bool), patch, len(conflict), int(sum(conflict)), closed, open_face
 
 
+@pytest.mark.parametrize("compiled", [True, False])
 @pytest.mark.parametrize("case", ["flipped_patch", "inverted_part", "open_random_flips", "non_manifold", "moebius"])
-def test_compiled_walk_matches_reference(case):
-    """The compiled pairing and walk give the same flips, patch labels, conflicts, closed patches
+def test_compiled_walk_matches_reference(case, compiled):
+    """The compiled pairing and walk (large inputs), and the numpy pairing with a Python walk
+    (small ones), give the same flips, patch labels, conflicts, closed patches
     and open faces as the sparse-matrix walk it replaced, on flipped patches, an inverted part,
     open patches with random face flips, non-manifold edges (three faces on one edge, a fin) and
     a non-orientable strip; and orient() then reports the same dedup counts as np.unique."""
-    from meshfix.winding.orient import _area_and_det, _orient_patches
+    from meshfix.winding.orient import _area_and_det, _area_and_det_numpy, _orient_patches
 
     rng = np.random.default_rng(11)
     if case == "flipped_patch":
@@ -230,7 +232,7 @@ def test_compiled_walk_matches_reference(case):
         bot_j = np.where(j == 0, k, j)
         F = np.concatenate([np.stack([i, bot_j, k + i], 1), np.stack([k + i, bot_j, top_j], 1)])
     F = np.asarray(F, np.int64)
-    got = _orient_patches(F, len(V))
+    got = _orient_patches(F, len(V), compiled=compiled)
     want = _reference_patches(F, len(V))
     for g, w in zip(got, want):
         assert np.array_equal(np.asarray(g), np.asarray(w))
@@ -240,6 +242,8 @@ def test_compiled_walk_matches_reference(case):
         assert not got[4].all()
     c = V.mean(0)
     area, det = _area_and_det(V, F, c)
+    a2, d2 = _area_and_det_numpy(V, F, c)
+    assert np.array_equal(area, a2) and np.array_equal(det, d2)  # small inputs: the same figures
     P0, P1, P2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
     assert np.allclose(area, 0.5 * np.linalg.norm(np.cross(P1 - P0, P2 - P0), axis=1), rtol=1e-14, atol=0)
     assert np.allclose(det, np.einsum("ij,ij->i", P0 - c, np.cross(P1 - c, P2 - c)), rtol=1e-12, atol=1e-15)

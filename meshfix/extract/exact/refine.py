@@ -215,13 +215,23 @@ def _distance_to(points, Q) -> np.ndarray:
 
     The nearest point comes from a k-d tree (O(q log k): a loop of a thousand corners refined to
     tens of thousands of edges took a minute by the q × k table); the distance is then computed
-    from the coordinates as the table did, so the limits it gives are the same numbers."""
-    from scipy.spatial import cKDTree
-
+    from the coordinates as the table did, so the limits it gives are the same numbers. Small
+    inputs (q × k up to :data:`TABLE_PAIRS`) keep the table, which spares a small repair the import
+    of scipy.spatial (0.1-0.3 s)."""
     if len(Q) == 0:
         return np.zeros(0)
-    _, nearest = cKDTree(points).query(Q)
+    if len(Q) * len(points) <= TABLE_PAIRS:
+        d = Q[:, None, :] - points[None, :, :]  # (q, k, 3)
+        nearest = np.argmin((d * d).sum(axis=2), axis=1)
+    else:
+        from scipy.spatial import cKDTree
+
+        _, nearest = cKDTree(points).query(Q)
     return np.sqrt(((Q - points[nearest]) ** 2).sum(axis=1))
+
+
+TABLE_PAIRS = 1_000_000
+"""Up to this many (query, corner) pairs :func:`_distance_to` finds the nearest corner by a table."""
 
 
 def flip_patch(X, T, free) -> np.ndarray:
