@@ -34,8 +34,28 @@ def face_areas(V, F) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
 
 
+COMPILED_MIN_FACES = 10_000
+"""From this many faces up :func:`face_measures` runs compiled; below it numpy gives the same
+figures (no compile on a first run, and well under 10 ms)."""
+
+
+def face_measures(V, F, o):
+    """(m,) areas and (m,) signed tetrahedron volumes (against the origin o, (3,)) of the faces.
+
+    See :func:`_face_measures`; below :data:`COMPILED_MIN_FACES` faces its operations in numpy.
+    """
+    if len(F) >= COMPILED_MIN_FACES:
+        return _face_measures(V, F, o)
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    u, v = b - a, c - a
+    n0, n1, n2 = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2], u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    area = 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    det = ((a[:, 0] - o[0]) * n0 + (a[:, 1] - o[1]) * n1 + (a[:, 2] - o[2]) * n2) / 6.0
+    return area, det
+
+
 @numba.njit(cache=True)
-def face_measures(V, F, o):  # pragma: no cover - compiled
+def _face_measures(V, F, o):  # pragma: no cover - compiled
     """(m,) areas and (m,) signed tetrahedron volumes (against the origin o, (3,)) of the faces.
 
     With N = (b − a) × (c − a), the area is |N|/2 and the volume is (a − o)·N / 6,

@@ -66,7 +66,8 @@ small batches they skip waking the thread team (:mod:`meshfix.extract.threads`) 
 the ``parallel=True`` compile (about 5 s of the exact repair's first run went to those two kernels)."""
 
 NUMPY_MAX_WORK = 65_536
-"""Work below which Ω runs in numpy (:func:`_cone_solid_angle_numpy`, the same figures bit for bit).
+"""Work below which Ω and ∇Ω run in numpy (:func:`_cone_solid_angle_numpy`,
+:func:`_biot_savart_numpy`: the same figures bit for bit).
 
 Ten to thirty times slower than the serial kernel (0.3 µs per point and edge against 0.01-0.03), but it
 compiles nothing: a repair of a small input (the torus example: 60 batches, all below this, 0.07 s
@@ -301,8 +302,32 @@ def fill_solid_angle_gradient(V, E, m, Q) -> np.ndarray:
 
 def _gradient(Q, S, m):
     """Biot–Savart ∇Ω, on one thread below :data:`PARALLEL_MIN_WORK` (the same figures either way)."""
-    kernel = _biot_savart if len(Q) * S.shape[1] >= PARALLEL_MIN_WORK else _biot_savart_serial
+    work = len(Q) * S.shape[1]
+    if work < NUMPY_MAX_WORK:
+        return _biot_savart_numpy(Q, S, m)
+    kernel = _biot_savart if work >= PARALLEL_MIN_WORK else _biot_savart_serial
     return kernel(Q, S, m)
+
+
+def _biot_savart_numpy(Q, S, m):
+    """:func:`_biot_savart` in numpy for small batches (no compile): the kernel's terms, summed in
+    edge order (a cumulative sum), so the same figures bit for bit."""
+    out = np.zeros((len(Q), 3))
+    k = S.shape[1]
+    rows = max(1, NUMPY_BLOCK // max(k, 1))
+    for lo in range(0, len(Q), rows):
+        x0, x1, x2 = (Q[lo:lo + rows, j, None] for j in range(3))  # (q, 1) each
+        v0, v1, v2 = S[0] - x0, S[1] - x1, S[2] - x2  # (q, k) each
+        w0, w1, w2 = S[3] - x0, S[4] - x1, S[5] - x2
+        a = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        b = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        den = a * b * (a * b + v0 * w0 + v1 * w1 + v2 * w2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(den > 0.0, m * (a + b) / den, 0.0)
+        for j, c in enumerate((v1 * w2 - v2 * w1, v2 * w0 - v0 * w2, v0 * w1 - v1 * w0)):
+            # 0.0 + the running sum: the kernel's start, which turns an all-zero -0.0 into 0.0
+            out[lo:lo + rows, j] = 0.0 + np.cumsum(t * c, axis=1)[:, -1] if k else 0.0
+    return out
 
 
 def _edge_rows(A, B):

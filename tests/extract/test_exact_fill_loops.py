@@ -56,6 +56,23 @@ def test_least_area_fill_of_a_skew_loop_with_straight_runs(seed):
     assert sorted(used) == sorted(loop)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_numpy_and_compiled_recurrences_give_the_same_triangles(seed):
+    """Short loops take the numpy recurrence (no compile on a first run), long ones the compiled one:
+    the same triangles, or the same failure, on skew loops with straight runs (ties between flat and
+    equal-cost choices) and forbidden chords, with flat triangles refused and allowed."""
+    from meshfix.extract.exact.triangulate import _dp, _dp_numpy
+
+    rng = np.random.default_rng(seed)
+    th = np.sort(rng.uniform(0, 2 * np.pi, 5))
+    P = _subdivided(np.c_[np.cos(th), np.sin(th), rng.uniform(-0.4, 0.4, 5)], 2 + seed)
+    pick = rng.random((len(P), len(P))) < 0.15 * (seed % 2)
+    forbidden = pick | pick.T
+    for sine in (FLAT_SINE, -1.0):
+        (A, ok_a), (B, ok_b) = _dp(P, forbidden, sine), _dp_numpy(P, forbidden, sine)
+        assert ok_a == ok_b and np.array_equal(A, B)
+
+
 def test_flat_triangle_only_where_every_triangulation_has_one():
     """Three collinear corners have one triangulation, flat: it is returned (and the certificate, not
     the DP, then judges it), not an error."""

@@ -189,9 +189,18 @@ def test_phase_kernel_equals_per_edge_sum(name, scale, offset, rng):
 @pytest.mark.parametrize("name", ["holey_sphere", "doubled_holey", "holey_soup"])
 @pytest.mark.parametrize("scale, offset", [(1.0, 0.0), (1e4, 1e8)])
 def test_numpy_phase_equals_the_kernels_bit_for_bit(name, scale, offset, rng):
-    """Small batches take the numpy Ω (no compile on a first run): the serial and parallel kernels'
-    figures bit for bit, with multiplicity-2 edges (their own atan2) and many product blocks."""
-    from meshfix.winding.fill import _cone_solid_angle, _cone_solid_angle_numpy, _cone_solid_angle_serial
+    """Small batches take the numpy Ω and ∇Ω (no compile on a first run): the serial and parallel
+    kernels' figures bit for bit, with multiplicity-2 edges (their own atan2), many product blocks
+    and points on the edges."""
+    from meshfix.winding.fill import (
+        _biot_savart,
+        _biot_savart_numpy,
+        _biot_savart_serial,
+        _cone_solid_angle,
+        _cone_solid_angle_numpy,
+        _cone_solid_angle_serial,
+        _edge_rows,
+    )
 
     V, F = _broken_meshes()[name]
     V = V * scale + offset
@@ -200,6 +209,10 @@ def test_numpy_phase_equals_the_kernels_bit_for_bit(name, scale, offset, rng):
     got = _cone_solid_angle_numpy(Q, b._soa, b.m)
     assert np.array_equal(got, _cone_solid_angle_serial(Q, b._soa, b.m))
     assert np.array_equal(got, _cone_solid_angle(Q, b._soa, b.m))
+    S = _edge_rows(b.A, b.B)
+    grad = _biot_savart_numpy(Q, S, b.m)  # ∇Ω too
+    assert np.array_equal(grad, _biot_savart_serial(Q, S, b.m))
+    assert np.array_equal(grad, _biot_savart(Q, S, b.m))
 
 
 def _segment_distance(Y, A, B):

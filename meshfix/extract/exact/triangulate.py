@@ -61,12 +61,63 @@ def min_area_triangulation(P, forbidden=None) -> np.ndarray:
     if forbidden is None:
         forbidden = np.zeros((k, k), np.bool_)
     forbidden = np.ascontiguousarray(forbidden, np.bool_)
-    T, ok = _dp(P, forbidden, FLAT_SINE)
+    dp = _dp if k > NUMPY_MAX_LOOP else _dp_numpy
+    T, ok = dp(P, forbidden, FLAT_SINE)
     if not ok:  # every triangulation has a flat triangle (or a forbidden chord): allow flat ones
-        T, ok = _dp(P, forbidden, -1.0)
+        T, ok = dp(P, forbidden, -1.0)
     if not ok:
         raise MeshError(f"a loop of {k} vertices has no triangulation without a repeated edge")
     return T
+
+
+NUMPY_MAX_LOOP = 100
+"""Loops up to this long are triangulated by :func:`_dp_numpy` (no compile on a first run; about
+k³/6 numpy elements: 0.02 s at 40 corners, 0.56 s at 200 where the kernel takes 0.03 s), longer
+ones by the compiled :func:`_dp` (a one-time compile of about 1.5 s)."""
+
+
+def _dp_numpy(P, forbidden, sine):
+    """:func:`_dp` with each gap's (i, m) table in numpy: the same costs in the same order, and
+    the same choice (the first m of least cost), so the same triangles."""
+    k = P.shape[0]
+    cost = np.full((k, k), np.inf)
+    arg = -np.ones((k, k), np.int64)
+    cost[np.arange(k - 1), np.arange(1, k)] = 0.0
+    for gap in range(2, k):
+        i = np.arange(k - gap)[:, None]  # (r, 1)
+        j = i + gap
+        m = i + np.arange(1, gap)[None, :]  # (r, gap - 1)
+        u, v = P[m] - P[i], P[j] - P[i]  # (r, gap - 1, 3)
+        n0 = u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1]
+        n1 = u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2]
+        n2 = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+        a = 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        c = (cost[i, m] + cost[m, j]) + a
+        if sine >= 0.0:
+            longest = np.zeros(a.shape)
+            for x, y in ((P[i], P[m]), (P[m], P[j]), (P[j], P[i])):
+                d = x - y
+                longest = np.maximum(longest, d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
+            c = np.where(2.0 * a <= sine * longest, np.inf, c)
+        best = np.argmin(c, axis=1)  # the first least: the kernel keeps a tie's earlier m
+        bc = c[np.arange(len(c)), best]
+        ok = bc < np.inf
+        ok &= ~forbidden[i[:, 0], j[:, 0]] | ((i[:, 0] == 0) & (j[:, 0] == k - 1))
+        cost[i[ok, 0], j[ok, 0]] = bc[ok]
+        arg[i[ok, 0], j[ok, 0]] = m[ok, best[ok]]
+    T = np.zeros((k - 2, 3), np.int64)
+    if not np.isfinite(cost[0, k - 1]):
+        return T, False
+    stack, t = [(0, k - 1)], 0
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        m = arg[i, j]
+        T[t] = i, m, j
+        t += 1
+        stack += [(i, m), (m, j)]
+    return T, True
 
 
 @numba.njit(cache=True)
