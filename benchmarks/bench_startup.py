@@ -36,6 +36,10 @@ import tempfile
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _results import stamp, stamp_line  # noqa: E402
+
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 TORUS = REPO / "examples" / "torus_holes.obj"
@@ -93,6 +97,9 @@ def fresh_venv(tmp: Path) -> dict:
     cmd = [str(venv / "bin" / "meshfix"), "repair", str(TORUS), "-o", str(out)]
     first = run_once(cmd, env=env, cwd=tmp)
     second = run_once(cmd, env=env, cwd=tmp)
+    # then every kernel of the exact group (what a large input's first exact repair compiles at
+    # most): the estimate its first-run note gives
+    warm_exact = run_once([str(venv / "bin" / "meshfix"), "warmup", "exact"], env=env, cwd=tmp)
     where = subprocess.run([str(venv / "bin" / "python"), "-c", "import meshfix; print(meshfix.__file__)"],
                            capture_output=True, text=True, env=env, cwd=tmp, check=True).stdout.strip()
     cached = sorted(p.name for p in Path(where).parent.rglob("*.nbi"))
@@ -104,6 +111,7 @@ def fresh_venv(tmp: Path) -> dict:
         "installed_at": where,
         "numba_index_files_in_site_packages": len(cached),
         "first_run_notes": notes,
+        "warmup_exact_after": {"wall_s": round(warm_exact["wall_s"], 1), "cpu_s": round(warm_exact["cpu_s"], 1)},
     }
 
 
@@ -147,6 +155,7 @@ def main() -> None:
         result["fresh_venv"] = fresh_venv(tmp)
         result["machine"]["load_average_after_venv"] = [round(x, 2) for x in os.getloadavg()]
     shutil.rmtree(tmp, ignore_errors=True)
+    result = stamp(result)
     OUT.parent.mkdir(exist_ok=True)
     OUT.with_suffix(".json").write_text(json.dumps(result, indent=2) + "\n")
     OUT.with_suffix(".md").write_text(markdown(result))
@@ -155,7 +164,7 @@ def main() -> None:
 
 def markdown(result: dict) -> str:
     lines = [f"# bench_startup: median of {result['median_of']} fresh processes",
-             "", f"Load average before / after: {result['machine']['load_average_before']} / "
+             "", stamp_line(result), "", f"Load average before / after: {result['machine']['load_average_before']} / "
              f"{result['machine']['load_average_after']} on {result['machine']['cpus']} CPUs "
              "(other work ran beside it: compare with the baseline row).", "",
              "| command | wall s | process s |", "|---|---:|---:|"]
@@ -169,7 +178,11 @@ def markdown(result: dict) -> str:
                   f"{fv['first_run']['wall_s']} s wall / {fv['first_run']['cpu_s']} s process, second "
                   f"{fv['second_run']['wall_s']} s / {fv['second_run']['cpu_s']} s; numba cached "
                   f"{fv['numba_index_files_in_site_packages']} kernel index files in site-packages.",
-                  "", "First-run notes: " + " | ".join(fv["first_run_notes"])]
+                  "", "First-run notes: " + (" | ".join(fv["first_run_notes"]) or "none (nothing compiled)")]
+        if "warmup_exact_after" in fv:
+            w = fv["warmup_exact_after"]
+            lines += ["", f"Then `meshfix warmup exact` (the rest of the exact group, which large inputs reach): "
+                      f"{w['wall_s']} s wall / {w['cpu_s']} s process."]
     return "\n".join(lines) + "\n"
 
 

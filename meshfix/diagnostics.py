@@ -18,7 +18,7 @@ from meshfix._validate import as_mesh, mesh_arrays
 from meshfix.extract.certify import DEGENERATE_AREA
 from meshfix.extract.contacts import contact_edges
 from meshfix.mesh import Mesh
-from meshfix.winding.singular import edge_components, singular_edges
+from meshfix.winding.singular import edge_components
 
 
 
@@ -170,7 +170,7 @@ def diagnose(mesh_or_V, F=None, *, self_intersections: bool = True) -> Diagnosti
     n_loops, _ = edge_components(E_boundary, n)
     misoriented = int(((uses == 2) & ((forward == 0) | (forward == 2))).sum())
     paired = (uses < 2) | (2 * forward == uses)
-    closed = len(singular_edges(F)[0]) == 0
+    closed = bool((2 * forward == uses).all())  # no singular edge: every edge's net multiplicity is 0
     E_multi, clean = contact_edges(V, F) if (uses >= 3).any() else (np.zeros((0, 2), np.int64), np.zeros(0, bool))
     pinched = _nonmanifold_vertices(F, n, sides, edge_of_side, proper)  # (n,) bool
     if pinched.any():  # a contact vertex: every edge at it has two faces (its fans are closed)

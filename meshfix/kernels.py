@@ -11,9 +11,14 @@ The groups, in :data:`GROUPS`, are named by what uses them: ``exact`` (the
 default ``auto`` -> exact repair: orientation, arrangement, fills,
 certificate), ``grid`` (the sparse and dense grid methods, auto's fallback),
 ``tracer`` (Harnack tracing of the harmonic functions) and ``render`` (mesh
-rendering). Each has an estimate of its first compile, measured with an
+rendering). Each has an estimate of its whole compile, measured with an
 empty cache (see ``benchmarks/results/bench_startup.md``), which the command
-line prints the first time one of the group's kernels compiles.
+line prints, as an upper bound, the first time one of the group's kernels compiles.
+
+The exact repair of a small input compiles none of its group: below about 10k faces (and for
+loops up to 100 corners, Ω batches below 65k point-edge pairs) the same steps run in numpy,
+with the same figures (issue 19: the bundled torus's first run after an install went from 36 s to
+about 1.5 s). Larger inputs reach the compiled loops, which then compile once.
 """
 
 from __future__ import annotations
@@ -38,8 +43,9 @@ class KernelGroup:
         Module prefixes of the group's kernels (a kernel belongs to the first
         group, in :data:`GROUPS` order, with a prefix of its module).
     estimate : float
-        CPU seconds of its first compile, measured with an empty cache (benchmarks/bench_startup.py
-        and ``meshfix warmup``; on a quiet machine that is also the wall time it adds).
+        CPU seconds of compiling all of it, measured with an empty cache (benchmarks/bench_startup.py
+        and ``meshfix warmup``; on a quiet machine that is also the wall time it adds): a first run
+        that reaches only some of its kernels compiles less.
     """
 
     name: str
@@ -53,7 +59,7 @@ GROUPS = (
                 ("meshfix.winding", "meshfix.topology", "meshfix.geometry", "meshfix.extract.certify",
                  "meshfix.extract.crossing_filter", "meshfix.extract.crossing_kernels",
                  "meshfix.extract.intersections", "meshfix.extract.exact"),
-                13.0),
+                25.0),
     KernelGroup("grid", "the grid methods (auto's fallback)", ("meshfix.extract", "meshfix.trace.steps"), 25.0),
     KernelGroup("tracer", "Harnack tracing of harmonic functions",
                 ("meshfix.trace.functions", "meshfix.trace.hyperspherical", "meshfix.trace.riemann",

@@ -160,7 +160,7 @@ def plural(n: int, word: str, words: str | None = None) -> str:
     return f"{n} {word if n == 1 else (words or word + 's')}"
 def compile_message(group) -> str:
     """The note for a first compile of ``group`` (a :class:`meshfix.kernels.KernelGroup`)."""
-    return (f"meshfix: compiling the kernels of {group.what}: about {group.estimate:.0f} s, once "
+    return (f"meshfix: compiling the kernels of {group.what}: up to about {group.estimate:.0f} s, once "
             "after install ('meshfix warmup' compiles them all ahead of time)")
 
 
