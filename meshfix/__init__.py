@@ -13,14 +13,8 @@ from __future__ import annotations
 
 import importlib
 import os
-from importlib.metadata import PackageNotFoundError, version
 
 os.environ.setdefault("NUMBA_THREADING_LAYER", "forksafe")  # read by numba when it is first imported
-
-try:
-    __version__ = version("meshfix")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0+unknown"
 
 # public name -> module that defines it
 _EXPORTS = {
@@ -54,6 +48,16 @@ __all__ = ["__version__", *_EXPORTS]
 
 
 def __getattr__(name: str):
+    if name == "__version__":  # from the installed metadata, read when asked (importlib.metadata costs
+        # 20-40 ms to import, on every run otherwise)
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            value = version("meshfix")
+        except PackageNotFoundError:  # pragma: no cover - running from a source tree
+            value = "0+unknown"
+        globals()["__version__"] = value
+        return value
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'meshfix' has no attribute {name!r}")

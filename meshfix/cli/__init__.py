@@ -12,7 +12,6 @@ import os
 import sys
 import warnings
 
-from meshfix import __version__
 from meshfix.errors import MeshError, OptionError
 
 # (name, module): each module defines add_parser(subparsers) that sets a `run` default.
@@ -33,6 +32,16 @@ EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
 
+class _Version(argparse.Action):
+    """``--version``: argparse's own action, with the version read only when asked for."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import meshfix
+
+        print(f"meshfix {meshfix.__version__}", file=sys.stdout)
+        parser.exit()
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, in the same form as every other error
         self.exit(EXIT_USAGE, f"meshfix: error: {message} (see '{self.prog} --help')\n")
@@ -51,7 +60,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         ),
         epilog="Run 'meshfix COMMAND --help' for each command's options.",
     )
-    parser.add_argument("--version", action="version", version=f"meshfix {__version__}")
+    parser.add_argument("--version", action=_Version, nargs=0, help="show the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, module in SUBCOMMANDS:
         if command is not None and name != command:

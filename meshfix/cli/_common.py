@@ -31,6 +31,18 @@ class _LazyConsole:
             self._console = Console(**self._options)
         return getattr(self._console, name)
 
+    def print(self, *objects, markup=None, soft_wrap=None, **kwargs):
+        """rich's ``Console.print``; plain text (``markup=False, soft_wrap=True``, strings only)
+        goes straight to the stream while no rich console exists, which spares a run that prints
+        one summary line the import of rich (about 30 ms)."""
+        if (self._console is None and markup is False and soft_wrap and not kwargs
+                and all(isinstance(o, str) for o in objects)):
+            stream = sys.stderr if self._options.get("stderr") else sys.stdout
+            stream.write(" ".join(objects) + "\n")
+            stream.flush()
+            return
+        self.__getattr__("print")(*objects, markup=markup, soft_wrap=soft_wrap, **kwargs)
+
     def get(self):
         """The rich Console itself (made now if it was not yet)."""
         self.file  # noqa: B018 - any attribute makes it
