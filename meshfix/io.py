@@ -416,10 +416,15 @@ def _read_plain_obj(p: Path, max_faces: int | None) -> tuple[np.ndarray, np.ndar
     if "/" in faces or "-" in faces:
         return None
     try:
-        V = np.array(" ".join(v).split(), dtype=np.float64).reshape(-1, 3)
-        F = np.array(faces.split(), dtype=np.int64).reshape(-1, 3) - 1
-    except (ValueError, OverflowError):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # text numpy cannot read to its end warns: read by lines then
+            V = np.fromstring(" ".join(v), dtype=np.float64, sep=" ")
+            F = np.fromstring(faces, dtype=np.int64, sep=" ") - 1
+    except (ValueError, OverflowError, DeprecationWarning):
         return None
+    if len(V) != 3 * len(v) or len(F) != 3 * len(f):
+        return None
+    V, F = V.reshape(-1, 3), F.reshape(-1, 3)
     if len(F) and (F.min() < 0 or F.max() > MAX_INDEX):
         return None
     return V, F
