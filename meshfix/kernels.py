@@ -59,7 +59,7 @@ GROUPS = (
                 ("meshfix.winding", "meshfix.topology", "meshfix.geometry", "meshfix.extract.certify",
                  "meshfix.extract.crossing_filter", "meshfix.extract.crossing_kernels",
                  "meshfix.extract.intersections", "meshfix.extract.exact"),
-                26.0),
+                27.0),
     KernelGroup("grid", "the grid methods (auto's fallback)", ("meshfix.extract", "meshfix.trace.steps"), 25.0),
     KernelGroup("tracer", "Harnack tracing of harmonic functions",
                 ("meshfix.trace.functions", "meshfix.trace.hyperspherical", "meshfix.trace.riemann",
