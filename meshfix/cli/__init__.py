@@ -12,7 +12,6 @@ import os
 import sys
 import warnings
 
-from meshfix import __version__
 from meshfix.errors import MeshError, OptionError
 
 # (name, module): each module defines add_parser(subparsers) that sets a `run` default.
@@ -33,12 +32,25 @@ EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
 
+class _Version(argparse.Action):
+    """``--version``: argparse's own action, with the version read only when asked for."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import meshfix
+
+        print(f"meshfix {meshfix.__version__}", file=sys.stdout)
+        parser.exit()
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, in the same form as every other error
         self.exit(EXIT_USAGE, f"meshfix: error: {message} (see '{self.prog} --help')\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The command-line parser; with ``command`` (a name from :data:`SUBCOMMANDS`) only that
+    subcommand's, which spares a run the other subcommands' imports (``meshfix batch``'s pool and
+    signal handling: about 0.1 s of every warm repair)."""
     parser = _Parser(
         prog="meshfix",
         description=(
@@ -48,9 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
         ),
         epilog="Run 'meshfix COMMAND --help' for each command's options.",
     )
-    parser.add_argument("--version", action="version", version=f"meshfix {__version__}")
+    parser.add_argument("--version", action=_Version, nargs=0, help="show the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for _name, module in SUBCOMMANDS:
+    for name, module in SUBCOMMANDS:
+        if command is not None and name != command:
+            continue
         try:
             mod = importlib.import_module(module)
         except ModuleNotFoundError as exc:
@@ -66,7 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     # numba probes TBB first and warns when an older TBB (e.g. one that embreex bundles) is
     # loaded; it then uses another threading layer, so the warning says nothing to a user
     warnings.filterwarnings("ignore", message="The TBB threading layer requires")
-    parser = build_parser()
+    words = sys.argv[1:] if argv is None else argv
+    command = next((w for w in words if not w.startswith("-")), None)
+    parser = build_parser(command if command in dict(SUBCOMMANDS) else None)
     args = parser.parse_args(argv)
     if not getattr(args, "run", None):
         parser.print_help(sys.stderr)
