@@ -60,3 +60,15 @@ MESH_EPSILON = 1e-5
 """Default tolerance of trace_mesh, relative to the mesh's diagonal. Face hits are exact
 (float64 on the triangle); only fill hits stop within it, and 1e-5 of the diagonal is two
 orders below the marching-cubes baseline's error, at 12% less time than 1e-6 on the bunny."""
+
+# --- thin sheets (meshfix.extract.thicken, DESIGN.md §5b) ----------------------
+
+SHEETS = ("thicken", "drop")
+"""What becomes of a thin sheet (an open or double-sided surface with w < 1/2 on both sides):
+``thicken`` makes it a closed shell of thickness ``--thickness`` unioned with the solid;
+``drop`` leaves it out (w = 1/2 does not see it), as before sheets were detected."""
+
+DEFAULT_SHEETS = "thicken"
+
+DEFAULT_THICKNESS = "0.2%"
+"""The shell's thickness: 0.2% of the bounding-box diagonal (a 1 m model gets a 2 mm wing)."""

@@ -20,7 +20,7 @@ import numpy as np
 
 from meshfix._validate import mesh_arrays
 from meshfix.decimate import decimate
-from meshfix.defaults import DEFAULT_METHOD, DEFAULT_RESOLUTION, METHODS  # noqa: F401 - defined there for the CLI
+from meshfix.defaults import DEFAULT_METHOD, DEFAULT_RESOLUTION, DEFAULT_SHEETS, METHODS  # noqa: F401 - defined there for the CLI
 from meshfix.errors import MeshError, OptionError
 from meshfix.extract.grid import check_extent, check_resolution
 from meshfix.extract.grid_repair import COMPONENT_SAMPLES, ON_SURFACE_CELLS, repair_grid
@@ -37,7 +37,8 @@ GRID_METHODS = ("harnack", "mc")
 
 
 def check_options(*, resolution, method, target_faces, fill=None, max_hole_edges=None,
-                  max_hole_diameter=None, max_hole_area=None, fill_holes=None, keep="all") -> Selection:
+                  max_hole_diameter=None, max_hole_area=None, fill_holes=None, keep="all", sheets=None,
+                  thickness=None) -> Selection:
     """Raise :class:`~meshfix.errors.OptionError` unless :func:`repair` accepts these options.
 
     The one place of these rules, for every method (``fill`` is refused when unknown even where
@@ -59,6 +60,7 @@ def check_options(*, resolution, method, target_faces, fill=None, max_hole_edges
         raise OptionError("target_faces", f"must be an integer >= 4, got {target_faces!r}")
     if fill is not None and fill not in FILLS:
         raise OptionError("fill", f"must be one of {', '.join(FILLS)}, got {fill!r}")
+    check_sheet_options(sheets, thickness)
     sel = check_selection(max_hole_edges=max_hole_edges, max_hole_diameter=max_hole_diameter,
                           max_hole_area=max_hole_area, fill_holes=fill_holes, keep=keep)
     if sel.limits_holes and method in GRID_METHODS:
@@ -68,6 +70,19 @@ def check_options(*, resolution, method, target_faces, fill=None, max_hole_edges
         raise OptionError("target_faces", "cannot be combined with hole limits: decimation moves the corners of "
                                           "the holes left open, which stay as in the input")
     return sel
+
+
+def check_sheet_options(sheets, thickness) -> None:
+    """Raise :class:`~meshfix.errors.OptionError` unless ``sheets`` is None or one of
+    :data:`meshfix.defaults.SHEETS` and ``thickness`` is None, a positive number or a percentage."""
+    from meshfix.defaults import SHEETS
+    from meshfix.extract.thicken import check_thickness
+
+    if sheets is not None and sheets not in SHEETS:
+        raise OptionError("sheets", f"must be one of {', '.join(SHEETS)}, got {sheets!r}")
+    check_thickness(thickness)
+    if thickness is not None and sheets == "drop":
+        raise OptionError("thickness", "applies to --sheets thicken only; --sheets drop adds no shell")
 
 
 def _whole_number_at_least(x, lo: int) -> bool:
@@ -83,7 +98,8 @@ def _whole_number_at_least(x, lo: int) -> bool:
 
 def repair(mesh_or_V, F=None, *, resolution: int = DEFAULT_RESOLUTION, method: str = DEFAULT_METHOD,
            target_faces: int | None = None, fill: str | None = None, max_hole_edges: int | None = None,
-           max_hole_diameter=None, max_hole_area=None, fill_holes=None, keep="all", progress=None) -> Repair:
+           max_hole_diameter=None, max_hole_area=None, fill_holes=None, keep="all", sheets: str = DEFAULT_SHEETS,
+           thickness=None, progress=None) -> Repair:
     """Repair a mesh into a watertight manifold lying on the input surface where it exists.
 
     Parameters
@@ -123,6 +139,15 @@ def repair(mesh_or_V, F=None, *, resolution: int = DEFAULT_RESOLUTION, method: s
         Hole limits need the exact method (``auto`` then means exact, without the harnack fallback),
         and a result with holes left open carries the open certificate
         (:func:`meshfix.extract.certify_open.certify_open`).
+    sheets : {"thicken", "drop"}
+        Thin sheets (an open wing, a leaf, a panel stored twice facing both ways: w < 1/2 on both
+        sides, so w = 1/2 does not see them; DESIGN.md §5b): ``"thicken"`` (default) makes each a
+        closed shell of thickness ``thickness`` that lies within ``thickness / 2`` of it by
+        construction, unioned with the solid; ``"drop"`` leaves them out. ``report["thin_sheets"]``
+        says what was found and what became of it.
+    thickness : float or str, optional
+        The shells' thickness: absolute, or a string like ``"0.2%"`` of the bounding-box diagonal
+        (the default, :data:`meshfix.defaults.DEFAULT_THICKNESS`).
     progress : callable, optional
         ``progress(stage, done, total)``.
 
@@ -150,20 +175,22 @@ def repair(mesh_or_V, F=None, *, resolution: int = DEFAULT_RESOLUTION, method: s
     """
     sel = check_options(resolution=resolution, method=method, target_faces=target_faces, fill=fill,
                         max_hole_edges=max_hole_edges, max_hole_diameter=max_hole_diameter,
-                        max_hole_area=max_hole_area, fill_holes=fill_holes, keep=keep)
+                        max_hole_area=max_hole_area, fill_holes=fill_holes, keep=keep, sheets=sheets,
+                        thickness=thickness)
+    sheet_options = {"sheets": sheets, "thickness": thickness}
     V, F = mesh_arrays(mesh_or_V, F)
     check_extent(V[used_vertices(F, len(V))] if len(F) else V)
     if sel.active:
         return _repair_selected(V, F, sel, resolution=resolution, method=method, target_faces=target_faces,
-                                fill=fill, progress=progress)
+                                fill=fill, progress=progress, **sheet_options)
     if method in ("exact", "auto"):
         return _repair_exact_or_fallback(V, F, resolution=resolution, method=method,
-                                         target_faces=target_faces, fill=fill, progress=progress)
+                                         target_faces=target_faces, fill=fill, progress=progress, **sheet_options)
     return repair_grid(V, F, resolution=resolution, method=method, target_faces=target_faces,
-                       progress=progress)
+                       progress=progress, **sheet_options)
 
 
-def _repair_selected(V, F, sel, *, resolution, method, target_faces, fill, progress) -> Repair:
+def _repair_selected(V, F, sel, *, resolution, method, target_faces, fill, progress, **sheet_options) -> Repair:
     """Issue 22: drop components by ``sel.keep``, choose the holes left open, then repair; with hole
     limits only by the exact method (the grid methods fill every hole)."""
     from meshfix.selection import apply_plan, plan_selection, settled_report
@@ -175,16 +202,16 @@ def _repair_selected(V, F, sel, *, resolution, method, target_faces, fill, progr
         r = _repair_exact_or_fallback(V, F, resolution=resolution, method=method, target_faces=target_faces,
                                       fill=fill, progress=progress, oriented=oriented,
                                       leave_open=[(i, V[loop]) for i, loop in plan.open_loops()],
-                                      exact_only=sel.limits_holes)
+                                      exact_only=sel.limits_holes, **sheet_options)
     else:
         r = repair_grid(V, F, resolution=resolution, method=method, target_faces=target_faces,
-                        progress=progress, oriented=oriented)
+                        progress=progress, oriented=oriented, **sheet_options)
     r.report["selection"] = settled_report(plan, r.report["output"].get("holes_left_open", []))
     return r
 
 
 def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, progress, oriented=None,
-                              leave_open=None, exact_only=False) -> Repair:
+                              leave_open=None, exact_only=False, sheets=DEFAULT_SHEETS, thickness=None) -> Repair:
     """``exact`` (an error when it cannot produce a mesh), or ``auto`` (harnack when exact does not certify).
 
     ``oriented`` is :func:`orient_input`'s result when the caller has it; ``leave_open`` the input holes
@@ -208,7 +235,8 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
     budget = max(GRID_MIN_SECONDS, grid_seconds(V, oriented[0].F, resolution)) if bounded else None
     compiled = compile_seconds()  # kernels compiled during the attempt do not count against its budget
     r, reason = repair_exact(V, F, fill=fill, target_faces=target_faces, progress=progress, oriented=oriented,
-                             leave_open=leave_open, deadline=Deadline.after(budget))
+                             leave_open=leave_open, deadline=Deadline.after(budget), sheets=sheets,
+                             thickness=thickness)
     if r is not None:
         r = Repair(V=r.V, F=r.F, report=make_report(**r.report))
     if method == "exact" or exact_only:
@@ -227,7 +255,7 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
     spent = time.perf_counter() - t - oriented[2]  # the exact attempt; the orientation is the grid's too
     try:
         g = repair_grid(V, F, resolution=resolution, method="harnack", target_faces=target_faces,
-                        progress=progress, oriented=oriented)
+                        progress=progress, oriented=oriented, sheets=sheets, thickness=thickness)
     except MeshError as exc:  # say why exact was not enough, not only why the fallback cannot run
         raise MeshError(f"the exact method cannot repair this mesh ({reason}), and the grid method it "
                         f"falls back to cannot either: {exc}") from None

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 REPORT_KEYS = ("method", "chosen", "fallback", "input", "orientation", "grid", "extraction",
-               "cleanup", "second_pass", "kept", "added", "output", "components", "selection", "certificate",
-               "timings")
+               "cleanup", "second_pass", "kept", "added", "output", "components", "selection", "thin_sheets",
+               "certificate", "timings")
 """The keys of every repair report, in this order."""
 
 OUTPUT_KEYS = ("faces", "vertices", "shells", "holes_filled", "decimation", "kept_faces", "fill_faces")

@@ -25,7 +25,9 @@ import numpy as np
 from meshfix.decimate import decimate_step
 from meshfix.errors import MeshError
 from meshfix.extract.certify import certify
+from meshfix.defaults import DEFAULT_SHEETS
 from meshfix.extract.grid import MAX_PAD_CELLS, PAD_CELLS, LevelSetEscapes, make_grid
+from meshfix.extract.grid_sheets import add_sheets, split_sheets_for_grid
 from meshfix.progress import tick
 from meshfix.result import Repair, fate_records, make_report
 from meshfix.topology import compact, face_components, used_vertices
@@ -39,7 +41,8 @@ COMPONENT_SAMPLES = 64
 """Face centroids sampled per input component to say what became of it."""
 
 
-def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, oriented=None) -> Repair:
+def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, oriented=None,
+                sheets: str = DEFAULT_SHEETS, thickness=None) -> Repair:
     """A grid method (``harnack`` or ``mc``) on a validated mesh, certified.
 
     Parameters
@@ -53,6 +56,10 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
     oriented : tuple, optional
         :func:`~meshfix.winding.orient.orient_input`'s result when the caller has it already
         (auto's fallback); its time is then counted in ``timings["total"]`` here too.
+    sheets : {"thicken", "drop"}
+    thickness : float or str, optional
+        Thin sheets are left out of the field and thickened after extraction, or dropped
+        (:mod:`meshfix.extract.grid_sheets`).
 
     Returns
     -------
@@ -64,9 +71,17 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
     o, report_input, timings["orient"] = orient_input(V, F, progress=progress) if oriented is None else oriented
     Fo, n_loops = o.F, report_input["holes"]
     used = used_vertices(Fo, len(V))
+    diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
+    Fo, sheet, sheet_note = split_sheets_for_grid(V, F, Fo)
+    if len(Fo) == 0:  # nothing but sheets: their shells are the output
+        if sheets != "thicken":
+            raise MeshError(f"every face is on a thin sheet ({len(sheet)} faces, w < 1/2 on both sides), so "
+                            "w > 1/2 is empty; --sheets thicken makes them solid")
+        grid = make_grid(V[used], resolution, pad=PAD_CELLS)
+        VO, FO, stats = np.zeros((0, 3)), np.zeros((0, 3), np.int64), {"sheets_only": True}
     t = time.perf_counter()
     pad, grown = PAD_CELLS, []
-    while True:  # an open input's level set can bulge beyond the box: grow the padding until it fits
+    while len(Fo):  # an open input's level set can bulge beyond the box: grow the padding until it fits
         grid = make_grid(V[used], resolution, pad=pad)
         try:
             VO, FO, stats = _extract(V, Fo, grid, method, progress)
@@ -82,6 +97,9 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
         timings[f"extract.{k}"] = v
 
     VO, FO = compact(VO, FO)
+    t = time.perf_counter()
+    VO, FO, sheet_note = add_sheets(VO, FO, V, sheet, sheet_note, diagonal=diag, sheets=sheets, thickness=thickness)
+    timings["thin_sheets"] = sheet_note["seconds"] + time.perf_counter() - t
     t = time.perf_counter()
     # before any decimation: its vertices are no longer a cell apart
     components = grid_component_fates(V, Fo, VO, FO, grid.h)
@@ -106,6 +124,7 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
         output={"faces": len(FO), "vertices": len(VO), "shells": int(shells),
                 "holes_filled": int(n_loops) if cert["ok"] else 0, "decimation": decimated},
         components=components,
+        thin_sheets=sheet_note,
         certificate=cert,
         timings=timings,
     )

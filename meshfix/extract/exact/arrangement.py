@@ -13,7 +13,7 @@ orientation +1, opposite −1; a net zero drops the face).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -39,6 +39,9 @@ class Arrangement:
     report : dict
         ``crossing_pairs``, ``faces_remeshed``, ``faces_out``, ``new_vertices``,
         ``merged_faces``, ``cancelled_faces``.
+    cancelled : (j, 3) int64
+        One copy of each vertex set whose copies cancelled (net multiplicity 0: a double-sided
+        sheet), for :func:`~meshfix.extract.exact.thin_sheets.find_sheets`.
     """
 
     V: np.ndarray
@@ -46,6 +49,7 @@ class Arrangement:
     mult: np.ndarray
     birth: np.ndarray
     report: dict
+    cancelled: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int64))
 
 
 def arrange(V, F, *, pairs=None, deadline=None) -> Arrangement:
@@ -117,7 +121,18 @@ def arrange(V, F, *, pairs=None, deadline=None) -> Arrangement:
         "merged_faces": int(len(Fw) - n_groups),
         "cancelled_faces": int(n_groups - len(Fu)),
     }
-    return Arrangement(V=Vw, F=Fu, mult=mult, birth=birth[first], report=report)
+    return Arrangement(V=Vw, F=Fu, mult=mult, birth=birth[first], report=report, cancelled=_cancelled(Fw))
+
+
+def _cancelled(F) -> np.ndarray:
+    """One face of each vertex set of F whose orientations sum to zero."""
+    from meshfix.extract.exact.sheets import cancelling_faces
+
+    gone = np.flatnonzero(cancelling_faces(F))
+    if len(gone) == 0:
+        return np.zeros((0, 3), np.int64)
+    _, first = np.unique(np.sort(F[gone], axis=1), axis=0, return_index=True)
+    return np.ascontiguousarray(F[gone[first]])
 
 
 def merge_coincident(F) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:

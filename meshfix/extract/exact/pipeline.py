@@ -11,11 +11,11 @@ in ``report["fallback"]``.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from meshfix.defaults import DEFAULT_FILL, FILLS  # noqa: F401 - defined there for the CLI
+from meshfix.defaults import DEFAULT_FILL, DEFAULT_SHEETS, FILLS  # noqa: F401 - defined there for the CLI
 from meshfix.errors import MeshError, OptionError
 from meshfix.extract.exact.arrangement import arrange
 from meshfix.extract.exact.budget import run_native
@@ -23,6 +23,7 @@ from meshfix.extract.exact.degenerate import clean_arrangement, clean_merged, re
 from meshfix.extract.exact.fill import fill_loops, sheet_boundary
 from meshfix.extract.exact.holes import hole_loops, split_open, without_open_edges
 from meshfix.extract.exact.labels import label_faces
+from meshfix.extract.exact.thin_sheets import SheetFaces, find_sheets
 from meshfix.extract.exact.sheets import (
     cancelling_faces,
     nonmanifold_edge_count,
@@ -80,10 +81,13 @@ class ExactResult:
     fill_interior: np.ndarray
     disjoint: Disjoint | None = None
     provisional: np.ndarray | None = None
+    thin_sheets: SheetFaces | None = None
+    """The thin sheets outside the solid (:mod:`~meshfix.extract.exact.thin_sheets`),
+    left out of the faces above; None when the path that ran does not look for them."""
 
 
 def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=None, leave_open=None,
-                 deadline=None) -> ExactResult:
+                 deadline=None, sheets: str = DEFAULT_SHEETS) -> ExactResult:
     """Keep the faces of (V, F) that bound w > 1/2, exactly, and fill what they leave open.
 
     Parameters
@@ -101,6 +105,10 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
         (:func:`~meshfix.extract.exact.holes.split_open`); ``report["left_open"]`` lists those found.
     deadline : meshfix.extract.exact.budget.Deadline, optional
         Checked before the arrangement (against its estimated cost) and after each stage.
+    sheets : {"thicken", "drop"}
+        Thin sheets outside the solid are left out of the kept faces and of the fills' sheet either
+        way (``result.thin_sheets``); with ``"thicken"`` an input that is nothing but sheets gives a
+        result with no face, for the caller to thicken, instead of an error.
 
     Returns
     -------
@@ -142,12 +150,20 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     _tick(progress, "labels", 0)
     # the labels' winding numbers are native too (libigl's exact w on large arrangements)
     lab = run_native(label_faces, arr.V, arr.F, arr.mult, deadline=deadline, stage="labels")
+    # thin sheets (DESIGN.md §5b) are neither kept nor filled, and their borders span no fill
+    found = find_sheets(arr.V, arr.F, arr.mult, lab.patch, lab.n_patches, cancelled=arr.cancelled)
+    lab = replace(lab, keep=lab.keep & ~found.outside)
+    thin = SheetFaces(V=arr.V, F=np.concatenate([arr.F[found.outside], found.double]),
+                      birth=np.r_[arr.birth[found.outside], np.full(len(found.double), -1, np.int64)],
+                      report=found.report)
     Fk = arr.F[lab.keep]
     Fk = np.where(lab.flip[lab.keep][:, None], Fk[:, ::-1], Fk)
     _tick(progress, "labels", 1)
     timings["labels"] = time.perf_counter() - t
     if deadline is not None:
         deadline.check("labels")
+    if len(Fk) == 0 and found.found and sheets == "thicken":
+        return _sheets_only(V, F, thin, lab.report, arr.report, timings)
     if len(Fk) == 0:
         raise ExactError("labels", "no input face bounds the solid w > 1/2")
     _check_kept_areas(arr.V, Fk)
@@ -166,7 +182,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     except MeshError as exc:
         raise ExactError("holes", str(exc)) from None
     loops, left_open = split_open(Vs, loops, leave_open)
-    E, m = singular_edges(arr.F if int(arr.mult.max(initial=1)) == 1 else np.repeat(arr.F, arr.mult, axis=0))
+    Fa, ma = arr.F[~found.outside], arr.mult[~found.outside]
+    E, m = singular_edges(Fa if int(ma.max(initial=1)) == 1 else np.repeat(Fa, ma, axis=0))
     if loops and len(E) == 0:
         raise ExactError("fill", f"the kept faces leave {len(loops)} loops open, but the input has no "
                                    "boundary, so no w = 1/2 sheet spans them")
@@ -182,7 +199,7 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
         deadline.check("fill")
 
     t = time.perf_counter()
-    crossed = _crossed_dropped(fills, Fs, arr.F, lab)
+    crossed = _crossed_dropped(fills, Fs, arr.F, replace(lab, keep=lab.keep | found.outside))
     timings["crossed_dropped"] = time.perf_counter() - t
     Fs = np.concatenate([Fs, arr.F[crossed]])
     keep_idx = np.concatenate([np.flatnonzero(lab.keep), crossed])
@@ -233,7 +250,21 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     mixed_kept = np.isin(lab.patch[keep_idx], lab.mixed) | from_crossed
     return ExactResult(V=VO, F=FO, report=report, kept_input=kept_input, birth=birth,
                        fill_interior=fills.interior, disjoint=proof,
-                       provisional=np.concatenate([mixed_kept, prov]))
+                       provisional=np.concatenate([mixed_kept, prov]), thin_sheets=thin)
+
+
+def _sheets_only(V, F, thin, labels: dict, arrangement: dict, timings: dict) -> ExactResult:
+    """The result of an input whose faces are all thin sheets: no face, the sheets to thicken."""
+    empty = np.zeros((0, 3), np.int64)
+    report = {"arrangement": arrangement, "cleanup": None, "labels": labels,
+              "sheets": {"nonmanifold_edges": 0, "split_vertices": 0},
+              "kept": {"faces": 0, "area": 0.0, "share_of_input_area": 0.0, "input_faces_kept": 0,
+                       "mixed_patches": 0, "dropped_faces_crossed_by_fills": 0},
+              "added": {"fill": None, "loops": 0, "faces": 0, "interior_vertices": 0, "area": 0.0,
+                        "largest": None, "min_angle_deg": None},
+              "timings": timings}
+    return ExactResult(V=np.zeros((0, 3)), F=empty, report=report, kept_input=np.zeros(len(F), bool),
+                       birth=np.zeros(0, np.int64), fill_interior=np.zeros(0, np.int64), thin_sheets=thin)
 
 
 def _crossed_dropped(fills, F_kept, F_arr, lab) -> np.ndarray:
@@ -431,4 +462,4 @@ def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None, dea
     # the kept faces first, as ExactResult promises
     order = np.argsort(~kept, kind="stable")
     return ExactResult(V=u.V, F=u.F[order], report=report, kept_input=kept_input, birth=birth[order],
-                       fill_interior=fill_interior)
+                       fill_interior=fill_interior, thin_sheets=res.thin_sheets)

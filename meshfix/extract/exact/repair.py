@@ -23,11 +23,13 @@ from meshfix.extract.certify_open import certify_open
 from meshfix.extract.exact.budget import Deadline, ExactTimeout, arrangement_seconds, run_native
 from meshfix.extract.exact.pipeline import (
     DEFAULT_FILL,
+    DEFAULT_SHEETS,
     ExactError,
     exact_repair,
     exact_union,
     second_pass,
 )
+from meshfix.extract.exact.sheet_union import apply_sheets
 from meshfix.progress import tick as _tick
 from meshfix.result import Repair, fate_records
 from meshfix.topology import face_components
@@ -36,7 +38,7 @@ from meshfix.winding.orient import orient_input
 
 
 def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = None, progress=None,
-                 oriented=None, leave_open=None, deadline=None):
+                 oriented=None, leave_open=None, deadline=None, sheets: str = DEFAULT_SHEETS, thickness=None):
     """Exact repair of a validated mesh, certified.
 
     Parameters
@@ -54,6 +56,10 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     deadline : meshfix.extract.exact.budget.Deadline, optional
         The attempt's budget (``auto``: the grid's estimated time): native calls run where it, or
         Ctrl-C, ends them, and a step whose estimated cost exceeds the time left does not start.
+    sheets : {"thicken", "drop"}
+    thickness : float or str, optional
+        Thin sheets (issue 20, :mod:`~meshfix.extract.exact.sheet_union`): thickened into shells of
+        this thickness and unioned with the solid, or dropped.
 
     Returns
     -------
@@ -76,11 +82,17 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         if res is not None:
             first = None
         else:
-            res, first, cert = _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_open)
+            res, first, cert = _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_open,
+                                         sheets)
     except ExactTimeout as exc:
         return None, str(exc)
     if res is None:
         return None, first
+    t = time.perf_counter()
+    res, sheet_ref, sheet_note = apply_sheets(res, V, F, Fo, sheets=sheets, thickness=thickness)
+    timings["thin_sheets"] = time.perf_counter() - t
+    if sheet_note["action"] == "thickened":
+        cert = None  # certified again, with the shells
     if first is not None:  # the closed-input path ran
         res.report["kept"]["first_attempt"] = first
     for k, v in res.report.pop("timings").items():
@@ -102,7 +114,7 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - t
     elif cert is None:
         # the inside is compared with the input's w > 1/2 (decimation, after this, certifies again)
-        cert = certify(VO, FO, disjoint=res.disjoint, reference=(V, Fo, n_kept))
+        cert = certify(VO, FO, disjoint=res.disjoint, reference=(*(sheet_ref or (V, Fo)), n_kept))
         timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - t
     _tick(progress, "certify", 1)
     VO, FO, cert, decimated = decimate_step(VO, FO, cert, target_faces, timings, progress)
@@ -124,6 +136,7 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
                    "kept_faces": int(n_kept) if decimated is None else None,
                    "fill_faces": int(added["faces"]) if decimated is None else None},
         "components": components,
+        "thin_sheets": sheet_note,
         "certificate": cert,
         "timings": timings,
     }
@@ -212,7 +225,7 @@ def _shells_first(V, Fo, timings, progress, shells, deadline):
     return res, cert
 
 
-def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_open=None):
+def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_open=None, sheets=DEFAULT_SHEETS):
     """The labelled path (with the union after it for a closed input it cannot do); ``pairs`` are
     the input's crossing pairs when :func:`_union_first` computed them.
 
@@ -227,14 +240,14 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_
     """
     try:
         res = exact_repair(V, Fo, fill=fill, progress=progress, crossings=pairs, leave_open=leave_open,
-                           deadline=deadline)
+                           deadline=deadline, sheets=sheets)
     except ExactError as exc:
         if not closed:
             return None, str(exc), None
         timings["exact.first_attempt"] = time.perf_counter() - t
         return exact_union(V, Fo, progress=progress, deadline=deadline), str(exc), None
-    if res.report.get("left_open"):
-        return res, None, None  # open on purpose: repair_exact certifies it open
+    if res.report.get("left_open") or len(res.F) == 0:
+        return res, None, None  # open on purpose: repair_exact certifies it open; or sheets alone
     tc = time.perf_counter()
     cert = _certify_compact(res, (V, Fo))
     timings["certify"] = time.perf_counter() - tc

@@ -1,0 +1,101 @@
+"""An exact result with its thin sheets thickened and unioned in, or dropped (``--sheets``).
+
+:func:`~meshfix.extract.exact.pipeline.exact_repair` leaves the thin sheets outside the solid out of
+its faces (:mod:`~meshfix.extract.exact.thin_sheets`); :func:`apply_sheets` then unions the shell of
+each (:mod:`meshfix.extract.thicken`) with the solid, keeps the faces' order the certificate relies
+on (kept input faces, fills, then the shells), and says in the report what was found and what became
+of it. The certificate compares the result's inside with w > 1/2 of the input *and the shells*
+(:func:`sheet_reference`): the input's own w does not see a sheet, the shell is what was added.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from meshfix.defaults import DEFAULT_SHEETS
+from meshfix.errors import MeshError
+from meshfix.extract.exact.thin_sheets import double_sided_faces
+from meshfix.extract.thicken import resolve_thickness, thicken, union_with_sheets
+from meshfix.geometry import face_areas as _areas
+
+
+def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=None):
+    """Thicken (or drop) the thin sheets of an exact result.
+
+    Parameters
+    ----------
+    res : meshfix.extract.exact.pipeline.ExactResult
+    V : (n, 3) float64
+    F_raw : (m_raw, 3) int64
+        The input as given (its reversed twins say which sheets were double-sided).
+    Fo : (m, 3) int64
+        The oriented input the result was made from.
+    sheets : {"thicken", "drop"}
+    thickness : float or str, optional
+        Absolute, or a percentage of the input's bounding-box diagonal (default
+        :data:`meshfix.defaults.DEFAULT_THICKNESS`).
+
+    Returns
+    -------
+    res : ExactResult
+        Unchanged unless sheets were thickened.
+    reference : tuple or None
+        ``(V_ref, F_ref)`` to compare the result's inside with (the input and the shells), or None for
+        the input alone.
+    report : dict
+        ``report["thin_sheets"]``: ``found`` (patches, faces, area, double-sided faces, sheets inside
+        the solid), ``action`` ("thickened", "dropped" or None) and, when thickened, the shell's
+        ``thickness`` and union record.
+    """
+    thin = res.thin_sheets
+    if thin is None:
+        return res, None, {"found": None, "action": None, "reason": "the closed-input union does not look for sheets"}
+    found = dict(thin.report)
+    births = thin.birth[thin.birth >= 0]
+    found["double_sided_faces"] = int(found.get("double_sided_faces", 0)) + double_sided_faces(V, F_raw, Fo[births])
+    note = {"found": found, "action": None}
+    if not len(thin.F):
+        return res, None, note
+    if sheets == "drop":
+        note["action"] = "dropped"
+        return res, None, note
+    used = np.unique(Fo)
+    T = resolve_thickness(thickness, float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0))))
+    n_kept = int(res.report["kept"]["faces"])
+    try:
+        u = union_with_sheets(res.V, res.F, np.arange(len(res.F)), thin.V, thin.F, T)
+    except MeshError as exc:
+        note.update(action="failed", reason=str(exc))
+        return res, None, note
+    src = u.birth  # (q,) face of res.F each output face is part of, or -1 (the shell)
+    kind = np.where(src < 0, 2, np.where(src < n_kept, 0, 1))  # kept, fill, shell
+    order = np.argsort(kind, kind="stable")
+    FO, src, kind = u.F[order], src[order], kind[order]
+    birth = np.where(src >= 0, np.r_[res.birth, -1][np.where(src >= 0, src, len(res.birth))], -1)
+    kept_input = np.zeros(len(res.kept_input), bool)
+    kept_input[birth[(kind == 0) & (birth >= 0)]] = True
+    area = _areas(u.V, FO) if len(FO) else np.zeros(0)
+    report = dict(res.report)
+    k = dict(report["kept"])
+    k.update(faces=int((kind == 0).sum()), area=float(area[kind == 0].sum()),
+             input_faces_kept=int(kept_input.sum()))
+    in_area = float(_areas(V, Fo).sum())
+    k["share_of_input_area"] = k["area"] / in_area if in_area > 0 else 0.0
+    report["kept"] = k
+    # the fills' interior vertices that survive the union keep their coordinates exactly
+    old = {tuple(x) for x in res.V[res.fill_interior].tolist()}
+    fill_interior = np.asarray([i for i, x in enumerate(u.V.tolist()) if tuple(x) in old], np.int64)
+    note.update(action="thickened", thickness=T, shell={k2: v for k2, v in u.report.items() if k2 != "thickness"},
+                shell_area=float(area[kind == 2].sum()))
+    from dataclasses import replace
+
+    out = replace(res, V=u.V, F=FO, report=report, kept_input=kept_input, birth=birth,
+                  fill_interior=fill_interior, disjoint=None, provisional=None)
+    return out, sheet_reference(V, Fo, thin.V, thin.F, T), note
+
+
+def sheet_reference(V, Fo, VS, FS, thickness: float):
+    """The input plus the shells as one mesh, whose w > 1/2 the thickened result should be:
+    w of the shell (closed) is 1 inside it and 0 outside, and adds to the input's."""
+    VT, FT = thicken(VS, FS, thickness)
+    return np.concatenate([V, VT]), np.concatenate([Fo, FT + len(V)])

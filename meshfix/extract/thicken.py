@@ -1,0 +1,353 @@
+"""A thin sheet made a thin closed solid that lies within T/2 of it, by construction, and its union with a solid.
+
+The shell of thickness T around a sheet S (DESIGN.md §5b) is the union of convex pieces:
+
+- one prism per face: the triangle swept ±T/2 along its unit normal (the convex hull of its six
+  offset corners);
+- one wedge per edge with two faces: the convex hull of the edge's ends offset ±T/2 along both
+  faces' normals, which closes the gap the two prisms leave on the edge's convex side;
+- one cap per vertex: the convex hull of the vertex offset ±T/2 along the normals of all its faces,
+  which closes what the wedges leave around it.
+
+Each piece is the convex hull of points p + u with p on one face, edge or vertex of S and |u| ≤ T/2,
+so each of its points is a convex combination of such points: the sum of a point of that face
+(convex) and a vector of length at most T/2. The whole shell therefore lies in S ⊕ ball(T/2):
+Hausdorff(shell → S) ≤ T/2, whatever the sheet's curvature, with no sampling. Every point of S is in
+a prism, so S lies in the shell (on its boundary where S has a free edge). A vertex-normal offset
+surface is cheaper but a bound at its vertices says nothing of its face interiors (DESIGN.md §5b).
+
+The union of the pieces and of the rest of the output is manifold3d's exact boolean (symbolic
+perturbation, float64), as for overlapping closed shells (:mod:`meshfix.extract.exact.union`):
+each output face records whether it is part of a face of the rest (and which) or of the shell, and
+the zero-area slivers where a shell meets a face of the solid go through the degenerate-face
+cleanup (:func:`meshfix.extract.exact.degenerate.clean_merged`), which moves no vertex.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from meshfix.defaults import DEFAULT_THICKNESS
+from meshfix.errors import MeshError, OptionError
+from meshfix.geometry import face_areas as _areas
+
+SNAP = 1e-9
+"""The shell's points are rounded to a lattice of about this times its thickness (:func:`snap_step`)."""
+
+LATERAL = 0.05
+"""Wedges and caps reach this times T/2 into their faces, where the faces are coplanar ..."""
+
+SLACK = 1e-7
+"""... and less where they are not, so that no point is farther than T/2 · (1 + SLACK) from the sheet ..."""
+
+MIN_LATERAL = 1e-3
+"""... and not at all where that would be less than this times T/2."""
+
+
+@dataclass(frozen=True)
+class Thickened:
+    """Result of :func:`union_with_sheets`.
+
+    Attributes
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        The solid's faces (those that are part of a face of the rest) first, then the shell's.
+    birth : (m,) int64
+        The face of the rest each face is part of; -1 for shell faces.
+    report : dict
+        ``thickness``, ``pieces``, ``shell_faces``, ``faces_from_solid``, ``added_volume``,
+        ``cleanup``, ``seconds``.
+    """
+
+    V: np.ndarray
+    F: np.ndarray
+    birth: np.ndarray
+    report: dict
+
+
+def check_thickness(thickness):
+    """Raise :class:`~meshfix.errors.OptionError` unless ``thickness`` is None, a positive number, or a
+    percentage string like ``"0.2%"`` (of the bounding-box diagonal) in (0, 100]."""
+    if thickness is None:
+        return
+    percent = isinstance(thickness, str) and thickness.strip().endswith("%")
+    text = thickness.strip().rstrip("%") if isinstance(thickness, str) else thickness
+    try:
+        v = float(text)
+    except (TypeError, ValueError):
+        raise OptionError("thickness", f"must be a number or a percentage like 0.2%, got {thickness!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise OptionError("thickness", f"must be > 0, got {thickness!r}")
+    if percent and v > 100:
+        raise OptionError("thickness", f"a percentage must be at most 100%, got {thickness!r}")
+
+
+def resolve_thickness(thickness, diagonal: float) -> float:
+    """The absolute thickness: ``thickness`` itself, or its percentage of ``diagonal``
+    (:data:`meshfix.defaults.DEFAULT_THICKNESS` when None)."""
+    thickness = DEFAULT_THICKNESS if thickness is None else thickness
+    check_thickness(thickness)
+    if isinstance(thickness, str) and thickness.strip().endswith("%"):
+        return float(thickness.strip().rstrip("%")) * diagonal / 100.0
+    return float(thickness)
+
+
+def shell_points(V, F, thickness: float) -> list[np.ndarray]:
+    """The point sets whose convex hulls make the shell: prisms, then wedges, then caps.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        The sheet: faces of positive area (a zero-area face has no normal).
+    thickness : float
+
+    Returns
+    -------
+    list of (k, 3) float64
+    """
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    h = thickness / 2.0
+    P = V[F]  # (m, 3, 3)
+    N = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+    N /= np.maximum(np.linalg.norm(N, axis=1), 1e-300)[:, None]
+    H = h * N  # (m, 3)
+    q = snap_step(thickness)
+    prisms = _snap(np.concatenate([P + H[:, None], P - H[:, None]], axis=1), q)  # (m, 6, 3)
+    out = list(prisms)
+    # wedges: each undirected edge with exactly two faces
+    E = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)  # (3m, 2)
+    face_of = np.repeat(np.arange(len(F)), 3)
+    order = np.lexsort((E[:, 1], E[:, 0]))
+    Es = E[order]
+    same = (Es[1:] == Es[:-1]).all(axis=1)
+    runs = np.r_[True, ~same]  # the first half-edge of each edge
+    start = np.flatnonzero(runs)
+    count = np.diff(np.r_[start, len(Es)])
+    for i in start[count == 2]:
+        e, fs = Es[i], face_of[order[i : i + 2]]
+        ends = V[e]  # (2, 3)
+        depth = _lateral(h, N[fs])
+        pts = []
+        for f in fs:
+            far = V[np.setdiff1d(F[f], e)[0]]  # the face's corner off the edge
+            pts += [ends + H[f], ends - H[f]]
+            if depth > 0:
+                inner = ends + _toward(ends, far, depth)  # (2, 3) just inside the face
+                pts += [inner + H[f], inner - H[f]]
+        out.append(_snap(np.concatenate(pts), q))
+    # caps: each vertex with the normals of all its faces
+    vf = np.argsort(F.ravel(), kind="stable")
+    verts = F.ravel()[vf]
+    vstart = np.flatnonzero(np.r_[True, verts[1:] != verts[:-1]])
+    for lo, hi in zip(vstart, np.r_[vstart[1:], len(verts)]):
+        if hi - lo < 2:
+            continue  # one face: its prism's corner is the cap
+        fs = vf[lo:hi] // 3
+        x = V[verts[lo]][None]
+        depth = _lateral(h, N[fs])
+        pts = []
+        for f in fs:
+            pts += [x + H[f], x - H[f]]
+            if depth > 0:
+                others = V[F[f][F[f] != verts[lo]]]  # (2, 3)
+                inner = x + _toward(np.repeat(x, 2, axis=0), others, depth)
+                pts += [inner + H[f], inner - H[f]]
+        out.append(_snap(np.concatenate(pts), q))
+    return out
+
+
+def _lateral(h: float, N) -> float:
+    """How far into its faces a wedge or cap reaches, given its faces' unit normals N (k, 3).
+
+    Reaching into the faces makes the piece overlap the prisms instead of touching them along a
+    shared wall (coplanar neighbours: manifold3d's union of touching prisms can pinch). The hull of
+    points up to d into faces whose normals differ by at most θ is within d·θ of the sheet, so
+    d = :data:`SLACK` · h / θ keeps the piece within h·(1 + SLACK) of it.
+    """
+    theta = 0.0
+    for i in range(len(N)):
+        theta = max(theta, float(np.arccos(np.clip(N[i + 1:] @ N[i], -1.0, 1.0)).max(initial=0.0)))
+    if theta * LATERAL <= SLACK:
+        return LATERAL * h
+    # a reach far below the prisms' size only makes slivers: faces at an angle meet the prisms' walls
+    # at that angle, not along them, and the wedge of their normals alone closes the gap
+    return SLACK * h / theta if SLACK / theta >= MIN_LATERAL else 0.0
+
+
+def _toward(P, Q, depth: float) -> np.ndarray:
+    """(k, 3) steps of length ``depth`` from the points P towards Q (at most a quarter of the way)."""
+    D = Q - P
+    L = np.linalg.norm(D, axis=1, keepdims=True)
+    return D * np.minimum(0.25, depth / np.maximum(L, 1e-300))
+
+
+def snap_step(thickness: float) -> float:
+    """The lattice the shell's points are rounded to: the power of two just below
+    :data:`SNAP` times the thickness.
+
+    Coplanar neighbours have float normals that differ in their last bits, so the same corner
+    offset along each lands a few ulps apart, and manifold3d's union of the two prisms then pinches
+    there (two vertices on one position, with an unclean contact). On the lattice the corners are one
+    point. Rounding moves a point by at most √3/2 of the step, which the Hausdorff bound absorbs
+    (T/2 · (1 + 2·SNAP) at most).
+    """
+    return 2.0 ** math.floor(math.log2(SNAP * thickness))
+
+
+def _snap(P, q: float) -> np.ndarray:
+    """P rounded to multiples of q (a power of two: exact in float64 while |P|/q < 2**53)."""
+    return np.round(P / q) * q
+
+
+def shell_manifolds(V, F, thickness: float) -> list:
+    """The convex pieces of the shell as manifold3d solids (the flat ones, of zero volume, left out)."""
+    import manifold3d
+
+    pieces = []
+    for pts in shell_points(V, F, thickness):
+        m = manifold3d.Manifold.hull_points(np.ascontiguousarray(pts))
+        if not m.is_empty():
+            pieces.append(m)
+    return pieces
+
+
+def thicken(V, F, thickness: float):
+    """The shell of thickness ``thickness`` around the sheet (V, F), as one closed mesh.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    thickness : float
+        Absolute.
+
+    Returns
+    -------
+    VS : (p, 3) float64
+    FS : (q, 3) int64
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]); F = np.array([[0, 1, 2]])
+    >>> VS, FS = thicken(V, F, 0.1)
+    >>> len(VS), len(FS)
+    (6, 8)
+    """
+    import manifold3d
+
+    Fs = _positive(V, F)
+    pieces = shell_manifolds(V, Fs, thickness)
+    if not pieces:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    out = manifold3d.Manifold.batch_boolean(pieces, manifold3d.OpType.Add).to_mesh64()
+    return (np.ascontiguousarray(np.asarray(out.vert_properties, np.float64)[:, :3]),
+            np.asarray(out.tri_verts, np.int64).reshape(-1, 3))
+
+
+def union_with_sheets(V, F, birth, VS, FS, thickness: float) -> Thickened:
+    """The union of the closed solid (V, F) and the shell of thickness ``thickness`` around the sheet (VS, FS).
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        Closed and manifold3d-valid, or empty (the sheets alone).
+    birth : (m,) int64
+        Carried to the output faces that are part of a face of (V, F).
+    VS : (p, 3) float64
+    FS : (q, 3) int64
+        The sheet (faces of zero area are left out).
+    thickness : float
+        Absolute.
+
+    Returns
+    -------
+    Thickened
+
+    Raises
+    ------
+    MeshError
+        When manifold3d does not accept (V, F) or its union fails.
+    """
+    import manifold3d
+
+    from meshfix.extract.exact.degenerate import clean_merged
+
+    t = time.perf_counter()
+    V = np.ascontiguousarray(V, np.float64)
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    birth = np.asarray(birth, np.int64)
+    FS = _positive(VS, FS)
+    pieces = shell_manifolds(VS, FS, thickness)
+    first_id = int(manifold3d.Manifold.reserve_ids(2))
+    solids = []
+    if len(F):
+        mesh = manifold3d.Mesh64(V, np.ascontiguousarray(F, np.uint64), run_index=np.array([0, 3 * len(F)], np.uint64),
+                                 run_original_id=np.array([first_id], np.uint32),
+                                 face_id=np.arange(len(F), dtype=np.uint64))
+        solid = manifold3d.Manifold(mesh)
+        if solid.status() != manifold3d.Error.NoError:
+            raise MeshError(f"the solid is not a manifold3d manifold ({solid.status()}), so the sheets "
+                            "cannot be unioned with it")
+        solids.append(solid)
+    shell = manifold3d.Manifold.batch_boolean(pieces, manifold3d.OpType.Add) if pieces else None
+    if shell is not None:
+        # a fresh id for the shell: its faces then name no face of the solid
+        shell = shell.as_original()
+        solids.append(shell)
+    if not solids:
+        raise MeshError("nothing to union: no solid and no sheet of positive area")
+    volume_before = solids[0].volume() if len(F) else 0.0
+    union = manifold3d.Manifold.batch_boolean(solids, manifold3d.OpType.Add) if len(solids) > 1 else solids[0]
+    if union.status() != manifold3d.Error.NoError:
+        raise MeshError(f"manifold3d's union of the solid and the sheets' shell failed ({union.status()})")
+    out = union.to_mesh64()
+    VO = np.ascontiguousarray(np.asarray(out.vert_properties, np.float64)[:, :3])
+    FO = np.asarray(out.tri_verts, np.int64).reshape(-1, 3)
+    src = _sources(out, first_id, len(FO))  # (q,) face of (V, F), or -1
+    # the slivers where the shell meets the solid's faces: moved by no vertex, merged again
+    tag = np.where(src >= 0, src, len(F))  # carry which face of (V, F), or the shell
+    FO, mult, tag, cleanup = clean_merged(VO, FO, np.ones(len(FO), np.int64), tag)
+    if int(mult.max(initial=1)) > 1:
+        FO, tag = np.repeat(FO, mult, axis=0), np.repeat(tag, mult)
+    from_solid = tag < len(F)
+    births = np.where(from_solid, birth[np.minimum(tag, max(len(F) - 1, 0))] if len(F) else -1, -1)
+    order = np.argsort(~from_solid, kind="stable")
+    FO, births = FO[order], births[order]
+    used = np.bincount(FO.ravel(), minlength=len(VO)) > 0
+    new = np.cumsum(used) - 1
+    VO, FO = VO[used], new[FO]
+    report = {"thickness": float(thickness), "pieces": len(pieces), "shell_faces": int((births < 0).sum()),
+              "faces_from_solid": int(from_solid.sum()),
+              "added_volume": float(union.volume() - volume_before),
+              "cleanup": cleanup, "seconds": time.perf_counter() - t}
+    return Thickened(V=VO, F=FO, birth=births, report=report)
+
+
+def _sources(out, solid_id: int, m: int) -> np.ndarray:
+    """The face of the solid each of the ``m`` output faces is part of (``face_id`` in the solid's run),
+    or -1 for the shell's faces."""
+    face_id = np.asarray(out.face_id, np.int64).reshape(-1)
+    runs = np.asarray(out.run_index, np.int64).reshape(-1)
+    ids = np.asarray(out.run_original_id, np.int64).reshape(-1)
+    tri = runs // 3 if len(runs) and runs[-1] == 3 * m else runs  # run_index counts corners
+    src = np.full(m, -1, np.int64)
+    for k, oid in enumerate(ids.tolist()):
+        if oid == solid_id:
+            lo, hi = int(tri[k]), int(tri[k + 1])
+            src[lo:hi] = face_id[lo:hi]
+    return src
+
+
+def _positive(V, F) -> np.ndarray:
+    """The faces of F with positive area (a zero-area face has no normal to sweep along)."""
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    return F[_areas(np.asarray(V, np.float64), F) > 0] if len(F) else F
