@@ -63,10 +63,33 @@ def add_parser(subparsers) -> None:
     p.add_argument("--force", action="store_true",
                    help="write the mesh even when it fails its certificate (stderr warns; the exit "
                         "code is still 3)")
+    add_sheet_options(p)
     add_selection_options(p)
     add_read_options(p)
     add_quiet(p)
     p.set_defaults(run=run)
+
+
+def add_sheet_options(parser) -> None:
+    """--sheets and --thickness (issue 20)."""
+    from meshfix.defaults import DEFAULT_SHEETS, DEFAULT_THICKNESS, SHEETS
+
+    g = parser.add_argument_group(
+        "thin sheets",
+        "A thin sheet is an open surface (a wing, a leaf, a flag, a table top modelled as one layer) or one "
+        "stored twice facing both ways: the winding number is below 1/2 on both of its sides, so the solid "
+        "w > 1/2 does not contain it and a plain repair loses it. meshfix finds sheets patch by patch, "
+        "from w just in front of and behind their faces; a thin solid (two close walls facing outward) is "
+        "not a sheet. The report's thin_sheets entry says what was found and what became of it.")
+    g.add_argument("--sheets", choices=SHEETS, default=DEFAULT_SHEETS,
+                   help="thicken: make each sheet a closed shell of thickness --thickness (the union of a "
+                        "prism per face, a wedge per edge and a cap per vertex, so every point of it is "
+                        "within half the thickness of the sheet, by construction) and union it with the "
+                        "solid; drop: leave sheets out, as before they were detected "
+                        f"(default {DEFAULT_SHEETS})")
+    g.add_argument("--thickness", metavar="T",
+                   help="the shells' thickness: a length, or a percentage of the bounding-box diagonal "
+                        f"like 0.5%% (default {DEFAULT_THICKNESS.replace('%', '%%')})")
 
 
 def output_format(out: str, fmt: str | None) -> str:
@@ -102,7 +125,8 @@ def run(args) -> int:
 
     src = Path(args.input)
     sel = check_options(resolution=args.resolution, method=args.method, target_faces=args.target_faces,
-                        fill=args.fill, **selection_options(args))
+                        fill=args.fill, sheets=args.sheets, thickness=_thickness(args.thickness),
+                        **selection_options(args))
     fmt = output_format(args.output, args.format)
     check_open_format(fmt, sel)
     to_stdout = args.output == "-"
@@ -117,7 +141,8 @@ def run(args) -> int:
     mesh = read_input(src, args)
     with progress_bar(args.quiet) as progress:
         r = repair(mesh, resolution=args.resolution, method=args.method,
-                   target_faces=args.target_faces, fill=args.fill, progress=progress, **selection_options(args))
+                   target_faces=args.target_faces, fill=args.fill, sheets=args.sheets,
+                   thickness=_thickness(args.thickness), progress=progress, **selection_options(args))
     shown = "stdout" if to_stdout else out
     write_error = None
     data = None
@@ -167,6 +192,16 @@ def run(args) -> int:
     return 0
 
 
+def _thickness(text: str | None):
+    """--thickness as the library takes it: a number, or the percentage string as given."""
+    if text is None or text.strip().endswith("%"):
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        return text  # check_options names it
+
+
 def failed_checks(cert: dict) -> str:
     """The checks a certificate did not pass, each not run one with its reason:
     ``"no_crossings (not run: 450000 faces > 150000)"``."""
@@ -187,10 +222,23 @@ def summary(report: dict, out) -> str:
     dropped = f", {dropped} dropped by --keep" if dropped else ""
     cert = report["certificate"]
     return (f"{out}: {o['faces']} faces{_target(o.get('decimation'))}, "
-            f"{plural(o['holes_filled'], 'hole')} filled{opened}, "
+            f"{plural(o['holes_filled'], 'hole')} filled{opened}, {_sheets(report.get('thin_sheets'))}"
             f"{plural(n_in, 'input component')} -> {plural(o['shells'], 'shell')} ({kept} on surface{dropped}), "
             f"{report['timings']['total']:.2f} s, {'open ' if cert.get('kind') == 'open' else ''}certificate "
             f"{'ok' if cert['ok'] else 'FAILED'} ({_how(report)})")
+
+
+def _sheets(note: dict | None) -> str:
+    """"2 thin sheets thickened (404 faces, T = 0.0049), " when sheets were found, else nothing."""
+    found = (note or {}).get("found")
+    if not found or not found.get("faces"):
+        return ""
+    what = f"{plural(found['patches'], 'thin sheet')} {note['action'] or 'found'} ({found['faces']} faces"
+    if note.get("action") == "thickened":
+        what += f", T = {note['thickness']:.3g}"
+    elif note.get("action") == "failed":
+        what += f": {note.get('reason')}"
+    return what + "), "
 
 
 def _target(decimation: dict | None) -> str:
