@@ -101,3 +101,31 @@ def torus_assembly(n_shells: int = 100, *, n_major: int = 24, n_minor: int = 9, 
                     rng.uniform(-spread / 2, spread / 2, (n_shells, 3))):
         meshes.append((V0 @ R.T + c, F0))
     return concatenate(*meshes)
+
+
+def subdivided_box(size: float = 1.0, subdivisions: int = 2):
+    """A closed, outward box whose faces are split ``subdivisions`` times into four (192 faces for 2)."""
+    b = trimesh.creation.box(extents=(size, size, size))
+    for _ in range(subdivisions):
+        b = b.subdivide()
+    return np.asarray(b.vertices, np.float64), np.asarray(b.faces, np.int64)
+
+
+def wing(camber: float = 0.0, *, span: float = 1.0, chord: float = 0.3, n: int = 20):
+    """An open sheet over [-span, span] × [-chord, chord] (2n² faces), bent to z = camber·(1 − (x/span)²)."""
+    u, v = np.meshgrid(np.linspace(-span, span, n + 1), np.linspace(-chord, chord, n + 1), indexing="ij")
+    V = np.stack([u.ravel(), v.ravel(), camber * (1 - (u.ravel() / span) ** 2)], axis=1)
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    return V, np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]).astype(np.int64)
+
+
+def box_with_wing(camber: float = 0.0, *, double_sided: bool = False):
+    """A unit box (192 faces) with an open 800-face wing through its middle (issue 20): the wing is a
+    thin sheet, w about 0 on both of its sides outside the box. ``double_sided`` stores it twice, once
+    reversed. Returns V, F and the wing's own (V, F)."""
+    box = subdivided_box()
+    VW, FW = wing(camber)
+    parts = [box, (VW, FW)] + ([(VW.copy(), FW[:, ::-1].copy())] if double_sided else [])
+    V, F = concatenate(*parts)
+    return V, F, (VW, FW)

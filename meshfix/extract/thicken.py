@@ -35,6 +35,9 @@ from meshfix.defaults import DEFAULT_THICKNESS
 from meshfix.errors import MeshError, OptionError
 from meshfix.geometry import face_areas as _areas
 
+PRECISION = 1e-10
+"""manifold3d's relative precision for the shell's pieces (what counts as coplanar or degenerate)."""
+
 SNAP = 1e-9
 """The shell's points are rounded to a lattice of about this times its thickness (:func:`snap_step`)."""
 
@@ -44,7 +47,7 @@ LATERAL = 0.05
 SLACK = 1e-7
 """... and less where they are not, so that no point is farther than T/2 · (1 + SLACK) from the sheet ..."""
 
-MIN_LATERAL = 1e-3
+MIN_LATERAL = LATERAL
 """... and not at all where that would be less than this times T/2."""
 
 
@@ -210,11 +213,14 @@ def shell_manifolds(V, F, thickness: float) -> list:
     """The convex pieces of the shell as manifold3d solids (the flat ones, of zero volume, left out)."""
     import manifold3d
 
+    # a hull of points has float32's relative precision, which lets the union merge and move points by
+    # ~1e-7 of the box (6e-6 of T/2 on the cambered wing); PRECISION keeps that below the bound's slack
+    finest = PRECISION
     pieces = []
     for pts in shell_points(V, F, thickness):
         m = manifold3d.Manifold.hull_points(np.ascontiguousarray(pts))
         if not m.is_empty():
-            pieces.append(m)
+            pieces.append(m.with_precision(finest) if finest else m)
     return pieces
 
 

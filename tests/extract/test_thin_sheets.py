@@ -1,0 +1,153 @@
+"""Thin sheets (issue 20, DESIGN.md §5b): found on the arranged faces, thickened into certified shells."""
+
+from __future__ import annotations
+
+import igl
+import numpy as np
+import pytest
+
+import meshfix
+from meshfix import synthetic
+from meshfix.errors import OptionError
+from meshfix.extract.exact.arrangement import arrange
+from meshfix.extract.exact.labels import label_faces
+from meshfix.extract.exact.thin_sheets import find_sheets
+from meshfix.extract.thicken import SLACK, shell_points, thicken
+from meshfix.geometry import face_areas
+
+DIAG = float(np.sqrt(3.0))  # the box's diagonal: the wing's span (2) is inside it in x, not in z
+WINGS = {"flat": (0.0, False), "cambered": (0.08, False), "double-sided": (0.0, True)}
+
+
+def _surface_samples(V, F, n, rng):
+    """n points on (V, F), uniform by area."""
+    a = face_areas(V, F)
+    f = rng.choice(len(F), n, p=a / a.sum())
+    r = rng.random((n, 2))
+    flip = r.sum(axis=1) > 1
+    r[flip] = 1 - r[flip]
+    P = V[F[f]]
+    return P[:, 0] + r[:, :1] * (P[:, 1] - P[:, 0]) + r[:, 1:] * (P[:, 2] - P[:, 0])
+
+
+def _distance(V, F, Q):
+    d2, _, _ = igl.point_mesh_squared_distance(Q, V, F)
+    return np.sqrt(d2)
+
+
+def _volume(V, F):
+    P = V[F]
+    return float(np.einsum("ij,ij->i", P[:, 0], np.cross(P[:, 1], P[:, 2])).sum() / 6.0)
+
+
+@pytest.mark.parametrize("relative", [0.01, 0.002])
+@pytest.mark.parametrize("kind", list(WINGS))
+def test_wing_through_box_becomes_a_certified_shell(kind, relative):
+    """A box with a wing through it: certified (no crossings included); every sample on the wing is
+    inside the output or within T/2 of it; the output is within T/2·(1 + 1e-6) of the input; the
+    volume added is the wing's area outside the box times T (1%); the box's surface outside the
+    shell is on the output exactly."""
+    camber, double = WINGS[kind]
+    V, F, (VW, FW) = synthetic.box_with_wing(camber, double_sided=double)
+    T = relative * DIAG
+    r = meshfix.repair(V, F, method="exact", thickness=T)
+    assert r.certified, r.report["certificate"]["failed"]
+    assert r.report["certificate"]["checks"]["no_crossings"]["ok"]
+    note = r.report["thin_sheets"]
+    assert note["action"] == "thickened" and note["found"]["patches"] == 2
+    if double:
+        assert note["found"]["double_sided_faces"] > 0
+    rng = np.random.default_rng(20)
+    S = _surface_samples(VW, FW, 4000, rng)
+    inside = igl.fast_winding_number(r.V, r.F, S) > 0.5
+    assert (inside | (_distance(r.V, r.F, S) <= T / 2 + 1e-9)).all()
+    Q = np.concatenate([r.V, _surface_samples(r.V, r.F, 4000, rng)])
+    assert _distance(V, F, Q).max() <= T / 2 * (1 + 1e-6)
+    outside = np.abs(VW[FW].mean(axis=1)[:, 0]) > 0.5  # the wing's grid lines meet the box's walls
+    expected = face_areas(VW, FW[outside]).sum() * T
+    assert abs(_volume(r.V, r.F) - 1.0 - expected) <= 0.01 * expected
+    VB, FB = synthetic.subdivided_box()
+    B = _surface_samples(VB, FB, 4000, rng)
+    VT, FT = thicken(VW, FW, T)
+    off_shell = igl.fast_winding_number(VT, FT, B) < 0.5
+    assert off_shell.mean() > 0.9
+    assert _distance(r.V, r.F, B[off_shell]).max() <= 1e-12
+
+
+def test_drop_keeps_the_box_alone():
+    """--sheets drop: the box as before sheets were detected (its volume exactly), the wing reported dropped."""
+    V, F, _ = synthetic.box_with_wing(0.08)
+    r = meshfix.repair(V, F, method="exact", sheets="drop")
+    assert r.certified
+    assert abs(_volume(r.V, r.F) - 1.0) < 1e-12
+    assert r.report["thin_sheets"]["action"] == "dropped"
+    assert r.report["thin_sheets"]["found"]["faces"] > 0
+
+
+def test_thin_solid_is_not_a_sheet():
+    """Two parallel sheets 1e-3 apart facing outward bound a thin solid (mid value 1/2): no sheet is
+    found, and thicken gives exactly the result of drop."""
+    VA, FA = synthetic.wing(0.0, n=8)
+    VB = VA + [0.0, 0.0, -1e-3]
+    V, F = synthetic.concatenate((VA, FA), (VB, FB := FA[:, ::-1].copy()))
+    assert len(FB)
+    a = meshfix.repair(V, F, method="exact")
+    b = meshfix.repair(V, F, method="exact", sheets="drop")
+    assert a.report["thin_sheets"]["found"]["faces"] == 0
+    assert a.certified and np.array_equal(a.V, b.V) and np.array_equal(a.F, b.F)
+
+
+def test_sheet_alone_is_its_shell():
+    """An input that is nothing but an open sheet: thicken gives its shell, certified; drop refuses."""
+    V, F = synthetic.wing(0.05, n=6)
+    r = meshfix.repair(V, F, method="exact", thickness="1%")
+    assert r.certified, r.report["certificate"]["failed"]
+    assert abs(_volume(r.V, r.F) - face_areas(V, F).sum() * r.report["thin_sheets"]["thickness"]) < 0.01 * _volume(r.V, r.F)
+    with pytest.raises(meshfix.MeshError):
+        meshfix.repair(V, F, method="exact", sheets="drop")
+
+
+def test_grid_method_adds_the_shell():
+    """harnack with thicken: certified, and the wing's samples are inside the output or within T/2 of it."""
+    V, F, (VW, FW) = synthetic.box_with_wing(0.0)
+    r = meshfix.repair(V, F, method="harnack", resolution=24, thickness=0.01 * DIAG)
+    assert r.certified, r.report["certificate"]["failed"]
+    assert r.report["thin_sheets"]["action"] == "thickened"
+    S = _surface_samples(VW, FW, 2000, np.random.default_rng(1))
+    inside = igl.fast_winding_number(r.V, r.F, S) > 0.5
+    assert (inside | (_distance(r.V, r.F, S) <= 0.005 * DIAG + 1e-9)).all()
+
+
+def test_shell_points_within_half_thickness():
+    """Every point a shell piece is the hull of is within T/2·(1 + SLACK) of the sheet (so, by
+    convexity, the whole piece is), on a wing curved in two directions."""
+    V, F = synthetic.wing(0.0, n=6)
+    V[:, 2] = 0.1 * V[:, 0] ** 2 - 0.2 * V[:, 1] ** 2
+    T = 0.02
+    P = np.concatenate(shell_points(V, F, T))
+    assert _distance(V, F, P).max() <= T / 2 * (1 + SLACK) + 1e-12
+
+
+def test_cancelled_coincident_faces_are_a_double_sided_sheet():
+    """Coincident faces of opposite orientation cancel in the arrangement; outside the solid they are
+    a double-sided sheet, kept once."""
+    Vc, Fc = synthetic.cube()
+    VW, FW = synthetic.wing(0.0, span=0.3, chord=0.3, n=2)
+    VW = VW + [2.0, 0.0, 0.0]
+    V, F = synthetic.concatenate((Vc, Fc), (VW, FW))
+    F = np.concatenate([F, F[len(Fc):, ::-1]])
+    arr = arrange(V, F)
+    lab = label_faces(arr.V, arr.F, arr.mult)
+    s = find_sheets(arr.V, arr.F, arr.mult, lab.patch, lab.n_patches, cancelled=arr.cancelled)
+    assert len(s.double) == len(FW) and s.report["double_sided_faces"] == len(FW)
+    assert not s.outside.any()
+
+
+@pytest.mark.parametrize("bad", [{"sheets": "keep"}, {"thickness": -1}, {"thickness": "200%"},
+                                 {"thickness": "thin"}, {"sheets": "drop", "thickness": 0.1}])
+def test_bad_sheet_options_are_refused(bad):
+    """Unknown --sheets, a thickness that is not positive or not a percentage in (0, 100], or a
+    thickness with drop: one OptionError before any work."""
+    V, F = synthetic.cube()
+    with pytest.raises(OptionError):
+        meshfix.repair(V, F, **bad)
