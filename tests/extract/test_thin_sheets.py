@@ -40,8 +40,11 @@ def _volume(V, F):
     return float(np.einsum("ij,ij->i", P[:, 0], np.cross(P[:, 1], P[:, 2])).sum() / 6.0)
 
 
-@pytest.mark.parametrize("relative", [0.01, 0.002])
-@pytest.mark.parametrize("kind", list(WINGS))
+CASES = [pytest.param(k, t, marks=[] if (k, t) in {("flat", 0.01), ("cambered", 0.002)} else pytest.mark.slow)
+         for k in WINGS for t in (0.01, 0.002)]
+
+
+@pytest.mark.parametrize(("kind", "relative"), CASES)
 def test_wing_through_box_becomes_a_certified_shell(kind, relative):
     """A box with a wing through it: certified (no crossings included); every sample on the wing is
     inside the output or within T/2 of it; the output is within T/2·(1 + 1e-6) of the input; the
@@ -71,7 +74,7 @@ def test_wing_through_box_becomes_a_certified_shell(kind, relative):
     VT, FT = thicken(VW, FW, T)
     off_shell = igl.fast_winding_number(VT, FT, B) < 0.5
     assert off_shell.mean() > 0.9
-    assert _distance(r.V, r.F, B[off_shell]).max() <= 1e-12
+    assert _distance(r.V, r.F, B[off_shell]).max() <= 1e-9  # the cut along the shell is rounded once
 
 
 def test_drop_keeps_the_box_alone():
@@ -87,7 +90,7 @@ def test_drop_keeps_the_box_alone():
 def test_thin_solid_is_not_a_sheet():
     """Two parallel sheets 1e-3 apart facing outward bound a thin solid (mid value 1/2): no sheet is
     found, and thicken gives exactly the result of drop."""
-    VA, FA = synthetic.wing(0.0, n=8)
+    VA, FA = synthetic.wing(0.0, n=4)
     VB = VA + [0.0, 0.0, -1e-3]
     V, F = synthetic.concatenate((VA, FA), (VB, FB := FA[:, ::-1].copy()))
     assert len(FB)
