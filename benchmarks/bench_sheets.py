@@ -45,18 +45,22 @@ def samples(V, F, n, rng):
 
 
 def alpha_wrap(V, F, alpha, offset):
-    from CGAL.CGAL_Alpha_wrap_3 import Point_3_Vector, Polygon_Vector, alpha_wrap_3
-    from CGAL.CGAL_Kernel import Point_3
+    import tempfile
 
-    pts = Point_3_Vector()
-    for x in V:
-        pts.append(Point_3(*map(float, x)))
-    faces = Polygon_Vector()
-    for f in F:
-        faces.append([int(i) for i in f])
-    P, Q = Point_3_Vector(), Polygon_Vector()
-    alpha_wrap_3(pts, faces, alpha, offset, P, Q)
-    return (np.array([[p.x(), p.y(), p.z()] for p in P]), np.array([list(q) for q in Q], np.int64))
+    from CGAL.CGAL_Alpha_wrap_3 import alpha_wrap_3
+    from CGAL.CGAL_Kernel import Point_3
+    from CGAL.CGAL_Polyhedron_3 import Polyhedron_3
+
+    from meshfix.io import read_mesh
+
+    pts = [Point_3(*map(float, x)) for x in V]
+    faces = [[int(i) for i in f] for f in F]
+    out = Polyhedron_3()
+    alpha_wrap_3(pts, faces, alpha, offset, out)
+    with tempfile.TemporaryDirectory() as d:
+        out.write_to_file(f"{d}/wrap.off")
+        m = read_mesh(f"{d}/wrap.off")
+    return m.V, m.F
 
 
 def udf_mc(V, F, level, n=96):

@@ -14,7 +14,7 @@ from meshfix.extract.exact.thin_sheets import find_sheets
 from meshfix.io import read_mesh
 from meshfix.winding.orient import orient_input
 
-WITH_SHEETS = {"office_chair.obj", "thingi10k_1004825_overlap_inverted.stl"}
+WITH_SHEETS = {"broken/office_chair.obj", "broken/thingi10k_1004825_overlap_inverted.stl"}
 """Broken meshes where the detector finds sheets (office_chair: 39 faces in 7 patches; thingi10k_1004825:
 26 faces, 0.036 of area, but it is closed and takes the union path, which does not look for sheets)."""
 
@@ -36,7 +36,7 @@ def _sheets(path):
 @pytest.mark.parametrize("name", shared_files("clean"))
 def test_no_sheet_on_clean_meshes(name):
     """A clean mesh is a solid: no patch has both sides outside (or inside) it."""
-    s = _sheets(shared_mesh(f"clean/{name}"))
+    s = _sheets(shared_mesh(name))
     assert s.report["faces"] == 0
 
 
@@ -44,5 +44,5 @@ def test_no_sheet_on_clean_meshes(name):
 @pytest.mark.parametrize("name", sorted(set(shared_files("broken")) - WITH_SHEETS))
 def test_no_sheet_on_broken_meshes_without_sheets(name):
     """The broken meshes without sheets have none found, so their default output is unchanged."""
-    s = _sheets(shared_mesh(f"broken/{name}"))
+    s = _sheets(shared_mesh(name))
     assert s.report["faces"] == 0
