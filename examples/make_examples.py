@@ -4,6 +4,8 @@
   one patch of faces flipped, so it has boundary loops and misoriented edges.
 - ``spheres_soup.stl``: two overlapping unit spheres as a binary STL, which is
   a triangle soup until welded; the spheres intersect each other.
+- ``box_wing.obj``: a box (192 faces) with an open, cambered 800-face wing through it, a thin
+  sheet that w = 1/2 does not see (issue 20).
 
 Run: ``python examples/make_examples.py``.
 """
@@ -33,8 +35,15 @@ def spheres_soup():
     return synthetic.overlapping_spheres(offset=0.8, subdivisions=2)
 
 
+def box_wing():
+    """A unit box with a cambered open wing (camber 0.08) through it (992 faces)."""
+    V, F, _ = synthetic.box_with_wing(0.08)
+    return V, F
+
+
 def main() -> None:
-    for name, mesh in (("torus_holes.obj", torus_holes()), ("spheres_soup.stl", spheres_soup())):
+    for name, mesh in (("torus_holes.obj", torus_holes()), ("spheres_soup.stl", spheres_soup()),
+                       ("box_wing.obj", box_wing())):
         path = write_mesh(HERE / name, mesh)
         print(f"wrote {path.relative_to(HERE.parent)}: {len(mesh[1])} faces")
 

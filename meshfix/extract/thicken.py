@@ -65,12 +65,15 @@ class Thickened:
     report : dict
         ``thickness``, ``pieces``, ``shell_faces``, ``faces_from_solid``, ``added_volume``,
         ``cleanup``, ``seconds``.
+    shell : tuple of (p, 3) float64 and (q, 3) int64
+        The shell alone, closed (the certificate's reference adds it to the input).
     """
 
     V: np.ndarray
     F: np.ndarray
     birth: np.ndarray
     report: dict
+    shell: tuple = (np.zeros((0, 3)), np.zeros((0, 3), np.int64))
 
 
 def check_thickness(thickness):
@@ -305,10 +308,14 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float) -> Thickened:
                             "cannot be unioned with it")
         solids.append(solid)
     shell = manifold3d.Manifold.batch_boolean(pieces, manifold3d.OpType.Add) if pieces else None
+    shell_mesh = (np.zeros((0, 3)), np.zeros((0, 3), np.int64))
     if shell is not None:
         # a fresh id for the shell: its faces then name no face of the solid
         shell = shell.as_original()
         solids.append(shell)
+        sm = shell.to_mesh64()
+        shell_mesh = (np.ascontiguousarray(np.asarray(sm.vert_properties, np.float64)[:, :3]),
+                      np.asarray(sm.tri_verts, np.int64).reshape(-1, 3))
     if not solids:
         raise MeshError("nothing to union: no solid and no sheet of positive area")
     volume_before = solids[0].volume() if len(F) else 0.0
@@ -335,7 +342,7 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float) -> Thickened:
               "faces_from_solid": int(from_solid.sum()),
               "added_volume": float(union.volume() - volume_before),
               "cleanup": cleanup, "seconds": time.perf_counter() - t}
-    return Thickened(V=VO, F=FO, birth=births, report=report)
+    return Thickened(V=VO, F=FO, birth=births, report=report, shell=shell_mesh)
 
 
 def _sources(out, solid_id: int, m: int) -> np.ndarray:

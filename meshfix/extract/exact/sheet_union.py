@@ -15,7 +15,7 @@ import numpy as np
 from meshfix.defaults import DEFAULT_SHEETS
 from meshfix.errors import MeshError
 from meshfix.extract.exact.thin_sheets import double_sided_faces
-from meshfix.extract.thicken import resolve_thickness, thicken, union_with_sheets
+from meshfix.extract.thicken import resolve_thickness, union_with_sheets
 from meshfix.geometry import face_areas as _areas
 
 
@@ -91,11 +91,10 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
 
     out = replace(res, V=u.V, F=FO, report=report, kept_input=kept_input, birth=birth,
                   fill_interior=fill_interior, disjoint=None, provisional=None)
-    return out, sheet_reference(V, Fo, thin.V, thin.F, T), note
+    return out, sheet_reference(V, Fo, *u.shell), note
 
 
-def sheet_reference(V, Fo, VS, FS, thickness: float):
-    """The input plus the shells as one mesh, whose w > 1/2 the thickened result should be:
-    w of the shell (closed) is 1 inside it and 0 outside, and adds to the input's."""
-    VT, FT = thicken(VS, FS, thickness)
+def sheet_reference(V, Fo, VT, FT):
+    """The input plus the closed shell (VT, FT) as one mesh, whose w > 1/2 the thickened result should
+    be: w of the shell is 1 inside it and 0 outside, and adds to the input's."""
     return np.concatenate([V, VT]), np.concatenate([Fo, FT + len(V)])
