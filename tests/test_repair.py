@@ -167,10 +167,13 @@ def test_all_degenerate_is_a_clear_error():
 
 
 def test_flat_sheet_fails_certificate_with_reason():
-    """A single open square (w <= 1/2 everywhere) gives no solid: the certificate fails on 'nonempty'."""
+    """A single open square (w <= 1/2 everywhere) gives no solid: with sheets="drop" the certificate
+    fails on 'nonempty'; by default (issue 20) it becomes a certified thin shell."""
     V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
-    r = repair(V, [[0, 1, 2], [0, 2, 3]], resolution=16)
+    r = repair(V, [[0, 1, 2], [0, 2, 3]], resolution=16, sheets="drop")
     assert not r.certified and "nonempty" in r.report["certificate"]["failed"]
+    r = repair(V, [[0, 1, 2], [0, 2, 3]], resolution=16)
+    assert r.certified and r.report["thin_sheets"]["action"] == "thickened"
 
 
 # --- the real meshes in ../shared (skipped when absent) ----------------------

@@ -72,11 +72,12 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
     Fo, n_loops = o.F, report_input["holes"]
     used = used_vertices(Fo, len(V))
     diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
-    Fo, sheet, sheet_note = split_sheets_for_grid(V, F, Fo)
+    solid, sheet, sheet_note = split_sheets_for_grid(V, F, Fo)
+    if len(solid) == 0 and sheets != "thicken":
+        sheet = sheet[:0]  # nothing but sheets, dropped: the grid sees them as before (w > 1/2 is empty)
+    else:
+        Fo = solid
     if len(Fo) == 0:  # nothing but sheets: their shells are the output
-        if sheets != "thicken":
-            raise MeshError(f"every face is on a thin sheet ({len(sheet)} faces, w < 1/2 on both sides), so "
-                            "w > 1/2 is empty; --sheets thicken makes them solid")
         grid = make_grid(V[used], resolution, pad=PAD_CELLS)
         VO, FO, stats = np.zeros((0, 3)), np.zeros((0, 3), np.int64), {"sheets_only": True}
     t = time.perf_counter()

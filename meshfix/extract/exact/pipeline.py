@@ -2,10 +2,13 @@
 
 DESIGN.md §7: arrange the crossing faces exactly, label manifold patches by
 whether w straddles 1/2 across them, keep and orient those that do, split the
-kept non-manifold edges into sheets, and fill the hole loops that remain. The
-caller certifies the result (:func:`meshfix.pipeline.repair`); a step that
-cannot go on raises :class:`ExactError` with the reason, which ``auto`` puts
-in ``report["fallback"]``.
+kept non-manifold edges into sheets, and fill the hole loops that remain. Thin
+sheets (patches with both sides outside the solid, DESIGN.md §5b) are neither
+kept nor filled; they are handed on in ``ExactResult.thin_sheets``
+(:mod:`~meshfix.extract.exact.sheet_union` thickens them). The caller
+certifies the result (:func:`meshfix.pipeline.repair`); a step that cannot go
+on raises :class:`ExactError` with the reason, which ``auto`` puts in
+``report["fallback"]``.
 """
 
 from __future__ import annotations
@@ -151,7 +154,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     # the labels' winding numbers are native too (libigl's exact w on large arrangements)
     lab = run_native(label_faces, arr.V, arr.F, arr.mult, deadline=deadline, stage="labels")
     # thin sheets (DESIGN.md §5b) are neither kept nor filled, and their borders span no fill
-    found = find_sheets(arr.V, arr.F, arr.mult, lab.patch, lab.n_patches, cancelled=arr.cancelled)
+    found = run_native(find_sheets, arr.V, arr.F, arr.mult, lab.patch, lab.n_patches, cancelled=arr.cancelled,
+                       deadline=deadline, stage="thin sheets")
     lab = replace(lab, keep=lab.keep & ~found.outside)
     thin = SheetFaces(V=arr.V, F=np.concatenate([arr.F[found.outside], found.double]),
                       birth=np.r_[arr.birth[found.outside], np.full(len(found.double), -1, np.int64)],
