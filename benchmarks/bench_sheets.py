@@ -113,21 +113,25 @@ def main():
         def ours():
             r = meshfix.repair(V, F)
             ours.note = r.report["thin_sheets"]
+            ours.chosen = r.report["chosen"]
             return r.V, r.F
 
         row = measure(name, "meshfix (auto, thicken)", ours, V, F, T, rng)
+        row["method"] = f"meshfix (auto: {getattr(ours, 'chosen', '?')}, thicken)"
         row["sheets"] = getattr(ours, "note", None) and {k: ours.note["found"][k] for k in ("patches", "faces")}
         rows.append(row)
         rows.append(measure(name, "CGAL alpha wrap", lambda: alpha_wrap(V, F, diag / 50, T / 2), V, F, T, rng))
-        rows.append(measure(name, "|sdf| marching cubes 96^3", lambda: udf_mc(V, F, T / 2), V, F, T, rng))
+        rows.append(measure(name, "abs(sdf) marching cubes 96^3", lambda: udf_mc(V, F, T / 2), V, F, T, rng))
         print(json.dumps(rows[-3:]), flush=True)
     result = stamp({"rows": rows})
     OUT.mkdir(exist_ok=True)
     (OUT / "bench_sheets.json").write_text(json.dumps(result, indent=1) + "\n")
-    lines = ["# bench_sheets: thin sheets, meshfix vs CGAL alpha wrap vs |sdf| marching cubes", "",
+    lines = ["# bench_sheets: thin sheets, meshfix vs CGAL alpha wrap vs abs(sdf) marching cubes", "",
              stamp_line(result), "",
              "T = 0.2% of the diagonal; coverage = share of 2000 input samples inside the output or within T/2; "
-             "Hausdorff from the output to the input over T/2; certified = meshfix's certificate on the output.", "",
+             "Hausdorff from the output to the input over T/2 (hole fills count: they are not on the input); certified = "
+             "meshfix's certificate on the output. meshfix's Hausdorff of 1 is the shells' bound by construction; "
+             "the marching cubes' grid (96 cells) is coarser than T, so it misses most of the sheets.", "",
              "| case | method | s | faces | coverage | Hausdorff / (T/2) | certified |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:
