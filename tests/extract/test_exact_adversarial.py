@@ -90,17 +90,21 @@ def _two_triangles():
 
 def test_two_crossing_triangles():
     """Two crossing triangles: exact does not certify its off-sheet fill (42% of its inside had
-    w < 1/2); auto's answer is certified and within 1% of {w > 1/2}'s volume by Sobol sampling."""
+    w < 1/2); with sheets="drop", auto's answer is certified and within 1% of {w > 1/2}'s volume by
+    Sobol sampling. By default each triangle is a thin sheet (its mid value (w+ + w-)/2 averages 0,
+    issue 20) and becomes a certified shell."""
     V, F = _two_triangles()
     ref = _w_volume(V, F, 20)
     try:
-        r = repair(V, F, method="exact")
+        r = repair(V, F, method="exact", sheets="drop")
         assert not r.certified or abs(_volume(r) - ref) <= 0.01 * ref
     except Exception:
         pass
-    r = repair(V, F, method="auto")
+    r = repair(V, F, method="auto", sheets="drop")
     assert r.certified
     assert abs(_volume(r) - ref) <= 0.01 * ref, (_volume(r), ref)
+    r = repair(V, F, method="auto")
+    assert r.certified and r.report["thin_sheets"]["found"]["faces"] == 2
 
 
 def test_open_hemisphere_is_filled_on_the_sheet():
