@@ -99,7 +99,8 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
 
     VO, FO = compact(VO, FO)
     t = time.perf_counter()
-    VO, FO, sheet_note = add_sheets(VO, FO, V, sheet, sheet_note, diagonal=diag, sheets=sheets, thickness=thickness)
+    VO, FO, sheet_note, cert = add_sheets(VO, FO, V, sheet, sheet_note, diagonal=diag, sheets=sheets,
+                                          thickness=thickness)
     timings["thin_sheets"] = sheet_note["seconds"] + time.perf_counter() - t
     t = time.perf_counter()
     # before any decimation: its vertices are no longer a cell apart
@@ -107,7 +108,7 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
     timings["components"] = time.perf_counter() - t
     t = time.perf_counter()
     tick(progress, "certify", 0)
-    cert = certify(VO, FO)
+    cert = cert or certify(VO, FO)
     tick(progress, "certify", 1)
     timings["certify"] = time.perf_counter() - t
     VO, FO, cert, decimated = decimate_step(VO, FO, cert, target_faces, timings, progress)

@@ -42,20 +42,33 @@ def add_sheets(VO, FO, V, sheet, note: dict, *, diagonal: float, sheets: str = D
 
     ``diagonal`` is the input's bounding-box diagonal, which a percentage ``thickness`` refers to.
 
+    The union is certified here: where it fails (manifold3d's union of a resampled surface and many
+    shells can leave slivers), the extracted surface is returned alone, certified by the caller, and
+    ``note["action"]`` is ``"dropped"`` with the reason; the grid methods have no other method to
+    fall back to.
+
     Returns
     -------
     VO : (p, 3) float64
     FO : (q, 3) int64
     note : dict
         ``note`` with ``action`` and, when thickened, ``thickness`` and the union's record.
+    certificate : dict or None
+        The union's certificate, when thickened.
     """
+    from meshfix.extract.certify import certify
+
     if len(sheet) == 0:
-        return VO, FO, note
+        return VO, FO, note, None
     if sheets == "drop":
-        return VO, FO, dict(note, action="dropped")
+        return VO, FO, dict(note, action="dropped"), None
     T = resolve_thickness(thickness, diagonal)
     try:
         u = union_with_sheets(VO, FO, np.arange(len(FO)), V, sheet, T)
     except MeshError as exc:
-        return VO, FO, dict(note, action="failed", reason=str(exc))
-    return u.V, u.F, dict(note, action="thickened", thickness=T, shell=u.report)
+        return VO, FO, dict(note, action="dropped", reason=str(exc)), None
+    cert = certify(u.V, u.F)
+    if not cert["ok"] and len(FO):
+        why = f"the union with the shells did not certify ({', '.join(cert['failed'])})"
+        return VO, FO, dict(note, action="dropped", reason=why), None
+    return u.V, u.F, dict(note, action="thickened", thickness=T, shell=u.report), cert
