@@ -16,6 +16,15 @@ Hausdorff(shell → S) ≤ T/2, whatever the sheet's curvature, with no sampling
 a prism, so S lies in the shell (on its boundary where S has a free edge). A vertex-normal offset
 surface is cheaper but a bound at its vertices says nothing of its face interiors (DESIGN.md §5b).
 
+Three things keep manifold3d's union of the pieces clean, each paid for in the bound: where
+neighbouring faces are coplanar (normals within :data:`COPLANAR`), wedges and caps reach
+:data:`LATERAL` · T/2 into the faces, so that they overlap the prisms instead of touching them
+along a shared wall (touching prisms pinched: two vertices on one position); the hull of points
+that far into faces whose normals differ by θ is within LATERAL · T/2 · θ ≤ :data:`SLACK` · T/2 of
+S. The points are rounded to a lattice of :data:`SNAP` · T (:func:`snap_step`), and the pieces carry
+manifold3d's relative precision :data:`PRECISION` (a hull of points has float32's, which moved
+points by 6e-6 of T/2). Measured on the generated wings: Hausdorff(output → input) ≤ T/2 · (1 + 1e-9).
+
 The union of the pieces and of the rest of the output is manifold3d's exact boolean (symbolic
 perturbation, float64), as for overlapping closed shells (:mod:`meshfix.extract.exact.union`):
 each output face records whether it is part of a face of the rest (and which) or of the shell, and
@@ -42,13 +51,14 @@ SNAP = 1e-9
 """The shell's points are rounded to a lattice of about this times its thickness (:func:`snap_step`)."""
 
 LATERAL = 0.05
-"""Wedges and caps reach this times T/2 into their faces, where the faces are coplanar ..."""
+"""Wedges and caps reach this times T/2 into their faces where the faces are coplanar ..."""
 
-SLACK = 1e-7
-"""... and less where they are not, so that no point is farther than T/2 · (1 + SLACK) from the sheet ..."""
+COPLANAR = 2e-6
+"""... that is, where their normals differ by at most this angle (radians); elsewhere they do not
+(a tiny reach only makes slivers: faces at an angle meet the prisms' walls at that angle)."""
 
-MIN_LATERAL = LATERAL
-"""... and not at all where that would be less than this times T/2."""
+SLACK = LATERAL * COPLANAR
+"""The reach moves the bound from T/2 to at most T/2 · (1 + SLACK)."""
 
 
 @dataclass(frozen=True)
@@ -170,21 +180,12 @@ def shell_points(V, F, thickness: float) -> list[np.ndarray]:
 
 
 def _lateral(h: float, N) -> float:
-    """How far into its faces a wedge or cap reaches, given its faces' unit normals N (k, 3).
-
-    Reaching into the faces makes the piece overlap the prisms instead of touching them along a
-    shared wall (coplanar neighbours: manifold3d's union of touching prisms can pinch). The hull of
-    points up to d into faces whose normals differ by at most θ is within d·θ of the sheet, so
-    d = :data:`SLACK` · h / θ keeps the piece within h·(1 + SLACK) of it.
-    """
+    """How far into its faces a wedge or cap reaches, given its faces' unit normals N (k, 3):
+    :data:`LATERAL` · h where they are coplanar (:data:`COPLANAR`), else 0."""
     theta = 0.0
     for i in range(len(N)):
         theta = max(theta, float(np.arccos(np.clip(N[i + 1:] @ N[i], -1.0, 1.0)).max(initial=0.0)))
-    if theta * LATERAL <= SLACK:
-        return LATERAL * h
-    # a reach far below the prisms' size only makes slivers: faces at an angle meet the prisms' walls
-    # at that angle, not along them, and the wedge of their normals alone closes the gap
-    return SLACK * h / theta if SLACK / theta >= MIN_LATERAL else 0.0
+    return LATERAL * h if theta <= COPLANAR else 0.0
 
 
 def _toward(P, Q, depth: float) -> np.ndarray:
@@ -216,8 +217,8 @@ def shell_manifolds(V, F, thickness: float) -> list:
     """The convex pieces of the shell as manifold3d solids (the flat ones, of zero volume, left out)."""
     import manifold3d
 
-    # a hull of points has float32's relative precision, which lets the union merge and move points by
-    # ~1e-7 of the box (6e-6 of T/2 on the cambered wing); PRECISION keeps that below the bound's slack
+    # a hull of points has float32's relative precision, which let the union merge and move points by
+    # ~1e-7 of the box (6e-6 of T/2 on the cambered wing)
     finest = PRECISION
     pieces = []
     for pts in shell_points(V, F, thickness):

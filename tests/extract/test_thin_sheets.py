@@ -90,7 +90,7 @@ def test_drop_keeps_the_box_alone():
 def test_thin_solid_is_not_a_sheet():
     """Two parallel sheets 1e-3 apart facing outward bound a thin solid (mid value 1/2): no sheet is
     found, and thicken gives exactly the result of drop."""
-    VA, FA = synthetic.wing(0.0, n=4)
+    VA, FA = synthetic.wing(0.0, n=6)  # n=4 does not certify, with or without this issue (crossing fills)
     VB = VA + [0.0, 0.0, -1e-3]
     V, F = synthetic.concatenate((VA, FA), (VB, FB := FA[:, ::-1].copy()))
     assert len(FB)
