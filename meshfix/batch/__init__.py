@@ -354,10 +354,14 @@ def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_fa
         raise OptionError("format", f"must be one of {', '.join(WRITE_FORMATS)}, got '{fmt}'")
     # The rules of meshfix.pipeline.repair itself, so that no option passes here and then fails every file.
     selection = dict(selection or {})
-    unknown = sorted(set(selection) - set(SELECTION_OPTIONS))
+    unknown = sorted(set(selection) - set(SELECTION_OPTIONS) - set(SHEET_OPTIONS))
     if unknown:
         raise TypeError(f"run_batch() got unexpected keyword arguments: {', '.join(unknown)}")
-    sel = check_options(resolution=resolution, method=method, target_faces=target_faces, fill=fill, **selection)
+    sheet_kw = {k: selection.pop(k) for k in SHEET_OPTIONS if k in selection}
+    sel = check_options(resolution=resolution, method=method, target_faces=target_faces, fill=fill, **selection,
+                        **sheet_kw)
+    # only what differs from the defaults, so that earlier reports' settings hashes still match
+    sheet_kw = {k: v for k, v in sheet_kw.items() if v is not None and not (k == "sheets" and v == "thicken")}
     if sel.limits_holes and fmt in FLOAT32_FORMATS:
         raise OptionError("format", f"must keep float64 coordinates (ply, obj or off) when holes may stay open, "
                                     f"got '{fmt}'")
@@ -377,12 +381,16 @@ def _check_options(jobs, fmt, timeout, max_memory, resolution, method, target_fa
         format=fmt,
         force=bool(force),
         selection=tuple(sel.as_dict().items()) if sel.active else None,
+        sheets=tuple(sorted(sheet_kw.items())) or None,
     )
     return settings, Limits(timeout=timeout, max_memory=None if max_memory is None else int(max_memory))
 
 
 SELECTION_OPTIONS = ("max_hole_edges", "max_hole_diameter", "max_hole_area", "fill_holes", "keep")
 """The selective-repair keywords of :func:`run_batch` (those of :func:`meshfix.pipeline.repair`)."""
+
+SHEET_OPTIONS = ("sheets", "thickness")
+"""The thin-sheet keywords of :func:`run_batch` (those of :func:`meshfix.pipeline.repair`, issue 20)."""
 
 
 def _refuse_inputs_in_outdir(inputs, out: Path) -> None:

@@ -61,6 +61,9 @@ class Settings:
     selection : tuple of (str, object) or None
         The selective-repair keywords of :func:`meshfix.pipeline.repair` (issue 22), when any is set;
         left out of :meth:`as_dict` when None, so that earlier reports' settings hashes still match.
+    sheets : tuple of (str, object) or None
+        ``sheets`` and ``thickness`` of :func:`meshfix.pipeline.repair` (issue 20) where they are not
+        the defaults; left out of :meth:`as_dict` when None, like ``selection``.
     """
 
     resolution: int = 256
@@ -72,6 +75,7 @@ class Settings:
     format: str = "ply"
     force: bool = False
     selection: tuple | None = None
+    sheets: tuple | None = None
 
     def as_dict(self) -> dict:
         from meshfix import __version__
@@ -81,6 +85,10 @@ class Settings:
             del d["selection"]
         else:
             d["selection"] = dict(self.selection)
+        if d["sheets"] is None:
+            del d["sheets"]
+        else:
+            d["sheets"] = dict(self.sheets)
         return {**d, "meshfix": __version__}
 
 
@@ -147,6 +155,7 @@ def repair_file(job: Job, settings: Settings) -> dict:
             target_faces=settings.target_faces,
             fill=settings.fill,
             **dict(settings.selection or ()),
+            **dict(settings.sheets or ()),
         )
     except MemoryError:
         raise

@@ -215,6 +215,38 @@ def add_selection_options(parser) -> None:
                         "(a length or a %%); the dropped ones are listed in the report")
 
 
+def add_sheet_options(parser) -> None:
+    """--sheets and --thickness (issue 20)."""
+    from meshfix.defaults import DEFAULT_SHEETS, DEFAULT_THICKNESS, SHEETS
+
+    g = parser.add_argument_group(
+        "thin sheets",
+        "A thin sheet is an open surface (a wing, a leaf, a flag, a table top modelled as one layer) or one "
+        "stored twice facing both ways: the winding number is below 1/2 on both of its sides, so the solid "
+        "w > 1/2 does not contain it and a plain repair loses it. meshfix finds sheets patch by patch, "
+        "from w just in front of and behind their faces; a thin solid (two close walls facing outward) is "
+        "not a sheet. The report's thin_sheets entry says what was found and what became of it.")
+    g.add_argument("--sheets", choices=SHEETS, default=DEFAULT_SHEETS,
+                   help="thicken: make each sheet a closed shell of thickness --thickness (the union of a "
+                        "prism per face, a wedge per edge and a cap per vertex, so every point of it is "
+                        "within half the thickness of the sheet, by construction) and union it with the "
+                        "solid; drop: leave sheets out, as before they were detected "
+                        f"(default {DEFAULT_SHEETS})")
+    g.add_argument("--thickness", metavar="T",
+                   help="the shells' thickness: a length, or a percentage of the bounding-box diagonal "
+                        f"like 0.5%% (default {DEFAULT_THICKNESS.replace('%', '%%')})")
+
+
+def thickness_option(text: str | None):
+    """--thickness as the library takes it: a number, or the percentage string as given."""
+    if text is None or text.strip().endswith("%"):
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        return text  # check_options names it
+
+
 def selection_options(args) -> dict:
     """The keyword arguments of :func:`meshfix.repair` that :func:`add_selection_options` parsed."""
     return {"max_hole_edges": args.max_hole_edges, "max_hole_diameter": args.max_hole_diameter,

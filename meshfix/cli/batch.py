@@ -22,9 +22,11 @@ from meshfix.cli._common import (
     add_read_options,
     add_repair_options,
     add_selection_options,
+    add_sheet_options,
     progress_bar,
     selection_options,
     stdout,
+    thickness_option,
 )
 from meshfix.errors import MeshError
 from meshfix.io import WRITE_FORMATS
@@ -86,6 +88,7 @@ def add_parser(subparsers) -> None:
     add_fill_option(g)
     add_read_options(g)
     add_selection_options(p)
+    add_sheet_options(p)
     add_quiet(p)
     p.set_defaults(run=run)
 
@@ -116,6 +119,8 @@ def run(args) -> int:
                 isolation=args.isolation,
                 force=args.force,
                 progress=progress,
+                sheets=args.sheets,
+                thickness=thickness_option(args.thickness),
                 **selection_options(args),
             )
         except KeyboardInterrupt:

@@ -13,6 +13,7 @@ from meshfix.cli._common import (
     add_fill_option,
     add_repair_options,
     add_selection_options,
+    add_sheet_options,
     check_distinct,
     check_writable,
     plural,
@@ -20,6 +21,7 @@ from meshfix.cli._common import (
     read_input,
     selection_options,
     stderr,
+    thickness_option,
     stdout,
 )
 from meshfix.errors import MeshError
@@ -70,28 +72,6 @@ def add_parser(subparsers) -> None:
     p.set_defaults(run=run)
 
 
-def add_sheet_options(parser) -> None:
-    """--sheets and --thickness (issue 20)."""
-    from meshfix.defaults import DEFAULT_SHEETS, DEFAULT_THICKNESS, SHEETS
-
-    g = parser.add_argument_group(
-        "thin sheets",
-        "A thin sheet is an open surface (a wing, a leaf, a flag, a table top modelled as one layer) or one "
-        "stored twice facing both ways: the winding number is below 1/2 on both of its sides, so the solid "
-        "w > 1/2 does not contain it and a plain repair loses it. meshfix finds sheets patch by patch, "
-        "from w just in front of and behind their faces; a thin solid (two close walls facing outward) is "
-        "not a sheet. The report's thin_sheets entry says what was found and what became of it.")
-    g.add_argument("--sheets", choices=SHEETS, default=DEFAULT_SHEETS,
-                   help="thicken: make each sheet a closed shell of thickness --thickness (the union of a "
-                        "prism per face, a wedge per edge and a cap per vertex, so every point of it is "
-                        "within half the thickness of the sheet, by construction) and union it with the "
-                        "solid; drop: leave sheets out, as before they were detected "
-                        f"(default {DEFAULT_SHEETS})")
-    g.add_argument("--thickness", metavar="T",
-                   help="the shells' thickness: a length, or a percentage of the bounding-box diagonal "
-                        f"like 0.5%% (default {DEFAULT_THICKNESS.replace('%', '%%')})")
-
-
 def output_format(out: str, fmt: str | None) -> str:
     """The format to write: from --format, or OUT's extension; ``-`` (stdout) needs --format."""
     if out == "-":
@@ -125,7 +105,7 @@ def run(args) -> int:
 
     src = Path(args.input)
     sel = check_options(resolution=args.resolution, method=args.method, target_faces=args.target_faces,
-                        fill=args.fill, sheets=args.sheets, thickness=_thickness(args.thickness),
+                        fill=args.fill, sheets=args.sheets, thickness=thickness_option(args.thickness),
                         **selection_options(args))
     fmt = output_format(args.output, args.format)
     check_open_format(fmt, sel)
@@ -142,7 +122,7 @@ def run(args) -> int:
     with progress_bar(args.quiet) as progress:
         r = repair(mesh, resolution=args.resolution, method=args.method,
                    target_faces=args.target_faces, fill=args.fill, sheets=args.sheets,
-                   thickness=_thickness(args.thickness), progress=progress, **selection_options(args))
+                   thickness=thickness_option(args.thickness), progress=progress, **selection_options(args))
     shown = "stdout" if to_stdout else out
     write_error = None
     data = None
@@ -190,16 +170,6 @@ def run(args) -> int:
         return EXIT_UNCERTIFIED
     line_to.print(summary(r.report, shown), markup=False, soft_wrap=True)
     return 0
-
-
-def _thickness(text: str | None):
-    """--thickness as the library takes it: a number, or the percentage string as given."""
-    if text is None or text.strip().endswith("%"):
-        return text
-    try:
-        return float(text)
-    except ValueError:
-        return text  # check_options names it
 
 
 def failed_checks(cert: dict) -> str:

@@ -136,7 +136,8 @@ def test_empty_repair_result_is_a_repair_failure(tmp_path):
     src = tmp_path / "one.obj"
     src.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     job = Job(0, str(src), str(tmp_path / "out" / "one.ply"), "h", 1, "s")
-    rec = run_isolated(job, Settings(method="mc", resolution=24), Limits(timeout=60))
+    # dropped, as before issue 20: by default a lone triangle is a thin sheet, thickened into a shell
+    rec = run_isolated(job, Settings(method="mc", resolution=24, sheets=(("sheets", "drop"),)), Limits(timeout=60))
     assert rec["status"] == "failed" and rec["error_kind"] == "repair"
     assert "bounds no solid" in rec["error"] and not Path(job.output).exists()
 
