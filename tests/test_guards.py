@@ -94,7 +94,8 @@ def test_single_triangle_bounds_no_solid(tmp_path, capsys):
     no output."""
     src = write_mesh(tmp_path / "tri.obj", (np.eye(3), [[0, 1, 2]]))
     out = tmp_path / "o.ply"
-    assert main(["repair", str(src), "-o", str(out), "-q"]) == 3
+    # --sheets drop: by default a lone triangle is a thin sheet, thickened into a shell (issue 20)
+    assert main(["repair", str(src), "-o", str(out), "-q", "--sheets", "drop"]) == 3
     line = _one_error_line(capsys)
     assert "bounds no solid" in line and "edges_two_faces_opposite" not in line
     assert not out.exists()

@@ -156,6 +156,9 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     # thin sheets (DESIGN.md §5b) are neither kept nor filled, and their borders span no fill
     found = run_native(find_sheets, arr.V, arr.F, arr.mult, lab.patch, lab.n_patches, cancelled=arr.cancelled,
                        deadline=deadline, stage="thin sheets")
+    if leave_open:  # holes left open on purpose: the open surface is the answer, not a sheet to thicken
+        found = replace(found, outside=np.zeros_like(found.outside), double=found.double[:0],
+                        report=dict(found.report, patches=0, faces=0, area=0.0, double_sided_faces=0))
     lab = replace(lab, keep=lab.keep & ~found.outside)
     thin = SheetFaces(V=arr.V, F=np.concatenate([arr.F[found.outside], found.double]),
                       birth=np.r_[arr.birth[found.outside], np.full(len(found.double), -1, np.int64)],
