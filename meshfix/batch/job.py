@@ -64,6 +64,9 @@ class Settings:
     attributes : bool
         Carry the input's UVs, normals, colours, materials and PLY properties to an OBJ, PLY or
         GLB/glTF output through the repair's face map (:func:`meshfix.attributes.carry_attributes`).
+    sheets : tuple of (str, object) or None
+        ``sheets`` and ``thickness`` of :func:`meshfix.pipeline.repair` (issue 20) where they are not
+        the defaults; left out of :meth:`as_dict` when None, like ``selection``.
     """
 
     resolution: int = 256
@@ -76,6 +79,7 @@ class Settings:
     force: bool = False
     selection: tuple | None = None
     attributes: bool = True
+    sheets: tuple | None = None
 
     def as_dict(self) -> dict:
         from meshfix import __version__
@@ -85,6 +89,10 @@ class Settings:
             del d["selection"]
         else:
             d["selection"] = dict(self.selection)
+        if d["sheets"] is None:
+            del d["sheets"]
+        else:
+            d["sheets"] = dict(self.sheets)
         return {**d, "meshfix": __version__}
 
 
@@ -156,6 +164,7 @@ def repair_file(job: Job, settings: Settings) -> dict:
             target_faces=settings.target_faces,
             fill=settings.fill,
             **dict(settings.selection or ()),
+            **dict(settings.sheets or ()),
         )
     except MemoryError:
         raise

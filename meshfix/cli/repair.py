@@ -14,6 +14,7 @@ from meshfix.cli._common import (
     add_fill_option,
     add_repair_options,
     add_selection_options,
+    add_sheet_options,
     check_distinct,
     check_writable,
     plural,
@@ -21,6 +22,7 @@ from meshfix.cli._common import (
     read_input,
     selection_options,
     stderr,
+    thickness_option,
     stdout,
 )
 from meshfix.errors import MeshError
@@ -76,6 +78,7 @@ def add_parser(subparsers) -> None:
                    help="write the geometry alone; by default UVs, normals, colours, materials and PLY "
                         "properties are carried to an .obj, .ply or .glb/.gltf output through the repair's "
                         "face map, and the report's \"attributes\" says what was kept and dropped")
+    add_sheet_options(p)
     add_selection_options(p)
     add_read_options(p)
     add_quiet(p)
@@ -115,7 +118,8 @@ def run(args) -> int:
 
     src = Path(args.input)
     sel = check_options(resolution=args.resolution, method=args.method, target_faces=args.target_faces,
-                        fill=args.fill, **selection_options(args))
+                        fill=args.fill, sheets=args.sheets, thickness=thickness_option(args.thickness),
+                        **selection_options(args))
     fmt = output_format(args.output, args.format)
     check_open_format(fmt, sel)
     to_stdout = args.output == "-"
@@ -135,7 +139,8 @@ def run(args) -> int:
     attrs = read_for_repair(src, mesh, fmt, args, out)
     with progress_bar(args.quiet) as progress:
         r = repair(mesh, resolution=args.resolution, method=args.method,
-                   target_faces=args.target_faces, fill=args.fill, progress=progress, **selection_options(args))
+                   target_faces=args.target_faces, fill=args.fill, sheets=args.sheets,
+                   thickness=thickness_option(args.thickness), progress=progress, **selection_options(args))
     carried, attr_report = carry(mesh, attrs, r, to_stdout=to_stdout, fmt=fmt)
     shown = "stdout" if to_stdout else out
     write_error = None
@@ -222,10 +227,23 @@ def summary(report: dict, out) -> str:
     dropped = f", {dropped} dropped by --keep" if dropped else ""
     cert = report["certificate"]
     return (f"{out}: {o['faces']} faces{_target(o.get('decimation'))}, "
-            f"{plural(o['holes_filled'], 'hole')} filled{opened}, "
+            f"{plural(o['holes_filled'], 'hole')} filled{opened}, {_sheets(report.get('thin_sheets'))}"
             f"{plural(n_in, 'input component')} -> {plural(o['shells'], 'shell')} ({kept} on surface{dropped}), "
             f"{report['timings']['total']:.2f} s, {'open ' if cert.get('kind') == 'open' else ''}certificate "
             f"{'ok' if cert['ok'] else 'FAILED'} ({_how(report)})")
+
+
+def _sheets(note: dict | None) -> str:
+    """"2 thin sheets thickened (404 faces, T = 0.0049), " when sheets were found, else nothing."""
+    found = (note or {}).get("found")
+    if not found or not found.get("faces"):
+        return ""
+    what = f"{plural(found['patches'], 'thin sheet')} {note['action'] or 'found'} ({found['faces']} faces"
+    if note.get("action") == "thickened":
+        what += f", T = {note['thickness']:.3g}"
+    elif note.get("action") == "failed":
+        what += f": {note.get('reason')}"
+    return what + "), "
 
 
 def _target(decimation: dict | None) -> str:
