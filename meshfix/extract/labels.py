@@ -82,6 +82,10 @@ def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, bnd, edge_cells) -> 
     (True, 0)
     """
     c = len(corners)
+    if c == 0:  # no active cell (e.g. only zero-area faces): nothing to label
+        return np.zeros(0), {"method": "scanline", "lines": 0, "edges_walked": 0, "fill_edges_lifted": 0,
+                             "bad_edges": 0, "inconsistent_lines": 0, "exact_corner_queries": 0,
+                             "face_line_crossings": 0, "stray_crossings": 0}
     cx = int(grid.corner_shape[0])
     i_coord = corners % cx
     line = corners // cx

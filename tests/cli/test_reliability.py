@@ -153,17 +153,28 @@ def test_manifold3d_exception_fails_its_check(monkeypatch):
     assert cert["checks"]["manifold3d"]["status"] == "RuntimeError: Not manifold"
 
 
-@pytest.mark.xfail(reason="issue 20: a lone triangle is a thin sheet now, thickened by default, so the repairs "
-                          "are not empty; this needs an input that bounds no solid even with thickening",
-                   strict=False)
 def test_compare_with_nothing_to_compare_is_one_line(tmp_path, capsys):
-    """A lone triangle bounds no solid, so every repair is empty: one line, exit 1, and no
-    output folder left behind (it used to raise ValueError from sample_surface)."""
+    """A zero-area triangle bounds no solid and is no sheet to thicken (a lone triangle of positive
+    area is one now, issue 20), so every repair is empty: one line, exit 1, and no output folder
+    left behind (it used to raise from sample_surface, then from the scanline labels)."""
     src = tmp_path / "tri.obj"
-    write_mesh(src, (np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]])))
+    write_mesh(src, (np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]]), np.array([[0, 1, 2]])))
     out = tmp_path / "cmp"
     code = main(["compare", str(src), "-o", str(out), "--resolutions", "16", "--methods", "harnack,mc", "-q"])
     assert code == 1 and "no method produced a mesh" in _one_error_line(capsys)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("method", ["auto", "exact"])
+def test_repair_of_only_zero_area_faces_is_one_line(tmp_path, capsys, method):
+    """Only zero-area faces: the degenerate-face cleanup leaves nothing, and the repair says the
+    input bounds no solid in one line, writes nothing and exits nonzero (it used to reach the
+    crossing test with no faces and report "F is empty")."""
+    src = tmp_path / "tri.obj"
+    write_mesh(src, (np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]]), np.array([[0, 1, 2]])))
+    out = tmp_path / "out.ply"
+    code = main(["repair", str(src), "-o", str(out), "-q", "--method", method])
+    assert code != 0 and "bounds no solid" in _one_error_line(capsys)
     assert not out.exists()
 
 

@@ -143,6 +143,8 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     _tick(progress, "arrangement", 0)
     # degenerate faces go before the arrangement (CGAL gets none) and again after it (its rounded slivers)
     clean = resolve_degenerate(V, F)
+    if len(clean.F) == 0:
+        raise ExactError("cleanup", f"all {len(F)} faces have zero area: the input bounds no solid")
     arr = arrange(V, clean.F, pairs=None if clean.changed else crossings, deadline=deadline)
     arr = clean_arrangement(arr, clean.birth)
     cleanup = {"input": clean.report, "arrangement": arr.report["degenerate"]}
