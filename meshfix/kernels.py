@@ -62,6 +62,7 @@ GROUPS = (
 """Every kernel group, in the order :func:`warmup` compiles them."""
 
 GROUP_NAMES = tuple(g.name for g in GROUPS)
+_ESTIMATES = {g.name: g.estimate for g in GROUPS}
 
 
 def kernel_group(module: str) -> KernelGroup | None:
@@ -98,6 +99,12 @@ def _exact() -> None:
     Q = np.random.default_rng(0).normal(size=(PARALLEL_MIN_WORK // max(b.n_edges, 1) + 1, 3))
     b.solid_angle(Q)
     b.gradient(Q)
+    # the certificates' ball bounds: all edges, and the clusters' near and far field
+    from meshfix.winding.edge_tree import near_far_bounds
+
+    b.ball_bounds(Q, 0.01)
+    b.area_bound(Q, 0.01)
+    near_far_bounds(b.clusters, Q, 0.01)
 
 
 def _grid() -> None:
@@ -148,7 +155,7 @@ _WORKLOADS: dict[str, Callable[[], None]] = {"exact": _exact, "grid": _grid, "tr
                                              "render": _render}
 
 
-def warmup(groups: Iterable[str] | None = None, *, progress=None) -> dict[str, dict]:
+def warmup(groups: Iterable[str] | None = None, *, progress=None, processes: int = 1) -> dict[str, dict]:
     """Compile, or load from the on-disk cache, the kernels of ``groups`` (default: all).
 
     Parameters
@@ -157,13 +164,25 @@ def warmup(groups: Iterable[str] | None = None, *, progress=None) -> dict[str, d
         Names from :data:`GROUP_NAMES`; None for all, in that order.
     progress : callable or None
         ``progress(stage, done, total)``, called with ``stage="warmup"`` before
-        and after each group (done counts finished groups).
+        the first group and as each one finishes (done counts finished groups).
+    processes : int
+        How many processes compile side by side (at most one per group). With
+        more than 1 the groups are shared out by their estimates, longest first;
+        this process runs its share while fresh worker processes run the others
+        into numba's on-disk cache (written per kernel, so processes compiling
+        different groups do not conflict; a kernel two groups share is loaded by
+        the later one when the earlier has cached it), then loads theirs. So a first
+        run on a machine with several cores takes about the longest share instead
+        of the sum; on a warm cache it only adds a worker's start-up, beside this
+        process's own loads.
 
     Returns
     -------
     dict
-        Per group: ``seconds`` (wall time), ``compiled`` (kernels numba
-        compiled, 0 when everything came from the cache).
+        Per group, in the order of ``groups``: ``seconds`` (wall time of its
+        workload, in the process that ran it), ``compiled`` (kernels numba
+        compiled, 0 when everything came from the cache; side by side, a kernel
+        that two groups share may count in both).
 
     Example
     -------
@@ -176,17 +195,57 @@ def warmup(groups: Iterable[str] | None = None, *, progress=None) -> dict[str, d
     bad = [n for n in names if n not in _WORKLOADS]
     if bad:
         raise OptionError("groups", f"must be among {', '.join(GROUP_NAMES)}, got {', '.join(bad)}")
+    if isinstance(processes, bool) or not isinstance(processes, int) or processes < 1:
+        raise OptionError("processes", f"must be a positive integer, got {processes!r}")
+    shares = _shares(names, min(processes, len(names)))
+    report = (lambda done: progress("warmup", done, len(names))) if progress is not None else (lambda done: None)
+    report(0)
     out: dict[str, dict] = {}
-    for i, name in enumerate(names):
-        if progress is not None:
-            progress("warmup", i, len(names))
-        with count_compiles() as compiled:
-            t = time.perf_counter()
-            _WORKLOADS[name]()
-        out[name] = {"seconds": time.perf_counter() - t, "compiled": compiled.count}
-    if progress is not None:
-        progress("warmup", len(names), len(names))
-    return out
+    if len(shares) == 1:
+        for name in shares[0]:
+            out[name] = _warmup_group(name)
+            report(len(out))
+        return {name: out[name] for name in names}
+    # spawn, not fork: a fork must not inherit the threads of the parallel kernels this process ran
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    with ProcessPoolExecutor(len(shares) - 1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        # the workers take the other groups longest first (with one worker: its share, in order)
+        rest = sorted((n for share in shares[1:] for n in share), key=lambda n: -_ESTIMATES[n])
+        futures = {pool.submit(_warmup_group, name): name for name in rest}
+        for name in shares[0]:
+            out[name] = _warmup_group(name)
+            report(len(out))
+        pending = set(futures)
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in sorted(finished, key=lambda f: rest.index(futures[f])):
+                out[futures[future]] = future.result()
+                report(len(out))
+    for name in rest:  # load what the workers compiled (a kernel numba could not cache compiles here)
+        out[name]["compiled"] += _warmup_group(name)["compiled"]
+    return {name: out[name] for name in names}
+
+
+def _shares(names: list[str], k: int) -> list[list[str]]:
+    """``names`` in ``k`` shares of about equal estimated compile time: longest first, each to the
+    share with the least so far (the first share, the caller's, gets the longest group)."""
+    shares: list[list[str]] = [[] for _ in range(k)]
+    load = [0.0] * k
+    for name in sorted(names, key=lambda n: -_ESTIMATES[n]):
+        i = load.index(min(load))
+        shares[i].append(name)
+        load[i] += _ESTIMATES[name]
+    return shares
+
+
+def _warmup_group(name: str) -> dict:
+    """Run one group's workload in this process: its wall time and the kernels it compiled."""
+    with count_compiles() as compiled:
+        t = time.perf_counter()
+        _WORKLOADS[name]()
+    return {"seconds": time.perf_counter() - t, "compiled": compiled.count}
 
 
 class count_compiles:

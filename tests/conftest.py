@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import fcntl
+import os
 from pathlib import Path
 
 import numpy as np
@@ -109,15 +111,47 @@ def _warmup_groups(items) -> list[str]:
     return [g for g in GROUP_NAMES if g in need]
 
 
+WARMUP_PROCESSES = 2
+"""Processes the session's warm-up compiles in side by side (:func:`meshfix.kernels.warmup`),
+when this process may use that many cores: on a first run that about halves its wall time."""
+
+
 @pytest.fixture(scope="session", autouse=True)
-def compiled_kernels(request):
+def compiled_kernels(request, tmp_path_factory):
     """Compile (first run) or load the numba kernels the selected tests use, once per session.
 
     No test then pays a first compile inside its own time (a batch test's --timeout, a
     subprocess's wait): the session pays it once up front, for kernels its tests would have
     compiled anyway, and on a warm cache it only loads them. Returns meshfix.kernels.warmup's figures.
+
+    Under pytest-xdist (``-n 2``) every worker collects the whole selection, so each asks for the
+    same groups; a lock in the run's shared temporary folder lets the first compile them (in
+    WARMUP_PROCESSES processes) while the others wait, then load them from numba's cache.
     """
     from meshfix.kernels import warmup
 
     groups = _warmup_groups(request.session.items)
-    return warmup(groups) if groups else {}
+    if not groups:
+        return {}
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if worker is None:
+        return warmup(groups, processes=_warmup_processes())
+    shared = tmp_path_factory.getbasetemp().parent  # the run's folder, above each worker's own
+    with open(shared / "meshfix-warmup.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            done = shared / "meshfix-warmup.done"
+            # after the first worker's warm-up the cache is warm: a worker of its own would only load
+            figures = warmup(groups, processes=1 if done.exists() else _warmup_processes())
+            done.touch()
+            return figures
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _warmup_processes() -> int:
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # macOS
+        cores = os.cpu_count() or 1
+    return max(1, min(WARMUP_PROCESSES, cores))

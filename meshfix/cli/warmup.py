@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 from meshfix.cli._common import add_quiet, progress_bar, stdout
 
 
@@ -21,6 +23,9 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("groups", nargs="*", metavar="GROUP",
                    help=f"groups to compile (default: all of {', '.join(g.name for g in GROUPS)})")
+    p.add_argument("--processes", type=int, metavar="N",
+                   help="compile the groups side by side in N processes (default: one per usable "
+                        "core, at most one per group); 1 compiles them one after another")
     add_quiet(p)
     p.set_defaults(run=run)
 
@@ -32,9 +37,20 @@ def run(args) -> int:
     bad = [g for g in args.groups if g not in GROUP_NAMES]
     if bad:
         raise MeshError(f"unknown kernel group {', '.join(bad)} (groups: {', '.join(GROUP_NAMES)})")
+    processes = usable_cores() if args.processes is None else args.processes
+    if processes < 1:
+        raise MeshError(f"--processes must be at least 1, got {processes}")
     with progress_bar(args.quiet) as progress:
-        result = warmup(args.groups or None, progress=progress)
+        result = warmup(args.groups or None, progress=progress, processes=processes)
     for name, r in result.items():
         how = f"compiled {r['compiled']} kernels" if r["compiled"] else "loaded from the cache"
         stdout.print(f"{name}: {how}, {r['seconds']:.1f} s", markup=False, soft_wrap=True)
     return 0
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the system has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # macOS, Windows
+        return os.cpu_count() or 1

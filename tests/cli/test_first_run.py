@@ -118,3 +118,28 @@ def test_batch_totals_say_which_workers_compiled(tmp_path, capsys):
     assert "kernels" in out and "compiled by 1 worker" in out and "30.0 s" in out
     _print_summary(BatchResult(recs[1:], tmp_path, tmp_path / "r.jsonl", 1.0))
     assert "kernels" not in capsys.readouterr().out
+
+
+def test_warmup_side_by_side_shares_the_groups_and_loads_them_here(capsys):
+    """Invariant: `meshfix warmup --processes 2` runs the longest group here and the other in a
+    worker process; both report, in the order asked, and on this session's warm cache (the
+    conftest warm-up compiled every group for tests/cli) nothing compiles, in either process."""
+    from meshfix.cli import main
+    from meshfix.kernels import _shares, count_compiles
+
+    assert _shares(["exact", "grid", "tracer", "render"], 2) == [["grid", "render"], ["tracer", "exact"]]
+    with count_compiles() as here:
+        code = main(["warmup", "-q", "--processes", "2", "render", "tracer"])
+    out = capsys.readouterr().out.splitlines()
+    assert code == 0 and here.count == 0
+    assert [ln.split(":")[0] for ln in out] == ["render", "tracer"]
+    assert all("loaded from the cache" in ln for ln in out), out
+
+
+def test_warmup_refuses_no_processes(capsys):
+    """Invariant: `meshfix warmup --processes 0` is one clear error line and exit 1, nothing compiled."""
+    from meshfix.cli import main
+
+    assert main(["warmup", "--processes", "0"]) != 0
+    err = capsys.readouterr().err
+    assert "--processes must be at least 1, got 0" in err and "Traceback" not in err
