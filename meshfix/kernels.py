@@ -115,6 +115,9 @@ def _grid() -> None:
     repair(V, F, method="harnack", resolution=16)
     repair(V, F, method="mc", resolution=16)
     repair(*synthetic.overlapping_spheres(subdivisions=1), method="harnack", resolution=16)
+    # grid edges that cross the fill sheet of wide holes: the crossings' fill brackets
+    V, F = synthetic.remove_faces(*synthetic.icosphere(2), [[1, 0, 0], [0, 0, 1]], 0.3)
+    repair(V, F, method="harnack", resolution=16)
 
 
 def _tracer() -> None:
