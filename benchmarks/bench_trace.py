@@ -346,7 +346,7 @@ def sphere_holes(n):
 def part4(size):
     """trace_mesh on spot with many holes: the cluster tree's certificates against the exact sums."""
     from meshfix.trace.embree import FaceScene
-    from meshfix.trace.fill_kernel import march_fill
+    from meshfix.trace.march_kernel import march_fill
     from meshfix.trace.harnack import clip_to_box
     from meshfix.winding.orient import orient
 

@@ -101,7 +101,7 @@ def _exact() -> None:
     repair(*synthetic.with_holes(*synthetic.icosphere(5), rng=np.random.default_rng(0)), method="exact")
     from meshfix.extract.crossing_filter import undecided_faces
     from meshfix.winding import singular_edges
-    from meshfix.winding.fill import NUMPY_MAX_WORK, PARALLEL_MIN_WORK, boundary
+    from meshfix.winding.angle_valued import NUMPY_MAX_WORK, PARALLEL_MIN_WORK, boundary
 
     undecided_faces(*synthetic.icosphere(2), compiled=True)  # the pair loop of large inputs
     b = boundary(V, *singular_edges(F))

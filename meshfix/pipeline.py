@@ -124,7 +124,7 @@ def repair(mesh_or_V, F=None, *, resolution: int = DEFAULT_RESOLUTION, method: s
         Decimate the result to about this many faces, keeping its topology, and certify again.
     fill : {"sheet", "fair"}, optional
         Hole fills of the exact method (default
-        :data:`meshfix.extract.exact.pipeline.DEFAULT_FILL`); the grid methods do not fill
+        :data:`meshfix.extract.exact.surface.DEFAULT_FILL`); the grid methods do not fill
         holes with patches, but an unknown value is refused by every method.
     max_hole_edges : int, optional
         Leave open the holes with more boundary edges (issue 22; :mod:`meshfix.selection`).
@@ -229,7 +229,7 @@ def _repair_exact_or_fallback(V, F, *, resolution, method, target_faces, fill, p
     way the native calls run where Ctrl-C ends them (:func:`meshfix.extract.exact.budget.run_native`).
     """
     from meshfix.extract.exact.budget import GRID_MIN_SECONDS, Deadline, compile_seconds, grid_seconds
-    from meshfix.extract.exact.pipeline import DEFAULT_FILL
+    from meshfix.extract.exact.surface import DEFAULT_FILL
     from meshfix.extract.exact.repair import repair_exact
 
     fill = DEFAULT_FILL if fill is None else fill

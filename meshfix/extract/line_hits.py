@@ -1,6 +1,6 @@
 """Face jumps of w along the grid's x-lines: each face against the lines its shadow covers, once.
 
-The scanline labels (:mod:`meshfix.extract.labels`) need, for every x-edge
+The scanline labels (:mod:`meshfix.extract.corner_labels`) need, for every x-edge
 between two consecutive active corners, the net jump of w across it (the sum of
 the ±1 orientation signs of the faces it crosses) and whether it touches a face's
 edge or vertex. Testing every edge against every face of an adjacent cell costs
@@ -10,7 +10,7 @@ bounding box (for faces smaller than a cell, usually none), computes its
 crossing x with each once, and adds its sign to the edge holding x: the cost is
 O(faces + crossings), whatever the faces per cell.
 
-Every float64 operation is the one :func:`meshfix.extract.crossings.edge_hits`
+Every float64 operation is the one :func:`meshfix.extract.level_crossings.edge_hits`
 performs for an edge on that line, in the same order, so each edge gets the same
 crossings, the same parameters t ∈ [0, 1] and the same touches (an orientation
 test of exactly 0, or t exactly 0 or 1) as there. A crossing that lands on no

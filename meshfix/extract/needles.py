@@ -1,7 +1,7 @@
 """Needle and cap removal on a closed extracted mesh, keeping every vertex where it was.
 
 Moving each marching-cubes vertex to the exact crossing on its grid edge
-(:mod:`meshfix.extract.crossings`) makes needles where crossings fall near a
+(:mod:`meshfix.extract.level_crossings`) makes needles where crossings fall near a
 grid corner: two vertices on edges that meet at that corner lie a tiny
 distance apart, and every triangle using both has a tiny angle (on the holey
 bunny at N = 128, 1.2% of the triangles had an angle under 1°, against

@@ -3,10 +3,10 @@
 DESIGN.md §4: (1) active cells are those a face overlaps plus those no
 certificate clears of fill surfaces (:mod:`meshfix.extract.active`);
 (2) their corners are labelled w > 1/2 in one batched libigl call
-(:mod:`meshfix.extract.labels`); (3) ``igl.marching_cubes(S, GV, GI, 0.5)``
+(:mod:`meshfix.extract.corner_labels`); (3) ``igl.marching_cubes(S, GV, GI, 0.5)``
 on the explicit cell list gives the topology and E2V, the grid edge of each
 output vertex; (4) each vertex moves to the exact crossing of w = 1/2 along
-its edge (:mod:`meshfix.extract.crossings`), so it lies on the input surface
+its edge (:mod:`meshfix.extract.level_crossings`), so it lies on the input surface
 where that exists, or on the fill surface Ω ≡ 2π (mod 4π) across holes;
 (5) needles that crossings near grid corners make are collapsed, and caps
 flipped, without moving any vertex (:mod:`meshfix.extract.needles`).
@@ -21,11 +21,11 @@ import time
 
 import numpy as np
 
-from meshfix.extract import crossings as xing
+from meshfix.extract import level_crossings as xing
 from meshfix.extract.active import HARNACK_SAFETY, face_cells, fill_cells
 from meshfix.extract.cells import active_corners, corner_cells, edge_cells
+from meshfix.extract.corner_labels import scanline_labels
 from meshfix.extract.grid import Grid, LevelSetEscapes, escaped_corners
-from meshfix.extract.labels import scanline_labels
 from meshfix.extract.needles import remove_needles
 from meshfix.extract.threads import solid_angle
 from meshfix.winding import boundary, singular_edges

@@ -1,7 +1,7 @@
 """One thread for small compiled batches: waking the OpenMP team costs more than it saves.
 
 The fill certificate, the corner lifts and the fill crossings call numba
-``parallel=True`` kernels (:mod:`meshfix.winding.fill`, :mod:`meshfix.extract.active`)
+``parallel=True`` kernels (:mod:`meshfix.winding.angle_valued`, :mod:`meshfix.extract.active`)
 dozens of times on batches of a few thousand points. Each parallel region
 waits for every worker, and on a 2-core machine shared with other processes a
 worker is often descheduled: measured on spot with 4 holes at N = 256, the 24
@@ -16,7 +16,7 @@ from contextlib import contextmanager
 
 import numba
 
-from meshfix.winding.fill import PARALLEL_MIN_WORK  # noqa: F401  below it a batch runs on one thread
+from meshfix.winding.angle_valued import PARALLEL_MIN_WORK  # noqa: F401  below it a batch runs on one thread
 
 
 @contextmanager

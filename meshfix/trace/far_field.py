@@ -1,6 +1,6 @@
 """The fill tracer's certificates from the cluster tree: O(log L + near edges) per ray step.
 
-:mod:`meshfix.trace.fill_kernel` marches a ray by certified steps (area-bound
+:mod:`meshfix.trace.march_kernel` marches a ray by certified steps (area-bound
 skip, Harnack, Lipschitz, Taylor); on the exact path each one sums over every
 singular edge. Here the same certificates come from the bounding-sphere tree
 over clusters of edges of :mod:`meshfix.winding.edge_tree`
@@ -50,10 +50,10 @@ and its sphere holds its clusters' spheres.
 A node is *far* when its value remainder 3·I2/G⁴ is at most δ; then it
 costs O(1) and its children are not visited. The remainders add up to
 ε = Σ_far 3·I2/G⁴ and ε_g = Σ_far 12·I2/G⁵. The near clusters' edges are
-summed exactly: Ω mod 4π by :mod:`meshfix.winding.fill`'s phase product (each
+summed exactly: Ω mod 4π by :mod:`meshfix.winding.angle_valued`'s phase product (each
 cluster keeps its components' cones, so Ω_C = Σ_clusters Ω_{C_j}), their
 distances, the tracer's per-edge slope sums G0ₙ = Σ|m|·min(L/d², 2/d) and
-H0ₙ = Σ 2|m|·min(L/d³, 2/d²) (:mod:`meshfix.trace.fill_kernel`), and, where
+H0ₙ = Σ 2|m|·min(L/d³, 2/d²) (:mod:`meshfix.trace.march_kernel`), and, where
 the Taylor step needs it, the Biot–Savart gradient. The distance bound is
 R̃ = min(near edges' exact distance, far G) ≤ dist(x, ∂M). δ adapts to the
 ray: ``FAR_FRACTION`` times the gap of its previous evaluation, within
@@ -72,7 +72,7 @@ val = (Ω − 2π) mod 4π lies in [ṽ − ε, ṽ + ε] as long as ṽ − ε 
   in a₊ give a radius no larger than the true one (the shrunk gap of
   :func:`meshfix.extract.active.harnack_radius` with ``eps``).
 - *Lipschitz*: on B(x, fR̃), 0 ≤ f < 1, the near edges' slope is at most
-  G0ₙ/(1 − f)² (fill_kernel; every near edge has d_e(x) ≥ R̃), and a far node's at most 2A/(G − fR̃)³ ≤
+  G0ₙ/(1 − f)² (march_kernel; every near edge has d_e(x) ≥ R̃), and a far node's at most 2A/(G − fR̃)³ ≤
   2A/(G³(1 − fq)³) with q = R̃/G_min ≤ 1 (G ≥ G_min ≥ R̃). So
   sup|∇Ω| ≤ L(f) = G0ₙ/(1 − f)² + F0/(1 − fq)³, F0 = Σ_far 2A/G³, and no level
   is in the ball while fR̃·L(f) < gap_lo. fR̃·L(f) increases with f; the step
@@ -409,7 +409,7 @@ def _distances(x0, x1, x2, S, am, lo, hi, o, D2, Ln, Am):  # pragma: no cover - 
 
 @numba.njit(cache=True, fastmath={"reassoc", "contract"}, error_model="numpy")
 def _slope_sums(d2, L, am):  # pragma: no cover - compiled
-    """G0ₙ = Σ|m|·min(L/d², 2/d), H0ₙ = Σ 2|m|·min(L/d³, 2/d²) and min d² (fill_kernel._slope_sums)."""
+    """G0ₙ = Σ|m|·min(L/d², 2/d), H0ₙ = Σ 2|m|·min(L/d³, 2/d²) and min d² (march_kernel._slope_sums)."""
     g0 = 0.0
     h0 = 0.0
     best = np.inf

@@ -22,7 +22,7 @@ import numpy as np
 
 from meshfix._validate import as_points
 from meshfix.errors import MeshError
-from meshfix.trace.fill_kernel import fill_gradient, fill_points
+from meshfix.trace.march_kernel import fill_gradient, fill_points
 from meshfix.winding import Boundary, boundary
 
 FOUR_PI = 4.0 * np.pi
@@ -88,7 +88,7 @@ class FillSolidAngle:
             box = np.zeros((2, 3))
         self.curve_bounds = box
         self.bounds = box if bounds is None else np.asarray(bounds, dtype=np.float64).reshape(2, 3)
-        # the compiled kernels' layout of the edges (meshfix.winding.fill)
+        # the compiled kernels' layout of the edges (meshfix.winding.angle_valued)
         self._soa = b._soa
         self._m = np.ascontiguousarray(b.m, dtype=np.float64)
         self._abs_m = np.abs(self._m)
@@ -125,7 +125,7 @@ class FillSolidAngle:
     def lipschitz_radius(self, X):
         """Radius (k,) of a ball around each point that no fill enters, by a Biot–Savart bound on |∇Ω|.
 
-        See :mod:`meshfix.trace.fill_kernel` for the derivation. Also returns
+        See :mod:`meshfix.trace.march_kernel` for the derivation. Also returns
         G0 (k,), the bound on |∇Ω| at the points themselves that it rests on:
         |∇Ω| <= G0/(1 − f)² on B(X, f·R) for 0 <= f < 1.
         """
@@ -139,7 +139,7 @@ class FillSolidAngle:
         """Length (k,) of a certified step from X along unit directions D, by the second-order bound.
 
         On B(X, fR), |d²Ω/dt²| <= H0/(1 − f)³ (Biot–Savart, see
-        :mod:`meshfix.trace.fill_kernel`), so Ω(t) stays between
+        :mod:`meshfix.trace.march_kernel`), so Ω(t) stays between
         Ω(0) + s·t ∓ H0·t²/(2(1 − f)³), s = ∇Ω·D, and cannot reach a level before
         the returned length. It is one-sided (it certifies [0, r] along D only)
         and 0 where Ω is not within TAYLOR_GAP of a level.

@@ -293,11 +293,11 @@ class HarnackTracer:
         For :class:`~meshfix.trace.functions.FillSolidAngle` at its level 2π,
         also step by the Biot–Savart bounds on |∇Ω| (a ball) and on |∇²Ω|
         (a second-order step along the ray) and take the largest of the
-        certified steps (:mod:`meshfix.trace.fill_kernel`); False gives the
+        certified steps (:mod:`meshfix.trace.march_kernel`); False gives the
         Harnack-only march.
     compiled : bool
         For :class:`~meshfix.trace.functions.FillSolidAngle`, run the same
-        algorithm as one numba loop per ray (:mod:`meshfix.trace.fill_kernel`)
+        algorithm as one numba loop per ray (:mod:`meshfix.trace.march_kernel`)
         instead of the numpy wavefront.
     far_field : bool or "auto"
         For the compiled solid-angle march: take each step's certificates from
@@ -305,7 +305,7 @@ class HarnackTracer:
         step costs O(log L + near edges) for L clusters of edges) and sum every
         edge only where a step may end; False sums every edge at every step;
         "auto" (the default) uses the tree from
-        :data:`meshfix.trace.fill_kernel.TREE_MIN_LOOPS` loops on.
+        :data:`meshfix.trace.march_kernel.TREE_MIN_LOOPS` loops on.
         Hits pass the same exact test either way.
 
     Example
@@ -347,7 +347,7 @@ class HarnackTracer:
         self.compiled = bool(compiled)
         self.lipschitz = bool(lipschitz)
         if far_field == "auto":
-            from meshfix.trace.fill_kernel import TREE_MIN_LOOPS
+            from meshfix.trace.march_kernel import TREE_MIN_LOOPS
 
             n_loops = self.fn.boundary.n_loops if hasattr(self.fn, "boundary") else 0
             far_field = n_loops >= TREE_MIN_LOOPS
@@ -435,7 +435,7 @@ class HarnackTracer:
 
     def _march_compiled(self, origins, directions, t, tend, *, culled, progress=None) -> Hits:
         """The same march as :meth:`_march`, as one numba loop per ray (solid angle only)."""
-        from meshfix.trace.fill_kernel import march_fill
+        from meshfix.trace.march_kernel import march_fill
 
         k = len(origins)
         idx = np.flatnonzero(~culled)
@@ -465,7 +465,7 @@ class HarnackTracer:
         return Hits(t=t_hit, position=pos, normal=nrm, steps=steps, kind=kind, reason=reason)
 
     def _march(self, origins, directions, t, tend, *, culled, progress=None) -> Hits:
-        from meshfix.trace.fill_kernel import TAYLOR_GAP
+        from meshfix.trace.march_kernel import TAYLOR_GAP
 
         fn, eps = self.fn, self.eps_abs
         k = len(origins)
@@ -517,7 +517,7 @@ class HarnackTracer:
                         G[ge[need]] = fn.gradient(Xe[need])
             back = rho.copy()  # the radii so far are balls: they certify backwards too
             if lip:
-                # the one-sided second-order step (as in fill_kernel): forwards for the step,
+                # the one-sided second-order step (as in march_kernel): forwards for the step,
                 # backwards to check a speculation
                 near = np.flatnonzero(gap < TAYLOR_GAP)
                 if len(near):
@@ -551,7 +551,7 @@ class HarnackTracer:
                 reason[j] = np.where(at_level[stop], REASON_LEVEL, REASON_BOUNDARY)
             alive = ~(stop | out)
             spec = go & self.overstep if self.overstep else np.zeros_like(go)
-            if lip:  # as in fill_kernel: speculate only while the steps shrink by less than 0.75
+            if lip:  # as in march_kernel: speculate only while the steps shrink by less than 0.75
                 spec &= rho >= OVERSTEP * rprev
             rprev = np.where(go, rho, rprev)
             # after a rejected speculation, evaluate at the committed point next

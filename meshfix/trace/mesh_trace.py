@@ -73,7 +73,7 @@ class MeshTracer:
         edges, O(log L + near edges) a step on meshes with many holes
         (:mod:`meshfix.trace.far_field`); False sums every edge at every step;
         "auto" (the default) uses the tree from
-        :data:`meshfix.trace.fill_kernel.TREE_MIN_LOOPS` loops on.
+        :data:`meshfix.trace.march_kernel.TREE_MIN_LOOPS` loops on.
         Fill hits pass the same exact test either way.
     """
 

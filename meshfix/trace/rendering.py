@@ -128,7 +128,7 @@ def render_mesh(V, F, camera: Camera, *, highlight_fills: bool = True, epsilon=M
     far_field : bool or "auto"
         Certify the fill march's steps from the tree over the singular edges
         (:class:`meshfix.trace.MeshTracer`); False sums every edge at every step; "auto" (the
-        default) from :data:`meshfix.trace.fill_kernel.TREE_MIN_LOOPS` loops on.
+        default) from :data:`meshfix.trace.march_kernel.TREE_MIN_LOOPS` loops on.
     progress : callable, optional
         ``progress("trace", done, total)``.
     texture : Texture, optional

@@ -1,7 +1,7 @@
 """The certified step lengths of the tracers: Harnack, Lipschitz and Taylor steps (DESIGN.md §2).
 
 Each step formula exists once, here. The compiled ones are called (and, where marked
-``inline="always"``, inlined) by the ray marches of :mod:`meshfix.trace.fill_kernel` and
+``inline="always"``, inlined) by the ray marches of :mod:`meshfix.trace.march_kernel` and
 :mod:`meshfix.trace.far_field`; the numpy ones by :mod:`meshfix.trace.harnack`,
 :mod:`meshfix.trace.riemann` and :mod:`meshfix.extract.active`. numba caches a compiled step
 with the file that inlines it: after editing this file delete the callers' ``__pycache__``.
@@ -123,7 +123,7 @@ def taylor_step_far(R, lo, hi, s_lo, s_hi, h0n, hf, q):  # pragma: no cover - co
 
 @numba.njit(cache=True, error_model="numpy")
 def taylor_step(R, val, s, h0):  # pragma: no cover - compiled
-    """Largest certified step from the value, the slope s along the ray and H0 (:mod:`meshfix.trace.fill_kernel`).
+    """Largest certified step from the value, the slope s along the ray and H0 (:mod:`meshfix.trace.march_kernel`).
 
     On B(x, fR) the second derivative along the ray is at most M = H0/(1 − f)³,
     so val + s·τ ∓ M·τ²/2 bounds the value; the step is the first τ where the
@@ -135,7 +135,7 @@ def taylor_step(R, val, s, h0):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, inline="always")
 def lipschitz_step(R, gap, g0):
-    """max over f in [0, 1) of min(fR, gap·(1 − f)²/G0), shortened by STEP_MARGIN (:mod:`meshfix.trace.fill_kernel`)."""
+    """max over f in [0, 1) of min(fR, gap·(1 − f)²/G0), shortened by STEP_MARGIN (:mod:`meshfix.trace.march_kernel`)."""
     if not (R > 0.0 and g0 > 0.0 and gap > 0.0):
         return 0.0
     q = gap / (g0 * R)

@@ -1,6 +1,6 @@
 """Inside and outside: the generalized winding number and its angle-valued view."""
 
-from meshfix.winding.fill import (
+from meshfix.winding.angle_valued import (
     BallBounds,
     Boundary,
     boundary,

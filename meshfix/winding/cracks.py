@@ -3,7 +3,7 @@
 A T-junction crack (an edge a→c on one side, a→b→c with b on the segment ac on
 the other) leaves singular edges that lie on one line in opposite directions.
 Their Biot–Savart fields cancel, so Ω is smooth across the crack, but the
-per-edge slope bound Σ_e |m_e|·min(L_e/d², 2/d) (:mod:`meshfix.winding.fill`)
+per-edge slope bound Σ_e |m_e|·min(L_e/d², 2/d) (:mod:`meshfix.winding.angle_valued`)
 adds them up: near a crack it is ~4/d where |∇Ω| is ~0, and no fill
 certificate clears the cells around it (thingi10k 52863: all 160 singular
 edges are such cracks; 44k of 412k active cells at N = 256 were fill cells).

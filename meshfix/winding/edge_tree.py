@@ -2,7 +2,7 @@
 boundary near a ball, not by all of ∂M.
 
 Every component of the singular-edge graph has its own cone C_i (apex at its
-vertex centroid, :func:`meshfix.winding.fill.boundary`), and Ω_C = Σ_i Ω_{C_i}
+vertex centroid, :func:`meshfix.winding.angle_valued.boundary`), and Ω_C = Σ_i Ω_{C_i}
 (mod 4π). Components whose edges touch are merged into one *cluster* (cracks
 and reversed seams that cancel in the slope bound, :mod:`meshfix.winding.cracks`,
 then stay in one cluster); every other loop is a cluster of its own. A cluster j has a
@@ -46,7 +46,7 @@ areas, spheres holding the children's, moments about the node's centre), is
 *far* from a ball when its remainder bound is at most ``FAR_REMAINDER`` and
 the ball stays outside its sphere; then it costs O(1). The near clusters are
 evaluated exactly: Ω mod 4π by the phase product of
-:mod:`meshfix.winding.fill` (the same kernels, over each cluster's contiguous
+:mod:`meshfix.winding.angle_valued` (the same kernels, over each cluster's contiguous
 edges), and per cluster a distance and slope bound: where the ball is more
 than the cluster's radius outside its sphere (G_j − r > r_j) the loop bound
 2·A_j/(G_j − r)³ and the distance G_j, which need no loop over the edges (the
@@ -468,7 +468,7 @@ def _near_far(Q, r, S, m, ptr, CP, seg_ptr, T, sl_ptr, SL, node_lo, node_hi, nod
 def _near_part(x0, x1, x2, rr, nn, near, far_d, S, m, ptr, CP, seg_ptr, T, sl_ptr, SL, D, X, U, W, d2,
                Gs):  # pragma: no cover - compiled
     """The near clusters at x: their cone factors into U, W (and D, X), over runs of consecutive
-    clusters (tree order keeps neighbours together, :mod:`meshfix.winding.fill`, "Ω mod 4π as a
+    clusters (tree order keeps neighbours together, :mod:`meshfix.winding.angle_valued`, "Ω mod 4π as a
     phase"); returns (edges, own angles, squared near distance, near slope bound, distance bound)."""
     ne = 0
     extra = 0.0

@@ -1,13 +1,13 @@
 """The compiled kernels of the angle-valued winding number: cone factors, phase, distances, slopes.
 
-Ω_C, the solid angle of a boundary's cones (:mod:`meshfix.winding.fill`, DESIGN.md §3), mod 4π is
+Ω_C, the solid angle of a boundary's cones (:mod:`meshfix.winding.angle_valued`, DESIGN.md §3), mod 4π is
 twice the argument of a product of one complex factor per edge (Van Oosterom and Strackee 1983);
 its gradient is the Biot–Savart integral over the edges. Each kernel here exists once and is
-inlined (``inline="always"``) by the parallel loops of :mod:`meshfix.winding.fill`,
+inlined (``inline="always"``) by the parallel loops of :mod:`meshfix.winding.angle_valued`,
 :mod:`meshfix.winding.edge_tree`, :mod:`meshfix.trace.far_field` and
-:mod:`meshfix.trace.fill_kernel`, which compile it with their own fastmath flags.
+:mod:`meshfix.trace.march_kernel`, which compile it with their own fastmath flags.
 
-Edge rows ``S`` are :attr:`meshfix.winding.fill.Boundary._soa`: (11, k) float64, rows A (3), B (3),
+Edge rows ``S`` are :attr:`meshfix.winding.angle_valued.Boundary._soa`: (11, k) float64, rows A (3), B (3),
 Z (3, the cone apex), L (edge length), 1/L². numba caches a kernel with its caller's file: after
 editing this file delete the ``__pycache__`` of the callers.
 """

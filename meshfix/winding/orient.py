@@ -662,12 +662,12 @@ def _own_winding_score(V, Fp, area, det=None, origin=None, open_face=None) -> fl
 def _boundary_score(V, Fp, area, front, det=None, origin=None, open_face=None):
     """The score of a large open patch from its boundary alone, or None if it has none.
 
-    Closed up by the cones over its boundary loops (:mod:`meshfix.winding.fill`), a nearly closed
+    Closed up by the cones over its boundary loops (:mod:`meshfix.winding.angle_valued`), a nearly closed
     patch encloses a volume whose sign is its orientation: the score is then ±1. Otherwise (a sheet
     enclosing little volume, where |w| on it stays well below 1/2) the sum w(x + εn) + w(x − εn) =
     2·w(x + εn) + 1 is recovered from Ω mod 4π at x + εn alone (it lies in (−1, 1)), at O(|∂p|) per
     sample instead of a fast-winding-number tree over the whole patch (2–3 s at 1.1M faces)."""
-    from meshfix.winding.fill import boundary
+    from meshfix.winding.angle_valued import boundary
     from meshfix.winding.singular import singular_edges
 
     # edges used twice in a patch are used in opposite directions (it is consistently oriented),

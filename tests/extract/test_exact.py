@@ -125,7 +125,7 @@ def _on_input(r, V, F, rng):
 def test_overlapping_copies_exact_union(rng):
     """Two overlapping spheres: the output lies on the input and has the volume of manifold3d's union;
     closed shells take manifold3d's union, and the labelled path (arrangement and labels) agrees."""
-    from meshfix.extract.exact import exact_repair
+    from meshfix.extract.exact import exact_surface
 
     a, b = synthetic.icosphere(3), synthetic.icosphere(3, center=(0.8, 0, 0))
     V, F = synthetic.concatenate(a, b)
@@ -135,7 +135,7 @@ def test_overlapping_copies_exact_union(rng):
     assert r.report["extraction"]["arrangement"]["via"] == "manifold3d batch_boolean union"
     assert _volume(r) == pytest.approx(_manifold_union_volume(a, b), rel=1e-9)
     assert _on_input(r, V, F, rng) <= 1e-7
-    lab = exact_repair(V, F)  # no coplanar crossing: the labelled path decides every patch
+    lab = exact_surface(V, F)  # no coplanar crossing: the labelled path decides every patch
     assert "via" not in lab.report["arrangement"]
     c = certify(lab.V, lab.F)
     assert c["ok"], c["failed"]
@@ -148,7 +148,7 @@ def test_coplanar_overlap_takes_the_union_first(rng):
     agrees; the volume is manifold3d's union."""
     a, b = synthetic.cube(), synthetic.cube(center=(0.5, 0.3, 0.0))
     V, F = synthetic.concatenate(a, b)
-    from meshfix.extract.exact.pipeline import exact_union
+    from meshfix.extract.exact.surface import exact_union
 
     r = repair(V, F, method="exact")
     _check(r)
@@ -222,7 +222,7 @@ def test_auto_falls_back_with_reason(monkeypatch, holey_sphere):
     """When exact cannot produce a mesh, auto returns the certified grid result and records why."""
     import meshfix.extract.exact.repair as er
 
-    monkeypatch.setattr(er, "exact_repair", _raise_failure)
+    monkeypatch.setattr(er, "exact_surface", _raise_failure)
     r = repair(*holey_sphere, method="auto", resolution=32)
     assert r.certified and r.report["chosen"] == "harnack"
     assert "fill: forced" in r.report["fallback"]["reason"]
@@ -231,7 +231,7 @@ def test_auto_falls_back_with_reason(monkeypatch, holey_sphere):
 
 
 def _raise_failure(*args, **kwargs):
-    from meshfix.extract.exact.pipeline import ExactError
+    from meshfix.extract.exact.surface import ExactError
 
     raise ExactError("fill", "forced for the test")
 
@@ -258,7 +258,7 @@ def test_closed_input_union_path(monkeypatch):
     import meshfix.extract.exact.repair as er
 
     monkeypatch.setattr(er, "_union_first", lambda *a: (None, None, None))  # as when mesh_boolean refuses the input
-    monkeypatch.setattr(er, "exact_repair", _raise_failure)
+    monkeypatch.setattr(er, "exact_surface", _raise_failure)
     a, b = synthetic.icosphere(2), synthetic.icosphere(2, center=(0.7, 0.2, 0))
     r = repair(*synthetic.concatenate(a, b), method="exact")
     _check(r)
@@ -327,7 +327,7 @@ def test_part_poking_out_of_a_hole_keeps_its_top(z, path):
     sample inside (0.62: the fill crosses it, which finds it), mixed with the vote against keeping
     it (0.66), or mixed and kept (0.85). In each case it is kept whole and the second pass trims it:
     the sphere's top vertex is on the output, and the volume is the grid method's within 0.3%."""
-    from meshfix.extract.exact.labels import label_faces
+    from meshfix.extract.exact.patch_labels import label_faces
 
     V, F = _part_through_hole(z)
     lab = label_faces(V, F, np.ones(len(F), np.int64)).report

@@ -6,7 +6,7 @@ import numpy as np
 
 from meshfix import synthetic
 from meshfix.extract.certify import certify
-from meshfix.extract.exact.pipeline import exact_repair
+from meshfix.extract.exact.surface import exact_surface
 from meshfix.extract.intersections import Disjoint, crossing_check, crossing_pairs
 from meshfix.pipeline import repair
 
@@ -61,10 +61,10 @@ def test_proof_is_not_used_across_split_vertices():
 
 
 def test_pipeline_proof_only_without_remeshing_and_matches_full_check():
-    """exact_repair hands on a proof only when its arrangement found no crossing; on a holey sphere the
+    """exact_surface hands on a proof only when its arrangement found no crossing; on a holey sphere the
     certificate then tests a part of the mesh and agrees with the full check; on crossing input there is none."""
     V, F = synthetic.with_holes(*synthetic.icosphere(3), n_holes=3, rng=np.random.default_rng(3))
-    res = exact_repair(V, F)
+    res = exact_surface(V, F)
     assert res.disjoint is not None
     k = res.report["kept"]["faces"]
     assert np.array_equal(res.V[res.F[:k]], res.disjoint.corners)
@@ -74,4 +74,4 @@ def test_pipeline_proof_only_without_remeshing_and_matches_full_check():
     assert entry["tested_faces"] < len(r.F)
     assert certify(r.V, r.F)["checks"]["no_crossings"]["ok"]
     Vo, Fo = synthetic.overlapping_spheres(subdivisions=2)
-    assert exact_repair(Vo, Fo).disjoint is None
+    assert exact_surface(Vo, Fo).disjoint is None

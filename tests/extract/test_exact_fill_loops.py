@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from meshfix.extract.exact.fill import _chords, _patch
+from meshfix.extract.exact.hole_fill import _chords, _patch
 from meshfix.extract.exact.triangulate import FLAT_SINE, min_area_triangulation
 from meshfix.pipeline import repair
 from tests.conftest import shared_mesh

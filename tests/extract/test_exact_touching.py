@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from meshfix import synthetic
-from meshfix.extract.exact.sheets import cancelling_faces, nonmanifold_edge_count
+from meshfix.extract.exact.manifold_split import cancelling_faces, nonmanifold_edge_count
 from meshfix.pipeline import repair
 from meshfix.winding import singular_edges
 

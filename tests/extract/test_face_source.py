@@ -263,12 +263,12 @@ def test_auto_fallback_to_the_grid_carries_no_attribute(monkeypatch, holey_spher
     """When auto falls back to harnack, the map is the grid's: one -1 per output face, NaN coordinates,
     and the report says no attribute was carried."""
     import meshfix.extract.exact.repair as er
-    from meshfix.extract.exact.pipeline import ExactError
+    from meshfix.extract.exact.surface import ExactError
 
     def fail(*args, **kwargs):
         raise ExactError("fill", "forced")
 
-    monkeypatch.setattr(er, "exact_repair", fail)
+    monkeypatch.setattr(er, "exact_surface", fail)
     V, F = holey_sphere
     r = repair(V, F, method="auto", resolution=16)
     assert r.report["chosen"] == "harnack"

@@ -71,7 +71,7 @@ def _ballooned_fill(monkeypatch, drop):
     """Make exact's fills leave the sheet: their interior vertices move by ``drop``, so the fill
     crosses the far side of the solid and its inside disagrees with w > 1/2. An honest failure:
     the certificate sees it on the mesh as written."""
-    import meshfix.extract.exact.pipeline as ep
+    import meshfix.extract.exact.surface as ep
 
     real = ep.fill_loops
 

@@ -10,7 +10,7 @@ import meshfix
 from meshfix import synthetic
 from meshfix.errors import OptionError
 from meshfix.extract.exact.arrangement import arrange
-from meshfix.extract.exact.labels import label_faces
+from meshfix.extract.exact.patch_labels import label_faces
 from meshfix.extract.exact.thin_sheets import find_sheets
 from meshfix.extract.thicken import SLACK, shell_points, thicken
 from meshfix.geometry import face_areas

@@ -9,7 +9,7 @@ import pytest
 from tests.conftest import shared_files, shared_mesh
 from meshfix.extract.exact.arrangement import arrange
 from meshfix.extract.exact.degenerate import clean_arrangement, resolve_degenerate
-from meshfix.extract.exact.labels import label_faces
+from meshfix.extract.exact.patch_labels import label_faces
 from meshfix.extract.exact.thin_sheets import find_sheets
 from meshfix.io import read_mesh
 from meshfix.winding.orient import orient_input

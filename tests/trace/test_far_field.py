@@ -9,7 +9,7 @@ from meshfix import synthetic
 from meshfix.trace import KIND_FILL, REASON_LEVEL, FillSolidAngle, MeshTracer
 from meshfix.trace.camera import orbit_camera
 from meshfix.trace.far_field import far_field_points, tree_arrays
-from meshfix.trace.fill_kernel import fill_points, march_fill
+from meshfix.trace.march_kernel import fill_points, march_fill
 from meshfix.trace.harnack import clip_to_box
 from meshfix.trace.steps import harnack_radius_within, lipschitz_step_far, taylor_step_far
 from meshfix.winding import boundary, singular_edges

@@ -1,4 +1,4 @@
-"""The Biot–Savart Lipschitz step of the fill tracer (meshfix.trace.fill_kernel) is certified."""
+"""The Biot–Savart Lipschitz step of the fill tracer (meshfix.trace.march_kernel) is certified."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from meshfix.io import read_mesh
 from meshfix.trace import FillSolidAngle, harnack_trace, polygon_solid_angle, trace_mesh
 from meshfix.trace.baselines import brute_force_mesh, brute_force_trace
 from meshfix.trace.camera import orbit_camera
-from meshfix.trace.fill_kernel import _edge_gradient, fill_points
+from meshfix.trace.march_kernel import _edge_gradient, fill_points
 from meshfix.winding import boundary, singular_edges
 from tests.conftest import shared_mesh
 

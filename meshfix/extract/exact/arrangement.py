@@ -126,7 +126,7 @@ def arrange(V, F, *, pairs=None, deadline=None) -> Arrangement:
 
 def _cancelled(F) -> np.ndarray:
     """One face of each vertex set of F whose orientations sum to zero."""
-    from meshfix.extract.exact.sheets import cancelling_faces
+    from meshfix.extract.exact.manifold_split import cancelling_faces
 
     gone = np.flatnonzero(cancelling_faces(F))
     if len(gone) == 0:

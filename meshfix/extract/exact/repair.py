@@ -1,13 +1,14 @@
-"""``meshfix.repair(..., method="exact")``: the exact pipeline with the grid method's report.
+"""The exact method, ``meshfix.repair(..., method="exact")``: the exact surface, certified, with the
+grid method's report.
 
-:func:`repair_exact` runs :func:`~meshfix.extract.exact.pipeline.exact_repair`
+:func:`repair_exact` runs :func:`~meshfix.extract.exact.surface.exact_surface`
 on the oriented input, optionally decimates, certifies, and builds the same
 report as the grid method (input, orientation, output, components and their
 fates, certificate, timings) plus what was kept of the input and what was
-added. It never raises for a mesh the pipeline cannot handle: it returns the
+added. It never raises for a mesh the exact surface cannot be built for: it returns the
 reason instead, which ``method="auto"`` records when it falls back. A closed input
 whose crossings include coplanar overlaps goes through libigl's exact boolean union
-first (:func:`~meshfix.extract.exact.pipeline.exact_union`), and the labelled path
+first (:func:`~meshfix.extract.exact.surface.exact_union`), and the labelled path
 when the union refuses it; a closed input whose labelled patches fail goes through the union too.
 """
 
@@ -21,11 +22,11 @@ from meshfix.decimate import decimate_step
 from meshfix.extract.certify import certify
 from meshfix.extract.certify_open import certify_open
 from meshfix.extract.exact.budget import Deadline, ExactTimeout, arrangement_seconds, run_native
-from meshfix.extract.exact.pipeline import (
+from meshfix.extract.exact.surface import (
     DEFAULT_FILL,
     DEFAULT_SHEETS,
     ExactError,
-    exact_repair,
+    exact_surface,
     exact_union,
     second_pass,
 )
@@ -249,7 +250,7 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_
         The certificate of ``res``, when already computed.
     """
     try:
-        res = exact_repair(V, Fo, fill=fill, progress=progress, crossings=pairs, leave_open=leave_open,
+        res = exact_surface(V, Fo, fill=fill, progress=progress, crossings=pairs, leave_open=leave_open,
                            deadline=deadline, sheets=sheets)
     except ExactError as exc:
         if not closed:
@@ -273,7 +274,7 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_
 
 
 def _second_pass_applies(res, cert) -> bool:
-    """Whether :func:`~meshfix.extract.exact.pipeline.second_pass` can mend what ``cert`` failed.
+    """Whether :func:`~meshfix.extract.exact.surface.second_pass` can mend what ``cert`` failed.
 
     Only crossings (and unclean contacts at coincident vertices with them) are mended, on a closed mesh, and only where every crossing pair has a
     provisional face (a fill off the sheet or a mixed patch kept whole): two fills on the sheet

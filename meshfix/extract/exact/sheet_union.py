@@ -1,6 +1,6 @@
 """An exact result with its thin sheets thickened and unioned in, or dropped (``--sheets``).
 
-:func:`~meshfix.extract.exact.pipeline.exact_repair` leaves the thin sheets outside the solid out of
+:func:`~meshfix.extract.exact.surface.exact_surface` leaves the thin sheets outside the solid out of
 its faces (:mod:`~meshfix.extract.exact.thin_sheets`); :func:`apply_sheets` then unions the shell of
 each (:mod:`meshfix.extract.thicken`) with the solid, keeps the faces' order the certificate relies
 on (kept input faces, fills, then the shells), and says in the report what was found and what became
@@ -24,7 +24,7 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
 
     Parameters
     ----------
-    res : meshfix.extract.exact.pipeline.ExactResult
+    res : meshfix.extract.exact.surface.ExactResult
     V : (n, 3) float64
     F_raw : (m_raw, 3) int64
         The input as given (its reversed twins say which sheets were double-sided).

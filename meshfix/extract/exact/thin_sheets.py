@@ -2,7 +2,7 @@
 
 A sheet (a wing, a leaf, a panel modelled as one open surface, or as two coincident copies facing
 opposite ways) has w about 0 on both sides, so the straddle labels
-(:mod:`~meshfix.extract.exact.labels`) drop it, or, when it is cambered, keep it and the hole fill
+(:mod:`~meshfix.extract.exact.patch_labels`) drop it, or, when it is cambered, keep it and the hole fill
 closes it across its camber (DESIGN.md §5b). Per patch, w is sampled just in front of and just behind
 several interior points of its largest faces with libigl's exact winding number, and the mid value
 m = (w⁺ + w⁻)/2 is averaged over the patch, weighted by area:
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from meshfix.extract.exact.labels import EXACT_BUDGET
+from meshfix.extract.exact.patch_labels import EXACT_BUDGET
 from meshfix.geometry import face_areas as _areas
 from meshfix.winding.gwn import winding_number
 
@@ -145,7 +145,7 @@ def find_sheets(V, F, mult, patch, n_patches: int, *, cancelled=None) -> ThinShe
     mult : (m,) int64
         Their multiplicities (>= 1).
     patch : (m,) int64
-        Manifold patch of each face (:func:`~meshfix.extract.exact.labels.manifold_patches`).
+        Manifold patch of each face (:func:`~meshfix.extract.exact.patch_labels.manifold_patches`).
     n_patches : int
     cancelled : (j, 3) int64, optional
         Coincident faces whose copies cancelled in the merge, one copy each.
@@ -157,7 +157,7 @@ def find_sheets(V, F, mult, patch, n_patches: int, *, cancelled=None) -> ThinShe
     Example
     -------
     >>> from meshfix import synthetic
-    >>> from meshfix.extract.exact.labels import manifold_patches
+    >>> from meshfix.extract.exact.patch_labels import manifold_patches
     >>> V, F = synthetic.cube()
     >>> Fs = np.concatenate([F, [[8, 9, 10]]])  # a triangle far off the cube
     >>> V = np.concatenate([V, [[2.0, 0, 0], [3.0, 0, 0], [2.0, 1, 0]]])
@@ -215,7 +215,7 @@ def find_sheet_faces(V, F) -> ThinSheets:
     ThinSheets
         ``inside`` and ``mid`` are per face here (``mid`` NaN where not sampled).
     """
-    from meshfix.extract.exact.labels import manifold_patches
+    from meshfix.extract.exact.patch_labels import manifold_patches
 
     V = np.ascontiguousarray(V, np.float64)
     F = np.asarray(F, np.int64).reshape(-1, 3)

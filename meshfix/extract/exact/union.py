@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 from meshfix.extract.certify import signed_volumes
-from meshfix.extract.exact.pipeline import ExactResult, union_result
+from meshfix.extract.exact.surface import ExactResult, union_result
 from meshfix.extract.intersections import crossing_pairs
 from meshfix.progress import tick as _tick
 from meshfix.topology import face_components

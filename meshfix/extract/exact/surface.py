@@ -1,4 +1,7 @@
-"""Exact repair of an oriented mesh: its own triangles where they bound w > 1/2, plus hole fills.
+"""The exact surface of an oriented mesh: its own triangles where they bound w > 1/2, plus hole fills.
+
+Not certified and not a repair by itself: :func:`meshfix.extract.exact.repair.repair_exact` (the
+exact method) orients the input, calls :func:`exact_surface`, decimates and certifies.
 
 DESIGN.md §7: arrange the crossing faces exactly, label manifold patches by
 whether w straddles 1/2 across them, keep and orient those that do, split the
@@ -6,7 +9,7 @@ kept non-manifold edges into sheets, and fill the hole loops that remain. Thin
 sheets (patches with both sides outside the solid, DESIGN.md §5b) are neither
 kept nor filled; they are handed on in ``ExactResult.thin_sheets``
 (:mod:`~meshfix.extract.exact.sheet_union` thickens them). The caller
-certifies the result (:func:`meshfix.pipeline.repair`); a step that cannot go
+certifies the result (:func:`meshfix.extract.exact.repair.repair_exact`); a step that cannot go
 on raises :class:`ExactError` with the reason, which ``auto`` puts in
 ``report["fallback"]``.
 """
@@ -23,16 +26,17 @@ from meshfix.errors import MeshError, OptionError
 from meshfix.extract.exact.arrangement import arrange
 from meshfix.extract.exact.budget import run_native
 from meshfix.extract.exact.degenerate import clean_arrangement, clean_merged, resolve_degenerate
-from meshfix.extract.exact.fill import fill_loops, sheet_boundary
+from meshfix.extract.exact.hole_fill import fill_loops
 from meshfix.extract.exact.holes import hole_loops, split_open, without_open_edges
-from meshfix.extract.exact.labels import label_faces
-from meshfix.extract.exact.thin_sheets import SheetFaces, find_sheets
-from meshfix.extract.exact.sheets import (
+from meshfix.extract.exact.manifold_split import (
     cancelling_faces,
     nonmanifold_edge_count,
     split_sheets,
     unpaired_edge_count,
 )
+from meshfix.extract.exact.patch_labels import label_faces
+from meshfix.extract.exact.sheet_projection import sheet_boundary
+from meshfix.extract.exact.thin_sheets import SheetFaces, find_sheets
 from meshfix.extract.intersections import Disjoint
 from meshfix.geometry import face_areas as _areas
 from meshfix.progress import tick as _tick
@@ -49,7 +53,7 @@ class ExactError(MeshError):
 
 @dataclass(frozen=True)
 class ExactResult:
-    """Result of :func:`exact_repair`.
+    """Result of :func:`exact_surface`.
 
     Attributes
     ----------
@@ -89,7 +93,7 @@ class ExactResult:
     left out of the faces above; None when the path that ran does not look for them."""
 
 
-def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=None, leave_open=None,
+def exact_surface(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=None, leave_open=None,
                  deadline=None, sheets: str = DEFAULT_SHEETS) -> ExactResult:
     """Keep the faces of (V, F) that bound w > 1/2, exactly, and fill what they leave open.
 
@@ -128,7 +132,7 @@ def exact_repair(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=Non
     -------
     >>> from meshfix import synthetic
     >>> V, F = synthetic.cube()
-    >>> r = exact_repair(V, F[2:])  # two triangles gone: a 4-vertex loop, filled with a centre vertex
+    >>> r = exact_surface(V, F[2:])  # two triangles gone: a 4-vertex loop, filled with a centre vertex
     >>> len(r.F), r.report["kept"]["faces"]
     (14, 10)
     """
@@ -340,7 +344,7 @@ def exact_union(V, F, *, progress=None, deadline=None) -> ExactResult:
     For a closed, outward input w is an integer and w > 1/2 is w >= 1, which is what
     ``igl.copyleft.cgal.mesh_boolean(..., "union")`` extracts, from the same CGAL arrangement,
     with its cells labelled by winding number. Where coplanar overlaps are triangulated
-    differently on their two faces, the per-patch vote of :func:`exact_repair` sees a jump of 2
+    differently on their two faces, the per-patch vote of :func:`exact_surface` sees a jump of 2
     across a face of multiplicity 1 and cannot decide; libigl's cell extraction can.
 
     Parameters
@@ -433,10 +437,10 @@ def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None, dea
     Parameters
     ----------
     res : ExactResult
-        From :func:`exact_repair`; ``res.F`` must be closed (no singular edge).
+        From :func:`exact_surface`; ``res.F`` must be closed (no singular edge).
     V_in : (n, 3) float64
     F_in : (m_in, 3) int64
-        The input ``exact_repair`` ran on, for ``kept_input`` and the share of its area kept.
+        The input ``exact_surface`` ran on, for ``kept_input`` and the share of its area kept.
     reason : str
         Why the pass runs, for the report.
 

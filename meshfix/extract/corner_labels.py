@@ -13,7 +13,7 @@ without libigl"):
 At the fill corners the real value is ``w = K + 1/2 + φ``. The face jumps
 are counted by lines, not by edges (:func:`meshfix.extract.line_hits.line_jumps`):
 each face is tested once against each x-line its bounding box covers, with the
-float64 orientation tests of :func:`meshfix.extract.crossings.edge_hits`, and
+float64 orientation tests of :func:`meshfix.extract.level_crossings.edge_hits`, and
 its sign goes to the edge holding the crossing, so the cost is the input's
 faces plus the crossings, not the edges times the faces per cell. A line whose
 walk touches a mesh edge or vertex, or cannot be lifted, is walked from both
@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from meshfix.extract import crossings as xing
+from meshfix.extract import level_crossings as xing
 from meshfix.extract.grid import Grid
 from meshfix.extract.line_hits import line_jumps
 from meshfix.extract.threads import solid_angle
@@ -156,7 +156,7 @@ def _lift_change(bnd, P0, h, om_a, om_b):
     """ΔL of Ω mod 4π along +x edges whose end values are known, sampled finer where it turns fast.
 
     Each edge starts as one interval; an interval whose wrapped change exceeds half of
-    :data:`meshfix.extract.crossings.MAX_LIFT_STEP` is halved at its midpoint, down to
+    :data:`meshfix.extract.level_crossings.MAX_LIFT_STEP` is halved at its midpoint, down to
     1/(FILL_SAMPLES_RETRY − 1) of the edge (the finest spacing of the uniform retries this replaced,
     which sampled all 127 interior points of every edge that passes near ∂M; halving only where Ω
     turns fast takes a few per level). An edge with an interval still too steep there is not ``ok``.

@@ -27,7 +27,7 @@ d = d_e(y) from the segment, its Biot–Savart term obeys
 
 (sinθ ≤ 1 and |p − y| ≥ d give L/d²; the integral over the whole line is 2/h
 when the foot of y on the line is in the segment, h = d, and at most 1/d when
-it is not; see :mod:`meshfix.trace.fill_kernel`). On a ball B(x, r),
+it is not; see :mod:`meshfix.trace.march_kernel`). On a ball B(x, r),
 d_e(y) ≥ d_e(x) − r, so Σ_e |m_e|·min(L_e/g², 2/g) with g = d_e(x) − r bounds
 |∇Ω| over the ball. :meth:`Boundary.ball_bounds` sums it over the edges as
 rewritten by :mod:`meshfix.winding.cracks`, where opposite collinear edges

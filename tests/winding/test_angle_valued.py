@@ -14,7 +14,7 @@ from meshfix.winding import (
     singular_edges,
     winding_number,
 )
-from meshfix.winding.fill import PRODUCT_BLOCK
+from meshfix.winding.angle_valued import PRODUCT_BLOCK
 from tests.conftest import shared_mesh
 
 FOUR_PI = 4 * np.pi
@@ -192,7 +192,7 @@ def test_numpy_phase_equals_the_kernels_bit_for_bit(name, scale, offset, rng):
     """Small batches take the numpy Ω and ∇Ω (no compile on a first run): the serial and parallel
     kernels' figures bit for bit, with multiplicity-2 edges (their own atan2), many product blocks
     and points on the edges."""
-    from meshfix.winding.fill import (
+    from meshfix.winding.angle_valued import (
         _biot_savart,
         _biot_savart_numpy,
         _biot_savart_serial,

@@ -68,7 +68,7 @@ the step backwards (slope −s), and the gradient for it is computed only where
 The tracer takes the largest of the certified steps: area-bound skip,
 Harnack, Lipschitz, Taylor.
 
-**Ω mod 4π, and one evaluation.** Ω comes from :mod:`meshfix.winding.fill`'s
+**Ω mod 4π, and one evaluation.** Ω comes from :mod:`meshfix.winding.angle_valued`'s
 kernels (the phase product over the cone triangles, one atan2 per point, over
 the structure-of-arrays rows of ``Boundary._soa``), which LLVM vectorizes.
 The tracer adds one more vectorized pass over the squared distances to the
@@ -172,7 +172,7 @@ def _slope_sums(d2, L, am):  # pragma: no cover - compiled
 def _value_bounds(x0, x1, x2, S, m, am, W):  # pragma: no cover - compiled
     """Ω mod 4π in [0, 4π), the distance R to the curves, G0 and H0 at x.
 
-    Ω is :mod:`meshfix.winding.fill`'s phase product over the cone triangles
+    Ω is :mod:`meshfix.winding.angle_valued`'s phase product over the cone triangles
     of ``S`` (``Boundary._soa``). ``W`` is per-thread scratch from
     :func:`_scratch`: separate arrays, which LLVM can tell do not overlap (rows
     of one array it cannot, and then it does not vectorize).
@@ -231,8 +231,8 @@ def _skip(x0, x1, x2, centers, radii, areas, target):
 MARCH_CHUNK = 16
 """Rays per task of the march: scratch is allocated once per chunk (the rays are shuffled, so
 chunks cost alike). numba's cache is keyed by this file alone: after editing
-:mod:`meshfix.trace.far_field` or :mod:`meshfix.winding.fill`, whose kernels the march inlines,
-delete ``__pycache__/fill_kernel.*.nb[ic]``."""
+:mod:`meshfix.trace.far_field` or :mod:`meshfix.winding.angle_valued`, whose kernels the march inlines,
+delete ``__pycache__/march_kernel.*.nb[ic]``."""
 
 
 def _march_py(origins, directions, T0, T1, S, m, am, centers, radii, areas, target,

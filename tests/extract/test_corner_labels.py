@@ -8,7 +8,7 @@ import pytest
 
 from meshfix import synthetic
 from meshfix.extract import active as act
-from meshfix.extract import crossings as xing
+from meshfix.extract import level_crossings as xing
 from meshfix.extract import sparse
 from meshfix.extract.grid import Grid, make_grid
 from meshfix.extract.line_hits import line_jumps
@@ -92,7 +92,7 @@ def _capture(name):
 
 def _per_edge_reference(V, F, g, corners, GI, edge_cells):
     """The per-edge algorithm the labels used before: every walked x-edge against the faces of
-    its first adjacent active cell (:func:`meshfix.extract.crossings.edge_hits`)."""
+    its first adjacent active cell (:func:`meshfix.extract.level_crossings.edge_hits`)."""
     cx = int(g.corner_shape[0])
     nxt = np.flatnonzero((corners[1:] == corners[:-1] + 1) & (corners[:-1] % cx < cx - 1))
     rank, _ = edge_cells(nxt, np.zeros(len(nxt), np.int64))
@@ -164,7 +164,7 @@ def test_adaptive_lift_equals_uniform_fine_lift():
     """Halving only the steep intervals gives the lift of Ω along an edge that 129 uniform samples
     give (to rounding), on edges that pass within a fraction of their length of the boundary curve,
     and trusts every edge whose 129 samples step by at most MAX_LIFT_STEP / 2."""
-    from meshfix.extract import labels as lab
+    from meshfix.extract import corner_labels as lab
     from meshfix.winding import boundary, singular_edges
 
     V, F = synthetic.with_holes(*synthetic.icosphere(3), n_holes=2, radius=0.3)

@@ -8,7 +8,7 @@ labelled as a whole, by a vote of its largest faces, weighted by area: the
 arrangement makes slivers whose float normals point anywhere (DESIGN.md §7).
 A patch whose votes disagree is *mixed* (a fill surface cuts through it). It
 is kept when any of its samples straddle 1/2, and the second arrangement pass
-(:func:`meshfix.extract.exact.pipeline.second_pass`) trims it where the fills
+(:func:`meshfix.extract.exact.surface.second_pass`) trims it where the fills
 cross it.
 """
 
@@ -162,7 +162,7 @@ def label_faces(V, F, mult, *, samples: int = SAMPLES_PER_PATCH, offset: float =
         winner = np.argmax(votes, axis=1)
     # a mixed patch that some samples see straddle 1/2 is kept, with their orientation: part of it
     # bounds the solid, and the fill surface that cuts it off meets it in the second arrangement pass
-    # (meshfix.extract.exact.pipeline.second_pass), which trims the rest
+    # (meshfix.extract.exact.surface.second_pass), which trims the rest
     mixed_drop = mixed[(winner[mixed] == 0) & (votes[mixed, 1:].max(axis=1) > 0)]
     winner[mixed_drop] = 1 + np.argmax(votes[mixed_drop, 1:], axis=1)
     keep = winner[patch] > 0
