@@ -349,8 +349,13 @@ def test_interrupt_through_console_script(tmp_path, cube, sig):
     assert proc.returncode == 130, err
     assert b"--resume" in err and b"Traceback" not in err
     lines = (out / "meshfix-batch.jsonl").read_text().splitlines()
-    assert all(json.loads(line)["status"] == "ok" for line in lines)
-    assert len(list(out.glob("*.ply"))) == len(lines) < n_files
+    records = [json.loads(line) for line in lines]
+    assert all(r["status"] == "ok" for r in records)
+    written = {p.name for p in out.glob("*.ply")}
+    # every record's output is there, whole; a file a worker finished writing in the moment of the
+    # signal may have no record yet (--resume repairs it again): at most one per worker (-j 1 here)
+    assert {Path(r["output"]).name for r in records} <= written
+    assert len(lines) <= len(written) <= len(lines) + 1 and len(lines) < n_files
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
 
 
