@@ -125,9 +125,16 @@ def test_warmup_side_by_side_shares_the_groups_and_loads_them_here(capsys):
     worker process; both report, in the order asked, and on this session's warm cache (the
     conftest warm-up compiled every group for tests/cli) nothing compiles, in either process."""
     from meshfix.cli import main
-    from meshfix.kernels import _shares, count_compiles
+    from meshfix.kernels import GROUPS, _shares, count_compiles
 
-    assert _shares(["exact", "grid", "tracer", "render"], 2) == [["grid", "render"], ["tracer", "exact"]]
+    estimate = {g.name: g.estimate for g in GROUPS}
+    names = ["exact", "grid", "tracer", "render"]
+    shares = _shares(names, 2)
+    assert sorted(sum(shares, [])) == sorted(names) and len(shares) == 2
+    # the caller's share gets the longest group; greedy by estimate, the two differ by at most one group
+    assert max(names, key=estimate.get) in shares[0]
+    totals = [sum(estimate[n] for n in s) for s in shares]
+    assert abs(totals[0] - totals[1]) <= max(estimate.values())
     with count_compiles() as here:
         code = main(["warmup", "-q", "--processes", "2", "render", "tracer"])
     out = capsys.readouterr().out.splitlines()
