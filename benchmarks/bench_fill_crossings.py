@@ -45,7 +45,7 @@ def run(name, V, F, n):
     # the least of REPEATS runs of each side (tens of milliseconds: the first call of a kernel in a
     # process, or a busy moment of the shared machine, would otherwise decide the ratio)
     runs = [repair(V, F, resolution=n, method="harnack") for _ in range(REPEATS)]
-    r = min(runs, key=lambda x: x.report["timings"].get("extract.level_crossings", float("inf")))
+    r = min(runs, key=lambda x: x.report["timings"].get("extract.crossings", float("inf")))
     g = r.report["grid"]
     h, origin = g["h"], np.asarray(g["origin"])
     Fo = orient(V, F).F
@@ -72,8 +72,8 @@ def run(name, V, F, n):
     om = fn.boundary.solid_angle(X)
     out = {
         "case": name, "resolution": n, "fill_vertices": len(X),
-        "meshfix_crossings_stage_seconds": r.report["timings"].get("extract.level_crossings"),
-        "meshfix_fill_solve_seconds": r.report["timings"].get("extract.level_crossings.fill_solve"),
+        "meshfix_crossings_stage_seconds": r.report["timings"].get("extract.crossings"),
+        "meshfix_fill_solve_seconds": r.report["timings"].get("extract.crossings.fill_solve"),
         "meshfix_max_abs_omega_minus_2pi": float(np.abs(om - 2 * np.pi).max()) if len(X) else None,
         "harnack_seconds": seconds,
         "harnack_hits": int(ok.sum()),
