@@ -34,6 +34,24 @@ def face_areas(V, F) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
 
 
+
+def vertex_normals(V, F) -> np.ndarray:
+    """(n, 3) unit area-weighted vertex normals of the faces F: zero at vertices no face uses, or
+    where the faces' normals cancel.
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> V, F = synthetic.icosphere(1)
+    >>> bool(np.allclose((vertex_normals(V, F) * V).sum(axis=1), 1.0, atol=0.05))  # ~ radial
+    True
+    """
+    Nf = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])  # twice the area
+    N = np.zeros_like(V)
+    for j in range(3):
+        np.add.at(N, F[:, j], Nf)
+    return N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+
 COMPILED_MIN_FACES = 10_000
 """From this many faces up :func:`face_measures` runs compiled; below it numpy gives the same
 figures (no compile on a first run, and well under 10 ms)."""

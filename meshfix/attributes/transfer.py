@@ -263,16 +263,14 @@ class _Patches:
     def normals(self) -> np.ndarray:
         """(k, 3, 3) per-corner normals of the added faces: the area-weighted normals of the added
         faces at each vertex (a face's own normal where they cancel)."""
+        from meshfix.geometry import vertex_normals
+
         Ff = self.F[self.fill]
         P = self.V[Ff]  # (k, 3, 3)
         n = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])  # (k, 3), twice the area
-        acc = np.zeros_like(self.V)
-        for j in range(3):
-            np.add.at(acc, Ff[:, j], n)
-        N = acc[Ff]
-        length = np.linalg.norm(N, axis=2, keepdims=True)
+        N = vertex_normals(self.V, Ff)[Ff]
         own = np.broadcast_to(n[:, None, :], N.shape)
-        N = np.where(length > 0, N / np.where(length > 0, length, 1.0), own)
+        N = np.where((N != 0).any(axis=2, keepdims=True), N, own)
         with np.errstate(invalid="ignore", divide="ignore"):
             N = N / np.linalg.norm(N, axis=2, keepdims=True)
         return N

@@ -33,7 +33,7 @@ import numpy as np
 
 from meshfix.extract.certify import DEGENERATE_AREA, certify
 from meshfix.extract.grid import ORIGIN_JITTER
-from meshfix.geometry import face_areas
+from meshfix.geometry import face_areas, vertex_normals
 from meshfix.topology import face_components
 
 ATTEMPTS = ((0, False, 0), (0, False, 1), (0, False, 2), (1, False, 1), (1, False, 3), (2, False, 2),
@@ -476,7 +476,7 @@ def _patch(V_in, F_in, VO, Fk, Fr, h_global, base, refine):
     ok = (d2 > margin * margin) & inner
     FG = _clean_clip(FG[ok[FG].all(axis=1)])
     near_k = Fk[near]
-    NO = _vertex_normals(VO, near_k)  # the kept surface's normals at the loops
+    NO = vertex_normals(VO, near_k)  # the kept surface's normals at the loops
     for peel in range(PEELS + 1):
         if len(FG) == 0:  # no surface the grid resolves: small loops closed on their own, or nothing
             caps = _caps(VO, loops) if all(_small(VO[lp], h) for lp in loops) else None
@@ -581,7 +581,7 @@ def _stitch(VO, NO, loops, VG, FG, h, margin, base):
         if int(vcomp[cv[0]]) in used_comp and ci not in match.values():
             raise _Unstitchable("a grid surface curve that meets no loop")
     FGk = FG[np.isin(comp, list(used_comp))]
-    NG = _vertex_normals(VG, FGk)
+    NG = vertex_normals(VG, FGk)
     bands = [band(VO, loops[li], VG, curves[ci], base, NO=NO, NG=NG) for li, ci in match.items()]
     return FGk, bands + caps, comp_n - len(used_comp)
 
@@ -713,14 +713,6 @@ def band(VO, loop, VG, curve, base, *, NO=None, NG=None) -> np.ndarray:
 def _unit(X) -> np.ndarray:
     return X / np.maximum(np.linalg.norm(X, axis=-1, keepdims=True), 1e-300)
 
-
-def _vertex_normals(V, F) -> np.ndarray:
-    """(n, 3) area-weighted vertex normals (zero where no face)."""
-    N = np.zeros_like(V)
-    C = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    for k in range(3):
-        np.add.at(N, F[:, k], C)
-    return N
 
 
 def repair_local(V, Fo, exact, reason: str, *, resolution: int, target_faces=None, progress=None, seconds=None,

@@ -15,6 +15,7 @@ import numpy as np
 
 from meshfix.errors import MeshError
 from meshfix.extract.threads import threads_for
+from meshfix.geometry import vertex_normals
 from meshfix.winding.angle_valued import Boundary, boundary
 
 
@@ -287,11 +288,3 @@ def _newton_along(X0, N, sheet: Boundary, R, steps: int = NEWTON_STEPS):
         step = -v / np.where(np.abs(d) > 0, d, np.inf)
         t[live] = np.clip(t[live] + step, -R[live], R[live])
     return X0 + t[:, None] * N, ok
-
-
-def vertex_normals(V, T) -> np.ndarray:
-    Nf = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])  # area-weighted
-    N = np.zeros_like(V)
-    for j in range(3):
-        np.add.at(N, T[:, j], Nf)
-    return N / np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
