@@ -111,8 +111,13 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     if m < 2:
         return np.zeros(0, np.int64)
     T = V[F]  # (m, 3, 3)
-    lo, hi = T.min(axis=1), T.max(axis=1)  # (m, 3) each
-    ext = (hi - lo).max(axis=1)  # (m,)
+    if compiled is None:
+        compiled = m >= COMPILED_MIN_FACES
+    if compiled:  # the numpy steps below, in compiled passes (the same figures and entry order)
+        lo, hi, ext = crossing_kernels.face_boxes(T)
+    else:
+        lo, hi = T.min(axis=1), T.max(axis=1)  # (m, 3) each
+        ext = (hi - lo).max(axis=1)  # (m,)
     size = float(np.median(ext)) * CELL_FACTOR
     if not np.isfinite(size) or size <= 0:
         size = float(max(ext.max(), 1e-300))
@@ -127,13 +132,17 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     big = span > MAX_CELLS
     small = np.flatnonzero(~big)
     dims = c1.max(axis=0) + 1
-    cell, face = _entries(c0, c1, small, dims)
-    order = np.argsort(cell, kind="stable")  # faces ascending within a cell: pairs come as a < b
-    cell, face = cell[order], face[order]
-    N, M = _planes(T)
+    if compiled:
+        cell, face = crossing_kernels.cell_entries(c0, c1, small, dims, int(span[small].sum()))
+    else:
+        cell, face = _entries(c0, c1, small, dims)
+    if compiled and float(np.prod(dims.astype(np.float64))) <= 4.0 * len(cell) + 1024:
+        cell, face = crossing_kernels.counting_sort(cell, face, int(np.prod(dims)))
+    else:
+        order = np.argsort(cell, kind="stable")  # faces ascending within a cell: pairs come as a < b
+        cell, face = cell[order], face[order]
+    N, M = crossing_kernels.face_planes(T) if compiled else _planes(T)
     flag = np.zeros(m, np.bool_)
-    if compiled is None:
-        compiled = m >= COMPILED_MIN_FACES
     if compiled:
         starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1], True])
         crossing_kernels.grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)

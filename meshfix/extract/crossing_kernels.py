@@ -289,3 +289,77 @@ def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # prag
                 if not _apart(T[a], T[b], F[a], F[b]):
                     flag[a] = True
                     flag[b] = True
+
+
+@numba.njit(cache=True)
+def face_boxes(T):  # pragma: no cover - compiled
+    """Each face's box: lo (m, 3), hi (m, 3), and its largest extent (m,): the numpy path's
+    ``T.min(axis=1)``, ``T.max(axis=1)`` and ``(hi - lo).max(axis=1)``, in one pass."""
+    m = T.shape[0]
+    lo = np.empty((m, 3))
+    hi = np.empty((m, 3))
+    ext = np.empty(m)
+    for f in range(m):
+        e = 0.0
+        for k in range(3):
+            a, b = T[f, 0, k], T[f, 0, k]
+            for i in (1, 2):
+                a = min(a, T[f, i, k])
+                b = max(b, T[f, i, k])
+            lo[f, k], hi[f, k] = a, b
+            e = max(e, b - a)
+        ext[f] = e
+    return lo, hi, ext
+
+
+@numba.njit(cache=True)
+def cell_entries(c0, c1, small, dims, total):  # pragma: no cover - compiled
+    """(cell, face) int64: one entry per grid cell each small box covers (``total`` in all), faces
+    ascending; the numpy path's ``_entries``, in its order."""
+    cell = np.empty(total, np.int64)
+    face = np.empty(total, np.int64)
+    k = 0
+    for f in small:
+        for i in range(c0[f, 0], c1[f, 0] + 1):
+            for j in range(c0[f, 1], c1[f, 1] + 1):
+                for q in range(c0[f, 2], c1[f, 2] + 1):
+                    cell[k] = (i * dims[1] + j) * dims[2] + q
+                    face[k] = f
+                    k += 1
+    return cell, face
+
+
+@numba.njit(cache=True)
+def counting_sort(cell, face, n):  # pragma: no cover - compiled
+    """(cell, face) entries stably sorted by cell id, ids in [0, n): the same order as a stable
+    argsort of ``cell``, in linear time."""
+    ptr = np.zeros(n + 1, np.int64)
+    for c in cell:
+        ptr[c + 1] += 1
+    for i in range(n):
+        ptr[i + 1] += ptr[i]
+    oc = np.empty_like(cell)
+    of = np.empty_like(face)
+    for k in range(len(cell)):
+        c = cell[k]
+        oc[ptr[c]] = c
+        of[ptr[c]] = face[k]
+        ptr[c] += 1
+    return oc, of
+
+
+@numba.njit(cache=True)
+def face_planes(T):  # pragma: no cover - compiled
+    """``crossing_filter._planes`` in one pass: the same products and sums, so the same figures."""
+    m = T.shape[0]
+    N = np.empty((m, 3))
+    M = np.empty((m, 3))
+    for f in range(m):
+        ux, uy, uz = T[f, 1, 0] - T[f, 0, 0], T[f, 1, 1] - T[f, 0, 1], T[f, 1, 2] - T[f, 0, 2]
+        vx, vy, vz = T[f, 2, 0] - T[f, 0, 0], T[f, 2, 1] - T[f, 0, 1], T[f, 2, 2] - T[f, 0, 2]
+        p0, q0 = uy * vz, uz * vy
+        p1, q1 = uz * vx, ux * vz
+        p2, q2 = ux * vy, uy * vx
+        N[f, 0], N[f, 1], N[f, 2] = p0 - q0, p1 - q1, p2 - q2
+        M[f, 0], M[f, 1], M[f, 2] = abs(p0) + abs(q0), abs(p1) + abs(q1), abs(p2) + abs(q2)
+    return N, M
