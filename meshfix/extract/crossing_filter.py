@@ -123,15 +123,20 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
         size = float(max(ext.max(), 1e-300))
     origin = lo.min(axis=0)
     while True:  # linear cell ids must fit in int64
-        c0 = np.floor((lo - origin) / size).astype(np.int64)
-        c1 = np.floor((hi - origin) / size).astype(np.int64)
-        if float(np.prod(c1.max(axis=0) + 1.0)) < 2.0**60:
+        if compiled:
+            c0, c1, span, top = crossing_kernels.box_cells(lo, hi, origin, size)
+        else:
+            c0 = np.floor((lo - origin) / size).astype(np.int64)
+            c1 = np.floor((hi - origin) / size).astype(np.int64)
+            span, top = None, c1.max(axis=0)
+        if float(np.prod(top + 1.0)) < 2.0**60:
             break
         size *= 2.0
-    span = (c1 - c0 + 1).prod(axis=1)
+    if span is None:
+        span = (c1 - c0 + 1).prod(axis=1)
     big = span > MAX_CELLS
     small = np.flatnonzero(~big)
-    dims = c1.max(axis=0) + 1
+    dims = top + 1
     if compiled:
         cell, face = crossing_kernels.cell_entries(c0, c1, small, dims, int(span[small].sum()))
     else:

@@ -313,6 +313,29 @@ def face_boxes(T):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
+def box_cells(lo, hi, origin, size):  # pragma: no cover - compiled
+    """Each box's lowest and highest grid cell, c0 and c1 (m, 3) int64 (the numpy path's
+    ``np.floor((lo - origin) / size)``, the same operations), the cells it covers (m,), and the
+    highest cell index per axis (3,)."""
+    m = lo.shape[0]
+    c0 = np.empty((m, 3), np.int64)
+    c1 = np.empty((m, 3), np.int64)
+    span = np.empty(m, np.int64)
+    top = np.zeros(3, np.int64)
+    for f in range(m):
+        n = 1
+        for k in range(3):
+            a = np.int64(np.floor((lo[f, k] - origin[k]) / size))
+            b = np.int64(np.floor((hi[f, k] - origin[k]) / size))
+            c0[f, k], c1[f, k] = a, b
+            n *= b - a + 1
+            if f == 0 or b > top[k]:
+                top[k] = b
+        span[f] = n
+    return c0, c1, span, top
+
+
+@numba.njit(cache=True)
 def cell_entries(c0, c1, small, dims, total):  # pragma: no cover - compiled
     """(cell, face) int64: one entry per grid cell each small box covers (``total`` in all), faces
     ascending; the numpy path's ``_entries``, in its order."""
