@@ -90,7 +90,7 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     V : (n, 3) float64
     F : (m, 3) int64
     compiled : bool or None
-        Test the candidate pairs in the compiled loop (True) or in numpy (False): the same faces
+        Set up and test the candidate pairs in compiled loops (True) or in numpy (False): the same faces
         either way. None: compiled from :data:`COMPILED_MIN_FACES` faces up.
 
     Returns

@@ -1,4 +1,4 @@
-"""The compiled pair loop of :mod:`meshfix.extract.crossing_filter`, for large meshes.
+"""The compiled pair loop of :mod:`meshfix.extract.crossing_filter`, and its set-up passes, for large meshes.
 
 The filter's proofs on every candidate pair, as one numba loop over the grid cells (in parallel;
 threads only ever set flags to True). The numpy path of :func:`~meshfix.extract.crossing_filter.
@@ -7,6 +7,11 @@ the two); it needs no compile, so it serves inputs below
 :data:`~meshfix.extract.crossing_filter.COMPILED_MIN_FACES`, this loop the larger ones, where it is
 about 15 times faster (on an 82k-face icosphere: 0.07 s against 1.0 s, 2 cores).
 Its first call compiles for about 4 s (CPU, then cached).
+
+The set-up (face boxes, their grid cells, the (cell, face) entries sorted by cell, the plane minors)
+runs compiled too on that path (:func:`face_boxes`, :func:`box_cells`, :func:`cell_entries`,
+:func:`counting_sort`, :func:`face_planes`): in numpy it cost two thirds as much as the pair loop
+(a 348k-face grid output of spot: 0.25 s CPU against 0.03 s).
 """
 
 from __future__ import annotations
