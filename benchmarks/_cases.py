@@ -11,6 +11,8 @@ from meshfix.io import read_mesh
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "meshes"
 
+MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl")
+
 PAIRS = {  # broken -> clean reference in the same frame (../shared/meshes/SOURCES.md)
     "broken/stanford_bunny_res1_holes.obj": "clean/bunny_closed_libigl.off",
     "broken/plane_holes.obj": "clean/plane.obj",
@@ -54,14 +56,16 @@ def generated():
     return out
 
 
-def shared():
-    """(name, V, F, reference or None) for every mesh in ../shared/meshes."""
+def shared(kinds=("broken", "clean")):
+    """(name, V, F, reference or None) for every mesh in these folders of ../shared/meshes."""
     out = []
-    for kind in ("broken", "clean"):
+    for kind in kinds:
         d = SHARED / kind
         if not d.is_dir():
             continue
         for p in sorted(d.iterdir()):
+            if p.suffix.lower() not in MESH_SUFFIXES:
+                continue  # SOURCES.md, measurements.json
             rel = f"{kind}/{p.name}"
             m = read_mesh(p)
             if rel in PAIRS:

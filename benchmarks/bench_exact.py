@@ -1,6 +1,6 @@
 """The exact method against the grid methods and the hole fillers users know, in one run.
 
-Tools: meshfix ``exact`` (fill ``sheet``, and ``fair``), meshfix ``harnack`` at N=256, libigl
+Cases: every mesh of ../shared/meshes/broken and wild, and the generated defects. Tools: meshfix ``exact`` (fill ``sheet``, and ``fair``), meshfix ``harnack`` at N=256, libigl
 marching cubes (``mc``) at N=128 (dense N=256 costs ~15 s a mesh), pymeshfix, MeshLab's close-holes
 (pymeshlab), CGAL's alpha wrap (alpha = diag/100, offset = diag/2000) and point-cloud-utils'
 ``make_mesh_watertight`` (its default resolution 20000). Per case and tool:
@@ -48,7 +48,9 @@ KEPT_TOLERANCE = 1e-7
 def _meshfix(method, n=None, fill=None):
     def run(V, F, args):
         r = repair(V, F, method=method, resolution=n or args.resolution, fill=fill)
-        extra = {"meshfix_certified": r.certified}
+        fb = r.report.get("fallback")
+        extra = {"meshfix_certified": r.certified, "chosen": r.report.get("chosen"),
+                 "fallback_to": fb and fb.get("to")}
         if r.report.get("kept"):
             extra["fill_min_angle_deg"] = r.report["added"].get("min_angle_deg")
             extra["largest_fill_faces"] = (r.report["added"].get("largest") or {}).get("faces")
@@ -130,6 +132,9 @@ def kept_share(V, F, VO, FO, rng) -> float:
     return float((d <= KEPT_TOLERANCE * diag).mean())
 
 
+REAL = ("broken/", "wild/")
+"""The real broken meshes of ../shared/meshes (issue 16 runs bench_exact over both folders)."""
+
 TIMED = ("exact", "exact_fair", "auto", "harnack", "pymeshfix")
 """Tools whose times the acceptance compares: each runs ``--repeat`` times and the median counts (the
 first call in a process also loads numba's cached kernels)."""
@@ -178,7 +183,7 @@ def main(argv=None) -> int:
                     help="replace only the rows of the cases run in an existing bench_exact.json")
     args = ap.parse_args(argv)
     tools = [t for t in args.tools.split(",") if t]
-    cases = [c for c in shared() if c[0].startswith("broken/")] + generated()
+    cases = shared(kinds=("broken", "wild")) + generated()
     if args.cases:
         keys = args.cases.split(",")
         cases = [c for c in cases if any(k in c[0] for k in keys)]
@@ -237,11 +242,24 @@ def markdown(result: dict, tools) -> str:
         name = c["case"] + (" (rerun)" if c.get("rerun") else "")
         lines.append(f"| {name} | {c['faces_in']} | " + " | ".join(_cell(c["tools"][t]) for t in tools) + " |")
     lines += ["", "## Acceptance figures (issue 10)", ""]
-    broken = [c for c in result["rows"] if c["case"].startswith("broken/")]
+    broken = [c for c in result["rows"] if c["case"].startswith(REAL)]
     ok_exact = [c["case"] for c in broken if c["tools"].get("exact", {}).get("certified")]
     ok_auto = [c["case"] for c in broken if c["tools"].get("auto", {}).get("certified")]
     lines.append(f"- exact certifies {len(ok_exact)} of {len(broken)} broken meshes; auto certifies "
                  f"{len(ok_auto)} of {len(broken)}.")
+    chosen = [c["tools"]["auto"].get("fallback_to") or c["tools"]["auto"].get("chosen") for c in broken
+              if "seconds" in c["tools"].get("auto", {})]
+    chosen = [k for k in chosen if k is not None]  # rows from before the method was recorded
+    if chosen:
+        counts = {k: chosen.count(k) for k in sorted(set(map(str, chosen)))}
+        lines.append(f"- auto on the {len(broken)} real broken meshes (issue 16: exact on >= 95%, no whole-mesh "
+                     "fallback): " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    timed = [(c["tools"]["exact"]["seconds"], c["tools"]["pymeshfix"]["seconds"]) for c in broken
+             if "seconds" in c["tools"].get("exact", {}) and "seconds" in c["tools"].get("pymeshfix", {})]
+    if timed:
+        me, mp = np.median([a for a, _ in timed]), np.median([b for _, b in timed])
+        lines.append(f"- median time over the {len(timed)} real meshes both finished: exact {me:.2f} s, pymeshfix "
+                     f"{mp:.2f} s, ratio {me / mp:.2f} (issue 16: within 2x)")
     for tool in ("exact", "exact_fair"):
         slower = [(c["case"], c["tools"][tool]["seconds"], c["tools"]["harnack"]["seconds"]) for c in broken
                   if "harnack" in c["tools"] and c["tools"].get(tool, {}).get("certified")
