@@ -122,11 +122,17 @@ def compiled_kernels(request, tmp_path_factory):
 
     No test then pays a first compile inside its own time (a batch test's --timeout, a
     subprocess's wait): the session pays it once up front, for kernels its tests would have
-    compiled anyway, and on a warm cache it only loads them. Returns meshfix.kernels.warmup's figures.
+    compiled anyway, and on a warm cache it only loads them. Returns meshfix.kernels.warmup's figures
+    for the groups this process ran.
 
     Under pytest-xdist (``-n 2``) every worker collects the whole selection, so each asks for the
-    same groups; a lock in the run's shared temporary folder lets the first compile them (in
-    WARMUP_PROCESSES processes) while the others wait, then load them from numba's cache.
+    same groups. They share them out (:func:`_warmup_shares`, about equal estimated compile time,
+    one share per worker up to WARMUP_PROCESSES): each worker compiles its own share, then waits
+    for the others' (a lock and a done-file per share in the run's shared temporary folder; a
+    share whose worker has not taken it yet, or died, is run by the first worker that finds it
+    undone). No worker starts its tests before every share is in numba's cache, so a test that
+    reaches another worker's kernels only loads them; nothing is compiled twice, and no worker
+    runs a workload again just to load it.
     """
     from meshfix.kernels import warmup
 
@@ -136,17 +142,29 @@ def compiled_kernels(request, tmp_path_factory):
     worker = os.environ.get("PYTEST_XDIST_WORKER")
     if worker is None:
         return warmup(groups, processes=_warmup_processes())
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    shares = _warmup_shares(groups, max(1, min(workers, _warmup_processes())))
+    mine = int(worker.removeprefix("gw")) % len(shares)
     shared = tmp_path_factory.getbasetemp().parent  # the run's folder, above each worker's own
-    with open(shared / "meshfix-warmup.lock", "a") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        try:
-            done = shared / "meshfix-warmup.done"
-            # after the first worker's warm-up the cache is warm: a worker of its own would only load
-            figures = warmup(groups, processes=1 if done.exists() else _warmup_processes())
-            done.touch()
-            return figures
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
+    figures: dict = {}
+    for j in [mine, *(j for j in range(len(shares)) if j != mine)]:
+        with open(shared / f"meshfix-warmup-{j}.lock", "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # released by the kernel if its holder dies
+            try:
+                done = shared / f"meshfix-warmup-{j}.done"
+                if not done.exists():
+                    figures.update(warmup(shares[j]))
+                    done.touch()
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
+    return figures
+
+
+def _warmup_shares(groups: list[str], k: int) -> list[list[str]]:
+    """``groups`` in at most ``k`` non-empty shares of about equal estimated compile time."""
+    from meshfix.kernels import _shares
+
+    return [share for share in _shares(groups, min(k, len(groups))) if share]
 
 
 def _warmup_processes() -> int:

@@ -209,12 +209,14 @@ def test_repeated_start_failure_is_not_retried(tmp_path):
     assert not warm._ALL - before
 
 
-@pytest.mark.xfail(reason="since this session's merge (fork-safe threading layer, size switches, certified "
-                          "decimation) the child aborts in native code (SIGABRT, recorded as 'crash') under the "
-                          "16 MiB margin before pymeshlab's load fails; known gap, see the closing note",
-                   strict=False)
 def test_library_that_cannot_load_under_the_limit_is_a_memory_failure(tmp_path, monkeypatch):
-    """A repair whose shared libraries (pymeshlab's, for --target-faces) cannot be mapped under the address-space limit is a 'memory' failure naming --max-memory, not a 'repair' one."""
+    """A repair whose shared libraries (pymeshlab's, for --target-faces) cannot be mapped under the address-space limit is a 'memory' failure naming --max-memory, not a 'repair' one.
+
+    Not an expected failure: the worker's first repair (same method and resolution) runs before
+    the limit, so what is left to map under the 16 MiB margin is pymeshlab's import for the
+    decimation, and the test asserts that this is what failed ("shared object"). The xfail it had
+    (a native abort, recorded as 'crash') no longer reproduced: it passed on every run since
+    (3 of 3 alone, and in the whole suite)."""
     monkeypatch.setenv("MESHFIX_TEST_MARGIN_MIB", "16")
     job = _job(tmp_path, "cube.obj")
     settings = Settings(method="mc", resolution=8, target_faces=8)

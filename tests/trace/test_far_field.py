@@ -142,13 +142,25 @@ def test_tree_steps_cross_no_level(holey):
     assert ((un > 0) & (un < FOUR_PI)).all()
 
 
+EXACT_BAND = 0.1
+"""Samples whose fast w is within this of 1/2 are evaluated with the exact w (the fast one's error
+is about 1e-3, so elsewhere its side of 1/2 is the exact one's)."""
+
+
 def _exact_first_crossing(V, F, origins, directions, t0, t1, samples):
-    """First crossing of w = 1/2 on [t0, t1] with libigl's exact w: dense samples, then 40 bisections."""
+    """First crossing of w = 1/2 on [t0, t1] with libigl's exact w: dense samples, then 40 bisections.
+
+    The side of 1/2 of every sample is the exact w's: libigl's fast w decides it where it is
+    farther than EXACT_BAND from 1/2, the exact w everywhere else (a tenth of the cost of the
+    exact w at every sample, the same inside/outside)."""
     import igl
 
     ts = t0[:, None] + np.linspace(0, 1, samples)[None, :] * (t1 - t0)[:, None]  # (k, s)
-    X = origins[:, None] + ts[:, :, None] * directions[:, None]
-    inside = np.asarray(igl.winding_number(V, F, X.reshape(-1, 3))).reshape(len(origins), samples) > 0.5
+    X = (origins[:, None] + ts[:, :, None] * directions[:, None]).reshape(-1, 3)
+    w = np.asarray(igl.fast_winding_number(V, F, X), dtype=float).reshape(-1)
+    near = np.abs(w - 0.5) <= EXACT_BAND
+    w[near] = np.asarray(igl.winding_number(V, F, X[near])).reshape(-1)
+    inside = (w > 0.5).reshape(len(origins), samples)
     cross = inside[:, 1:] != inside[:, :-1]
     t = np.full(len(origins), np.inf)
     rows = np.flatnonzero(cross.any(axis=1))
