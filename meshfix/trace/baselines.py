@@ -28,8 +28,13 @@ from meshfix.trace.harnack import (
 
 BISECTION_ITERS = 60
 """Bisection steps after a crossing is bracketed (to float64 precision on any scene)."""
-MESH_BISECTION_ITERS = 40
-"""Bisection steps with the exact (slow) winding number: 2^-40 of a sample spacing."""
+MESH_REFINE_SPLITS = 16
+"""Parts each bracket is cut into per call of the exact (slow) winding number in
+:func:`brute_force_mesh` (libigl's exact w costs about as much for 1 point as for 1000 of a
+large mesh: few calls with many points, not one point per ray per call)."""
+MESH_REFINE_ROUNDS = 10
+"""Rounds of MESH_REFINE_SPLITS parts: 16^10 = 2^40, the bracket of 40 bisections (2^-40 of a
+sample spacing)."""
 
 
 def _interval(fn, origins, directions, tmax):
@@ -244,11 +249,14 @@ def brute_force_mesh(V, F, origins, directions, *, tmax=np.inf, samples=2000) ->
     r = np.arange(len(rows))
     ta, tb = tw[r, jj], tw[r, jj + 1]
     ina = ie[r, jj]
-    for _ in range(MESH_BISECTION_ITERS):
-        tm = 0.5 * (ta + tb)
-        wm = np.asarray(igl.winding_number(V, F, Oa + tm[:, None] * Da)) > 0.5
-        same = wm == ina
-        ta = np.where(same, tm, ta)
-        tb = np.where(same, tb, tm)
+    # each round: the first of the bracket's MESH_REFINE_SPLITS parts whose end is across 1/2
+    f = np.linspace(0.0, 1.0, MESH_REFINE_SPLITS + 1)
+    for _ in range(MESH_REFINE_ROUNDS):
+        grid = ta[:, None] + f[None] * (tb - ta)[:, None]  # (h, splits + 1); grid[:, 0] on ina's side
+        inner = grid[:, 1:-1]
+        wm = np.asarray(igl.winding_number(V, F, (Oa[:, None] + inner[..., None] * Da[:, None]).reshape(-1, 3)))
+        across = (wm.reshape(inner.shape) > 0.5) != ina[:, None]
+        k = np.where(across.any(axis=1), np.argmax(across, axis=1), MESH_REFINE_SPLITS - 1)
+        ta, tb = grid[r, k], grid[r, k + 1]
     t[live[rows]] = 0.5 * (ta + tb)
     return t
