@@ -6,7 +6,8 @@ diagonal off (DESIGN.md §5). This pass
 
 1. welds bit-identical vertex positions for the topology (a soup becomes a mesh),
 2. drops faces with a repeated corner, keeps one copy of exactly duplicated
-   faces and merges reversed twins (a double-sided sheet has w = 0 everywhere),
+   faces and merges reversed twins (a double-sided sheet has w = 0 everywhere), or
+   drops both copies where they are a partition inside a solid (w unchanged),
    and, when step 3 finds open patches, splits faces at T-junctions (vertices lying on
    another face's boundary edge, :mod:`meshfix.winding.tjunctions`) so that the edges
    pair up by index, and walks again,
@@ -66,10 +67,12 @@ class Orientation:
     ----------
     F : (m', 3) int64
         Faces on the same V: consistently oriented, outward, with duplicates and
-        reversed twins merged and faces with a repeated corner dropped.
+        reversed twins merged (both copies dropped where they partition a solid) and faces with
+        a repeated corner dropped.
     report : dict
         JSON-serializable counts: ``input_faces``, ``faces``, ``welded_vertices``,
-        ``degenerate_dropped``, ``duplicates_removed``, ``merged_twins``, ``t_junctions_split``, ``patches``,
+        ``degenerate_dropped``, ``duplicates_removed``, ``merged_twins``, ``cancelled_twins`` (groups of
+        reversed twins dropped as partitions), ``t_junctions_split``, ``patches``,
         ``closed_patches``, ``flipped_faces``, ``flipped_patches``, ``non_orientable_patches``,
         ``ambiguous_patches``, ``inverted``.
     source : (m',) int64
@@ -118,6 +121,10 @@ def orient(V, F) -> Orientation:
     first = _first_equal_faces(S, len(V))  # each face's first face on the same corners
     # keep: the first of each, in face order
     keep, twins, dupes = (_merge_counts_np if small else _merge_counts)(first, parity)
+    cancelled = 0
+    if twins:  # reversed twins that partition a solid cancel, both copies (w unchanged)
+        keep, cancelled = _without_partitions(G, keep, first, parity, len(V))
+        twins -= cancelled
     if len(keep) < len(G):  # the gathers cost 0.2 s at 4.4M faces when nothing is merged
         G, src = G[keep], src[keep]
 
@@ -172,6 +179,7 @@ def orient(V, F) -> Orientation:
         "degenerate_dropped": int(m_in - n_ok),
         "duplicates_removed": int(dupes),
         "merged_twins": int(twins),
+        "cancelled_twins": int(cancelled),
         "t_junctions_split": int(junctions),
         "patches": int(n_patches),
         "closed_patches": int(closed.sum()),
@@ -183,6 +191,49 @@ def orient(V, F) -> Orientation:
     }
     return Orientation(F=np.ascontiguousarray(G, dtype=np.int64), report=report,
                        source=np.ascontiguousarray(src, dtype=np.int64))
+
+
+def _without_partitions(G, keep, first, even, n):
+    """``keep`` without the reversed twins that partition a solid, and how many groups those are.
+
+    A group of faces on the same corners with as many copies in each orientation adds nothing to
+    w, so dropping all of its copies keeps w as it is, where keeping one (a double-sided sheet
+    reduced to one side) adds a jump of 1 across it. A connected region of such groups is a
+    partition (the wall between two closed cells given by each cell: rooms of a building, two
+    tetrahedra glued at a face) when every edge on its rim is also used by an even, nonzero number
+    of other faces: without it those edges pair up, with one copy they would not. Otherwise (a
+    free rim: a sheet; or one other face: a copy stuck on a surface) one copy is kept, as before.
+    """
+    import scipy.sparse
+    import scipy.sparse.csgraph
+
+    m = len(G)
+    n_all = np.bincount(first, minlength=m)
+    n_even = np.bincount(first[even], minlength=m)
+    cand = (2 * n_even[keep] == n_all[keep]) & (n_all[keep] > 1)  # over keep: net multiplicity zero
+    if not cand.any():
+        return keep, 0
+    K = G[keep]
+    E = np.sort(K[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)  # (3k, 2) edges of the kept faces
+    key = E[:, 0] * n + E[:, 1]
+    u, inv = np.unique(key, return_inverse=True)
+    inv = inv.reshape(-1)
+    on_twin = np.repeat(cand, 3)
+    t_use = np.bincount(inv[on_twin], minlength=len(u))
+    o_use = np.bincount(inv[~on_twin], minlength=len(u))
+    # the twin faces, joined across the edges they share
+    tf = np.flatnonzero(cand)
+    te = inv.reshape(-1, 3)[tf]  # (t, 3) edge ids
+    rows = np.repeat(np.arange(len(tf)), 3)
+    A = scipy.sparse.coo_matrix((np.ones(len(rows)), (rows, te.ravel())), shape=(len(tf), len(u))).tocsr()
+    count, label = scipy.sparse.csgraph.connected_components(A @ A.T, directed=False)
+    rim = (t_use[te] == 1)  # (t, 3) an edge of one twin face only: on its region's rim
+    good = (o_use[te] > 0) & (o_use[te] % 2 == 0)
+    has_rim = np.bincount(label, weights=rim.any(axis=1), minlength=count) > 0
+    bad_rim = np.bincount(label, weights=(rim & ~good).any(axis=1), minlength=count) > 0
+    drop = np.zeros(len(keep), bool)
+    drop[tf] = (has_rim & ~bad_rim)[label]
+    return keep[~drop], int(drop.sum())
 
 
 def _reversed_where(G, flip):

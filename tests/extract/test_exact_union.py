@@ -72,3 +72,22 @@ def test_union_declines_what_it_cannot_take():
 
     V, F = synthetic.icosphere(2)
     assert shells_union(V, F) == (None, "one shell")
+
+
+def test_union_slivers_are_cleaned():
+    """Two cubes whose tops are 1e-9 apart: manifold3d's union leaves rounded slivers where the
+    intersection curves nearly meet the edges (they fail the certificate's no_degenerate_faces);
+    they are removed as after CGAL's union, and the union certifies, each face still on the input
+    face it names."""
+    V, F = synthetic.cube()
+    V2 = np.concatenate([V, V + [0.5, 0.5, 1e-9]])
+    F2 = np.concatenate([F, F + len(V)])
+    res, why = shells_union(V2, F2)
+    assert why == ""
+    done = res.report["cleanup"]["arrangement"]
+    assert done["edges_collapsed"] + done["caps_split"] > 0 and done["left"] == 0
+    cert = certify(res.V, res.F, reference=(V2, F2, len(res.F)))
+    assert cert["ok"], cert["failed"]
+    assert (res.birth >= 0).all()
+    r = repair(V2, F2, method="exact")
+    assert r.certified and r.report["extraction"]["shells_union"]["applied"]

@@ -73,6 +73,36 @@ def test_double_sided_sheet_is_merged(sphere):
     assert _closed_outward(V, o.F)
 
 
+def test_partition_twins_cancel():
+    """Two closed cubes glued at a face, each given whole (the shared square twice, reversed: a wall
+    between two rooms): w = 1 in both, and stays 1 once both copies of the wall are dropped, where
+    keeping one copy would leave its edges with three faces and put a jump of 1 across it. The result
+    is the closed box around both; the exact method keeps it and certifies."""
+    from meshfix.pipeline import repair
+
+    V, F = synthetic.cube()
+    V2 = np.concatenate([V, V * [-1, 1, 1] + [1, 0, 0]])  # the mirror image across x = 0.5
+    F2 = np.concatenate([F, F[:, ::-1] + len(V)])
+    X = [[0, 0, 0], [1, 0, 0]]
+    assert np.allclose(winding_number(V2, F2, X, method="exact"), 1)
+    o = orient(V2, F2)
+    assert o.report["cancelled_twins"] == 2 and o.report["merged_twins"] == 0
+    assert len(o.F) == 2 * len(F) - 4 and _closed_outward(V2, o.F)
+    assert np.allclose(winding_number(V2, o.F, X, method="exact"), 1)
+    r = repair(V2, F2, method="exact")
+    assert r.certified
+    assert r.report["certificate"]["checks"]["outward_positive_volume"]["volume"] == pytest.approx(2.0)
+
+
+def test_twins_with_a_free_rim_stay_one_sheet(sphere):
+    """Reversed copies of a few faces of a closed sphere: the rim of their patch has one other face per
+    edge, so dropping both copies would open a hole; one copy is kept (merged), as for a sheet."""
+    V, F = sphere
+    o = orient(V, np.concatenate([F, F[:5, ::-1]]))
+    assert o.report["merged_twins"] == 5 and o.report["cancelled_twins"] == 0
+    assert len(o.F) == len(F) and _closed_outward(V, o.F)
+
+
 def test_open_inverted_patch_is_flipped(holey_sphere):
     """An inverted sphere with holes is flipped by the sign of its own winding number."""
     V, F = synthetic.invert(*holey_sphere)

@@ -24,6 +24,7 @@ import time
 import numpy as np
 
 from meshfix.extract.certify import signed_volumes
+from meshfix.extract.exact.degenerate import clean_merged
 from meshfix.extract.exact.surface import ExactResult, union_result
 from meshfix.extract.intersections import crossing_pairs
 from meshfix.progress import tick as _tick
@@ -102,9 +103,14 @@ def shells_union(V, F, *, progress=None) -> tuple[ExactResult | None, str]:
     birth = _births(out, owner, len(FO))
     if birth is None or not _on_birth_faces(V, F, VO, FO, birth):
         return None, "manifold3d's union lost its faces' input ids"
+    # its rounded slivers where intersection curves nearly meet, as after CGAL's union
+    FO, mult, birth, cleanup = clean_merged(VO, FO, np.ones(len(FO), np.int64), birth)
+    if int(mult.max(initial=1)) > 1:
+        FO, birth = np.repeat(FO, mult, axis=0), np.repeat(birth, mult)
     arrangement = {"via": "manifold3d batch_boolean union", "shells": int(count), "crossing_pairs": None,
                    "faces_out": len(FO), "new_vertices": _new_points(V[np.unique(F)], VO)}
-    return union_result(V, F, VO, FO, birth, arrangement, "union of closed shells", time.perf_counter() - t), ""
+    return union_result(V, F, VO, FO, birth, arrangement, "union of closed shells", time.perf_counter() - t,
+                        cleanup=cleanup), ""
 
 
 def _births(out, owner: dict, m: int) -> np.ndarray | None:
