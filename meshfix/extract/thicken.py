@@ -303,7 +303,12 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float) -> Thickened:
         mesh = manifold3d.Mesh64(V, np.ascontiguousarray(F, np.uint64), run_index=np.array([0, 3 * len(F)], np.uint64),
                                  run_original_id=np.array([first_id], np.uint32),
                                  face_id=np.arange(len(F), dtype=np.uint64))
-        solid = manifold3d.Manifold(mesh)
+        error = getattr(manifold3d, "ManifoldError", ())  # 4.x raises where 3.x returns a status
+        try:
+            solid = manifold3d.Manifold(mesh)
+        except error as exc:
+            raise MeshError(f"the solid is not a manifold3d manifold ({exc}), so the sheets "
+                            "cannot be unioned with it") from None
         if solid.status() != manifold3d.Error.NoError:
             raise MeshError(f"the solid is not a manifold3d manifold ({solid.status()}), so the sheets "
                             "cannot be unioned with it")

@@ -154,3 +154,14 @@ def test_bad_sheet_options_are_refused(bad):
     V, F = synthetic.cube()
     with pytest.raises(OptionError):
         meshfix.repair(V, F, **bad)
+
+
+def test_union_with_sheets_refuses_an_open_solid_by_mesherror():
+    """A solid that is not closed (manifold3d 4.x raises ManifoldError, 3.x returns a status): one
+    MeshError, which the callers turn into sheets dropped or failed, never a traceback."""
+    from meshfix.errors import MeshError
+    from meshfix.extract.thicken import union_with_sheets
+
+    V, F = synthetic.cube()
+    with pytest.raises(MeshError, match="not a manifold3d manifold"):
+        union_with_sheets(V, F[2:], np.arange(len(F) - 2), V, F[:2], 0.01)
