@@ -165,3 +165,26 @@ def test_union_with_sheets_refuses_an_open_solid_by_mesherror():
     V, F = synthetic.cube()
     with pytest.raises(MeshError, match="not a manifold3d manifold"):
         union_with_sheets(V, F[2:], np.arange(len(F) - 2), V, F[:2], 0.01)
+
+
+def test_uncertified_union_with_the_shells_drops_the_sheets(monkeypatch):
+    """Where the union of the solid with the shells does not certify (here made to lose a face) and the
+    exact result without them does, the exact method keeps the latter, with the sheets reported
+    dropped and why, as the grid methods do: the box alone, certified, its volume exactly."""
+    from dataclasses import replace
+
+    import meshfix.extract.exact.sheet_union as sheet_union
+
+    real = sheet_union.union_with_sheets
+
+    def broken(*args, **kwargs):
+        u = real(*args, **kwargs)
+        return replace(u, F=u.F[:-1], birth=u.birth[:-1])
+
+    monkeypatch.setattr(sheet_union, "union_with_sheets", broken)
+    V, F, _ = synthetic.box_with_wing(0.0)
+    r = meshfix.repair(V, F, method="exact")
+    assert r.certified, r.report["certificate"]["failed"]
+    note = r.report["thin_sheets"]
+    assert note["action"] == "dropped" and "edges_two_faces_opposite" in note["reason"]
+    assert abs(_volume(r.V, r.F) - 1.0) < 1e-12

@@ -91,10 +91,22 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     if res is None:
         return None, first
     t = time.perf_counter()
+    bare, bare_cert = res, cert
     res, sheet_ref, sheet_note = apply_sheets(res, V, F, Fo, sheets=sheets, thickness=thickness)
     timings["thin_sheets"] = time.perf_counter() - t
     if sheet_note["action"] == "thickened":
-        cert = None  # certified again, with the shells
+        # certified again, with the shells; where the union with them does not certify (manifold3d's
+        # union of many shells with the solid can leave slivers and crossings) and the result without
+        # them does, the sheets are dropped, as the grid methods do (report["thin_sheets"] says why)
+        t = time.perf_counter()
+        cert = _certify_compact(res, sheet_ref)
+        if not cert["ok"] and len(bare.F) and not res.report.get("left_open"):
+            bare_cert = bare_cert if bare_cert is not None else _certify_compact(bare, (V, Fo))
+            if bare_cert["ok"]:
+                sheet_note = dict(sheet_note, action="dropped", reason="the union with the shells did not "
+                                  f"certify ({', '.join(cert['failed'])})")
+                res, sheet_ref, cert = bare, None, bare_cert
+        timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - t
     if first is not None:  # the closed-input path ran
         res.report["kept"]["first_attempt"] = first
     for k, v in res.report.pop("timings").items():
