@@ -320,6 +320,32 @@ def test_second_pass_trims_a_fill_through_another_part(fill):
         assert _volume(r) == pytest.approx(_volume(g), rel=3e-3)
 
 
+def test_second_pass_mends_a_sheet_fill_through_an_open_part():
+    """An open cap (half of a small sphere) pokes out of a sphere's hole: the hole's fill is on the
+    sheet (not provisional) but crosses the cap's kept faces, and the cap's own fill crosses it. A fill
+    that crosses a kept face is off the sheet there: the second pass arranges them, and its result,
+    used only where it certifies, is certified with no crossing and the grid method's volume within
+    0.3%."""
+    from meshfix.extract.exact.surface import exact_surface
+    from meshfix.extract.intersections import crossing_pairs
+    from meshfix.winding.orient import orient_input
+
+    V, F = synthetic.icosphere(3)
+    F = F[V[F].mean(axis=1)[:, 2] < 0.8]
+    Vc, Fc = synthetic.icosphere(2, radius=0.3, center=(0, 0, 0.9))
+    V, F = synthetic.concatenate((V, F), (Vc, Fc[Vc[Fc].mean(axis=1)[:, 0] < -0.2]))
+    res = exact_surface(V, orient_input(V, F)[0].F)
+    P = crossing_pairs(res.V, res.F)
+    is_fill = np.arange(len(res.F)) >= res.report["kept"]["faces"]
+    assert (is_fill[P].sum(axis=1) == 1).any() and not res.provisional.any()  # the class: no provisional face
+    r = repair(V, F, method="exact")
+    _check(r)
+    assert "fills crossing kept faces" in r.report["second_pass"]["reason"]
+    assert r.report["kept"]["share_of_input_area"] > 0.999
+    g = repair(V, F, method="harnack", resolution=64)
+    assert _volume(r) == pytest.approx(_volume(g), rel=3e-3)
+
+
 @pytest.mark.parametrize(("z", "path"), [(0.62, "dropped_crossed"), (0.66, "mixed_against_vote"),
                                          (0.85, "mixed_by_vote")])
 def test_part_poking_out_of_a_hole_keeps_its_top(z, path):

@@ -277,34 +277,78 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_
     if not cert["ok"] and closed:
         timings["exact.first_attempt"] = time.perf_counter() - t
         return exact_union(V, Fo, progress=progress, deadline=deadline), "labelled patches did not certify", None
-    if not cert["ok"] and _second_pass_applies(res, cert):
+    applies, marked = _second_pass_applies(res, cert) if not cert["ok"] else (False, 0)
+    if applies:
         # kept faces and fills close up, but provisional ones cross: arrange them again
-        res = second_pass(res, V, Fo, "crossing faces, each pair with a provisional face "
-                          f"({int(res.provisional.sum())} provisional)", progress=progress, deadline=deadline)
-        return res, None, None
+        again = second_pass(res, V, Fo, "crossing faces, each pair with a provisional face "
+                            f"({int(res.provisional.sum())} provisional, {marked} fills crossing kept faces)",
+                            progress=progress, deadline=deadline)
+        if not marked:
+            return again, None, None
+        # fills taken for provisional because they cross kept faces: the pass is kept where it certifies
+        tc = time.perf_counter()
+        cert2 = _certify_compact(again, (V, Fo))
+        timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - tc
+        if cert2["ok"]:
+            return again, None, cert2
     return res, None, cert
 
 
-def _second_pass_applies(res, cert) -> bool:
-    """Whether :func:`~meshfix.extract.exact.surface.second_pass` can mend what ``cert`` failed.
+def _second_pass_applies(res, cert) -> tuple[bool, int]:
+    """Whether :func:`~meshfix.extract.exact.surface.second_pass` can mend what ``cert`` failed, and
+    how many fill faces it had to count as provisional beyond ``res.provisional`` to apply (then its
+    result is used only where it certifies).
 
-    Only crossings (and unclean contacts at coincident vertices with them) are mended, on a closed mesh, and only where every crossing pair has a
-    provisional face (a fill off the sheet or a mixed patch kept whole): two fills on the sheet
-    that cross (a band-shaped hole filled as two disks) are not the w = 1/2 surface, and arranging
-    them would hide that.
+    Only crossings (and unclean contacts at coincident vertices with them) are mended, on a closed
+    mesh, and only where every crossing pair has a provisional face (a fill off the sheet or a mixed
+    patch kept whole, :func:`_off_sheet`): two fills on the sheet that cross only each other (a
+    band-shaped hole filled as two disks) are not the w = 1/2 surface, and arranging them would hide
+    that.
     """
     from meshfix.extract.intersections import crossing_pairs
 
     # an unclean contact at coincident vertices is faces meeting where they should cross: the same mend
     failed = set(cert["failed"])
     if "no_crossings" not in failed or not failed <= {"no_crossings", "coincident_vertices"}:
-        return False
-    if res.provisional is None or not res.provisional.any():
-        return False
+        return False, 0
+    if res.provisional is None:
+        return False, 0
     if len(singular_edges(res.F)[0]):
-        return False
+        return False, 0
     P = crossing_pairs(res.V, res.F)
-    return bool(len(P)) and bool(res.provisional[P].any(axis=1).all())
+    if not len(P):
+        return False, 0
+    if res.provisional[P].any(axis=1).all():
+        return True, 0
+    off = _off_sheet(res, P)
+    return bool(off[P].any(axis=1).all()), int((off & ~res.provisional).sum())
+
+
+def _off_sheet(res, P) -> np.ndarray:
+    """(m,) bool: ``res.provisional``, plus every fill that crosses a kept face or, in turn, a fill
+    already counted (pairs ``P``).
+
+    A fill is on the w = 1/2 sheet, which does not cross the kept faces (they bound the solid); one
+    that crosses a kept face is off the sheet there, as a provisional fill is, and so is one that
+    crosses such a fill. Fills on the sheet that cross only each other stay as they were.
+    """
+    from meshfix.topology import face_components
+
+    off = res.provisional.copy()
+    nk = int(res.report["kept"]["faces"])
+    if nk >= len(res.F) or not len(P):
+        return off
+    is_fill = np.arange(len(res.F)) >= nk
+    _, label = face_components(res.F[nk:], len(res.V))
+    off[:nk] |= True  # kept faces start the spread; only fills are added to what is returned
+    while True:
+        hit = P[off[P].any(axis=1)]
+        fills = np.unique(label[hit[is_fill[hit] & ~off[hit]] - nk])
+        if not len(fills):
+            break
+        off[nk:] |= np.isin(label, fills)
+    off[:nk] = res.provisional[:nk]
+    return off
 
 
 def _certify_compact(res, reference) -> dict:
