@@ -44,7 +44,8 @@ def test_degenerate_faces_never_stop_the_exact_method(rel):
                                  "wild/featuretype_cad_holes_selfint.STL",
                                  "wild/generic_twin_7863_largecoord_selfint.obj",
                                  "wild/rabbit_parts_overlap.obj", "wild/suzanne_open_selfint.obj",
-                                 "wild/t10k_68254_doric_temple_degenerate.stl"])
+                                 "wild/t10k_68254_doric_temple_degenerate.stl",
+                                 "wild/building_3story_noindices_dup.ply"])
 def test_real_meshes_made_exact(rel):
     """Real meshes that the exact method gave up on at 395633d (zero-area kept faces, CGAL slivers in the
     arrangement or the union, a fin filled by its own reverse): now exact and certified, and at least
