@@ -8,6 +8,29 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.extending import register_jitable
+
+
+def cross(u0, u1, u2, v0, v1, v2):
+    """u × v as 3 components, in the order of ``np.cross`` (elementwise: floats or arrays)."""
+    return u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0
+
+
+def half_norm(n0, n1, n2):
+    """|n|/2: a face's area from twice its vector area n (elementwise)."""
+    return 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+
+
+def tet_volume(a0, a1, a2, n0, n1, n2, o):
+    """(a − o)·n / 6: the signed volume of the tetrahedron (o, a, b, c), n = (b − a) × (c − a)
+    (elementwise; o a (3,) point)."""
+    return ((a0 - o[0]) * n0 + (a1 - o[1]) * n1 + (a2 - o[2]) * n2) / 6.0
+
+
+for _fn in (cross, half_norm, tet_volume):
+    # the plain functions serve numpy (small inputs, nothing to compile); compiled code calls them
+    # as they are, inlined into its loops
+    register_jitable(inline="always")(_fn)
 
 
 @numba.njit(cache=True, inline="always")
@@ -17,9 +40,8 @@ def face_normal(V, i, j, k):  # pragma: no cover - compiled
     The operations in the order of ``np.cross(b - a, c - a)``, so its norm halved is
     :func:`face_areas` bit for bit.
     """
-    u0, u1, u2 = V[j, 0] - V[i, 0], V[j, 1] - V[i, 1], V[j, 2] - V[i, 2]
-    v0, v1, v2 = V[k, 0] - V[i, 0], V[k, 1] - V[i, 1], V[k, 2] - V[i, 2]
-    return u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0
+    return cross(V[j, 0] - V[i, 0], V[j, 1] - V[i, 1], V[j, 2] - V[i, 2],
+                 V[k, 0] - V[i, 0], V[k, 1] - V[i, 1], V[k, 2] - V[i, 2])
 
 
 def face_areas(V, F) -> np.ndarray:
@@ -65,11 +87,8 @@ def face_measures(V, F, o):
     if len(F) >= COMPILED_MIN_FACES:
         return _face_measures(V, F, o)
     a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    u, v = b - a, c - a
-    n0, n1, n2 = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2], u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    area = 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-    det = ((a[:, 0] - o[0]) * n0 + (a[:, 1] - o[1]) * n1 + (a[:, 2] - o[2]) * n2) / 6.0
-    return area, det
+    n = cross(*(b - a).T, *(c - a).T)
+    return half_norm(*n), tet_volume(*a.T, *n, o)
 
 
 @numba.njit(cache=True)
@@ -87,8 +106,8 @@ def _face_measures(V, F, o):  # pragma: no cover - compiled
     for f in range(m):
         a = F[f, 0]
         n0, n1, n2 = face_normal(V, a, F[f, 1], F[f, 2])
-        area[f] = 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-        det[f] = ((V[a, 0] - o[0]) * n0 + (V[a, 1] - o[1]) * n1 + (V[a, 2] - o[2]) * n2) / 6.0
+        area[f] = half_norm(n0, n1, n2)
+        det[f] = tet_volume(V[a, 0], V[a, 1], V[a, 2], n0, n1, n2, o)
     return area, det
 
 

@@ -66,7 +66,7 @@ from __future__ import annotations
 import numpy as np
 
 from meshfix.extract import crossing_kernels
-from meshfix.extract.crossing_kernels import ERR_BOUND
+from meshfix.extract.crossing_kernels import orient_sign, side_sign
 
 MAX_CELLS = 64
 """A box spanning more cells than this is tested against every other box instead."""
@@ -202,15 +202,8 @@ def _overlap(lo, hi, a, b):
 
 def _orient(a, b, c, p):
     """Certain sign (-1, 0 = unknown, +1) of orient(a, b, c, p) = det[b − a, c − a, p − a] in
-    float64, for (k, 3) arrays of points."""
-    ux, uy, uz = (b - a).T
-    vx, vy, vz = (c - a).T
-    wx, wy, wz = (p - a).T
-    d = ux * (vy * wz - vz * wy) + uy * (vz * wx - vx * wz) + uz * (vx * wy - vy * wx)
-    perm = (np.abs(ux) * (np.abs(vy * wz) + np.abs(vz * wy)) + np.abs(uy) * (np.abs(vz * wx) + np.abs(vx * wz))
-            + np.abs(uz) * (np.abs(vx * wy) + np.abs(vy * wx)))
-    bound = ERR_BOUND * perm
-    return (d > bound).astype(np.int8) - (d < -bound).astype(np.int8)
+    float64, for (k, 3) arrays of points (:func:`meshfix.extract.crossing_kernels.orient_sign`)."""
+    return orient_sign(*(b - a).T, *(c - a).T, *(p - a).T)
 
 
 def _planes(T):
@@ -231,12 +224,7 @@ def _planes(T):
 
 def _side(T, N, M, f, g, i):
     """Certain sign (-1, 0 = unknown, +1) of orient(face f's corners, corner i of face g)."""
-    w = T[g, i] - T[f, 0]  # (k, 3)
-    Nf, Mf = N[f], M[f]
-    d = w[:, 0] * Nf[:, 0] + w[:, 1] * Nf[:, 1] + w[:, 2] * Nf[:, 2]
-    aw = np.abs(w)
-    bound = ERR_BOUND * (aw[:, 0] * Mf[:, 0] + aw[:, 1] * Mf[:, 1] + aw[:, 2] * Mf[:, 2])
-    return (d > bound).astype(np.int8) - (d < -bound).astype(np.int8)
+    return side_sign(*(T[g, i] - T[f, 0]).T, *N[f].T, *M[f].T)
 
 
 def _shared(F, f, g):

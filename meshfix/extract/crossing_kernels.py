@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.extending import register_jitable
 
 EPS = np.finfo(np.float64).eps / 2  # the unit roundoff
 ERR_BOUND = 2.0 * (7.0 + 56.0 * EPS) * EPS
@@ -52,36 +53,47 @@ PAIR_WORK = 8
 runs on every thread from about 125k entries (a 50k-face mesh) up."""
 
 
-@numba.njit(cache=True, inline="always")
-def _orient(a, b, c, p):  # pragma: no cover - compiled
-    """(det, certain sign: -1, 0 = unknown, +1) of orient(a, b, c, p) in float64."""
-    ux, uy, uz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
-    vx, vy, vz = c[0] - a[0], c[1] - a[1], c[2] - a[2]
-    wx, wy, wz = p[0] - a[0], p[1] - a[1], p[2] - a[2]
+def orient_sign(ux, uy, uz, vx, vy, vz, wx, wy, wz):
+    """Certain sign (-1, 0 = unknown, +1) of det[u, v, w] = orient(a, b, c, p) in float64, with
+    u = b − a, v = c − a, w = p − a: the determinant expanded along u against ERR_BOUND times its
+    permanent. Elementwise: on floats in the compiled loops, on numpy arrays in
+    :mod:`meshfix.extract.crossing_filter`, with the same operations in the same order."""
     d = ux * (vy * wz - vz * wy) + uy * (vz * wx - vx * wz) + uz * (vx * wy - vy * wx)
     perm = (abs(ux) * (abs(vy * wz) + abs(vz * wy)) + abs(uy) * (abs(vz * wx) + abs(vx * wz))
             + abs(uz) * (abs(vx * wy) + abs(vy * wx)))
-    bound = ERR_BOUND * perm
-    if d > bound:
-        return 1
-    if d < -bound:
-        return -1
-    return 0
+    return certain_sign(d, ERR_BOUND * perm)
+
+
+def side_sign(wx, wy, wz, n0, n1, n2, m0, m1, m2):
+    """Certain sign (-1, 0 = unknown, +1) of w · N, for a face's minors N and their absolute
+    products' sums M (``crossing_filter._planes``) and w = p − its first corner (elementwise)."""
+    d = wx * n0 + wy * n1 + wz * n2
+    return certain_sign(d, ERR_BOUND * (abs(wx) * m0 + abs(wy) * m1 + abs(wz) * m2))
+
+
+def certain_sign(d, bound):
+    """The sign of a determinant d computed with error at most ``bound``: -1, +1, or 0 = unknown
+    (elementwise; int8)."""
+    return (d > bound) * np.int8(1) - (d < -bound) * np.int8(1)
+
+
+for _fn in (orient_sign, side_sign, certain_sign):
+    # the plain functions serve numpy; compiled code calls them as they are, inlined into its loops
+    register_jitable(inline="always")(_fn)
+
+
+@numba.njit(cache=True, inline="always")
+def _orient(a, b, c, p):  # pragma: no cover - compiled
+    """Certain sign (-1, 0 = unknown, +1) of orient(a, b, c, p) in float64 (:func:`orient_sign`)."""
+    return orient_sign(b[0] - a[0], b[1] - a[1], b[2] - a[2], c[0] - a[0], c[1] - a[1], c[2] - a[2],
+                       p[0] - a[0], p[1] - a[1], p[2] - a[2])
 
 
 @numba.njit(cache=True, inline="always")
 def _side(T, N, M, f, g, i):  # pragma: no cover - compiled
     """Certain sign (-1, 0 = unknown, +1) of orient(face f's corners, corner i of face g)."""
-    wx = T[g, i, 0] - T[f, 0, 0]
-    wy = T[g, i, 1] - T[f, 0, 1]
-    wz = T[g, i, 2] - T[f, 0, 2]
-    d = wx * N[f, 0] + wy * N[f, 1] + wz * N[f, 2]
-    bound = ERR_BOUND * (abs(wx) * M[f, 0] + abs(wy) * M[f, 1] + abs(wz) * M[f, 2])
-    if d > bound:
-        return 1
-    if d < -bound:
-        return -1
-    return 0
+    return side_sign(T[g, i, 0] - T[f, 0, 0], T[g, i, 1] - T[f, 0, 1], T[g, i, 2] - T[f, 0, 2],
+                     N[f, 0], N[f, 1], N[f, 2], M[f, 0], M[f, 1], M[f, 2])
 
 
 @numba.njit(cache=True, inline="always")

@@ -113,7 +113,7 @@ import numba
 import numpy as np
 
 from meshfix.winding.edge_tree import walk_tree
-from meshfix.winding.kernels import FACTOR_MIN, biot_savart, mod_4pi, phase
+from meshfix.winding.kernels import biot_savart, cone_factors, mod_4pi, phase, segment_distances
 
 FOUR_PI = 4.0 * np.pi
 TWO_PI = 2.0 * np.pi
@@ -216,11 +216,12 @@ def empty_tree_arrays():
 @numba.njit(cache=True)
 def tree_scratch(n_clusters, n_nodes, n_edges):  # pragma: no cover - compiled
     """Per-ray scratch: stack, near clusters, the skip cut (G, A), the accumulators of
-    :func:`_far_node`, and the near edges' factors D, X, U, W, m, squared distances, lengths, |m|."""
+    :func:`_far_node`, the near edges' factors D, X, U, W, m, squared distances, lengths, |m|, and
+    the skip's sum, smallest G and cut size (:func:`tree_skip`)."""
     f = n_edges
     return (np.empty(STACK, np.int64), np.empty(n_clusters, np.int64), np.empty(n_clusters + n_nodes),
             np.empty(n_clusters + n_nodes), np.zeros(9), np.empty(f), np.empty(f), np.empty(f), np.empty(f),
-            np.empty(f), np.empty(f), np.empty(f), np.empty(f))
+            np.empty(f), np.empty(f), np.empty(f), np.empty(f), np.zeros(3))
 
 
 @numba.njit(cache=True, inline="always")
@@ -277,44 +278,52 @@ def _far_node_test(x0, x1, x2, rr, P, j, delta, acc, leaf):  # pragma: no cover 
     return _far_node(x0, x1, x2, P, j, delta, acc)
 
 
+@numba.njit(cache=True, inline="always")
+def _skip_cut(x0, x1, x2, rr, P, j, target, acc, leaf):  # pragma: no cover - compiled
+    """The far test of :func:`tree_skip`'s walk (:func:`meshfix.winding.edge_tree.walk_tree`): a node
+    more than SKIP_OPENING radii away, or a cluster, joins the cut (G, A into acc's gb, ab; the sum,
+    the smallest G and the cut's size into its st); a cluster that x reaches, or a sum at the target,
+    fails the skip (the sum becomes inf), and after that nothing is opened."""
+    gb, ab, st = acc
+    if st[0] >= target:
+        return True
+    d0, d1, d2 = x0 - P[j, 0], x1 - P[j, 1], x2 - P[j, 2]
+    g = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - P[j, 3]
+    if leaf:
+        if not (g > 0.0):
+            st[0] = np.inf
+            return True
+    elif not (g > SKIP_OPENING * P[j, 3]):
+        return False
+    n = int(st[2])
+    gb[n] = g
+    ab[n] = P[j, 4]
+    st[2] = n + 1
+    st[0] += P[j, 4] / (g * g)
+    st[1] = min(st[1], g)
+    return True
+
+
 @numba.njit(cache=True)
-def tree_skip(x0, x1, x2, CP, NP, lo, hi, child, target, stack, gb, ab):  # pragma: no cover - compiled
-    """Largest s with Σ_cut A/(G − s)² < target over a cut of the tree (0 if x itself fails)."""
-    n = 0
-    s = 0.0
-    gmin = np.inf
-    top = 0
-    stack[0] = 0
-    while top >= 0:
-        nd = stack[top]
-        top -= 1
-        d0, d1, d2 = x0 - NP[nd, 0], x1 - NP[nd, 1], x2 - NP[nd, 2]
-        g = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - NP[nd, 3]
-        if g > SKIP_OPENING * NP[nd, 3]:
-            gb[n] = g
-            ab[n] = NP[nd, 4]
-            n += 1
-            s += NP[nd, 4] / (g * g)
-            gmin = min(gmin, g)
-        elif child[nd, 0] >= 0 and top + 2 < stack.shape[0]:
-            top += 1
-            stack[top] = child[nd, 1]
-            top += 1
-            stack[top] = child[nd, 0]
-            continue
-        else:
-            for q in range(lo[nd], hi[nd]):
-                d0, d1, d2 = x0 - CP[q, 0], x1 - CP[q, 1], x2 - CP[q, 2]
-                g = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - CP[q, 3]
-                if not (g > 0.0):
-                    return 0.0
-                gb[n] = g
-                ab[n] = CP[q, 4]
-                n += 1
-                s += CP[q, 4] / (g * g)
-                gmin = min(gmin, g)
-        if s >= target:
-            return 0.0
+def tree_skip(x0, x1, x2, CP, NP, lo, hi, child, target, scratch):  # pragma: no cover - compiled
+    """Largest s with Σ_cut A/(G − s)² < target over a cut of the tree (0 if x itself fails);
+    ``scratch`` is :func:`tree_scratch`."""
+    st = scratch[13]
+    st[0] = 0.0
+    st[1] = np.inf
+    st[2] = 0.0
+    walk_tree(_skip_cut, x0, x1, x2, 0.0, target, CP, NP, lo, hi, child, scratch[0], scratch[1],
+              (scratch[2], scratch[3], st))
+    if st[0] >= target:
+        return 0.0
+    return skip_radius(scratch[2], scratch[3], int(st[2]), st[1], target)
+
+
+@numba.njit(cache=True, inline="always")
+def skip_radius(gb, ab, n, gmin, target):  # pragma: no cover - compiled
+    """Largest r in [0, gmin) with Σ_{j < n} ab_j/(gb_j − r)² < target, by bisection to 1e-3
+    relative (the caller has checked r = 0): the area-bound skip (DESIGN.md §3) over spheres at
+    gaps gb with cone areas ab."""
     lo_r, hi_r = 0.0, gmin
     for _ in range(40):
         r = 0.5 * (lo_r + hi_r)
@@ -331,6 +340,19 @@ def tree_skip(x0, x1, x2, CP, NP, lo, hi, child, target, stack, gb, ab):  # prag
     return lo_r
 
 
+@numba.njit(cache=True, inline="always")
+def _next_run(near, t, nn):  # pragma: no cover - compiled
+    """The run of consecutive clusters q0:q1 that starts at near[t] (neighbours in tree order have
+    contiguous edges: one edge range), and the index after it."""
+    q0 = near[t]
+    q1 = q0 + 1
+    t += 1
+    while t < nn and near[t] == q1:
+        q1 += 1
+        t += 1
+    return q0, q1, t
+
+
 @numba.njit(cache=True)
 def near_far_point(x0, x1, x2, T, delta, scratch):  # pragma: no cover - compiled
     """Ω̃ mod 4π, R̃, G0ₙ, H0ₙ and the number of near clusters and edges at x; far sums in scratch's acc.
@@ -338,89 +360,48 @@ def near_far_point(x0, x1, x2, T, delta, scratch):  # pragma: no cover - compile
     ``T`` is :func:`tree_arrays`; ``scratch`` is :func:`tree_scratch` (its ``near`` then lists
     the near clusters, for :func:`near_gradient`)."""
     S, m, am, ptr, CP, NP, lo, hi, child = T
-    stack, near, _gb, _ab, acc, D, X, U, W, Mn, D2, Ln, Am = scratch
+    stack, near, _gb, _ab, acc, D, X, U, W, Mn, D2, Ln, Am, _st = scratch
     for j in range(8):
         acc[j] = 0.0
     acc[8] = np.inf
     nn = walk_tree(_far_node_test, x0, x1, x2, 0.0, delta, CP, NP, lo, hi, child, stack, near, acc)
     ne = 0
     own = 0
+    best = np.inf
     t = 0
     while t < nn:
-        # consecutive near clusters (neighbours in tree order) have contiguous edges: one range
-        q0 = near[t]
-        q1 = q0 + 1
-        t += 1
-        while t < nn and near[t] == q1:
-            q1 += 1
-            t += 1
-        own += _factors(x0, x1, x2, S, m, ptr[q0], ptr[q1], ne, D, X, U, W, Mn)
-        _distances(x0, x1, x2, S, am, ptr[q0], ptr[q1], ne, D2, Ln, Am)
-        ne += ptr[q1] - ptr[q0]
+        q0, q1, t = _next_run(near, t, nn)
+        lo_e, hi_e = ptr[q0], ptr[q1]
+        own += cone_factors(x0, x1, x2, S, m, lo_e, hi_e, D, X, U, W, ne)
+        best = min(best, segment_distances(x0, x1, x2, S, lo_e, hi_e, D2, ne))
+        for e in range(lo_e, hi_e):
+            Mn[ne + e - lo_e] = m[e]
+            Ln[ne + e - lo_e] = S[9, e]
+            Am[ne + e - lo_e] = am[e]
+        ne += hi_e - lo_e
     om = phase(D[:ne], X[:ne], U[:ne], W[:ne], Mn[:ne], own)
     om = mod_4pi(om + acc[0])
     if ne == 0:
         return om, acc[8], 0.0, 0.0, nn, ne
-    g0, h0, best = _slope_sums(D2[:ne], Ln[:ne], Am[:ne])
+    g0, h0 = slope_sums(D2[:ne], Ln[:ne], Am[:ne])
     return om, min(np.sqrt(best), acc[8]), g0, h0, nn, ne
 
 
-@numba.njit(cache=True, inline="always")
-def _factors(x0, x1, x2, S, m, lo, hi, o, D, X, U, W, Mn):  # pragma: no cover - compiled
-    """The cone factors of edges lo:hi (meshfix.winding.kernels.cone_triangles), written from row o on, and
-    their multiplicities. Elementwise, so LLVM vectorizes it. Returns the edges left to their own atan2."""
-    own = 0
-    for e in range(lo, hi):
-        j = o + e - lo
-        a0, a1, a2 = S[0, e] - x0, S[1, e] - x1, S[2, e] - x2
-        b0, b1, b2 = S[3, e] - x0, S[4, e] - x1, S[5, e] - x2
-        c0, c1, c2 = S[6, e] - x0, S[7, e] - x1, S[8, e] - x2
-        la = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-        lb = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
-        lc = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-        det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
-        xr = la * lb * lc + (a0 * b0 + a1 * b1 + a2 * b2) * lc + (b0 * c0 + b1 * c1 + b2 * c2) * la \
-            + (c0 * a0 + c1 * a1 + c2 * a2) * lb
-        tt = abs(xr) + abs(det)
-        ok = (m[e] == 1.0 or m[e] == -1.0) and FACTOR_MIN < tt < np.inf
-        sc = 1.0 / tt if ok else 0.0
-        D[j] = det
-        X[j] = xr
-        U[j] = xr * sc if ok else 1.0
-        W[j] = det * m[e] * sc if ok else 0.0
-        Mn[j] = m[e]
-        own += 0 if ok else 1
-    return own
-
-
-@numba.njit(cache=True, inline="always")
-def _distances(x0, x1, x2, S, am, lo, hi, o, D2, Ln, Am):  # pragma: no cover - compiled
-    """Squared distances to edges lo:hi (segments), their lengths and |m|, from row o on (elementwise)."""
-    for e in range(lo, hi):
-        j = o + e - lo
-        a0, a1, a2 = S[0, e] - x0, S[1, e] - x1, S[2, e] - x2
-        e0, e1, e2 = S[3, e] - S[0, e], S[4, e] - S[1, e], S[5, e] - S[2, e]
-        u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * S[10, e]))
-        p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
-        D2[j] = p0 * p0 + p1 * p1 + p2 * p2
-        Ln[j] = S[9, e]
-        Am[j] = am[e]
-
-
 @numba.njit(cache=True, fastmath={"reassoc", "contract"}, error_model="numpy")
-def _slope_sums(d2, L, am):  # pragma: no cover - compiled
-    """G0ₙ = Σ|m|·min(L/d², 2/d), H0ₙ = Σ 2|m|·min(L/d³, 2/d²) and min d² (march_kernel._slope_sums)."""
+def slope_sums(d2, L, am):  # pragma: no cover - compiled
+    """G0 = Σ|m|·min(L/d², 2/d) >= |∇Ω| and H0 = Σ 2|m|·min(L/d³, 2/d²) >= ‖∇²Ω‖ over the edges at
+    squared distances d2 (lengths L, |m| am; :mod:`meshfix.trace.march_kernel`'s docstring).
+    Branch-free, so that LLVM vectorizes it: the march's sums over every edge, and the near
+    edges' here."""
     g0 = 0.0
     h0 = 0.0
-    best = np.inf
     for e in range(d2.shape[0]):
         d = np.sqrt(d2[e])
         g1, g2 = L[e] / d2[e], 2.0 / d
         h1, h2 = 2.0 * L[e] / (d2[e] * d), 4.0 / d2[e]
         g0 += am[e] * (g1 if g1 < g2 else g2)
         h0 += am[e] * (h1 if h1 < h2 else h2)
-        best = min(best, d2[e])
-    return g0, h0, best
+    return g0, h0
 
 
 @numba.njit(cache=True)
@@ -430,12 +411,7 @@ def near_gradient(x0, x1, x2, T, near, nn):  # pragma: no cover - compiled
     g0 = g1 = g2 = 0.0
     t = 0
     while t < nn:
-        q0 = near[t]
-        q1 = q0 + 1
-        t += 1
-        while t < nn and near[t] == q1:
-            q1 += 1
-            t += 1
+        q0, q1, t = _next_run(near, t, nn)
         g0, g1, g2 = biot_savart(x0, x1, x2, S, m, ptr[q0], ptr[q1], g0, g1, g2)
     return g0, g1, g2
 
@@ -455,7 +431,7 @@ def _points_py(Q, T, target, delta):  # pragma: no cover - compiled
         om[i], dist[i], g0[i], h0[i], ne[i] = o, R, a, b, n_e
         eps[i], epg[i], f0[i], hf[i], gfar[i] = acc[4], acc[5], acc[6], acc[7], acc[8]
         grad[i, 0], grad[i, 1], grad[i, 2] = gx + acc[1], gy + acc[2], gz + acc[3]
-        skip[i] = tree_skip(x0, x1, x2, T[4], T[5], T[6], T[7], T[8], target, sc[0], sc[2], sc[3])
+        skip[i] = tree_skip(x0, x1, x2, T[4], T[5], T[6], T[7], T[8], target, sc)
     return om, eps, grad, epg, dist, g0, h0, f0, hf, gfar, ne, skip
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from meshfix._validate import as_points
 from meshfix.errors import MeshError
-from meshfix.trace.march_kernel import fill_gradient, fill_points
+from meshfix.trace.march_kernel import area_skip, fill_gradient, fill_points
 from meshfix.winding import Boundary, boundary
 
 FOUR_PI = 4.0 * np.pi
@@ -603,39 +603,13 @@ def _segment_clear_py(Q, D, t0, t1, centers, radii, areas, target):  # pragma: n
 
 
 def _area_skip_py(Q, centers, radii, areas, target):  # pragma: no cover - compiled
-    """Largest r (found by bisection) with Σ A_i / (|x − c_i| − r_i − r)² < target."""
+    """Largest r (found by bisection) with Σ A_i / (|x − c_i| − r_i − r)² < target
+    (:func:`meshfix.trace.march_kernel.area_skip`, the march's)."""
     n = Q.shape[0]
     out = np.zeros(n)
-    nc = centers.shape[0]
     for i in numba.prange(n):
-        gmin = np.inf
-        for c in range(nc):
-            d0 = Q[i, 0] - centers[c, 0]
-            d1 = Q[i, 1] - centers[c, 1]
-            d2 = Q[i, 2] - centers[c, 2]
-            g = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[c]
-            gmin = min(gmin, g)
-        if gmin <= 0.0:
-            continue
-        lo, hi = 0.0, gmin
-        for _ in range(40):
-            r = 0.5 * (lo + hi) if _ > 0 else 0.0
-            s = 0.0
-            for c in range(nc):
-                d0 = Q[i, 0] - centers[c, 0]
-                d1 = Q[i, 1] - centers[c, 1]
-                d2 = Q[i, 2] - centers[c, 2]
-                g = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[c] - r
-                s += areas[c] / (g * g)
-            if s < target:
-                lo = r
-            elif _ == 0:
-                break  # not even the point itself is certified
-            else:
-                hi = r
-            if hi - lo <= 1e-3 * hi:
-                break
-        out[i] = lo
+        gb = np.empty(centers.shape[0])
+        out[i] = area_skip(Q[i, 0], Q[i, 1], Q[i, 2], centers, radii, areas, target, gb)
     return out
 
 

@@ -113,6 +113,8 @@ from meshfix.trace.far_field import (
     empty_tree_arrays,
     near_far_point,
     near_gradient,
+    skip_radius,
+    slope_sums,
     tree_arrays,
     tree_scratch,
     tree_skip,
@@ -153,21 +155,6 @@ _FAST = {"reassoc", "contract"}  # sums in any order, fused multiply-adds; no as
 _L_ROW = 9  # the edge lengths in Boundary._soa (rows A, B, Z, L, 1/L²)
 
 
-@numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
-def _slope_sums(d2, L, am):  # pragma: no cover - compiled
-    """G0 = Σ|m|·min(L/d², 2/d) >= |∇Ω| and H0 = Σ 2|m|·min(L/d³, 2/d²) >= ‖∇²Ω‖ (module
-    docstring), from the squared distances d2 to each edge. Branch-free, so that LLVM vectorizes it."""
-    g0 = 0.0
-    h0 = 0.0
-    for e in range(d2.shape[0]):
-        d = np.sqrt(d2[e])
-        g1, g2 = L[e] / d2[e], 2.0 / d
-        h1, h2 = 2.0 * L[e] / (d2[e] * d), 4.0 / d2[e]
-        g0 += am[e] * (g1 if g1 < g2 else g2)
-        h0 += am[e] * (h1 if h1 < h2 else h2)
-    return g0, h0
-
-
 @numba.njit(cache=True, error_model="numpy")  # no division checks: the inlined loops vectorize
 def _value_bounds(x0, x1, x2, S, m, am, W):  # pragma: no cover - compiled
     """Ω mod 4π in [0, 4π), the distance R to the curves, G0 and H0 at x.
@@ -181,7 +168,7 @@ def _value_bounds(x0, x1, x2, S, m, am, W):  # pragma: no cover - compiled
     own = cone_triangles(x0, x1, x2, S, m, D, X, U, V)
     om = phase(D, X, U, V, m, own)
     edge_distances(x0, x1, x2, S, d2)
-    g0, h0 = _slope_sums(d2, S[_L_ROW], am)
+    g0, h0 = slope_sums(d2, S[_L_ROW], am)
     return om, np.sqrt(d2.min()), g0, h0
 
 
@@ -197,8 +184,10 @@ def _edge_gradient(x0, x1, x2, S, m):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _skip(x0, x1, x2, centers, radii, areas, target):
-    """Largest r with Σ A_i / (|x − c_i| − r_i − r)² < target (0 if the point itself fails)."""
+def area_skip(x0, x1, x2, centers, radii, areas, target, gb):  # pragma: no cover - compiled
+    """Largest r with Σ A_i / (|x − c_i| − r_i − r)² < target (0 if the point itself fails), the
+    gaps |x − c_i| − r_i kept in the scratch ``gb`` (at least as long as ``centers``): the
+    area-bound skip over every loop's cone, of the march and of ``FillSolidAngle.skip_radius``."""
     nc = centers.shape[0]
     gmin = np.inf
     s = 0.0
@@ -207,32 +196,19 @@ def _skip(x0, x1, x2, centers, radii, areas, target):
         g = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[c]
         if g <= 0.0:
             return 0.0
+        gb[c] = g
         gmin = min(gmin, g)
         s += areas[c] / (g * g)
     if s >= target:
         return 0.0
-    lo, hi = 0.0, gmin
-    for _ in range(40):
-        r = 0.5 * (lo + hi)
-        s = 0.0
-        for c in range(nc):
-            d0, d1, d2 = x0 - centers[c, 0], x1 - centers[c, 1], x2 - centers[c, 2]
-            g = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[c] - r
-            s += areas[c] / (g * g)
-        if s < target:
-            lo = r
-        else:
-            hi = r
-        if hi - lo <= 1e-3 * hi:
-            break
-    return lo
+    return skip_radius(gb, areas, nc, gmin, target)
 
 
 MARCH_CHUNK = 16
 """Rays per task of the march: scratch is allocated once per chunk (the rays are shuffled, so
 chunks cost alike). numba's cache is keyed by this file alone: after editing
-:mod:`meshfix.trace.far_field` or :mod:`meshfix.winding.angle_valued`, whose kernels the march inlines,
-delete ``__pycache__/march_kernel.*.nb[ic]``."""
+:mod:`meshfix.trace.far_field`, :mod:`meshfix.winding.kernels` or :mod:`meshfix.winding.edge_terms`,
+whose kernels the march inlines, delete ``__pycache__/march_kernel.*.nb[ic]``."""
 
 
 def _march_py(origins, directions, T0, T1, S, m, am, centers, radii, areas, target,
@@ -251,7 +227,7 @@ def _march_py(origins, directions, T0, T1, S, m, am, centers, radii, areas, targ
         if tree:
             TW = tree_scratch(TA[4].shape[0], TA[5].shape[0], TA[0].shape[1])
         else:
-            TW = tree_scratch(1, 1, 1)
+            TW = tree_scratch(centers.shape[0], 1, 1)  # the skip's gaps
         for i in range(c * MARCH_CHUNK, min(k, (c + 1) * MARCH_CHUNK)):
             t = T0[i]
             if not t <= T1[i]:
@@ -271,9 +247,9 @@ def _march_py(origins, directions, T0, T1, S, m, am, centers, radii, areas, targ
                 x2 = origins[i, 2] + te * d2
                 n += 1
                 if tree:
-                    rho = tree_skip(x0, x1, x2, TA[4], TA[5], TA[6], TA[7], TA[8], target, TW[0], TW[2], TW[3])
+                    rho = tree_skip(x0, x1, x2, TA[4], TA[5], TA[6], TA[7], TA[8], target, TW)
                 else:
-                    rho = _skip(x0, x1, x2, centers, radii, areas, target)
+                    rho = area_skip(x0, x1, x2, centers, radii, areas, target, TW[2])
                 need = max(skip_min, 0.75 * rprev) if spec else skip_min
                 evaluated = False
                 exact = False

@@ -45,10 +45,17 @@ import numpy as np
 from meshfix._validate import as_points, as_vertices
 from meshfix.errors import MeshError
 from meshfix.winding.cracks import SlopeChain, slope_chain
+from meshfix.winding.edge_terms import (
+    biot_savart_term,
+    chains_angle,
+    cmul,
+    cone_factor,
+    mod_4pi,
+    own_angle,
+    rescale,
+)
 from meshfix.winding.kernels import (
     CHUNK,
-    FACTOR_MIN,
-    FOUR_PI,
     PRODUCT_BLOCK,
     biot_savart,
     cone_triangles,
@@ -317,16 +324,10 @@ def _biot_savart_numpy(Q, S, m):
     rows = max(1, NUMPY_BLOCK // max(k, 1))
     for lo in range(0, len(Q), rows):
         x0, x1, x2 = (Q[lo:lo + rows, j, None] for j in range(3))  # (q, 1) each
-        v0, v1, v2 = S[0] - x0, S[1] - x1, S[2] - x2  # (q, k) each
-        w0, w1, w2 = S[3] - x0, S[4] - x1, S[5] - x2
-        a = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-        b = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-        den = a * b * (a * b + v0 * w0 + v1 * w1 + v2 * w2)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(den > 0.0, m * (a + b) / den, 0.0)
-        for j, c in enumerate((v1 * w2 - v2 * w1, v2 * w0 - v0 * w2, v0 * w1 - v1 * w0)):
+        terms = biot_savart_term(S[0] - x0, S[1] - x1, S[2] - x2, S[3] - x0, S[4] - x1, S[5] - x2, m)  # (q, k) each
+        for j, t in enumerate(terms):
             # 0.0 + the running sum: the kernel's start, which turns an all-zero -0.0 into 0.0
-            out[lo:lo + rows, j] = 0.0 + np.cumsum(t * c, axis=1)[:, -1] if k else 0.0
+            out[lo:lo + rows, j] = 0.0 + np.cumsum(t, axis=1)[:, -1] if k else 0.0
     return out
 
 
@@ -375,29 +376,13 @@ def _cone_solid_angle_numpy(Q, S, m):
     rows = max(1, NUMPY_BLOCK // max(k, 1))
     for lo in range(0, len(Q), rows):
         x0, x1, x2 = (Q[lo:lo + rows, j, None] for j in range(3))  # (q, 1) each
-        a0, a1, a2 = S[0] - x0, S[1] - x1, S[2] - x2  # (q, k) each
-        b0, b1, b2 = S[3] - x0, S[4] - x1, S[5] - x2
-        c0, c1, c2 = S[6] - x0, S[7] - x1, S[8] - x2
-        la = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-        lb = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
-        lc = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-        det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
-        ab = a0 * b0 + a1 * b1 + a2 * b2
-        bc = b0 * c0 + b1 * c1 + b2 * c2
-        ca = c0 * a0 + c1 * a1 + c2 * a2
-        xr = la * lb * lc + ab * lc + bc * la + ca * lb  # (q, k)
-        t = np.abs(xr) + np.abs(det)
-        ok = ((m == 1.0) | (m == -1.0)) & (FACTOR_MIN < t) & (t < np.inf)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            s = np.where(ok, 1.0 / t, 0.0)
-        U = np.where(ok, xr * s, 1.0)
-        W = np.where(ok, det * m * s, 0.0)
+        det, xr, U, W, ok = cone_factor(S[0] - x0, S[1] - x1, S[2] - x2, S[3] - x0, S[4] - x1, S[5] - x2,
+                                        S[6] - x0, S[7] - x1, S[8] - x2, m)  # (q, k) each
         angle = _product_angle(U, W)
         if not ok.all():
-            own = np.where(ok, 0.0, m * 2.0 * np.arctan2(det, xr))
+            own = np.where(ok, 0.0, own_angle(det, xr, m))
             angle = angle + np.cumsum(own, axis=1)[:, -1]  # summed in edge order, as the kernel does
-        y = angle % FOUR_PI
-        out[lo:lo + rows] = np.where(y >= FOUR_PI, 0.0, y)
+        out[lo:lo + rows] = mod_4pi(angle)
     return out
 
 
@@ -405,23 +390,18 @@ def _product_angle(U, W):
     """2·arg Π_e (U_e + i·W_e) per row of (q, k) U, W: :func:`meshfix.winding.kernels.product_angle`
     vectorized over the rows, with its four chains and rescaling."""
     q, k = U.shape
-    r, i = np.ones((q, 4)), np.zeros((q, 4))
+    r, i = np.ones((q, 4)), np.zeros((q, 4))  # the four chains side by side
     for start in range(0, k, PRODUCT_BLOCK):
         stop = min(k, start + PRODUCT_BLOCK)
         e = start
         while e + 4 <= stop:  # four independent chains
-            u, w = U[:, e:e + 4], W[:, e:e + 4]
-            r, i = r * u - i * w, r * w + i * u
+            r, i = cmul(r, i, U[:, e:e + 4], W[:, e:e + 4])
             e += 4
         while e < stop:
-            u, w = U[:, e], W[:, e]
-            r[:, 0], i[:, 0] = r[:, 0] * u - i[:, 0] * w, r[:, 0] * w + i[:, 0] * u
+            r[:, 0], i[:, 0] = cmul(r[:, 0], i[:, 0], U[:, e], W[:, e])
             e += 1
-        s = 1.0 / (np.abs(r) + np.abs(i))  # rescaling by a positive real keeps the argument
-        r, i = r * s, i * s
-    ar, ai = r[:, 0] * r[:, 1] - i[:, 0] * i[:, 1], r[:, 0] * i[:, 1] + i[:, 0] * r[:, 1]
-    br, bi = r[:, 2] * r[:, 3] - i[:, 2] * i[:, 3], r[:, 2] * i[:, 3] + i[:, 2] * r[:, 3]
-    return 2.0 * np.arctan2(ar * bi + ai * br, ar * br - ai * bi)
+        r, i = rescale(r, i)
+    return chains_angle(*(c for j in range(4) for c in (r[:, j], i[:, j])))
 
 
 @numba.njit(parallel=True, cache=True, fastmath=False)

@@ -7,17 +7,34 @@ inlined (``inline="always"``) by the parallel loops of :mod:`meshfix.winding.ang
 :mod:`meshfix.winding.edge_tree`, :mod:`meshfix.trace.far_field` and
 :mod:`meshfix.trace.march_kernel`, which compile it with their own fastmath flags.
 
+The per-edge arithmetic (a cone factor, a Biot–Savart term, the complex products of the phase,
+mod 4π) is written once, elementwise, in :mod:`meshfix.winding.edge_terms`, which numpy calls on
+arrays for small batches; this module registers those functions for compiled code
+(``register_jitable(inline="always")``, and ``select`` as ``a if c else b``), so the loops below
+call them as they are and both paths give the same figures bit for bit.
+
 Edge rows ``S`` are :attr:`meshfix.winding.angle_valued.Boundary._soa`: (11, k) float64, rows A (3), B (3),
 Z (3, the cone apex), L (edge length), 1/L². numba caches a kernel with its caller's file: after
-editing this file delete the ``__pycache__`` of the callers.
+editing this file or :mod:`meshfix.winding.edge_terms` delete the ``__pycache__`` of the callers.
 """
 
 from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.extending import overload, register_jitable
 
-FOUR_PI = 4.0 * np.pi
+from meshfix.winding import edge_terms
+from meshfix.winding.edge_terms import (
+    biot_savart_term,
+    chains_angle,
+    cmul,
+    cone_factor,
+    factor_ok,
+    mod_4pi,
+    own_angle,
+    rescale,
+)
 
 CHUNK = 256
 """Points per task of the parallel kernels (each task allocates its scratch once)."""
@@ -25,8 +42,30 @@ CHUNK = 256
 PRODUCT_BLOCK = 256
 """Edges per block of the phase product; each of its 4 chains is rescaled after a block."""
 
-FACTOR_MIN = 2.0**-1000
-"""Factors with |x| + |y| below this take their own atan2 (1/(|x| + |y|) would overflow)."""
+
+@overload(edge_terms.select)
+def _select(c, a, b):  # pragma: no cover - compiled
+    """:func:`meshfix.winding.edge_terms.select` in compiled code, on scalars: ``a if c else b``."""
+    if isinstance(c, numba.types.Boolean):
+        def impl(c, a, b):
+            return a if c else b
+        return impl
+    return None
+
+
+for _fn in (factor_ok, cone_factor, own_angle, cmul, rescale, chains_angle, mod_4pi, biot_savart_term):
+    # compiled code calls these functions of meshfix.winding.edge_terms as they are, inlined into its loops
+    register_jitable(inline="always")(_fn)
+
+
+@numba.njit(cache=True, inline="always")
+def segment_d2(x0, x1, x2, ax, ay, az, bx, by, bz, inv_l2):  # pragma: no cover - compiled
+    """Squared distance from x to the segment from a to b (1/|b − a|² given)."""
+    a0, a1, a2 = ax - x0, ay - x1, az - x2
+    e0, e1, e2 = bx - ax, by - ay, bz - az
+    u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * inv_l2))
+    p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
+    return p0 * p0 + p1 * p1 + p2 * p2
 
 
 @numba.njit(cache=True, inline="always")
@@ -41,24 +80,8 @@ def cone_factors(x0, x1, x2, S, m, lo, hi, D, X, U, W, o):  # pragma: no cover -
     own = 0
     for e in range(lo, hi):
         j = o + e - lo
-        a0, a1, a2 = Ax[e] - x0, Ay[e] - x1, Az[e] - x2
-        b0, b1, b2 = Bx[e] - x0, By[e] - x1, Bz[e] - x2
-        c0, c1, c2 = Zx[e] - x0, Zy[e] - x1, Zz[e] - x2
-        la = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-        lb = np.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
-        lc = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-        det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
-        ab = a0 * b0 + a1 * b1 + a2 * b2
-        bc = b0 * c0 + b1 * c1 + b2 * c2
-        ca = c0 * a0 + c1 * a1 + c2 * a2
-        xr = la * lb * lc + ab * lc + bc * la + ca * lb
-        D[j] = det
-        X[j] = xr
-        t = abs(xr) + abs(det)
-        ok = (m[e] == 1.0 or m[e] == -1.0) and FACTOR_MIN < t < np.inf
-        s = 1.0 / t if ok else 0.0
-        U[j] = xr * s if ok else 1.0
-        W[j] = det * m[e] * s if ok else 0.0
+        D[j], X[j], U[j], W[j], ok = cone_factor(Ax[e] - x0, Ay[e] - x1, Az[e] - x2, Bx[e] - x0, By[e] - x1,
+                                                 Bz[e] - x2, Zx[e] - x0, Zy[e] - x1, Zz[e] - x2, m[e])
         own += 0 if ok else 1
     return own
 
@@ -70,9 +93,8 @@ def own_angles(D, X, m, lo, hi, o):  # pragma: no cover - compiled
     extra = 0.0
     for e in range(lo, hi):
         j = o + e - lo
-        t = abs(X[j]) + abs(D[j])
-        if not ((m[e] == 1.0 or m[e] == -1.0) and FACTOR_MIN < t < np.inf):
-            extra += m[e] * 2.0 * np.arctan2(D[j], X[j])  # atan2(0, 0) = 0: nothing
+        if not factor_ok(m[e], abs(X[j]) + abs(D[j])):
+            extra += own_angle(D[j], X[j], m[e])
     return extra
 
 
@@ -85,34 +107,25 @@ def product_angle(U, W, k):  # pragma: no cover - compiled
         stop = min(k, start + PRODUCT_BLOCK)
         e = start
         while e + 4 <= stop:  # four independent chains
-            r0, i0 = r0 * U[e] - i0 * W[e], r0 * W[e] + i0 * U[e]
-            r1, i1 = r1 * U[e + 1] - i1 * W[e + 1], r1 * W[e + 1] + i1 * U[e + 1]
-            r2, i2 = r2 * U[e + 2] - i2 * W[e + 2], r2 * W[e + 2] + i2 * U[e + 2]
-            r3, i3 = r3 * U[e + 3] - i3 * W[e + 3], r3 * W[e + 3] + i3 * U[e + 3]
+            r0, i0 = cmul(r0, i0, U[e], W[e])
+            r1, i1 = cmul(r1, i1, U[e + 1], W[e + 1])
+            r2, i2 = cmul(r2, i2, U[e + 2], W[e + 2])
+            r3, i3 = cmul(r3, i3, U[e + 3], W[e + 3])
             e += 4
         while e < stop:
-            r0, i0 = r0 * U[e] - i0 * W[e], r0 * W[e] + i0 * U[e]
+            r0, i0 = cmul(r0, i0, U[e], W[e])
             e += 1
-        # rescaling by a positive real keeps the argument
-        s0, s1 = 1.0 / (abs(r0) + abs(i0)), 1.0 / (abs(r1) + abs(i1))
-        s2, s3 = 1.0 / (abs(r2) + abs(i2)), 1.0 / (abs(r3) + abs(i3))
-        r0, i0, r1, i1, r2, i2, r3, i3 = r0 * s0, i0 * s0, r1 * s1, i1 * s1, r2 * s2, i2 * s2, r3 * s3, i3 * s3
-    ar, ai = r0 * r1 - i0 * i1, r0 * i1 + i0 * r1
-    br, bi = r2 * r3 - i2 * i3, r2 * i3 + i2 * r3
-    return 2.0 * np.arctan2(ar * bi + ai * br, ar * br - ai * bi)
+        r0, i0 = rescale(r0, i0)
+        r1, i1 = rescale(r1, i1)
+        r2, i2 = rescale(r2, i2)
+        r3, i3 = rescale(r3, i3)
+    return chains_angle(r0, i0, r1, i1, r2, i2, r3, i3)
 
 
 @numba.njit(cache=True, inline="always")
 def cone_triangles(x0, x1, x2, S, m, D, X, U, W):  # pragma: no cover - compiled
     """:func:`cone_factors` over every edge of S."""
     return cone_factors(x0, x1, x2, S, m, 0, S.shape[1], D, X, U, W, 0)
-
-
-@numba.njit(cache=True, inline="always")
-def mod_4pi(x):  # pragma: no cover - compiled
-    """x mod 4π in [0, 4π): a tiny negative x would round to 4π itself."""
-    y = x % FOUR_PI
-    return 0.0 if y >= FOUR_PI else y
 
 
 @numba.njit(cache=True, inline="always")
@@ -131,11 +144,7 @@ def segment_distances(x0, x1, x2, S, lo, hi, d2, o):  # pragma: no cover - compi
     Ax, Ay, Az, Bx, By, Bz, inv_l2 = S[0], S[1], S[2], S[3], S[4], S[5], S[10]
     best = np.inf
     for e in range(lo, hi):
-        a0, a1, a2 = Ax[e] - x0, Ay[e] - x1, Az[e] - x2
-        e0, e1, e2 = Bx[e] - Ax[e], By[e] - Ay[e], Bz[e] - Az[e]
-        u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * inv_l2[e]))
-        p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
-        q = p0 * p0 + p1 * p1 + p2 * p2
+        q = segment_d2(x0, x1, x2, Ax[e], Ay[e], Az[e], Bx[e], By[e], Bz[e], inv_l2[e])
         d2[o + e - lo] = q
         best = min(best, q)
     return best
@@ -153,11 +162,7 @@ def segment_slopes(x0, x1, x2, r, T, lo, hi, G):  # pragma: no cover - compiled
     ``G[e − lo]`` (elementwise; inf where the ball reaches a segment)."""
     Ax, Ay, Az, Bx, By, Bz, L, inv_l2, am = T[0], T[1], T[2], T[3], T[4], T[5], T[6], T[7], T[8]
     for e in range(lo, hi):
-        a0, a1, a2 = Ax[e] - x0, Ay[e] - x1, Az[e] - x2
-        e0, e1, e2 = Bx[e] - Ax[e], By[e] - Ay[e], Bz[e] - Az[e]
-        u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * inv_l2[e]))
-        p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
-        g = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2) - r
+        g = np.sqrt(segment_d2(x0, x1, x2, Ax[e], Ay[e], Az[e], Bx[e], By[e], Bz[e], inv_l2[e])) - r
         # L/g² is the smaller of the two while L <= 2g; a ball reaching the segment gets no bound
         t = L[e] / (g * g) if L[e] <= 2.0 * g else 2.0 / g
         G[e - lo] = am[e] * t if g > 0.0 else np.inf
@@ -170,11 +175,7 @@ def sliver_slopes(x0, x1, x2, r, SL, lo, hi, H):  # pragma: no cover - compiled
     Ax, Ay, Az, Bx, By, Bz, inv_l2, delta = SL[0], SL[1], SL[2], SL[3], SL[4], SL[5], SL[6], SL[7]
     w, wc = SL[8], SL[9]
     for e in range(lo, hi):
-        a0, a1, a2 = Ax[e] - x0, Ay[e] - x1, Az[e] - x2
-        e0, e1, e2 = Bx[e] - Ax[e], By[e] - Ay[e], Bz[e] - Az[e]
-        u = min(1.0, max(0.0, -(a0 * e0 + a1 * e1 + a2 * e2) * inv_l2[e]))
-        p0, p1, p2 = a0 + u * e0, a1 + u * e1, a2 + u * e2
-        g = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2) - delta[e] - r
+        g = np.sqrt(segment_d2(x0, x1, x2, Ax[e], Ay[e], Az[e], Bx[e], By[e], Bz[e], inv_l2[e])) - delta[e] - r
         H[e - lo] = (w[e] / g + wc[e]) / (g * g) if g > 0.0 else np.inf
 
 
@@ -202,13 +203,9 @@ def biot_savart(x0, x1, x2, S, m, lo, hi, g0, g1, g2):  # pragma: no cover - com
     edge). Passing the running sums keeps one summation order across several edge ranges.
     """
     for e in range(lo, hi):
-        v0, v1, v2 = S[0, e] - x0, S[1, e] - x1, S[2, e] - x2
-        w0, w1, w2 = S[3, e] - x0, S[4, e] - x1, S[5, e] - x2
-        a = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-        b = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-        den = a * b * (a * b + v0 * w0 + v1 * w1 + v2 * w2)
-        k = m[e] * (a + b) / den if den > 0.0 else 0.0
-        g0 += k * (v1 * w2 - v2 * w1)
-        g1 += k * (v2 * w0 - v0 * w2)
-        g2 += k * (v0 * w1 - v1 * w0)
+        t0, t1, t2 = biot_savart_term(S[0, e] - x0, S[1, e] - x1, S[2, e] - x2, S[3, e] - x0, S[4, e] - x1,
+                                      S[5, e] - x2, m[e])
+        g0 += t0
+        g1 += t1
+        g2 += t2
     return g0, g1, g2

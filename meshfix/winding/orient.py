@@ -29,10 +29,11 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+from numba.extending import register_jitable
 
 from meshfix._validate import as_mesh
 from meshfix.errors import MeshError
-from meshfix.geometry import face_normal
+from meshfix.geometry import cross, face_normal, half_norm
 from meshfix.progress import tick
 from meshfix.winding.gwn import winding_number
 from meshfix.winding.singular import edge_components, singular_edges
@@ -421,15 +422,11 @@ def _area_and_det(V, G, o):  # pragma: no cover - compiled
     det = np.empty(m)
     for f in range(m):
         i, j, k = G[f, 0], G[f, 1], G[f, 2]
-        c0, c1, c2 = face_normal(V, i, j, k)
-        area[f] = 0.5 * np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-        a0, a1, a2 = V[i, 0] - o[0], V[i, 1] - o[1], V[i, 2] - o[2]
-        u0, u1, u2 = V[j, 0] - o[0], V[j, 1] - o[1], V[j, 2] - o[2]
-        v0, v1, v2 = V[k, 0] - o[0], V[k, 1] - o[1], V[k, 2] - o[2]
-        c0 = u1 * v2 - u2 * v1
-        c1 = u2 * v0 - u0 * v2
-        c2 = u0 * v1 - u1 * v0
-        det[f] = (a0 * c0 + a2 * c2) + a1 * c1  # the order numpy's einsum sums in (measured)
+        n0, n1, n2 = face_normal(V, i, j, k)
+        area[f] = half_norm(n0, n1, n2)
+        c0, c1, c2 = cross(V[j, 0] - o[0], V[j, 1] - o[1], V[j, 2] - o[2],
+                           V[k, 0] - o[0], V[k, 1] - o[1], V[k, 2] - o[2])
+        det[f] = einsum_dot(V[i, 0] - o[0], V[i, 1] - o[1], V[i, 2] - o[2], c0, c1, c2)
     return area, det
 
 
@@ -469,14 +466,17 @@ compile of about 3 s); below it numpy and a Python walk give the same figures in
 def _area_and_det_numpy(V, G, o):
     """:func:`_area_and_det` in numpy: the same operations in the same order (no compile)."""
     a, b, c = V[G[:, 0]], V[G[:, 1]], V[G[:, 2]]
-    u, v = b - a, c - a
-    n0, n1, n2 = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2], u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    area = 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-    a, u, v = a - o, b - o, c - o
-    c0 = u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1]
-    c1 = u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2]
-    c2 = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    return area, (a[:, 0] * c0 + a[:, 2] * c2) + a[:, 1] * c1
+    area = half_norm(*cross(*(b - a).T, *(c - a).T))
+    return area, einsum_dot(*(a - o).T, *cross(*(b - o).T, *(c - o).T))
+
+
+def einsum_dot(a0, a1, a2, c0, c1, c2):
+    """a · c in the order ``np.einsum("ij,ij->i", a, c)`` sums in (its SIMD loop adds the middle
+    product last; measured), elementwise: the compiled loop's and numpy's volumes bit for bit."""
+    return (a0 * c0 + a2 * c2) + a1 * c1
+
+
+register_jitable(inline="always")(einsum_dot)
 
 
 def _pair_and_walk_small(G, n):

@@ -13,6 +13,7 @@ import numba
 import numpy as np
 
 from meshfix.errors import MeshError
+from meshfix.geometry import cross, face_normal, half_norm
 
 MAX_LOOP = 4000
 """Longest loop triangulated (the table is k² floats)."""
@@ -88,10 +89,7 @@ def _dp_numpy(P, forbidden, sine):
         j = i + gap
         m = i + np.arange(1, gap)[None, :]  # (r, gap - 1)
         u, v = P[m] - P[i], P[j] - P[i]  # (r, gap - 1, 3)
-        n0 = u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1]
-        n1 = u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2]
-        n2 = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
-        a = 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        a = half_norm(*cross(*np.moveaxis(u, -1, 0), *np.moveaxis(v, -1, 0)))
         c = (cost[i, m] + cost[m, j]) + a
         if sine >= 0.0:
             longest = np.zeros(a.shape)
@@ -122,12 +120,8 @@ def _dp_numpy(P, forbidden, sine):
 
 @numba.njit(cache=True)
 def _area(P, i, j, k):  # pragma: no cover - compiled
-    u0, u1, u2 = P[j, 0] - P[i, 0], P[j, 1] - P[i, 1], P[j, 2] - P[i, 2]
-    v0, v1, v2 = P[k, 0] - P[i, 0], P[k, 1] - P[i, 1], P[k, 2] - P[i, 2]
-    n0 = u1 * v2 - u2 * v1
-    n1 = u2 * v0 - u0 * v2
-    n2 = u0 * v1 - u1 * v0
-    return 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    n0, n1, n2 = face_normal(P, i, j, k)
+    return half_norm(n0, n1, n2)
 
 
 @numba.njit(cache=True)
