@@ -367,13 +367,12 @@ def near_far_point(x0, x1, x2, T, delta, scratch):  # pragma: no cover - compile
     nn = walk_tree(_far_node_test, x0, x1, x2, 0.0, delta, CP, NP, lo, hi, child, stack, near, acc)
     ne = 0
     own = 0
-    best = np.inf
     t = 0
     while t < nn:
         q0, q1, t = _next_run(near, t, nn)
         lo_e, hi_e = ptr[q0], ptr[q1]
         own += cone_factors(x0, x1, x2, S, m, lo_e, hi_e, D, X, U, W, ne)
-        best = min(best, segment_distances(x0, x1, x2, S, lo_e, hi_e, D2, ne))
+        segment_distances(x0, x1, x2, S, lo_e, hi_e, D2, ne)
         for e in range(lo_e, hi_e):
             Mn[ne + e - lo_e] = m[e]
             Ln[ne + e - lo_e] = S[9, e]
@@ -383,25 +382,33 @@ def near_far_point(x0, x1, x2, T, delta, scratch):  # pragma: no cover - compile
     om = mod_4pi(om + acc[0])
     if ne == 0:
         return om, acc[8], 0.0, 0.0, nn, ne
-    g0, h0 = slope_sums(D2[:ne], Ln[:ne], Am[:ne])
+    g0, h0, best = _near_slope_sums(D2[:ne], Ln[:ne], Am[:ne])
     return om, min(np.sqrt(best), acc[8]), g0, h0, nn, ne
 
 
+@numba.njit(cache=True, inline="always")
+def slope_terms(d2, L, am):  # pragma: no cover - compiled
+    """One edge's terms |m|·min(L/d², 2/d) of G0 >= |∇Ω| and 2|m|·min(L/d³, 2/d²) of H0 >= ‖∇²Ω‖,
+    at squared distance d2 from x (length L, |m| am; :mod:`meshfix.trace.march_kernel`'s
+    docstring). Branch-free, so that the loops summing it vectorize."""
+    d = np.sqrt(d2)
+    g1, g2 = L / d2, 2.0 / d
+    h1, h2 = 2.0 * L / (d2 * d), 4.0 / d2
+    return am * (g1 if g1 < g2 else g2), am * (h1 if h1 < h2 else h2)
+
+
 @numba.njit(cache=True, fastmath={"reassoc", "contract"}, error_model="numpy")
-def slope_sums(d2, L, am):  # pragma: no cover - compiled
-    """G0 = Σ|m|·min(L/d², 2/d) >= |∇Ω| and H0 = Σ 2|m|·min(L/d³, 2/d²) >= ‖∇²Ω‖ over the edges at
-    squared distances d2 (lengths L, |m| am; :mod:`meshfix.trace.march_kernel`'s docstring).
-    Branch-free, so that LLVM vectorizes it: the march's sums over every edge, and the near
-    edges' here."""
+def _near_slope_sums(d2, L, am):  # pragma: no cover - compiled
+    """G0ₙ, H0ₙ (:func:`slope_terms` summed) and min d² over the near edges."""
     g0 = 0.0
     h0 = 0.0
+    best = np.inf
     for e in range(d2.shape[0]):
-        d = np.sqrt(d2[e])
-        g1, g2 = L[e] / d2[e], 2.0 / d
-        h1, h2 = 2.0 * L[e] / (d2[e] * d), 4.0 / d2[e]
-        g0 += am[e] * (g1 if g1 < g2 else g2)
-        h0 += am[e] * (h1 if h1 < h2 else h2)
-    return g0, h0
+        g, h = slope_terms(d2[e], L[e], am[e])
+        g0 += g
+        h0 += h
+        best = min(best, d2[e])
+    return g0, h0, best
 
 
 @numba.njit(cache=True)

@@ -114,7 +114,7 @@ from meshfix.trace.far_field import (
     near_far_point,
     near_gradient,
     skip_radius,
-    slope_sums,
+    slope_terms,
     tree_arrays,
     tree_scratch,
     tree_skip,
@@ -155,6 +155,20 @@ _FAST = {"reassoc", "contract"}  # sums in any order, fused multiply-adds; no as
 _L_ROW = 9  # the edge lengths in Boundary._soa (rows A, B, Z, L, 1/L²)
 
 
+@numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _slope_sums(d2, L, am):  # pragma: no cover - compiled
+    """G0 = Σ|m|·min(L/d², 2/d) >= |∇Ω| and H0 = Σ 2|m|·min(L/d³, 2/d²) >= ‖∇²Ω‖ (module
+    docstring; :func:`meshfix.trace.far_field.slope_terms`), from the squared distances d2 to
+    each edge. Branch-free, so that LLVM vectorizes it."""
+    g0 = 0.0
+    h0 = 0.0
+    for e in range(d2.shape[0]):
+        g, h = slope_terms(d2[e], L[e], am[e])
+        g0 += g
+        h0 += h
+    return g0, h0
+
+
 @numba.njit(cache=True, error_model="numpy")  # no division checks: the inlined loops vectorize
 def _value_bounds(x0, x1, x2, S, m, am, W):  # pragma: no cover - compiled
     """Ω mod 4π in [0, 4π), the distance R to the curves, G0 and H0 at x.
@@ -168,7 +182,7 @@ def _value_bounds(x0, x1, x2, S, m, am, W):  # pragma: no cover - compiled
     own = cone_triangles(x0, x1, x2, S, m, D, X, U, V)
     om = phase(D, X, U, V, m, own)
     edge_distances(x0, x1, x2, S, d2)
-    g0, h0 = slope_sums(d2, S[_L_ROW], am)
+    g0, h0 = _slope_sums(d2, S[_L_ROW], am)
     return om, np.sqrt(d2.min()), g0, h0
 
 
