@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from numba.extending import register_jitable
 
 
 def cross(u0, u1, u2, v0, v1, v2):
@@ -27,10 +26,10 @@ def tet_volume(a0, a1, a2, n0, n1, n2, o):
     return ((a0 - o[0]) * n0 + (a1 - o[1]) * n1 + (a2 - o[2]) * n2) / 6.0
 
 
-for _fn in (cross, half_norm, tet_volume):
-    # the plain functions serve numpy (small inputs, nothing to compile); compiled code calls them
-    # as they are, inlined into its loops
-    register_jitable(inline="always")(_fn)
+# the plain functions serve numpy (small inputs, nothing to compile); compiled loops inline these
+cross_jit = numba.njit(cache=True, inline="always")(cross)
+half_norm_jit = numba.njit(cache=True, inline="always")(half_norm)
+tet_volume_jit = numba.njit(cache=True, inline="always")(tet_volume)
 
 
 @numba.njit(cache=True, inline="always")
@@ -40,8 +39,8 @@ def face_normal(V, i, j, k):  # pragma: no cover - compiled
     The operations in the order of ``np.cross(b - a, c - a)``, so its norm halved is
     :func:`face_areas` bit for bit.
     """
-    return cross(V[j, 0] - V[i, 0], V[j, 1] - V[i, 1], V[j, 2] - V[i, 2],
-                 V[k, 0] - V[i, 0], V[k, 1] - V[i, 1], V[k, 2] - V[i, 2])
+    return cross_jit(V[j, 0] - V[i, 0], V[j, 1] - V[i, 1], V[j, 2] - V[i, 2],
+                     V[k, 0] - V[i, 0], V[k, 1] - V[i, 1], V[k, 2] - V[i, 2])
 
 
 def face_areas(V, F) -> np.ndarray:
@@ -106,8 +105,8 @@ def _face_measures(V, F, o):  # pragma: no cover - compiled
     for f in range(m):
         a = F[f, 0]
         n0, n1, n2 = face_normal(V, a, F[f, 1], F[f, 2])
-        area[f] = half_norm(n0, n1, n2)
-        det[f] = tet_volume(V[a, 0], V[a, 1], V[a, 2], n0, n1, n2, o)
+        area[f] = half_norm_jit(n0, n1, n2)
+        det[f] = tet_volume_jit(V[a, 0], V[a, 1], V[a, 2], n0, n1, n2, o)
     return area, det
 
 

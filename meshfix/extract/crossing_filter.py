@@ -66,7 +66,7 @@ from __future__ import annotations
 import numpy as np
 
 from meshfix.extract import crossing_kernels
-from meshfix.extract.crossing_kernels import orient_sign, side_sign
+from meshfix.extract.crossing_kernels import certain_sign, orient_det, side_det
 
 MAX_CELLS = 64
 """A box spanning more cells than this is tested against every other box instead."""
@@ -202,8 +202,8 @@ def _overlap(lo, hi, a, b):
 
 def _orient(a, b, c, p):
     """Certain sign (-1, 0 = unknown, +1) of orient(a, b, c, p) = det[b − a, c − a, p − a] in
-    float64, for (k, 3) arrays of points (:func:`meshfix.extract.crossing_kernels.orient_sign`)."""
-    return orient_sign(*(b - a).T, *(c - a).T, *(p - a).T)
+    float64, for (k, 3) arrays of points (:func:`meshfix.extract.crossing_kernels.orient_det`)."""
+    return certain_sign(*orient_det(*(b - a).T, *(c - a).T, *(p - a).T))
 
 
 def _planes(T):
@@ -224,7 +224,7 @@ def _planes(T):
 
 def _side(T, N, M, f, g, i):
     """Certain sign (-1, 0 = unknown, +1) of orient(face f's corners, corner i of face g)."""
-    return side_sign(*(T[g, i] - T[f, 0]).T, *N[f].T, *M[f].T)
+    return certain_sign(*side_det(*(T[g, i] - T[f, 0]).T, *N[f].T, *M[f].T))
 
 
 def _shared(F, f, g):

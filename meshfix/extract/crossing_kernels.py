@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from numba.extending import register_jitable
 
 EPS = np.finfo(np.float64).eps / 2  # the unit roundoff
 ERR_BOUND = 2.0 * (7.0 + 56.0 * EPS) * EPS
@@ -53,47 +52,49 @@ PAIR_WORK = 8
 runs on every thread from about 125k entries (a 50k-face mesh) up."""
 
 
-def orient_sign(ux, uy, uz, vx, vy, vz, wx, wy, wz):
-    """Certain sign (-1, 0 = unknown, +1) of det[u, v, w] = orient(a, b, c, p) in float64, with
-    u = b − a, v = c − a, w = p − a: the determinant expanded along u against ERR_BOUND times its
-    permanent. Elementwise: on floats in the compiled loops, on numpy arrays in
-    :mod:`meshfix.extract.crossing_filter`, with the same operations in the same order."""
+def orient_det(ux, uy, uz, vx, vy, vz, wx, wy, wz):
+    """det[u, v, w] = orient(a, b, c, p) in float64 (u = b − a, v = c − a, w = p − a), expanded
+    along u, and its error bound, ERR_BOUND times its permanent. Elementwise: on floats in the
+    compiled loops, on numpy arrays in :mod:`meshfix.extract.crossing_filter`, with the same
+    operations in the same order."""
     d = ux * (vy * wz - vz * wy) + uy * (vz * wx - vx * wz) + uz * (vx * wy - vy * wx)
     perm = (abs(ux) * (abs(vy * wz) + abs(vz * wy)) + abs(uy) * (abs(vz * wx) + abs(vx * wz))
             + abs(uz) * (abs(vx * wy) + abs(vy * wx)))
-    return certain_sign(d, ERR_BOUND * perm)
+    return d, ERR_BOUND * perm
 
 
-def side_sign(wx, wy, wz, n0, n1, n2, m0, m1, m2):
-    """Certain sign (-1, 0 = unknown, +1) of w · N, for a face's minors N and their absolute
-    products' sums M (``crossing_filter._planes``) and w = p − its first corner (elementwise)."""
-    d = wx * n0 + wy * n1 + wz * n2
-    return certain_sign(d, ERR_BOUND * (abs(wx) * m0 + abs(wy) * m1 + abs(wz) * m2))
+def side_det(wx, wy, wz, n0, n1, n2, m0, m1, m2):
+    """w · N and its error bound, for a face's minors N and their absolute products' sums M
+    (``crossing_filter._planes``) and w = p − its first corner (elementwise)."""
+    return wx * n0 + wy * n1 + wz * n2, ERR_BOUND * (abs(wx) * m0 + abs(wy) * m1 + abs(wz) * m2)
 
 
 def certain_sign(d, bound):
     """The sign of a determinant d computed with error at most ``bound``: -1, +1, or 0 = unknown
-    (elementwise; int8)."""
+    (elementwise; int8 on arrays)."""
     return (d > bound) * np.int8(1) - (d < -bound) * np.int8(1)
 
 
-for _fn in (orient_sign, side_sign, certain_sign):
-    # the plain functions serve numpy; compiled code calls them as they are, inlined into its loops
-    register_jitable(inline="always")(_fn)
+# the plain functions serve numpy; the compiled loops inline these
+_orient_det = numba.njit(cache=True, inline="always")(orient_det)
+_side_det = numba.njit(cache=True, inline="always")(side_det)
+_certain_sign = numba.njit(cache=True, inline="always")(certain_sign)
 
 
 @numba.njit(cache=True, inline="always")
 def _orient(a, b, c, p):  # pragma: no cover - compiled
-    """Certain sign (-1, 0 = unknown, +1) of orient(a, b, c, p) in float64 (:func:`orient_sign`)."""
-    return orient_sign(b[0] - a[0], b[1] - a[1], b[2] - a[2], c[0] - a[0], c[1] - a[1], c[2] - a[2],
-                       p[0] - a[0], p[1] - a[1], p[2] - a[2])
+    """Certain sign (-1, 0 = unknown, +1) of orient(a, b, c, p) in float64 (:func:`orient_det`)."""
+    d, bound = _orient_det(b[0] - a[0], b[1] - a[1], b[2] - a[2], c[0] - a[0], c[1] - a[1], c[2] - a[2],
+                           p[0] - a[0], p[1] - a[1], p[2] - a[2])
+    return _certain_sign(d, bound)
 
 
 @numba.njit(cache=True, inline="always")
 def _side(T, N, M, f, g, i):  # pragma: no cover - compiled
     """Certain sign (-1, 0 = unknown, +1) of orient(face f's corners, corner i of face g)."""
-    return side_sign(T[g, i, 0] - T[f, 0, 0], T[g, i, 1] - T[f, 0, 1], T[g, i, 2] - T[f, 0, 2],
-                     N[f, 0], N[f, 1], N[f, 2], M[f, 0], M[f, 1], M[f, 2])
+    d, bound = _side_det(T[g, i, 0] - T[f, 0, 0], T[g, i, 1] - T[f, 0, 1], T[g, i, 2] - T[f, 0, 2],
+                         N[f, 0], N[f, 1], N[f, 2], M[f, 0], M[f, 1], M[f, 2])
+    return _certain_sign(d, bound)
 
 
 @numba.njit(cache=True, inline="always")

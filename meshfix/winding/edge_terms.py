@@ -8,7 +8,8 @@ run, issue 19). The same operations in the same order either way, so the two pat
 figures bit for bit. This module does not import numba.
 
 The one construct the two do not share is a selection: :func:`select` is ``np.where`` here, and
-``a if c else b`` in compiled code (its overload in :mod:`meshfix.winding.kernels`). A division
+``a if c else b`` in compiled code (:mod:`meshfix.winding.kernels` compiles these functions with
+that one in its place). A division
 that a selection guards divides by ``select(c, t, 1.0)``, so that neither path divides by zero.
 """
 

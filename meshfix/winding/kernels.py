@@ -9,9 +9,8 @@ inlined (``inline="always"``) by the parallel loops of :mod:`meshfix.winding.ang
 
 The per-edge arithmetic (a cone factor, a Biot–Savart term, the complex products of the phase,
 mod 4π) is written once, elementwise, in :mod:`meshfix.winding.edge_terms`, which numpy calls on
-arrays for small batches; this module registers those functions for compiled code
-(``register_jitable(inline="always")``, and ``select`` as ``a if c else b``), so the loops below
-call them as they are and both paths give the same figures bit for bit.
+arrays for small batches; this module compiles those same functions for its loops (:func:`_compiled`: ``select``
+becomes ``a if c else b``), so both paths give the same figures bit for bit.
 
 Edge rows ``S`` are :attr:`meshfix.winding.angle_valued.Boundary._soa`: (11, k) float64, rows A (3), B (3),
 Z (3, the cone apex), L (edge length), 1/L². numba caches a kernel with its caller's file: after
@@ -20,21 +19,12 @@ editing this file or :mod:`meshfix.winding.edge_terms` delete the ``__pycache__`
 
 from __future__ import annotations
 
+import types
+
 import numba
 import numpy as np
-from numba.extending import overload, register_jitable
 
 from meshfix.winding import edge_terms
-from meshfix.winding.edge_terms import (
-    biot_savart_term,
-    chains_angle,
-    cmul,
-    cone_factor,
-    factor_ok,
-    mod_4pi,
-    own_angle,
-    rescale,
-)
 
 CHUNK = 256
 """Points per task of the parallel kernels (each task allocates its scratch once)."""
@@ -43,19 +33,35 @@ PRODUCT_BLOCK = 256
 """Edges per block of the phase product; each of its 4 chains is rescaled after a block."""
 
 
-@overload(edge_terms.select)
+def _compiled(fn, calls):
+    """``fn`` of :mod:`meshfix.winding.edge_terms` compiled into each caller's loop
+    (``inline="always"``): the same code object, with the functions it calls bound to their
+    compiled versions in ``calls``. So its arithmetic is written once, and inlining it fires no
+    compile of its own (:class:`meshfix.kernels.count_compiles`)."""
+    scope = dict(fn.__globals__)
+    scope.update(calls)
+    twin = types.FunctionType(fn.__code__, scope, fn.__name__, fn.__defaults__, fn.__closure__)
+    twin.__module__, twin.__qualname__, twin.__doc__ = fn.__module__, fn.__qualname__, fn.__doc__
+    out = numba.njit(cache=True, inline="always")(twin)
+    calls[fn.__name__] = out
+    return out
+
+
+@numba.njit(cache=True, inline="always")
 def _select(c, a, b):  # pragma: no cover - compiled
-    """:func:`meshfix.winding.edge_terms.select` in compiled code, on scalars: ``a if c else b``."""
-    if isinstance(c, numba.types.Boolean):
-        def impl(c, a, b):
-            return a if c else b
-        return impl
-    return None
+    """:func:`meshfix.winding.edge_terms.select` on scalars."""
+    return a if c else b
 
 
-for _fn in (factor_ok, cone_factor, own_angle, cmul, rescale, chains_angle, mod_4pi, biot_savart_term):
-    # compiled code calls these functions of meshfix.winding.edge_terms as they are, inlined into its loops
-    register_jitable(inline="always")(_fn)
+_CALLS = {"select": _select}
+factor_ok = _compiled(edge_terms.factor_ok, _CALLS)
+cone_factor = _compiled(edge_terms.cone_factor, _CALLS)
+own_angle = _compiled(edge_terms.own_angle, _CALLS)
+cmul = _compiled(edge_terms.cmul, _CALLS)
+rescale = _compiled(edge_terms.rescale, _CALLS)
+chains_angle = _compiled(edge_terms.chains_angle, _CALLS)
+mod_4pi = _compiled(edge_terms.mod_4pi, _CALLS)
+biot_savart_term = _compiled(edge_terms.biot_savart_term, _CALLS)
 
 
 @numba.njit(cache=True, inline="always")

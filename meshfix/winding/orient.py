@@ -29,11 +29,10 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from numba.extending import register_jitable
 
 from meshfix._validate import as_mesh
 from meshfix.errors import MeshError
-from meshfix.geometry import cross, face_normal, half_norm
+from meshfix.geometry import cross, cross_jit, face_normal, half_norm, half_norm_jit
 from meshfix.progress import tick
 from meshfix.winding.gwn import winding_number
 from meshfix.winding.singular import edge_components, singular_edges
@@ -423,10 +422,10 @@ def _area_and_det(V, G, o):  # pragma: no cover - compiled
     for f in range(m):
         i, j, k = G[f, 0], G[f, 1], G[f, 2]
         n0, n1, n2 = face_normal(V, i, j, k)
-        area[f] = half_norm(n0, n1, n2)
-        c0, c1, c2 = cross(V[j, 0] - o[0], V[j, 1] - o[1], V[j, 2] - o[2],
-                           V[k, 0] - o[0], V[k, 1] - o[1], V[k, 2] - o[2])
-        det[f] = einsum_dot(V[i, 0] - o[0], V[i, 1] - o[1], V[i, 2] - o[2], c0, c1, c2)
+        area[f] = half_norm_jit(n0, n1, n2)
+        c0, c1, c2 = cross_jit(V[j, 0] - o[0], V[j, 1] - o[1], V[j, 2] - o[2],
+                               V[k, 0] - o[0], V[k, 1] - o[1], V[k, 2] - o[2])
+        det[f] = _einsum_dot_jit(V[i, 0] - o[0], V[i, 1] - o[1], V[i, 2] - o[2], c0, c1, c2)
     return area, det
 
 
@@ -467,16 +466,16 @@ def _area_and_det_numpy(V, G, o):
     """:func:`_area_and_det` in numpy: the same operations in the same order (no compile)."""
     a, b, c = V[G[:, 0]], V[G[:, 1]], V[G[:, 2]]
     area = half_norm(*cross(*(b - a).T, *(c - a).T))
-    return area, einsum_dot(*(a - o).T, *cross(*(b - o).T, *(c - o).T))
+    return area, _einsum_dot(*(a - o).T, *cross(*(b - o).T, *(c - o).T))
 
 
-def einsum_dot(a0, a1, a2, c0, c1, c2):
+def _einsum_dot(a0, a1, a2, c0, c1, c2):
     """a · c in the order ``np.einsum("ij,ij->i", a, c)`` sums in (its SIMD loop adds the middle
     product last; measured), elementwise: the compiled loop's and numpy's volumes bit for bit."""
     return (a0 * c0 + a2 * c2) + a1 * c1
 
 
-register_jitable(inline="always")(einsum_dot)
+_einsum_dot_jit = numba.njit(cache=True, inline="always")(_einsum_dot)
 
 
 def _pair_and_walk_small(G, n):

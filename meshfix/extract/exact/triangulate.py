@@ -13,7 +13,7 @@ import numba
 import numpy as np
 
 from meshfix.errors import MeshError
-from meshfix.geometry import cross, face_normal, half_norm
+from meshfix.geometry import cross, face_normal, half_norm, half_norm_jit
 
 MAX_LOOP = 4000
 """Longest loop triangulated (the table is k² floats)."""
@@ -121,7 +121,7 @@ def _dp_numpy(P, forbidden, sine):
 @numba.njit(cache=True)
 def _area(P, i, j, k):  # pragma: no cover - compiled
     n0, n1, n2 = face_normal(P, i, j, k)
-    return half_norm(n0, n1, n2)
+    return half_norm_jit(n0, n1, n2)
 
 
 @numba.njit(cache=True)
