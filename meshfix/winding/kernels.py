@@ -9,8 +9,9 @@ inlined (``inline="always"``) by the parallel loops of :mod:`meshfix.winding.ang
 
 The per-edge arithmetic (a cone factor, a Biot–Savart term, the complex products of the phase,
 mod 4π) is written once, elementwise, in :mod:`meshfix.winding.edge_terms`, which numpy calls on
-arrays for small batches; this module compiles those same functions for its loops (:func:`_compiled`: ``select``
-becomes ``a if c else b``), so both paths give the same figures bit for bit.
+arrays for small batches; this module compiles those same functions for its loops
+(:func:`_compiled`: ``select`` becomes ``a if c else b``), so both paths give the same figures
+bit for bit.
 
 Edge rows ``S`` are :attr:`meshfix.winding.angle_valued.Boundary._soa`: (11, k) float64, rows A (3), B (3),
 Z (3, the cone apex), L (edge length), 1/L². numba caches a kernel with its caller's file: after
