@@ -57,36 +57,49 @@ PAIR_WORK = 8
 runs on every thread from about 125k entries (a 50k-face mesh) up."""
 
 
-@numba.njit(cache=True, inline="always")
-def _orient(a, b, c, p):  # pragma: no cover - compiled
-    """(det, certain sign: -1, 0 = unknown, +1) of orient(a, b, c, p) in float64."""
-    ux, uy, uz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
-    vx, vy, vz = c[0] - a[0], c[1] - a[1], c[2] - a[2]
-    wx, wy, wz = p[0] - a[0], p[1] - a[1], p[2] - a[2]
+def orient_det(ux, uy, uz, vx, vy, vz, wx, wy, wz):
+    """det[u, v, w] = orient(a, b, c, p) in float64 (u = b − a, v = c − a, w = p − a), expanded
+    along u, and its error bound, ERR_BOUND times its permanent. Elementwise: on floats in the
+    compiled loops, on numpy arrays in :mod:`meshfix.extract.crossing_filter`, with the same
+    operations in the same order."""
     d = ux * (vy * wz - vz * wy) + uy * (vz * wx - vx * wz) + uz * (vx * wy - vy * wx)
     perm = (abs(ux) * (abs(vy * wz) + abs(vz * wy)) + abs(uy) * (abs(vz * wx) + abs(vx * wz))
             + abs(uz) * (abs(vx * wy) + abs(vy * wx)))
-    bound = ERR_BOUND * perm
-    if d > bound:
-        return 1
-    if d < -bound:
-        return -1
-    return 0
+    return d, ERR_BOUND * perm
+
+
+def side_det(wx, wy, wz, n0, n1, n2, m0, m1, m2):
+    """w · N and its error bound, for a face's minors N and their absolute products' sums M
+    (``crossing_filter._planes``) and w = p − its first corner (elementwise)."""
+    return wx * n0 + wy * n1 + wz * n2, ERR_BOUND * (abs(wx) * m0 + abs(wy) * m1 + abs(wz) * m2)
+
+
+def certain_sign(d, bound):
+    """The sign of a determinant d computed with error at most ``bound``: -1, +1, or 0 = unknown
+    (elementwise; int8 on arrays)."""
+    return (d > bound) * np.int8(1) - (d < -bound) * np.int8(1)
+
+
+# the plain functions serve numpy; the compiled loops inline these
+_orient_det = numba.njit(cache=True, inline="always")(orient_det)
+_side_det = numba.njit(cache=True, inline="always")(side_det)
+_certain_sign = numba.njit(cache=True, inline="always")(certain_sign)
+
+
+@numba.njit(cache=True, inline="always")
+def _orient(a, b, c, p):  # pragma: no cover - compiled
+    """Certain sign (-1, 0 = unknown, +1) of orient(a, b, c, p) in float64 (:func:`orient_det`)."""
+    d, bound = _orient_det(b[0] - a[0], b[1] - a[1], b[2] - a[2], c[0] - a[0], c[1] - a[1], c[2] - a[2],
+                           p[0] - a[0], p[1] - a[1], p[2] - a[2])
+    return _certain_sign(d, bound)
 
 
 @numba.njit(cache=True, inline="always")
 def _side(T, N, M, f, g, i):  # pragma: no cover - compiled
     """Certain sign (-1, 0 = unknown, +1) of orient(face f's corners, corner i of face g)."""
-    wx = T[g, i, 0] - T[f, 0, 0]
-    wy = T[g, i, 1] - T[f, 0, 1]
-    wz = T[g, i, 2] - T[f, 0, 2]
-    d = wx * N[f, 0] + wy * N[f, 1] + wz * N[f, 2]
-    bound = ERR_BOUND * (abs(wx) * M[f, 0] + abs(wy) * M[f, 1] + abs(wz) * M[f, 2])
-    if d > bound:
-        return 1
-    if d < -bound:
-        return -1
-    return 0
+    d, bound = _side_det(T[g, i, 0] - T[f, 0, 0], T[g, i, 1] - T[f, 0, 1], T[g, i, 2] - T[f, 0, 2],
+                         N[f, 0], N[f, 1], N[f, 2], M[f, 0], M[f, 1], M[f, 2])
+    return _certain_sign(d, bound)
 
 
 @numba.njit(cache=True, inline="always")
