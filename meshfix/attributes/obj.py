@@ -5,6 +5,7 @@ back with the ``.mtl`` beside the OBJ."""
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +46,23 @@ class _Index:
         if self.bad is None:
             self.bad = message
         return -2
+
+
+_ATTRIBUTE_RECORD = re.compile(
+    rb"^[ \t]*(?:(?:vt|vn|usemtl)(?:[ \t]|$)|f[ \t][^\n]*/|v(?:[ \t]+[^ \t\n]+){6}[ \t]*$)", re.M)
+"""A line that gives an OBJ an attribute: ``vt``, ``vn``, ``usemtl``, a face with ``/`` (``vt``/``vn``
+references, kept or dropped) or ``v x y z r g b`` (a vertex colour)."""
+_ODD_BYTES = re.compile(rb"[^\t\n\x20-\x7e]")
+"""Bytes that make ``str.split`` differ from splitting at spaces and tabs (CR, form feeds, non-ASCII)."""
+
+
+def obj_carries_attributes(p: Path) -> bool:
+    """False when the OBJ at ``p`` has no line :func:`read_obj_attributes` would make an attribute of
+    (only ``v x y z`` positions, plain ``f`` indices, comments, groups, ``mtllib``): it reads as
+    empty :class:`Attributes`, so there is nothing to read line by line (a second of Python on a
+    70k-face file). True for anything else, and for a file with bytes this scan does not judge."""
+    data = p.read_bytes()
+    return bool(_ODD_BYTES.search(data) or _ATTRIBUTE_RECORD.search(data))
 
 
 def read_obj_attributes(p: Path) -> tuple[Attributes, np.ndarray]:

@@ -9,7 +9,7 @@ import numpy as np
 
 from meshfix.attributes.gltf import read_gltf_attributes
 from meshfix.attributes.model import AttributeWarning, Attributes
-from meshfix.attributes.obj import read_obj_attributes
+from meshfix.attributes.obj import obj_carries_attributes, read_obj_attributes
 from meshfix.attributes.ply import read_ply_attributes
 from meshfix.mesh import Mesh
 
@@ -44,7 +44,7 @@ def read_attributes(path, mesh: Mesh) -> Attributes:
     p = Path(path)
     fmt = p.suffix.lower().lstrip(".")
     m = len(mesh.F)
-    if fmt not in ATTRIBUTE_FORMATS:
+    if fmt not in ATTRIBUTE_FORMATS or (fmt == "obj" and not obj_carries_attributes(p)):
         return Attributes(m, source=str(p))
     try:
         if fmt == "obj":

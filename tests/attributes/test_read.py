@@ -245,3 +245,30 @@ def test_mtl_libraries_on_one_line_and_texture_options(tmp_path):
     assert set(attrs.files) == {str(tmp_path / n) for n in ("a.mtl", "b.mtl", "bump.png")}
     write_attributed(tmp_path / "out.obj", mesh.V, mesh.F, attrs)
     assert "map_Bump -bm 0.5 bump.png" in (tmp_path / "out.mtl").read_text()
+
+
+@pytest.mark.parametrize("text, carries", [
+    ("# plain\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\no part\ng a\nmtllib m.mtl\nf 1 2 3\nf 1 3 4 2\n", False),
+    ("v 0 0 0 1\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", False),  # a w coordinate is no colour
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1 2 3\n", True),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\n  vn 0 0 1\nf 1 2 3\n", True),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1//1 2//1 3//1\n", True),  # vn references without vn lines: dropped
+    ("v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1\nf 1 2 3\n", True),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl red\nf 1 2 3\n", True),
+    ("v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\n", True),  # not judged by the scan: read by lines
+])
+def test_obj_scan_agrees_with_the_line_reader(tmp_path, text, carries):
+    """The quick scan that skips the line reader says 'no attributes' only where the line reader
+    finds none and drops none."""
+    from meshfix.attributes.obj import obj_carries_attributes, read_obj_attributes
+
+    p = tmp_path / "m.obj"
+    p.write_bytes(text.encode())
+    assert obj_carries_attributes(p) is carries
+    full, _ = read_obj_attributes(p)
+    if not carries:
+        assert full.empty and not full.dropped
+        attrs = read_attributes(p, read_mesh(p))
+        assert attrs.empty and not attrs.dropped
+    elif "\r" not in text:
+        assert not full.empty or full.dropped
