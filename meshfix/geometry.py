@@ -6,11 +6,12 @@ at millions of faces); :func:`face_normal` is inlined into each caller's loop.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from meshfix.jit import njit
 
-@numba.njit(cache=True, inline="always")
+
+@njit(cache=True, inline="always")
 def face_normal(V, i, j, k):  # pragma: no cover - compiled
     """(V[j] − V[i]) × (V[k] − V[i]) as 3 floats: twice the vector area of the face (i, j, k).
 
@@ -72,7 +73,7 @@ def face_measures(V, F, o):
     return area, det
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _face_measures(V, F, o):  # pragma: no cover - compiled
     """(m,) areas and (m,) signed tetrahedron volumes (against the origin o, (3,)) of the faces.
 
@@ -92,7 +93,7 @@ def _face_measures(V, F, o):  # pragma: no cover - compiled
     return area, det
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def total_area(V, F):  # pragma: no cover - compiled
     """The sum of the face areas (0.7 s less than numpy's at 4.4M faces)."""
     total = 0.0

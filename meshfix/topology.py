@@ -6,8 +6,9 @@ the orientation and every repair method, so it sits at the bottom of the package
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from meshfix.jit import njit
 
 
 def face_components(F, n_vertices: int) -> tuple[int, np.ndarray]:
@@ -62,7 +63,7 @@ def _face_components_sparse(F, n: int) -> tuple[int, np.ndarray]:
     return len(first), rank[inv.ravel()]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _find(parent, x):  # pragma: no cover - compiled
     while parent[x] != x:
         parent[x] = parent[parent[x]]  # path halving keeps the trees shallow
@@ -70,7 +71,7 @@ def _find(parent, x):  # pragma: no cover - compiled
     return x
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _face_components(F, n):  # pragma: no cover - compiled
     # union-find on the n vertices (faces join their three corners), not on the
     # (m + n)-node face-vertex graph

@@ -64,9 +64,7 @@ def progress_bar(quiet: bool = False, *, plain: bool = False) -> Iterator[Progre
     once on stderr, with its estimate (:func:`compile_note`), since a first run
     can sit for half a minute in one stage.
     """
-    from numba.core import event
-
-    with event.install_listener("numba:compile", compile_note()):
+    with compile_notes():
         if quiet:
             yield None
             return
@@ -135,6 +133,32 @@ def _isatty(stream) -> bool:
         return stream.isatty()
     except (AttributeError, ValueError):
         return False
+
+
+@contextlib.contextmanager
+def compile_notes():
+    """While open, :func:`compile_note`'s listener says when a kernel group compiles; it is installed
+    when numba is loaded (:func:`meshfix.jit.call_when_loaded`), so a run that needs no kernel does
+    not import numba for it."""
+    from meshfix.jit import call_when_loaded
+
+    installed = []
+
+    def install():
+        from numba.core import event
+
+        installed.append(compile_note())
+        event.register("numba:compile", installed[0])
+
+    cancel = call_when_loaded(install)
+    try:
+        yield
+    finally:
+        cancel()
+        if installed:
+            from numba.core import event
+
+            event.unregister("numba:compile", installed[0])
 
 
 def compile_note():

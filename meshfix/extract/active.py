@@ -37,11 +37,11 @@ from __future__ import annotations
 
 import functools
 
-import numba
 import numpy as np
 
 from meshfix.extract.grid import Grid
 from meshfix.extract.threads import threads_for
+from meshfix.jit import njit, prange
 from meshfix.trace.steps import harnack_fraction_3d
 from meshfix.winding.edge_tree import near_far_bounds
 
@@ -107,7 +107,7 @@ def face_cells(V, F, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
     return face, cell
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _axis_test(px, py, pz, a0, a1, a2, b0, b1, b2, c0, c1, c2, e):  # pragma: no cover - compiled
     p0 = px * a0 + py * a1 + pz * a2
     p1 = px * b0 + py * b1 + pz * b2
@@ -116,7 +116,7 @@ def _axis_test(px, py, pz, a0, a1, a2, b0, b1, b2, c0, c1, c2, e):  # pragma: no
     return not (min(p0, min(p1, p2)) > r or max(p0, max(p1, p2)) < -r)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _tri_box(T, t, cx, cy, cz, e):  # pragma: no cover - compiled
     """Separating-axis test of triangle T[t] against the cube of centre c and half-size e."""
     a0, a1, a2 = T[t, 0, 0] - cx, T[t, 0, 1] - cy, T[t, 0, 2] - cz
@@ -147,12 +147,12 @@ def _tri_box(T, t, cx, cy, cz, e):  # pragma: no cover - compiled
     return True
 
 
-@numba.njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True)
 def _face_cells(T, origin, h, shape, off, out, write):  # pragma: no cover - compiled
     m = T.shape[0]
     counts = np.zeros(m, np.int64)
     e = 0.5 * h * (1.0 + BOX_INFLATE)
-    for t in numba.prange(m):
+    for t in prange(m):
         u0 = T[t, 1, 0] - T[t, 0, 0]
         u1 = T[t, 1, 1] - T[t, 0, 1]
         u2 = T[t, 1, 2] - T[t, 0, 2]

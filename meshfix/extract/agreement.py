@@ -47,8 +47,9 @@ fast winding numbers at every sample).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from meshfix.jit import njit
 
 SAMPLES = 16384
 """Points drawn in the bounding box (about 6e-5 of its volume each)."""
@@ -80,6 +81,11 @@ COARSE = 4
 
 DESCEND = 0.02
 """A coarse ball whose term exceeds this share of the screen's limit is bounded by its cells."""
+
+NUMPY_MAX_BALLS = 256
+"""Up to this many balls (cells of D's faces) the screen's bound runs in numpy, a loop over the balls
+vectorized over the samples, with the compiled loop's figures: a small repair then loads no kernel
+(loading the first one sets numba's target up, a third of a second; issue 19)."""
 
 DIRECT_PAIRS = 500
 """When the samples left after the bound times D's faces exceed this many per sample, they are
@@ -229,7 +235,8 @@ def _screen(P, D, Q, limit: float) -> np.ndarray:
     fc, fr, fa = _balls(T, area, fine.ravel(), len(fine_keys))
     cc, cr, ca = _balls(T, area, of_fine.ravel()[fine.ravel()], len(coarse_keys))
     cptr = np.searchsorted(of_fine.ravel(), np.arange(len(coarse_keys) + 1))
-    return _screen_kernel(np.ascontiguousarray(Q), cc, cr, ca, cptr, fc, fr, fa, float(limit))
+    screen = _screen_numpy if len(fine_keys) <= NUMPY_MAX_BALLS else _screen_kernel
+    return screen(np.ascontiguousarray(Q), cc, cr, ca, cptr, fc, fr, fa, float(limit))
 
 
 def _balls(T, area, ball, nb):
@@ -246,7 +253,35 @@ def _balls(T, area, ball, nb):
     return c, r * (1.0 + 1e-9) + 1e-300, np.bincount(ball, weights=area, minlength=nb)
 
 
-@numba.njit(cache=True)
+def _screen_numpy(Q, cc, cr, ca, cptr, fc, fr, fa, limit):
+    """:func:`_screen_kernel`'s bound, ball by ball over all the samples at once: the same terms
+    added in the same order (a sample's sum only grows, so adding past the limit, where the loop
+    stops, changes no answer)."""
+    x, y, z = Q[:, 0], Q[:, 1], Q[:, 2]
+    tot = np.zeros(len(Q))
+    for b in range(len(cr)):
+        t = _ball_terms(x, y, z, cc[b], cr[b], ca[b])
+        hot = np.flatnonzero(t > DESCEND * limit)
+        if len(hot):
+            hx, hy, hz = x[hot], y[hot], z[hot]
+            fine = np.zeros(len(hot))
+            for k in range(cptr[b], cptr[b + 1]):
+                fine += _ball_terms(hx, hy, hz, fc[k], fr[k], fa[k])
+            t[hot] = fine
+        tot += t
+    return tot >= limit
+
+
+def _ball_terms(x, y, z, c, r, a):
+    """a / (|q - c| - r)² at the points (x, y, z), inf where that distance is not positive."""
+    d = np.sqrt((x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2) - r
+    out = np.full(len(d), np.inf)
+    away = d > 0.0
+    out[away] = a / (d[away] * d[away])
+    return out
+
+
+@njit(cache=True)
 def _screen_kernel(Q, cc, cr, ca, cptr, fc, fr, fa, limit):  # pragma: no cover - compiled
     out = np.zeros(len(Q), np.bool_)
     for i in range(len(Q)):

@@ -15,10 +15,10 @@ merge numbers them; the cells around an edge are read back from the table
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from meshfix.extract.grid import CELL_CORNERS, Grid
+from meshfix.jit import njit
 
 # For an edge along axis d starting at a corner, the corner slot q that corner
 # takes in each of the 4 cells around the edge, in the order (du, dv) = (0, 0),
@@ -60,7 +60,7 @@ def active_corners(grid: Grid, active) -> tuple[np.ndarray, np.ndarray]:
     return _merge_corners(base, delta.astype(np.int64))
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _merge_corners(base, delta):  # pragma: no cover - compiled
     a = base.shape[0]
     GI = np.empty((a, 8), np.int64)
@@ -127,7 +127,7 @@ def edge_cells(grid: Grid, corners, table, is_fill, start, axis) -> tuple[np.nda
                        int(grid.corner_shape[0]), int(grid.corner_shape[1]), EDGE_SLOTS, CELL_CORNERS)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _edge_cells(corners, table, is_fill, start, axis, shape, cx, cy, slots, offsets):  # pragma: no cover
     k = start.shape[0]
     rank = -np.ones(k, np.int64)

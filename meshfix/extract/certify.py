@@ -13,11 +13,11 @@ pays for the detailed counts.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from meshfix.errors import MeshError
 from meshfix.geometry import face_measures
+from meshfix.jit import njit
 from meshfix.topology import face_components
 
 __all__ = ["CHECKS", "DEGENERATE_AREA", "certify", "face_components", "signed_volumes"]
@@ -167,7 +167,7 @@ def _edge_check(F, n: int) -> dict:
     return out
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _half_edges_paired(F, n):  # pragma: no cover - compiled
     """True iff every undirected edge carries exactly one half-edge a→b and one b→a.
 

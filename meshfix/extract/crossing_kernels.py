@@ -11,8 +11,9 @@ Its first call compiles for about 4 s (CPU, then cached).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from meshfix.jit import njit, prange
 
 EPS = np.finfo(np.float64).eps / 2  # the unit roundoff
 ERR_BOUND = 2.0 * (7.0 + 56.0 * EPS) * EPS
@@ -52,7 +53,7 @@ PAIR_WORK = 8
 runs on every thread from about 125k entries (a 50k-face mesh) up."""
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _orient(a, b, c, p):  # pragma: no cover - compiled
     """(det, certain sign: -1, 0 = unknown, +1) of orient(a, b, c, p) in float64."""
     ux, uy, uz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
@@ -69,7 +70,7 @@ def _orient(a, b, c, p):  # pragma: no cover - compiled
     return 0
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _side(T, N, M, f, g, i):  # pragma: no cover - compiled
     """Certain sign (-1, 0 = unknown, +1) of orient(face f's corners, corner i of face g)."""
     wx = T[g, i, 0] - T[f, 0, 0]
@@ -84,7 +85,7 @@ def _side(T, N, M, f, g, i):  # pragma: no cover - compiled
     return 0
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _plane_apart(T, F, N, M, f, g):  # pragma: no cover - compiled
     """Whether the corners of face g not shared with face f (by index) are strictly on one side of
     f's plane, at least one of them: the first proof of :func:`_apart`, from precomputed minors."""
@@ -100,7 +101,7 @@ def _plane_apart(T, F, N, M, f, g):  # pragma: no cover - compiled
     return s != 0
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _one_side(A, B, skip0, skip1, skip2):  # pragma: no cover - compiled
     """Whether the corners of B other than those marked skip are strictly on one side of A's plane."""
     s = 0
@@ -117,7 +118,7 @@ def _one_side(A, B, skip0, skip1, skip2):  # pragma: no cover - compiled
     return s != 0
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _apart(TA, TB, fa, fb):  # pragma: no cover - compiled
     """Whether faces A and B provably meet only in what their indices share."""
     sa0 = fa[0] == fb[0] or fa[0] == fb[1] or fa[0] == fb[2]
@@ -156,7 +157,7 @@ def _apart(TA, TB, fa, fb):  # pragma: no cover - compiled
     return False
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _axis_plane_apart(TA, TB, fa, fb):  # pragma: no cover - compiled
     """Whether faces A and B are apart along an axis plane x_u = t, by exact comparisons of their
     corner coordinates (no arithmetic).
@@ -223,7 +224,7 @@ def _axis_plane_apart(TA, TB, fa, fb):  # pragma: no cover - compiled
     return False
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _edge_planes(TA, TB, fa, fb):  # pragma: no cover - compiled
     """Whether some plane through an edge (i, j) of A and the point a_i + n_A (n_A: A's float normal)
     has A's third corner strictly on one side and every corner of B strictly on the other, except
@@ -252,7 +253,7 @@ def _edge_planes(TA, TB, fa, fb):  # pragma: no cover - compiled
     return False
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _overlap(lo, hi, a, b):  # pragma: no cover - compiled
     for k in range(3):
         if lo[a, k] > hi[b, k] or lo[b, k] > hi[a, k]:
@@ -260,11 +261,11 @@ def _overlap(lo, hi, a, b):  # pragma: no cover - compiled
     return True
 
 
-@numba.njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True)
 def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # pragma: no cover - compiled
     # cells in parallel: threads only ever set flags to True, and a pair is skipped only when both
     # of its faces are flagged already, so the flagged set does not depend on the schedule
-    for r in numba.prange(len(starts) - 1):
+    for r in prange(len(starts) - 1):
         s, e = starts[r], starts[r + 1]
         cid = cell[s]
         here = (cid // (dims[1] * dims[2]), (cid // dims[2]) % dims[1], cid % dims[2])

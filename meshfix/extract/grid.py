@@ -10,11 +10,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from meshfix.defaults import MAX_RESOLUTION  # noqa: F401 - defined there for the CLI
 from meshfix.errors import MeshError, OptionError
+from meshfix.jit import njit
 
 
 EXTENT_RANGE = (1e-100, 1e100)
@@ -139,7 +139,7 @@ class Grid:
         return self.corner_index(ijk[:, None, :] + CELL_CORNERS[None, :, :])
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _corner_points(index, cx, cy, origin, h):  # pragma: no cover - compiled
     out = np.empty((index.shape[0], 3))
     for n in range(index.shape[0]):

@@ -20,10 +20,10 @@ ambiguous and keeps marching cubes' interpolated position.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from meshfix.extract.threads import solid_angle
+from meshfix.jit import njit
 
 FOUR_PI = 4.0 * np.pi
 TWO_PI = 2.0 * np.pi
@@ -44,7 +44,7 @@ MAX_LIFT_STEP = np.pi
 """A lift whose samples differ by more than this is not trusted (the edge passes near ∂M)."""
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _edge_hits(P0, axis, h, rank, cell_ptr, cell_faces, T, off, t_out, s_out, write):  # pragma: no cover
     """Face crossings of the segments P0 + t·h·e_axis, t ∈ [0, 1]; two passes (count, write)."""
     k = P0.shape[0]
@@ -123,7 +123,7 @@ def edge_hits(P0, axis, h, rank, cell_ptr, cell_faces, T):
     return off, t, s, grazing
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _sort_segments(off, t, s):  # pragma: no cover - compiled
     for v in range(len(off) - 1):
         a, b = off[v], off[v + 1]
@@ -133,7 +133,7 @@ def _sort_segments(off, t, s):  # pragma: no cover - compiled
             s[a:b] = s[a:b][order]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def face_straddle(off, t, s, w0, w1):  # pragma: no cover - compiled
     """On fill-free edges: the first face crossing where floor(w − 1/2) passes between −1 and 0.
 
@@ -154,7 +154,7 @@ def face_straddle(off, t, s, w0, w1):  # pragma: no cover - compiled
     return out
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def fill_brackets(off, t, s, w0, w1, ns, Om, max_step):  # pragma: no cover - compiled
     """On fill edges: locate the first crossing of w = 1/2 from Ω samples and face jumps.
 
@@ -234,7 +234,7 @@ def fill_brackets(off, t, s, w0, w1, ns, Om, max_step):  # pragma: no cover - co
     return mode, t_lo, t_hi, om_lo, lift_lo, base
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def Om_get(Om, v, i, ns, off):  # pragma: no cover - compiled
     """Ω sample i of edge v in the flat array laid out as ns·v + off[v] + i."""
     return Om[ns * v + off[v] + i]

@@ -22,11 +22,11 @@ to the exact winding number instead of being silently miscounted.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from meshfix.extract.grid import Grid
 from meshfix.extract.threads import threads_for
+from meshfix.jit import njit, prange
 
 PARALLEL_WORK_PER_FACE = 4
 """Work units (of :data:`meshfix.extract.threads.PARALLEL_MIN_WORK`) per face in the parallel pass
@@ -89,7 +89,7 @@ def line_jumps(V, F, grid: Grid, corners, walked) -> tuple[np.ndarray, np.ndarra
     return dK, bad, broken, {"face_line_crossings": int(n_hits), "stray_crossings": int(n_stray)}
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _index_range(lo, hi, o, h, n):  # pragma: no cover - compiled
     """First and last i in [0, n) with lo ≤ o + h·i ≤ hi (the corner coordinates as
     :func:`meshfix.extract.grid._corner_points` rounds them); empty when first > last."""
@@ -102,7 +102,7 @@ def _index_range(lo, hi, o, h, n):  # pragma: no cover - compiled
     return i0, i1
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _lower_bound(a, key):  # pragma: no cover - compiled
     """The first index of sorted ``a`` whose value is ≥ key (``np.searchsorted``, which would add
     seconds to the kernel's first-run compile)."""
@@ -116,12 +116,12 @@ def _lower_bound(a, key):  # pragma: no cover - compiled
     return lo
 
 
-@numba.njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True)
 def _meets_a_line(V, F, origin, h, cy, cz):  # pragma: no cover - compiled
     """(m,) bool: the face has nonzero area and its (y, z) bounding box holds an x-line's point."""
     m = F.shape[0]
     out = np.zeros(m, np.bool_)
-    for f in numba.prange(m):
+    for f in prange(m):
         a, b, c = F[f, 0], F[f, 1], F[f, 2]
         u0 = V[b, 0] - V[a, 0]
         u1 = V[b, 1] - V[a, 1]
@@ -141,7 +141,7 @@ def _meets_a_line(V, F, origin, h, cy, cz):  # pragma: no cover - compiled
     return out
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _line_jumps(V, F, faces, origin, h, cx, cy, cz, corners, walked):  # pragma: no cover - compiled
     c = corners.shape[0]
     dK = np.zeros(c, np.int64)

@@ -41,8 +41,9 @@ before.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from meshfix.jit import njit
 
 NEEDLE_DEGREES = 2.0
 """Faces whose smallest angle is below this are collapsed or flipped when possible."""
@@ -135,7 +136,7 @@ def remove_needles(V, F, h: float, *, degrees: float = NEEDLE_DEGREES,
     return V[used], new[F], stats
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _min_angles(V, F):  # pragma: no cover - compiled
     """(m,) float64 smallest angle of each face, in radians."""
     out = np.empty(F.shape[0])
@@ -144,7 +145,7 @@ def _min_angles(V, F):  # pragma: no cover - compiled
     return out
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _needle_angles(V, F, min_angle):  # pragma: no cover - compiled
     """(m,) float64: each face's smallest angle (as :func:`_min_angles`, bit for bit) where it may be
     under ``min_angle``, +inf where it certainly is not.
@@ -195,7 +196,7 @@ def _twins_reference(F, n):
     return opp
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _twins_compiled(F, n):  # pragma: no cover - compiled
     """:func:`_twins_reference` without the global sort: half-edges bucketed by their smaller
     vertex (a counting sort), each bucket sorted by (larger vertex, half-edge), then paired in
@@ -242,7 +243,7 @@ def _twins_compiled(F, n):  # pragma: no cover - compiled
     return opp
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _tri(V, p, q, r):  # pragma: no cover - compiled
     """Smallest angle of triangle (p, q, r) and its normal (cross product)."""
     ux, uy, uz = V[q, 0] - V[p, 0], V[q, 1] - V[p, 1], V[q, 2] - V[p, 2]
@@ -256,27 +257,27 @@ def _tri(V, p, q, r):  # pragma: no cover - compiled
     return min(a0, min(a1, a2)), nx, ny, nz
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _org(F, he):  # pragma: no cover - compiled
     return F[he // 3, he % 3]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _dst(F, he):  # pragma: no cover - compiled
     return F[he // 3, (he % 3 + 1) % 3]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _nxt(he):  # pragma: no cover - compiled
     return he - he % 3 + (he % 3 + 1) % 3
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _prv(he):  # pragma: no cover - compiled
     return he - he % 3 + (he % 3 + 2) % 3
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _ring(he0, opp, out):  # pragma: no cover - compiled
     """Outgoing half-edges around the origin of he0 into ``out``; their count, or −1 if too long."""
     n = 0
@@ -291,7 +292,7 @@ def _ring(he0, opp, out):  # pragma: no cover - compiled
             return n
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _collapse_score(V, F, opp, h, ring_a, na, ring_b, nb, cos_turn, max_edge):  # pragma: no cover - compiled
     """Smallest angle of the faces moved by collapsing a = org(h) into b = dst(h), or −1 if refused.
 
@@ -332,7 +333,7 @@ def _collapse_score(V, F, opp, h, ring_a, na, ring_b, nb, cos_turn, max_edge):  
     return worst
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _shortest(V, p, q, r):  # pragma: no cover - compiled
     s = np.inf
     for u, v in ((p, q), (q, r), (r, p)):
@@ -341,7 +342,7 @@ def _shortest(V, p, q, r):  # pragma: no cover - compiled
     return np.sqrt(s)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _collapse(F, opp, vhe, alive, h, ring_a, na):  # pragma: no cover - compiled
     """Collapse a = org(h) into b = dst(h): faces of h and its twin go, twins are re-paired."""
     a = _org(F, h)
@@ -365,7 +366,7 @@ def _collapse(F, opp, vhe, alive, h, ring_a, na):  # pragma: no cover - compiled
     alive[f2] = False
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _try_flip(V, F, opp, vhe, frozen, h, max_height, ring):  # pragma: no cover - compiled
     """Flip the edge of half-edge h if that raises the pair's smallest angle; True if flipped."""
     t = opp[h]
@@ -417,7 +418,7 @@ def _try_flip(V, F, opp, vhe, frozen, h, max_height, ring):  # pragma: no cover 
     return True
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _fans(opp, vhe, deg):  # pragma: no cover - compiled
     """Vertices whose fan is not one disc through all their faces (or is too long)."""
     ring = np.empty(MAX_RING, np.int64)
@@ -428,7 +429,7 @@ def _fans(opp, vhe, deg):  # pragma: no cover - compiled
     return frozen
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _pass(V, F, opp, vhe, alive, frozen, cand, min_angle, max_edge, cos_turn, max_height, live):  # pragma: no cover
     """One pass over the needle faces ``cand`` (worst first); returns (collapses, flips)."""
     ring_a = np.empty(MAX_RING, np.int64)

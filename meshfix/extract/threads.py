@@ -14,8 +14,6 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 
-import numba
-
 from meshfix.winding.angle_valued import PARALLEL_MIN_WORK  # noqa: F401  below it a batch runs on one thread
 
 
@@ -27,6 +25,7 @@ def threads_for(work: int):
 
     Example
     -------
+    >>> import numba
     >>> with threads_for(10):
     ...     numba.get_num_threads()
     1
@@ -34,12 +33,27 @@ def threads_for(work: int):
     if work >= PARALLEL_MIN_WORK:
         yield
         return
-    before = numba.get_num_threads()
-    numba.set_num_threads(1)
+    # numba is not imported for this: the count is set when it is loaded (now, or before the block's
+    # first kernel is made: meshfix.jit), so a block that runs numpy paths only does not load it
+    from meshfix.jit import call_when_loaded
+
+    before = []
+
+    def one_thread():
+        import numba
+
+        before.append(numba.get_num_threads())
+        numba.set_num_threads(1)
+
+    cancel = call_when_loaded(one_thread)
     try:
         yield
     finally:
-        numba.set_num_threads(before)
+        cancel()
+        if before:
+            import numba
+
+            numba.set_num_threads(before[0])
 
 
 def solid_angle(bnd, Q):

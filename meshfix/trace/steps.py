@@ -9,10 +9,10 @@ with the file that inlines it: after editing this file delete the callers' ``__p
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from meshfix.errors import MeshError
+from meshfix.jit import njit
 
 FOUR_PI = 4.0 * np.pi
 
@@ -41,7 +41,7 @@ def harnack_fraction_3d(a):
     return 0.5 * np.abs(a + 2.0 - np.sqrt(a * a + 8.0 * a))
 
 
-harnack_fraction_3d_jit = numba.njit(cache=True, inline="always")(harnack_fraction_3d)
+harnack_fraction_3d_jit = njit(cache=True, inline="always")(harnack_fraction_3d)
 """:func:`harnack_fraction_3d` compiled for scalars, inlined into the callers' loops."""
 
 
@@ -77,7 +77,7 @@ def harnack_step(a, dim: int) -> np.ndarray:
     raise MeshError(f"dim must be 2, 3 or 4, got {dim}")
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def harnack_radius_within(R, val, eps, shift):  # pragma: no cover - compiled
     """Harnack radius for every value within eps of val (:mod:`meshfix.trace.far_field`); 0 if one is a target."""
     lo, hi = val - eps, val + eps
@@ -86,7 +86,7 @@ def harnack_radius_within(R, val, eps, shift):  # pragma: no cover - compiled
     return R * min(harnack_fraction_3d_jit((lo + shift) / shift), harnack_fraction_3d_jit((hi + shift) / (FOUR_PI + shift)))
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def lipschitz_step_far(R, gap_lo, g0n, f0, q):  # pragma: no cover - compiled
     """fR̃ at the root of fR̃·(G0ₙ/(1 − f)² + F0/(1 − fq)³) = gap_lo, from below (:mod:`meshfix.trace.far_field`)."""
     if not (R > 0.0 and gap_lo > 0.0 and g0n + f0 > 0.0):
@@ -104,7 +104,7 @@ def lipschitz_step_far(R, gap_lo, g0n, f0, q):  # pragma: no cover - compiled
     return STEP_MARGIN * lo * R
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def taylor_step_far(R, lo, hi, s_lo, s_hi, h0n, hf, q):  # pragma: no cover - compiled
     """First τ where (lo + s_lo·τ − Mτ²/2) or (hi − s_hi·τ − Mτ²/2) reaches 0, capped at fR̃, best
     over f = 1/8..7/8, M = H0ₙ/(1 − f)³ + HF/(1 − fq)⁴ (:mod:`meshfix.trace.far_field`)."""
@@ -121,7 +121,7 @@ def taylor_step_far(R, lo, hi, s_lo, s_hi, h0n, hf, q):  # pragma: no cover - co
     return STEP_MARGIN * best
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def taylor_step(R, val, s, h0):  # pragma: no cover - compiled
     """Largest certified step from the value, the slope s along the ray and H0 (:mod:`meshfix.trace.march_kernel`).
 
@@ -133,7 +133,7 @@ def taylor_step(R, val, s, h0):  # pragma: no cover - compiled
     return taylor_step_far(R, val, FOUR_PI - val, s, s, h0, 0.0, 0.0)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def lipschitz_step(R, gap, g0):
     """max over f in [0, 1) of min(fR, gap·(1 − f)²/G0), shortened by STEP_MARGIN (:mod:`meshfix.trace.march_kernel`)."""
     if not (R > 0.0 and g0 > 0.0 and gap > 0.0):

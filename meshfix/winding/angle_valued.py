@@ -39,11 +39,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
-import numba
 import numpy as np
 
 from meshfix._validate import as_points, as_vertices
 from meshfix.errors import MeshError
+from meshfix.jit import njit, prange
 from meshfix.winding.cracks import SlopeChain, slope_chain
 from meshfix.winding.kernels import (
     CHUNK,
@@ -337,7 +337,7 @@ def _edge_rows(A, B):
 
 
 
-@numba.njit(cache=True, fastmath=False, inline="always")
+@njit(cache=True, fastmath=False, inline="always")
 def _cone_rows(Q, S, m, out, lo, hi):  # pragma: no cover - compiled
     """Ω_C mod 4π at rows lo:hi of Q into ``out``: the one loop body of both kernels below."""
     D, X, U, W = np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1])
@@ -346,17 +346,17 @@ def _cone_rows(Q, S, m, out, lo, hi):  # pragma: no cover - compiled
         out[i] = phase(D, X, U, W, m, own)
 
 
-@numba.njit(parallel=True, cache=True, fastmath=False)
+@njit(parallel=True, cache=True, fastmath=False)
 def _cone_solid_angle(Q, S, m):  # pragma: no cover - compiled
     """Ω_C mod 4π, in [0, 4π), for the (11, k) edge rows S of Boundary._soa."""
     k = Q.shape[0]
     out = np.zeros(k)
-    for c in numba.prange((k + CHUNK - 1) // CHUNK):
+    for c in prange((k + CHUNK - 1) // CHUNK):
         _cone_rows(Q, S, m, out, c * CHUNK, min(k, (c + 1) * CHUNK))
     return out
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False)
 def _cone_solid_angle_serial(Q, S, m):  # pragma: no cover - compiled
     """:func:`_cone_solid_angle` on one thread, for mid-sized batches (no parallel compile, no team
     wake-up)."""
@@ -424,13 +424,13 @@ def _product_angle(U, W):
     return 2.0 * np.arctan2(ar * bi + ai * br, ar * br - ai * bi)
 
 
-@numba.njit(parallel=True, cache=True, fastmath=False)
+@njit(parallel=True, cache=True, fastmath=False)
 def _ball_bounds(Q, r, S, m, T, SL):  # pragma: no cover - compiled
     k = Q.shape[0]
     om = np.zeros(k)
     dist = np.zeros(k)
     slope = np.zeros(k)
-    for c in numba.prange((k + CHUNK - 1) // CHUNK):
+    for c in prange((k + CHUNK - 1) // CHUNK):
         D, X, U, W = np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1]), np.empty(S.shape[1])
         d2, G = np.empty(S.shape[1]), np.empty(max(T.shape[1], SL.shape[1]))
         for i in range(c * CHUNK, min(k, (c + 1) * CHUNK)):
@@ -442,7 +442,7 @@ def _ball_bounds(Q, r, S, m, T, SL):  # pragma: no cover - compiled
     return om, dist, slope
 
 
-@numba.njit(cache=True, fastmath=False, inline="always")
+@njit(cache=True, fastmath=False, inline="always")
 def _biot_savart_row(Q, S, m, out, i):  # pragma: no cover - compiled
     g0, g1, g2 = biot_savart(Q[i, 0], Q[i, 1], Q[i, 2], S, m, 0, S.shape[1], 0.0, 0.0, 0.0)
     out[i, 0] = g0
@@ -450,16 +450,16 @@ def _biot_savart_row(Q, S, m, out, i):  # pragma: no cover - compiled
     out[i, 2] = g2
 
 
-@numba.njit(parallel=True, cache=True, fastmath=False)
+@njit(parallel=True, cache=True, fastmath=False)
 def _biot_savart(Q, S, m):  # pragma: no cover - compiled
     """∇Ω at each row of Q over the edges of S (rows A, B at least), :func:`~meshfix.winding.kernels.biot_savart`."""
     out = np.zeros((Q.shape[0], 3))
-    for i in numba.prange(Q.shape[0]):
+    for i in prange(Q.shape[0]):
         _biot_savart_row(Q, S, m, out, i)
     return out
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False)
 def _biot_savart_serial(Q, S, m):  # pragma: no cover - compiled
     """:func:`_biot_savart` on one thread, for small batches."""
     out = np.zeros((Q.shape[0], 3))
@@ -468,10 +468,10 @@ def _biot_savart_serial(Q, S, m):  # pragma: no cover - compiled
     return out
 
 
-@numba.njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True)
 def _area_bound(Q, r, centers, radii, areas):  # pragma: no cover - compiled
     out = np.zeros(Q.shape[0])
-    for i in numba.prange(Q.shape[0]):
+    for i in prange(Q.shape[0]):
         s = 0.0
         for c in range(centers.shape[0]):
             d0 = Q[i, 0] - centers[c, 0]

@@ -67,11 +67,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
-import numba
 import numpy as np
 import scipy.sparse
 import scipy.sparse.csgraph
 
+from meshfix.jit import njit, prange
 from meshfix.winding.cracks import slope_chain
 from meshfix.winding.kernels import (
     CHUNK,
@@ -396,7 +396,7 @@ def near_far_bounds(clusters: EdgeClusters, Q, r, *, far_remainder: float = FAR_
     return NearFarBounds(*out)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _far(x0, x1, x2, rr, P, j, far_remainder, acc):  # pragma: no cover - compiled
     """Add sphere j's far field (rows of P: centre, radius, area, vector area, I₂, quadrupole, I₁)
     to acc = [dipole (+ quadrupole), remainder, slope, distance, area] if it is far; False if it is
@@ -428,7 +428,7 @@ def _far(x0, x1, x2, rr, P, j, far_remainder, acc):  # pragma: no cover - compil
     return True
 
 
-@numba.njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True)
 def _near_far(Q, r, S, m, ptr, CP, seg_ptr, T, sl_ptr, SL, node_lo, node_hi, node_child, NP,
               far_remainder):  # pragma: no cover - compiled
     k = Q.shape[0]
@@ -441,7 +441,7 @@ def _near_far(Q, r, S, m, ptr, CP, seg_ptr, T, sl_ptr, SL, node_lo, node_hi, nod
     near_slope = np.zeros(k)
     near_dist = np.full(k, np.inf)
     ke = S.shape[1]
-    for c in numba.prange((k + CHUNK - 1) // CHUNK):
+    for c in prange((k + CHUNK - 1) // CHUNK):
         stack = np.empty(CP.shape[0] + 128, np.int64)
         near = np.empty(CP.shape[0], np.int64)
         acc = np.zeros(5)
@@ -464,7 +464,7 @@ def _near_far(Q, r, S, m, ptr, CP, seg_ptr, T, sl_ptr, SL, node_lo, node_hi, nod
     return om, eps, dist, slope, area, n_near, near_slope, near_dist
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _near_part(x0, x1, x2, rr, nn, near, far_d, S, m, ptr, CP, seg_ptr, T, sl_ptr, SL, D, X, U, W, d2,
                Gs):  # pragma: no cover - compiled
     """The near clusters at x: their cone factors into U, W (and D, X), over runs of consecutive
@@ -503,7 +503,7 @@ def _near_part(x0, x1, x2, rr, nn, near, far_d, S, m, ptr, CP, seg_ptr, T, sl_pt
     return ne, extra, best, sn, far_d
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _near_clusters(x0, x1, x2, rr, CP, node_lo, node_hi, node_child, NP, far_remainder, stack, near,
                    acc):  # pragma: no cover - compiled
     """Walk the tree for the ball B(x, rr): far nodes and clusters go into acc (:func:`_far`), the
@@ -520,7 +520,7 @@ def _near_clusters(x0, x1, x2, rr, CP, node_lo, node_hi, node_child, NP, far_rem
                      near, acc)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _far_or_area(x0, x1, x2, rr, P, j, far_remainder, acc, leaf):  # pragma: no cover - compiled
     """:func:`_far`; a near cluster (``leaf``) adds its area bound A/G² to acc[4] instead."""
     if _far(x0, x1, x2, rr, P, j, far_remainder, acc):
@@ -532,7 +532,7 @@ def _far_or_area(x0, x1, x2, rr, P, j, far_remainder, acc, leaf):  # pragma: no 
     return False
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def walk_tree(far, x0, x1, x2, rr, limit, CP, NP, node_lo, node_hi, node_child, stack, near,
               acc):  # pragma: no cover - compiled
     """The near clusters of the ball B(x, rr) in the cluster tree, in tree order; returns their count.

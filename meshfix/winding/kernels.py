@@ -14,8 +14,9 @@ editing this file delete the ``__pycache__`` of the callers.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from meshfix.jit import njit
 
 FOUR_PI = 4.0 * np.pi
 
@@ -29,7 +30,7 @@ FACTOR_MIN = 2.0**-1000
 """Factors with |x| + |y| below this take their own atan2 (1/(|x| + |y|) would overflow)."""
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def cone_factors(x0, x1, x2, S, m, lo, hi, D, X, U, W, o):  # pragma: no cover - compiled
     """The factors of the cone triangles of edges ``lo:hi`` of S at x, written from row ``o`` on
     (edge e into ``o + e − lo``): D, X get (y_e, x_e) with Ω_tri(a_e, b_e, z_e) = 2·atan2(y_e, x_e)
@@ -63,7 +64,7 @@ def cone_factors(x0, x1, x2, S, m, lo, hi, D, X, U, W, o):  # pragma: no cover -
     return own
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def own_angles(D, X, m, lo, hi, o):  # pragma: no cover - compiled
     """Σ m_e·2·atan2(y_e, x_e) over the edges ``lo:hi`` that :func:`cone_factors` (same ``o``)
     left out of the product."""
@@ -76,7 +77,7 @@ def own_angles(D, X, m, lo, hi, o):  # pragma: no cover - compiled
     return extra
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def product_angle(U, W, k):  # pragma: no cover - compiled
     """2·arg Π_{e < k} (U_e + i·W_e), in (−2π, 2π]. Each normalized factor has modulus in
     [1/√2, 1], so a chain of PRODUCT_BLOCK/4 of them stays above 2^-32 before it is rescaled."""
@@ -102,20 +103,20 @@ def product_angle(U, W, k):  # pragma: no cover - compiled
     return 2.0 * np.arctan2(ar * bi + ai * br, ar * br - ai * bi)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def cone_triangles(x0, x1, x2, S, m, D, X, U, W):  # pragma: no cover - compiled
     """:func:`cone_factors` over every edge of S."""
     return cone_factors(x0, x1, x2, S, m, 0, S.shape[1], D, X, U, W, 0)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def mod_4pi(x):  # pragma: no cover - compiled
     """x mod 4π in [0, 4π): a tiny negative x would round to 4π itself."""
     y = x % FOUR_PI
     return 0.0 if y >= FOUR_PI else y
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def phase(D, X, U, W, m, own):  # pragma: no cover - compiled
     """Ω_C mod 4π from :func:`cone_triangles`: twice the argument of Π_e (U_e + i·W_e), plus the
     ``own`` edges' m_e·2·atan2(y_e, x_e)."""
@@ -124,7 +125,7 @@ def phase(D, X, U, W, m, own):  # pragma: no cover - compiled
     return mod_4pi(product_angle(U, W, k) + extra)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def segment_distances(x0, x1, x2, S, lo, hi, d2, o):  # pragma: no cover - compiled
     """Squared distance from x to the edges (segments) ``lo:hi`` of S into ``d2[o + e − lo]``
     (elementwise); returns their minimum."""
@@ -141,13 +142,13 @@ def segment_distances(x0, x1, x2, S, lo, hi, d2, o):  # pragma: no cover - compi
     return best
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def edge_distances(x0, x1, x2, S, d2):  # pragma: no cover - compiled
     """Squared distance from x to each edge (segment) of S into d2 (elementwise)."""
     segment_distances(x0, x1, x2, S, 0, S.shape[1], d2, 0)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def segment_slopes(x0, x1, x2, r, T, lo, hi, G):  # pragma: no cover - compiled
     """|m|·min(L/g², 2/g), g = d − r, for the segments ``lo:hi`` of a SlopeChain into
     ``G[e − lo]`` (elementwise; inf where the ball reaches a segment)."""
@@ -163,7 +164,7 @@ def segment_slopes(x0, x1, x2, r, T, lo, hi, G):  # pragma: no cover - compiled
         G[e - lo] = am[e] * t if g > 0.0 else np.inf
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def sliver_slopes(x0, x1, x2, r, SL, lo, hi, H):  # pragma: no cover - compiled
     """2|m|A/g³ + 2|m|δ/g², g = d − δ − r, for the slivers ``lo:hi`` of a SlopeChain into
     ``H[e − lo]`` (elementwise)."""
@@ -178,7 +179,7 @@ def sliver_slopes(x0, x1, x2, r, SL, lo, hi, H):  # pragma: no cover - compiled
         H[e - lo] = (w[e] / g + wc[e]) / (g * g) if g > 0.0 else np.inf
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def slope_sum(x0, x1, x2, r, T, t_lo, t_hi, SL, s_lo, s_hi, G):  # pragma: no cover - compiled
     """The slope bound of the segments ``t_lo:t_hi`` and slivers ``s_lo:s_hi`` of a SlopeChain on
     B(x, r) (module docstring, "Slope bound"), with G as scratch."""
@@ -193,7 +194,7 @@ def slope_sum(x0, x1, x2, r, T, t_lo, t_hi, SL, s_lo, s_hi, G):  # pragma: no co
     return total
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def biot_savart(x0, x1, x2, S, m, lo, hi, g0, g1, g2):  # pragma: no cover - compiled
     """(g0, g1, g2) plus ∇Ω at x by Biot–Savart over the edges ``lo:hi`` of S, added in edge order.
 

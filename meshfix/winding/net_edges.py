@@ -14,8 +14,9 @@ first exact repair, issue 19).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from meshfix.jit import njit
 
 SMALL_BUCKET = 32
 """Buckets up to this size are insertion-sorted; larger ones (a fan's apex) are heap-sorted
@@ -70,7 +71,7 @@ def _net_edges_sorted(F, n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(E, np.int64), np.abs(net)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def heapsort(a, lo, hi):  # pragma: no cover - compiled
     """Sort a[lo:hi] in place, ascending: O(k log k), no allocation, and a cheap first compile
     (np.sort in a kernel compiles numba's quicksort and its slice checks, seconds)."""
@@ -82,7 +83,7 @@ def heapsort(a, lo, hi):  # pragma: no cover - compiled
         _sift(a, lo, 0, end)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _sift(a, lo, root, n):  # pragma: no cover - compiled
     while True:
         child = 2 * root + 1
@@ -96,7 +97,7 @@ def _sift(a, lo, root, n):  # pragma: no cover - compiled
         root = child
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _net_edges(F, n, small):  # pragma: no cover - compiled
     m = F.shape[0]
     start = np.zeros(n + 1, np.int64)

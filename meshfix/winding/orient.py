@@ -27,12 +27,12 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from meshfix._validate import as_mesh
 from meshfix.errors import MeshError
 from meshfix.geometry import face_normal
+from meshfix.jit import njit
 from meshfix.progress import tick
 from meshfix.winding.gwn import winding_number
 from meshfix.winding.singular import edge_components, singular_edges
@@ -233,7 +233,7 @@ def _first_equal_faces(S, n):
     return first
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _first_equal_kernel_buckets(S, n, big):  # pragma: no cover - compiled
     """Empty when a bucket holds more than ``big`` faces."""
     m = S.shape[0]
@@ -269,7 +269,7 @@ _M2 = np.uint64(0x94D049BB133111EB)
 _S30, _S27, _S31 = np.uint64(30), np.uint64(27), np.uint64(31)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _mix(x):  # pragma: no cover - compiled
     """splitmix64's finalizer: every input bit reaches the high and the low bits."""
     x = (x ^ (x >> _S30)) * _M1
@@ -277,7 +277,7 @@ def _mix(x):  # pragma: no cover - compiled
     return x ^ (x >> _S31)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _first_equal_kernel(K):  # pragma: no cover - compiled
     """Linear-probing hash table of row indices; rows are met in order, so a row's first equal
     row is the one already in the table."""
@@ -344,7 +344,7 @@ def _sorted_corners_np(G):
     return S, even
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _welded_faces(rep, F):  # pragma: no cover - compiled
     """``rep[F]`` without the faces that have a repeated corner, and the input index of each."""
     m = F.shape[0]
@@ -360,7 +360,7 @@ def _welded_faces(rep, F):  # pragma: no cover - compiled
     return G[:k].copy(), src[:k].copy()
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _merge_counts(first, even):  # pragma: no cover - compiled
     """The faces to keep (the first of each group on the same corners, in face order), the
     groups holding both orientations (reversed twins, merged) and the other extra copies
@@ -384,7 +384,7 @@ def _merge_counts(first, even):  # pragma: no cover - compiled
     return keep[:k], twins, extra - twins
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _sorted_corners(G):  # pragma: no cover - compiled
     """(m, 3) corners of each face in increasing order, and (m,) whether the face is a cyclic
     rotation of them. The corners must be distinct."""
@@ -408,7 +408,7 @@ def _sorted_corners(G):  # pragma: no cover - compiled
     return S, even
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _area_and_det(V, G, o):  # pragma: no cover - compiled
     """(m,) face areas and (m,) 6× the signed volumes of the tetrahedra (o, a, b, c).
 
@@ -528,7 +528,7 @@ def _pair_and_walk_small(G, n):
             open_face)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _pair_and_walk(G, n, index):  # pragma: no cover - compiled
     """Pair the half-edges of manifold edges (edges of exactly two half-edges), then walk each
     patch breadth-first, seeds in face order, neighbours in increasing face order.

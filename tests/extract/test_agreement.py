@@ -82,3 +82,19 @@ def test_position_groups_match_numpy_unique(rng):
     assert np.array_equal(P[inv], X) and len(P) == len(Pu)
     order = np.lexsort(P.T[::-1])
     assert np.array_equal(P[order], Pu) and np.array_equal(cnt[order], cntu)
+
+
+@pytest.mark.parametrize("limit", [0.25, 2.0])
+def test_numpy_screen_is_the_kernels(monkeypatch, rng, limit):
+    """The screen's bound in numpy (few balls) says what the compiled loop says, sample for sample,
+    with samples inside balls, near them and far away."""
+    from meshfix.extract import agreement
+
+    P, D = synthetic.icosphere(2)
+    Q = np.concatenate([rng.normal(size=(3000, 3)) * s for s in (0.3, 1.0, 3.0)])
+    answers = []
+    for most in (10**9, -1):  # numpy, then the kernel
+        monkeypatch.setattr(agreement, "NUMPY_MAX_BALLS", most)
+        answers.append(agreement._screen(P, D, Q, limit))
+    assert answers[0].dtype == bool and 0 < answers[0].sum() < len(Q)
+    np.testing.assert_array_equal(answers[0], answers[1])

@@ -63,8 +63,17 @@ def compile_seconds() -> float:
 
 
 def _listen() -> None:
+    """Count compiles from the moment numba is loaded (before no kernel can compile: a small repair
+    that needs none does not import numba for this; :func:`meshfix.jit.call_when_loaded`)."""
     if "listener" in _COMPILING:
         return
+    from meshfix.jit import call_when_loaded
+
+    _COMPILING["listener"] = None
+    call_when_loaded(_register)
+
+
+def _register() -> None:
     from numba.core import event
 
     class _Count(event.Listener):

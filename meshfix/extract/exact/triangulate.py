@@ -9,10 +9,10 @@ faces.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from meshfix.errors import MeshError
+from meshfix.jit import njit
 
 MAX_LOOP = 4000
 """Longest loop triangulated (the table is k² floats)."""
@@ -120,7 +120,7 @@ def _dp_numpy(P, forbidden, sine):
     return T, True
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _area(P, i, j, k):  # pragma: no cover - compiled
     u0, u1, u2 = P[j, 0] - P[i, 0], P[j, 1] - P[i, 1], P[j, 2] - P[i, 2]
     v0, v1, v2 = P[k, 0] - P[i, 0], P[k, 1] - P[i, 1], P[k, 2] - P[i, 2]
@@ -130,7 +130,7 @@ def _area(P, i, j, k):  # pragma: no cover - compiled
     return 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _flat(P, i, j, k, area, sine):  # pragma: no cover - compiled
     longest = 0.0
     for a, b in ((i, j), (j, k), (k, i)):
@@ -139,7 +139,7 @@ def _flat(P, i, j, k, area, sine):  # pragma: no cover - compiled
     return 2.0 * area <= sine * longest
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _dp(P, forbidden, sine):  # pragma: no cover - compiled
     k = P.shape[0]
     cost = np.full((k, k), np.inf)
