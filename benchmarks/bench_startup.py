@@ -4,7 +4,9 @@ Each figure is the median of ``--repeats`` (default 5) fresh processes, with
 a bare ``python -c pass`` timed in the same run for scale (the baseline).
 Wall time and process time (user + system CPU of the child, from
 ``os.wait4``) are both recorded: on a shared machine the process time is the
-steadier figure. The load average is recorded beside them.
+steadier figure. The load average is recorded beside them. Each command runs once untimed
+first (kernels and bytecode cached, as after an install: PYTHONDONTWRITEBYTECODE is unset for the
+children, since pip compiles an installed package's bytecode).
 
 * ``meshfix --help``, ``meshfix repair --help``;
 * ``meshfix repair examples/torus_holes.obj -o out.ply`` with the kernels cached (warm),
@@ -121,19 +123,23 @@ def main() -> None:
     ap.add_argument("--fresh-venv", action="store_true", help="also time a first run in a new venv (a minute)")
     args = ap.parse_args()
     env = dict(os.environ, PYTHONPATH=str(REPO))
+    # bytecode as an installed package has it (pip compiles it): with PYTHONDONTWRITEBYTECODE set
+    # every fresh process would compile meshfix's sources again, a quarter of a second
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     meshfix = [sys.executable, "-m", "meshfix"]
     tmp = Path(tempfile.mkdtemp(prefix="bench_startup_"))
     n = args.repeats
     load_before = os.getloadavg()
+    run_once(meshfix + ["repair", str(TORUS), "-o", str(tmp / "warm.ply")], env)  # compile if needed
     rows = {"python -c pass (baseline)": median_of([sys.executable, "-c", "pass"], n, env)}
     rows["meshfix --help"] = median_of(meshfix + ["--help"], n, env)
     rows["meshfix repair --help"] = median_of(meshfix + ["repair", "--help"], n, env)
-    run_once(meshfix + ["repair", str(TORUS), "-o", str(tmp / "warm.ply")], env)  # compile if needed
     rows["meshfix repair torus_holes.obj (warm)"] = median_of(
         meshfix + ["repair", "-q", str(TORUS), "-o", str(tmp / "out.ply")], n, env)
     try:
         import pymeshfix  # noqa: F401
 
+        run_once([sys.executable, "-c", PYMESHFIX, str(TORUS), str(tmp / "pmf.ply")], env)  # bytecode
         rows["pymeshfix torus_holes.obj"] = median_of(
             [sys.executable, "-c", PYMESHFIX, str(TORUS), str(tmp / "pmf.ply")], n, env)
     except ImportError:
