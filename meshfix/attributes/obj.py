@@ -48,12 +48,15 @@ class _Index:
         return -2
 
 
+_ATTRIBUTE_KEYS = (b"vt", b"vn", b"usemtl", b"/")
+"""Bytes without which an OBJ has no ``vt``, ``vn`` or ``usemtl`` line and no ``v/t/n`` reference."""
 _ATTRIBUTE_RECORD = re.compile(
     rb"^[ \t]*(?:(?:vt|vn|usemtl)(?:[ \t]|$)|f[ \t][^\n]*/|v(?:[ \t]+[^ \t\n]+){6}[ \t]*$)", re.M)
 """A line that gives an OBJ an attribute: ``vt``, ``vn``, ``usemtl``, a face with ``/`` (``vt``/``vn``
 references, kept or dropped) or ``v x y z r g b`` (a vertex colour)."""
-_ODD_BYTES = re.compile(rb"[^\t\n\x20-\x7e]")
-"""Bytes that make ``str.split`` differ from splitting at spaces and tabs (CR, form feeds, non-ASCII)."""
+_COLOUR_RECORD = re.compile(rb"^[ \t]*v(?:[ \t]+[^ \t\n]+){6}[ \t]*$", re.M)
+_PLAIN_BYTES = b"\t\n" + bytes(range(0x20, 0x7F))
+"""Bytes for which ``str.split`` splits as at spaces and tabs (no CR, form feed or non-ASCII)."""
 
 
 def obj_carries_attributes(p: Path) -> bool:
@@ -62,7 +65,11 @@ def obj_carries_attributes(p: Path) -> bool:
     empty :class:`Attributes`, so there is nothing to read line by line (a second of Python on a
     70k-face file). True for anything else, and for a file with bytes this scan does not judge."""
     data = p.read_bytes()
-    return bool(_ODD_BYTES.search(data) or _ATTRIBUTE_RECORD.search(data))
+    if data.translate(None, _PLAIN_BYTES):
+        return True
+    if any(key in data for key in _ATTRIBUTE_KEYS):
+        return bool(_ATTRIBUTE_RECORD.search(data))
+    return bool(_COLOUR_RECORD.search(data))
 
 
 def read_obj_attributes(p: Path) -> tuple[Attributes, np.ndarray]:

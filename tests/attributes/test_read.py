@@ -256,6 +256,7 @@ def test_mtl_libraries_on_one_line_and_texture_options(tmp_path):
     ("v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1\nf 1 2 3\n", True),
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl red\nf 1 2 3\n", True),
     ("v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\n", True),  # not judged by the scan: read by lines
+    ("# a/b, vt in a comment\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", False),
 ])
 def test_obj_scan_agrees_with_the_line_reader(tmp_path, text, carries):
     """The quick scan that skips the line reader says 'no attributes' only where the line reader
