@@ -18,7 +18,10 @@ line prints, as an upper bound, the first time one of the group's kernels compil
 The exact repair of a small input compiles none of its group: below about 10k faces (and for
 loops up to 100 corners, Ω batches below 65k point-edge pairs) the same steps run in numpy,
 with the same figures (issue 19: the bundled torus's first run after an install went from 36 s to
-about 1.5 s). Larger inputs reach the compiled loops, which then compile once.
+about 1.5 s). Larger inputs reach the compiled loops, which then compile once. Kernels are
+made at their first call (:mod:`meshfix.jit`), so such a small repair does not import numba
+or load a cached kernel either (setting numba's target up for the first one costs a third of a
+second of a warm run).
 """
 
 from __future__ import annotations
