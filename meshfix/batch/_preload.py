@@ -18,3 +18,8 @@ with contextlib.suppress(Exception):
 
 with contextlib.suppress(Exception):
     import meshfix.pipeline  # noqa: F401
+
+with contextlib.suppress(Exception):
+    # the kernel modules no longer import it (meshfix.jit): imported here once, so that a child whose
+    # input reaches a kernel does not pay it again (importing starts no thread)
+    import numba  # noqa: F401
