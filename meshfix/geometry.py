@@ -6,9 +6,9 @@ at millions of faces); :func:`face_normal` is inlined into each caller's loop.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from meshfix.jit import njit
 
 def cross(u0, u1, u2, v0, v1, v2):
     """u × v as 3 components, in the order of ``np.cross`` (elementwise: floats or arrays)."""
@@ -27,12 +27,12 @@ def tet_volume(a0, a1, a2, n0, n1, n2, o):
 
 
 # the plain functions serve numpy (small inputs, nothing to compile); compiled loops inline these
-cross_jit = numba.njit(cache=True, inline="always")(cross)
-half_norm_jit = numba.njit(cache=True, inline="always")(half_norm)
-tet_volume_jit = numba.njit(cache=True, inline="always")(tet_volume)
+cross_jit = njit(cache=True, inline="always")(cross)
+half_norm_jit = njit(cache=True, inline="always")(half_norm)
+tet_volume_jit = njit(cache=True, inline="always")(tet_volume)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def face_normal(V, i, j, k):  # pragma: no cover - compiled
     """(V[j] − V[i]) × (V[k] − V[i]) as 3 floats: twice the vector area of the face (i, j, k).
 
@@ -90,7 +90,7 @@ def face_measures(V, F, o):
     return half_norm(*n), tet_volume(*a.T, *n, o)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _face_measures(V, F, o):  # pragma: no cover - compiled
     """(m,) areas and (m,) signed tetrahedron volumes (against the origin o, (3,)) of the faces.
 
@@ -110,7 +110,7 @@ def _face_measures(V, F, o):  # pragma: no cover - compiled
     return area, det
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def total_area(V, F):  # pragma: no cover - compiled
     """The sum of the face areas (0.7 s less than numpy's at 4.4M faces)."""
     total = 0.0

@@ -5,6 +5,7 @@ back with the ``.mtl`` beside the OBJ."""
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +46,30 @@ class _Index:
         if self.bad is None:
             self.bad = message
         return -2
+
+
+_ATTRIBUTE_KEYS = (b"vt", b"vn", b"usemtl", b"/")
+"""Bytes without which an OBJ has no ``vt``, ``vn`` or ``usemtl`` line and no ``v/t/n`` reference."""
+_ATTRIBUTE_RECORD = re.compile(
+    rb"^[ \t]*(?:(?:vt|vn|usemtl)(?:[ \t]|$)|f[ \t][^\n]*/|v(?:[ \t]+[^ \t\n]+){6}[ \t]*$)", re.M)
+"""A line that gives an OBJ an attribute: ``vt``, ``vn``, ``usemtl``, a face with ``/`` (``vt``/``vn``
+references, kept or dropped) or ``v x y z r g b`` (a vertex colour)."""
+_COLOUR_RECORD = re.compile(rb"^[ \t]*v(?:[ \t]+[^ \t\n]+){6}[ \t]*$", re.M)
+_PLAIN_BYTES = b"\t\n" + bytes(range(0x20, 0x7F))
+"""Bytes for which ``str.split`` splits as at spaces and tabs (no CR, form feed or non-ASCII)."""
+
+
+def obj_carries_attributes(p: Path) -> bool:
+    """False when the OBJ at ``p`` has no line :func:`read_obj_attributes` would make an attribute of
+    (only ``v x y z`` positions, plain ``f`` indices, comments, groups, ``mtllib``): it reads as
+    empty :class:`Attributes`, so there is nothing to read line by line (a second of Python on a
+    70k-face file). True for anything else, and for a file with bytes this scan does not judge."""
+    data = p.read_bytes()
+    if data.translate(None, _PLAIN_BYTES):
+        return True
+    if any(key in data for key in _ATTRIBUTE_KEYS):
+        return bool(_ATTRIBUTE_RECORD.search(data))
+    return bool(_COLOUR_RECORD.search(data))
 
 
 def read_obj_attributes(p: Path) -> tuple[Attributes, np.ndarray]:

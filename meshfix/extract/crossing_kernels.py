@@ -16,8 +16,9 @@ runs compiled too on that path (:func:`face_boxes`, :func:`box_cells`, :func:`ce
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from meshfix.jit import njit, prange
 
 EPS = np.finfo(np.float64).eps / 2  # the unit roundoff
 ERR_BOUND = 2.0 * (7.0 + 56.0 * EPS) * EPS
@@ -81,12 +82,12 @@ def certain_sign(d, bound):
 
 
 # the plain functions serve numpy; the compiled loops inline these
-_orient_det = numba.njit(cache=True, inline="always")(orient_det)
-_side_det = numba.njit(cache=True, inline="always")(side_det)
-_certain_sign = numba.njit(cache=True, inline="always")(certain_sign)
+_orient_det = njit(cache=True, inline="always")(orient_det)
+_side_det = njit(cache=True, inline="always")(side_det)
+_certain_sign = njit(cache=True, inline="always")(certain_sign)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _orient(a, b, c, p):  # pragma: no cover - compiled
     """Certain sign (-1, 0 = unknown, +1) of orient(a, b, c, p) in float64 (:func:`orient_det`)."""
     d, bound = _orient_det(b[0] - a[0], b[1] - a[1], b[2] - a[2], c[0] - a[0], c[1] - a[1], c[2] - a[2],
@@ -94,7 +95,7 @@ def _orient(a, b, c, p):  # pragma: no cover - compiled
     return _certain_sign(d, bound)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _side(T, N, M, f, g, i):  # pragma: no cover - compiled
     """Certain sign (-1, 0 = unknown, +1) of orient(face f's corners, corner i of face g)."""
     d, bound = _side_det(T[g, i, 0] - T[f, 0, 0], T[g, i, 1] - T[f, 0, 1], T[g, i, 2] - T[f, 0, 2],
@@ -102,7 +103,7 @@ def _side(T, N, M, f, g, i):  # pragma: no cover - compiled
     return _certain_sign(d, bound)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _plane_apart(T, F, N, M, f, g):  # pragma: no cover - compiled
     """Whether the corners of face g not shared with face f (by index) are strictly on one side of
     f's plane, at least one of them: the first proof of :func:`_apart`, from precomputed minors."""
@@ -118,7 +119,7 @@ def _plane_apart(T, F, N, M, f, g):  # pragma: no cover - compiled
     return s != 0
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _one_side(A, B, skip0, skip1, skip2):  # pragma: no cover - compiled
     """Whether the corners of B other than those marked skip are strictly on one side of A's plane."""
     s = 0
@@ -135,7 +136,7 @@ def _one_side(A, B, skip0, skip1, skip2):  # pragma: no cover - compiled
     return s != 0
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _apart(TA, TB, fa, fb):  # pragma: no cover - compiled
     """Whether faces A and B provably meet only in what their indices share."""
     sa0 = fa[0] == fb[0] or fa[0] == fb[1] or fa[0] == fb[2]
@@ -174,7 +175,7 @@ def _apart(TA, TB, fa, fb):  # pragma: no cover - compiled
     return False
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _axis_plane_apart(TA, TB, fa, fb):  # pragma: no cover - compiled
     """Whether faces A and B are apart along an axis plane x_u = t, by exact comparisons of their
     corner coordinates (no arithmetic).
@@ -241,7 +242,7 @@ def _axis_plane_apart(TA, TB, fa, fb):  # pragma: no cover - compiled
     return False
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _edge_planes(TA, TB, fa, fb):  # pragma: no cover - compiled
     """Whether some plane through an edge (i, j) of A and the point a_i + n_A (n_A: A's float normal)
     has A's third corner strictly on one side and every corner of B strictly on the other, except
@@ -270,7 +271,7 @@ def _edge_planes(TA, TB, fa, fb):  # pragma: no cover - compiled
     return False
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _overlap(lo, hi, a, b):  # pragma: no cover - compiled
     for k in range(3):
         if lo[a, k] > hi[b, k] or lo[b, k] > hi[a, k]:
@@ -278,11 +279,11 @@ def _overlap(lo, hi, a, b):  # pragma: no cover - compiled
     return True
 
 
-@numba.njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True)
 def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # pragma: no cover - compiled
     # cells in parallel: threads only ever set flags to True, and a pair is skipped only when both
     # of its faces are flagged already, so the flagged set does not depend on the schedule
-    for r in numba.prange(len(starts) - 1):
+    for r in prange(len(starts) - 1):
         s, e = starts[r], starts[r + 1]
         cid = cell[s]
         here = (cid // (dims[1] * dims[2]), (cid // dims[2]) % dims[1], cid % dims[2])
@@ -309,7 +310,7 @@ def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # prag
                     flag[b] = True
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def face_boxes(T):  # pragma: no cover - compiled
     """Each face's box: lo (m, 3), hi (m, 3), and its largest extent (m,): the numpy path's
     ``T.min(axis=1)``, ``T.max(axis=1)`` and ``(hi - lo).max(axis=1)``, in one pass."""
@@ -330,7 +331,7 @@ def face_boxes(T):  # pragma: no cover - compiled
     return lo, hi, ext
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def box_cells(lo, hi, origin, size):  # pragma: no cover - compiled
     """Each box's lowest and highest grid cell, c0 and c1 (m, 3) int64 (the numpy path's
     ``np.floor((lo - origin) / size)``, the same operations), the cells it covers (m,), and the
@@ -353,7 +354,7 @@ def box_cells(lo, hi, origin, size):  # pragma: no cover - compiled
     return c0, c1, span, top
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def cell_entries(c0, c1, small, dims, total):  # pragma: no cover - compiled
     """(cell, face) int64: one entry per grid cell each small box covers (``total`` in all), faces
     ascending; the numpy path's ``_entries``, in its order."""
@@ -370,7 +371,7 @@ def cell_entries(c0, c1, small, dims, total):  # pragma: no cover - compiled
     return cell, face
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def counting_sort(cell, face, n):  # pragma: no cover - compiled
     """(cell, face) entries stably sorted by cell id, ids in [0, n): the same order as a stable
     argsort of ``cell``, in linear time."""
@@ -389,7 +390,7 @@ def counting_sort(cell, face, n):  # pragma: no cover - compiled
     return oc, of
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def face_planes(T):  # pragma: no cover - compiled
     """``crossing_filter._planes`` in one pass: the same products and sums, so the same figures."""
     m = T.shape[0]

@@ -1,7 +1,7 @@
 """The per-edge arithmetic of Ω and ∇Ω, written once for scalars and for numpy arrays.
 
 Each function here is elementwise: called on floats it is the body of the compiled loops of
-:mod:`meshfix.winding.kernels`, which wraps it with ``numba.njit(inline="always")``, so that it
+:mod:`meshfix.winding.kernels`, which wraps it with ``meshfix.jit.njit(inline="always")``, so that it
 compiles inside them with their flags; called on numpy arrays (broadcast against each other) it
 is the numpy path of small batches (:mod:`meshfix.winding.angle_valued`: no compile on a first
 run, issue 19). The same operations in the same order either way, so the two paths give the same

@@ -22,9 +22,9 @@ from __future__ import annotations
 
 import types
 
-import numba
 import numpy as np
 
+from meshfix.jit import njit
 from meshfix.winding import edge_terms
 
 CHUNK = 256
@@ -43,12 +43,12 @@ def _compiled(fn, calls):
     scope.update(calls)
     twin = types.FunctionType(fn.__code__, scope, fn.__name__, fn.__defaults__, fn.__closure__)
     twin.__module__, twin.__qualname__, twin.__doc__ = fn.__module__, fn.__qualname__, fn.__doc__
-    out = numba.njit(cache=True, inline="always")(twin)
+    out = njit(cache=True, inline="always")(twin)
     calls[fn.__name__] = out
     return out
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _select(c, a, b):  # pragma: no cover - compiled
     """:func:`meshfix.winding.edge_terms.select` on scalars."""
     return a if c else b
@@ -65,7 +65,7 @@ mod_4pi = _compiled(edge_terms.mod_4pi, _CALLS)
 biot_savart_term = _compiled(edge_terms.biot_savart_term, _CALLS)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def segment_d2(x0, x1, x2, ax, ay, az, bx, by, bz, inv_l2):  # pragma: no cover - compiled
     """Squared distance from x to the segment from a to b (1/|b − a|² given)."""
     a0, a1, a2 = ax - x0, ay - x1, az - x2
@@ -75,7 +75,7 @@ def segment_d2(x0, x1, x2, ax, ay, az, bx, by, bz, inv_l2):  # pragma: no cover 
     return p0 * p0 + p1 * p1 + p2 * p2
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def cone_factors(x0, x1, x2, S, m, lo, hi, D, X, U, W, o):  # pragma: no cover - compiled
     """The factors of the cone triangles of edges ``lo:hi`` of S at x, written from row ``o`` on
     (edge e into ``o + e − lo``): D, X get (y_e, x_e) with Ω_tri(a_e, b_e, z_e) = 2·atan2(y_e, x_e)
@@ -93,7 +93,7 @@ def cone_factors(x0, x1, x2, S, m, lo, hi, D, X, U, W, o):  # pragma: no cover -
     return own
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def own_angles(D, X, m, lo, hi, o):  # pragma: no cover - compiled
     """Σ m_e·2·atan2(y_e, x_e) over the edges ``lo:hi`` that :func:`cone_factors` (same ``o``)
     left out of the product."""
@@ -105,7 +105,7 @@ def own_angles(D, X, m, lo, hi, o):  # pragma: no cover - compiled
     return extra
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def product_angle(U, W, k):  # pragma: no cover - compiled
     """2·arg Π_{e < k} (U_e + i·W_e), in (−2π, 2π]. Each normalized factor has modulus in
     [1/√2, 1], so a chain of PRODUCT_BLOCK/4 of them stays above 2^-32 before it is rescaled."""
@@ -129,13 +129,13 @@ def product_angle(U, W, k):  # pragma: no cover - compiled
     return chains_angle(r0, i0, r1, i1, r2, i2, r3, i3)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def cone_triangles(x0, x1, x2, S, m, D, X, U, W):  # pragma: no cover - compiled
     """:func:`cone_factors` over every edge of S."""
     return cone_factors(x0, x1, x2, S, m, 0, S.shape[1], D, X, U, W, 0)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def phase(D, X, U, W, m, own):  # pragma: no cover - compiled
     """Ω_C mod 4π from :func:`cone_triangles`: twice the argument of Π_e (U_e + i·W_e), plus the
     ``own`` edges' m_e·2·atan2(y_e, x_e)."""
@@ -144,7 +144,7 @@ def phase(D, X, U, W, m, own):  # pragma: no cover - compiled
     return mod_4pi(product_angle(U, W, k) + extra)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def segment_distances(x0, x1, x2, S, lo, hi, d2, o):  # pragma: no cover - compiled
     """Squared distance from x to the edges (segments) ``lo:hi`` of S into ``d2[o + e − lo]``
     (elementwise); returns their minimum."""
@@ -157,13 +157,13 @@ def segment_distances(x0, x1, x2, S, lo, hi, d2, o):  # pragma: no cover - compi
     return best
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def edge_distances(x0, x1, x2, S, d2):  # pragma: no cover - compiled
     """Squared distance from x to each edge (segment) of S into d2 (elementwise)."""
     segment_distances(x0, x1, x2, S, 0, S.shape[1], d2, 0)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def segment_slopes(x0, x1, x2, r, T, lo, hi, G):  # pragma: no cover - compiled
     """|m|·min(L/g², 2/g), g = d − r, for the segments ``lo:hi`` of a SlopeChain into
     ``G[e − lo]`` (elementwise; inf where the ball reaches a segment)."""
@@ -175,7 +175,7 @@ def segment_slopes(x0, x1, x2, r, T, lo, hi, G):  # pragma: no cover - compiled
         G[e - lo] = am[e] * t if g > 0.0 else np.inf
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def sliver_slopes(x0, x1, x2, r, SL, lo, hi, H):  # pragma: no cover - compiled
     """2|m|A/g³ + 2|m|δ/g², g = d − δ − r, for the slivers ``lo:hi`` of a SlopeChain into
     ``H[e − lo]`` (elementwise)."""
@@ -186,7 +186,7 @@ def sliver_slopes(x0, x1, x2, r, SL, lo, hi, H):  # pragma: no cover - compiled
         H[e - lo] = (w[e] / g + wc[e]) / (g * g) if g > 0.0 else np.inf
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def slope_sum(x0, x1, x2, r, T, t_lo, t_hi, SL, s_lo, s_hi, G):  # pragma: no cover - compiled
     """The slope bound of the segments ``t_lo:t_hi`` and slivers ``s_lo:s_hi`` of a SlopeChain on
     B(x, r) (module docstring, "Slope bound"), with G as scratch."""
@@ -201,7 +201,7 @@ def slope_sum(x0, x1, x2, r, T, t_lo, t_hi, SL, s_lo, s_hi, G):  # pragma: no co
     return total
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def biot_savart(x0, x1, x2, S, m, lo, hi, g0, g1, g2):  # pragma: no cover - compiled
     """(g0, g1, g2) plus ∇Ω at x by Biot–Savart over the edges ``lo:hi`` of S, added in edge order.
 

@@ -9,11 +9,11 @@ faces.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from meshfix.errors import MeshError
 from meshfix.geometry import cross, face_normal, half_norm, half_norm_jit
+from meshfix.jit import njit
 
 MAX_LOOP = 4000
 """Longest loop triangulated (the table is k² floats)."""
@@ -118,13 +118,13 @@ def _dp_numpy(P, forbidden, sine):
     return T, True
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _area(P, i, j, k):  # pragma: no cover - compiled
     n0, n1, n2 = face_normal(P, i, j, k)
     return half_norm_jit(n0, n1, n2)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _flat(P, i, j, k, area, sine):  # pragma: no cover - compiled
     longest = 0.0
     for a, b in ((i, j), (j, k), (k, i)):
@@ -133,7 +133,7 @@ def _flat(P, i, j, k, area, sine):  # pragma: no cover - compiled
     return 2.0 * area <= sine * longest
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _dp(P, forbidden, sine):  # pragma: no cover - compiled
     k = P.shape[0]
     cost = np.full((k, k), np.inf)
