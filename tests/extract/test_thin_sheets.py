@@ -110,6 +110,39 @@ def test_sheet_alone_is_its_shell():
         meshfix.repair(V, F, method="exact", sheets="drop")
 
 
+def _sheet_with_a_pillar(height=0.8, half_width=0.2):
+    """An open heightfield sheet, coarse far out, with a square pillar pushed up from its middle (200
+    faces): a sheet (its mid value is about 0), but under the pillar, where no solid is meant, its own
+    w is above 1/2 (0.54 at the pillar's foot), as under the folds and overhangs of a scan."""
+    t = np.array([0.0, 0.15, 0.3, 0.6, 1.2, 2.5])
+    xs = np.r_[-t[:0:-1], t]
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    Z = height * (np.maximum(abs(X), abs(Y)) < half_width)
+    V = np.c_[X.ravel(), Y.ravel(), Z.ravel()]
+    n = len(xs)
+    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
+    a = (i * n + j).ravel()
+    return V, np.r_[np.c_[a, a + n, a + n + 1], np.c_[a, a + n + 1, a + 1]]
+
+
+def test_folded_sheet_is_compared_without_its_own_winding_number():
+    """A sheet whose own w is above 1/2 under a fold is thickened and certified: the winding agreement
+    compares with the input whose sheet is replaced by its shell (the sheet's w taken out), which the
+    input with its sheet left in (share 0.004 here) is not."""
+    from meshfix.extract.agreement import winding_agreement
+    from meshfix.winding import winding_number
+
+    V, F = _sheet_with_a_pillar()
+    assert winding_number(V, F, np.array([[0.0, 0.0, 0.2]]))[0] > 0.5
+    r = meshfix.repair(V, F, method="exact")
+    assert r.certified, r.report["certificate"]["failed"]
+    note = r.report["thin_sheets"]
+    assert note["action"] == "thickened" and note["found"]["faces"] == len(F)
+    assert r.report["certificate"]["checks"]["winding_agreement"]["disagreeing"] == 0
+    # the shell alone is the output here: against the input with its sheet left in, it disagrees
+    assert not winding_agreement(r.V, r.F, np.concatenate([V, r.V]), np.concatenate([F, r.F + len(V)]), 0)["ok"]
+
+
 def test_grid_method_adds_the_shell():
     """harnack with thicken: certified, and the wing's samples are inside the output or within T/2 of it."""
     V, F, (VW, FW) = synthetic.box_with_wing(0.0)

@@ -93,8 +93,8 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     t = time.perf_counter()
     res, sheet_ref, sheet_note = apply_sheets(res, V, F, Fo, sheets=sheets, thickness=thickness)
     timings["thin_sheets"] = time.perf_counter() - t
-    if sheet_note["action"] == "thickened":
-        cert = None  # certified again, with the shells
+    if sheet_ref is not None:
+        cert = None  # certified again, against the input with its sheets thickened or taken out
     if first is not None:  # the closed-input path ran
         res.report["kept"]["first_attempt"] = first
     for k, v in res.report.pop("timings").items():

@@ -4,8 +4,9 @@
 its faces (:mod:`~meshfix.extract.exact.thin_sheets`); :func:`apply_sheets` then unions the shell of
 each (:mod:`meshfix.extract.thicken`) with the solid, keeps the faces' order the certificate relies
 on (kept input faces, fills, then the shells), and says in the report what was found and what became
-of it. The certificate compares the result's inside with w > 1/2 of the input *and the shells*
-(:func:`sheet_reference`): the input's own w does not see a sheet, the shell is what was added.
+of it. The certificate compares the result's inside with w > 1/2 of the input with its sheets
+replaced by their shells (:func:`sheet_reference`): the input's own w does not see a flat sheet, and
+under a folded one it is above 1/2 where no solid is meant; the shell is what was added.
 """
 
 from __future__ import annotations
@@ -40,8 +41,8 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
     res : ExactResult
         Unchanged unless sheets were thickened.
     reference : tuple or None
-        ``(V_ref, F_ref)`` to compare the result's inside with (the input and the shells), or None for
-        the input alone.
+        ``(V_ref, F_ref)`` to compare the result's inside with (the input with its sheets replaced by
+        the shells, or taken out when dropped), or None for the input alone.
     report : dict
         ``report["thin_sheets"]``: ``found`` (patches, faces, area, double-sided faces, sheets inside
         the solid), ``action`` ("thickened", "dropped" or None) and, when thickened, the shell's
@@ -58,7 +59,7 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
         return res, None, note
     if sheets == "drop":
         note["action"] = "dropped"
-        return res, None, note
+        return res, sheet_reference(V, Fo, np.zeros((0, 3)), np.zeros((0, 3), np.int64), sheet=thin), note
     used = np.unique(Fo)
     T = resolve_thickness(thickness, float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0))))
     n_kept = int(res.report["kept"]["faces"])
@@ -91,10 +92,39 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
 
     out = replace(res, V=u.V, F=FO, report=report, kept_input=kept_input, birth=birth,
                   fill_interior=fill_interior, disjoint=None, provisional=None)
-    return out, sheet_reference(V, Fo, *u.shell), note
+    return out, sheet_reference(V, Fo, *u.shell, sheet=thin), note
 
 
-def sheet_reference(V, Fo, VT, FT):
-    """The input plus the closed shell (VT, FT) as one mesh, whose w > 1/2 the thickened result should
-    be: w of the shell is 1 inside it and 0 outside, and adds to the input's."""
-    return np.concatenate([V, VT]), np.concatenate([Fo, FT + len(V)])
+def sheet_reference(V, Fo, VT, FT, *, sheet=None):
+    """The input with its thin sheets replaced by their closed shell (VT, FT), as one mesh whose
+    w > 1/2 the thickened result should be.
+
+    w of the shell is 1 inside it and 0 outside. The sheet's own faces are taken out of the input's w
+    (added reversed, as many times as the input has them): a sheet is not a face of the solid, and a
+    folded or cupped one has w above 1/2 under its folds (a scan with overhangs), where the result,
+    rightly, has no solid. A flat sheet's w stays within ±1/2 and changes nothing off its shell.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    Fo : (m, 3) int64
+        The oriented input.
+    VT : (p, 3) float64
+    FT : (q, 3) int64
+        The shell, closed.
+    sheet : meshfix.extract.exact.thin_sheets.SheetFaces, optional
+        The sheets the shell was made of (their faces are parts of faces of Fo); None leaves the
+        input's w whole.
+
+    Returns
+    -------
+    V_ref : (n', 3) float64
+    F_ref : (m', 3) int64
+    """
+    parts_V, parts_F, n = [V, VT], [Fo, FT + len(V)], len(V) + len(VT)
+    if sheet is not None and len(sheet.F):
+        mult = np.ones(len(sheet.F), np.int64) if sheet.mult is None else np.asarray(sheet.mult, np.int64)
+        Fs = np.repeat(sheet.F[:, ::-1], np.maximum(mult, 0), axis=0)  # (k, 3) reversed: minus their w
+        parts_V.append(sheet.V)
+        parts_F.append(Fs + n)
+    return np.concatenate(parts_V), np.concatenate(parts_F)

@@ -168,7 +168,7 @@ def exact_surface(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=No
     lab = replace(lab, keep=lab.keep & ~found.outside)
     thin = SheetFaces(V=arr.V, F=np.concatenate([arr.F[found.outside], found.double]),
                       birth=np.r_[arr.birth[found.outside], np.full(len(found.double), -1, np.int64)],
-                      report=found.report)
+                      report=found.report, mult=np.r_[arr.mult[found.outside], np.zeros(len(found.double), np.int64)])
     Fk = arr.F[lab.keep]
     Fk = np.where(lab.flip[lab.keep][:, None], Fk[:, ::-1], Fk)
     _tick(progress, "labels", 1)

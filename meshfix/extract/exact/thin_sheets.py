@@ -92,12 +92,16 @@ class SheetFaces:
         The face of the repaired input each is part of (-1 for cancelled faces).
     report : dict
         :attr:`ThinSheets.report`.
+    mult : (k,) int64, optional
+        How many times the repaired input has each face (0 for cancelled faces: they add nothing to
+        its w); None for once each.
     """
 
     V: np.ndarray
     F: np.ndarray
     birth: np.ndarray
     report: dict
+    mult: np.ndarray | None = None
 
 
 def face_sides(V, F, mult, faces, Fw=None, *, offset: float = OFFSET, max_offset: float = MAX_OFFSET):
