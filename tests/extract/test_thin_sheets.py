@@ -143,6 +143,19 @@ def test_folded_sheet_is_compared_without_its_own_winding_number():
     assert not winding_agreement(r.V, r.F, np.concatenate([V, r.V]), np.concatenate([F, r.F + len(V)]), 0)["ok"]
 
 
+def test_shell_union_over_the_budget_does_not_start():
+    """The shell's union is part of the exact attempt's budget: when its estimate exceeds the time
+    left, the attempt ends at once and says why (``auto`` then falls back)."""
+    from meshfix.extract.exact.budget import Deadline
+    from meshfix.extract.exact.repair import repair_exact
+    from meshfix.extract.exact.sheet_union import SHELL_SECONDS_PER_FACE
+
+    V, F = synthetic.wing(0.05)
+    budget = 0.75 * SHELL_SECONDS_PER_FACE * len(F)  # 12 s: the stages before it take about 1 s
+    r, why = repair_exact(V, F, deadline=Deadline.after(budget))
+    assert r is None and why.startswith("thin sheets: estimated"), why
+
+
 def test_grid_method_adds_the_shell():
     """harnack with thicken: certified, and the wing's samples are inside the output or within T/2 of it."""
     V, F, (VW, FW) = synthetic.box_with_wing(0.0)

@@ -91,7 +91,11 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     if res is None:
         return None, first
     t = time.perf_counter()
-    res, sheet_ref, sheet_note = apply_sheets(res, V, F, Fo, sheets=sheets, thickness=thickness)
+    try:
+        res, sheet_ref, sheet_note = apply_sheets(res, V, F, Fo, sheets=sheets, thickness=thickness,
+                                                  deadline=deadline)
+    except ExactTimeout as exc:
+        return None, str(exc)
     timings["thin_sheets"] = time.perf_counter() - t
     if sheet_ref is not None:
         cert = None  # certified again, against the input with its sheets thickened or taken out

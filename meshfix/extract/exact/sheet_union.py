@@ -15,12 +15,19 @@ import numpy as np
 
 from meshfix.defaults import DEFAULT_SHEETS
 from meshfix.errors import MeshError
+from meshfix.extract.exact.budget import Deadline, ExactTimeout, run_native
 from meshfix.extract.exact.thin_sheets import double_sided_faces
 from meshfix.extract.thicken import resolve_thickness, union_with_sheets
 from meshfix.geometry import face_areas as _areas
 
 
-def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=None):
+SHELL_SECONDS_PER_FACE = 0.02
+"""Estimated seconds of the shell's union (:func:`~meshfix.extract.thicken.union_with_sheets`) per
+sheet face, measured on a loaded 2-core machine (load 10–19): nonmanifold_hole_tiny 755 faces in
+12–27 s, bathtub's 1,834 sheet faces and its solid in 67 s, many_small_holes_tiny 3,524 in 92 s."""
+
+
+def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=None, deadline=None):
     """Thicken (or drop) the thin sheets of an exact result.
 
     Parameters
@@ -35,6 +42,15 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
     thickness : float or str, optional
         Absolute, or a percentage of the input's bounding-box diagonal (default
         :data:`meshfix.defaults.DEFAULT_THICKNESS`).
+    deadline : meshfix.extract.exact.budget.Deadline, optional
+        The exact attempt's budget: the union does not start when its estimate
+        (:data:`SHELL_SECONDS_PER_FACE`) exceeds the time left, and runs where the deadline or Ctrl-C
+        ends it.
+
+    Raises
+    ------
+    meshfix.extract.exact.budget.ExactTimeout
+        When the union would run, or runs, over the deadline.
 
     Returns
     -------
@@ -63,8 +79,14 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
     used = np.unique(Fo)
     T = resolve_thickness(thickness, float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0))))
     n_kept = int(res.report["kept"]["faces"])
+    deadline = deadline or Deadline()
+    deadline.check_estimate("thin sheets", SHELL_SECONDS_PER_FACE * len(thin.F),
+                            f"the shell union of {len(thin.F)} sheet faces")
     try:
-        u = union_with_sheets(res.V, res.F, np.arange(len(res.F)), thin.V, thin.F, T)
+        u = run_native(union_with_sheets, res.V, res.F, np.arange(len(res.F)), thin.V, thin.F, T,
+                       deadline=deadline, stage="thin sheets")
+    except ExactTimeout:
+        raise
     except MeshError as exc:
         note.update(action="failed", reason=str(exc))
         return res, None, note
