@@ -4,8 +4,9 @@
 its faces (:mod:`~meshfix.extract.exact.thin_sheets`); :func:`apply_sheets` then unions the shell of
 each (:mod:`meshfix.extract.thicken`) with the solid, keeps the faces' order the certificate relies
 on (kept input faces, fills, then the shells), and says in the report what was found and what became
-of it. The certificate compares the result's inside with w > 1/2 of the input *and the shells*
-(:func:`sheet_reference`): the input's own w does not see a sheet, the shell is what was added.
+of it. The certificate compares the result's inside with w > 1/2 of the input with its sheets
+replaced by their shells (:func:`sheet_reference`): the input's own w does not see a flat sheet, and
+under a folded one it is above 1/2 where no solid is meant; the shell is what was added.
 """
 
 from __future__ import annotations
@@ -14,12 +15,19 @@ import numpy as np
 
 from meshfix.defaults import DEFAULT_SHEETS
 from meshfix.errors import MeshError
+from meshfix.extract.exact.budget import Deadline, ExactTimeout, run_native
 from meshfix.extract.exact.thin_sheets import double_sided_faces
 from meshfix.extract.thicken import resolve_thickness, union_with_sheets
 from meshfix.geometry import face_areas as _areas
 
 
-def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=None):
+SHELL_SECONDS_PER_FACE = 0.02
+"""Estimated seconds of the shell's union (:func:`~meshfix.extract.thicken.union_with_sheets`) per
+sheet face, measured on a loaded 2-core machine (load 10–19): nonmanifold_hole_tiny 755 faces in
+12–27 s, bathtub's 1,834 sheet faces and its solid in 67 s, many_small_holes_tiny 3,524 in 92 s."""
+
+
+def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=None, deadline=None):
     """Thicken (or drop) the thin sheets of an exact result.
 
     Parameters
@@ -34,14 +42,23 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
     thickness : float or str, optional
         Absolute, or a percentage of the input's bounding-box diagonal (default
         :data:`meshfix.defaults.DEFAULT_THICKNESS`).
+    deadline : meshfix.extract.exact.budget.Deadline, optional
+        The exact attempt's budget: the union does not start when its estimate
+        (:data:`SHELL_SECONDS_PER_FACE`) exceeds the time left, and runs where the deadline or Ctrl-C
+        ends it.
+
+    Raises
+    ------
+    meshfix.extract.exact.budget.ExactTimeout
+        When the union would run, or runs, over the deadline.
 
     Returns
     -------
     res : ExactResult
         Unchanged unless sheets were thickened.
     reference : tuple or None
-        ``(V_ref, F_ref)`` to compare the result's inside with (the input and the shells), or None for
-        the input alone.
+        ``(V_ref, F_ref)`` to compare the result's inside with (the input with its sheets replaced by
+        the shells, or taken out when dropped), or None for the input alone.
     report : dict
         ``report["thin_sheets"]``: ``found`` (patches, faces, area, double-sided faces, sheets inside
         the solid), ``action`` ("thickened", "dropped" or None) and, when thickened, the shell's
@@ -58,12 +75,18 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
         return res, None, note
     if sheets == "drop":
         note["action"] = "dropped"
-        return res, None, note
+        return res, sheet_reference(V, Fo, np.zeros((0, 3)), np.zeros((0, 3), np.int64), sheet=thin), note
     used = np.unique(Fo)
     T = resolve_thickness(thickness, float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0))))
     n_kept = int(res.report["kept"]["faces"])
+    deadline = deadline or Deadline()
+    deadline.check_estimate("thin sheets", SHELL_SECONDS_PER_FACE * len(thin.F),
+                            f"the shell union of {len(thin.F)} sheet faces")
     try:
-        u = union_with_sheets(res.V, res.F, np.arange(len(res.F)), thin.V, thin.F, T)
+        u = run_native(union_with_sheets, res.V, res.F, np.arange(len(res.F)), thin.V, thin.F, T,
+                       deadline=deadline, stage="thin sheets")
+    except ExactTimeout:
+        raise
     except MeshError as exc:
         note.update(action="failed", reason=str(exc))
         return res, None, note
@@ -91,10 +114,39 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
 
     out = replace(res, V=u.V, F=FO, report=report, kept_input=kept_input, birth=birth,
                   fill_interior=fill_interior, disjoint=None, provisional=None)
-    return out, sheet_reference(V, Fo, *u.shell), note
+    return out, sheet_reference(V, Fo, *u.shell, sheet=thin), note
 
 
-def sheet_reference(V, Fo, VT, FT):
-    """The input plus the closed shell (VT, FT) as one mesh, whose w > 1/2 the thickened result should
-    be: w of the shell is 1 inside it and 0 outside, and adds to the input's."""
-    return np.concatenate([V, VT]), np.concatenate([Fo, FT + len(V)])
+def sheet_reference(V, Fo, VT, FT, *, sheet=None):
+    """The input with its thin sheets replaced by their closed shell (VT, FT), as one mesh whose
+    w > 1/2 the thickened result should be.
+
+    w of the shell is 1 inside it and 0 outside. The sheet's own faces are taken out of the input's w
+    (added reversed, as many times as the input has them): a sheet is not a face of the solid, and a
+    folded or cupped one has w above 1/2 under its folds (a scan with overhangs), where the result,
+    rightly, has no solid. A flat sheet's w stays within ±1/2 and changes nothing off its shell.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    Fo : (m, 3) int64
+        The oriented input.
+    VT : (p, 3) float64
+    FT : (q, 3) int64
+        The shell, closed.
+    sheet : meshfix.extract.exact.thin_sheets.SheetFaces, optional
+        The sheets the shell was made of (their faces are parts of faces of Fo); None leaves the
+        input's w whole.
+
+    Returns
+    -------
+    V_ref : (n', 3) float64
+    F_ref : (m', 3) int64
+    """
+    parts_V, parts_F, n = [V, VT], [Fo, FT + len(V)], len(V) + len(VT)
+    if sheet is not None and len(sheet.F):
+        mult = np.ones(len(sheet.F), np.int64) if sheet.mult is None else np.asarray(sheet.mult, np.int64)
+        Fs = np.repeat(sheet.F[:, ::-1], np.maximum(mult, 0), axis=0)  # (k, 3) reversed: minus their w
+        parts_V.append(sheet.V)
+        parts_F.append(Fs + n)
+    return np.concatenate(parts_V), np.concatenate(parts_F)
