@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from meshfix.extract.certify import DEGENERATE_AREA, certify
+from meshfix.extract.certify import certify, degenerate_faces
 
 MIN_STEP = 0.05
 """Stop backing off when a stage would remove fewer than this fraction of the faces."""
@@ -90,7 +90,7 @@ def _collapse(V, F, target_faces: int, locked) -> tuple[np.ndarray, np.ndarray]:
 
 def bad_faces(V, F) -> np.ndarray:
     """Indices of the faces of (V, F) that fail the certificate's face checks: degenerate ones
-    (:data:`~meshfix.extract.certify.DEGENERATE_AREA`, or a repeated corner) and the faces of
+    (:func:`~meshfix.extract.certify.degenerate_faces`: zero area, or a repeated corner) and the faces of
     crossing pairs (:func:`~meshfix.extract.intersections.crossing_pairs`).
 
     Returns
@@ -99,11 +99,7 @@ def bad_faces(V, F) -> np.ndarray:
     """
     from meshfix.extract.intersections import crossing_pairs
 
-    T = V[F]  # (m, 3, 3)
-    area = 0.5 * np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1)
-    diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
-    repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
-    bad = repeated | (area <= DEGENERATE_AREA * diag * diag)
+    bad = degenerate_faces(V, F)
     bad[crossing_pairs(V, F).ravel()] = True
     return np.flatnonzero(bad)
 

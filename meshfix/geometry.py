@@ -34,6 +34,50 @@ def face_areas(V, F) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
 
 
+CROSS_ERROR = 16 * float(np.finfo(np.float64).eps)
+"""Each component of the float cross product (b − a) × (c − a) is within ``4 eps |b − a| |c − a|``
+of the exact one (the two differences, the products and their difference rounded once each);
+:func:`zero_area_faces` takes four times that as its filter's bound."""
+
+
+def zero_area_faces(V, F) -> np.ndarray:
+    """(m,) bool: faces of exactly zero area, decided exactly on the float coordinates: a repeated
+    corner, or three collinear corners.
+
+    A float filter proves most faces apart (a cross product component beyond its rounding bound,
+    :data:`CROSS_ERROR`); the rest, few but for collinear faces, are decided in rational arithmetic.
+    A face of tiny but nonzero area is not degenerate: it has an orientation, exactly.
+
+    Example
+    -------
+    >>> V = np.array([[0, 0, 0], [3, 0, 0], [1, 0, 0], [1, 1e-300, 0]], float)
+    >>> zero_area_faces(V, np.array([[0, 1, 2], [0, 1, 3], [0, 0, 1]])).tolist()
+    [True, False, True]
+    """
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    out = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    u, w = V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]  # (m, 3)
+    cross = np.cross(u, w)  # (m, 3)
+    size = np.sqrt((u * u).sum(axis=1) * (w * w).sum(axis=1))  # (m,)
+    # below the normal range the relative bound fails (subnormal products): decide those exactly
+    apart = (np.abs(cross) > CROSS_ERROR * size[:, None]).any(axis=1) & (size > 1e-250)
+    for f in np.flatnonzero(~apart & ~out).tolist():
+        out[f] = collinear(V[F[f]])
+    return out
+
+
+def collinear(P) -> bool:
+    """Whether the three points P (3, 3) float64 are exactly collinear: their cross product in rational
+    arithmetic (every float is a rational)."""
+    from fractions import Fraction
+
+    (a, b, c) = [[Fraction(float(x)) for x in p] for p in P]
+    u = [b[i] - a[i] for i in range(3)]
+    w = [c[i] - a[i] for i in range(3)]
+    return u[1] * w[2] == u[2] * w[1] and u[2] * w[0] == u[0] * w[2] and u[0] * w[1] == u[1] * w[0]
+
+
 
 def vertex_normals(V, F) -> np.ndarray:
     """(n, 3) unit area-weighted vertex normals of the faces F: zero at vertices no face uses, or

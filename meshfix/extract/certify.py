@@ -20,7 +20,7 @@ from meshfix.errors import MeshError
 from meshfix.geometry import face_measures
 from meshfix.topology import face_components
 
-__all__ = ["CHECKS", "DEGENERATE_AREA", "certify", "face_components", "signed_volumes"]
+__all__ = ["CHECKS", "DEGENERATE_AREA", "certify", "degenerate_faces", "face_components", "signed_volumes"]
 from meshfix.winding.net_edges import heapsort
 
 NUMPY_MAX_HALF_EDGES = 30_000
@@ -28,8 +28,9 @@ NUMPY_MAX_HALF_EDGES = 30_000
 at that size, and no first-run compile of :func:`_half_edges_paired` (0.6 s, issue 19)."""
 
 DEGENERATE_AREA = 1e-14
-"""A face is degenerate when its area is below this fraction of the squared bbox diagonal
-(or when two of its corners are the same vertex)."""
+"""Faces of float area at most this fraction of the squared bbox diagonal are tested exactly for
+zero area (:func:`degenerate_faces`); an exactly collinear face's float area is rounding, under
+``4 eps`` of the diagonal squared, far below this."""
 
 SMALL_BUCKET = 32
 """Half-edge buckets up to this size are insertion-sorted in place (an implementation detail)."""
@@ -99,11 +100,9 @@ def certify(V, F, *, disjoint=None, disjoint_first: int = 0, reference=None) -> 
 
     diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
     area, det = face_measures(V, F, V.mean(axis=0))
-    repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
-    tiny = area <= DEGENERATE_AREA * diag * diag
-    bad = repeated | tiny
+    bad = degenerate_faces(V, F, area=area)
     checks["no_degenerate_faces"] = {"ok": not bool(bad.any()), "degenerate": int(bad.sum()),
-                                     "min_area": float(area.min()), "threshold": DEGENERATE_AREA * diag * diag}
+                                     "min_area": float(area.min()), "test": "exact zero area"}
 
     checks["manifold3d"] = _manifold3d_check(V, F)
 
@@ -141,6 +140,42 @@ def _agreement(V, F, reference, closed: bool) -> dict:
     from meshfix.extract.agreement import winding_agreement
 
     return winding_agreement(V, F, *reference)
+
+
+def degenerate_faces(V, F, *, area=None) -> np.ndarray:
+    """(m,) bool: the faces the certificate calls degenerate: a repeated corner, or zero area, decided
+    exactly on the float coordinates (:func:`meshfix.geometry.zero_area_faces`).
+
+    A face of tiny but nonzero area is not degenerate: its orientation and its crossings are exact.
+    Only faces of float area at most :data:`DEGENERATE_AREA` times the diagonal squared can have
+    zero area, and only those are tested.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    area : (m,) float64, optional
+        The faces' float areas, when they are at hand.
+
+    Example
+    -------
+    >>> V = np.array([[0, 0, 0], [2, 0, 0], [1, 0, 0], [1, 1e-9, 0]], float)
+    >>> degenerate_faces(V, np.array([[0, 1, 2], [0, 1, 3]])).tolist()
+    [True, False]
+    """
+    from meshfix.geometry import face_areas, zero_area_faces
+
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    if len(F) == 0:
+        return np.zeros(0, bool)
+    area = face_areas(V, F) if area is None else area
+    used = V[F.ravel()]
+    diag = float(np.linalg.norm(used.max(axis=0) - used.min(axis=0)))
+    bad = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    small = np.flatnonzero((area <= DEGENERATE_AREA * diag * diag) & ~bad)
+    bad[small] = zero_area_faces(V, F[small])
+    return bad
 
 
 def _finish(checks: dict) -> dict:

@@ -8,7 +8,7 @@ When a repair leaves holes open on purpose (issue 22), the closed-solid certific
 * the boundary loops are exactly the holes left open: each runs through the same corner
   positions in the same cyclic order as in the input (either direction, since the input's
   orientation is the repair's to choose), and there is no other;
-* no face is degenerate (by :data:`meshfix.extract.certify.DEGENERATE_AREA`), and no two faces cross.
+* no face is degenerate (zero area: :func:`meshfix.extract.certify.degenerate_faces`), and no two faces cross.
 
 It is never weaker than the closed certificate on the mesh's interior: what it drops is only the
 requirement of no boundary, manifold3d's (closed-only) validation and the volume's sign.
@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from meshfix.errors import MeshError
-from meshfix.extract.certify import DEGENERATE_AREA
+from meshfix.extract.certify import degenerate_faces
 from meshfix.topology import face_components
 
 CHECKS = ("nonempty", "edges_one_or_two_faces_opposite", "vertices_one_fan", "boundary_is_open_holes",
@@ -73,12 +73,10 @@ def certify_open(V, F, holes, *, disjoint=None, disjoint_first: int = 0) -> dict
     checks["boundary_is_open_holes"] = (_boundary_check(V, F, holes) if edges["ok"]
                                         else {"ok": False, "reason": "edges failed"})
 
-    diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
     area = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1)
-    repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
-    bad = repeated | (area <= DEGENERATE_AREA * diag * diag)
+    bad = degenerate_faces(V, F, area=area)
     checks["no_degenerate_faces"] = {"ok": not bool(bad.any()), "degenerate": int(bad.sum()),
-                                     "min_area": float(area.min()), "threshold": DEGENERATE_AREA * diag * diag}
+                                     "min_area": float(area.min()), "test": "exact zero area"}
     count, _ = face_components(F, len(V))
     checks["components"] = {"ok": bool(count >= 1), "shells": int(count)}
     from meshfix.extract.intersections import crossing_check

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from meshfix.extract.certify import DEGENERATE_AREA, certify
+from meshfix.extract.certify import certify, degenerate_faces
 from meshfix.extract.grid import ORIGIN_JITTER
 from meshfix.geometry import face_areas, vertex_normals
 from meshfix.topology import face_components
@@ -275,9 +275,7 @@ def failing_faces(V, F, V_in, F_in, fills_from: int, *, pairs=None) -> dict[str,
     fwd = np.bincount(inv, weights=D[:, 0] < D[:, 1], minlength=len(cnt))
     bad_edge = (cnt != 2) | (fwd != 1)
     out["edges"] = bad_edge[inv].reshape(m, 3).any(axis=1)
-    diag = float(np.linalg.norm(V[np.unique(F)].max(axis=0) - V[np.unique(F)].min(axis=0)))
-    repeated = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
-    out["degenerate"] = repeated | (face_areas(V, F) <= DEGENERATE_AREA * diag * diag)
+    out["degenerate"] = degenerate_faces(V, F)
     crossing = np.zeros(m, bool)
     P = crossing_pairs(V, F) if pairs is None else pairs
     crossing[P.ravel()] = True

@@ -36,15 +36,32 @@ def test_flipped_patch_fails_edges(flipped_patch):
     assert c["checks"]["edges_two_faces_opposite"]["edges_same_direction"] > 0
 
 
-def test_degenerate_face_fails(sphere):
-    """A zero-area face (collinear corners) is reported degenerate."""
-    V, F = sphere
-    V = np.concatenate([V, [V[F[0, 0]] * 0.5 + V[F[0, 1]] * 0.5]])
+def _capped(V, F, offset):
+    """Face 0's edge a -> b split at its midpoint m (moved by ``offset`` along the face's normal), the
+    T-junction closed by the face (a, b, m): zero area when ``offset`` is 0 (V on a dyadic grid, so
+    the midpoint is exact)."""
+    V = np.round(V * 1024) / 1024
     a, b, c = F[0]
+    n = np.cross(V[b] - V[a], V[c] - V[a])
+    V = np.concatenate([V, [V[a] * 0.5 + V[b] * 0.5 + offset * n / np.linalg.norm(n)]])
     m = len(V) - 1
-    F2 = np.concatenate([F[1:], [[a, m, c], [m, b, c], [a, b, m]]])  # last one is flat
-    cert = certify(V, F2)
+    return V, np.concatenate([F[1:], [[a, m, c], [m, b, c], [a, b, m]]])
+
+
+def test_degenerate_face_fails(sphere):
+    """A zero-area face (exactly collinear corners) is reported degenerate."""
+    cert = certify(*_capped(*sphere, 0.0))
     assert "no_degenerate_faces" in cert["failed"]
+    assert cert["checks"]["no_degenerate_faces"]["degenerate"] == 1
+
+
+def test_tiny_face_of_nonzero_area_passes(sphere):
+    """A face of area 1e-17 of the diagonal squared, far below any float tolerance but not zero, is not
+    degenerate: its orientation is exact, and the certificate passes the mesh."""
+    V, F = _capped(*sphere, 2.0**-50)
+    cert = certify(V, F)
+    assert cert["ok"], cert["failed"]
+    assert cert["checks"]["no_degenerate_faces"]["min_area"] < 1e-15
 
 
 def test_two_shells_counted():

@@ -79,8 +79,7 @@ def test_resolve_degenerate_removes_caps_and_needles_without_moving_a_vertex():
     V2, F2 = _with_caps(V, F, [0, 40, 80, 120], [0.5, 2.0**-20, 0.25, 1 - 2.0**-20])
     assert (_areas(V2, F2) == 0).sum() == 4
     c = resolve_degenerate(V2, F2)
-    assert c.report["caps_split"] == 4 and c.report["collinear_faces"] == 4 and c.report["left"] == 0
-    assert c.report["edges_collapsed"] == 0
+    assert c.report["caps_split"] == 4 and c.report["left"] == 0 and c.report["merged_vertices"] == 0
     assert len(singular_edges(c.F)[0]) == 0
     assert _areas(V2, c.F).min() > 0
     assert abs(_areas(V2, c.F).sum() - _areas(V, F).sum()) <= 1e-12
@@ -103,7 +102,7 @@ def test_zero_length_edge_collapses_into_the_first_copy():
     F2 = np.concatenate([F2, [[a, b, len(V)]]])
     c2 = resolve_degenerate(V2, F2)
     assert c2.report["merged_vertices"] == 1 and c2.report["repeated_corner_faces"] == 1
-    assert c2.report["caps_split"] == c2.report["edges_collapsed"] == 0
+    assert c2.report["caps_split"] == 0
     assert sorted(map(tuple, c2.F.tolist())) == sorted(map(tuple, F.tolist()))
 
 

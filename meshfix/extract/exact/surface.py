@@ -317,25 +317,19 @@ def _crossed_dropped(fills, F_kept, F_arr, lab) -> np.ndarray:
 
 def _did(cleanup: dict) -> bool:
     """Whether a degenerate-face cleanup changed any face."""
-    return any(cleanup[k] for k in ("merged_vertices", "repeated_corner_faces", "caps_split", "edges_collapsed"))
+    return any(cleanup[k] for k in ("merged_vertices", "repeated_corner_faces", "caps_split"))
 
 
 def _check_kept_areas(V, Fk) -> None:
-    """Fail early when kept faces are degenerate by the certificate's own measure.
+    """Fail early when kept faces are degenerate by the certificate's own measure (zero area, decided
+    exactly: :func:`meshfix.extract.certify.degenerate_faces`), which the fills cannot change. Nothing
+    later removes a kept face but the second arrangement pass, which runs only when crossings are all
+    that failed."""
+    from meshfix.extract.certify import degenerate_faces
 
-    The certificate fails a face of area at most ``DEGENERATE_AREA`` times the output's diagonal
-    squared; the kept faces are on the output, so their own diagonal is at most the output's, and a
-    kept face that small there fails it whatever the fills add. Nothing later removes a kept face
-    but the second arrangement pass, which runs only when crossings are all that failed.
-    """
-    from meshfix.extract.certify import DEGENERATE_AREA
-
-    used = np.unique(Fk)
-    diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
-    tiny = int((_areas(V, Fk) <= DEGENERATE_AREA * diag * diag).sum())
+    tiny = int(degenerate_faces(V, Fk).sum())
     if tiny:
-        raise ExactError("labels", f"{tiny} kept faces have zero area (at most {DEGENERATE_AREA:g} of the "
-                                   "diagonal squared), which the certificate fails")
+        raise ExactError("labels", f"{tiny} kept faces have zero area, which the certificate fails")
 
 
 def exact_union(V, F, *, progress=None, deadline=None) -> ExactResult:
