@@ -54,12 +54,40 @@ def _with_caps(V, F, faces, ts):
     return V, F
 
 
-def _check(r, V_ref, F_ref, *, share=None):
-    """Certified by the exact method, no degenerate face, and the area kept that the cap-free mesh keeps."""
+PLANE_TOL = 1e-15
+"""Corners of kept faces lie on their source face's plane to this fraction of the diagonal (issue 21)."""
+
+
+def _on_sources(V, F, r, *, exact: bool):
+    """Every traced output face's corners lie on its source face's plane: exactly (rational orientation
+    test) when ``exact``, else within :data:`PLANE_TOL` of the diagonal (points CGAL rounded)."""
+    from meshfix.face_source import off_plane
+
+    s = r.face_source
+    live = np.flatnonzero(s >= 0)
+    assert len(live) > 0
+    diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    assert off_plane(V, F, r.V, r.F, s)[live].max() <= PLANE_TOL * diag
+    if exact:
+        for i in live.tolist():
+            X = [[Fraction(float(c)) for c in p] for p in V[F[s[i]]]]
+            u, w = [X[1][j] - X[0][j] for j in range(3)], [X[2][j] - X[0][j] for j in range(3)]
+            for p in r.V[r.F[i]]:
+                d = [Fraction(float(p[j])) - X[0][j] for j in range(3)]
+                det = (u[0] * (w[1] * d[2] - w[2] * d[1]) - u[1] * (w[0] * d[2] - w[2] * d[0])
+                       + u[2] * (w[0] * d[1] - w[1] * d[0]))
+                assert det == 0, (i, s[i])
+
+
+def _check(r, V_ref, F_ref, *, share=None, V_in=None, F_in=None):
+    """Certified by the exact method, no degenerate face, the area kept that the cap-free mesh keeps,
+    and, given the input (V_in, F_in), every kept corner exactly on its source face's plane."""
     assert r.report["method"] == "exact"
     assert r.certified, r.report["certificate"]["failed"]
     cleanup = r.report["cleanup"]
     assert cleanup["input"]["caps_split"] >= 1
+    if V_in is not None:
+        _on_sources(V_in, F_in, r, exact=True)
     ref = repair(V_ref, F_ref, method="exact")
     assert ref.certified
     kept, kept_ref = r.report["kept"]["area"], ref.report["kept"]["area"]
@@ -108,11 +136,12 @@ def test_zero_length_edge_collapses_into_the_first_copy():
 
 def test_caps_in_a_closed_mesh_stay_exact():
     """Collinear caps and needles inserted into a closed sphere: exact, certified, >= 99.99% of the input's
-    area kept (the caps have none), the same volume as the sphere without them."""
+    area kept (the caps have none), the same volume as the sphere without them, and every kept corner
+    exactly on its source face's plane (no vertex moved)."""
     V, F = _sphere()
     V2, F2 = _with_caps(V, F, [3, 30, 60, 90, 150], [0.5, 2.0**-20, 0.125, 0.5, 1 - 2.0**-22])
     r = repair(V2, F2, method="exact")
-    ref = _check(r, V, F, share=0.9999)
+    ref = _check(r, V, F, share=0.9999, V_in=V2, F_in=F2)
     vol = r.report["certificate"]["checks"]["outward_positive_volume"]["volume"]
     vol_ref = ref.report["certificate"]["checks"]["outward_positive_volume"]["volume"]
     assert abs(vol - vol_ref) <= 1e-12 * abs(vol_ref)
@@ -121,7 +150,8 @@ def test_caps_in_a_closed_mesh_stay_exact():
 @pytest.mark.parametrize("t", [0.5, 2.0**-20])
 def test_cap_on_a_holes_border_is_filled_exactly(t):
     """A cap whose long edge is on a hole's border (the face across it removed): exact, certified,
-    >= 99.99% of the input's area kept; the loop runs through the cap's middle vertex."""
+    >= 99.99% of the input's area kept, kept corners exactly on their source planes; the loop runs
+    through the cap's middle vertex."""
     V, F = _sphere()
     f = 7
     a, b, _ = F[f]
@@ -132,13 +162,16 @@ def test_cap_on_a_holes_border_is_filled_exactly(t):
     hole = [h for h in hole if not _collinear(V2, F2[h]) and len(V2) - 1 not in F2[h]]
     assert len(hole) == 1
     V_ref, F_ref = V, np.delete(F, across, axis=0)
-    r = repair(V2, np.delete(F2, hole, axis=0), method="exact")
-    _check(r, V_ref, F_ref, share=0.9999)
+    F_in = np.delete(F2, hole, axis=0)
+    r = repair(V2, F_in, method="exact")
+    _check(r, V_ref, F_ref, share=0.9999, V_in=V2, F_in=F_in)
 
 
 def test_caps_across_an_intersection_curve():
-    """Two overlapping closed spheres, with caps on faces that the other sphere crosses: exact,
-    certified, and the same union volume as manifold3d's union of the two spheres."""
+    """Two overlapping closed spheres, with caps and needles on faces that the other sphere crosses:
+    exact, certified, the same union volume as manifold3d's union of the two spheres, >= 99.99% of the
+    area that the cap-free spheres keep, and every kept corner on its source plane (within 1e-15 of
+    the diagonal: the intersection curve's points are CGAL's, rounded)."""
     import manifold3d
 
     from meshfix.extract.intersections import crossing_pairs
@@ -155,6 +188,10 @@ def test_caps_across_an_intersection_curve():
     r = repair(V3, F3, method="exact")
     assert r.report["method"] == "exact"
     assert r.certified, r.report["certificate"]["failed"]
+    assert r.report["cleanup"]["input"]["caps_split"] == 4
+    _on_sources(V3, F3, r, exact=False)
+    ref = repair(V2, F2, method="exact")
+    assert abs(r.report["kept"]["area"] - ref.report["kept"]["area"]) <= 1e-4 * ref.report["kept"]["area"]
     vol = r.report["certificate"]["checks"]["outward_positive_volume"]["volume"]
     m = [manifold3d.Manifold(manifold3d.Mesh(vert_properties=np.asarray(x, np.float32),
                                              tri_verts=F.astype(np.uint32)))
@@ -162,3 +199,25 @@ def test_caps_across_an_intersection_curve():
     union = (m[0] + m[1]).volume()
     assert abs(vol - union) <= 1e-5 * union  # manifold3d in float32
     assert r.report["kept"]["share_of_input_area"] > 0.5
+
+
+def test_sliver_of_nonzero_area_is_kept_as_it_is():
+    """A needle whose middle corner is 2^-50 off the edge (area ~1e-17 of the diagonal squared, nonzero
+    exactly) is no degenerate face: the cleanup leaves every face as it is (nothing merges, splits or
+    collapses), and the exact method keeps it, certified, with every corner exactly on its source plane."""
+    V, F = _sphere()
+    f = 11
+    a, b, c = F[f]
+    n = np.cross(V[b] - V[a], V[c] - V[a])
+    v = V[a] + 2.0**-20 * (V[b] - V[a]) + 2.0**-50 * n / np.linalg.norm(n)
+    V2 = np.concatenate([V, v[None]])
+    iv = len(V2) - 1
+    F2 = np.concatenate([np.delete(F, f, axis=0), [[a, iv, c], [iv, b, c], [a, b, iv]]])
+    assert 0 < _areas(V2, F2[-1:])[0] < 1e-15
+    c = resolve_degenerate(V2, F2)
+    assert not c.changed and c.report["small_faces"] == 1
+    r = repair(V2, F2, method="exact")
+    assert r.report["method"] == "exact"
+    assert r.certified, r.report["certificate"]["failed"]
+    assert len(r.F) == len(F2)
+    _on_sources(V2, F2, r, exact=True)
