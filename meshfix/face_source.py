@@ -22,10 +22,10 @@ are computed here at the end from the positions:
   Such points lie on the plane up to their rounding to float64 (self_intersectA: 2e-17 of the
   diagonal). Steps that move a vertex leave it off the plane or outside the face, and the
   coordinates then extrapolate: a T-junction vertex is within
-  :data:`meshfix.winding.tjunctions.ON_EDGE` of the edge it splits, and the cleanup's collapse of
-  a CGAL sliver's short edge (:mod:`meshfix.extract.exact.degenerate`) moves a corner by up to
-  ``cleanup.arrangement.longest_collapsed_edge`` (boolean_parts_overlap in ../shared: 1.3e-7 of
-  the diagonal off the plane, a coordinate of -2.2e-5). ``report["output"]["face_source"]`` gives
+  :data:`meshfix.winding.tjunctions.ON_EDGE` of the edge it splits, and manifold3d's union of
+  closed shells computes its intersection points in floats (thingi10k_1004825 in ../shared: 2.6e-13
+  of the diagonal off the plane). The degenerate-face cleanup (:mod:`meshfix.extract.exact.degenerate`)
+  moves no vertex. ``report["output"]["face_source"]`` gives
   the largest distance off the source planes (relative to the input's diagonal) and the smallest
   coordinate.
 

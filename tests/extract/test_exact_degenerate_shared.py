@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from meshfix.extract.certify import DEGENERATE_AREA
+from meshfix.extract.certify import degenerate_faces
 from meshfix.pipeline import repair
 from tests.conftest import shared_mesh
 
@@ -25,8 +25,9 @@ def _read(rel):
                                  "wild/generic_twin_7863_largecoord_selfint.obj"])
 def test_degenerate_faces_never_stop_the_exact_method(rel):
     """Meshes with zero-area input faces or CGAL slivers (office_chair, 52863 and fokker stopped at
-    "kept faces have zero area" before): the exact method runs to its end, says what it cleaned, and
-    no kept face of its output is degenerate by the certificate's measure."""
+    "kept faces have zero area" before): the exact method runs to its end, says what it cleaned, no
+    kept face of its output has zero area, and no vertex moved: every traced corner is on its source
+    face's plane to 1e-15 of the diagonal (issue 21; the slivers' short edges were collapsed before)."""
     m = _read(rel)
     r = repair(m.V, m.F, method="exact")
     cleanup = r.report["cleanup"]
@@ -34,10 +35,8 @@ def test_degenerate_faces_never_stop_the_exact_method(rel):
     assert cleanup["arrangement"]["left"] == 0
     assert cleanup["input"] is None or cleanup["input"]["left"] == 0
     n = r.report["output"]["kept_faces"]
-    K = r.F[:n]
-    area = 0.5 * np.linalg.norm(np.cross(r.V[K[:, 1]] - r.V[K[:, 0]], r.V[K[:, 2]] - r.V[K[:, 0]]), axis=1)
-    diag = float(np.linalg.norm(r.V.max(axis=0) - r.V.min(axis=0)))
-    assert area.min() > DEGENERATE_AREA * diag * diag
+    assert not degenerate_faces(r.V, r.F[:n]).any()
+    assert r.report["output"]["face_source"]["max_off_plane"] <= 1e-15
 
 
 @pytest.mark.parametrize("rel", ["broken/thingi10k_52863_holes.stl", "wild/boolean_parts_overlap.ply",
