@@ -202,18 +202,19 @@ def test_caps_across_an_intersection_curve():
 
 
 def test_sliver_of_nonzero_area_is_kept_as_it_is():
-    """A needle whose middle corner is 2^-50 off the edge (area ~1e-17 of the diagonal squared, nonzero
-    exactly) is no degenerate face: the cleanup leaves every face as it is (nothing merges, splits or
-    collapses), and the exact method keeps it, certified, with every corner exactly on its source plane."""
+    """A needle whose middle corner is 2^-46 off the edge (beyond the arrangement's rounding, but of
+    area below the certificate's old floor of 1e-14 of the diagonal squared, and nonzero exactly) is
+    no degenerate face: the cleanup leaves every face as it is (nothing merges, splits or collapses),
+    and the exact method keeps it, certified, with every corner exactly on its source plane."""
     V, F = _sphere()
     f = 11
     a, b, c = F[f]
     n = np.cross(V[b] - V[a], V[c] - V[a])
-    v = V[a] + 2.0**-20 * (V[b] - V[a]) + 2.0**-50 * n / np.linalg.norm(n)
+    v = V[a] + 2.0**-20 * (V[b] - V[a]) + 2.0**-46 * n / np.linalg.norm(n)
     V2 = np.concatenate([V, v[None]])
     iv = len(V2) - 1
     F2 = np.concatenate([np.delete(F, f, axis=0), [[a, iv, c], [iv, b, c], [a, b, iv]]])
-    assert 0 < _areas(V2, F2[-1:])[0] < 1e-15
+    assert 0 < _areas(V2, F2[-1:])[0] < 1e-14
     c = resolve_degenerate(V2, F2)
     assert not c.changed and c.report["small_faces"] == 1
     r = repair(V2, F2, method="exact")

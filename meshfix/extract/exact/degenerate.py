@@ -10,7 +10,14 @@ the certificate fails it. The standard local operations remove it without moving
 - a face (a, b, v) whose corners are collinear, with v between a and b, is removed and every other
   face on the edge ab is split at v into two. In the manifold case this is the flip of the edge ab;
   on a boundary edge the hole's loop now runs a → v → b; on a non-manifold edge every sheet is
-  split. Each face keeps its orientation, multiplicity and the input face it came from.
+  split. Each face keeps its orientation, multiplicity and the input face it came from;
+- where the arrangement's rounding to floats gave one point two positions, or put a point on a
+  segment just off it, the same operations apply within :data:`ROUNDING_MERGE` (4 eps) of the
+  diagonal: two points that close merge like identical ones (unless that turns a face over; they
+  would leave a slit no fill closes and a contact the certificate fails), and a face whose height
+  over its long edge is that small is split like a collinear one. A corner then moves, or a split
+  face's new corner lies off its plane, by less than that (``longest_rounding_merge`` says how
+  far), within issue 21's 1e-15 of the diagonal off the source planes.
 
 Replacing the edge ab by the path a → v → b in every face that uses it maps the faces' boundary
 chain to the same chain, so the winding number off the faces is unchanged, and a split face's
@@ -31,6 +38,10 @@ import numpy as np
 
 from meshfix.geometry import zero_area_faces
 
+ROUNDING_MERGE = 4 * float(np.finfo(np.float64).eps)
+"""Distinct vertices closer than this fraction of the diagonal are one point rounded twice, and merge;
+a face that flat (its height over its long edge) is split as a collinear one."""
+
 MAX_ROUNDS = 64
 """Rounds of independent operations; a chain of degenerate neighbours takes one round per link."""
 
@@ -48,7 +59,8 @@ class Cleanup:
     birth : (m',) int64
         Index of the face of the input F that each face is part of.
     report : dict
-        ``merged_vertices`` (bit-identical), ``repeated_corner_faces`` (dropped), ``caps_split``
+        ``merged_vertices`` (bit-identical), ``rounding_merges`` (closer than :data:`ROUNDING_MERGE`
+        of the diagonal; ``longest_rounding_merge``, over the diagonal), ``repeated_corner_faces`` (dropped), ``caps_split``
         (collinear faces removed by splitting the faces on their long edge, ``split_faces`` of
         them), ``rounds``, ``left`` (zero-area faces no operation could remove) and
         ``small_faces`` (faces left of nonzero area at most the certificate's old floor,
@@ -92,25 +104,34 @@ def resolve_degenerate(V, F, mult=None) -> Cleanup:
     F = np.asarray(F, np.int64).reshape(-1, 3)
     mult = np.ones(len(F), np.int64) if mult is None else np.asarray(mult, np.int64)
     birth = np.arange(len(F), dtype=np.int64)
-    report = {"merged_vertices": 0, "repeated_corner_faces": 0, "caps_split": 0, "split_faces": 0,
-              "rounds": 0, "left": 0, "small_faces": 0}
+    report = {"merged_vertices": 0, "rounding_merges": 0, "longest_rounding_merge": 0.0,
+              "repeated_corner_faces": 0, "caps_split": 0, "split_faces": 0, "rounds": 0, "left": 0,
+              "small_faces": 0}
     if len(F) == 0:
         return Cleanup(F=F, mult=mult, birth=birth, report=report, changed=False)
     changed = False
+    used = np.flatnonzero(np.bincount(F.ravel(), minlength=len(V)))
+    diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
     for rnd in range(MAX_ROUNDS + 1):
         ok = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])
         if not ok.all():
             report["repeated_corner_faces"] += int((~ok).sum())
             F, mult, birth = F[ok], mult[ok], birth[ok]
             changed = True
-        bad = np.flatnonzero(zero_area_faces(V, F))
+        zero = zero_area_faces(V, F)
+        short, height = _shortest_edges_and_heights(V, F)
+        flat = zero | (height <= ROUNDING_MERGE * diag)
+        bad = np.flatnonzero(flat | (short <= ROUNDING_MERGE * diag))
         if len(bad) == 0 or rnd == MAX_ROUNDS:
-            report["left"] = len(bad)
+            report["left"] = int(zero.sum())
             break
-        F, mult, birth, stats = _round(V, F, mult, birth, bad)
+        F, mult, birth, stats = _round(V, F, mult, birth, bad, flat[bad], diag)
+        if not stats["merged_vertices"] + stats["rounding_merges"] + stats["caps_split"]:
+            report["left"] = int(zero.sum())  # every merge left would turn a face over
+            break
         report["rounds"] = rnd + 1
         for k, x in stats.items():
-            report[k] += x
+            report[k] = max(report[k], x) if k == "longest_rounding_merge" else report[k] + x
         changed = True
     report["small_faces"] = _small_faces(V, F)
     return Cleanup(F=np.ascontiguousarray(F), mult=mult, birth=birth, report=report, changed=changed)
@@ -128,9 +149,21 @@ def _small_faces(V, F) -> int:
     return int((face_areas(V, F) <= DEGENERATE_AREA * diag * diag).sum())
 
 
-def _round(V, F, mult, birth, bad):
-    """Remove an independent set of the zero-area faces ``bad``: merges at a zero-length edge, and
-    splits at the middle corner of the collinear rest.
+def _shortest_edges_and_heights(V, F):
+    """(m,) the length of each face's shortest edge, and (m,) its height over its longest edge."""
+    P = V[F]  # (m, 3, 3)
+    L = np.sqrt(((P[:, [1, 2, 0]] - P) ** 2).sum(axis=2))  # (m, 3) edge j: corner j to j + 1
+    twice_area = np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        height = np.where(L.max(axis=1) > 0, twice_area / L.max(axis=1), 0.0)
+    return L.min(axis=1), height
+
+
+def _round(V, F, mult, birth, bad, flat, diag):
+    """Remove an independent set of the faces ``bad`` (``flat``: of zero area, or of height within
+    :data:`ROUNDING_MERGE` of ``diag``; the rest have two corners that close): merges at a
+    zero-length edge, merges of points the rounding separated, and splits at the middle corner of
+    the flat rest.
 
     Operations in one round touch disjoint faces (no vertex of a face one of them changes is a
     vertex of a face another changes), so each sees the faces as they were at the start of the round.
@@ -146,8 +179,8 @@ def _round(V, F, mult, birth, bad):
     dirty = np.zeros(n, bool)
     subst = np.arange(n, dtype=np.int64)
     remove, split_f, split_j, split_v = [], [], [], []
-    stats = {"merged_vertices": 0, "caps_split": 0}
-    for f in bad.tolist():
+    stats = {"merged_vertices": 0, "caps_split": 0, "rounding_merges": 0, "longest_rounding_merge": 0.0}
+    for f, is_flat in zip(bad.tolist(), flat.tolist(), strict=True):
         if dirty[F[f]].any():
             continue
         P = V[F[f]]  # (3, 3)
@@ -162,6 +195,25 @@ def _round(V, F, mult, birth, bad):
             subst[max(p, q)] = min(p, q)
             stats["merged_vertices"] += 1
             continue
+        j = int(np.argmin(((P[[1, 2, 0]] - P) ** 2).sum(axis=1)))
+        p, q = int(F[f, j]), int(F[f, (j + 1) % 3])
+        if np.linalg.norm(V[p] - V[q]) <= ROUNDING_MERGE * diag:
+            # two positions of one rounded point: the later index goes, unless a face turns over
+            around = np.union1d(faces_of(p), faces_of(q))
+            if dirty[F[around]].any():
+                continue
+            merged = False
+            for u, w in ((max(p, q), min(p, q)), (min(p, q), max(p, q))):
+                if _merge_keeps_orientation(V, F[faces_of(u)], u, w):
+                    dirty[F[around]] = True
+                    subst[u] = w
+                    stats["rounding_merges"] += 1
+                    stats["longest_rounding_merge"] = max(stats["longest_rounding_merge"],
+                                                          float(np.linalg.norm(V[u] - V[w])) / diag)
+                    merged = True
+                    break
+            if merged or not is_flat:
+                continue
         j = _long_edge(P)
         a, b, v = (int(x) for x in F[f, [j, (j + 1) % 3, (j + 2) % 3]])
         on_edge = np.intersect1d(faces_of(a), faces_of(b))
@@ -190,6 +242,16 @@ def _round(V, F, mult, birth, bad):
     birth = np.concatenate([birth[~gone], birth[sf], birth[sf]])
     stats["split_faces"] = len(sf)
     return F, mult, birth, stats
+
+
+def _merge_keeps_orientation(V, Fu, u, w) -> bool:
+    """Whether moving the corner u of the faces Fu onto w turns none of them over or flat (faces that
+    hold both u and w vanish), by the sign of the float normals where they are certain."""
+    Fu = Fu[~(Fu == w).any(axis=1)]
+    G = np.where(Fu == u, w, Fu)
+    n0 = np.cross(V[Fu[:, 1]] - V[Fu[:, 0]], V[Fu[:, 2]] - V[Fu[:, 0]])
+    n1 = np.cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])
+    return bool(((n0 * n1).sum(axis=1) > 0).all())
 
 
 def _long_edge(P) -> int:
