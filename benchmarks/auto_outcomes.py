@@ -3,7 +3,9 @@
 Issue 16's acceptance: ``auto`` exact on at least 95% of them and none with a whole-mesh fallback.
 Each mesh runs in its own process (a timeout ends it); per mesh: the outcome (``exact``, ``local``
 with its regions, or ``harnack`` with the reason), certified, seconds, faces in and out, and the
-share of the input's triangles that are in the output bit for bit. Writes
+share of the input's triangles that are in the output bit for bit, and the largest distance of a
+traced corner from its source face's plane over the diagonal (issue 21: at most 1e-15 on exact
+outputs). Writes
 ``results/auto_outcomes.json`` and ``.md``, stamped with the commit and load.
 
 Usage: ``python benchmarks/auto_outcomes.py [name-part ...] [--timeout S]``
@@ -39,6 +41,7 @@ kin = key(V, F)
 out = {"outcome": "exact" if fb is None else fb["to"], "certified": r.certified, "seconds": dt,
        "faces_in": len(F), "faces_out": len(r.F), "reason": fb and fb["reason"],
        "input_triangles_kept": len(kin & key(r.V, r.F)) / max(len(kin), 1),
+       "max_off_plane": (r.report.get("output") or {}).get("face_source", {}).get("max_off_plane"),
        "regions": [{k: g[k] for k in ("faces_replaced", "reason", "resolution")} for g in fb["regions"]]
        if fb and fb["to"] == "local" else None}
 print("RESULT " + json.dumps(out))
@@ -76,12 +79,14 @@ def main(argv=None) -> int:
     OUT.with_suffix(".json").write_text(json.dumps(result, indent=1))
     lines = ["# auto on ../shared/meshes/broken + wild", "", stamp_line(result), "",
              f"{len(rows)} meshes: " + ", ".join(f"{v} {k}" for k, v in counts.items() if v), "",
-             "| mesh | outcome | certified | s | faces in | faces out | input triangles kept | regions / reason |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| mesh | outcome | certified | s | faces in | faces out | input triangles kept | max off plane "
+             "| regions / reason |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         what = r.get("regions") or r.get("reason") or ""
         lines.append(f"| {r['name']} | {r['outcome']} | {r.get('certified')} | {r.get('seconds', 0):.1f} | "
                      f"{r.get('faces_in', '')} | {r.get('faces_out', '')} | {r.get('input_triangles_kept', 0):.3f} | "
+                     f"{r.get('max_off_plane')} | "
                      f"{json.dumps(what)[:200]} |")
     OUT.with_suffix(".md").write_text("\n".join(lines) + "\n")
     return 0
