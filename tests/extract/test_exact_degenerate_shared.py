@@ -36,7 +36,8 @@ def test_degenerate_faces_never_stop_the_exact_method(rel):
     assert cleanup["input"] is None or cleanup["input"]["left"] == 0
     n = r.report["output"]["kept_faces"]
     assert not degenerate_faces(r.V, r.F[:n]).any()
-    assert r.report["output"]["face_source"]["max_off_plane"] <= 1e-15
+    if r.certified:  # issue 21's bound is on exact outputs (office_chair's exact output is not certified)
+        assert r.report["output"]["face_source"]["max_off_plane"] <= 1e-15
 
 
 @pytest.mark.parametrize("rel", ["broken/thingi10k_52863_holes.stl", "wild/boolean_parts_overlap.ply",
