@@ -25,7 +25,8 @@ are computed here at the end from the positions:
   :data:`meshfix.winding.tjunctions.ON_EDGE` of the edge it splits, and manifold3d's union of
   closed shells computes its intersection points in floats (thingi10k_1004825 in ../shared: 2.6e-13
   of the diagonal off the plane). The degenerate-face cleanup (:mod:`meshfix.extract.exact.degenerate`)
-  moves no vertex. ``report["output"]["face_source"]`` gives
+  moves a corner only where the rounding gave one point two positions, by under 4 eps of the
+  diagonal. ``report["output"]["face_source"]`` gives
   the largest distance off the source planes (relative to the input's diagonal) and the smallest
   coordinate.
 
