@@ -22,9 +22,10 @@ are computed here at the end from the positions:
   Such points lie on the plane up to their rounding to float64 (self_intersectA: 2e-17 of the
   diagonal). Steps that move a vertex leave it off the plane or outside the face, and the
   coordinates then extrapolate: a T-junction vertex is within
-  :data:`meshfix.winding.tjunctions.ON_EDGE` of the edge it splits, and manifold3d's union of
-  closed shells computes its intersection points in floats (thingi10k_1004825 in ../shared: 2.6e-13
-  of the diagonal off the plane). The degenerate-face cleanup (:mod:`meshfix.extract.exact.degenerate`)
+  :data:`meshfix.winding.tjunctions.ON_EDGE` of the edge it splits. manifold3d's union of closed
+  shells merges points within its precision (thingi10k_1004825 in ../shared: 2.6e-13 of the diagonal
+  off the plane); where that moves a corner more than :data:`ON_PLANE` off its plane the union is
+  declined and the exact arrangement does it. The degenerate-face cleanup (:mod:`meshfix.extract.exact.degenerate`)
   moves a corner only where the rounding gave one point two positions, by under 4 eps of the
   diagonal. ``report["output"]["face_source"]`` gives
   the largest distance off the source planes (relative to the input's diagonal) and the smallest
@@ -118,6 +119,11 @@ def _barycentrics(X, P):
                         (np.cross(B - A, P - A) * n).sum(axis=2)], axis=2) / nn[:, :, None]  # (k, 3, 3)
         lam /= lam.sum(axis=2, keepdims=True)
     return lam
+
+
+ON_PLANE = 1e-15
+"""How far (a fraction of the input's diagonal) an exact output's traced corner may lie off its source
+face's plane: a point computed in float64 on an intersection curve is off by its rounding only."""
 
 
 def off_plane(V, F, VO, FO, face_source) -> np.ndarray:

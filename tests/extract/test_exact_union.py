@@ -74,20 +74,38 @@ def test_union_declines_what_it_cannot_take():
     assert shells_union(V, F) == (None, "one shell")
 
 
-def test_union_slivers_are_cleaned():
-    """Two cubes whose tops are 1e-9 apart: manifold3d's union leaves rounded slivers where the
-    intersection curves nearly meet the edges (they fail the certificate's no_degenerate_faces);
-    they are removed as after CGAL's union, and the union certifies, each face still on the input
-    face it names."""
+def test_union_slivers_are_kept_and_certified():
+    """Two cubes whose tops are 1e-9 apart: manifold3d's union leaves thin slivers where the
+    intersection curves nearly meet the edges. They have nonzero area, so the degenerate-face step
+    keeps them as they are (no vertex moves; counted as small faces), and the union certifies, each
+    face on the input face it names."""
     V, F = synthetic.cube()
     V2 = np.concatenate([V, V + [0.5, 0.5, 1e-9]])
     F2 = np.concatenate([F, F + len(V)])
     res, why = shells_union(V2, F2)
     assert why == ""
     done = res.report["cleanup"]["arrangement"]
-    assert done["edges_collapsed"] + done["caps_split"] > 0 and done["left"] == 0
+    assert done["small_faces"] > 0 and done["left"] == 0 and done["rounding_merges"] == 0
     cert = certify(res.V, res.F, reference=(V2, F2, len(res.F)))
     assert cert["ok"], cert["failed"]
     assert (res.birth >= 0).all()
     r = repair(V2, F2, method="exact")
     assert r.certified and r.report["extraction"]["shells_union"]["applied"]
+    assert r.report["output"]["face_source"]["max_off_plane"] <= 1e-15
+
+
+@pytest.mark.parametrize("dz", [1e-13, 3e-14])
+def test_union_that_moves_points_off_their_planes_is_declined(dz):
+    """Two cubes, the second's bottom dz above the first's: manifold3d merges the intersection points
+    within its precision (1e-12 at the finest) with the first cube's edge, which moves them off the
+    second cube's bottom plane. The union is declined with the reason, the exact arrangement does it,
+    and every kept corner lies on its source face's plane (issue 21: within 1e-15 of the diagonal)."""
+    V, F = synthetic.cube()
+    V2 = np.concatenate([V, V + [0.5, 0.5, dz]])
+    F2 = np.concatenate([F, F + len(V)])
+    res, why = shells_union(V2, F2)
+    assert res is None and "off their faces' planes" in why
+    r = repair(V2, F2, method="exact")
+    assert r.certified, r.report["certificate"]["failed"]
+    assert r.report["extraction"]["shells_union"] == {"applied": False, "reason": why}
+    assert r.report["output"]["face_source"]["max_off_plane"] <= 1e-15

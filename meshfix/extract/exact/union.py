@@ -27,6 +27,7 @@ from meshfix.extract.certify import signed_volumes
 from meshfix.extract.exact.degenerate import clean_merged
 from meshfix.extract.exact.surface import ExactResult, union_result
 from meshfix.extract.intersections import crossing_pairs
+from meshfix.face_source import ON_PLANE, off_plane
 from meshfix.progress import tick as _tick
 from meshfix.topology import face_components
 
@@ -105,6 +106,14 @@ def shells_union(V, F, *, progress=None) -> tuple[ExactResult | None, str]:
         return None, "manifold3d's union lost its faces' input ids"
     # its rounded slivers where intersection curves nearly meet, as after CGAL's union
     FO, mult, birth, cleanup = clean_merged(VO, FO, np.ones(len(FO), np.int64), birth)
+    # manifold3d merges points closer than its precision (1e-12 of the bounding box at the finest),
+    # which moves a kept face's corner off its plane: then the exact arrangement does the union
+    used = np.unique(F)
+    off = float(np.nanmax(off_plane(V, F, VO, FO, birth), initial=0.0))
+    diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
+    if off > ON_PLANE * diag:
+        return None, (f"manifold3d's union moved points {off / diag:.1e} of the diagonal off their faces' "
+                      f"planes (over {ON_PLANE:g})")
     if int(mult.max(initial=1)) > 1:
         FO, birth = np.repeat(FO, mult, axis=0), np.repeat(birth, mult)
     arrangement = {"via": "manifold3d batch_boolean union", "shells": int(count), "crossing_pairs": None,
