@@ -104,7 +104,10 @@ def test_two_crossing_triangles():
     assert r.certified
     assert abs(_volume(r) - ref) <= 0.01 * ref, (_volume(r), ref)
     r = repair(V, F, method="auto")
-    assert r.certified and r.report["thin_sheets"]["found"]["faces"] == 2
+    found = r.report["thin_sheets"]["found"]
+    area = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1).sum()
+    # both triangles, as the pieces the arrangement split them into along their crossing
+    assert r.certified and found["patches"] == 2 and found["area"] == pytest.approx(area, rel=1e-12)
 
 
 def test_open_hemisphere_is_filled_on_the_sheet():

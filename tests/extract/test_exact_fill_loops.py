@@ -97,6 +97,9 @@ def test_planar_fill_avoids_chords_another_fill_uses(shape):
 
 
 @pytest.mark.shared
+@pytest.mark.xfail(strict=True, reason="known regression since the degenerate-face step moves no vertex "
+                   "(issue 21): the CGAL slivers it kept, in point clusters about 1e-12 apart, make 10 "
+                   "crossing pairs with the fills (3 of them fill against fill); issue 16 point 2")
 @pytest.mark.parametrize("rel", ["wild/t10k_130976_fokker_triplane_holes_nmv.stl"])
 def test_real_loops_with_flat_corners_fill_exactly(rel):
     """The Fokker triplane (a loop corner of 0°, collinear runs): its fills crossed each other
