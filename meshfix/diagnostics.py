@@ -11,14 +11,12 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import scipy.sparse
-import scipy.sparse.csgraph
 
 from meshfix._validate import as_mesh, mesh_arrays
 from meshfix.extract.certify import DEGENERATE_AREA
 from meshfix.extract.contacts import contact_edges
 from meshfix.mesh import Mesh
-from meshfix.winding.singular import edge_components
+from meshfix.topology import vertex_components
 
 
 
@@ -167,7 +165,7 @@ def diagnose(mesh_or_V, F=None, *, self_intersections: bool = True) -> Diagnosti
 
     boundary = uses == 1
     E_boundary = np.stack([lo, hi], 1)[_first_side(edge_of_side, len(uses))][boundary]
-    n_loops, _ = edge_components(E_boundary, n)
+    n_loops = len(np.unique(vertex_components(E_boundary, n)[E_boundary[:, 0]]))
     misoriented = int(((uses == 2) & ((forward == 0) | (forward == 2))).sum())
     paired = (uses < 2) | (2 * forward == uses)
     closed = bool((2 * forward == uses).all())  # no singular edge: every edge's net multiplicity is 0
@@ -231,10 +229,7 @@ def _first_side(edge_of_side: np.ndarray, n_edges: int) -> np.ndarray:
 
 def _face_components(F: np.ndarray, n: int) -> int:
     # faces sharing a vertex are linked through that vertex: label vertices, count used labels
-    rows = np.repeat(F[:, 0], 2)
-    cols = F[:, 1:].ravel()
-    A = scipy.sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
-    _, label = scipy.sparse.csgraph.connected_components(A, directed=False)
+    label = vertex_components(np.stack([np.repeat(F[:, 0], 2), F[:, 1:].ravel()], axis=1), n)
     return len(np.unique(label[F[:, 0]]))
 
 
@@ -259,8 +254,7 @@ def _nonmanifold_vertices(F, n, sides, edge_of_side, proper) -> np.ndarray:
         rep = np.flatnonzero(F[:, i] == F[:, j])
         a = np.concatenate([a, 3 * rep + i])
         b = np.concatenate([b, 3 * rep + j])
-    A = scipy.sparse.coo_matrix((np.ones(len(a)), (a, b)), shape=(3 * m, 3 * m))
-    _, fan = scipy.sparse.csgraph.connected_components(A, directed=False)
+    fan = vertex_components(np.stack([a, b], axis=1), 3 * m)
     vertex = F.ravel()  # (3m,) vertex of each corner
     pairs = np.unique(vertex * (3 * m) + fan)  # distinct (vertex, fan) pairs
     fans_per_vertex = np.bincount(pairs // (3 * m), minlength=n)

@@ -37,26 +37,19 @@ def face_components(F, n_vertices: int) -> tuple[int, np.ndarray]:
     if len(F) == 0:
         return 0, np.zeros(0, np.int64)
     if len(F) <= NUMPY_MAX_FACES:
-        return _face_components_sparse(F, int(n_vertices))
+        return _face_components_numpy(F, int(n_vertices))
     count, label = _face_components(F, int(n_vertices))
     return int(count), label
 
 
 NUMPY_MAX_FACES = 10_000
-"""Faces up to which :func:`face_components` uses scipy's connected components (the same labels, as
+"""Faces up to which :func:`face_components` runs in numpy (:func:`vertex_components`: the same labels, as
 fast at that size, and no first-run compile of the union-find kernel: 0.9 s, issue 19)."""
 
 
-def _face_components_sparse(F, n: int) -> tuple[int, np.ndarray]:
-    """:func:`face_components` by scipy's connected components of the vertices, renumbered by first face."""
-    import scipy.sparse
-    import scipy.sparse.csgraph
-
-    rows = np.concatenate([F[:, 0], F[:, 0]])
-    cols = np.concatenate([F[:, 1], F[:, 2]])
-    graph = scipy.sparse.coo_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n))
-    _, vertex_label = scipy.sparse.csgraph.connected_components(graph, directed=False)
-    comp = vertex_label[F[:, 0]]
+def _face_components_numpy(F, n: int) -> tuple[int, np.ndarray]:
+    """:func:`face_components` by :func:`vertex_components` of the vertices, renumbered by first face."""
+    comp = vertex_components(np.stack([np.repeat(F[:, 0], 2), F[:, 1:].ravel()], axis=1), n)[F[:, 0]]
     _, first, inv = np.unique(comp, return_index=True, return_inverse=True)
     rank = np.empty(len(first), np.int64)
     rank[np.argsort(first)] = np.arange(len(first))
@@ -94,6 +87,48 @@ def _face_components(F, n):  # pragma: no cover - compiled
             count += 1
         label[f] = root_label[r]
     return count, label
+
+
+def vertex_components(E, n_vertices: int) -> np.ndarray:
+    """Connected components of the graph of edges ``E`` on ``n_vertices`` vertices, in numpy.
+
+    Parameters
+    ----------
+    E : (k, 2) int
+    n_vertices : int
+        Every index of E is below it.
+
+    Returns
+    -------
+    label : (n_vertices,) int64
+        The smallest vertex of each vertex's component (a vertex on no edge is its own).
+
+    The same components as scipy's ``connected_components``, without importing scipy (a quarter
+    of a second of ``meshfix info``, issue 19): every component's root is hooked to the smallest
+    root next to it and the trees are flattened, until no edge joins two roots; a few dozen
+    passes at most on the meshes measured (0.03 s on the 208k corners of a 69k-face mesh).
+
+    Example
+    -------
+    >>> vertex_components([[3, 1], [1, 4], [0, 2]], 6).tolist()
+    [0, 1, 0, 1, 1, 5]
+    """
+    E = np.asarray(E, np.int64).reshape(-1, 2)
+    parent = np.arange(int(n_vertices), dtype=np.int64)  # parent[x] <= x: a forest
+    a, b = E[:, 0], E[:, 1]
+    while len(a):
+        ra, rb = parent[a], parent[b]  # roots: the trees are flat here
+        join = ra != rb
+        a, b, ra, rb = a[join], b[join], ra[join], rb[join]  # an edge inside a tree stays inside
+        if not len(a):
+            break
+        np.minimum.at(parent, np.maximum(ra, rb), np.minimum(ra, rb))
+        while True:  # flatten: every vertex to its root
+            up = parent[parent]
+            if np.array_equal(up, parent):
+                break
+            parent = up
+    return parent
 
 
 def used_vertices(F, n: int) -> np.ndarray:

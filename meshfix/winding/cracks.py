@@ -40,8 +40,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse
-import scipy.sparse.csgraph
 
 CRACK_TOLERANCE = 1e-9
 """Edges whose ends lie within this fraction of the boundary's diagonal of one line are grouped."""
@@ -159,7 +157,10 @@ def _line_groups(A, B, L, tol):
     foot = w - (w * u).sum(axis=1)[:, None] * u  # point of the line nearest o
     scale = float(np.linalg.norm(A.max(axis=0) - A.min(axis=0))) + tol
     feat = np.concatenate([u * scale, foot], axis=1)
-    from scipy.spatial import cKDTree  # here: scipy.spatial costs 0.1-0.2 s to import, and most paths need none
+    # here: scipy.spatial and scipy.sparse cost 0.1-0.3 s to import, and most paths need none
+    import scipy.sparse
+    import scipy.sparse.csgraph
+    from scipy.spatial import cKDTree
 
     pairs = cKDTree(feat).query_pairs(4.0 * tol, output_type="ndarray")
     if len(pairs) == 0:

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse
-import scipy.sparse.csgraph
 
 from meshfix._validate import as_faces
 from meshfix.winding.net_edges import net_edges
@@ -59,6 +57,9 @@ def edge_components(E: np.ndarray, n_vertices: int | None = None) -> tuple[int, 
     E = np.asarray(E, dtype=np.int64)
     if len(E) == 0:
         return 0, np.zeros(0, dtype=np.int64)
+    import scipy.sparse  # here: scipy.sparse costs 0.1-0.3 s to import (issue 19)
+    import scipy.sparse.csgraph
+
     n = int(E.max()) + 1 if n_vertices is None else n_vertices
     A = scipy.sparse.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n))
     _, vlabel = scipy.sparse.csgraph.connected_components(A, directed=False)
