@@ -66,3 +66,17 @@ def test_every_subcommand_is_offered():
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
     assert set(sub.choices) == {name for name, _ in SUBCOMMANDS}
+
+
+def test_small_info_imports_no_numba_or_scipy(tmp_path):
+    """``meshfix info`` of a small mesh (below the compiled paths' thresholds) runs in numpy: its
+    components, loops and fans without scipy, its crossing filter without numba (issue 19)."""
+    from meshfix import synthetic
+
+    V, F = synthetic.icosphere(2)
+    path = tmp_path / "holey.obj"
+    path.write_text("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in V.tolist())
+                    + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in F[3:].tolist()))
+    got = _loaded(["info", "--json", str(path)])
+    assert got["code"] == 0
+    assert not {"numba", "scipy"} & set(got["heavy"]), got["heavy"]

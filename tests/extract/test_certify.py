@@ -163,9 +163,9 @@ def test_fast_edge_check_high_degree_vertex():
     assert not _half_edges_paired(F, len(V)) and not _edge_counts(F, len(V))["ok"]
 
 
-@pytest.mark.parametrize("path", ["kernel", "scipy"])
+@pytest.mark.parametrize("path", ["kernel", "numpy"])
 def test_face_components_match_bipartite_graph(rng, path, monkeypatch):
-    """Union-find shells (and, on small inputs, scipy's vertex components) equal the face–vertex
+    """Union-find shells (and, on small inputs, numpy's vertex components) equal the face–vertex
     graph's components, numbered by first face, on closed, broken and soup meshes (a soup's faces
     each form their own shell)."""
     from meshfix import topology
