@@ -105,8 +105,8 @@ def vertex_components(E, n_vertices: int) -> np.ndarray:
 
     The same components as scipy's ``connected_components``, without importing scipy (a quarter
     of a second of ``meshfix info``, issue 19): every component's root is hooked to the smallest
-    root next to it and the trees are flattened, until no edge joins two roots; a few dozen
-    passes at most on the meshes measured (0.03 s on the 208k corners of a 69k-face mesh).
+    root next to it and the trees are flattened, until no edge joins two roots (0.02 s for the fans
+    of the 208k corners of the 69k-face holey bunny, 0.03 s for a shuffled 200k-vertex path).
 
     Example
     -------
