@@ -30,7 +30,7 @@ from meshfix.extract.exact.surface import (
     exact_union,
     second_pass,
 )
-from meshfix.extract.exact.sheet_union import apply_sheets
+from meshfix.extract.exact.sheet_union import apply_sheets, sheet_reference
 from meshfix.face_source import contained_sources, corner_barycentrics, source_report
 from meshfix.progress import tick as _tick
 from meshfix.result import Repair, fate_records
@@ -107,7 +107,7 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         t = time.perf_counter()
         cert = _certify_compact(res, sheet_ref)
         if not cert["ok"] and len(bare.F):
-            _, drop_ref, _ = apply_sheets(bare, V, F, Fo, sheets="drop")
+            drop_ref = sheet_reference(V, Fo, np.zeros((0, 3)), np.zeros((0, 3), np.int64), sheet=bare.thin_sheets)
             bare_cert = _certify_compact(bare, drop_ref)
             if bare_cert["ok"]:
                 sheet_note = dict(sheet_note, action="dropped", reason="the union with the shells did not "
