@@ -49,12 +49,15 @@ The first proof, tried on every candidate pair, reads each face's orientation mi
 once (:func:`_planes`); the others run only on the pairs it leaves (about 15% of them on a grid
 output).
 
-Everything is vectorized numpy over chunks of candidate pairs (:data:`CHUNK`), with the
-arithmetic in the same order as a scalar loop would do it, so nothing compiles on a first run of a
-small mesh: this filter sits on the default exact path, where numba kernels cost seconds of
-compile after an install. From :data:`COMPILED_MIN_FACES` faces up the pair loop runs compiled
-instead (:mod:`meshfix.extract.crossing_kernels`, the same proofs and the same operations, about
-15 times faster: 0.07 s against 1.0 s on an 82k-face icosphere).
+Below :data:`COMPILED_MIN_FACES` faces (or :data:`COLD_COMPILED_MIN_FACES` while numba is not
+loaded) the pair loop is vectorized numpy (:mod:`meshfix.extract.crossing_numpy`: a sweep over
+each cell's boxes, the plane proof, then the axis plane, in columns), with the arithmetic in the
+same order as a scalar loop would do it, so nothing compiles on a first run of a small mesh and
+``meshfix info`` of a 70k-face mesh loads no numba: this filter sits on the default exact path,
+where numba kernels cost seconds of compile after an install. Above it the pair loop runs compiled
+(:mod:`meshfix.extract.crossing_kernels`, the same proofs and the same operations, about 3 times
+faster: 0.07 s against 0.2 s on the 69k-face stanford bunny, but 0.6 s to load numba and the
+kernels in a fresh process).
 
 Degenerate faces, repeated faces and what no such plane separates stay
 undecided and go to the exact test. So the filter never changes the exact test's answer: it
@@ -63,10 +66,12 @@ only removes pairs whose answer is "no crossing" with certainty.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
-from meshfix.extract import crossing_kernels
-from meshfix.extract.crossing_kernels import certain_sign, orient_det, side_det
+from meshfix.extract import crossing_kernels, crossing_numpy
+from meshfix.extract.crossing_kernels import certain_sign, orient_det
 
 MAX_CELLS = 64
 """A box spanning more cells than this is tested against every other box instead."""
@@ -76,7 +81,13 @@ CELL_FACTOR = 2.0
 
 COMPILED_MIN_FACES = 10_000
 """From this many faces up the pair loop runs compiled (:mod:`meshfix.extract.crossing_kernels`,
-a one-time compile of about 4 s); below it, numpy decides the same pairs in about 0.3 s or less."""
+a one-time compile of about 4 s) once numba is loaded; below it, numpy decides the same pairs in
+about 0.05 s or less."""
+
+COLD_COMPILED_MIN_FACES = 200_000
+"""From this many faces up the pair loop runs compiled even when numba is not loaded yet. Loading
+numba and the loop's cached kernels costs about 0.6 s of CPU in a fresh process, what the numpy loop
+takes on about 200k faces (0.2 s at 69k: ``meshfix info`` of the stanford bunny imports no numba)."""
 
 CHUNK = 1 << 20
 """Candidate pairs tested per numpy batch (about 200 MB of temporaries at most)."""
@@ -91,7 +102,8 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     F : (m, 3) int64
     compiled : bool or None
         Set up and test the candidate pairs in compiled loops (True) or in numpy (False): the same faces
-        either way. None: compiled from :data:`COMPILED_MIN_FACES` faces up.
+        either way. None: compiled from :data:`COMPILED_MIN_FACES` faces up if numba is loaded
+        already, else from :data:`COLD_COMPILED_MIN_FACES` up.
 
     Returns
     -------
@@ -112,11 +124,12 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
         return np.zeros(0, np.int64)
     T = V[F]  # (m, 3, 3)
     if compiled is None:
-        compiled = m >= COMPILED_MIN_FACES
+        compiled = m >= (COMPILED_MIN_FACES if "numba" in sys.modules else COLD_COMPILED_MIN_FACES)
     if compiled:  # the numpy steps below, in compiled passes (the same figures and entry order)
         lo, hi, ext = crossing_kernels.face_boxes(T)
     else:
-        lo, hi = T.min(axis=1), T.max(axis=1)  # (m, 3) each
+        lo = np.minimum(np.minimum(T[:, 0], T[:, 1]), T[:, 2])  # (m, 3)
+        hi = np.maximum(np.maximum(T[:, 0], T[:, 1]), T[:, 2])
         ext = (hi - lo).max(axis=1)  # (m,)
     size = float(np.median(ext)) * CELL_FACTOR
     if not np.isfinite(size) or size <= 0:
@@ -137,28 +150,19 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     big = span > MAX_CELLS
     small = np.flatnonzero(~big)
     dims = top + 1
-    if compiled:
-        cell, face = crossing_kernels.cell_entries(c0, c1, small, dims, int(span[small].sum()))
-    else:
-        cell, face = _entries(c0, c1, small, dims)
-    if compiled and float(np.prod(dims.astype(np.float64))) <= 4.0 * len(cell) + 1024:
-        cell, face = crossing_kernels.counting_sort(cell, face, int(np.prod(dims)))
-    else:
-        order = np.argsort(cell, kind="stable")  # faces ascending within a cell: pairs come as a < b
-        cell, face = cell[order], face[order]
-    N, M = crossing_kernels.face_planes(T) if compiled else _planes(T)
     flag = np.zeros(m, np.bool_)
     if compiled:
+        cell, face = crossing_kernels.cell_entries(c0, c1, small, dims, int(span[small].sum()))
+        if float(np.prod(dims.astype(np.float64))) <= 4.0 * len(cell) + 1024:
+            cell, face = crossing_kernels.counting_sort(cell, face, int(np.prod(dims)))
+        else:
+            order = np.argsort(cell, kind="stable")  # faces ascending within a cell: pairs come as a < b
+            cell, face = cell[order], face[order]
+        N, M = crossing_kernels.face_planes(T)
         starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1], True])
         crossing_kernels.grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
     else:
-        for a, b in _grid_pairs(cell, face, dims, lo, hi, c0):
-            keep = ~(_axis_plane_apart(T, F, a, b) | _plane_apart(T, F, N, M, a, b)
-                     | _plane_apart(T, F, N, M, b, a))
-            a, b = a[keep], b[keep]
-            bad = ~_apart(T, F, a, b)
-            flag[a[bad]] = True
-            flag[b[bad]] = True
+        _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag)
     for a in np.flatnonzero(big):
         b = np.flatnonzero(_overlap(lo, hi, a, slice(None)))
         b = b[b != a]
@@ -171,42 +175,27 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     return np.flatnonzero(flag)
 
 
-def _entries(c0, c1, small, dims):
-    """(cell, face) int64: one entry per grid cell each small box covers, faces ascending."""
-    n = (c1 - c0 + 1)[small]  # (s, 3) cells per axis
-    count = n.prod(axis=1)
-    face = np.repeat(small, count)
-    k = np.arange(len(face)) - np.repeat(np.cumsum(count) - count, count)  # index within the box
-    n = np.repeat(n, count, axis=0)
-    i = c0[face, 0] + k // (n[:, 1] * n[:, 2])
-    j = c0[face, 1] + (k // n[:, 2]) % n[:, 1]
-    q = c0[face, 2] + k % n[:, 2]
-    return (i * dims[1] + j) * dims[2] + q, face
-
-
-def _grid_pairs(cell, face, dims, lo, hi, c0):
-    """Chunks (a, b) of the pairs of faces whose boxes overlap, each pair once (in the lowest cell
-    the two boxes have in common), a < b."""
-    end = np.r_[np.flatnonzero(cell[1:] != cell[:-1]) + 1, len(cell)]
-    group_end = np.repeat(end, np.diff(np.r_[0, end]))  # (e,) end of each entry's cell
-    partners = group_end - np.arange(len(cell)) - 1  # later entries in the same cell
-    total = np.cumsum(partners)
-    start = 0
-    while start < len(cell):
-        stop = int(np.searchsorted(total, (total[start - 1] if start else 0) + CHUNK, side="right"))
-        stop = max(stop, start + 1)
-        x = np.arange(start, stop)
-        cnt = partners[start:stop]
-        xs = np.repeat(x, cnt)
-        y = xs + 1 + np.arange(len(xs)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-        start = stop
-        a, b = face[xs], face[y]
-        ok = _overlap(lo, hi, a, b)
-        cid, a, b = cell[xs[ok]], a[ok], b[ok]
-        here = np.stack([cid // (dims[1] * dims[2]), (cid // dims[2]) % dims[1], cid % dims[2]], axis=1)
-        lowest = (np.maximum(c0[a], c0[b]) == here).all(axis=1)
-        if lowest.any():
-            yield a[lowest], b[lowest]
+def _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag):
+    """The compiled pair loop's work in numpy (:mod:`meshfix.extract.crossing_numpy`): flag both
+    faces of every candidate pair among ``small`` that no proof settles."""
+    TC, FC = crossing_numpy.columns(T), crossing_numpy.columns(F)
+    N, M = _planes(T)
+    NC, MC = crossing_numpy.columns(N), crossing_numpy.columns(M)
+    left = []
+    for a, b in crossing_numpy.candidate_pairs(lo, hi, c0, c1, small, dims):
+        keep = ~crossing_numpy.plane_apart(TC, NC, MC, a, b, crossing_numpy.shared(FC, a, b))
+        a, b = a[keep], b[keep]
+        keep = ~crossing_numpy.plane_apart(TC, NC, MC, b, a, crossing_numpy.shared(FC, b, a))
+        left.append((a[keep], b[keep]))
+    a = np.concatenate([a for a, _ in left]) if left else np.zeros(0, np.int64)
+    b = np.concatenate([b for _, b in left]) if left else np.zeros(0, np.int64)
+    for s in range(0, len(a), CHUNK):
+        x, y = a[s:s + CHUNK], b[s:s + CHUNK]
+        keep = ~crossing_numpy.axis_plane_apart(TC, FC, x, y)
+        x, y = x[keep], y[keep]
+        bad = ~_apart(T, F, x, y)
+        flag[x[bad]] = True
+        flag[y[bad]] = True
 
 
 def _overlap(lo, hi, a, b):
@@ -227,18 +216,14 @@ def _planes(T):
     N = u × v, each minor rounded as fl(fl(u_i v_j) − fl(u_j v_i)); its permanent is
     Σ_k |w_k| M_k with M_k = |fl(u_i v_j)| + |fl(u_j v_i)|. This is Shewchuk's orient3d evaluation
     (expanded along the row w instead of the row u of :func:`_orient`; the error bound is the
-    same for either row), so :func:`_side` is certain exactly where its bound says so.
+    same for either row), so :func:`meshfix.extract.crossing_numpy.plane_apart` is certain exactly
+    where its bound says so.
     """
     ux, uy, uz = (T[:, 1] - T[:, 0]).T
     vx, vy, vz = (T[:, 2] - T[:, 0]).T
     p = np.stack([uy * vz, uz * vx, ux * vy], axis=1)
     q = np.stack([uz * vy, ux * vz, uy * vx], axis=1)
     return p - q, np.abs(p) + np.abs(q)
-
-
-def _side(T, N, M, f, g, i):
-    """Certain sign (-1, 0 = unknown, +1) of orient(face f's corners, corner i of face g)."""
-    return certain_sign(*side_det(*(T[g, i] - T[f, 0]).T, *N[f].T, *M[f].T))
 
 
 def _shared(F, f, g):
@@ -253,13 +238,6 @@ def _one_sided(o, skip):
     pos = ((o > 0) | skip).all(axis=1)
     neg = ((o < 0) | skip).all(axis=1)
     return (pos | neg) & ~skip.all(axis=1)
-
-
-def _plane_apart(T, F, N, M, f, g):
-    """Whether the corners of face g not shared with face f (by index) are strictly on one side of
-    f's plane, at least one of them: the first proof of :func:`_apart`, from precomputed minors."""
-    o = np.stack([_side(T, N, M, f, g, i) for i in range(3)], axis=1)
-    return _one_sided(o, _shared(F, f, g))
 
 
 def _apart(T, F, a, b):
