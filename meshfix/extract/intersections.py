@@ -41,7 +41,9 @@ def crossing_pairs(V, F, *, filtered: bool = True) -> np.ndarray:
     filtered : bool
         Run the exact test only on the faces of the pairs that the float filter of
         :mod:`meshfix.extract.crossing_filter` cannot prove apart (the same answer: the filter
-        only drops pairs that certainly do not cross); False tests every pair exactly.
+        only drops pairs that certainly do not cross), and not at all when the filter's proofs in
+        exact arithmetic settle those few faces (:mod:`meshfix.extract.crossing_exact`); False
+        tests every pair exactly.
 
     Returns
     -------
@@ -60,10 +62,11 @@ def crossing_pairs(V, F, *, filtered: bool = True) -> np.ndarray:
     if len(F) < 2:
         return np.zeros((0, 2), np.int64)
     if filtered:
+        from meshfix.extract.crossing_exact import all_apart
         from meshfix.extract.crossing_filter import undecided_faces
 
         sub = undecided_faces(V, F)
-        if len(sub) < 2:
+        if len(sub) < 2 or all_apart(V, F, sub):  # a few faces left: their exact signs often settle them
             return np.zeros((0, 2), np.int64)
         if len(sub) < len(F):
             used = np.zeros(len(V), bool)
