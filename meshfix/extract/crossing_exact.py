@@ -62,19 +62,19 @@ def all_apart(V, F, faces) -> bool:
     if len(faces) > MAX_FACES:
         return False
     T = np.asarray(V, np.float64)[F[faces]]  # (k, 3, 3)
+    P = _integers(T)
+    if any(_cross(P[f][1] - P[f][0], P[f][2] - P[f][0]) == (0, 0, 0) for f in range(len(faces))):
+        return False  # a zero-area face: the exact test decides
     lo, hi = T.min(axis=1), T.max(axis=1)
     pairs = [(i, j) for i, j in combinations(range(len(faces)), 2)
              if (lo[i] <= hi[j]).all() and (lo[j] <= hi[i]).all()]
     if not pairs:
         return True
-    # the axis planes are exact comparisons already: the pairs they settle need no integers
+    # the axis planes are exact comparisons already: all pairs at once, the integers for the rest
     a, b = np.array(pairs).T
     TC, FC = crossing_numpy.columns(T), crossing_numpy.columns(F[faces])
     left = ~crossing_numpy.axis_plane_apart(TC, FC, a, b)
-    P = _integers(T)
     Fs = F[faces].tolist()
-    if any(_cross(P[f][1] - P[f][0], P[f][2] - P[f][0]) == (0, 0, 0) for f in range(len(faces))):
-        return False  # a zero-area face: the exact test decides
     return all(_apart(P[i], P[j], Fs[i], Fs[j]) for i, j in zip(a[left].tolist(), b[left].tolist()))
 
 
