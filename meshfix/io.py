@@ -11,6 +11,7 @@ coordinates are then welded (STL files are soups until welded).
 from __future__ import annotations
 
 import os
+import re
 import stat
 import tempfile
 import warnings
@@ -396,29 +397,32 @@ def _read_obj(p: Path, max_faces: int | None) -> tuple[np.ndarray, list[list[int
     return np.array(verts, dtype=np.float64).reshape(-1, 3), polys
 
 
+_PLAIN_V = re.compile(rb"^v +(\S+ +\S+ +\S+) *$", re.M)
+_PLAIN_F = re.compile(rb"^f +(\S+ +\S+ +\S+) *$", re.M)
+
+
 def _read_plain_obj(p: Path, max_faces: int | None) -> tuple[np.ndarray, np.ndarray] | None:
     """V (n, 3) and F (m, 3) of an OBJ whose only ``v`` and ``f`` lines are ``v x y z`` and
-    ``f i j k`` with plain positive indices, converted by numpy at once (0.3 s less than line by
-    line on a 70k-face file); None for any other file, which the line reader then reads (and names
-    its bad lines)."""
-    with open(p, encoding="utf-8", errors="replace") as fh:
-        text = "\n" + fh.read()
-    if any(s in text for s in ("\n ", "\n\t", "\nv\t", "\nf\t", "\r")):
+    ``f i j k`` with plain positive indices, converted by numpy at once (0.05 s on a 70k-face file,
+    2 s line by line); None for any other file, which the line reader then reads (and names its bad
+    lines)."""
+    with open(p, "rb") as fh:
+        text = b"\n" + fh.read()
+    if any(s in text for s in (b"\n ", b"\n\t", b"\nv\t", b"\nf\t", b"\r")):
         return None  # indented or tab-separated records, or CR line ends: the line reader
-    lines = text.split("\n")
-    v = [ln[2:] for ln in lines if ln.startswith("v ")]
-    f = [ln[2:] for ln in lines if ln.startswith("f ")]
+    v = _PLAIN_V.findall(text)  # the payloads of the lines of exactly three tokens after "v"
+    f = _PLAIN_F.findall(text)
+    if len(v) != text.count(b"\nv ") or len(f) != text.count(b"\nf "):
+        return None  # some v or f line has more or fewer than three numbers
     if max_faces is not None and len(f) > max_faces:
         return None
-    if any(len(x.split()) != 3 for x in v) or any(len(x.split()) != 3 for x in f):
-        return None
-    faces = " ".join(f)
-    if "/" in faces or "-" in faces:
+    faces = b" ".join(f)
+    if b"/" in faces or b"-" in faces:
         return None
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")  # text numpy cannot read to its end warns: read by lines then
-            V = np.fromstring(" ".join(v), dtype=np.float64, sep=" ")
+            V = np.fromstring(b" ".join(v), dtype=np.float64, sep=" ")
             F = np.fromstring(faces, dtype=np.int64, sep=" ") - 1
     except (ValueError, OverflowError, DeprecationWarning):
         return None
