@@ -80,3 +80,19 @@ def test_small_info_imports_no_numba_or_scipy(tmp_path):
     got = _loaded(["info", "--json", str(path)])
     assert got["code"] == 0
     assert not {"numba", "scipy"} & set(got["heavy"]), got["heavy"]
+
+
+def test_info_of_an_80k_face_mesh_imports_no_numba_scipy_or_libigl(tmp_path):
+    """``meshfix info`` of an 82k-face mesh (above the compiled paths' 10k-face threshold, below the
+    200k faces from which the crossing filter loads numba when it is not loaded yet) runs its
+    crossing filter in numpy and needs no CGAL: none of numba, scipy or libigl is imported (issue 19:
+    the holey stanford bunny's info in 1 s)."""
+    from meshfix import synthetic
+
+    V, F = synthetic.icosphere(6)
+    path = tmp_path / "holey.obj"
+    path.write_text("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in V.tolist())
+                    + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in F[3:].tolist()))
+    got = _loaded(["info", "--json", str(path)])
+    assert got["code"] == 0
+    assert not {"numba", "scipy", "igl"} & set(got["heavy"]), got["heavy"]
