@@ -153,7 +153,10 @@ def diagnose(mesh_or_V, F=None, *, self_intersections: bool = True) -> Diagnosti
     degenerate = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])  # (m,)
     degenerate |= area <= DEGENERATE_AREA * diag * diag
     S = np.ascontiguousarray(np.sort(F, axis=1))  # (m, 3) vertex triples in any order
-    duplicates = m - len(np.unique(S.view(np.dtype((np.void, 24))).ravel()))
+    if n < 2**21:  # one int64 per triple, in order: a hashed unique, twice as fast as over the bytes
+        duplicates = m - len(np.unique((S[:, 0] * n + S[:, 1]) * n + S[:, 2]))
+    else:
+        duplicates = m - len(np.unique(S.view(np.dtype((np.void, 24))).ravel()))
 
     sides = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2) directed face sides
     proper = sides[:, 0] != sides[:, 1]

@@ -57,7 +57,9 @@ same order as a scalar loop would do it, so nothing compiles on a first run of a
 where numba kernels cost seconds of compile after an install. Above it the pair loop runs compiled
 (:mod:`meshfix.extract.crossing_kernels`, the same proofs and the same operations, about 3 times
 faster: 0.07 s against 0.2 s on the 69k-face stanford bunny, but 0.6 s to load numba and the
-kernels in a fresh process).
+kernels in a fresh process). Where most pairs need the full test (a flat grid output's coplanar
+neighbours: 1.4 s in numpy for 110k faces) the numpy loop hands over to the compiled one after its
+first batch (:data:`HARD_SHARE`).
 
 Degenerate faces, repeated faces and what no such plane separates stay
 undecided and go to the exact test. So the filter never changes the exact test's answer: it
@@ -103,7 +105,8 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     compiled : bool or None
         Set up and test the candidate pairs in compiled loops (True) or in numpy (False): the same faces
         either way. None: compiled from :data:`COMPILED_MIN_FACES` faces up if numba is loaded
-        already, else from :data:`COLD_COMPILED_MIN_FACES` up.
+        already, else from :data:`COLD_COMPILED_MIN_FACES` up, or from :data:`COMPILED_MIN_FACES`
+        up when the first candidate pairs are hard for numpy (:data:`HARD_SHARE`).
 
     Returns
     -------
@@ -123,8 +126,9 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     if m < 2:
         return np.zeros(0, np.int64)
     T = V[F]  # (m, 3, 3)
-    if compiled is None:
-        compiled = m >= (COMPILED_MIN_FACES if "numba" in sys.modules else COLD_COMPILED_MIN_FACES)
+    auto = compiled is None
+    if auto:
+        compiled = m >= (COMPILED_MIN_FACES if _numba_loaded() else COLD_COMPILED_MIN_FACES)
     if compiled:  # the numpy steps below, in compiled passes (the same figures and entry order)
         lo, hi, ext = crossing_kernels.face_boxes(T)
     else:
@@ -151,6 +155,9 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     small = np.flatnonzero(~big)
     dims = top + 1
     flag = np.zeros(m, np.bool_)
+    if not compiled and not _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag,
+                                         hard_stop=auto and m >= COMPILED_MIN_FACES):
+        compiled = True  # hard pairs (a grid output's coplanar faces): numba is worth loading
     if compiled:
         cell, face = crossing_kernels.cell_entries(c0, c1, small, dims, int(span[small].sum()))
         if float(np.prod(dims.astype(np.float64))) <= 4.0 * len(cell) + 1024:
@@ -161,8 +168,6 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
         N, M = crossing_kernels.face_planes(T)
         starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1], True])
         crossing_kernels.grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
-    else:
-        _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag)
     for a in np.flatnonzero(big):
         b = np.flatnonzero(_overlap(lo, hi, a, slice(None)))
         b = b[b != a]
@@ -175,27 +180,46 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     return np.flatnonzero(flag)
 
 
-def _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag):
+def _numba_loaded() -> bool:
+    return "numba" in sys.modules
+
+
+HARD_SHARE = 0.05
+"""The numpy pair loop hands over to the compiled one (from :data:`COMPILED_MIN_FACES` faces up)
+when more than this share of its first candidate pairs is left to the full test after the plane
+and axis proofs: about 15% on a flat grid output (coplanar neighbours), where numpy takes 1.4 s
+for 110k faces against 0.7 s for loading numba and the compiled loop; 0.6% on the bunny."""
+
+
+def _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag, *, hard_stop: bool = False) -> bool:
     """The compiled pair loop's work in numpy (:mod:`meshfix.extract.crossing_numpy`): flag both
-    faces of every candidate pair among ``small`` that no proof settles."""
+    faces of every candidate pair among ``small`` that no proof settles. With ``hard_stop``, give
+    up (return False, ``flag`` reset) when the first batch of pairs is hard (:data:`HARD_SHARE`)."""
     TC, FC = crossing_numpy.columns(T), crossing_numpy.columns(F)
     N, M = _planes(T)
     NC, MC = crossing_numpy.columns(N), crossing_numpy.columns(M)
-    left = []
+    left, first = [], True
     for a, b in crossing_numpy.candidate_pairs(lo, hi, c0, c1, small, dims):
+        k = len(a)
         keep = ~crossing_numpy.plane_apart(TC, NC, MC, a, b, crossing_numpy.shared(FC, a, b))
         a, b = a[keep], b[keep]
         keep = ~crossing_numpy.plane_apart(TC, NC, MC, b, a, crossing_numpy.shared(FC, b, a))
-        left.append((a[keep], b[keep]))
+        a, b = a[keep], b[keep]
+        keep = ~crossing_numpy.axis_plane_apart(TC, FC, a, b)
+        a, b = a[keep], b[keep]
+        if first and hard_stop and len(a) > HARD_SHARE * k:
+            flag[:] = False
+            return False
+        first = False
+        left.append((a, b))
     a = np.concatenate([a for a, _ in left]) if left else np.zeros(0, np.int64)
     b = np.concatenate([b for _, b in left]) if left else np.zeros(0, np.int64)
     for s in range(0, len(a), CHUNK):
         x, y = a[s:s + CHUNK], b[s:s + CHUNK]
-        keep = ~crossing_numpy.axis_plane_apart(TC, FC, x, y)
-        x, y = x[keep], y[keep]
         bad = ~_apart(T, F, x, y)
         flag[x[bad]] = True
         flag[y[bad]] = True
+    return True
 
 
 def _overlap(lo, hi, a, b):

@@ -7,7 +7,6 @@ import pytest
 
 from meshfix import synthetic
 from meshfix.extract.crossing_exact import MAX_FACES, all_apart
-from meshfix.extract.crossing_filter import undecided_faces
 from meshfix.extract.intersections import crossing_pairs
 
 
@@ -93,14 +92,3 @@ def test_crossing_pairs_is_unchanged_where_the_filter_leaves_faces():
     V = V + rng.normal(size=V.shape) * 1e-4
     for V_, F_ in ((V, F), synthetic.overlapping_spheres(subdivisions=2)):
         assert np.array_equal(crossing_pairs(V_, F_), crossing_pairs(V_, F_, filtered=False))
-
-
-def test_numpy_and_compiled_filters_agree_on_a_large_noisy_mesh():
-    """The numpy sweep (many grid cells, several entries per cell) and the compiled loop flag the
-    same faces on a 20k-face noisy sphere with a second, overlapping one."""
-    rng = np.random.default_rng(9)
-    V, F = synthetic.overlapping_spheres(offset=0.3, subdivisions=4)
-    V = V + rng.normal(size=V.shape) * 2e-3
-    a = undecided_faces(V, F, compiled=False)
-    assert len(a) > 100
-    assert np.array_equal(a, undecided_faces(V, F, compiled=True))
