@@ -2,10 +2,12 @@
 
 The filter's proofs on every candidate pair, as one numba loop over the grid cells (in parallel;
 threads only ever set flags to True). The numpy path of :func:`~meshfix.extract.crossing_filter.
-undecided_faces` decides exactly the same pairs with the same float operations (its tests compare
-the two); it needs no compile, so it serves inputs below
-:data:`~meshfix.extract.crossing_filter.COMPILED_MIN_FACES`, this loop the larger ones, where it is
-about 15 times faster (on an 82k-face icosphere: 0.07 s against 1.0 s, 2 cores).
+undecided_faces` (:mod:`meshfix.extract.crossing_numpy`) decides exactly the same pairs with the
+same float operations (its tests compare the two); it needs no compile and no numba, so it serves
+inputs below :data:`~meshfix.extract.crossing_filter.COMPILED_MIN_FACES` (below
+:data:`~meshfix.extract.crossing_filter.COLD_COMPILED_MIN_FACES` while numba is not loaded), this
+loop the larger ones, where it is about 3 times faster (on the 69k-face stanford bunny: 0.07 s
+against 0.2 s, 2 cores) and much faster on hard pairs (a flat grid output: 0.12 s against 1.4 s).
 Its first call compiles for about 4 s (CPU, then cached).
 
 The set-up (face boxes, their grid cells, the (cell, face) entries sorted by cell, the plane minors)
