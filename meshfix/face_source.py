@@ -25,7 +25,8 @@ are computed here at the end from the positions:
   :data:`meshfix.winding.tjunctions.ON_EDGE` of the edge it splits. manifold3d's union of closed
   shells merges points within its precision (thingi10k_1004825 in ../shared: 2.6e-13 of the diagonal
   off the plane); where that moves a corner more than :data:`ON_PLANE` off its plane the union is
-  declined and the exact arrangement does it. The degenerate-face cleanup (:mod:`meshfix.extract.exact.degenerate`)
+  declined and the exact arrangement does it, and so is the union of a thin sheet's shell with the
+  solid (:func:`meshfix.extract.thicken.union_with_sheets`: suzanne in ../shared, 9.7e-13). The degenerate-face cleanup (:mod:`meshfix.extract.exact.degenerate`)
   moves a corner only where the rounding gave one point two positions, by under 4 eps of the
   diagonal. ``report["output"]["face_source"]`` gives
   the largest distance off the source planes (relative to the input's diagonal) and the smallest

@@ -29,7 +29,12 @@ The union of the pieces and of the rest of the output is manifold3d's exact bool
 perturbation, float64), as for overlapping closed shells (:mod:`meshfix.extract.exact.union`):
 each output face records whether it is part of a face of the rest (and which) or of the shell, and
 the zero-area slivers where a shell meets a face of the solid go through the degenerate-face
-cleanup (:func:`meshfix.extract.exact.degenerate.clean_merged`), which moves no vertex.
+cleanup (:func:`meshfix.extract.exact.degenerate.clean_merged`), which moves no vertex. manifold3d
+merges points within its precision (1e-12 of the box at the finest): where a sheet is attached to a
+curved solid, the shell's pieces meet the solid's faces in clusters of points that close, and the
+merge moves a solid face's corner off its plane (suzanne in ../shared: 9.7e-13 of the diagonal).
+Where it moves one more than :data:`meshfix.face_source.ON_PLANE`, CGAL's exact boolean
+(``igl.copyleft.cgal.mesh_boolean``) does the union instead: its new points are rounded once.
 """
 
 from __future__ import annotations
@@ -42,6 +47,7 @@ import numpy as np
 
 from meshfix.defaults import DEFAULT_THICKNESS
 from meshfix.errors import MeshError, OptionError
+from meshfix.face_source import ON_PLANE
 from meshfix.geometry import face_areas as _areas
 
 PRECISION = 1e-10
@@ -74,7 +80,9 @@ class Thickened:
         The face of the rest each face is part of; -1 for shell faces.
     report : dict
         ``thickness``, ``pieces``, ``shell_faces``, ``faces_from_solid``, ``added_volume``,
-        ``cleanup``, ``seconds``.
+        ``cleanup``, ``union`` (``"manifold3d"``, or ``"cgal"`` where manifold3d's moved a solid
+        face's corner off its plane), ``manifold3d_off_plane`` (how far, over the solid's diagonal),
+        ``seconds``.
     shell : tuple of (p, 3) float64 and (q, 3) int64
         The shell alone, closed (the certificate's reference adds it to the input).
     """
@@ -332,6 +340,13 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float) -> Thickened:
     VO = np.ascontiguousarray(np.asarray(out.vert_properties, np.float64)[:, :3])
     FO = np.asarray(out.tri_verts, np.int64).reshape(-1, 3)
     src = _sources(out, first_id, len(FO))  # (q,) face of (V, F), or -1
+    via = "manifold3d"
+    moved = _off_planes(V, F, VO, FO, src) if len(F) and shell is not None else 0.0
+    if moved > ON_PLANE:
+        # manifold3d merged points within its precision and moved a solid face's corner off its plane
+        # (issue 21): CGAL's arrangement does the union, its new points rounded once
+        VO, FO, src = _cgal_union(V, F, *shell_mesh)
+        via = "cgal"
     # the slivers where the shell meets the solid's faces: moved by no vertex, merged again
     tag = np.where(src >= 0, src, len(F))  # carry which face of (V, F), or the shell
     FO, mult, tag, cleanup = clean_merged(VO, FO, np.ones(len(FO), np.int64), tag)
@@ -347,8 +362,33 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float) -> Thickened:
     report = {"thickness": float(thickness), "pieces": len(pieces), "shell_faces": int((births < 0).sum()),
               "faces_from_solid": int(from_solid.sum()),
               "added_volume": float(union.volume() - volume_before),
-              "cleanup": cleanup, "seconds": time.perf_counter() - t}
+              "cleanup": cleanup, "union": via, "manifold3d_off_plane": moved, "seconds": time.perf_counter() - t}
     return Thickened(V=VO, F=FO, birth=births, report=report, shell=shell_mesh)
+
+
+def _off_planes(V, F, VO, FO, src) -> float:
+    """The largest distance of a corner of a face of the union from the plane of the solid's face it is
+    part of (``src``, -1 for none), over the solid's diagonal."""
+    from meshfix.face_source import off_plane
+
+    mine = np.flatnonzero(src >= 0)
+    if not len(mine):
+        return 0.0
+    used = np.unique(F)
+    diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
+    off = float(np.nanmax(off_plane(V, F, VO, FO[mine], src[mine]), initial=0.0))
+    return off / diag if diag > 0 else 0.0
+
+
+def _cgal_union(V, F, VS, FS):
+    """The union of the solid (V, F) and the closed shell (VS, FS) by libigl's CGAL boolean: its
+    vertices, faces and each face's face of (V, F), or -1 (the shell's)."""
+    import igl.copyleft.cgal
+
+    VO, FO, J = igl.copyleft.cgal.mesh_boolean(V, np.ascontiguousarray(F, np.int64), np.ascontiguousarray(VS, np.float64),
+                                               np.ascontiguousarray(FS, np.int64), "union")
+    J = np.asarray(J, np.int64)
+    return np.asarray(VO, np.float64), np.asarray(FO, np.int64), np.where(J < len(F), J, -1)
 
 
 def _sources(out, solid_id: int, m: int) -> np.ndarray:

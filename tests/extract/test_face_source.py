@@ -299,3 +299,35 @@ def test_faces_split_at_t_junctions_keep_their_source():
     assert (s >= 0).all() and len(np.unique(s)) == len(F) < len(r.F)
     assert _linear_error(V, F, r) <= 1e-12
     _check_on_sources(V, F, r)
+
+
+def _sphere_with_flap():
+    """An icosphere with a flap: a strip of 2 x 10 triangles attached along a third of its equator
+    (sharing its vertices), leaning out and up, a thin sheet outside the solid."""
+    V, F = synthetic.icosphere(2)
+    eq = np.flatnonzero(np.abs(V[:, 2]) < 1e-12)
+    row = eq[np.argsort(np.arctan2(V[eq, 1], V[eq, 0]))][: len(eq) // 3]
+    out = V[row] / np.linalg.norm(V[row], axis=1)[:, None]
+    top = V[row] + 0.3 * (np.cos(1.0) * np.array([0.0, 0.0, 1.0]) + np.sin(1.0) * out)
+    k, n = len(row), len(V)
+    ring = np.r_[row, n + np.arange(k)]
+    strip = [f for i in range(k - 1) for f in ([i, i + 1, k + i + 1], [i, k + i + 1, k + i])]
+    return np.vstack([V, top]), np.vstack([F, ring[np.array(strip)]])
+
+
+def test_a_sheet_attached_to_a_curved_solid_keeps_its_corners_on_their_planes():
+    """A flap attached to a sphere, thickened and unioned: the shell's pieces meet the sphere's faces in
+    clusters of points closer than manifold3d's precision, and its union merges them, moving kept
+    corners off their faces' planes (1e-13 of the diagonal here; suzanne in ../shared: 9.7e-13). The
+    union is then CGAL's, and every kept corner lies on its source face's plane."""
+    V, F = _sphere_with_flap()
+    r = repair(V, F, method="exact", thickness=0.004)
+    assert r.certified, r.report["certificate"]["failed"]
+    shell = r.report["thin_sheets"]["shell"]
+    assert r.report["thin_sheets"]["action"] == "thickened"
+    assert shell["manifold3d_off_plane"] > 10 * PLANE_TOL and shell["union"] == "cgal"
+    s = r.face_source
+    assert (s >= 0).sum() == r.report["kept"]["faces"] and np.isin(np.arange(len(F) - 20), s).all()
+    assert r.report["output"]["face_source"]["max_off_plane"] <= PLANE_TOL
+    assert _linear_error(V, F, r) <= 1e-12
+    _check_on_sources(V, F, r)
