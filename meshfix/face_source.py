@@ -26,11 +26,15 @@ are computed here at the end from the positions:
   shells merges points within its precision (thingi10k_1004825 in ../shared: 2.6e-13 of the diagonal
   off the plane); where that moves a corner more than :data:`ON_PLANE` off its plane the union is
   declined and the exact arrangement does it, and so is the union of a thin sheet's shell with the
-  solid (:func:`meshfix.extract.thicken.union_with_sheets`: suzanne in ../shared, 9.7e-13). The degenerate-face cleanup (:mod:`meshfix.extract.exact.degenerate`)
-  moves a corner only where the rounding gave one point two positions, by under 4 eps of the
-  diagonal. ``report["output"]["face_source"]`` gives
-  the largest distance off the source planes (relative to the input's diagonal) and the smallest
-  coordinate.
+  solid (:func:`meshfix.extract.thicken.union_with_sheets`: suzanne in ../shared, 9.7e-13). The
+  degenerate-face cleanup (:mod:`meshfix.extract.exact.degenerate`) moves a corner only where the
+  rounding gave one point two positions, by under 4 eps of the diagonal.
+  ``report["output"]["face_source"]`` gives the largest distance off the source planes (relative
+  to the input's diagonal) and the smallest coordinate.
+
+:func:`meshfix.repair`'s exact output lists its faces in the order of their sources, each copied
+face's corners in its source's order (:func:`in_source_order`): a repair that changes nothing gives
+the input's faces back in their order, and so does an attribute file written from it.
 
 A decimated output no longer lies on the input's faces in general: a decimated face keeps a
 source only where its three corners still lie in one input face (:func:`contained_sources`).
@@ -226,6 +230,50 @@ def source_report(V, F, VO, FO, face_source, corner_bary, *, reason: str | None 
     return {"attributes_carried": k > 0, "traced_faces": k, "added_faces": int(len(face_source) - k),
             "input_faces": int(sources), "exact_corners": exact, "max_off_plane": rel,
             "min_barycentric": low, "reason": reason}
+
+
+def in_source_order(F, face_source, corner_bary):
+    """The output faces in the order of their sources, each copied face's corners in its source's order.
+
+    The steps of a repair renumber and reorder faces (the arrangement merges coincident faces by
+    their sorted corners); attribute files list faces in order (a GLB's primitives, an OBJ's
+    ``usemtl`` runs), so a repair that changes nothing should give them back as they were. Faces
+    with a source come first, by source (the pieces of one split face in the order the repair gave
+    them), then the others in their order. A face whose corners are its source's corners in a
+    rotated order (an even permutation: ``corner_bary`` a rotation matrix) is rotated back; one
+    turned over by the orientation keeps its order.
+
+    Parameters
+    ----------
+    F : (m, 3) int64
+    face_source : (m,) int64
+    corner_bary : (m, 3, 3) float64
+
+    Returns
+    -------
+    F, face_source, corner_bary
+        Reordered alike; the same faces, each with the same orientation.
+
+    Example
+    -------
+    >>> B = np.array([np.eye(3)[[1, 2, 0]], np.full((3, 3), np.nan)])
+    >>> F, s, _ = in_source_order(np.array([[4, 5, 6], [7, 8, 9]]), np.array([3, -1]), B)
+    >>> F.tolist(), s.tolist()
+    ([[6, 4, 5], [7, 8, 9]], [3, -1])
+    """
+    F = np.asarray(F, np.int64)
+    face_source = np.asarray(face_source, np.int64)
+    key = np.where(face_source >= 0, face_source, np.iinfo(np.int64).max)
+    order = np.argsort(key, kind="stable")
+    F, face_source, B = F[order], face_source[order], np.asarray(corner_bary)[order]
+    F, B = F.copy(), B.copy()
+    for r in (1, 2):  # output corner j is source corner (j + r) % 3: rotate by r
+        turn = [(j + r) % 3 for j in range(3)]
+        rows = np.flatnonzero((B == np.eye(3)[turn]).all(axis=(1, 2)))
+        back = [(j - r) % 3 for j in range(3)]
+        F[rows] = F[rows][:, back]
+        B[rows] = B[rows][:, back]
+    return F, face_source, B
 
 
 FACE_MAP_FORMATS = ("npy", "npz")

@@ -1,12 +1,16 @@
 """glTF/GLB attributes through trimesh (``process=False``): ``TEXCOORD_0``, ``NORMAL``, ``COLOR_0``
 and the materials (base colour factor and texture, normal and emissive textures), read per corner in
-the face order of :func:`meshfix.io.read_mesh` (scene nodes in order, with their transforms), and
-written back with one primitive per run of faces with the same material, so the face order survives.
+the face order of :func:`meshfix.io.read_mesh` (trimesh's scene nodes in its order, with their
+transforms: the primitives of one mesh in file order, sibling nodes in reverse), and written back as
+one mesh with one primitive per run of faces with the same material, in face order, so that reading
+the file gives the faces in the order they were written.
 """
 
 from __future__ import annotations
 
 import io as _bytes_io
+import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -113,9 +117,9 @@ def _material(mat, k: int) -> Material:
 def gltf_bytes(V: np.ndarray, F: np.ndarray, attrs: Attributes, fmt: str, dropped: list) -> bytes:
     """A GLB (or self-contained glTF) of the mesh with its attributes.
 
-    One primitive per run of consecutive faces with the same material, vertices split where their
-    corners differ. NaN UVs and normals (unmapped fill faces) are written as 0. A texture whose file
-    is gone is left out and recorded in ``dropped``.
+    One mesh with one primitive per run of consecutive faces with the same material, in face order
+    (:func:`_one_mesh`), vertices split where their corners differ. NaN UVs and normals (unmapped fill
+    faces) are written as 0. A texture whose file is gone is left out and recorded in ``dropped``.
     """
     import trimesh
     from trimesh.exchange.gltf import export_glb, export_gltf
@@ -149,9 +153,44 @@ def gltf_bytes(V: np.ndarray, F: np.ndarray, attrs: Attributes, fmt: str, droppe
         scene.add_geometry(mesh, geom_name=f"part_{k:05d}", node_name=f"part_{k:05d}")
     include_normals = attrs.normal is not None
     if fmt == "gltf":
-        return export_gltf(scene, embed_buffers=True, include_normals=include_normals,
+        text = export_gltf(scene, embed_buffers=True, include_normals=include_normals,
                            unitize_normals=False)["model.gltf"]
-    return export_glb(scene, include_normals=include_normals, unitize_normals=False)
+        return json.dumps(_one_mesh(json.loads(text))).encode()
+    return _glb_with_json(export_glb(scene, include_normals=include_normals, unitize_normals=False), _one_mesh)
+
+
+def _one_mesh(gl: dict) -> dict:
+    """trimesh's export of the parts (one root node and one mesh of one primitive each) as one node
+    with one mesh whose primitives are the parts, in order.
+
+    A reader lists the primitives of a mesh in their order; trimesh lists sibling nodes in reverse,
+    so the parts as nodes came back in another order. Anything else in the scene is left as it is.
+    """
+    nodes, meshes = gl.get("nodes", []), gl.get("meshes", [])
+    roots = gl.get("scenes", [{}])[gl.get("scene", 0)].get("nodes", [])
+    plain = (len(roots) == len(nodes) == len(meshes) > 1 and sorted(roots) == list(range(len(nodes)))
+             and all(set(n) == {"name", "mesh"} for n in nodes)
+             and all(len(mesh.get("primitives", [])) == 1 for mesh in meshes))
+    if not plain:
+        return gl
+    gl["meshes"] = [{"name": "mesh", "primitives": [meshes[nodes[r]["mesh"]]["primitives"][0] for r in roots]}]
+    gl["nodes"] = [{"name": "mesh", "mesh": 0}]
+    gl["scenes"][gl.get("scene", 0)]["nodes"] = [0]
+    return gl
+
+
+def _glb_with_json(data: bytes, edit) -> bytes:
+    """The GLB ``data`` with its JSON chunk replaced by ``edit(json)`` (padded with spaces, as the
+    format asks), its binary chunk unchanged."""
+    magic, version, _ = struct.unpack_from("<4sII", data, 0)
+    size, kind = struct.unpack_from("<I4s", data, 12)
+    if magic != b"glTF" or kind != b"JSON":
+        return data
+    text = json.dumps(edit(json.loads(data[20:20 + size]))).encode()
+    text += b" " * (-len(text) % 4)
+    rest = data[20 + size:]
+    head = struct.pack("<4sII", magic, version, 12 + 8 + len(text) + len(rest))
+    return head + struct.pack("<I4s", len(text), b"JSON") + text + rest
 
 
 def _pbr(mat: Material, dropped: list):

@@ -106,3 +106,41 @@ def write_textured_glb(path: Path, rng: np.random.Generator) -> dict:
                          visual=trimesh.visual.TextureVisuals(uv=uv.reshape(-1, 2), material=mat))
     path.write_bytes(tm.export(file_type="glb", include_normals=True))
     return {"path": path, "uv": uv, "image": np.asarray(image)}
+
+
+def write_two_material_glb(path: Path, rng: np.random.Generator, *, one_mesh: bool) -> dict:
+    """The seamed cube of :func:`cube_parts` as a GLB with float32 UVs and normals and two materials
+    (a colour, a texture), its faces in runs of alternating materials: one node per run (as trimesh
+    exports a scene), or, ``one_mesh``, one mesh with a primitive per run (as Blender exports)."""
+    import json
+    import struct
+
+    import trimesh
+
+    V, F, uv, normal, material = cube_parts(rng)
+    uv = uv.astype(np.float32).astype(np.float64)
+    image = Image.fromarray((rng.random((8, 8, 3)) * 255).astype(np.uint8))
+    mats = [trimesh.visual.material.PBRMaterial(name="red", baseColorFactor=[0.8, 0.1, 0.1, 1.0]),
+            trimesh.visual.material.PBRMaterial(name="wood", baseColorTexture=image)]
+    runs = np.split(np.arange(len(F)), [3, 5, 9])  # four runs, materials 0, 1, 0, 1
+    scene = trimesh.Scene()
+    for k, fs in enumerate(runs):
+        Vc = V[F[fs]].reshape(-1, 3)
+        tm = trimesh.Trimesh(Vc, np.arange(len(Vc)).reshape(-1, 3), process=False,
+                             vertex_normals=normal[fs].reshape(-1, 3),
+                             visual=trimesh.visual.TextureVisuals(uv=uv[fs].reshape(-1, 2), material=mats[k % 2]))
+        scene.add_geometry(tm, geom_name=f"run{k}", node_name=f"run{k}")
+    data = scene.export(file_type="glb", include_normals=True)
+    if one_mesh:  # the nodes' meshes as the primitives of one mesh, in order
+        size = struct.unpack_from("<I", data, 12)[0]
+        gl = json.loads(data[20:20 + size])
+        gl["meshes"] = [{"name": "cube", "primitives": [gl["meshes"][n["mesh"]]["primitives"][0] for n in gl["nodes"]]}]
+        gl["nodes"], gl["scenes"] = [{"name": "cube", "mesh": 0}], [{"nodes": [0]}]
+        text = json.dumps(gl).encode()
+        text += b" " * (-len(text) % 4)
+        rest = data[20 + size:]
+        data = struct.pack("<4sII", b"glTF", 2, 20 + len(text) + len(rest)) + struct.pack("<I4s", len(text), b"JSON") + text + rest
+    path.write_bytes(data)
+    order = np.concatenate(runs)
+    return {"path": path, "V": V, "F": F[order], "uv": uv[order], "normal": normal[order],
+            "material": np.array([k % 2 for k, fs in enumerate(runs) for _ in fs])}

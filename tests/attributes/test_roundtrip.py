@@ -3,13 +3,17 @@ trimesh sees the same visual in the written file as in the original."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import trimesh
 
 from meshfix.attributes import read_attributes, transfer_attributes, write_attributed
+from meshfix.cli import main
 from meshfix.io import read_mesh
-from tests.attributes._files import write_color_ply, write_textured_glb, write_textured_obj
+from tests.attributes._files import (write_color_ply, write_textured_glb, write_textured_obj,
+                                     write_two_material_glb)
 
 
 def identity(mesh, attrs):
@@ -146,31 +150,48 @@ def test_glb_with_uvs_and_texture(tmp_path, rng):
 
 
 def test_glb_keeps_materials_over_material_runs(tmp_path, rng):
-    """Faces whose materials alternate are written as one primitive per run (in face order); read
-    back (trimesh lists the primitives in another order), every face has its corners' UVs and its
-    material, rounded to float32 as GLB stores them (v flipped)."""
+    """Faces whose materials alternate are written as one mesh with a primitive per run, in face
+    order; read back, the faces come in that order, each with its corners' UVs and its material,
+    rounded to float32 as GLB stores them (v flipped)."""
     made = write_textured_obj(tmp_path, rng)
     mesh = read_mesh(made["path"])
     attrs = read_attributes(made["path"], mesh)
+    assert len(np.flatnonzero(np.diff(attrs.material))) > 1  # several runs
     out = tmp_path / "runs.glb"
     write_attributed(out, mesh.V, mesh.F, attrs)
     mesh2 = read_mesh(out)
     back = read_attributes(out, mesh2)
-    assert len(mesh2.F) == len(mesh.F)
+    f32 = lambda a: a.astype(np.float32).astype(np.float64)  # noqa: E731
+    np.testing.assert_array_equal(mesh2.V[mesh2.F], f32(mesh.V)[mesh.F])
     names = [m.name for m in attrs.materials]
     assert sorted(m.name for m in back.materials) == names
-    back_names = np.array([back.materials[i].name for i in back.material])
-
-    def rows(V, F, uv, mats):
-        r = np.concatenate([V[F].reshape(len(F), -1), uv.reshape(len(F), -1),
-                            np.array([names.index(n) for n in mats])[:, None]], axis=1)
-        return r[np.lexsort(r.T[::-1])]
-
-    f32 = lambda a: a.astype(np.float32).astype(np.float64)  # noqa: E731
+    assert [back.materials[i].name for i in back.material] == [names[i] for i in attrs.material]
     stored = np.stack([f32(attrs.uv[..., 0]), f32(1.0 - f32(1.0 - attrs.uv[..., 1]))], axis=-1)  # v is 1 - v, in float32
-    np.testing.assert_array_equal(rows(mesh2.V, mesh2.F, back.uv, back_names),
-                                  rows(f32(mesh.V), mesh.F, stored, [names[i] for i in attrs.material]))
-    assert back.materials[names.index("wood") if back.materials[0].name != "wood" else 0].images
+    np.testing.assert_array_equal(back.uv, stored)
+    assert back.materials[[m.name for m in back.materials].index("wood")].images
+
+
+@pytest.mark.parametrize("one_mesh", [False, True], ids=["nodes", "primitives"])
+def test_glb_with_two_materials_through_repair(tmp_path, rng, one_mesh):
+    """A closed GLB cube with UVs, normals, a colour and a texture over four runs of faces (as nodes,
+    or as the primitives of one mesh), through ``meshfix repair`` with nothing broken: the output's
+    faces come back in the input's order with every corner's position, UV, normal and material
+    bit-identical, and trimesh shows the same visual."""
+    made = write_two_material_glb(tmp_path / "in.glb", rng, one_mesh=one_mesh)
+    mesh = read_mesh(made["path"])
+    attrs = read_attributes(made["path"], mesh)
+    if one_mesh:  # primitives are read in file order
+        np.testing.assert_array_equal(mesh.V[mesh.F], made["V"].astype(np.float32).astype(np.float64)[made["F"]])
+        np.testing.assert_array_equal(attrs.material, made["material"])
+    out = tmp_path / "out.glb"
+    assert main(["repair", str(made["path"]), "-o", str(out), "-q", "--method", "exact",
+                 "--report", str(tmp_path / "r.json")]) == 0
+    assert json.loads((tmp_path / "r.json").read_text())["attributes"]["kept"] == len(mesh.F)
+    mesh2 = read_mesh(out)
+    back = read_attributes(out, mesh2)
+    assert mesh2.V[mesh2.F].tobytes() == mesh.V[mesh.F].tobytes()
+    assert_same(attrs, back)
+    assert_same_view(made["path"], out)
 
 
 def test_formats_without_attributes_say_what_they_drop(tmp_path, rng):

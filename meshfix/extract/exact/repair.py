@@ -31,7 +31,7 @@ from meshfix.extract.exact.surface import (
     second_pass,
 )
 from meshfix.extract.exact.sheet_union import apply_sheets, sheet_reference
-from meshfix.face_source import contained_sources, corner_barycentrics, source_report
+from meshfix.face_source import contained_sources, corner_barycentrics, in_source_order, source_report
 from meshfix.progress import tick as _tick
 from meshfix.result import Repair, fate_records
 from meshfix.topology import face_components
@@ -145,6 +145,7 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
     if FO is not F_before:  # decimated: a face keeps its source where it still lies in it
         source = contained_sources(V, F, VO, FO, source[source >= 0])
     bary = corner_barycentrics(V, F, VO, FO, source)
+    FO, source, bary = in_source_order(FO, source, bary)  # a repair that changes nothing keeps F as it was
     traced = source_report(V, F, VO, FO, source, bary)
     timings["face_source"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t_all
