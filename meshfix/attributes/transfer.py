@@ -12,8 +12,11 @@ added face) and the barycentric coordinates of its corners in that source face (
 - the added faces of one patch (connected over edges) take the material and face properties of the
   majority of the kept faces around it; colours and other corner properties are interpolated
   harmonically (uniform-weight Laplace equation over the patch, the values at the vertices it shares
-  with kept faces fixed); normals come from the output geometry (area-weighted normals of the added
-  faces); UVs are interpolated the same way only when all the kept faces around the patch lie in
+  with kept faces fixed); normals are the output geometry's (area-weighted normals of the added
+  faces), blended into the kept faces' normals along the loop where those shade smoothly into the
+  fill (within :data:`SMOOTH_ANGLE` of its own normal; a crease, such as a flat-shaded box's side
+  against its filled bottom, keeps the fill's own): the difference between the kept and the fill's
+  normal at each loop vertex is interpolated harmonically over the patch and added; UVs are interpolated the same way only when all the kept faces around the patch lie in
   one UV chart of the input (a component of faces joined over edges whose two corners have identical
   UVs on both sides) and give each vertex of the loop one UV (no seam crosses it); else the
   patch is left unmapped (NaN UVs) and counted.
@@ -27,6 +30,11 @@ import numpy as np
 
 from meshfix.attributes.model import Attributes
 from meshfix.errors import MeshError
+
+
+SMOOTH_ANGLE = 60.0
+"""Degrees: a kept corner's normal within this angle of the fill's own normal at a loop vertex shades
+smoothly into the fill, which blends into it; farther, the loop is a crease and the fill keeps its own."""
 
 
 class Transfer(NamedTuple):
@@ -117,7 +125,7 @@ def transfer_attributes(V_in, F_in, attrs: Attributes, V_out, F_out, face_source
         N = corners(attrs.normal)
         N[interp] /= np.linalg.norm(N[interp], axis=2, keepdims=True)
         N[flipped] *= -1.0
-        N[fill] = geometry.normals()
+        N[fill] = geometry.blended_normals(N, kept)
         out["normal"] = N
     if attrs.color is not None:
         C = corners(attrs.color)
@@ -274,6 +282,29 @@ class _Patches:
         with np.errstate(invalid="ignore", divide="ignore"):
             N = N / np.linalg.norm(N, axis=2, keepdims=True)
         return N
+
+    def blended_normals(self, N: np.ndarray, kept: np.ndarray) -> np.ndarray:
+        """(k, 3, 3) unit normals at the corners of the added faces: :meth:`normals`, plus the harmonic
+        interpolation over each patch of the difference, at its loop vertices, between the kept
+        corners' unit normals (``N`` (m, 3, 3), ``kept`` (m,) bool) and the fill's own (0 where the two
+        are more than :data:`SMOOTH_ANGLE` apart), normalized: the kept normals on the loop (their
+        mean where they differ), the geometry's where the fill continues the surface smoothly."""
+        own = self.normals()  # (k, 3, 3)
+        at = np.full((len(self.V), 3), np.nan)
+        at[self.F[self.fill].ravel()] = own.reshape(-1, 3)  # the fill's own normal at each of its vertices
+        Nk = N[kept]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            unit = Nk / np.linalg.norm(Nk, axis=2, keepdims=True)
+        g = at[self.F[kept]]  # (kk, 3, 3), NaN off the fill
+        smooth = np.einsum("kjx,kjx->kj", unit, g) >= np.cos(np.radians(SMOOTH_ANGLE))  # NaN: False
+        D = np.full(N.shape, np.nan)
+        D[kept] = np.where(np.isfinite(unit).all(axis=2, keepdims=True),
+                           np.where(smooth[..., None], unit - g, 0.0), np.nan)
+        H, _ = self.harmonic(D, kept)
+        out = own + np.nan_to_num(H)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out /= np.linalg.norm(out, axis=2, keepdims=True)
+        return np.where(np.isfinite(out).all(axis=2, keepdims=True), out, own)
 
     def harmonic(self, A: np.ndarray, kept: np.ndarray, faces: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray]:

@@ -7,8 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from meshfix import synthetic
+from meshfix import repair, synthetic
 from meshfix.attributes import Attributes, Material, transfer_attributes, uv_charts
+from meshfix.attributes.transfer import SMOOTH_ANGLE
 from meshfix.errors import MeshError
 
 EYE = np.eye(3)
@@ -165,14 +166,59 @@ def test_fill_patch_takes_majority_material_and_harmonic_colours(rng):
     assert value[inside].min() >= vcol[loop].min() and value[inside].max() <= vcol[loop].max()
 
 
-def test_fill_normals_come_from_the_output_geometry(rng):
-    """Fill faces of a flat patch get the patch's unit normal at every corner."""
+def test_fill_normals_keep_their_own_across_a_crease(rng):
+    """Kept normals more than SMOOTH_ANGLE from a flat patch's (a crease, as a box's side against its
+    filled bottom): the fill faces keep the patch's unit normal at every corner."""
     V, F, fill, src, bary = grid(7)
     F_in = F[~fill]
-    attrs = Attributes(len(F_in), normal=rng.normal(size=(len(F_in), 3, 3)))
+    tilt = np.radians(rng.uniform(SMOOTH_ANGLE + 5, 180, (len(F_in), 3)))
+    turn = rng.uniform(0, 2 * np.pi, (len(F_in), 3))
+    normal = np.stack([np.sin(tilt) * np.cos(turn), np.sin(tilt) * np.sin(turn), np.cos(tilt)], axis=-1)
+    attrs = Attributes(len(F_in), normal=2.0 * normal)
     out, _ = transfer_attributes(V, F_in, attrs, V, F, src, bary)
     np.testing.assert_allclose(out.normal[fill].reshape(-1, 3), np.tile([0.0, 0.0, 1.0], (3 * int(fill.sum()), 1)),
                                atol=1e-15)
+
+
+def test_fill_normals_blend_into_smooth_kept_normals():
+    """Kept faces shaded as a dome (unit normals (x - 1/2, y - 1/2, 2), within SMOOTH_ANGLE of the flat
+    patch's): the fill's corners on the loop take the kept normals, the others turn from the loop's
+    towards the patch's own normal, harmonically (the centre, by symmetry, exactly (0, 0, 1)), all of
+    unit length."""
+    V, F, fill, src, bary = grid(9)
+    F_in = F[~fill]
+    dome = np.c_[V[:, :2] - 0.5, np.full(len(V), 2.0)]
+    dome /= np.linalg.norm(dome, axis=1, keepdims=True)
+    out, _ = transfer_attributes(V, F_in, Attributes(len(F_in), normal=dome[F_in]), V, F, src, bary)
+    N = out.normal[fill]
+    np.testing.assert_allclose(np.linalg.norm(N, axis=2), 1.0, atol=1e-15)
+    at = np.full((len(V), 3), np.nan)
+    at[F[fill]] = N
+    loop = np.intersect1d(F[fill], F_in)
+    inside = np.setdiff1d(F[fill], F_in)
+    np.testing.assert_allclose(at[loop], dome[loop], atol=1e-15)
+    centre = int(np.flatnonzero(np.all(V[:, :2] == 0.5, axis=1))[0])
+    np.testing.assert_allclose(at[centre], [0.0, 0.0, 1.0], atol=1e-15)
+    assert (at[inside, 2] > dome[loop, 2].min()).all() and (at[inside, 2] < 1.0).sum() > 4
+
+
+def test_fill_normals_continue_a_smooth_sphere():
+    """A smooth-shaded sphere (radial normals) with a hole, repaired: the fill's normals match the kept
+    normals on the loop and stay within a few degrees of the sphere's inside (the fill's own, flatter,
+    normals are 19 degrees off on average there)."""
+    V, F = synthetic.icosphere(3)
+    V, F = synthetic.remove_faces(V, F, [[0, 0, 1.0]], 0.45)
+    r = repair(V, F, method="exact")
+    radial = V / np.linalg.norm(V, axis=1, keepdims=True)
+    out, report = transfer_attributes(V, F, Attributes(len(F), normal=radial[F]), r.V, r.F, r.face_source,
+                                      r.corner_bary)
+    fill = r.face_source < 0
+    assert report["fill"]["faces"] == int(fill.sum()) > 50
+    P = r.V[r.F[fill]]
+    off = np.degrees(np.arccos(np.clip((out.normal[fill] * P / np.linalg.norm(P, axis=2, keepdims=True)).sum(axis=2),
+                                       -1.0, 1.0)))
+    on_loop = np.isin(r.F[fill], r.F[~fill])
+    assert off[on_loop].max() <= 1e-6 and off.mean() < 5.0 and off.max() < 10.0
 
 
 def test_uvs_fill_a_one_chart_loop_and_not_a_two_chart_one(rng):
