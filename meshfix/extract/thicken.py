@@ -33,8 +33,9 @@ cleanup (:func:`meshfix.extract.exact.degenerate.clean_merged`), which moves no 
 merges points within its precision (1e-12 of the box at the finest): where a sheet is attached to a
 curved solid, the shell's pieces meet the solid's faces in clusters of points that close, and the
 merge moves a solid face's corner off its plane (suzanne in ../shared: 9.7e-13 of the diagonal).
-Where it moves one more than :data:`meshfix.face_source.ON_PLANE`, CGAL's exact boolean
-(``igl.copyleft.cgal.mesh_boolean``) does the union instead: its new points are rounded once.
+Where it moves one more than :data:`meshfix.face_source.ON_PLANE` (and the caller keeps planes: the
+exact method), CGAL's exact boolean (``igl.copyleft.cgal.mesh_boolean``) does the union instead: its
+new points are rounded once.
 """
 
 from __future__ import annotations
@@ -270,7 +271,7 @@ def thicken(V, F, thickness: float):
             np.asarray(out.tri_verts, np.int64).reshape(-1, 3))
 
 
-def union_with_sheets(V, F, birth, VS, FS, thickness: float) -> Thickened:
+def union_with_sheets(V, F, birth, VS, FS, thickness: float, *, keep_planes: bool = False) -> Thickened:
     """The union of the closed solid (V, F) and the shell of thickness ``thickness`` around the sheet (VS, FS).
 
     Parameters
@@ -285,6 +286,10 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float) -> Thickened:
         The sheet (faces of zero area are left out).
     thickness : float
         Absolute.
+    keep_planes : bool
+        Where manifold3d's union moves a corner of a face of (V, F) more than
+        :data:`meshfix.face_source.ON_PLANE` of the diagonal off that face's plane, CGAL's boolean does
+        the union instead (the exact method, whose faces are the input's and carry its attributes).
 
     Returns
     -------
@@ -342,7 +347,7 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float) -> Thickened:
     src = _sources(out, first_id, len(FO))  # (q,) face of (V, F), or -1
     via = "manifold3d"
     moved = _off_planes(V, F, VO, FO, src) if len(F) and shell is not None else 0.0
-    if moved > ON_PLANE:
+    if keep_planes and moved > ON_PLANE:
         # manifold3d merged points within its precision and moved a solid face's corner off its plane
         # (issue 21): CGAL's arrangement does the union, its new points rounded once
         VO, FO, src = _cgal_union(V, F, *shell_mesh)

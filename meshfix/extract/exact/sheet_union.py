@@ -84,7 +84,7 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
                             f"the shell union of {len(thin.F)} sheet faces")
     try:
         u = run_native(union_with_sheets, res.V, res.F, np.arange(len(res.F)), thin.V, thin.F, T,
-                       deadline=deadline, stage="thin sheets")
+                       keep_planes=True, deadline=deadline, stage="thin sheets")
     except ExactTimeout:
         raise
     except MeshError as exc:
