@@ -48,7 +48,7 @@ import numpy as np
 
 from meshfix.defaults import DEFAULT_THICKNESS
 from meshfix.errors import MeshError, OptionError
-from meshfix.face_source import ON_PLANE
+from meshfix.face_source import ON_PLANE, off_plane
 from meshfix.geometry import face_areas as _areas
 
 PRECISION = 1e-10
@@ -374,8 +374,6 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float, *, keep_planes: boo
 def _off_planes(V, F, VO, FO, src) -> float:
     """The largest distance of a corner of a face of the union from the plane of the solid's face it is
     part of (``src``, -1 for none), over the solid's diagonal."""
-    from meshfix.face_source import off_plane
-
     mine = np.flatnonzero(src >= 0)
     if not len(mine):
         return 0.0
