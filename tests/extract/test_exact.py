@@ -272,19 +272,44 @@ def _band_hole():
     return V, F[np.abs(V[F].mean(axis=1)[:, 2]) > 0.12]
 
 
-def test_band_hole_exact_does_not_certify():
-    """On the band hole exact fills each of its two loops with a disk; both disks are on the sheet
-    and cross, so the certificate fails on no_crossings alone (the second arrangement pass, which
-    only mends provisional faces, does not hide the crossing)."""
-    r = repair(*_band_hole(), method="exact")
-    assert not r.certified
-    assert r.report["certificate"]["failed"] == ["no_crossings"]
-    assert r.report["certificate"]["checks"]["no_crossings"]["crossing_pairs"] > 0
+def _no_fill_fill_mend(monkeypatch):
+    """The second pass as it was before fills crossing only each other were arranged (issue 16)."""
+    import meshfix.extract.exact.repair as er
+
+    real = er._second_pass_applies
+    monkeypatch.setattr(er, "_second_pass_applies",
+                        lambda res, cert: (False, 0, 0) if real(res, cert)[2] else real(res, cert))
 
 
-def test_band_hole_falls_back_under_auto(monkeypatch):
-    """auto on the band hole returns a certified result with the failed check as the reason: the
-    local fallback (tests/extract/test_local_fallback.py), or without it the grid's."""
+@pytest.mark.parametrize("fill", ["sheet", "fair"])
+def test_band_hole_fills_that_cross_only_each_other_are_arranged(fill):
+    """On the band hole exact fills each of its two loops with a disk; the disks cross each other
+    only (no provisional face, no kept face crossed). A level set does not cross itself, so they are
+    not both on the sheet: the second pass arranges them, and its result, kept because it certifies,
+    has no crossing and the grid method's volume within 0.3% (the missing band is 0.9%)."""
+    from meshfix.extract.exact.surface import exact_surface
+    from meshfix.winding.orient import orient_input
+
+    V, F = _band_hole()
+    res = exact_surface(V, orient_input(V, F)[0].F, fill=fill)
+    P = crossing_pairs(res.V, res.F)
+    nk = res.report["kept"]["faces"]
+    assert len(P) and (P >= nk).all() and not res.provisional.any()  # the class: fills against fills only
+    r = repair(V, F, method="exact", fill=fill)
+    _check(r)
+    assert "crossing only other fills" in r.report["second_pass"]["reason"]
+    assert r.report["kept"]["share_of_input_area"] > 0.999
+    g = repair(V, F, method="harnack", resolution=64)
+    assert _volume(r) == pytest.approx(_volume(g), rel=3e-3)
+
+
+def test_band_hole_under_auto_is_exact_or_falls_back(monkeypatch):
+    """auto on the band hole is exact with no fallback; where exact does not certify (the fill
+    against fill mend taken away) it is the local fallback, or without it the grid's, with the
+    failed check as the reason."""
+    r = repair(*_band_hole(), method="auto", resolution=32)
+    assert r.certified and r.report["chosen"] == "exact" and r.report["fallback"] is None
+    _no_fill_fill_mend(monkeypatch)
     r = repair(*_band_hole(), method="auto", resolution=32)
     assert r.certified and r.report["chosen"] == "exact" and r.report["fallback"]["to"] == "local"
     assert r.report["fallback"]["reason"] == "certificate failed: no_crossings"
@@ -294,6 +319,33 @@ def test_band_hole_falls_back_under_auto(monkeypatch):
     r = repair(*_band_hole(), method="auto", resolution=32)
     assert r.certified and r.report["chosen"] == "harnack"
     assert r.report["fallback"]["reason"] == "certificate failed: no_crossings"
+
+
+def test_second_pass_arranges_again_while_its_union_crosses(monkeypatch):
+    """When a union round leaves crossing faces (CGAL's rounding can make slivers cross), the
+    second pass takes the union of its own output again: here the first round is made to return its
+    input as it was (a closed mesh whose fill crosses a kept part), and the pass still ends with no
+    crossing, after two rounds."""
+    import meshfix.extract.exact.surface as es
+    from meshfix.winding.orient import orient_input
+
+    V, F = _part_through_hole()
+    Fo = orient_input(V, F)[0].F
+    res = es.exact_surface(V, Fo, fill="sheet")
+    assert len(crossing_pairs(res.V, res.F))  # what the pass must mend
+    real, calls = es.exact_union, []
+
+    def first_unchanged(V, F, **kw):
+        calls.append(len(F))
+        if len(calls) == 1:  # the first round as if its rounding had left every crossing
+            return es.union_result(V, F, V, F, np.arange(len(F)), {}, "stand-in", 0.0)
+        return real(V, F, **kw)
+
+    monkeypatch.setattr(es, "exact_union", first_unchanged)
+    again = es.second_pass(res, V, Fo, "test")
+    assert again.report["second_pass"]["rounds"] == 2 and len(calls) == 2
+    assert len(crossing_pairs(again.V, again.F)) == 0
+    assert (again.birth[: again.report["kept"]["faces"]] >= 0).all()
 
 
 def _part_through_hole(z=0.85):

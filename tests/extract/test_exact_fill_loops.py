@@ -97,16 +97,16 @@ def test_planar_fill_avoids_chords_another_fill_uses(shape):
 
 
 @pytest.mark.shared
-@pytest.mark.xfail(strict=True, reason="known regression since the degenerate-face step moves no vertex "
-                   "(issue 21): the CGAL slivers it kept, in point clusters about 1e-12 apart, make 10 "
-                   "crossing pairs with the fills (3 of them fill against fill); issue 16 point 2")
 @pytest.mark.parametrize("rel", ["wild/t10k_130976_fokker_triplane_holes_nmv.stl"])
 def test_real_loops_with_flat_corners_fill_exactly(rel):
     """The Fokker triplane (a loop corner of 0°, collinear runs): its fills crossed each other
-    (no_crossings) at e8dc8c4; now exact and certified, all of the input's faces kept."""
+    (no_crossings) at e8dc8c4, and later the CGAL slivers the no-move cleanup keeps crossed the
+    second pass's rounded union; the pass now takes the union again while it crosses: exact and
+    certified, all of the input's faces kept."""
     from meshfix.io import read_mesh
 
     m = read_mesh(shared_mesh(rel))
     r = repair(m.V, m.F, method="exact")
     assert r.certified, r.report["certificate"]["failed"]
     assert r.report["certificate"]["checks"]["no_crossings"]["crossing_pairs"] == 0
+    assert r.report["kept"]["input_faces_kept"] == r.report["input"]["faces"]

@@ -25,9 +25,21 @@ def _kept_exactly(V, F, r) -> float:
 
 def _band_hole(subdivisions=3):
     """A sphere missing an equatorial band (|z| <= 0.12): exact fills its two loops with two disks
-    that cross (tests/extract/test_exact.py), so exact alone does not certify."""
+    that cross each other (tests/extract/test_exact.py); with the second pass's fill against fill
+    mend taken away (:func:`no_fill_fill_mend`), exact alone does not certify."""
     V, F = synthetic.icosphere(subdivisions)
     return V, F[np.abs(V[F].mean(axis=1)[:, 2]) > 0.12]
+
+
+@pytest.fixture
+def no_fill_fill_mend(monkeypatch):
+    """The second pass as it was before fills crossing only each other were arranged (issue 16):
+    the band hole's crossing disks then fail the certificate, for the local fallback to mend."""
+    import meshfix.extract.exact.repair as er
+
+    real = er._second_pass_applies
+    monkeypatch.setattr(er, "_second_pass_applies",
+                        lambda res, cert: (False, 0, 0) if real(res, cert)[2] else real(res, cert))
 
 
 def _check_local(r, V, F, *, regions=1):
@@ -51,7 +63,7 @@ def _check_local(r, V, F, *, regions=1):
     assert np.isnan(r.corner_bary[~mine]).all()
 
 
-def test_band_hole_is_mended_locally():
+def test_band_hole_is_mended_locally(no_fill_fill_mend):
     """The band hole under auto: the two crossing disks are one region, resampled on a local grid
     and stitched to the two rims; every input triangle stays bit-identical, the output is certified
     (no crossing, inside agrees with w > 1/2), and the report names the region and why."""
@@ -101,7 +113,7 @@ def test_a_bad_fill_is_replaced_and_the_rest_kept(monkeypatch):
     assert "certificate failed" in r.report["fallback"]["reason"]
 
 
-def test_no_local_repair_that_does_not_certify(monkeypatch):
+def test_no_local_repair_that_does_not_certify(monkeypatch, no_fill_fill_mend):
     """When no local attempt certifies, auto falls back to the grid for the whole mesh, as before,
     and says why the local attempts failed."""
     import meshfix.extract.local_fallback as lf

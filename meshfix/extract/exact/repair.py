@@ -284,15 +284,17 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_
     if not cert["ok"] and closed:
         timings["exact.first_attempt"] = time.perf_counter() - t
         return exact_union(V, Fo, progress=progress, deadline=deadline), "labelled patches did not certify", None
-    applies, marked = _second_pass_applies(res, cert) if not cert["ok"] else (False, 0)
+    applies, marked, crossing_fills = _second_pass_applies(res, cert) if not cert["ok"] else (False, 0, 0)
     if applies:
         # kept faces and fills close up, but provisional ones cross: arrange them again
-        again = second_pass(res, V, Fo, "crossing faces, each pair with a provisional face "
-                            f"({int(res.provisional.sum())} provisional, {marked} fills crossing kept faces)",
-                            progress=progress, deadline=deadline)
-        if not marked:
+        why = (f"crossing faces, each pair with a provisional face ({int(res.provisional.sum())} provisional, "
+               f"{marked} fills crossing kept faces")
+        why += f", {crossing_fills} crossing only other fills)" if crossing_fills else ")"
+        again = second_pass(res, V, Fo, why, progress=progress, deadline=deadline)
+        if not marked and not crossing_fills:
             return again, None, None
-        # fills taken for provisional because they cross kept faces: the pass is kept where it certifies
+        # fills taken for provisional because they cross kept faces or one another: the pass is kept
+        # where it certifies
         tc = time.perf_counter()
         cert2 = _certify_compact(again, (V, Fo))
         timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - tc
@@ -301,34 +303,44 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_
     return res, None, cert
 
 
-def _second_pass_applies(res, cert) -> tuple[bool, int]:
-    """Whether :func:`~meshfix.extract.exact.surface.second_pass` can mend what ``cert`` failed, and
-    how many fill faces it had to count as provisional beyond ``res.provisional`` to apply (then its
-    result is used only where it certifies).
+def _second_pass_applies(res, cert) -> tuple[bool, int, int]:
+    """Whether :func:`~meshfix.extract.exact.surface.second_pass` can mend what ``cert`` failed, how
+    many fill faces it had to count as provisional beyond ``res.provisional`` because they cross kept
+    faces, and how many because they cross only other fills (with either, its result is used only
+    where it certifies).
 
     Only crossings (and unclean contacts at coincident vertices with them) are mended, on a closed
-    mesh, and only where every crossing pair has a provisional face (a fill off the sheet or a mixed
-    patch kept whole, :func:`_off_sheet`): two fills on the sheet that cross only each other (a
-    band-shaped hole filled as two disks) are not the w = 1/2 surface, and arranging them would hide
-    that.
+    mesh, and only where every crossing pair has a fill or a provisional face (a fill off the sheet
+    or a mixed patch kept whole, :func:`_off_sheet`). Two kept faces that cross are not mended.
+    Fills that cross only each other are not both on the w = 1/2 sheet (a level set does not cross
+    itself): a planar fill, or a band-shaped hole filled as two disks. Arranged, the first gives the
+    solid and certifies; the second does not (the union's inside misses the band, which the
+    certificate's winding agreement finds), so the pass is kept only where it certifies.
     """
     from meshfix.extract.intersections import crossing_pairs
 
     # an unclean contact at coincident vertices is faces meeting where they should cross: the same mend
     failed = set(cert["failed"])
     if "no_crossings" not in failed or not failed <= {"no_crossings", "coincident_vertices"}:
-        return False, 0
+        return False, 0, 0
     if res.provisional is None:
-        return False, 0
+        return False, 0, 0
     if len(singular_edges(res.F)[0]):
-        return False, 0
+        return False, 0, 0
     P = crossing_pairs(res.V, res.F)
     if not len(P):
-        return False, 0
+        return False, 0, 0
     if res.provisional[P].any(axis=1).all():
-        return True, 0
+        return True, 0, 0
     off = _off_sheet(res, P)
-    return bool(off[P].any(axis=1).all()), int((off & ~res.provisional).sum())
+    marked = int((off & ~res.provisional).sum())
+    rest = P[~off[P].any(axis=1)]
+    if not len(rest):
+        return True, marked, 0
+    nk = int(res.report["kept"]["faces"])
+    if (rest < nk).any():  # two kept faces cross
+        return False, marked, 0
+    return True, marked, len(np.unique(rest))
 
 
 def _off_sheet(res, P) -> np.ndarray:

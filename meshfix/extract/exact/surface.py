@@ -37,10 +37,15 @@ from meshfix.extract.exact.manifold_split import (
 from meshfix.extract.exact.patch_labels import label_faces
 from meshfix.extract.exact.sheet_projection import sheet_boundary
 from meshfix.extract.exact.thin_sheets import SheetFaces, find_sheets
-from meshfix.extract.intersections import Disjoint
+from meshfix.extract.intersections import Disjoint, crossing_pairs
 from meshfix.geometry import face_areas as _areas
 from meshfix.progress import tick as _tick
 from meshfix.winding.singular import singular_edges
+
+
+SECOND_PASS_ROUNDS = 6
+"""At most this many unions in :func:`second_pass`: the first, then one more while the rounded
+result has crossing faces (the Fokker triplane's slivers needed four)."""
 
 
 class ExactError(MeshError):
@@ -293,7 +298,6 @@ def _crossed_dropped(fills, F_kept, F_arr, lab) -> np.ndarray:
     faces : (k,) int64
         Indices into ``F_arr``.
     """
-    from meshfix.extract.intersections import crossing_pairs
 
     dropped = np.flatnonzero(~lab.keep)
     none = np.zeros(0, np.int64)
@@ -426,7 +430,9 @@ def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None, dea
     (V, F) closed but self-intersecting. Its winding number is then an integer, and w >= 1 is the
     solid: libigl's exact boolean union (:func:`exact_union`) splits every face along the crossing
     curves and keeps the cells' boundary, so each output face is still part of a kept input face or
-    of a fill. Its fills are no longer on the w = 1/2 sheet where the boolean cut them.
+    of a fill. Its fills are no longer on the w = 1/2 sheet where the boolean cut them. Where the
+    rounding of the union's new vertices leaves crossing slivers, the union runs again on its own
+    output, up to :data:`SECOND_PASS_ROUNDS` unions in all (``report["second_pass"]["rounds"]``).
 
     Parameters
     ----------
@@ -446,6 +452,14 @@ def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None, dea
     t = time.perf_counter()
     u = exact_union(res.V, res.F, progress=progress, deadline=deadline)
     src = np.where(u.birth >= 0, u.birth, len(res.F))  # faces of res.F, or new
+    rounds = 1
+    # CGAL's new vertices are rounded to float64, which can make slivers of the union cross (a few
+    # pairs, all near its crossing curves); the union of the rounded union arranges them again,
+    # and the crossings left shrink with each round
+    while rounds < SECOND_PASS_ROUNDS and len(crossing_pairs(u.V, u.F)):
+        u = exact_union(u.V, u.F, progress=progress, deadline=deadline)
+        src = np.r_[src, len(res.F)][np.where(u.birth >= 0, u.birth, len(src))]
+        rounds += 1
     birth = np.r_[res.birth, -1][src]
     kept = birth >= 0
     kept_input = np.zeros(len(F_in), bool)
@@ -464,6 +478,7 @@ def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None, dea
     a = dict(report["added"])
     a.update(faces=int((~kept).sum()), area=float(area[~kept].sum()), interior_vertices=len(fill_interior))
     report.update(kept=k, added=a, second_pass={"reason": reason, "faces_in": len(res.F), "faces_out": len(u.F),
+                                                "rounds": rounds,
                                                 "seconds": time.perf_counter() - t})
     report["timings"] = dict(res.report.get("timings", {}), second_pass=time.perf_counter() - t)
     # the kept faces first, as ExactResult promises
