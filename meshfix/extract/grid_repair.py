@@ -82,22 +82,12 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
         sheet = sheet[:0]  # nothing but sheets, dropped: the grid sees them as before (w > 1/2 is empty)
     else:
         Fo = solid
+    t = time.perf_counter()
     if len(Fo) == 0:  # nothing but sheets: their shells are the output
         grid = make_grid(V[used], resolution, pad=PAD_CELLS)
-        VO, FO, stats = np.zeros((0, 3)), np.zeros((0, 3), np.int64), {"sheets_only": True}
-    t = time.perf_counter()
-    pad, grown = PAD_CELLS, []
-    while len(Fo):  # an open input's level set can bulge beyond the box: grow the padding until it fits
-        grid = make_grid(V[used], resolution, pad=pad)
-        try:
-            VO, FO, stats = _extract(V, Fo, grid, method, progress)
-            break
-        except LevelSetEscapes as exc:
-            grown.append({"pad": pad, "escaped_corners": exc.corners})
-            if pad >= MAX_PAD_CELLS:
-                raise MeshError(f"the {method} method cannot close this mesh: {exc}") from None
-            pad = min(4 * pad, MAX_PAD_CELLS)
-    stats["grid_grown"] = grown
+        VO, FO, stats = np.zeros((0, 3)), np.zeros((0, 3), np.int64), {"sheets_only": True, "grid_grown": []}
+    else:
+        grid, VO, FO, stats = _extract_fitting(V, Fo, V[used], resolution, method, progress)
     timings["extract"] = time.perf_counter() - t
     for k, v in stats.pop("timings", {}).items():
         timings[f"extract.{k}"] = v
@@ -107,6 +97,18 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
     VO, FO, sheet_note, cert = add_sheets(VO, FO, V, sheet, sheet_note, diagonal=diag, sheets=sheets,
                                           thickness=thickness)
     timings["thin_sheets"] = sheet_note["seconds"] + time.perf_counter() - t
+    if sheets == "thicken" and len(FO) == 0 and len(sheet) and sheet_note["action"] == "dropped":
+        # all sheets, and their shells did not certify: the grid sees them as faces, as with
+        # sheets="drop", rather than returning an uncertified union or nothing
+        t = time.perf_counter()
+        Fo = o.F
+        grid, VO, FO, stats = _extract_fitting(V, Fo, V[used], resolution, method, progress)
+        VO, FO = compact(VO, FO)
+        sheet_note = dict(sheet_note, reason=f"{sheet_note['reason']}; the grid extracted the input with "
+                          "its sheets")
+        timings["extract"] += time.perf_counter() - t
+        for k, v in stats.pop("timings", {}).items():
+            timings[f"extract.{k}"] = timings.get(f"extract.{k}", 0.0) + v
     t = time.perf_counter()
     # before any decimation: its vertices are no longer a cell apart
     components = grid_component_fates(V, Fo, VO, FO, grid.h)
@@ -138,6 +140,29 @@ def repair_grid(V, F, *, resolution, method, target_faces=None, progress=None, o
         timings=timings,
     )
     return Repair(V=VO, F=FO, report=report, face_source=face_source, corner_bary=corner_bary)
+
+
+def _extract_fitting(V, Fo, corners, resolution, method, progress):
+    """:func:`_extract` on a grid around ``corners`` (the used vertices), its padding grown until
+    the level set fits: an open input's level set can bulge beyond the box.
+
+    Returns
+    -------
+    grid, VO, FO, stats
+        ``stats["grid_grown"]`` lists the paddings that were too small.
+    """
+    pad, grown = PAD_CELLS, []
+    while True:
+        grid = make_grid(corners, resolution, pad=pad)
+        try:
+            VO, FO, stats = _extract(V, Fo, grid, method, progress)
+            stats["grid_grown"] = grown
+            return grid, VO, FO, stats
+        except LevelSetEscapes as exc:
+            grown.append({"pad": pad, "escaped_corners": exc.corners})
+            if pad >= MAX_PAD_CELLS:
+                raise MeshError(f"the {method} method cannot close this mesh: {exc}") from None
+            pad = min(4 * pad, MAX_PAD_CELLS)
 
 
 def _extract(V, Fo, grid, method, progress):

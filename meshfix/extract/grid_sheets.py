@@ -45,7 +45,9 @@ def add_sheets(VO, FO, V, sheet, note: dict, *, diagonal: float, sheets: str = D
     The union is certified here: where it fails (manifold3d's union of a resampled surface and many
     shells can leave slivers), the extracted surface is returned alone, certified by the caller, and
     ``note["action"]`` is ``"dropped"`` with the reason; the grid methods have no other method to
-    fall back to.
+    fall back to. An uncertified union is never returned, not even when the grid extracted nothing
+    (an input that is all sheets): the caller then extracts again with the sheets in the field
+    (:func:`meshfix.extract.grid_repair.repair_grid`).
 
     Returns
     -------
@@ -68,7 +70,7 @@ def add_sheets(VO, FO, V, sheet, note: dict, *, diagonal: float, sheets: str = D
     except MeshError as exc:
         return VO, FO, dict(note, action="dropped", reason=str(exc)), None
     cert = certify(u.V, u.F)
-    if not cert["ok"] and len(FO):
+    if not cert["ok"]:
         why = f"the union with the shells did not certify ({', '.join(cert['failed'])})"
         return VO, FO, dict(note, action="dropped", reason=why), None
     return u.V, u.F, dict(note, action="thickened", thickness=T, shell=u.report), cert
