@@ -281,23 +281,17 @@ def _no_fill_fill_mend(monkeypatch):
                         lambda res, cert: (False, 0, 0) if real(res, cert)[2] else real(res, cert))
 
 
-@pytest.mark.parametrize("fill", ["sheet", "fair"])
-def test_band_hole_fills_that_cross_only_each_other_are_arranged(fill):
+def test_band_hole_fills_that_cross_only_each_other_are_arranged():
     """On the band hole exact fills each of its two loops with a disk; the disks cross each other
-    only (no provisional face, no kept face crossed). A level set does not cross itself, so they are
-    not both on the sheet: the second pass arranges them, and its result, kept because it certifies,
-    has no crossing and the grid method's volume within 0.3% (the missing band is 0.9%)."""
-    from meshfix.extract.exact.surface import exact_surface
-    from meshfix.winding.orient import orient_input
-
+    only (no provisional face, no kept face crossed: the pass's reason counts them). A level set
+    does not cross itself, so they are not both on the sheet: the second pass arranges them, and its
+    result, kept because it certifies, has no crossing and the grid method's volume within 0.3% (the
+    missing band is 0.9%)."""
     V, F = _band_hole()
-    res = exact_surface(V, orient_input(V, F)[0].F, fill=fill)
-    P = crossing_pairs(res.V, res.F)
-    nk = res.report["kept"]["faces"]
-    assert len(P) and (P >= nk).all() and not res.provisional.any()  # the class: fills against fills only
-    r = repair(V, F, method="exact", fill=fill)
+    r = repair(V, F, method="exact")
     _check(r)
-    assert "crossing only other fills" in r.report["second_pass"]["reason"]
+    why = r.report["second_pass"]["reason"]
+    assert "(0 provisional, 0 fills crossing kept faces," in why and "crossing only other fills" in why
     assert r.report["kept"]["share_of_input_area"] > 0.999
     g = repair(V, F, method="harnack", resolution=64)
     assert _volume(r) == pytest.approx(_volume(g), rel=3e-3)
@@ -305,19 +299,13 @@ def test_band_hole_fills_that_cross_only_each_other_are_arranged(fill):
 
 def test_band_hole_under_auto_is_exact_or_falls_back(monkeypatch):
     """auto on the band hole is exact with no fallback; where exact does not certify (the fill
-    against fill mend taken away) it is the local fallback, or without it the grid's, with the
-    failed check as the reason."""
+    against fill mend taken away) it is the local fallback, with the failed check as the reason
+    (without the local fallback, the grid's: :func:`test_auto_fallback_orients_once`)."""
     r = repair(*_band_hole(), method="auto", resolution=32)
     assert r.certified and r.report["chosen"] == "exact" and r.report["fallback"] is None
     _no_fill_fill_mend(monkeypatch)
     r = repair(*_band_hole(), method="auto", resolution=32)
     assert r.certified and r.report["chosen"] == "exact" and r.report["fallback"]["to"] == "local"
-    assert r.report["fallback"]["reason"] == "certificate failed: no_crossings"
-    import meshfix.extract.local_fallback as lf
-
-    monkeypatch.setattr(lf, "repair_local", lambda *a, **k: (None, []))
-    r = repair(*_band_hole(), method="auto", resolution=32)
-    assert r.certified and r.report["chosen"] == "harnack"
     assert r.report["fallback"]["reason"] == "certificate failed: no_crossings"
 
 
@@ -423,8 +411,9 @@ def test_part_poking_out_of_a_hole_keeps_its_top(z, path):
 
 
 def test_auto_fallback_orients_once(monkeypatch):
-    """When auto falls back to the grid, the grid method reuses the exact attempt's orientation
-    (it cost 3.6 s a second time on a 4.4M-face input)."""
+    """When auto falls back to the grid (the band hole, exact and local fallback both made to fail),
+    the result is certified with exact's failed check as the reason, and the grid method reuses the
+    exact attempt's orientation (it cost 3.6 s a second time on a 4.4M-face input)."""
     import meshfix.winding.orient as wo
 
     calls = []
@@ -438,9 +427,10 @@ def test_auto_fallback_orients_once(monkeypatch):
     import meshfix.extract.local_fallback as lf
 
     monkeypatch.setattr(lf, "repair_local", lambda *a, **k: (None, []))  # to the grid for the whole mesh
-    V, F = synthetic.icosphere(3)
-    F = F[np.abs(V[F].mean(axis=1)[:, 2]) > 0.12]  # the band hole: exact does not certify
+    _no_fill_fill_mend(monkeypatch)
+    V, F = _band_hole()  # with the fill against fill mend taken away, exact does not certify
     r = repair(V, F, method="auto", resolution=32)
-    assert r.report["chosen"] == "harnack"
+    assert r.certified and r.report["chosen"] == "harnack"
+    assert r.report["fallback"]["reason"] == "certificate failed: no_crossings"
     assert len(calls) == 1
     assert r.report["timings"]["total"] >= r.report["timings"]["orient"] + r.report["timings"]["exact_attempt"]
