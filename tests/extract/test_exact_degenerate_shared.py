@@ -36,7 +36,7 @@ def test_degenerate_faces_never_stop_the_exact_method(rel):
     assert cleanup["input"] is None or cleanup["input"]["left"] == 0
     n = r.report["output"]["kept_faces"]
     assert not degenerate_faces(r.V, r.F[:n]).any()
-    if r.certified:  # issue 21's bound is on exact outputs (office_chair's exact output is not certified)
+    if r.certified:  # issue 21's bound is on certified exact outputs
         assert r.report["output"]["face_source"]["max_off_plane"] <= 1e-15
 
 
@@ -45,11 +45,12 @@ def test_degenerate_faces_never_stop_the_exact_method(rel):
                                  "wild/generic_twin_7863_largecoord_selfint.obj",
                                  "wild/rabbit_parts_overlap.obj", "wild/suzanne_open_selfint.obj",
                                  "wild/t10k_68254_doric_temple_degenerate.stl",
-                                 "wild/building_3story_noindices_dup.ply"])
+                                 "wild/building_3story_noindices_dup.ply", "broken/office_chair.obj"])
 def test_real_meshes_made_exact(rel):
     """Real meshes that the exact method gave up on at 395633d (zero-area kept faces, CGAL slivers in the
-    arrangement or the union, a fin filled by its own reverse): now exact and certified, and at least
-    90% of the output's area is the input's own triangles."""
+    arrangement or the union, a fin filled by its own reverse), or that did not certify at 6bc2ac0
+    (office_chair: three stacked flat loops whose fills meet on one sheet and cross only each other):
+    now exact and certified, and at least 90% of the output's area is the input's own triangles."""
     m = _read(rel)
     r = repair(m.V, m.F, method="exact")
     assert r.certified, r.report["certificate"]["failed"]
