@@ -433,6 +433,8 @@ def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None, dea
     of a fill. Its fills are no longer on the w = 1/2 sheet where the boolean cut them. Where the
     rounding of the union's new vertices leaves crossing slivers, the union runs again on its own
     output, up to :data:`SECOND_PASS_ROUNDS` unions in all (``report["second_pass"]["rounds"]``).
+    The result's ``disjoint`` is the last round's crossing test, when it found no pair, for the
+    certificate to reuse.
 
     Parameters
     ----------
@@ -456,10 +458,12 @@ def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None, dea
     # CGAL's new vertices are rounded to float64, which can make slivers of the union cross (a few
     # pairs, all near its crossing curves); the union of the rounded union arranges them again,
     # and the crossings left shrink with each round
-    while rounds < SECOND_PASS_ROUNDS and len(crossing_pairs(u.V, u.F)):
+    crossing = len(crossing_pairs(u.V, u.F))
+    while crossing and rounds < SECOND_PASS_ROUNDS:
         u = exact_union(u.V, u.F, progress=progress, deadline=deadline)
         src = np.r_[src, len(res.F)][np.where(u.birth >= 0, u.birth, len(src))]
         rounds += 1
+        crossing = len(crossing_pairs(u.V, u.F))
     birth = np.r_[res.birth, -1][src]
     kept = birth >= 0
     kept_input = np.zeros(len(F_in), bool)
@@ -483,5 +487,7 @@ def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None, dea
     report["timings"] = dict(res.report.get("timings", {}), second_pass=time.perf_counter() - t)
     # the kept faces first, as ExactResult promises
     order = np.argsort(~kept, kind="stable")
+    # the test above covered every pair of the faces as returned: the certificate reuses it
+    proof = None if crossing else Disjoint(corners=u.V[u.F[order]])
     return ExactResult(V=u.V, F=u.F[order], report=report, kept_input=kept_input, birth=birth[order],
-                       fill_interior=fill_interior, thin_sheets=res.thin_sheets)
+                       fill_interior=fill_interior, disjoint=proof, thin_sheets=res.thin_sheets)
