@@ -121,7 +121,7 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     size = float(np.median(ext)) * CELL_FACTOR
     if not np.isfinite(size) or size <= 0:
         size = float(max(ext.max(), 1e-300))
-    origin = lo.min(axis=0)
+    origin = np.array([lo[:, k].min() for k in range(3)])  # per column: min(axis=0) is slow on (m, 3)
     while True:  # linear cell ids must fit in int64
         if compiled:
             c0, c1, span, top = crossing_kernels.box_cells(lo, hi, origin, size)

@@ -49,6 +49,8 @@ def grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):
     """
     from meshfix.extract.threads import threads_for
 
+    face = face.copy()
+    _sort_by_low(face, starts, lo)
     with threads_for(PAIR_WORK * len(cell)):
         _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
 
@@ -175,9 +177,9 @@ def _apart(TA, TB, fa, fb):  # pragma: no cover - compiled
     return False
 
 
-@njit(cache=True)
-def _axis_plane_apart(TA, TB, fa, fb):  # pragma: no cover - compiled
-    """Whether faces A and B are apart along an axis plane x_u = t, by exact comparisons of their
+@njit(cache=True, inline="always")
+def _axis_plane_apart(T, F, lo, hi, a, b):  # pragma: no cover - compiled
+    """Whether faces a and b are apart along an axis plane x_u = t, by exact comparisons of their
     corner coordinates (no arithmetic).
 
     If A's corners all have x_u ≤ t and B's all x_u ≥ t, then A ∩ B lies in the plane, where A
@@ -190,19 +192,20 @@ def _axis_plane_apart(TA, TB, fa, fb):  # pragma: no cover - compiled
     a grid line, so one face's corner is often exactly on the line of another's edge, and the faces
     are coplanar up to rounding: no orientation sign is certain. Two such faces that share a vertex
     (or touch no corner at all) usually have an axis plane between them through it.
+
+    The faces' boxes (lo, hi: the exact minima and maxima of their corners) say which axis has
+    such a plane, so only that axis's corners are read. Inlined into the pair loop, which it
+    settles most pairs of (2.0M of 2.5M on a 348k-face grid output of spot): as a call it cost half
+    as much again.
     """
     for u in range(3):
-        amax = max(TA[0, u], TA[1, u], TA[2, u])
-        amin = min(TA[0, u], TA[1, u], TA[2, u])
-        bmax = max(TB[0, u], TB[1, u], TB[2, u])
-        bmin = min(TB[0, u], TB[1, u], TB[2, u])
-        if amax <= bmin:
-            t = amax
-            if amax < bmin:
+        if hi[a, u] <= lo[b, u]:  # A below B along u
+            t = hi[a, u]
+            if t < lo[b, u]:
                 return True
-        elif bmax <= amin:
-            t = bmax
-            if bmax < amin:
+        elif hi[b, u] <= lo[a, u]:
+            t = hi[b, u]
+            if t < lo[a, u]:
                 return True
         else:
             continue
@@ -214,30 +217,30 @@ def _axis_plane_apart(TA, TB, fa, fb):  # pragma: no cover - compiled
                 continue
             pl, ph, ql, qh = np.inf, -np.inf, np.inf, -np.inf
             for i in range(3):
-                if TA[i, u] == t:
-                    pl = min(pl, TA[i, w])
-                    ph = max(ph, TA[i, w])
-                if TB[i, u] == t:
-                    ql = min(ql, TB[i, w])
-                    qh = max(qh, TB[i, w])
-            lo, hi = max(pl, ql), min(ph, qh)
-            if lo > hi:
+                if T[a, i, u] == t:
+                    pl = min(pl, T[a, i, w])
+                    ph = max(ph, T[a, i, w])
+                if T[b, i, u] == t:
+                    ql = min(ql, T[b, i, w])
+                    qh = max(qh, T[b, i, w])
+            lo_w, hi_w = max(pl, ql), min(ph, qh)
+            if lo_w > hi_w:
                 empty = True
-            elif lo < hi:
+            elif lo_w < hi_w:
                 point = False
             if w == 0:
-                px = lo
+                px = lo_w
             elif w == 1:
-                py = lo
+                py = lo_w
             else:
-                pz = lo
+                pz = lo_w
         if empty:
             return True
         if point:  # the box is one point: apart if it is a corner of A whose index B shares
             for i in range(3):
-                if TA[i, 0] == px and TA[i, 1] == py and TA[i, 2] == pz:
+                if T[a, i, 0] == px and T[a, i, 1] == py and T[a, i, 2] == pz:
                     for j in range(3):
-                        if fb[j] == fa[i]:
+                        if F[b, j] == F[a, i]:
                             return True
     return False
 
@@ -291,6 +294,8 @@ def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # prag
             a = face[x]
             for y in range(x + 1, e):
                 b = face[y]
+                if lo[b, 0] > hi[a, 0]:
+                    break  # the cell's faces come by their lowest x (_sort_by_low): no later one overlaps a
                 if flag[a] and flag[b]:
                     continue
                 if not _overlap(lo, hi, a, b):
@@ -301,13 +306,35 @@ def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # prag
                     continue
                 # an axis plane between them: comparisons only, so first (on a grid output's flat
                 # parts the pairs are coplanar and every orientation proof would be tried in vain)
-                if _axis_plane_apart(T[a], T[b], F[a], F[b]):
+                if _axis_plane_apart(T, F, lo, hi, a, b):
                     continue
                 if _plane_apart(T, F, N, M, a, b) or _plane_apart(T, F, N, M, b, a):
                     continue
                 if not _apart(T[a], T[b], F[a], F[b]):
                     flag[a] = True
                     flag[b] = True
+
+
+@njit(cache=True)
+def _sort_by_low(face, starts, lo):  # pragma: no cover - compiled
+    """Each cell's entries of ``face`` sorted in place by their box's lowest x (insertion sort: a
+    cell holds about 16 entries).
+
+    Then the pair loop sweeps: for the entry a at x, the later entries b have lo_x(b) ≥ lo_x(a),
+    so once lo_x(b) > hi_x(a) none after b overlaps a's box either, and every pair of overlapping
+    boxes in the cell is still met once (at its entry of lower lo_x). On the 348k-face grid output
+    of spot it leaves 3.7M of the 8.2M pairs of entries in a common cell to look at.
+    """
+    for r in range(len(starts) - 1):
+        s, e = starts[r], starts[r + 1]
+        for i in range(s + 1, e):
+            f = face[i]
+            key = lo[f, 0]
+            k = i - 1
+            while k >= s and lo[face[k], 0] > key:
+                face[k + 1] = face[k]
+                k -= 1
+            face[k + 1] = f
 
 
 @njit(cache=True)
