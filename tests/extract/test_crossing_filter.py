@@ -142,3 +142,30 @@ def test_grid_output_flat_faces_need_no_exact_test():
     r = repair(*synthetic.cube(), method="harnack", resolution=24)
     assert r.certified
     assert len(undecided_faces(r.V, r.F)) == 0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_grid_outputs_and_mutated_faces_give_the_exact_pairs(seed):
+    """Grid outputs of randomly holed spheres: the compiled pair loop (each cell swept by lowest x, the
+    axis plane read from the boxes) flags the faces the numpy path flags, and filtered = exact. A
+    face folded onto an output face (sharing its edge, in its plane) and a face pushed through the
+    surface are still found, by the filter and by the certificate."""
+    from meshfix.extract.certify import certify
+    from meshfix.pipeline import repair
+
+    rng = np.random.default_rng(seed)
+    V, F = synthetic.with_holes(*synthetic.icosphere(3), n_holes=3, radius=0.3, rng=rng)
+    r = repair(V, F, method="harnack", resolution=int(rng.integers(14, 22)))
+    assert r.certified
+    VO, FO = r.V, r.F
+    assert len(_same(VO, FO)) == 0
+    f = int(rng.integers(len(FO)))
+    a, b, c = VO[FO[f]]
+    fold = a + 0.5 * (c - a) + 0.25 * (b - a)  # inside face f, in its plane
+    out = 1.5 * (a + b + c) / 3  # outside the sphere; its centre is inside
+    V2 = np.concatenate([VO, [fold, out, 0.1 * out]])
+    n = len(VO)
+    F2 = np.concatenate([FO, [[FO[f, 0], FO[f, 1], n], [n + 1, n + 2, FO[f, 2]]]])
+    pairs = _same(V2, F2)
+    assert (pairs == len(FO)).any() and (pairs == len(FO) + 1).any()
+    assert not certify(V2, F2)["checks"]["no_crossings"]["ok"]
