@@ -32,6 +32,8 @@ _modules: list[dict] = []
 _lock = threading.RLock()
 _hooks: list = []
 """Callables to run once numba is loaded (:func:`call_when_loaded`)."""
+_kernel_functions: set = set()
+"""The Python functions of every lazy kernel (to tell a kernel's callees among its globals)."""
 
 
 def prange(*args):
@@ -63,6 +65,7 @@ class LazyKernel:
         self.__doc__ = fn.__doc__
         self._options = options
         self._dispatcher = None
+        _kernel_functions.add(fn)
         with _lock:
             if not any(g is fn.__globals__ for g in _modules):
                 _modules.append(fn.__globals__)
@@ -78,6 +81,8 @@ class LazyKernel:
                     _run_hooks()
                     _bind({prange: numba.prange})
                     self._dispatcher = numba.njit(**self._options)(self.__wrapped__)
+                    if self._options.get("cache"):
+                        _stamp_callees(self._dispatcher, self.__wrapped__)
                     _bind({self: self._dispatcher})
         return self._dispatcher
 
@@ -96,6 +101,68 @@ class LazyKernel:
     def __repr__(self):
         state = "made" if self._dispatcher is not None else "not made yet"
         return f"<LazyKernel {self.__module__}.{self.__qualname__} ({state})>"
+
+
+def _stamp_callees(dispatcher, fn) -> None:
+    """Make the on-disk cache of ``fn``'s kernel stale when a kernel it calls or inlines changes.
+
+    numba keys a cached kernel by the hash of its own source file only, yet the machine code it
+    caches holds its callees compiled in (inlined or linked): after a callee in another file
+    changes, the caller would load the old callee's code (measured: a kernel inlining ``x + 1``
+    from another module still returned ``x + 1`` after that became ``x + 2``). So the stamp the
+    cache index is written with, and compared against, also holds the hash of every file defining
+    a lazy kernel that ``fn`` reaches through its globals (module attributes included),
+    transitively. Callees passed as arguments are typed by numba from the call instead, and are not
+    covered. Where numba's cache object has another layout (a future numba), nothing changes.
+    """
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    if cache_file is None or not hasattr(cache_file, "_source_stamp"):
+        return
+    files = sorted(_callee_files(fn, {fn}) - {_source_file(fn)})
+    if files:
+        cache_file._source_stamp = (cache_file._source_stamp, tuple(_file_hash(f) for f in files))
+
+
+def _callee_files(fn, seen: set) -> set:
+    """Source files of the lazy kernels ``fn`` reaches through its globals, transitively, and its own."""
+    import types
+
+    out = {_source_file(fn)}
+    names = set()
+    stack = [fn.__code__]
+    while stack:  # nested code objects too (comprehensions, closures)
+        code = stack.pop()
+        names.update(code.co_names)
+        stack.extend(c for c in code.co_consts if isinstance(c, types.CodeType))
+    values = [fn.__globals__.get(n) for n in names]
+    values += [getattr(m, n, None) for m in values if isinstance(m, types.ModuleType) for n in names]
+    for v in values:
+        callee = getattr(v, "__wrapped__", None) if isinstance(v, LazyKernel) else getattr(v, "py_func", None)
+        if callee in _kernel_functions and callee not in seen:
+            seen.add(callee)
+            out |= _callee_files(callee, seen)
+    return out
+
+
+def _source_file(fn) -> str:
+    import inspect
+
+    return inspect.getfile(fn)
+
+
+def _file_hash(path: str) -> str:
+    import hashlib
+    import os
+
+    st = os.stat(path)
+    key = (path, st.st_mtime_ns, st.st_size)
+    if key not in _hashes:
+        with open(path, "rb") as f:
+            _hashes[key] = hashlib.sha256(f.read()).hexdigest()
+    return _hashes[key]
+
+
+_hashes: dict = {}
 
 
 def _bind(replace: dict) -> None:

@@ -94,3 +94,52 @@ def test_small_repair_imports_no_numba(tmp_path):
     """, tmp_path)
     assert got == {"code": 0, "numba": False}
 
+
+
+_CALLEE = '''
+from meshfix.jit import njit
+
+@njit(cache=True, inline="always")
+def bump(x):
+    return x + {k}
+
+@njit(cache=True)
+def bump_called(x):
+    return x * {k}
+'''
+
+_CALLER = '''
+import callee_mod
+from meshfix.jit import njit
+from callee_mod import bump
+
+@njit(cache=True)
+def shifted(x):
+    return bump(x) + callee_mod.bump_called(x)
+'''
+
+
+def test_a_cached_kernel_is_recompiled_when_a_callee_in_another_file_changes(tmp_path):
+    """Invariant: a cached kernel never runs an old copy of a kernel it inlines or calls from another
+    file. numba stamps its cache with the kernel's own file only; meshfix.jit adds its callees' files
+    (without that, the second run below loaded ``1 + 1 + 1``). An unchanged callee keeps the cache."""
+    (tmp_path / "caller_mod.py").write_text(_CALLER)
+    code = """
+        import json, os
+        os.environ["NUMBA_CACHE_DIR"] = os.path.join(os.getcwd(), "cache")
+        import caller_mod
+        from numba.core import event
+        compiled = []
+        class L(event.Listener):
+            def on_start(self, ev): compiled.append(1)
+            def on_end(self, ev): pass
+        with event.install_listener("numba:compile", L()):
+            value = caller_mod.shifted(1)
+        print(json.dumps({"value": value, "compiled": len(compiled)}))
+    """
+    runs = []
+    for k in (1, 1, 2):
+        (tmp_path / "callee_mod.py").write_text(_CALLEE.format(k=k))
+        runs.append(_run(code, tmp_path))
+    assert [r["value"] for r in runs] == [3, 3, 5]
+    assert runs[0]["compiled"] > 0 and runs[1]["compiled"] == 0 and runs[2]["compiled"] > 0
