@@ -111,8 +111,8 @@ def _stamp_callees(dispatcher, fn) -> None:
     changes, the caller would load the old callee's code (measured: a kernel inlining ``x + 1``
     from another module still returned ``x + 1`` after that became ``x + 2``). So the stamp the
     cache index is written with, and compared against, also holds the hash of every file defining
-    a lazy kernel that ``fn`` reaches through its globals (module attributes included),
-    transitively. Callees passed as arguments are typed by numba from the call instead, and are not
+    a lazy kernel, or a meshfix numba kernel, that ``fn`` reaches through its globals (module
+    attributes included), transitively. Callees passed as arguments are typed by numba from the call instead, and are not
     covered. Where numba's cache object has another layout (a future numba), nothing changes.
     """
     cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
@@ -121,6 +121,15 @@ def _stamp_callees(dispatcher, fn) -> None:
     files = sorted(_callee_files(fn, {fn}) - {_source_file(fn)})
     if files:
         cache_file._source_stamp = (cache_file._source_stamp, tuple(_file_hash(f) for f in files))
+
+
+def stamp_callees(namespace: dict) -> None:
+    """:func:`_stamp_callees` for the ``numba.njit(cache=True)`` kernels of a module that uses numba
+    directly (called at its end with ``globals()``): their caches go stale with their callees too."""
+    for value in list(namespace.values()):
+        fn = getattr(value, "py_func", None)
+        if fn is not None and getattr(fn, "__module__", None) == namespace.get("__name__"):
+            _stamp_callees(value, fn)
 
 
 def _callee_files(fn, seen: set) -> set:
@@ -138,7 +147,8 @@ def _callee_files(fn, seen: set) -> set:
     values += [getattr(m, n, None) for m in values if isinstance(m, types.ModuleType) for n in names]
     for v in values:
         callee = getattr(v, "__wrapped__", None) if isinstance(v, LazyKernel) else getattr(v, "py_func", None)
-        if callee in _kernel_functions and callee not in seen:
+        ours = callee in _kernel_functions or getattr(callee, "__module__", "").startswith("meshfix.")
+        if ours and callee not in seen:
             seen.add(callee)
             out |= _callee_files(callee, seen)
     return out

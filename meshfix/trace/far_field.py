@@ -114,6 +114,7 @@ import numpy as np
 
 from meshfix.winding.edge_tree import walk_tree
 from meshfix.winding.kernels import biot_savart, cone_factors, mod_4pi, phase, segment_distances
+from meshfix.jit import stamp_callees
 
 FOUR_PI = 4.0 * np.pi
 TWO_PI = 2.0 * np.pi
@@ -476,3 +477,6 @@ def far_field_points(fn, X, *, far_remainder=FAR_REMAINDER_MAX) -> FarFieldPoint
     delta = np.ascontiguousarray(np.broadcast_to(np.asarray(far_remainder, dtype=np.float64), (len(X),)))
     T = tree_arrays(fn.boundary.clusters)
     return FarFieldPoints(*_points_par(X, T, float(fn.skip_target), delta))
+
+
+stamp_callees(globals())  # their on-disk caches go stale with the kernels they call in other files

@@ -24,6 +24,7 @@ from meshfix._validate import as_points
 from meshfix.errors import MeshError
 from meshfix.trace.march_kernel import area_skip, fill_gradient, fill_points
 from meshfix.winding import Boundary, boundary
+from meshfix.jit import stamp_callees
 
 FOUR_PI = 4.0 * np.pi
 AREA_BOUND_MARGIN = 0.99
@@ -663,3 +664,6 @@ _area_skip = _dual(_area_skip_py)
 _segment_clear = _dual(_segment_clear_py)
 _dipole_kernel = _dual(_dipole_kernel_py)
 _dipole_bound = _dual(_dipole_bound_py)
+
+
+stamp_callees(globals())  # their on-disk caches go stale with the kernels they call in other files

@@ -25,6 +25,7 @@ from meshfix._validate import as_points
 from meshfix.defaults import DEFAULT_EPSILON, DEFAULT_MAX_STEPS  # noqa: F401 - defined there for the CLI
 from meshfix.errors import MeshError
 from meshfix.trace.steps import harnack_step
+from meshfix.jit import stamp_callees
 
 OVERSTEP = 0.75
 """Keinert-style overstepping: speculate ``t + OVERSTEP * r_prev`` and keep it when certified."""
@@ -589,3 +590,6 @@ def harnack_trace(fn, origins, directions, *, level=None, tmax=np.inf, tmin=0.0,
                            overstep=overstep, termination=termination, safety=safety, lipschitz=lipschitz,
                            far_field=far_field)
     return tracer.trace(origins, directions, tmax=tmax, tmin=tmin, progress=progress)
+
+
+stamp_callees(globals())  # their on-disk caches go stale with the kernels they call in other files

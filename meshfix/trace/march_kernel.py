@@ -129,6 +129,7 @@ from meshfix.trace.steps import (
     taylor_step_far,
 )
 from meshfix.winding.kernels import biot_savart, cone_triangles, edge_distances, phase
+from meshfix.jit import stamp_callees
 
 FOUR_PI = 4.0 * np.pi
 TWO_PI = 2.0 * np.pi
@@ -504,3 +505,6 @@ def fill_gradient(fn, X):
     X = np.ascontiguousarray(X, dtype=np.float64).reshape(-1, 3)
     run = _gradients_par if len(X) >= 1024 else _gradients_ser
     return run(X, fn._soa, fn._m)
+
+
+stamp_callees(globals())  # their on-disk caches go stale with the kernels they call in other files
