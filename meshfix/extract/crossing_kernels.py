@@ -8,6 +8,10 @@ the two); it needs no compile, so it serves inputs below
 about 15 times faster (on an 82k-face icosphere: 0.07 s against 1.0 s, 2 cores).
 Its first call compiles for about 4 s (CPU, then cached).
 
+Each cell's faces are swept by their lowest x (:func:`_sort_by_low`), and the axis-plane proof, which
+settles most pairs of a grid output, reads the faces' boxes and is inlined: on the 348k-face grid
+output of spot (N = 256) the loop went from 0.29 to 0.21 CPU s on one thread, the same faces flagged.
+
 The set-up (face boxes, their grid cells, the (cell, face) entries sorted by cell, the plane minors)
 runs compiled too on that path (:func:`face_boxes`, :func:`box_cells`, :func:`cell_entries`,
 :func:`counting_sort`, :func:`face_planes`): in numpy it cost two thirds as much as the pair loop
@@ -323,7 +327,7 @@ def _sort_by_low(face, starts, lo):  # pragma: no cover - compiled
     Then the pair loop sweeps: for the entry a at x, the later entries b have lo_x(b) ≥ lo_x(a),
     so once lo_x(b) > hi_x(a) none after b overlaps a's box either, and every pair of overlapping
     boxes in the cell is still met once (at its entry of lower lo_x). On the 348k-face grid output
-    of spot it leaves 3.7M of the 8.2M pairs of entries in a common cell to look at.
+    of spot it leaves 5.4M of the 8.2M pairs of entries in a common cell to look at.
     """
     for r in range(len(starts) - 1):
         s, e = starts[r], starts[r + 1]
