@@ -53,10 +53,12 @@ def grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):
     """
     from meshfix.extract.threads import threads_for
 
-    face = face.copy()
-    _sort_by_low(face, starts, lo)
+    sweep = not np.isnan(lo[:, 0]).any()  # a NaN key would leave a cell unsorted
+    if sweep:
+        face = face.copy()
+        _sort_by_low(face, starts, lo)
     with threads_for(PAIR_WORK * len(cell)):
-        _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
+        _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, sweep)
 
 
 PAIR_WORK = 8
@@ -287,7 +289,7 @@ def _overlap(lo, hi, a, b):  # pragma: no cover - compiled
 
 
 @njit(cache=True, parallel=True)
-def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # pragma: no cover - compiled
+def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, sweep):  # pragma: no cover - compiled
     # cells in parallel: threads only ever set flags to True, and a pair is skipped only when both
     # of its faces are flagged already, so the flagged set does not depend on the schedule
     for r in prange(len(starts) - 1):
@@ -298,7 +300,7 @@ def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):  # prag
             a = face[x]
             for y in range(x + 1, e):
                 b = face[y]
-                if lo[b, 0] > hi[a, 0]:
+                if sweep and lo[b, 0] > hi[a, 0]:
                     break  # the cell's faces come by their lowest x (_sort_by_low): no later one overlaps a
                 if flag[a] and flag[b]:
                     continue
