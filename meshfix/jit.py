@@ -118,9 +118,13 @@ def _stamp_callees(dispatcher, fn) -> None:
     cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
     if cache_file is None or not hasattr(cache_file, "_source_stamp"):
         return
-    files = sorted(_callee_files(fn, {fn}) - {_source_file(fn)})
+    try:
+        files = sorted(_callee_files(fn, {fn}) - {_source_file(fn)})
+        hashes = tuple(_file_hash(f) for f in files)
+    except (OSError, TypeError):  # a callee with no readable source file (zipped, built in): numba's stamp
+        return
     if files:
-        cache_file._source_stamp = (cache_file._source_stamp, tuple(_file_hash(f) for f in files))
+        cache_file._source_stamp = (cache_file._source_stamp, hashes)
 
 
 def stamp_callees(namespace: dict) -> None:
