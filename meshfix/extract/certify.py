@@ -312,6 +312,7 @@ def _manifold3d_check(V, F) -> dict:
                        faces_kept=int(solid.num_tri()))
     except Exception as exc:  # any failure of the dependency inside the check fails the check
         return {"ok": False, "status": f"{type(exc).__name__}: {' '.join(str(exc).split())}"}
+    if out["ok"]:
         # manifold3d may drop degenerate triangles; it must keep every face to certify ours
         out["ok"] = out["faces_kept"] == len(F)
     return out

@@ -228,3 +228,26 @@ def test_crossings_are_found_on_a_large_mesh():
     c = certify(*synthetic.overlapping_spheres(subdivisions=6))
     assert c["failed"] == ["no_crossings"] and c["not_run"] == []
     assert c["checks"]["no_crossings"]["crossing_pairs"] > 0
+
+
+def test_faces_manifold3d_drops_fail_its_check(sphere, monkeypatch):
+    """manifold3d may drop triangles it calls degenerate; then it did not accept our mesh as it is."""
+    import manifold3d
+
+    real = manifold3d.Manifold
+
+    class Dropping:
+        def __init__(self, mesh):
+            self._m = real(mesh)
+
+        def __getattr__(self, name):
+            return getattr(self._m, name)
+
+        def num_tri(self):
+            return self._m.num_tri() - 1
+
+    V, F = sphere
+    assert certify(V, F)["checks"]["manifold3d"]["ok"]
+    monkeypatch.setattr(manifold3d, "Manifold", Dropping)
+    check = certify(V, F)["checks"]["manifold3d"]
+    assert not check["ok"] and check["faces_kept"] == len(F) - 1
