@@ -42,13 +42,12 @@ import numpy as np
 
 from meshfix.defaults import DEFAULT_THICKNESS
 from meshfix.errors import MeshError, OptionError
+from meshfix.extract.offset_shell import offset_shell, vertex_fans
+from meshfix.extract.shell_lattice import SNAP, snap_points, snap_step
 from meshfix.geometry import face_areas as _areas
 
 PRECISION = 1e-10
 """manifold3d's relative precision for the shell's pieces (what counts as coplanar or degenerate)."""
-
-SNAP = 1e-9
-"""The shell's points are rounded to a lattice of about this times its thickness (:func:`snap_step`)."""
 
 LATERAL = 0.05
 """Wedges and caps reach this times T/2 into their faces where the faces are coplanar ..."""
@@ -56,6 +55,9 @@ LATERAL = 0.05
 COPLANAR = 2e-6
 """... that is, where their normals differ by at most this angle (radians); elsewhere they do not
 (a tiny reach only makes slivers: faces at an angle meet the prisms' walls at that angle)."""
+
+AXES = np.concatenate([np.eye(3), -np.eye(3)])
+"""The octahedron's corners, over T/2: a pinch vertex's cap (:func:`shell_points`)."""
 
 SLACK = LATERAL * COPLANAR
 """The reach moves the bound from T/2 to at most T/2 · (1 + SLACK)."""
@@ -113,7 +115,7 @@ def resolve_thickness(thickness, diagonal: float) -> float:
     return float(thickness)
 
 
-def shell_points(V, F, thickness: float) -> list[np.ndarray]:
+def shell_points(V, F, thickness: float, *, only=None) -> list[np.ndarray]:
     """The point sets whose convex hulls make the shell: prisms, then wedges, then caps.
 
     Parameters
@@ -122,6 +124,10 @@ def shell_points(V, F, thickness: float) -> list[np.ndarray]:
     F : (m, 3) int64
         The sheet: faces of positive area (a zero-area face has no normal).
     thickness : float
+    only : (m,) bool, optional
+        The prisms of these faces alone, and the wedges and caps of the edges and vertices they
+        touch (where the direct shell, :mod:`meshfix.extract.offset_shell`, covers the rest); None
+        for all.
 
     Returns
     -------
@@ -135,7 +141,8 @@ def shell_points(V, F, thickness: float) -> list[np.ndarray]:
     N /= np.maximum(np.linalg.norm(N, axis=1), 1e-300)[:, None]
     H = h * N  # (m, 3)
     q = snap_step(thickness)
-    prisms = _snap(np.concatenate([P + H[:, None], P - H[:, None]], axis=1), q)  # (m, 6, 3)
+    only = np.ones(len(F), bool) if only is None else np.asarray(only, bool)
+    prisms = snap_points(np.concatenate([P[only] + H[only, None], P[only] - H[only, None]], axis=1), q)  # (k, 6, 3)
     out = list(prisms)
     # wedges: each undirected edge with exactly two faces
     E = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)  # (3m, 2)
@@ -148,6 +155,8 @@ def shell_points(V, F, thickness: float) -> list[np.ndarray]:
     count = np.diff(np.r_[start, len(Es)])
     for i in start[count == 2]:
         e, fs = Es[i], face_of[order[i : i + 2]]
+        if not only[fs].any():
+            continue
         ends = V[e]  # (2, 3)
         depth = _lateral(h, N[fs])
         pts = []
@@ -157,8 +166,11 @@ def shell_points(V, F, thickness: float) -> list[np.ndarray]:
             if depth > 0:
                 inner = ends + _toward(ends, far, depth)  # (2, 3) just inside the face
                 pts += [inner + H[f], inner - H[f]]
-        out.append(_snap(np.concatenate(pts), q))
-    # caps: each vertex with the normals of all its faces
+        out.append(snap_points(np.concatenate(pts), q))
+    # caps: each vertex with the normals of all its faces; where the sheet pinches (two fans on one
+    # vertex, a bow-tie) the fans' prisms only touch there, so its cap also holds the vertex's
+    # octahedron of radius T/2 along the axes, a volume around it that overlaps each of them
+    pinch = vertex_fans(F, len(V)) > 1  # (n,) bool
     vf = np.argsort(F.ravel(), kind="stable")
     verts = F.ravel()[vf]
     vstart = np.flatnonzero(np.r_[True, verts[1:] != verts[:-1]])
@@ -166,6 +178,8 @@ def shell_points(V, F, thickness: float) -> list[np.ndarray]:
         if hi - lo < 2:
             continue  # one face: its prism's corner is the cap
         fs = vf[lo:hi] // 3
+        if not only[fs].any():
+            continue
         x = V[verts[lo]][None]
         depth = _lateral(h, N[fs])
         pts = []
@@ -175,7 +189,9 @@ def shell_points(V, F, thickness: float) -> list[np.ndarray]:
                 others = V[F[f][F[f] != verts[lo]]]  # (2, 3)
                 inner = x + _toward(np.repeat(x, 2, axis=0), others, depth)
                 pts += [inner + H[f], inner - H[f]]
-        out.append(_snap(np.concatenate(pts), q))
+        if pinch[verts[lo]]:
+            pts += [x + h * AXES]
+        out.append(snap_points(np.concatenate(pts), q))
     return out
 
 
@@ -195,40 +211,68 @@ def _toward(P, Q, depth: float) -> np.ndarray:
     return D * np.minimum(0.25, depth / np.maximum(L, 1e-300))
 
 
-def snap_step(thickness: float) -> float:
-    """The lattice the shell's points are rounded to: the power of two just below
-    :data:`SNAP` times the thickness.
-
-    Coplanar neighbours have float normals that differ in their last bits, so the same corner
-    offset along each lands a few ulps apart, and manifold3d's union of the two prisms then pinches
-    there (two vertices on one position, with an unclean contact). On the lattice the corners are one
-    point. Rounding moves a point by at most √3/2 of the step, which the Hausdorff bound absorbs
-    (T/2 · (1 + 2·SNAP) at most).
-    """
-    return 2.0 ** math.floor(math.log2(SNAP * thickness))
-
-
-def _snap(P, q: float) -> np.ndarray:
-    """P rounded to multiples of q (a power of two: exact in float64 while |P|/q < 2**53)."""
-    return np.round(P / q) * q
-
-
-def shell_manifolds(V, F, thickness: float) -> list:
-    """The convex pieces of the shell as manifold3d solids (the flat ones, of zero volume, left out)."""
+def shell_manifolds(V, F, thickness: float, *, only=None) -> list:
+    """The convex pieces of the shell as manifold3d solids (the flat ones, of zero volume, left out);
+    ``only`` as in :func:`shell_points`."""
     import manifold3d
 
     # a hull of points has float32's relative precision, which let the union merge and move points by
     # ~1e-7 of the box (6e-6 of T/2 on the cambered wing)
     finest = PRECISION
     pieces = []
-    for pts in shell_points(V, F, thickness):
+    for pts in shell_points(V, F, thickness, only=only):
         m = manifold3d.Manifold.hull_points(np.ascontiguousarray(pts))
         if not m.is_empty():
             pieces.append(m.with_precision(finest) if finest else m)
     return pieces
 
 
-def thicken(V, F, thickness: float):
+def shell_solids(V, F, thickness: float, *, direct: bool = True, plan=None) -> tuple[list, dict]:
+    """The shell of the sheet (V, F) as manifold3d solids to union: the direct shell
+    (:func:`meshfix.extract.offset_shell.offset_shell`, or ``plan``, its result when already computed)
+    where it is embedded, and the convex pieces of the faces it leaves (all faces with ``direct=False``).
+
+    Returns
+    -------
+    solids : list of manifold3d.Manifold
+    report : dict
+        ``pieces``, ``direct`` (the offset shell's report, or None), ``direct_shell_faces``.
+    """
+    import manifold3d
+
+    V = np.ascontiguousarray(V, np.float64)
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    fallback = np.ones(len(F), bool)
+    solids, note = [], None
+    if direct and len(F):
+        plan = offset_shell(V, F, thickness) if plan is None else plan
+        note, fallback = plan.report, plan.fallback
+        if len(plan.F):
+            mesh = manifold3d.Mesh64(plan.V, np.ascontiguousarray(plan.F, np.uint64))
+            solid = _manifold_or_none(manifold3d, mesh)
+            if solid is None:  # not expected of a closed oriented mesh: the pieces then cover it all
+                fallback = np.ones(len(F), bool)
+                note = dict(note, refused="manifold3d did not accept the direct shell")
+            else:
+                solids.append(solid)
+    keep = _areas(V, F) > 0 if len(F) else np.zeros(0, bool)
+    pieces = shell_manifolds(V, F[keep], thickness, only=fallback[keep]) if (fallback & keep).any() else []
+    report = {"pieces": len(pieces), "direct": note,
+              "direct_shell_faces": sum(int(s.num_tri()) for s in solids)}
+    return solids + pieces, report
+
+
+def _manifold_or_none(manifold3d, mesh):
+    """manifold3d's solid of ``mesh``, or None where it refuses it."""
+    error = getattr(manifold3d, "ManifoldError", ())  # 4.x raises where 3.x returns a status
+    try:
+        solid = manifold3d.Manifold(mesh)
+    except error:
+        return None
+    return solid if solid.status() == manifold3d.Error.NoError else None
+
+
+def thicken(V, F, thickness: float, *, direct: bool = True):
     """The shell of thickness ``thickness`` around the sheet (V, F), as one closed mesh.
 
     Parameters
@@ -237,6 +281,8 @@ def thicken(V, F, thickness: float):
     F : (m, 3) int64
     thickness : float
         Absolute.
+    direct : bool
+        The direct shell where it is embedded (:func:`shell_solids`); False for the convex pieces alone.
 
     Returns
     -------
@@ -249,20 +295,20 @@ def thicken(V, F, thickness: float):
     >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]); F = np.array([[0, 1, 2]])
     >>> VS, FS = thicken(V, F, 0.1)
     >>> len(VS), len(FS)
-    (6, 8)
+    (9, 14)
     """
     import manifold3d
 
-    Fs = _positive(V, F)
-    pieces = shell_manifolds(V, Fs, thickness)
-    if not pieces:
+    solids, _ = shell_solids(V, F, thickness, direct=direct)
+    if not solids:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
-    out = manifold3d.Manifold.batch_boolean(pieces, manifold3d.OpType.Add).to_mesh64()
+    shell = manifold3d.Manifold.batch_boolean(solids, manifold3d.OpType.Add) if len(solids) > 1 else solids[0]
+    out = shell.to_mesh64()
     return (np.ascontiguousarray(np.asarray(out.vert_properties, np.float64)[:, :3]),
             np.asarray(out.tri_verts, np.int64).reshape(-1, 3))
 
 
-def union_with_sheets(V, F, birth, VS, FS, thickness: float) -> Thickened:
+def union_with_sheets(V, F, birth, VS, FS, thickness: float, *, direct: bool = True, plan=None) -> Thickened:
     """The union of the closed solid (V, F) and the shell of thickness ``thickness`` around the sheet (VS, FS).
 
     Parameters
@@ -274,9 +320,13 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float) -> Thickened:
         Carried to the output faces that are part of a face of (V, F).
     VS : (p, 3) float64
     FS : (q, 3) int64
-        The sheet (faces of zero area are left out).
+        The sheet (faces of zero area get no piece; the direct shell keeps them).
     thickness : float
         Absolute.
+    direct : bool
+        As in :func:`thicken`.
+    plan : meshfix.extract.offset_shell.OffsetShell, optional
+        The direct shell of (VS, FS), when the caller computed it (to estimate the union's time).
 
     Returns
     -------
@@ -295,8 +345,7 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float) -> Thickened:
     V = np.ascontiguousarray(V, np.float64)
     F = np.asarray(F, np.int64).reshape(-1, 3)
     birth = np.asarray(birth, np.int64)
-    FS = _positive(VS, FS)
-    pieces = shell_manifolds(VS, FS, thickness)
+    pieces, shell_note = shell_solids(VS, FS, thickness, direct=direct, plan=plan)
     first_id = int(manifold3d.Manifold.reserve_ids(2))
     solids = []
     if len(F):
@@ -344,7 +393,7 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float) -> Thickened:
     used = np.bincount(FO.ravel(), minlength=len(VO)) > 0
     new = np.cumsum(used) - 1
     VO, FO = VO[used], new[FO]
-    report = {"thickness": float(thickness), "pieces": len(pieces), "shell_faces": int((births < 0).sum()),
+    report = {"thickness": float(thickness), **shell_note, "shell_faces": int((births < 0).sum()),
               "faces_from_solid": int(from_solid.sum()),
               "added_volume": float(union.volume() - volume_before),
               "cleanup": cleanup, "seconds": time.perf_counter() - t}
@@ -364,9 +413,3 @@ def _sources(out, solid_id: int, m: int) -> np.ndarray:
             lo, hi = int(tri[k]), int(tri[k + 1])
             src[lo:hi] = face_id[lo:hi]
     return src
-
-
-def _positive(V, F) -> np.ndarray:
-    """The faces of F with positive area (a zero-area face has no normal to sweep along)."""
-    F = np.asarray(F, np.int64).reshape(-1, 3)
-    return F[_areas(np.asarray(V, np.float64), F) > 0] if len(F) else F

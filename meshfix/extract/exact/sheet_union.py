@@ -17,14 +17,20 @@ from meshfix.defaults import DEFAULT_SHEETS
 from meshfix.errors import MeshError
 from meshfix.extract.exact.budget import Deadline, ExactTimeout, run_native
 from meshfix.extract.exact.thin_sheets import double_sided_faces
+from meshfix.extract.offset_shell import offset_shell
 from meshfix.extract.thicken import resolve_thickness, union_with_sheets
 from meshfix.geometry import face_areas as _areas
 
 
 SHELL_SECONDS_PER_FACE = 0.02
 """Estimated seconds of the shell's union (:func:`~meshfix.extract.thicken.union_with_sheets`) per
-sheet face, measured on a loaded 2-core machine (load 10–19): nonmanifold_hole_tiny 755 faces in
-12–27 s, bathtub's 1,834 sheet faces and its solid in 67 s, many_small_holes_tiny 3,524 in 92 s."""
+sheet face left to the convex pieces, measured on a loaded 2-core machine (load 10–19) with every
+face in pieces: nonmanifold_hole_tiny 755 faces in 12–27 s, bathtub's 1,834 sheet faces and its
+solid in 67 s, many_small_holes_tiny 3,524 in 92 s."""
+
+DIRECT_SECONDS_PER_FACE = 1e-4
+"""Estimated seconds of the union per sheet face in the direct shell
+(:mod:`~meshfix.extract.offset_shell`: two offset triangles and its walls, one closed mesh)."""
 
 
 def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=None, deadline=None):
@@ -44,7 +50,7 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
         :data:`meshfix.defaults.DEFAULT_THICKNESS`).
     deadline : meshfix.extract.exact.budget.Deadline, optional
         The exact attempt's budget: the union does not start when its estimate
-        (:data:`SHELL_SECONDS_PER_FACE`) exceeds the time left, and runs where the deadline or Ctrl-C
+        (:func:`union_seconds`, once the direct shell is known) exceeds the time left, and runs where the deadline or Ctrl-C
         ends it.
 
     Raises
@@ -80,10 +86,12 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
     T = resolve_thickness(thickness, float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0))))
     n_kept = int(res.report["kept"]["faces"])
     deadline = deadline or Deadline()
-    deadline.check_estimate("thin sheets", SHELL_SECONDS_PER_FACE * len(thin.F),
-                            f"the shell union of {len(thin.F)} sheet faces")
+    plan = offset_shell(thin.V, thin.F, T)
+    n_pieces = int(plan.fallback.sum())
+    deadline.check_estimate("thin sheets", union_seconds(len(thin.F), n_pieces),
+                            f"the shell union of {len(thin.F)} sheet faces ({n_pieces} of them in convex pieces)")
     try:
-        u = run_native(union_with_sheets, res.V, res.F, np.arange(len(res.F)), thin.V, thin.F, T,
+        u = run_native(union_with_sheets, res.V, res.F, np.arange(len(res.F)), thin.V, thin.F, T, plan=plan,
                        deadline=deadline, stage="thin sheets")
     except ExactTimeout:
         raise
@@ -115,6 +123,12 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
     out = replace(res, V=u.V, F=FO, report=report, kept_input=kept_input, birth=birth,
                   fill_interior=fill_interior, disjoint=None, provisional=None)
     return out, sheet_reference(V, Fo, *u.shell, sheet=thin), note
+
+
+def union_seconds(faces: int, pieces: int) -> float:
+    """Estimated seconds of the shell's union for ``faces`` sheet faces, ``pieces`` of them left to the
+    convex pieces (:data:`SHELL_SECONDS_PER_FACE`, :data:`DIRECT_SECONDS_PER_FACE`)."""
+    return SHELL_SECONDS_PER_FACE * pieces + DIRECT_SECONDS_PER_FACE * (faces - pieces)
 
 
 def sheet_reference(V, Fo, VT, FT, *, sheet=None):

@@ -1,0 +1,296 @@
+"""A thin sheet solidified directly: its two vertex-normal offsets joined by walls through its free edges.
+
+The shell of thickness T around a manifold sheet patch S (V, F) is the closed mesh of
+
+- the top copy, each vertex v moved to v + (T/2)·n_v (n_v its unit area-weighted vertex normal),
+  with F's orientation;
+- the bottom copy, v − (T/2)·n_v, reversed;
+- a wall on each boundary edge (a, b): the quads a⁺ a b b⁺ and a a⁻ b⁻ b, each split into two
+  triangles, so the sheet's free edge lies on the wall.
+
+**Bound.** Each vertex of a shell face is p + (T/2)·s·n_p with p a corner of one face or edge of S
+and s ∈ {−1, 0, 1}; a point of the face is Σ λ_i (p_i + (T/2) s_i n_i) = p + (T/2) u with p = Σ λ_i p_i on
+that face or edge of S (convex) and |u| = |Σ λ_i s_i n_i| ≤ Σ λ_i = 1. So every point of the shell's
+surface is within T/2 of S, and every point p = Σ λ_i p_i of S is within T/2 of the shell (of the top
+face's point Σ λ_i (p_i + (T/2) n_i)): Hausdorff both ways ≤ T/2, whatever the curvature. The offset
+points are rounded to the lattice of :func:`meshfix.extract.shell_lattice.snap_step` (where the direct
+shell meets the convex pieces of :mod:`meshfix.extract.thicken`, coplanar corners are then one point),
+which moves them by at most √3/2 of a step: T/2 · (1 + 2·SNAP).
+
+**What the bound does not give** is an embedded shell: where the sheet's curvature radius is below T/2
+the offset folds, where two parts of the sheet come within T of each other their offsets cross, and a
+non-manifold edge or vertex has no one side to offset to. So the faces of S are split:
+
+- a face on a non-manifold edge or vertex of S, on an edge its neighbour runs the same way, or at a
+  vertex whose normals cancel, is *fallback* (checked again on what is left, until it is manifold);
+- the shell of the rest is built, with the good faces of S themselves, and tested with the exact
+  crossing test (:func:`meshfix.extract.intersections.crossing_pairs`, filtered): every sheet face
+  whose top, bottom or wall faces cross another face (or that crosses one of them), whose offset
+  triangle is flipped against it, or of zero area, is fallback, with the faces around it; the shell
+  of what is left is built and tested again (at most :data:`ROUNDS` times; after that everything is
+  fallback).
+
+What passes is a closed, consistently oriented mesh without crossings, so embedded, and the sheet,
+which crosses none of its faces, inside it. The fallback faces get the convex pieces
+(:func:`meshfix.extract.thicken.shell_points` with ``only``): their prisms, and the wedges and caps of
+their edges and vertices, which close the gaps to the direct shell.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from meshfix.extract.shell_lattice import snap_points, snap_step
+
+ROUNDS = 4
+"""How many times the direct shell is built and tested before every face left is fallback."""
+
+CANCEL = 1e-9
+"""A vertex whose summed face normals are below this fraction of their summed lengths has no normal."""
+
+
+@dataclass(frozen=True)
+class OffsetShell:
+    """Result of :func:`offset_shell`.
+
+    Attributes
+    ----------
+    V : (p, 3) float64
+    F : (q, 3) int64
+        The direct shell of the faces that passed, closed (empty when none did).
+    fallback : (m,) bool
+        The sheet faces left to the convex pieces.
+    report : dict
+        ``faces``, ``direct_faces``, ``fallback_faces``, ``fallback_why`` (faces by first reason),
+        ``rounds``, ``seconds``.
+    """
+
+    V: np.ndarray
+    F: np.ndarray
+    fallback: np.ndarray
+    report: dict
+
+
+def offset_shell(V, F, thickness: float, *, rounds: int = ROUNDS) -> OffsetShell:
+    """The direct shell of the sheet (V, F) where it is embedded, and the faces left to the pieces.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        The sheet, oriented (faces with a repeated vertex are fallback).
+    thickness : float
+        Absolute.
+    rounds : int
+
+    Returns
+    -------
+    OffsetShell
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> V, F = synthetic.wing(0.05, n=4)
+    >>> s = offset_shell(V, F, 0.01)
+    >>> int(s.fallback.sum()), len(s.F) == 2 * len(F) + 4 * 4 * 4
+    (0, True)
+    """
+    from meshfix.extract.intersections import crossing_pairs
+
+    t0 = time.perf_counter()
+    V = np.ascontiguousarray(V, np.float64)
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    m = len(F)
+    bad = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    why = {"repeated_vertex": int(bad.sum())}
+    VS, FS = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    done = 0
+    for done in range(1, rounds + 1):
+        before = int(bad.sum())
+        bad = _manifold(V, F, bad)
+        why["non_manifold"] = why.get("non_manifold", 0) + int(bad.sum()) - before
+        if bad.all():
+            break
+        good = np.flatnonzero(~bad)
+        owner, VT, FT, GT = _build(V, F[good], thickness)
+        flat = _zero_area(VT, FT)  # (q,) bool
+        flip = _flipped(V, F[good], VT, FT[:2 * len(good)])  # (k,) bool: top or bottom against the face
+        # the sheet's good faces go into the test with the shell: one crossing it is not inside it
+        P = crossing_pairs(VT, np.concatenate([FT, GT]))
+        own = np.r_[owner, np.arange(len(good))]  # (q + k,) sheet face (into good) of each face tested
+        hit = np.zeros(len(good), bool)
+        hit[own[P.ravel()]] = True
+        hit[owner[flat]] = True
+        hit |= flip
+        if not hit.any():
+            VS, FS = _compact(VT, FT)
+            break
+        why["crossing"] = why.get("crossing", 0) + int(hit.sum())
+        bad[good[hit]] = True
+        bad |= _ring(F, len(V), bad) if done < rounds else ~bad
+        VS, FS = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    if bad.all():
+        VS, FS = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    report = {"faces": m, "direct_faces": int(m - bad.sum()), "fallback_faces": int(bad.sum()),
+              "fallback_why": {k: v for k, v in why.items() if v}, "rounds": done,
+              "seconds": time.perf_counter() - t0}
+    return OffsetShell(V=VS, F=FS, fallback=bad, report=report)
+
+
+def _manifold(V, F, bad) -> np.ndarray:
+    """``bad`` grown until the other faces make an oriented manifold with boundary: every edge on at
+    most two of them, run both ways when on two, and every vertex on one fan of them; a vertex whose
+    normal cancels is taken out too (it has no side to offset to)."""
+    bad = bad.copy()
+    while not bad.all():
+        good = np.flatnonzero(~bad)
+        G = F[good]  # (k, 3)
+        k = len(G)
+        H = np.stack([G, np.roll(G, -1, axis=1)], axis=2).reshape(-1, 2)  # (3k, 2) half-edge u -> v
+        key = np.sort(H, axis=1)
+        _, edge, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+        edge = edge.reshape(-1)
+        face = np.repeat(np.arange(k), 3)
+        new = np.zeros(k, bool)
+        new[face[count[edge] > 2]] = True
+        two = np.flatnonzero(count[edge] == 2)
+        order = two[np.argsort(edge[two], kind="stable")]
+        h1, h2 = order[0::2], order[1::2]  # the two half-edges of each interior edge
+        same = H[h1, 0] == H[h2, 0]
+        new[face[h1[same]]] = True
+        new[face[h2[same]]] = True
+        h1, h2 = h1[~same], h2[~same]
+        fans = vertex_fans(G, len(V), interior=(h1, h2))
+        new |= (fans[G] > 1).any(axis=1)
+        new |= _normals(V, G)[1][G].any(axis=1)
+        if not new.any():
+            return bad
+        bad[good[new]] = True
+    return bad
+
+
+def vertex_fans(F, n: int, *, interior=None) -> np.ndarray:
+    """(n,) int64: on how many fans of the faces F each vertex is, a fan being the faces around it
+    joined through edges with exactly two faces that run both ways (1 on a manifold, 2 or more on a
+    pinch such as a bow-tie; 0 off F).
+
+    ``interior``, the two half-edges (3·face + slot) of each such edge, when the caller has them.
+
+    Example
+    -------
+    >>> F = np.array([[0, 1, 2], [0, 3, 4]])  # two triangles on one vertex
+    >>> vertex_fans(F, 5).tolist()
+    [2, 1, 1, 1, 1]
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    k = len(F)
+    if k == 0:
+        return np.zeros(n, np.int64)
+    if interior is None:
+        H = np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)  # (3k, 2) half-edge u -> v
+        _, edge, count = np.unique(np.sort(H, axis=1), axis=0, return_inverse=True, return_counts=True)
+        edge = edge.reshape(-1)
+        two = np.flatnonzero(count[edge] == 2)
+        order = two[np.argsort(edge[two], kind="stable")]
+        h1, h2 = order[0::2], order[1::2]
+        other = H[h1, 0] != H[h2, 0]
+        h1, h2 = h1[other], h2[other]
+    else:
+        h1, h2 = interior
+    # corners (face, slot) = 3 * face + slot; the half-edge 3f + s runs from corner 3f + s to
+    # 3f + (s + 1) % 3, and its twin the other way: two links per interior edge
+    nxt = lambda h: 3 * (h // 3) + (h % 3 + 1) % 3  # noqa: E731
+    a = np.r_[h1, nxt(h1)]
+    b = np.r_[nxt(h2), h2]
+    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(3 * k, 3 * k))
+    _, fan = connected_components(graph, directed=False)
+    pairs = np.unique(np.c_[F.reshape(-1), fan], axis=0)
+    return np.bincount(pairs[:, 0], minlength=n)
+
+
+def _normals(V, G) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 3) unit area-weighted vertex normals of the faces G, and (n,) bool: the vertices of G
+    whose normals cancel (:data:`CANCEL`)."""
+    Nf = np.cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])  # (k, 3) twice the area
+    N = np.zeros_like(V)
+    L = np.zeros(len(V))
+    length = np.linalg.norm(Nf, axis=1)
+    for j in range(3):
+        np.add.at(N, G[:, j], Nf)
+        np.add.at(L, G[:, j], length)
+    norm = np.linalg.norm(N, axis=1)
+    cancel = (norm <= CANCEL * L) & (L > 0) | (np.bincount(G.ravel(), minlength=len(V)) > 0) & (norm == 0)
+    return N / np.maximum(norm, 1e-300)[:, None], cancel
+
+
+def _build(V, G, thickness: float):
+    """The direct shell of the manifold faces G, and the test mesh (the shell with every sheet vertex).
+
+    Returns
+    -------
+    owner : (q,) int64
+        The face of G each shell face belongs to (top, bottom, then 4 per boundary edge).
+    VT : (3u, 3) float64
+        Top offsets, bottom offsets, then the sheet's own vertices (u used vertices).
+    FT : (q, 3) int64
+        The shell on VT.
+    GT : (k, 3) int64
+        G itself on VT (its last u vertices).
+    """
+    h = thickness / 2.0
+    used = np.unique(G)
+    u = len(used)
+    local = np.full(len(V), -1, np.int64)
+    local[used] = np.arange(u)
+    L = local[G]  # (k, 3)
+    N, _ = _normals(V, G)
+    q = snap_step(thickness)
+    P = V[used]
+    VT = np.concatenate([snap_points(P + h * N[used], q), snap_points(P - h * N[used], q), P])
+    H = np.stack([L, np.roll(L, -1, axis=1)], axis=2).reshape(-1, 2)  # (3k, 2) half-edges a -> b
+    key = np.sort(H, axis=1)
+    _, edge, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    border = np.flatnonzero(count[edge.reshape(-1)] == 1)
+    a, b = H[border, 0], H[border, 1]
+    ap, bp, am, bm, a0, b0 = a, b, a + u, b + u, a + 2 * u, b + 2 * u
+    walls = np.stack([np.c_[ap, a0, b0], np.c_[ap, b0, bp], np.c_[a0, am, bm], np.c_[a0, bm, b0]], axis=1)
+    FT = np.concatenate([L, L[:, ::-1] + u, walls.reshape(-1, 3)])
+    owner = np.r_[np.arange(len(G)), np.arange(len(G)), np.repeat(border // 3, 4)]
+    return owner, VT, FT, L + 2 * u
+
+
+def _zero_area(V, F) -> np.ndarray:
+    """(q,) bool: faces whose float cross product is zero."""
+    N = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    return ~(np.abs(N) > 0).any(axis=1)
+
+
+def _flipped(V, G, VT, FTB) -> np.ndarray:
+    """(k,) bool: faces of G (of positive area) whose top or bottom offset (the first 2k rows of the
+    test faces ``FTB``) faces against them."""
+    k = len(G)
+    n = np.cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])  # (k, 3)
+    o = np.cross(VT[FTB[:, 1]] - VT[FTB[:, 0]], VT[FTB[:, 2]] - VT[FTB[:, 0]])  # (2k, 3)
+    d = np.einsum("ij,ij->i", np.r_[n, -n], o)
+    positive = (np.abs(n) > 0).any(axis=1)
+    return positive & ((d[:k] <= 0) | (d[k:] <= 0))
+
+
+def _ring(F, n: int, bad) -> np.ndarray:
+    """(m,) bool: the faces sharing a vertex with a face of ``bad``."""
+    on = np.zeros(n, bool)
+    on[F[bad].ravel()] = True
+    return on[F].any(axis=1)
+
+
+def _compact(V, F):
+    """(V, F) without unreferenced vertices."""
+    used = np.bincount(F.ravel(), minlength=len(V)) > 0
+    new = np.cumsum(used) - 1
+    return np.ascontiguousarray(V[used]), new[F]
