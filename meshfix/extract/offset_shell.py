@@ -24,11 +24,17 @@ non-manifold edge or vertex has no one side to offset to. So the faces of S are 
 - a face on a non-manifold edge or vertex of S, on an edge its neighbour runs the same way, or at a
   vertex whose normals cancel, is *fallback* (checked again on what is left, until it is manifold);
 - the shell of the rest is built, with the good faces of S themselves, and tested with the exact
-  crossing test (:func:`meshfix.extract.intersections.crossing_pairs`, filtered): every sheet face
-  whose top, bottom or wall faces cross another face (or that crosses one of them), whose offset
-  triangle is flipped against it, or of zero area, is fallback, with the faces around it; the shell
-  of what is left is built and tested again (at most :data:`ROUNDS` times; after that everything is
-  fallback).
+  crossing test (:func:`meshfix.extract.intersections.crossing_pairs`, filtered): at every sheet
+  face whose top, bottom or wall faces cross another face (or that crosses one of them), whose
+  offset triangle is flipped against it, or is of zero area, the offset of its vertices is halved
+  (:data:`THIN`: the shell is thinner than T there, which the bound allows, since |Σ λ_i s_i c_i n_i|
+  ≤ 1 for scales c_i ≤ 1), and built and tested again; a face whose vertices' offsets fall below
+  :data:`MIN_SCALE` is fallback, and so, in the last round but one, is every face still crossing
+  and the faces around it; in the last round, if anything still crosses, every face.
+
+Measured: a fold tighter than T/2 (face_scan_open's nostrils and ears) is thinned (71 of its 25,905
+vertices, to 1/4 at least); a non-manifold edge or vertex (bow-ties in MeshLab's scans), or two
+sheets crossing (greek_helmet), are fallback.
 
 What passes is a closed, consistently oriented mesh without crossings, so embedded, and the sheet,
 which crosses none of its faces, inside it. The fallback faces get the convex pieces
@@ -45,8 +51,15 @@ import numpy as np
 
 from meshfix.extract.shell_lattice import snap_points, snap_step
 
-ROUNDS = 4
-"""How many times the direct shell is built and tested before every face left is fallback."""
+ROUNDS = 6
+"""How many times the direct shell is built and tested: the last but one makes the faces still
+crossing (and those around them) fallback, the last every face when any still crosses."""
+
+THIN = 0.5
+"""Where the direct shell crosses, its offset at the faces' vertices is multiplied by this ..."""
+
+MIN_SCALE = 1 / 8
+"""... down to this fraction of T/2; a face with a vertex below it is fallback."""
 
 CANCEL = 1e-9
 """A vertex whose summed face normals are below this fraction of their summed lengths has no normal."""
@@ -107,6 +120,7 @@ def offset_shell(V, F, thickness: float, *, rounds: int = ROUNDS) -> OffsetShell
     bad = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
     why = {"repeated_vertex": int(bad.sum())}
     VS, FS = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    scale = np.ones(len(V))  # (n,) each vertex's offset, over T/2
     done = 0
     for done in range(1, rounds + 1):
         before = int(bad.sum())
@@ -115,7 +129,7 @@ def offset_shell(V, F, thickness: float, *, rounds: int = ROUNDS) -> OffsetShell
         if bad.all():
             break
         good = np.flatnonzero(~bad)
-        owner, VT, FT, GT = _build(V, F[good], thickness)
+        owner, VT, FT, GT = _build(V, F[good], thickness, scale)
         flat = _zero_area(VT, FT)  # (q,) bool
         flip = _flipped(V, F[good], VT, FT[:2 * len(good)])  # (k,) bool: top or bottom against the face
         # the sheet's good faces go into the test with the shell: one crossing it is not inside it
@@ -128,14 +142,26 @@ def offset_shell(V, F, thickness: float, *, rounds: int = ROUNDS) -> OffsetShell
         if not hit.any():
             VS, FS = _compact(VT, FT)
             break
-        why["crossing"] = why.get("crossing", 0) + int(hit.sum())
-        bad[good[hit]] = True
-        bad |= _ring(F, len(V), bad) if done < rounds else ~bad
-        VS, FS = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+        on = np.zeros(len(V), bool)
+        on[F[good[hit]].ravel()] = True
+        if done < rounds - 1:  # thinner there, down to MIN_SCALE, then pieces
+            scale[on] *= THIN
+            low = (scale[F] < MIN_SCALE).any(axis=1) & ~bad
+            why["crossing"] = why.get("crossing", 0) + int(low.sum())
+            bad |= low
+        elif done == rounds - 1:
+            why["crossing"] = why.get("crossing", 0) + int(hit.sum())
+            bad[good[hit]] = True
+            bad |= _ring(F, len(V), bad)
+        else:
+            bad[:] = True
     if bad.all():
         VS, FS = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    thin = (scale < 1)[np.unique(F[~bad])] if (~bad).any() else np.zeros(0, bool)
     report = {"faces": m, "direct_faces": int(m - bad.sum()), "fallback_faces": int(bad.sum()),
               "fallback_why": {k: v for k, v in why.items() if v}, "rounds": done,
+              "thinned_vertices": int(thin.sum()),
+              "min_scale": float(scale[np.unique(F[~bad])].min()) if (~bad).any() else None,
               "seconds": time.perf_counter() - t0}
     return OffsetShell(V=VS, F=FS, fallback=bad, report=report)
 
@@ -229,7 +255,7 @@ def _normals(V, G) -> tuple[np.ndarray, np.ndarray]:
     return N / np.maximum(norm, 1e-300)[:, None], cancel
 
 
-def _build(V, G, thickness: float):
+def _build(V, G, thickness: float, scale):
     """The direct shell of the manifold faces G, and the test mesh (the shell with every sheet vertex).
 
     Returns
@@ -252,7 +278,8 @@ def _build(V, G, thickness: float):
     N, _ = _normals(V, G)
     q = snap_step(thickness)
     P = V[used]
-    VT = np.concatenate([snap_points(P + h * N[used], q), snap_points(P - h * N[used], q), P])
+    D = (h * scale[used])[:, None] * N[used]  # (u, 3)
+    VT = np.concatenate([snap_points(P + D, q), snap_points(P - D, q), P])
     H = np.stack([L, np.roll(L, -1, axis=1)], axis=2).reshape(-1, 2)  # (3k, 2) half-edges a -> b
     key = np.sort(H, axis=1)
     _, edge, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)

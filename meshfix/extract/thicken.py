@@ -1,6 +1,11 @@
 """A thin sheet made a thin closed solid that lies within T/2 of it, by construction, and its union with a solid.
 
-The shell of thickness T around a sheet S (DESIGN.md §5b) is the union of convex pieces:
+The shell is the direct offset shell (:mod:`meshfix.extract.offset_shell`) where that is embedded,
+one closed mesh whose union costs about as much as any other mesh of its size, and, on the faces it
+leaves (non-manifold, or where it still crosses), the union of convex pieces below, about 20 ms a
+face (:func:`shell_solids`).
+
+The shell of thickness T around a sheet S (DESIGN.md §5b) from convex pieces is their union:
 
 - one prism per face: the triangle swept ±T/2 along its unit normal (the convex hull of its six
   offset corners);
@@ -8,6 +13,10 @@ The shell of thickness T around a sheet S (DESIGN.md §5b) is the union of conve
   faces' normals, which closes the gap the two prisms leave on the edge's convex side;
 - one cap per vertex: the convex hull of the vertex offset ±T/2 along the normals of all its faces,
   which closes what the wedges leave around it.
+
+Where the sheet pinches (a vertex on two fans of faces, a bow-tie), the vertex's cap also holds the
+octahedron v ± (T/2)·e_i (e_i the axes): the fans' prisms only touch at v, and the union of solids
+that touch at a point is not a clean closed surface.
 
 Each piece is the convex hull of points p + u with p on one face, edge or vertex of S and |u| ≤ T/2,
 so each of its points is a convex combination of such points: the sum of a point of that face
@@ -254,7 +263,9 @@ def shell_solids(V, F, thickness: float, *, direct: bool = True, plan=None) -> t
                 fallback = np.ones(len(F), bool)
                 note = dict(note, refused="manifold3d did not accept the direct shell")
             else:
-                solids.append(solid)
+                # the pieces' precision: at manifold3d's finest, the direct shell's union with the
+                # pieces left crossings where their walls are nearly coplanar (greek_helmet: 5)
+                solids.append(solid.with_precision(PRECISION))
     keep = _areas(V, F) > 0 if len(F) else np.zeros(0, bool)
     pieces = shell_manifolds(V, F[keep], thickness, only=fallback[keep]) if (fallback & keep).any() else []
     report = {"pieces": len(pieces), "direct": note,
