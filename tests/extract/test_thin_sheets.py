@@ -144,16 +144,29 @@ def test_folded_sheet_is_compared_without_its_own_winding_number():
 
 
 def test_shell_union_over_the_budget_does_not_start():
-    """The shell's union is part of the exact attempt's budget: when its estimate exceeds the time
-    left, the attempt ends at once and says why (``auto`` then falls back)."""
+    """The shell's union is part of the exact attempt's budget: when its estimate (convex pieces for
+    every face here) exceeds the time left, the attempt ends at once and says why (``auto`` then
+    falls back); a sheet with the direct shell is estimated at a fraction of that."""
     from meshfix.extract.exact.budget import Deadline
     from meshfix.extract.exact.repair import repair_exact
     from meshfix.extract.exact.sheet_union import SHELL_SECONDS_PER_FACE
 
-    V, F = synthetic.wing(0.05)
-    budget = 0.75 * SHELL_SECONDS_PER_FACE * len(F)  # 12 s: the stages before it take about 1 s
+    # a checkerboard of quads that touch only at their corners: every vertex a pinch (two fans), so
+    # no face can have the direct shell and every one needs convex pieces
+    k = 20
+    X, Y = np.meshgrid(np.linspace(0, 1, k + 1), np.linspace(0, 0.5, k // 2 + 1), indexing="ij")
+    V = np.c_[X.ravel(), Y.ravel(), np.zeros(X.size)]
+    i, j = [a.ravel() for a in np.meshgrid(np.arange(k), np.arange(k // 2), indexing="ij")]
+    on = (i + j) % 2 == 0
+    a = (i * (k // 2 + 1) + j)[on]
+    F = np.r_[np.c_[a, a + k // 2 + 1, a + k // 2 + 2], np.c_[a, a + k // 2 + 2, a + 1]]
+    budget = 0.75 * SHELL_SECONDS_PER_FACE * len(F)  # 3 s: the stages before it take about 1 s
     r, why = repair_exact(V, F, deadline=Deadline.after(budget))
     assert r is None and why.startswith("thin sheets: estimated"), why
+    # the wing, of 4 times as many faces, gets the direct shell: its estimate is well within that
+    V, F = synthetic.wing(0.05)
+    r, why = repair_exact(V, F, deadline=Deadline.after(budget))
+    assert r is not None and r.report["thin_sheets"]["shell"]["direct"]["fallback_faces"] == 0, why
 
 
 def test_grid_method_adds_the_shell():
