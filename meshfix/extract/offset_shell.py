@@ -121,6 +121,7 @@ def offset_shell(V, F, thickness: float, *, rounds: int = ROUNDS) -> OffsetShell
     why = {"repeated_vertex": int(bad.sum())}
     VS, FS = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
     scale = np.ones(len(V))  # (n,) each vertex's offset, over T/2
+    last = None  # the last round's good faces and test vertices
     done = 0
     for done in range(1, rounds + 1):
         before = int(bad.sum())
@@ -133,7 +134,12 @@ def offset_shell(V, F, thickness: float, *, rounds: int = ROUNDS) -> OffsetShell
         flat = _zero_area(VT, FT)  # (q,) bool
         flip = _flipped(V, F[good], VT, FT[:2 * len(good)])  # (k,) bool: top or bottom against the face
         # the sheet's good faces go into the test with the shell: one crossing it is not inside it
-        P = crossing_pairs(VT, np.concatenate([FT, GT]))
+        FX = np.concatenate([FT, GT])  # (q + k, 3)
+        if last is not None and np.array_equal(last[0], good):
+            P = _crossings_near(VT, FX, np.flatnonzero((VT != last[1]).any(axis=1)))
+        else:
+            P = crossing_pairs(VT, FX)
+        last = (good, VT)
         own = np.r_[owner, np.arange(len(good))]  # (q + k,) sheet face (into good) of each face tested
         hit = np.zeros(len(good), bool)
         hit[own[P.ravel()]] = True
@@ -176,9 +182,7 @@ def _manifold(V, F, bad) -> np.ndarray:
         G = F[good]  # (k, 3)
         k = len(G)
         H = np.stack([G, np.roll(G, -1, axis=1)], axis=2).reshape(-1, 2)  # (3k, 2) half-edge u -> v
-        key = np.sort(H, axis=1)
-        _, edge, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-        edge = edge.reshape(-1)
+        edge, count = _edges(H)
         face = np.repeat(np.arange(k), 3)
         new = np.zeros(k, bool)
         new[face[count[edge] > 2]] = True
@@ -220,8 +224,7 @@ def vertex_fans(F, n: int, *, interior=None) -> np.ndarray:
         return np.zeros(n, np.int64)
     if interior is None:
         H = np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)  # (3k, 2) half-edge u -> v
-        _, edge, count = np.unique(np.sort(H, axis=1), axis=0, return_inverse=True, return_counts=True)
-        edge = edge.reshape(-1)
+        edge, count = _edges(H)
         two = np.flatnonzero(count[edge] == 2)
         order = two[np.argsort(edge[two], kind="stable")]
         h1, h2 = order[0::2], order[1::2]
@@ -236,8 +239,15 @@ def vertex_fans(F, n: int, *, interior=None) -> np.ndarray:
     b = np.r_[nxt(h2), h2]
     graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(3 * k, 3 * k))
     _, fan = connected_components(graph, directed=False)
-    pairs = np.unique(np.c_[F.reshape(-1), fan], axis=0)
-    return np.bincount(pairs[:, 0], minlength=n)
+    pairs = np.unique(F.reshape(-1) * np.int64(3 * k) + fan)  # (vertex, fan), once each
+    return np.bincount(pairs // (3 * k), minlength=n)
+
+
+def _edges(H) -> tuple[np.ndarray, np.ndarray]:
+    """The undirected edge of each half-edge of H (h, 2), numbered, and each edge's count."""
+    lo, hi = H.min(axis=1), H.max(axis=1)
+    _, edge, count = np.unique(lo * (np.int64(hi.max(initial=0)) + 1) + hi, return_inverse=True, return_counts=True)
+    return edge.reshape(-1), count
 
 
 def _normals(V, G) -> tuple[np.ndarray, np.ndarray]:
@@ -281,15 +291,36 @@ def _build(V, G, thickness: float, scale):
     D = (h * scale[used])[:, None] * N[used]  # (u, 3)
     VT = np.concatenate([snap_points(P + D, q), snap_points(P - D, q), P])
     H = np.stack([L, np.roll(L, -1, axis=1)], axis=2).reshape(-1, 2)  # (3k, 2) half-edges a -> b
-    key = np.sort(H, axis=1)
-    _, edge, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    border = np.flatnonzero(count[edge.reshape(-1)] == 1)
+    edge, count = _edges(H)
+    border = np.flatnonzero(count[edge] == 1)
     a, b = H[border, 0], H[border, 1]
     ap, bp, am, bm, a0, b0 = a, b, a + u, b + u, a + 2 * u, b + 2 * u
     walls = np.stack([np.c_[ap, a0, b0], np.c_[ap, b0, bp], np.c_[a0, am, bm], np.c_[a0, bm, b0]], axis=1)
     FT = np.concatenate([L, L[:, ::-1] + u, walls.reshape(-1, 3)])
     owner = np.r_[np.arange(len(G)), np.arange(len(G)), np.repeat(border // 3, 4)]
     return owner, VT, FT, L + 2 * u
+
+
+def _crossings_near(V, F, moved) -> np.ndarray:
+    """The crossing pairs of (V, F) that involve a face with a vertex in ``moved``, when the others
+    are known not to cross one another.
+
+    Two faces that meet have vertices within the sum of their diameters, so only the faces with a
+    vertex that close to a moved one are tested.
+    """
+    from scipy.spatial import cKDTree
+
+    from meshfix.extract.intersections import crossing_pairs
+
+    if not len(moved):
+        return np.zeros((0, 2), np.int64)
+    P = V[F]  # (q, 3, 3)
+    reach = 2.0 * float(np.linalg.norm(P - np.roll(P, 1, axis=1), axis=2).max())
+    near = np.zeros(len(V), bool)
+    near[np.concatenate(cKDTree(V).query_ball_point(V[moved], reach)).astype(np.int64)] = True
+    sub = np.flatnonzero(near[F].any(axis=1))
+    pairs = crossing_pairs(V, F[sub])
+    return sub[pairs] if len(pairs) else pairs
 
 
 def _zero_area(V, F) -> np.ndarray:

@@ -86,7 +86,11 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
     T = resolve_thickness(thickness, float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0))))
     n_kept = int(res.report["kept"]["faces"])
     deadline = deadline or Deadline()
-    plan = offset_shell(thin.V, thin.F, T)
+    try:  # the direct shell first (seconds: 5 s on face_scan_open's 51,712 faces), to estimate the union
+        plan = run_native(offset_shell, thin.V, thin.F, T, deadline=deadline, stage="thin sheets")
+    except MeshError as exc:
+        note.update(action="failed", reason=str(exc))
+        return res, None, note
     n_pieces = int(plan.fallback.sum())
     deadline.check_estimate("thin sheets", union_seconds(len(thin.F), n_pieces),
                             f"the shell union of {len(thin.F)} sheet faces ({n_pieces} of them in convex pieces)")
