@@ -30,7 +30,7 @@ neighbouring faces are coplanar (normals within :data:`COPLANAR`), wedges and ca
 :data:`LATERAL` · T/2 into the faces, so that they overlap the prisms instead of touching them
 along a shared wall (touching prisms pinched: two vertices on one position); the hull of points
 that far into faces whose normals differ by θ is within LATERAL · T/2 · θ ≤ :data:`SLACK` · T/2 of
-S. The points are rounded to a lattice of :data:`SNAP` · T (:func:`snap_step`), and the pieces carry
+S. The points are rounded to a lattice of :data:`~meshfix.extract.shell_lattice.SNAP` · T (:func:`snap_step`), and the pieces carry
 manifold3d's relative precision :data:`PRECISION` (a hull of points has float32's, which moved
 points by 6e-6 of T/2). Measured on the generated wings: Hausdorff(output → input) ≤ T/2 · (1 + 1e-9).
 
@@ -52,7 +52,7 @@ import numpy as np
 from meshfix.defaults import DEFAULT_THICKNESS
 from meshfix.errors import MeshError, OptionError
 from meshfix.extract.offset_shell import offset_shell, vertex_fans
-from meshfix.extract.shell_lattice import SNAP, snap_points, snap_step
+from meshfix.extract.shell_lattice import snap_points, snap_step
 from meshfix.geometry import face_areas as _areas
 
 PRECISION = 1e-10

@@ -50,8 +50,8 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
         :data:`meshfix.defaults.DEFAULT_THICKNESS`).
     deadline : meshfix.extract.exact.budget.Deadline, optional
         The exact attempt's budget: the union does not start when its estimate
-        (:func:`union_seconds`, once the direct shell is known) exceeds the time left, and runs where the deadline or Ctrl-C
-        ends it.
+        (:func:`union_seconds`, once the direct shell is known) exceeds the time left, and runs
+        where the deadline or Ctrl-C ends it.
 
     Raises
     ------
