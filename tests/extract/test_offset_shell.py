@@ -76,13 +76,14 @@ def _distance(V, F, Q):
 
 
 def _within_half(r, V, F, T, rng):
-    """Hausdorff(output -> input) <= T/2 (1 + 1e-9), on the output's vertices and samples, and every
-    sample of the sheet inside the output or within T/2 of it."""
+    """Hausdorff(output -> input) <= T/2 (1 + 2 SNAP) (the lattice's rounding; measured up to
+    1 + 9e-10), on the output's vertices and samples, and every sample of the sheet inside the output
+    or within T/2 of it."""
     Q = np.concatenate([r.V, _samples(r.V, r.F, 4000, rng)])
-    assert _distance(V, F, Q).max() <= T / 2 * (1 + 1e-9)
+    assert _distance(V, F, Q).max() <= T / 2 * (1 + 2 * SNAP)
     S = _samples(V, F, 4000, rng)
     inside = igl.fast_winding_number(r.V, r.F, S) > 0.5
-    assert (inside | (_distance(r.V, r.F, S) <= T / 2 * (1 + 1e-9))).all()
+    assert (inside | (_distance(r.V, r.F, S) <= T / 2 * (1 + 2 * SNAP))).all()
 
 
 @pytest.mark.parametrize("center", [(0.0, 0.0, 0.0), (1e3, -2e3, 5e2)])
