@@ -30,7 +30,10 @@ solid in 67 s, many_small_holes_tiny 3,524 in 92 s."""
 
 DIRECT_SECONDS_PER_FACE = 1e-4
 """Estimated seconds of the union per sheet face in the direct shell
-(:mod:`~meshfix.extract.offset_shell`: two offset triangles and its walls, one closed mesh)."""
+(:mod:`~meshfix.extract.offset_shell`: two offset triangles and its walls, one closed mesh);
+measured (load 7–10): face_scan_open's 51,712 faces in 1.0 s, rangemap_lato000's 86,766 (and 16
+pieces) in 3.7 s. Building and testing the direct shell comes first, not estimated (4.4 s and 5.0 s
+there)."""
 
 
 def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=None, deadline=None):
