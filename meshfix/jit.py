@@ -98,6 +98,25 @@ class LazyKernel:
         return f"<LazyKernel {self.__module__}.{self.__qualname__} ({state})>"
 
 
+def made(kernel) -> bool:
+    """Whether ``kernel`` (a :class:`LazyKernel`, or the dispatcher it became) is compiled or loaded in
+    this process for at least one signature: calling it again then costs no set-up.
+
+    Example
+    -------
+    >>> @njit(cache=False)
+    ... def one():
+    ...     return 1
+    >>> made(one), one(), made(one)
+    (False, 1, True)
+    """
+    if isinstance(kernel, LazyKernel):
+        if kernel._dispatcher is None:
+            return False
+        kernel = kernel._dispatcher
+    return len(getattr(kernel, "signatures", ())) > 0
+
+
 def _bind(replace: dict) -> None:
     """In every module with a lazy kernel, the globals that are a key of ``replace`` become its value
     (the dispatcher for its stand-in, ``numba.prange`` for :func:`prange`)."""

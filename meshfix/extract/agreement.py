@@ -30,9 +30,12 @@ disagree. Two screens use this, each with the margin :data:`SCREEN` < 1/2:
    (centre c, radius r, area A), give |w_D(q)| ≤ Σ A / (4π (|q − c| − r)²); a sample whose bound is
    below the margin is proven to agree, with no winding number computed;
 2. at the samples left, w_D exactly (van Oosterom–Strackee over D's faces); those where it
-   reaches the margin are classified by w_in (the fast winding number, as unscreened) and
+   reaches the margin are classified by w_in (as unscreened) and
    w_out = w_in + w_D. When the samples left times D's faces exceed :data:`DIRECT_PAIRS` per
-   sample, those samples are classified as unscreened instead (both fast winding numbers).
+   sample, those samples are classified as unscreened instead (both winding numbers).
+
+Unscreened, a sample is classified by libigl's fast winding number, or by its exact sum where the
+faces times the points are few (:data:`EXACT_PAIRS`): cheaper there, and exact.
 
 So the screened check counts the disagreeing samples the unscreened one counts, except samples
 that only the fast approximation would make disagree (they are proven to agree): on every mesh of
@@ -42,7 +45,7 @@ so D is its fills and the faces it split (a few hundred faces near the holes): o
 casting_inverted (10k faces, none changed) the check went from 0.22 s to 0.01 s, on camelhead
 from 0.25 s to 0.18 s (load 4–7). Above :data:`SCREEN_MAX_FACES` faces in D (the union of
 overlapping shells splits most faces) every sample is classified directly (``screen=False``: both
-fast winding numbers at every sample).
+winding numbers at every sample).
 """
 
 from __future__ import annotations
@@ -88,8 +91,15 @@ vectorized over the samples, with the compiled loop's figures: a small repair th
 (loading the first one sets numba's target up, a third of a second; issue 19)."""
 
 DIRECT_PAIRS = 500
-"""When the samples left after the bound times D's faces exceed this many per sample, they are
-classified directly by both fast winding numbers (the exact w_D would cost more)."""
+"""When the samples left after the bound times D's faces exceed this many per sample (and
+:data:`EXACT_PAIRS` in all), they are classified directly by both winding numbers (the exact w_D
+would cost more)."""
+
+EXACT_PAIRS = 3e7
+"""Up to this many faces times points a winding number here is libigl's exact sum, not its fast one:
+1–8 ns a pair (0.01–0.25 s), where the fast one cost more on small meshes of large triangles
+(0.36 s on 620 faces at 16384 points, 0.84 s on 1358: few of its tree's expansions apply), at load
+7–9 on 2 cores. Exact is also the better answer."""
 
 
 def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, samples: int = SAMPLES,
@@ -113,7 +123,7 @@ def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, sample
         Fraction of the diagonal around either surface where points are not counted.
     max_share : float
     screen : bool
-        Classify by the fast winding numbers only the samples where the faces that differ from the
+        Classify by the winding numbers only the samples where the faces that differ from the
         input's can change the answer (module docstring); False classifies every sample.
 
     Returns
@@ -182,18 +192,18 @@ def _disagreement(V, F, V_in, F_in, fills_from, samples, seed, band, screen):
     inside_in = np.zeros(samples, bool)
     if D is None:
         look = np.arange(samples)
-        inside_out[:] = winding_number(V, F, Q) > 0.5
-        inside_in[:] = winding_number(V_in, F_in, Q) > 0.5
+        inside_out[:] = _winding(V, F, Q) > 0.5
+        inside_in[:] = _winding(V_in, F_in, Q) > 0.5
     else:
         look = np.flatnonzero(_screen(*D, Q, SCREEN)) if len(D[1]) else np.zeros(0, np.int64)
-        if len(look) * len(D[1]) > DIRECT_PAIRS * samples:  # the samples left, as unscreened
-            inside_out[look] = winding_number(V, F, Q[look]) > 0.5
-            inside_in[look] = winding_number(V_in, F_in, Q[look]) > 0.5
+        if len(look) * len(D[1]) > max(DIRECT_PAIRS * samples, EXACT_PAIRS):  # the samples left, as unscreened
+            inside_out[look] = _winding(V, F, Q[look]) > 0.5
+            inside_in[look] = _winding(V_in, F_in, Q[look]) > 0.5
         elif len(look):
             w_D = winding_number(*D, Q[look], method="exact")
             look, w_D = look[np.abs(w_D) >= SCREEN], w_D[np.abs(w_D) >= SCREEN]
             if len(look):
-                w_in = winding_number(V_in, F_in, Q[look])
+                w_in = _winding(V_in, F_in, Q[look])
                 inside_in[look] = w_in > 0.5
                 inside_out[look] = w_in + w_D > 0.5
     # only the points that disagree need their distances to the surfaces (the costly part)
@@ -210,6 +220,13 @@ def _disagreement(V, F, V_in, F_in, fills_from, samples, seed, band, screen):
         size = np.sqrt(0.5 * np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1))
         differ = differ[np.sqrt(np.asarray(d_fill).ravel()) > FILL_BAND * size[np.asarray(nearest).ravel()]]
     return Q, inside_out, inside_in, differ, D, look
+
+
+def _winding(V, F, Q) -> np.ndarray:
+    """w of (V, F) at Q: exact up to :data:`EXACT_PAIRS` faces times points, fast above."""
+    from meshfix.winding import winding_number
+
+    return winding_number(V, F, Q, method="exact" if len(F) * len(Q) <= EXACT_PAIRS else "fast")
 
 
 def _screen(P, D, Q, limit: float) -> np.ndarray:

@@ -53,6 +53,15 @@ def grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):
         _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
 
 
+def loaded() -> bool:
+    """Whether the compiled path's kernels are made in this process (compiled, or loaded from the
+    cache, by an earlier call): then it costs nothing to set up, on any size."""
+    from meshfix.jit import made
+
+    return all(made(globals()[k]) for k in ("face_boxes", "box_cells", "cell_entries", "counting_sort",
+                                            "face_planes", "_grid_pairs"))
+
+
 PAIR_WORK = 8
 """Work per (cell, face) entry, in :func:`meshfix.extract.threads.threads_for` units: the pair loop
 runs on every thread from about 125k entries (a 50k-face mesh) up."""

@@ -41,7 +41,11 @@ def crossing_pairs(V, F, *, filtered: bool = True) -> np.ndarray:
     filtered : bool
         Run the exact test only on the faces of the pairs that the float filter of
         :mod:`meshfix.extract.crossing_filter` cannot prove apart (the same answer: the filter
-        only drops pairs that certainly do not cross); False tests every pair exactly.
+        only drops pairs that certainly do not cross), where the filter runs compiled (from
+        :data:`~meshfix.extract.crossing_filter.COMPILED_MIN_FACES` faces up, or once its kernels
+        are made in this process); False tests every pair exactly. Below that the exact test takes
+        every pair: the filter's numpy path cost 5–20 times CGAL's whole test there (1358 faces:
+        0.13 s against 0.006 s; 6930: 0.24 s against 0.03 s; load 4).
 
     Returns
     -------
@@ -59,10 +63,10 @@ def crossing_pairs(V, F, *, filtered: bool = True) -> np.ndarray:
     V, F = as_mesh(V, F)
     if len(F) < 2:
         return np.zeros((0, 2), np.int64)
-    if filtered:
+    if filtered and _filter_compiled(len(F)):
         from meshfix.extract.crossing_filter import undecided_faces
 
-        sub = undecided_faces(V, F)
+        sub = undecided_faces(V, F, compiled=True)
         if len(sub) < 2:
             return np.zeros((0, 2), np.int64)
         if len(sub) < len(F):
@@ -79,6 +83,14 @@ def crossing_pairs(V, F, *, filtered: bool = True) -> np.ndarray:
         return pairs
     pairs = np.sort(pairs, axis=1)
     return np.unique(pairs, axis=0)
+
+
+def _filter_compiled(m: int) -> bool:
+    """Whether the float filter runs compiled on m faces (see :func:`crossing_pairs`)."""
+    from meshfix.extract import crossing_kernels
+    from meshfix.extract.crossing_filter import COMPILED_MIN_FACES
+
+    return m >= COMPILED_MIN_FACES or crossing_kernels.loaded()
 
 
 def count_crossings(V, F) -> int:

@@ -43,7 +43,7 @@ import numpy as np
 
 from meshfix._validate import as_points, as_vertices
 from meshfix.errors import MeshError
-from meshfix.jit import njit, prange
+from meshfix.jit import made, njit, prange
 from meshfix.winding.cracks import SlopeChain, slope_chain
 from meshfix.winding.edge_terms import (
     biot_savart_term,
@@ -78,7 +78,9 @@ NUMPY_MAX_WORK = 65_536
 
 Ten to thirty times slower than the serial kernel (0.3 µs per point and edge against 0.01-0.03), but it
 compiles nothing: a repair of a small input (the torus example: 60 batches, all below this, 0.07 s
-in all) then skips the serial kernel's first-run compile of about 2 s."""
+in all) then skips the serial kernel's first-run compile of about 2 s. Once an earlier call made the
+serial kernel in this process, it serves these batches too (the exact method's hole fills on teapot:
+233 numpy batches, 0.67 s profiled)."""
 
 NUMPY_BLOCK = NUMPY_MAX_WORK
 """Cone factors (points times edges) per chunk of the numpy Ω."""
@@ -126,7 +128,7 @@ class Boundary:
         """Ω_C mod 4π at Q, in [0, 4π); see :func:`fill_solid_angle`."""
         Q = as_points(Q)
         work = len(Q) * self.n_edges
-        if work < NUMPY_MAX_WORK:
+        if work < NUMPY_MAX_WORK and not made(_cone_solid_angle_serial):
             return _cone_solid_angle_numpy(Q, self._soa, self.m)
         kernel = _cone_solid_angle if work >= PARALLEL_MIN_WORK else _cone_solid_angle_serial
         return kernel(Q, self._soa, self.m)
@@ -310,7 +312,7 @@ def fill_solid_angle_gradient(V, E, m, Q) -> np.ndarray:
 def _gradient(Q, S, m):
     """Biot–Savart ∇Ω, on one thread below :data:`PARALLEL_MIN_WORK` (the same figures either way)."""
     work = len(Q) * S.shape[1]
-    if work < NUMPY_MAX_WORK:
+    if work < NUMPY_MAX_WORK and not made(_biot_savart_serial):
         return _biot_savart_numpy(Q, S, m)
     kernel = _biot_savart if work >= PARALLEL_MIN_WORK else _biot_savart_serial
     return kernel(Q, S, m)

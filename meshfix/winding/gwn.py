@@ -47,17 +47,50 @@ def winding_number(V, F, Q, *, method: str = "fast") -> np.ndarray:
     if len(Q) == 0:
         return np.zeros(0)
     if method == "fast":
-        import igl
-
         # libigl's fast winding number works in single precision (it returns the
         # same values for V rounded to float32), so points near the surface of a
         # mesh far from the origin land on the wrong side. w is invariant under
         # translation and uniform scaling: evaluate in a centred, unit-size frame.
         center = 0.5 * (V.min(axis=0) + V.max(axis=0))
         size = float(np.ptp(V, axis=0).max()) or 1.0
-        return np.asarray(
-            igl.fast_winding_number((V - center) / size, F, (Q - center) / size), dtype=np.float64
-        )
+        bvh = _tree(np.ascontiguousarray((V - center) / size), np.ascontiguousarray(F))
+        return np.asarray(bvh.winding_number(np.ascontiguousarray((Q - center) / size)), dtype=np.float64)
     import igl
 
     return np.asarray(igl.winding_number(V, F, Q), dtype=np.float64)
+
+
+TREES_KEPT = 2
+"""Fast-winding trees kept for meshes seen again (:func:`_tree`)."""
+
+_trees: dict = {}
+"""The last :data:`TREES_KEPT` trees, by a digest of their mesh's bytes (a memo: a tree depends only
+on its mesh, so a tree found here is the one libigl would build again)."""
+
+
+def _tree(V, F):
+    """libigl's fast winding number tree of (V, F) (``igl.FastWindingNumberBVH``, expansion order 2),
+    built once per mesh content.
+
+    ``igl.fast_winding_number(V, F, Q)`` builds this tree on every call; its values are bit-identical
+    to the tree's (measured). The tree costs 0.15 s on the 69k-face bunny and is asked for again for
+    the same faces (the exact method's labels, then its thin-sheet samples), so it is memoized by a
+    digest of V's and F's bytes (2 ms at that size): the same answer, built once.
+    """
+    import hashlib
+
+    import igl
+
+    h = hashlib.blake2b(digest_size=20)
+    for a in (V, F):
+        h.update(str((a.dtype.str, a.shape)).encode())
+        h.update(memoryview(a).cast("B"))
+    key = h.digest()
+    tree = _trees.pop(key, None)
+    if tree is None:
+        tree = igl.FastWindingNumberBVH()
+        tree.init(V, F)
+    _trees[key] = tree  # the most recent last
+    while len(_trees) > TREES_KEPT:
+        _trees.pop(next(iter(_trees)))
+    return tree

@@ -92,7 +92,7 @@ def arrange(V, F, *, pairs=None, deadline=None) -> Arrangement:
     if len(pairs):
         import igl.copyleft.cgal
 
-        from meshfix.extract.exact.budget import Deadline, arrangement_seconds, run_native
+        from meshfix.extract.exact.budget import QUICK_SECONDS, Deadline, arrangement_seconds, run_native
 
         deadline = deadline or Deadline()
         deadline.check_estimate("arrangement", arrangement_seconds(len(pairs)),
@@ -102,7 +102,8 @@ def arrange(V, F, *, pairs=None, deadline=None) -> Arrangement:
         sub = np.flatnonzero(touched[F].any(axis=1))  # crossing faces and their vertex neighbours
         rest = np.setdiff1d(birth, sub, assume_unique=True)
         VV, FF, _, J, _ = run_native(igl.copyleft.cgal.remesh_self_intersections, V, F[sub], stitch_all=True,
-                                     cutoff=MAX_PAIRS, deadline=deadline, stage="arrangement")
+                                     cutoff=MAX_PAIRS, deadline=deadline, stage="arrangement",
+                                     quick=arrangement_seconds(len(pairs)) < QUICK_SECONDS)
         # VV does not keep V's indexing; its copies of the input's vertices are bit-identical
         # (double -> exact -> double round-trips), so the weld below joins them back
         F = np.concatenate([F[rest], np.asarray(FF, np.int64) + len(V)])

@@ -41,6 +41,14 @@ and on a loaded machine (load 14 on 2 cores) exact attempts of 2–5 s ran over 
 POLL_SECONDS = 0.05
 """How often the parent wakes while a native call runs (the delay before Ctrl-C is seen)."""
 
+QUICK_SECONDS = 0.1
+"""A native call estimated to take less than this runs in this process (:func:`run_native`)."""
+
+QUICK_FACES = 25_000
+"""Faces up to which the exact method's labels and thin-sheet samples (a fast winding number tree and
+a few hundred queries) count as quick: 50 ms on teapot's 6.9k arranged faces, 120 ms on camelhead's
+23k, at load 7–8 on 2 cores."""
+
 
 class ExactTimeout(MeshError):
     """The exact attempt ran over its budget (or would, by the estimate); the message says which."""
@@ -170,12 +178,15 @@ def grid_seconds(V, F, resolution: int) -> float:
     return GRID_SECONDS_PER_CELL * SPARSE_CELLS_PER_AREA * area / max(h * h, 1e-300)
 
 
-def run_native(fn, *args, deadline: Deadline | None = None, stage: str = "native", **kwargs):
+def run_native(fn, *args, deadline: Deadline | None = None, stage: str = "native", quick: bool = False, **kwargs):
     """``fn(*args, **kwargs)`` in a forked child that Ctrl-C or ``deadline`` ends at once.
 
     The child ignores SIGINT (the parent handles it) and sends back the result or the exception it
     raised. Where this process may not fork (no ``fork`` start method, or a daemonic process such as
-    a batch or Dask worker), ``fn`` runs here, unbounded.
+    a batch or Dask worker), ``fn`` runs here, unbounded. A ``quick`` call (the caller's estimate is
+    under :data:`QUICK_SECONDS`) runs here too: the fork and the result's way back cost 20–60 ms
+    (measured with the bunny's repair loaded, load 7–10), more than the call, and Ctrl-C or the
+    deadline then waits at most about as long as a poll slice.
 
     Parameters
     ----------
@@ -199,7 +210,7 @@ def run_native(fn, *args, deadline: Deadline | None = None, stage: str = "native
     """
     deadline = deadline or Deadline()
     deadline.check(stage)
-    if ("fork" not in multiprocessing.get_all_start_methods() or multiprocessing.current_process().daemon
+    if (quick or "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.current_process().daemon
             or not _fork_safe_threads()):
         return fn(*args, **kwargs)
     ctx = multiprocessing.get_context("fork")

@@ -154,12 +154,13 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
     if slits:  # two copies of one point (sheets, CGAL's rounding) next to each other: a fill has zero area
         raise MeshError(f"{slits} of {len(loops)} loops have an edge of zero length (a slit between "
                         "two sheets, which a fill would close with zero-area triangles)")
-    first = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset())
+    kept_w = _Lazy(lambda: _fast_winding(V, F))  # the kept faces' w, built once for both builds
+    first = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(), kept_w)
     poor = _poor_loops(first, F, loops, n)
     if not poor:
         return first
     try:
-        second = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(poor))
+        second = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(poor), kept_w)
     except MeshError:
         return first
     if _badness(second, F, loops, n) < _badness(first, F, loops, n):
@@ -216,10 +217,10 @@ def _crossing_faces(V, F_kept, F_fill, n) -> np.ndarray:
     return np.unique(P[P < len(F_fill)])
 
 
-def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops) -> Fills:
+def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w) -> Fills:
     """:func:`fill_loops` with one construction: loops in ``planar_loops`` by
     :func:`~meshfix.extract.exact.triangulate.planar_triangulation` where it applies, the rest by the
-    least-area triangulation refined."""
+    least-area triangulation refined. ``kept_w()`` is :func:`_fast_winding` of the kept faces (V, F)."""
     patches, chords = [], np.zeros(0, np.int64)
     for li, loop in enumerate(loops):  # loops that share vertices: no chord of one fill is used by another
         patches.append(_patch(V, n, edges, [loop], [li], planar=li in planar_loops, taken=chords))
@@ -232,7 +233,7 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops) -> Fills:
                                      normals=lift_directions(VV, FF, interior, group, patches))
         # Ω ≡ 2π (mod 4π) also holds where w = −1/2 or 3/2: check the real w of the kept faces
         # (libigl's fast winding number is within ~3e-3, far below the 1/2 that tells the branches apart)
-        w_kept = _fast_winding(V, F)
+        w_kept = kept_w()
         wrong, inside = _wrong_branch(w_kept, X, ok)
         ok[wrong] = False
         stats["wrong_branch_vertices"] = int(wrong.sum())
@@ -470,6 +471,18 @@ def _refill(V, n, edges, loops, patches, failed, sheet, w_kept, mode):
     for g in sorted(left):
         keep.append(dict(patches[g], off_sheet=True))
     return keep, annuli
+
+
+class _Lazy:
+    """``make()``'s value, made at the first call and kept."""
+
+    def __init__(self, make):
+        self._make, self._value = make, None
+
+    def __call__(self):
+        if self._value is None:
+            self._value = self._make()
+        return self._value
 
 
 def _fast_winding(V, F):

@@ -21,7 +21,14 @@ import numpy as np
 from meshfix.decimate import decimate_step
 from meshfix.extract.certify import certify
 from meshfix.extract.certify_open import certify_open
-from meshfix.extract.exact.budget import Deadline, ExactTimeout, arrangement_seconds, run_native
+from meshfix.extract.exact.budget import (
+    QUICK_FACES,
+    QUICK_SECONDS,
+    Deadline,
+    ExactTimeout,
+    arrangement_seconds,
+    run_native,
+)
 from meshfix.extract.exact.surface import (
     DEFAULT_FILL,
     DEFAULT_SHEETS,
@@ -212,16 +219,20 @@ def _union_first(V, Fo, timings, progress, shells, deadline):
                             f"libigl's exact union of {len(P)} crossing pairs")
     t = time.perf_counter()
     try:
-        res = exact_union(V, Fo, progress=progress, deadline=deadline)
+        res = exact_union(V, Fo, progress=progress, deadline=deadline,
+                          quick=arrangement_seconds(len(P)) < QUICK_SECONDS)
     except RuntimeError:  # "Mesh boolean failed"
         timings["exact.union_refused"] = time.perf_counter() - t
         return None, P, None
-    if not _certify_compact(res, (V, Fo))["ok"]:
+    res.report["timings"]["union"] = time.perf_counter() - t
+    tc = time.perf_counter()
+    cert = _certify_compact(res, (V, Fo))
+    if not cert["ok"]:
         timings["exact.union_uncertified"] = time.perf_counter() - t
         return None, P, None
-    res.report["timings"]["union"] = time.perf_counter() - t
+    timings["certify"] = time.perf_counter() - tc
     res.report["arrangement"]["crossing_pairs"] = len(P)
-    return res, P, None
+    return res, P, cert  # repair_exact writes the result as certified here (compacted, the same input)
 
 
 def _shells_first(V, Fo, timings, progress, shells, deadline):
@@ -238,7 +249,7 @@ def _shells_first(V, Fo, timings, progress, shells, deadline):
 
     t = time.perf_counter()
     _tick(progress, "union", 0)  # the worker's own ticks do not reach this process
-    res, why = run_native(shells_union, V, Fo, deadline=deadline, stage="shells union")
+    res, why = run_native(shells_union, V, Fo, deadline=deadline, stage="shells union", quick=len(Fo) <= QUICK_FACES)
     _tick(progress, "union", 1)
     if res is None:
         shells["reason"] = why

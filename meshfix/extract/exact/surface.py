@@ -24,7 +24,7 @@ import numpy as np
 from meshfix.defaults import DEFAULT_FILL, DEFAULT_SHEETS, FILLS  # noqa: F401 - defined there for the CLI
 from meshfix.errors import MeshError, OptionError
 from meshfix.extract.exact.arrangement import arrange
-from meshfix.extract.exact.budget import run_native
+from meshfix.extract.exact.budget import QUICK_FACES, run_native
 from meshfix.extract.exact.degenerate import clean_arrangement, clean_merged, resolve_degenerate
 from meshfix.extract.exact.hole_fill import fill_loops
 from meshfix.extract.exact.holes import hole_loops, split_open, without_open_edges
@@ -157,11 +157,11 @@ def exact_surface(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=No
 
     t = time.perf_counter()
     _tick(progress, "labels", 0)
-    # the labels' winding numbers are native too (libigl's exact w on large arrangements)
-    lab = run_native(label_faces, arr.V, arr.F, arr.mult, deadline=deadline, stage="labels")
-    # thin sheets (DESIGN.md §5b) are neither kept nor filled, and their borders span no fill
-    found = run_native(find_sheets, arr.V, arr.F, arr.mult, lab.patch, lab.n_patches, cancelled=arr.cancelled,
-                       deadline=deadline, stage="thin sheets")
+    # the labels' winding numbers are native too (libigl's exact w on large arrangements); thin sheets
+    # (DESIGN.md §5b) are neither kept nor filled, and their borders span no fill: both in one child,
+    # where they share the fast winding number's tree
+    lab, found = run_native(_labels_and_sheets, arr.V, arr.F, arr.mult, arr.cancelled, deadline=deadline,
+                            stage="labels", quick=len(arr.F) <= QUICK_FACES)
     if leave_open:  # holes left open on purpose: the open surface is the answer, not a sheet to thicken
         found = replace(found, outside=np.zeros_like(found.outside), double=found.double[:0],
                         report=dict(found.report, patches=0, faces=0, area=0.0, double_sided_faces=0))
@@ -266,6 +266,13 @@ def exact_surface(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=No
                        provisional=np.concatenate([mixed_kept, prov]), thin_sheets=thin)
 
 
+def _labels_and_sheets(V, F, mult, cancelled):
+    """:func:`~meshfix.extract.exact.patch_labels.label_faces` and
+    :func:`~meshfix.extract.exact.thin_sheets.find_sheets` of the arrangement (V, F, mult)."""
+    lab = label_faces(V, F, mult)
+    return lab, find_sheets(V, F, mult, lab.patch, lab.n_patches, cancelled=cancelled)
+
+
 def _sheets_only(V, F, thin, labels: dict, arrangement: dict, timings: dict) -> ExactResult:
     """The result of an input whose faces are all thin sheets: no face, the sheets to thicken."""
     empty = np.zeros((0, 3), np.int64)
@@ -332,7 +339,7 @@ def _check_kept_areas(V, Fk) -> None:
         raise ExactError("labels", f"{tiny} kept faces have zero area, which the certificate fails")
 
 
-def exact_union(V, F, *, progress=None, deadline=None) -> ExactResult:
+def exact_union(V, F, *, progress=None, deadline=None, quick: bool = False) -> ExactResult:
     """The closed-input path: libigl's exact boolean union of (V, F) with itself (w > 0).
 
     For a closed, outward input w is an integer and w > 1/2 is w >= 1, which is what
@@ -347,7 +354,10 @@ def exact_union(V, F, *, progress=None, deadline=None) -> ExactResult:
     F : (m, 3) int64
         Oriented and closed (no singular edge).
     deadline : meshfix.extract.exact.budget.Deadline, optional
-        The CGAL call runs where Ctrl-C or this deadline can end it.
+        The CGAL call runs where Ctrl-C or this deadline can end it ...
+    quick : bool
+        ... or here, when the caller estimates it under
+        :data:`~meshfix.extract.exact.budget.QUICK_SECONDS`.
 
     Returns
     -------
@@ -359,7 +369,7 @@ def exact_union(V, F, *, progress=None, deadline=None) -> ExactResult:
     _tick(progress, "arrangement", 0)
     VO, FO, J = run_native(igl.copyleft.cgal.mesh_boolean, np.ascontiguousarray(V, np.float64),
                            np.ascontiguousarray(F, np.int64), np.zeros((0, 3)), np.zeros((0, 3), np.int64), "union",
-                           deadline=deadline, stage="union")
+                           deadline=deadline, stage="union", quick=quick)
     _tick(progress, "arrangement", 1)
     VO, FO, J = np.asarray(VO, np.float64), np.asarray(FO, np.int64), np.asarray(J, np.int64)
     # CGAL's rounded slivers, as after the arrangement; the union's faces are closed, and stay so
