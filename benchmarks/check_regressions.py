@@ -15,6 +15,8 @@ Probes (default: about a minute or two on the shared 2-core machine):
   marching cubes (time ratio, lower is better);
 - ``exact``: bench_exact.json, ``broken/casting_inverted.off`` (needs ../shared), the exact and the
   harnack method against marching cubes at the file's resolutions (lower is better);
+- ``exact_meshes``: bench_exact.json, the holey bunny and the teapot (needs ../shared), the exact
+  method against pymeshfix, the median of 3 runs each (lower is better);
 - ``winding``: bench_winding.json, libigl's fast winding number in batches of 1000 against one-query
   calls on the 82k-face sphere (higher is better);
 - ``trace``: bench_trace.json part 2, ``trace_mesh`` on the holey bunny at 512² against one batched
@@ -183,6 +185,48 @@ def probe_exact():
                    ha / mc, False)]
 
 
+EXACT_MESHES = ("broken/stanford_bunny_res1_holes.obj", "broken/teapot.obj")
+"""The meshes of :func:`probe_exact_meshes`: the exact method's two slowest certified rows of
+bench_exact, where its fills, labels and certificate all do real work."""
+
+
+def probe_exact_meshes():
+    """bench_exact on :data:`EXACT_MESHES` (needs ../shared): the exact method's time (bench_exact's
+    ``exact`` tool, sheet fills, the one its acceptance line's median uses) against pymeshfix's on the
+    same mesh, each the median of 3 runs as bench_exact times them (lower is better). Between the
+    rows of 29d312d and those of 4dd861f these went from 0.95 to 2.0 (bunny) and 12 to 48 (teapot)
+    with no probe to see it (issue 23)."""
+    import bench_exact as be
+    from _cases import SHARED
+
+    from meshfix.io import read_mesh
+
+    rows = {r["case"]: r["tools"] for r in _load("bench_exact.json")["rows"]}
+    out = []
+    for case in EXACT_MESHES:
+        if not (SHARED / case).exists() or case not in rows:
+            continue
+        mesh = read_mesh(SHARED / case)
+        V, F = np.array(mesh.V), np.array(mesh.F)
+        args = argparse.Namespace(resolution=256)
+        theirs = _median_time(lambda: be.run_pymeshfix(V, F, args), 3)
+        mine = _median_time(lambda: be.TOOLS["exact"](V, F, args), 3)
+        row = rows[case]
+        out.append(Figure(f"bench_exact {case} exact/pymeshfix seconds",
+                          row["exact"]["seconds"] / row["pymeshfix"]["seconds"], mine / theirs, False))
+    return out
+
+
+def _median_time(fn, repeat: int) -> float:
+    """Median wall time of ``repeat`` calls (bench_exact's figure)."""
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
 def probe_winding():
     from meshfix import synthetic
     from meshfix.winding import winding_number
@@ -310,7 +354,8 @@ def probe_startup():
                    False)]
 
 
-PROBES = {"scaling": probe_scaling, "repair": probe_repair, "exact": probe_exact, "winding": probe_winding,
+PROBES = {"scaling": probe_scaling, "repair": probe_repair, "exact": probe_exact, "exact_meshes": probe_exact_meshes,
+          "winding": probe_winding,
           "trace": probe_trace, "fill_crossings": probe_fill_crossings, "assembly": probe_assembly,
           "startup": probe_startup}
 FULL = {"repair_speed": probe_repair_speed, "batch": probe_batch}

@@ -35,7 +35,8 @@ disagree. Two screens use this, each with the margin :data:`SCREEN` < 1/2:
    sample, those samples are classified as unscreened instead (both winding numbers).
 
 Unscreened, a sample is classified by libigl's fast winding number, or by its exact sum where the
-faces times the points are few (:data:`EXACT_PAIRS`): cheaper there, and exact.
+faces and the faces times the points are few (:data:`EXACT_MAX_FACES`, :data:`EXACT_PAIRS`):
+cheaper there, and exact.
 
 So the screened check counts the disagreeing samples the unscreened one counts, except samples
 that only the fast approximation would make disagree (they are proven to agree): on every mesh of
@@ -96,10 +97,14 @@ DIRECT_PAIRS = 500
 would cost more)."""
 
 EXACT_PAIRS = 3e7
-"""Up to this many faces times points a winding number here is libigl's exact sum, not its fast one:
-1–8 ns a pair (0.01–0.25 s), where the fast one cost more on small meshes of large triangles
-(0.36 s on 620 faces at 16384 points, 0.84 s on 1358: few of its tree's expansions apply), at load
-7–9 on 2 cores. Exact is also the better answer."""
+"""Up to this many faces times points, and :data:`EXACT_MAX_FACES` faces, a winding number here is
+libigl's exact sum, not its fast one: 1–8 ns a pair (0.01–0.25 s), where the fast one cost more on
+small meshes of large triangles (0.36 s on 620 faces at 16384 points, 0.84 s on 1358: few of its
+tree's expansions apply), at load 7–9 on 2 cores. Exact is also the better answer."""
+
+EXACT_MAX_FACES = 2500
+"""libigl's exact sum also costs per face, whatever the points: 1 µs a face at 620 faces, 7 at 6320,
+12 at 69k (0.8 s for 16 points on the bunny, where the fast one took 0.15 s)."""
 
 
 def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, samples: int = SAMPLES,
@@ -223,10 +228,12 @@ def _disagreement(V, F, V_in, F_in, fills_from, samples, seed, band, screen):
 
 
 def _winding(V, F, Q) -> np.ndarray:
-    """w of (V, F) at Q: exact up to :data:`EXACT_PAIRS` faces times points, fast above."""
+    """w of (V, F) at Q: exact up to :data:`EXACT_PAIRS` faces times points and :data:`EXACT_MAX_FACES`
+    faces, fast above."""
     from meshfix.winding import winding_number
 
-    return winding_number(V, F, Q, method="exact" if len(F) * len(Q) <= EXACT_PAIRS else "fast")
+    exact = len(F) <= EXACT_MAX_FACES and len(F) * len(Q) <= EXACT_PAIRS
+    return winding_number(V, F, Q, method="exact" if exact else "fast")
 
 
 def _screen(P, D, Q, limit: float) -> np.ndarray:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 
 from meshfix._validate import as_mesh, as_points
@@ -53,44 +55,73 @@ def winding_number(V, F, Q, *, method: str = "fast") -> np.ndarray:
         # translation and uniform scaling: evaluate in a centred, unit-size frame.
         center = 0.5 * (V.min(axis=0) + V.max(axis=0))
         size = float(np.ptp(V, axis=0).max()) or 1.0
-        bvh = _tree(np.ascontiguousarray((V - center) / size), np.ascontiguousarray(F))
-        return np.asarray(bvh.winding_number(np.ascontiguousarray((Q - center) / size)), dtype=np.float64)
+        if _trees is None:
+            import igl
+
+            return np.asarray(igl.fast_winding_number((V - center) / size, F, (Q - center) / size), dtype=np.float64)
+        tree = _tree(np.ascontiguousarray((V - center) / size), np.ascontiguousarray(F))
+        return np.asarray(tree.winding_number(np.ascontiguousarray((Q - center) / size)), dtype=np.float64)
     import igl
 
     return np.asarray(igl.winding_number(V, F, Q), dtype=np.float64)
 
 
 TREES_KEPT = 2
-"""Fast-winding trees kept for meshes seen again (:func:`_tree`)."""
+"""Fast-winding trees kept within :func:`reuse_trees` (the most recent)."""
 
-_trees: dict = {}
-"""The last :data:`TREES_KEPT` trees, by a digest of their mesh's bytes (a memo: a tree depends only
-on its mesh, so a tree found here is the one libigl would build again)."""
+_trees: dict | None = None
+"""Within :func:`reuse_trees`, the trees by a digest of their mesh's bytes; None outside."""
+
+
+@contextmanager
+def reuse_trees():
+    """Within this block, :func:`winding_number`'s fast method builds libigl's tree once per mesh.
+
+    ``igl.fast_winding_number(V, F, Q)`` builds its tree on every call (0.15 s on the 69k-face
+    bunny); the same tree (``igl.FastWindingNumberBVH``, expansion order 2) gives bit-identical
+    values (measured), so a tree kept for a mesh asked for again (the exact method's labels, then
+    its thin-sheet samples, on the same arrangement) is the answer libigl would give. A mesh is
+    known again by a digest of its vertices' and faces' bytes (2 ms at that size). Outside the
+    block every call builds its tree, as libigl does; the trees are let go when it ends.
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> V, F = synthetic.icosphere(2)
+    >>> with reuse_trees():
+    ...     a = winding_number(V, F, [[0.0, 0.0, 0.0]])
+    ...     b = winding_number(V, F, [[0.0, 0.0, 0.0]])
+    >>> bool(a[0] == b[0] == winding_number(V, F, [[0.0, 0.0, 0.0]])[0])
+    True
+    """
+    global _trees
+    outer = _trees
+    if outer is None:
+        _trees = {}
+    try:
+        yield
+    finally:
+        if outer is None:
+            _trees = None
 
 
 def _tree(V, F):
-    """libigl's fast winding number tree of (V, F) (``igl.FastWindingNumberBVH``, expansion order 2),
-    built once per mesh content.
-
-    ``igl.fast_winding_number(V, F, Q)`` builds this tree on every call; its values are bit-identical
-    to the tree's (measured). The tree costs 0.15 s on the 69k-face bunny and is asked for again for
-    the same faces (the exact method's labels, then its thin-sheet samples), so it is memoized by a
-    digest of V's and F's bytes (2 ms at that size): the same answer, built once.
-    """
+    """libigl's fast winding number tree of (V, F), built once per mesh content within :func:`reuse_trees`."""
     import hashlib
 
     import igl
 
+    trees = _trees if _trees is not None else {}
     h = hashlib.blake2b(digest_size=20)
     for a in (V, F):
         h.update(str((a.dtype.str, a.shape)).encode())
         h.update(memoryview(a).cast("B"))
     key = h.digest()
-    tree = _trees.pop(key, None)
+    tree = trees.pop(key, None)
     if tree is None:
         tree = igl.FastWindingNumberBVH()
         tree.init(V, F)
-    _trees[key] = tree  # the most recent last
-    while len(_trees) > TREES_KEPT:
-        _trees.pop(next(iter(_trees)))
+    trees[key] = tree  # the most recent last
+    while len(trees) > TREES_KEPT:
+        trees.pop(next(iter(trees)))
     return tree

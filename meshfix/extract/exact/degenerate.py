@@ -67,6 +67,9 @@ class Cleanup:
         :data:`~meshfix.extract.certify.DEGENERATE_AREA` times the diagonal squared: kept).
     changed : bool
         Whether any face changed.
+    settled : bool
+        Whether the last round found no face to operate on (none of zero area, that flat, or with
+        corners that close), rather than stopping at faces no operation could remove.
     """
 
     F: np.ndarray
@@ -74,6 +77,13 @@ class Cleanup:
     birth: np.ndarray
     report: dict
     changed: bool
+    settled: bool = False
+
+
+_NOTHING_DONE = {"merged_vertices": 0, "rounding_merges": 0, "longest_rounding_merge": 0.0,
+                 "repeated_corner_faces": 0, "caps_split": 0, "split_faces": 0, "rounds": 0, "left": 0,
+                 "small_faces": 0}
+""":attr:`Cleanup.report` before any round."""
 
 
 def resolve_degenerate(V, F, mult=None) -> Cleanup:
@@ -104,12 +114,10 @@ def resolve_degenerate(V, F, mult=None) -> Cleanup:
     F = np.asarray(F, np.int64).reshape(-1, 3)
     mult = np.ones(len(F), np.int64) if mult is None else np.asarray(mult, np.int64)
     birth = np.arange(len(F), dtype=np.int64)
-    report = {"merged_vertices": 0, "rounding_merges": 0, "longest_rounding_merge": 0.0,
-              "repeated_corner_faces": 0, "caps_split": 0, "split_faces": 0, "rounds": 0, "left": 0,
-              "small_faces": 0}
+    report = dict(_NOTHING_DONE)
     if len(F) == 0:
-        return Cleanup(F=F, mult=mult, birth=birth, report=report, changed=False)
-    changed = False
+        return Cleanup(F=F, mult=mult, birth=birth, report=report, changed=False, settled=True)
+    changed = settled = False
     used = np.flatnonzero(np.bincount(F.ravel(), minlength=len(V)))
     diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
     for rnd in range(MAX_ROUNDS + 1):
@@ -124,6 +132,7 @@ def resolve_degenerate(V, F, mult=None) -> Cleanup:
         bad = np.flatnonzero(flat | (short <= ROUNDING_MERGE * diag))
         if len(bad) == 0 or rnd == MAX_ROUNDS:
             report["left"] = int(zero.sum())
+            settled = len(bad) == 0
             break
         F, mult, birth, stats = _round(V, F, mult, birth, bad, flat[bad], diag)
         if not stats["merged_vertices"] + stats["rounding_merges"] + stats["caps_split"]:
@@ -134,7 +143,8 @@ def resolve_degenerate(V, F, mult=None) -> Cleanup:
             report[k] = max(report[k], x) if k == "longest_rounding_merge" else report[k] + x
         changed = True
     report["small_faces"] = _small_faces(V, F)
-    return Cleanup(F=np.ascontiguousarray(F), mult=mult, birth=birth, report=report, changed=changed)
+    return Cleanup(F=np.ascontiguousarray(F), mult=mult, birth=birth, report=report, changed=changed,
+                   settled=settled)
 
 
 def _small_faces(V, F) -> int:
@@ -298,7 +308,7 @@ def clean_merged(V, F, mult, birth):
     return Fu, mult, np.asarray(birth)[c.birth[copies[first]]], c.report
 
 
-def clean_arrangement(arr, birth_in=None):
+def clean_arrangement(arr, birth_in=None, *, settled: bool = False):
     """:func:`clean_merged` on an arrangement's faces (those CGAL's rounding makes collinear).
 
     Parameters
@@ -307,6 +317,12 @@ def clean_arrangement(arr, birth_in=None):
     birth_in : (m_in,) int64, optional
         The input face of each face the arrangement was made from (when those were already
         cleaned), composed into ``birth``.
+    settled : bool
+        The faces the arrangement was made from are a :class:`Cleanup` that settled. When the
+        arrangement remeshed none of them, its faces are those faces welded (bit-identical
+        positions) and merged: each has the corner positions of one of them, and every test of
+        :func:`resolve_degenerate` reads only a face's corner positions, so it would find nothing to do;
+        it is not run again (its report is the one it would give).
 
     Returns
     -------
@@ -316,5 +332,8 @@ def clean_arrangement(arr, birth_in=None):
     from dataclasses import replace
 
     birth = arr.birth if birth_in is None else np.asarray(birth_in, np.int64)[arr.birth]
+    if settled and arr.report["faces_remeshed"] == 0:
+        rep = dict(_NOTHING_DONE, small_faces=_small_faces(arr.V, arr.F))
+        return replace(arr, birth=birth, report=dict(arr.report, faces_out=len(arr.F), degenerate=rep))
     F, mult, birth, rep = clean_merged(arr.V, arr.F, arr.mult, birth)
     return replace(arr, F=F, mult=mult, birth=birth, report=dict(arr.report, faces_out=len(F), degenerate=rep))

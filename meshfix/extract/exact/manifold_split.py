@@ -142,7 +142,11 @@ def cancelling_faces(F) -> np.ndarray:
     S = np.sort(F, axis=1)  # (m, 3)
     r = np.argmin(F, axis=1)
     sign = np.where(F[np.arange(len(F)), (r + 1) % 3] == S[:, 1], 1, -1)  # even rotation of the sorted triple
-    _, inv = np.unique(S, axis=0, return_inverse=True)
+    n = int(S[:, 2].max()) + 1
+    if n <= 2**21:  # one int64 key per vertex set: a 1-D unique (np.unique(axis=0) sorts rows, 10x slower)
+        _, inv = np.unique((S[:, 0] * n + S[:, 1]) * n + S[:, 2], return_inverse=True)
+    else:
+        _, inv = np.unique(S, axis=0, return_inverse=True)
     inv = inv.reshape(-1)
     net = np.bincount(inv, weights=sign)
     size = np.bincount(inv)

@@ -22,7 +22,6 @@ from meshfix.decimate import decimate_step
 from meshfix.extract.certify import certify
 from meshfix.extract.certify_open import certify_open
 from meshfix.extract.exact.budget import (
-    QUICK_FACES,
     QUICK_SECONDS,
     Deadline,
     ExactTimeout,
@@ -43,6 +42,7 @@ from meshfix.progress import tick as _tick
 from meshfix.result import Repair, fate_records
 from meshfix.topology import face_components
 from meshfix.winding import singular_edges, winding_number
+from meshfix.winding.gwn import reuse_trees
 from meshfix.winding.orient import orient_input
 
 
@@ -78,6 +78,11 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         Why not, or which certificate checks failed; None when certified.
     """
 
+    with reuse_trees():  # the same faces' fast winding number tree, built once (labels, sheets, agreement)
+        return _repair_exact(V, F, fill, target_faces, progress, oriented, leave_open, deadline, sheets, thickness)
+
+
+def _repair_exact(V, F, fill, target_faces, progress, oriented, leave_open, deadline, sheets, thickness):
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
     o, report_input, timings["orient"] = orient_input(V, F, progress=progress) if oriented is None else oriented
@@ -249,7 +254,8 @@ def _shells_first(V, Fo, timings, progress, shells, deadline):
 
     t = time.perf_counter()
     _tick(progress, "union", 0)  # the worker's own ticks do not reach this process
-    res, why = run_native(shells_union, V, Fo, deadline=deadline, stage="shells union", quick=len(Fo) <= QUICK_FACES)
+    # not quick by its faces: manifold3d's union costs by the crossings, found only after it
+    res, why = run_native(shells_union, V, Fo, deadline=deadline, stage="shells union")
     _tick(progress, "union", 1)
     if res is None:
         shells["reason"] = why

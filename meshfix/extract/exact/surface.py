@@ -150,7 +150,7 @@ def exact_surface(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=No
     if len(clean.F) == 0:
         raise ExactError("cleanup", f"all {len(F)} faces have zero area: the input bounds no solid")
     arr = arrange(V, clean.F, pairs=None if clean.changed else crossings, deadline=deadline)
-    arr = clean_arrangement(arr, clean.birth)
+    arr = clean_arrangement(arr, clean.birth, settled=clean.settled)
     cleanup = {"input": clean.report, "arrangement": arr.report["degenerate"]}
     _tick(progress, "arrangement", 1)
     timings["arrangement"] = time.perf_counter() - t
