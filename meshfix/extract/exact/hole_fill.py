@@ -44,6 +44,7 @@ the parts are their own modules: :mod:`~meshfix.extract.exact.sheet_projection` 
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -154,13 +155,15 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
     if slits:  # two copies of one point (sheets, CGAL's rounding) next to each other: a fill has zero area
         raise MeshError(f"{slits} of {len(loops)} loops have an edge of zero length (a slit between "
                         "two sheets, which a fill would close with zero-area triangles)")
-    kept_w = _Lazy(lambda: _fast_winding(V, F))  # the kept faces' w, built once for both builds
-    first = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(), kept_w)
+    # built once for both builds: the kept faces' w, and the disks of the loops not rebuilt planar (a
+    # disk that is not planar depends only on its loop and the kept edges)
+    kept_w, disks = _Lazy(lambda: _fast_winding(V, F)), {}
+    first = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(), kept_w, disks)
     poor = _poor_loops(first, F, loops, n)
     if not poor:
         return first
     try:
-        second = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(poor), kept_w)
+        second = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(poor), kept_w, disks)
     except MeshError:
         return first
     if _badness(second, F, loops, n) < _badness(first, F, loops, n):
@@ -217,13 +220,19 @@ def _crossing_faces(V, F_kept, F_fill, n) -> np.ndarray:
     return np.unique(P[P < len(F_fill)])
 
 
-def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w) -> Fills:
+def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks) -> Fills:
     """:func:`fill_loops` with one construction: loops in ``planar_loops`` by
     :func:`~meshfix.extract.exact.triangulate.planar_triangulation` where it applies, the rest by the
-    least-area triangulation refined. ``kept_w()`` is :func:`_fast_winding` of the kept faces (V, F)."""
+    least-area triangulation refined. ``kept_w()`` is :func:`_fast_winding` of the kept faces (V, F);
+    ``disks`` keeps, by loop, the refined disks already made (a copy of each is used)."""
     patches, chords = [], np.zeros(0, np.int64)
     for li, loop in enumerate(loops):  # loops that share vertices: no chord of one fill is used by another
-        patches.append(_patch(V, n, edges, [loop], [li], planar=li in planar_loops, taken=chords))
+        if li in planar_loops:
+            patches.append(_patch(V, n, edges, [loop], [li], planar=True, taken=chords))
+        else:  # ``taken`` applies to planar disks only
+            if li not in disks:
+                disks[li] = _patch(V, n, edges, [loop], [li])
+            patches.append(copy.deepcopy(disks[li]))
         chords = np.union1d(chords, _chords(patches[-1], n))
     VV, FF, interior, owner, group, radius, spacing, planar = _assemble(V, patches)
     stats = {"annulus_fills": 0, "off_sheet_fills": 0}
