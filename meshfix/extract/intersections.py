@@ -41,11 +41,13 @@ def crossing_pairs(V, F, *, filtered: bool = True) -> np.ndarray:
     filtered : bool
         Run the exact test only on the faces of the pairs that the float filter of
         :mod:`meshfix.extract.crossing_filter` cannot prove apart (the same answer: the filter
-        only drops pairs that certainly do not cross), where the filter runs compiled (from
-        :data:`~meshfix.extract.crossing_filter.COMPILED_MIN_FACES` faces up, or once its kernels
-        are made in this process); False tests every pair exactly. Below that the exact test takes
-        every pair: the filter's numpy path cost 5–20 times CGAL's whole test there (1358 faces:
-        0.13 s against 0.006 s; 6930: 0.24 s against 0.03 s; load 4).
+        only drops pairs that certainly do not cross); False tests every pair exactly. The filter
+        runs compiled from :data:`~meshfix.extract.crossing_filter.COMPILED_MIN_FACES` faces up, or
+        once its kernels are made in this process. Below that, once CGAL's module is loaded, the
+        exact test takes every pair: the filter's numpy path cost 5–20 times CGAL's whole test there
+        (1358 faces: 0.13 s against 0.006 s; 6930: 0.24 s against 0.03 s; load 4). Before that the
+        numpy filter runs, which on a mesh with no crossing proves every pair apart without loading
+        CGAL (and scipy with it: a small ``meshfix info``, issue 19).
 
     Returns
     -------
@@ -63,10 +65,11 @@ def crossing_pairs(V, F, *, filtered: bool = True) -> np.ndarray:
     V, F = as_mesh(V, F)
     if len(F) < 2:
         return np.zeros((0, 2), np.int64)
-    if filtered and _filter_compiled(len(F)):
+    how = _filter(len(F)) if filtered else None
+    if how is not None:
         from meshfix.extract.crossing_filter import undecided_faces
 
-        sub = undecided_faces(V, F, compiled=True)
+        sub = undecided_faces(V, F, compiled=how == "compiled")
         if len(sub) < 2:
             return np.zeros((0, 2), np.int64)
         if len(sub) < len(F):
@@ -85,12 +88,17 @@ def crossing_pairs(V, F, *, filtered: bool = True) -> np.ndarray:
     return np.unique(pairs, axis=0)
 
 
-def _filter_compiled(m: int) -> bool:
-    """Whether the float filter runs compiled on m faces (see :func:`crossing_pairs`)."""
+def _filter(m: int) -> str | None:
+    """How the float filter runs on m faces: "compiled", "numpy", or None for not at all (see
+    :func:`crossing_pairs`)."""
+    import sys
+
     from meshfix.extract import crossing_kernels
     from meshfix.extract.crossing_filter import COMPILED_MIN_FACES
 
-    return m >= COMPILED_MIN_FACES or crossing_kernels.loaded()
+    if m >= COMPILED_MIN_FACES or crossing_kernels.loaded():
+        return "compiled"
+    return None if "igl.copyleft.cgal" in sys.modules else "numpy"
 
 
 def count_crossings(V, F) -> int:

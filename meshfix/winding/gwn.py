@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from contextlib import contextmanager
 
 import numpy as np
@@ -72,6 +73,8 @@ TREES_KEPT = 2
 _trees: dict | None = None
 """Within :func:`reuse_trees`, the trees by a digest of their mesh's bytes; None outside."""
 
+_lock = threading.Lock()
+
 
 @contextmanager
 def reuse_trees():
@@ -117,11 +120,13 @@ def _tree(V, F):
         h.update(str((a.dtype.str, a.shape)).encode())
         h.update(memoryview(a).cast("B"))
     key = h.digest()
-    tree = trees.pop(key, None)
+    with _lock:
+        tree = trees.pop(key, None)
     if tree is None:
         tree = igl.FastWindingNumberBVH()
         tree.init(V, F)
-    trees[key] = tree  # the most recent last
-    while len(trees) > TREES_KEPT:
-        trees.pop(next(iter(trees)))
+    with _lock:  # threads of one process may share the trees
+        trees[key] = tree  # the most recent last
+        while len(trees) > TREES_KEPT:
+            trees.pop(next(iter(trees)))
     return tree

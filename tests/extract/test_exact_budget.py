@@ -164,3 +164,11 @@ def test_deadline_does_not_count_numba_compiles():
     assert compiled > 0
     left = d.left()
     assert 5.0 - (elapsed - compiled) - 0.05 <= left <= 5.0 + 1e-9
+
+
+def test_quick_native_call_runs_in_this_process():
+    """run_native(quick=True) runs the call here (no fork: its result comes from this process), and the
+    deadline is still checked first."""
+    assert run_native(os.getpid, quick=True) == os.getpid()
+    with pytest.raises(ExactTimeout):
+        run_native(os.getpid, quick=True, deadline=Deadline.after(-1.0))

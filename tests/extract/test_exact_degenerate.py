@@ -222,3 +222,24 @@ def test_sliver_of_nonzero_area_is_kept_as_it_is():
     assert r.certified, r.report["certificate"]["failed"]
     assert len(r.F) == len(F2)
     _on_sources(V2, F2, r, exact=True)
+
+
+def test_settled_cleanup_is_not_run_again_on_an_arrangement_that_remeshed_nothing():
+    """clean_arrangement(settled=True) on an arrangement that split no face gives what running the
+    cleanup again gives (the same faces, multiplicities, births and report); on one that remeshed
+    faces it runs the cleanup."""
+    from meshfix.extract.exact.arrangement import arrange
+    from meshfix.extract.exact.degenerate import clean_arrangement
+
+    V, F = synthetic.with_holes(*synthetic.icosphere(2), n_holes=2, radius=0.3)
+    clean = resolve_degenerate(V, F)
+    assert clean.settled and not clean.changed
+    arr = arrange(V, clean.F)
+    assert arr.report["faces_remeshed"] == 0
+    fast, full = clean_arrangement(arr, clean.birth, settled=True), clean_arrangement(arr, clean.birth)
+    for a, b in ((fast.F, full.F), (fast.mult, full.mult), (fast.birth, full.birth)):
+        assert np.array_equal(a, b)
+    assert fast.report == full.report
+    crossing = arrange(*synthetic.overlapping_spheres(subdivisions=1))
+    assert crossing.report["faces_remeshed"] > 0
+    assert clean_arrangement(crossing, settled=True).report == clean_arrangement(crossing).report

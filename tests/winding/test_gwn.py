@@ -98,3 +98,32 @@ def test_bad_arguments(sphere):
     with pytest.raises(MeshError, match="NaN or inf"):
         winding_number(V, F, [[np.nan, 0, 0]])
     assert winding_number(V, F, np.zeros((0, 3))).shape == (0,)
+
+
+def test_reuse_trees_builds_one_tree_per_mesh_with_libigls_values(monkeypatch):
+    """Within reuse_trees the fast method builds libigl's tree once per mesh (by content: a copy of
+    the arrays is the same mesh) and gives igl.fast_winding_number's values bit for bit; outside it
+    every call builds its own, and the trees are let go."""
+    import igl
+
+    from meshfix.winding import gwn
+
+    V, F = synthetic.icosphere(3)
+    Q = np.random.default_rng(0).uniform(-1.5, 1.5, (200, 3))
+    plain = winding_number(V, F, Q)
+    built = []
+    real = igl.FastWindingNumberBVH
+
+    def counting():
+        built.append(1)
+        return real()
+
+    monkeypatch.setattr(igl, "FastWindingNumberBVH", counting)
+    with gwn.reuse_trees():
+        a = winding_number(V, F, Q)
+        b = winding_number(V.copy(), F.copy(), Q[:7])
+        c = winding_number(V, F[:-4], Q)  # another mesh: its own tree
+    assert len(built) == 2
+    assert np.array_equal(a, plain) and np.array_equal(b, plain[:7])
+    assert np.array_equal(c, winding_number(V, F[:-4], Q))
+    assert gwn._trees is None
