@@ -16,7 +16,7 @@ Probes (default: about a minute or two on the shared 2-core machine):
 - ``exact``: bench_exact.json, ``broken/casting_inverted.off`` (needs ../shared), the exact and the
   harnack method against marching cubes at the file's resolutions (lower is better);
 - ``exact_meshes``: bench_exact.json, the holey bunny and the teapot (needs ../shared), the exact
-  method against pymeshfix, the median of 3 runs each (lower is better);
+  method against harnack at the file's N, the median of 3 runs each (lower is better);
 - ``winding``: bench_winding.json, libigl's fast winding number in batches of 1000 against one-query
   calls on the 82k-face sphere (higher is better);
 - ``trace``: bench_trace.json part 2, ``trace_mesh`` on the holey bunny at 512² against one batched
@@ -192,28 +192,31 @@ bench_exact, where its fills, labels and certificate all do real work."""
 
 def probe_exact_meshes():
     """bench_exact on :data:`EXACT_MESHES` (needs ../shared): the exact method's time (bench_exact's
-    ``exact`` tool, sheet fills, the one its acceptance line's median uses) against pymeshfix's on the
-    same mesh, each the median of 3 runs as bench_exact times them (lower is better). Between the
-    rows of 29d312d and those of 4dd861f these went from 0.95 to 2.0 (bunny) and 12 to 48 (teapot)
-    with no probe to see it (issue 23)."""
+    ``exact`` tool, sheet fills, the one its acceptance line's median uses) against harnack's at the
+    file's N on the same mesh (lower is better), each the median of 3 runs as bench_exact times them
+    (both use both cores, so their ratio moves less with the load than one against pymeshfix's one
+    thread, which moved 30% between two runs at load 5). Between the rows of 29d312d and those of
+    4dd861f the bunny's went from 0.51 to 1.29 and the teapot's from 0.69 to 2.62 with no probe to
+    see it (issue 23)."""
     import bench_exact as be
     from _cases import SHARED
 
     from meshfix.io import read_mesh
 
-    rows = {r["case"]: r["tools"] for r in _load("bench_exact.json")["rows"]}
+    d = _load("bench_exact.json")
+    rows = {r["case"]: r["tools"] for r in d["rows"]}
+    args = argparse.Namespace(resolution=d["resolution"])
     out = []
     for case in EXACT_MESHES:
         if not (SHARED / case).exists() or case not in rows:
             continue
         mesh = read_mesh(SHARED / case)
         V, F = np.array(mesh.V), np.array(mesh.F)
-        args = argparse.Namespace(resolution=256)
-        theirs = _median_time(lambda: be.run_pymeshfix(V, F, args), 3)
         mine = _median_time(lambda: be.TOOLS["exact"](V, F, args), 3)
+        grid = _median_time(lambda: be.TOOLS["harnack"](V, F, args), 3)
         row = rows[case]
-        out.append(Figure(f"bench_exact {case} exact/pymeshfix seconds",
-                          row["exact"]["seconds"] / row["pymeshfix"]["seconds"], mine / theirs, False))
+        out.append(Figure(f"bench_exact {case} exact/harnack seconds",
+                          row["exact"]["seconds"] / row["harnack"]["seconds"], mine / grid, False))
     return out
 
 
