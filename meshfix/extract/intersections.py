@@ -43,7 +43,14 @@ def crossing_pairs(V, F, *, filtered: bool = True) -> np.ndarray:
         :mod:`meshfix.extract.crossing_filter` cannot prove apart (the same answer: the filter
         only drops pairs that certainly do not cross), and not at all when the filter's proofs in
         exact arithmetic settle those few faces (:mod:`meshfix.extract.crossing_exact`); False
-        tests every pair exactly.
+        tests every pair exactly. The filter
+        runs compiled once its kernels are made in this process, else as
+        :func:`~meshfix.extract.crossing_filter.undecided_faces` chooses. Below
+        :data:`~meshfix.extract.crossing_filter.COMPILED_MIN_FACES` faces, once CGAL's module is loaded, the
+        exact test takes every pair: the filter's numpy path cost 5–20 times CGAL's whole test there
+        (1358 faces: 0.13 s against 0.006 s; 6930: 0.24 s against 0.03 s; load 4). Before that the
+        numpy filter runs, which on a mesh with no crossing proves every pair apart without loading
+        CGAL (and scipy with it: a small ``meshfix info``, issue 19).
 
     Returns
     -------
@@ -61,11 +68,12 @@ def crossing_pairs(V, F, *, filtered: bool = True) -> np.ndarray:
     V, F = as_mesh(V, F)
     if len(F) < 2:
         return np.zeros((0, 2), np.int64)
-    if filtered:
+    how = _filter(len(F)) if filtered else None
+    if how is not None:
         from meshfix.extract.crossing_exact import all_apart
         from meshfix.extract.crossing_filter import undecided_faces
 
-        sub = undecided_faces(V, F)
+        sub = undecided_faces(V, F, compiled=True if how == "compiled" else None)
         if len(sub) < 2 or all_apart(V, F, sub):  # a few faces left: their exact signs often settle them
             return np.zeros((0, 2), np.int64)
         if len(sub) < len(F):
@@ -82,6 +90,21 @@ def crossing_pairs(V, F, *, filtered: bool = True) -> np.ndarray:
         return pairs
     pairs = np.sort(pairs, axis=1)
     return np.unique(pairs, axis=0)
+
+
+def _filter(m: int) -> str | None:
+    """How the float filter runs on m faces: "compiled", "auto" (:func:`~meshfix.extract.crossing_filter.undecided_faces`
+    chooses), or None for not at all (see :func:`crossing_pairs`)."""
+    import sys
+
+    from meshfix.extract import crossing_kernels
+    from meshfix.extract.crossing_filter import COMPILED_MIN_FACES
+
+    if crossing_kernels.loaded():
+        return "compiled"
+    if m < COMPILED_MIN_FACES and "igl.copyleft.cgal" in sys.modules:
+        return None
+    return "auto"  # numpy or compiled by the mesh's size and whether numba is loaded (undecided_faces)
 
 
 def count_crossings(V, F) -> int:

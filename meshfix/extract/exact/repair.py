@@ -21,7 +21,13 @@ import numpy as np
 from meshfix.decimate import decimate_step
 from meshfix.extract.certify import certify
 from meshfix.extract.certify_open import certify_open
-from meshfix.extract.exact.budget import Deadline, ExactTimeout, arrangement_seconds, run_native
+from meshfix.extract.exact.budget import (
+    QUICK_SECONDS,
+    Deadline,
+    ExactTimeout,
+    arrangement_seconds,
+    run_native,
+)
 from meshfix.extract.exact.surface import (
     DEFAULT_FILL,
     DEFAULT_SHEETS,
@@ -36,6 +42,7 @@ from meshfix.progress import tick as _tick
 from meshfix.result import Repair, fate_records
 from meshfix.topology import face_components
 from meshfix.winding import singular_edges, winding_number
+from meshfix.winding.gwn import reuse_trees
 from meshfix.winding.orient import orient_input
 
 
@@ -71,6 +78,11 @@ def repair_exact(V, F, *, fill: str = DEFAULT_FILL, target_faces: int | None = N
         Why not, or which certificate checks failed; None when certified.
     """
 
+    with reuse_trees():  # the same faces' fast winding number tree, built once (labels, sheets, agreement)
+        return _repair_exact(V, F, fill, target_faces, progress, oriented, leave_open, deadline, sheets, thickness)
+
+
+def _repair_exact(V, F, fill, target_faces, progress, oriented, leave_open, deadline, sheets, thickness):
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
     o, report_input, timings["orient"] = orient_input(V, F, progress=progress) if oriented is None else oriented
@@ -213,16 +225,20 @@ def _union_first(V, Fo, timings, progress, shells, deadline):
                             f"libigl's exact union of {len(P)} crossing pairs")
     t = time.perf_counter()
     try:
-        res = exact_union(V, Fo, progress=progress, deadline=deadline)
+        res = exact_union(V, Fo, progress=progress, deadline=deadline,
+                          quick=arrangement_seconds(len(P)) < QUICK_SECONDS)
     except RuntimeError:  # "Mesh boolean failed"
         timings["exact.union_refused"] = time.perf_counter() - t
         return None, P, None
-    if not _certify_compact(res, (V, Fo))["ok"]:
+    res.report["timings"]["union"] = time.perf_counter() - t
+    tc = time.perf_counter()
+    cert = _certify_compact(res, (V, Fo))
+    if not cert["ok"]:
         timings["exact.union_uncertified"] = time.perf_counter() - t
         return None, P, None
-    res.report["timings"]["union"] = time.perf_counter() - t
+    timings["certify"] = time.perf_counter() - tc
     res.report["arrangement"]["crossing_pairs"] = len(P)
-    return res, P, None
+    return res, P, cert  # repair_exact writes the result as certified here (compacted, the same input)
 
 
 def _shells_first(V, Fo, timings, progress, shells, deadline):
@@ -239,6 +255,7 @@ def _shells_first(V, Fo, timings, progress, shells, deadline):
 
     t = time.perf_counter()
     _tick(progress, "union", 0)  # the worker's own ticks do not reach this process
+    # not quick by its faces: manifold3d's union costs by the crossings, found only after it
     res, why = run_native(shells_union, V, Fo, deadline=deadline, stage="shells union")
     _tick(progress, "union", 1)
     if res is None:
