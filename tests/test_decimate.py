@@ -82,7 +82,7 @@ def test_spheres_soup_readme_example():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,target", [("broken/office_chair.obj", 30000), ("broken/teapot.obj", 500),
+@pytest.mark.parametrize("name,target", [("broken/stanford_bunny_res1_holes.obj", 20000), ("broken/teapot.obj", 500),
                                          ("broken/casting_inverted.off", 500)])
 def test_shared_broken_decimated_certify(name, target):
     """A representative part of the sweep (13 broken meshes x 20,000 / 5,000 / 500, run by
