@@ -8,9 +8,16 @@ The shell of thickness T around a manifold sheet patch S (V, F) is the closed me
 - a wall on each boundary edge (a, b): the quads a⁺ a b b⁺ and a a⁻ b⁻ b, each split into two
   triangles, so the sheet's free edge lies on the wall.
 
-**Bound.** Each vertex of a shell face is p + (T/2)·s·n_p with p a corner of one face or edge of S
-and s ∈ {−1, 0, 1}; a point of the face is Σ λ_i (p_i + (T/2) s_i n_i) = p + (T/2) u with p = Σ λ_i p_i on
-that face or edge of S (convex) and |u| = |Σ λ_i s_i n_i| ≤ Σ λ_i = 1. So every point of the shell's
+**Attached edges.** A boundary edge of the sheet that is an edge of the solid it is unioned with
+(``attached``, :func:`attached_edges`) is not free: a flat wall through it only touches the solid
+along that line, and the union keeps two shells touching there. At each vertex a of such an edge the
+wall's middle vertex is a° = a + (T/2)·c_a instead of a, c_a the unit sum of the in-plane outward
+co-normals (b − a) × n_f of its attached edges: the wall bulges T/2 past the edge, into the solid,
+and the union overlaps it (one shell, a manifold join). Free edges keep the flat wall.
+
+**Bound.** Each vertex of a shell face is p + (T/2)·u_p with p a corner of one face or edge of S
+and |u_p| ≤ 1 (±n_p, 0, or a bulge's c_p); a point of the face is Σ λ_i (p_i + (T/2) u_i) = p + (T/2) u with
+p = Σ λ_i p_i on that face or edge of S (convex) and |u| = |Σ λ_i u_i| ≤ Σ λ_i = 1. So every point of the shell's
 surface is within T/2 of S, and every point p = Σ λ_i p_i of S is within T/2 of the shell (of the top
 face's point Σ λ_i (p_i + (T/2) n_i)): Hausdorff both ways ≤ T/2, whatever the curvature. The offset
 points are rounded to the lattice of :func:`meshfix.extract.shell_lattice.snap_step` (where the direct
@@ -87,7 +94,7 @@ class OffsetShell:
     report: dict
 
 
-def offset_shell(V, F, thickness: float, *, rounds: int = ROUNDS) -> OffsetShell:
+def offset_shell(V, F, thickness: float, *, rounds: int = ROUNDS, attached=None) -> OffsetShell:
     """The direct shell of the sheet (V, F) where it is embedded, and the faces left to the pieces.
 
     Parameters
@@ -98,6 +105,9 @@ def offset_shell(V, F, thickness: float, *, rounds: int = ROUNDS) -> OffsetShell
     thickness : float
         Absolute.
     rounds : int
+    attached : (k, 2) int64, optional
+        Boundary edges of the sheet (vertex pairs, either order) that are edges of the solid it is
+        unioned with (:func:`attached_edges`): their walls bulge into it.
 
     Returns
     -------
@@ -117,6 +127,7 @@ def offset_shell(V, F, thickness: float, *, rounds: int = ROUNDS) -> OffsetShell
     V = np.ascontiguousarray(V, np.float64)
     F = np.asarray(F, np.int64).reshape(-1, 3)
     m = len(F)
+    attached = np.zeros((0, 2), np.int64) if attached is None else np.asarray(attached, np.int64).reshape(-1, 2)
     bad = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
     why = {"repeated_vertex": int(bad.sum())}
     VS, FS = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
@@ -130,7 +141,7 @@ def offset_shell(V, F, thickness: float, *, rounds: int = ROUNDS) -> OffsetShell
         if bad.all():
             break
         good = np.flatnonzero(~bad)
-        owner, VT, FT, GT = _build(V, F[good], thickness, scale)
+        owner, VT, FT, GT = _build(V, F[good], thickness, scale, attached)
         flat = _zero_area(VT, FT)  # (q,) bool
         flip = _flipped(V, F[good], VT, FT[:2 * len(good)])  # (k,) bool: top or bottom against the face
         # the sheet's good faces go into the test with the shell: one crossing it is not inside it
@@ -166,7 +177,7 @@ def offset_shell(V, F, thickness: float, *, rounds: int = ROUNDS) -> OffsetShell
     thin = (scale < 1)[np.unique(F[~bad])] if (~bad).any() else np.zeros(0, bool)
     report = {"faces": m, "direct_faces": int(m - bad.sum()), "fallback_faces": int(bad.sum()),
               "fallback_why": {k: v for k, v in why.items() if v}, "rounds": done,
-              "thinned_vertices": int(thin.sum()),
+              "thinned_vertices": int(thin.sum()), "attached_edges": len(attached),
               "min_scale": float(scale[np.unique(F[~bad])].min()) if (~bad).any() else None,
               "seconds": time.perf_counter() - t0}
     return OffsetShell(V=VS, F=FS, fallback=bad, report=report)
@@ -265,19 +276,20 @@ def _normals(V, G) -> tuple[np.ndarray, np.ndarray]:
     return N / np.maximum(norm, 1e-300)[:, None], cancel
 
 
-def _build(V, G, thickness: float, scale):
+def _build(V, G, thickness: float, scale, attached):
     """The direct shell of the manifold faces G, and the test mesh (the shell with every sheet vertex).
 
     Returns
     -------
     owner : (q,) int64
         The face of G each shell face belongs to (top, bottom, then 4 per boundary edge).
-    VT : (3u, 3) float64
-        Top offsets, bottom offsets, then the sheet's own vertices (u used vertices).
+    VT : (4u, 3) float64
+        Top offsets, bottom offsets, the sheet's own vertices (u used vertices), then their bulges
+        (those on attached edges; the others unused).
     FT : (q, 3) int64
         The shell on VT.
     GT : (k, 3) int64
-        G itself on VT (its last u vertices).
+        G itself on VT (its third block).
     """
     h = thickness / 2.0
     used = np.unique(G)
@@ -289,16 +301,89 @@ def _build(V, G, thickness: float, scale):
     q = snap_step(thickness)
     P = V[used]
     D = (h * scale[used])[:, None] * N[used]  # (u, 3)
-    VT = np.concatenate([snap_points(P + D, q), snap_points(P - D, q), P])
     H = np.stack([L, np.roll(L, -1, axis=1)], axis=2).reshape(-1, 2)  # (3k, 2) half-edges a -> b
     edge, count = _edges(H)
     border = np.flatnonzero(count[edge] == 1)
     a, b = H[border, 0], H[border, 1]
-    ap, bp, am, bm, a0, b0 = a, b, a + u, b + u, a + 2 * u, b + 2 * u
+    C, on = _bulges(V, G, used, border, a, b, attached)  # (u, 3) unit or zero; (e,) bool: attached
+    VT = np.concatenate([snap_points(P + D, q), snap_points(P - D, q), P,
+                         snap_points(P + (h * scale[used])[:, None] * C, q)])
+    ap, bp, am, bm = a, b, a + u, b + u
+    a0 = np.where(on, a + 3 * u, a + 2 * u)  # an attached edge's wall through the bulges, a free one's
+    b0 = np.where(on, b + 3 * u, b + 2 * u)  # through the sheet's own vertices
     walls = np.stack([np.c_[ap, a0, b0], np.c_[ap, b0, bp], np.c_[a0, am, bm], np.c_[a0, bm, b0]], axis=1)
-    FT = np.concatenate([L, L[:, ::-1] + u, walls.reshape(-1, 3)])
-    owner = np.r_[np.arange(len(G)), np.arange(len(G)), np.repeat(border // 3, 4)]
+    # where an attached edge meets a free one at v, the walls' ends v⁻ v° v⁺ and v⁺ v v⁻ leave a
+    # hole: two triangles in the plane of v's normal and bulge close it (outside the sheet)
+    free_out = a[~on]  # v the start of a free half-edge whose incoming one is attached ...
+    free_in = b[~on]  # ... or the end of one whose outgoing one is attached
+    out_v = free_out[(C[free_out] != 0).any(axis=1)]
+    in_v = free_in[(C[free_in] != 0).any(axis=1)]
+    gussets = np.concatenate([np.c_[out_v + 0, out_v + 3 * u, out_v + 2 * u], np.c_[out_v + 2 * u, out_v + 3 * u, out_v + u],
+                              np.c_[in_v + 2 * u, in_v + u, in_v + 3 * u], np.c_[in_v + 2 * u, in_v + 3 * u, in_v + 0]])
+    face_out = (border // 3)[~on][(C[free_out] != 0).any(axis=1)]
+    face_in = (border // 3)[~on][(C[free_in] != 0).any(axis=1)]
+    FT = np.concatenate([L, L[:, ::-1] + u, walls.reshape(-1, 3), gussets])
+    owner = np.r_[np.arange(len(G)), np.arange(len(G)), np.repeat(border // 3, 4), face_out, face_out, face_in, face_in]
     return owner, VT, FT, L + 2 * u
+
+
+def _bulges(V, G, used, border, a, b, attached):
+    """(u, 3): at each used vertex on an attached boundary edge, the unit sum of those edges' in-plane
+    outward co-normals (b − a) × n_f, zero elsewhere; and (e,) bool: which border half-edges a -> b
+    (local vertices) are attached."""
+    C = np.zeros((len(used), 3))
+    if not len(attached) or not len(border):
+        return C, np.zeros(len(border), bool)
+    n = np.int64(len(V))
+    lo, hi = attached.min(axis=1), attached.max(axis=1)
+    ga, gb = used[a], used[b]
+    on = np.isin(np.minimum(ga, gb) * n + np.maximum(ga, gb), lo * n + hi)
+    if not on.any():
+        return C, on
+    f = G[border[on] // 3]  # (e, 3)
+    nf = np.cross(V[f[:, 1]] - V[f[:, 0]], V[f[:, 2]] - V[f[:, 0]])
+    co = np.cross(V[gb[on]] - V[ga[on]], nf)
+    co /= np.maximum(np.linalg.norm(co, axis=1), 1e-300)[:, None]
+    np.add.at(C, a[on], co)
+    np.add.at(C, b[on], co)
+    norm = np.linalg.norm(C, axis=1)
+    C[norm > 0] /= norm[norm > 0, None]
+    return C, on
+
+
+def attached_edges(VS, FS, V, F) -> np.ndarray:
+    """(k, 2) int64: the boundary edges of the sheet (VS, FS), as pairs of its vertices, whose two ends
+    are, by coordinates, the two ends of an edge of a face of the solid (V, F).
+
+    Example
+    -------
+    >>> VS = np.array([[0.0, 0, 0], [1, 0, 0], [0, 0, 1]]); FS = np.array([[0, 1, 2]])
+    >>> V = np.array([[0.0, 0, 0], [1, 0, 0], [0, -1, 0]]); F = np.array([[0, 2, 1]])
+    >>> attached_edges(VS, FS, V, F).tolist()
+    [[0, 1]]
+    """
+    FS = np.asarray(FS, np.int64).reshape(-1, 3)
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    if not len(FS) or not len(F):
+        return np.zeros((0, 2), np.int64)
+    H = np.stack([FS, np.roll(FS, -1, axis=1)], axis=2).reshape(-1, 2)
+    edge, count = _edges(H)
+    E = H[count[edge] == 1]  # (e, 2) boundary half-edges
+    # the solid's vertex (by exact coordinates) of each sheet vertex, or -1
+    keys = {tuple(x): i for i, x in enumerate(np.asarray(V, np.float64).tolist())}
+    mine = np.unique(E)
+    to = np.full(len(VS), -1, np.int64)
+    to[mine] = [keys.get(tuple(x), -1) for x in np.asarray(VS, np.float64)[mine].tolist()]
+    A, B = to[E[:, 0]], to[E[:, 1]]
+    ok = (A >= 0) & (B >= 0)
+    if not ok.any():
+        return np.zeros((0, 2), np.int64)
+    n = np.int64(len(V))
+    S = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    solid = np.unique(S[:, 0] * n + S[:, 1])
+    hit = ok.copy()
+    hit[ok] = np.isin(np.minimum(A[ok], B[ok]) * n + np.maximum(A[ok], B[ok]), solid)
+    return E[hit]
 
 
 def _crossings_near(V, F, moved) -> np.ndarray:

@@ -57,7 +57,7 @@ import numpy as np
 
 from meshfix.defaults import DEFAULT_THICKNESS
 from meshfix.errors import MeshError, OptionError
-from meshfix.extract.offset_shell import offset_shell, vertex_fans
+from meshfix.extract.offset_shell import attached_edges, offset_shell, vertex_fans
 from meshfix.extract.shell_lattice import snap_points, snap_step
 from meshfix.face_source import ON_PLANE, off_plane
 from meshfix.geometry import face_areas as _areas
@@ -245,10 +245,11 @@ def shell_manifolds(V, F, thickness: float, *, only=None) -> list:
     return pieces
 
 
-def shell_solids(V, F, thickness: float, *, direct: bool = True, plan=None) -> tuple[list, dict]:
+def shell_solids(V, F, thickness: float, *, direct: bool = True, plan=None, attached=None) -> tuple[list, dict]:
     """The shell of the sheet (V, F) as manifold3d solids to union: the direct shell
     (:func:`meshfix.extract.offset_shell.offset_shell`, or ``plan``, its result when already computed)
-    where it is embedded, and the convex pieces of the faces it leaves (all faces with ``direct=False``).
+    where it is embedded, and the convex pieces of the faces it leaves (all faces with ``direct=False``);
+    ``attached`` as in :func:`~meshfix.extract.offset_shell.offset_shell`.
 
     Returns
     -------
@@ -263,7 +264,7 @@ def shell_solids(V, F, thickness: float, *, direct: bool = True, plan=None) -> t
     fallback = np.ones(len(F), bool)
     solids, note = [], None
     if direct and len(F):
-        plan = offset_shell(V, F, thickness) if plan is None else plan
+        plan = offset_shell(V, F, thickness, attached=attached) if plan is None else plan
         note, fallback = plan.report, plan.fallback
         if len(plan.F):
             mesh = manifold3d.Mesh64(plan.V, np.ascontiguousarray(plan.F, np.uint64))
@@ -347,7 +348,9 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float, *, direct: bool = T
     direct : bool
         As in :func:`thicken`.
     plan : meshfix.extract.offset_shell.OffsetShell, optional
-        The direct shell of (VS, FS), when the caller computed it (to estimate the union's time).
+        The direct shell of (VS, FS), when the caller computed it (to estimate the union's time), with
+        ``attached=attached_edges(VS, FS, V, F)``; else it is built so (the walls on the sheet's edges
+        that are edges of (V, F) bulge into it, so that the union fuses them).
     keep_planes : bool
         Where manifold3d's union moves a corner of a face of (V, F) more than
         :data:`meshfix.face_source.ON_PLANE` of the diagonal off that face's plane, CGAL's boolean does
@@ -370,7 +373,8 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float, *, direct: bool = T
     V = np.ascontiguousarray(V, np.float64)
     F = np.asarray(F, np.int64).reshape(-1, 3)
     birth = np.asarray(birth, np.int64)
-    pieces, shell_note = shell_solids(VS, FS, thickness, direct=direct, plan=plan)
+    attached = attached_edges(VS, FS, V, F) if direct and plan is None else None
+    pieces, shell_note = shell_solids(VS, FS, thickness, direct=direct, plan=plan, attached=attached)
     first_id = int(manifold3d.Manifold.reserve_ids(2))
     solids = []
     if len(F):

@@ -315,16 +315,28 @@ def _sphere_with_flap():
     return np.vstack([V, top]), np.vstack([F, ring[np.array(strip)]])
 
 
-def test_a_sheet_attached_to_a_curved_solid_keeps_its_corners_on_their_planes():
-    """A flap attached to a sphere, thickened and unioned: the shell's pieces meet the sphere's faces in
+def test_a_sheet_attached_to_a_curved_solid_keeps_its_corners_on_their_planes(monkeypatch):
+    """A flap attached to a sphere, thickened from convex pieces (the shell of faces the direct offset
+    shell leaves; forced here for all its faces) and unioned: the pieces meet the sphere's faces in
     clusters of points closer than manifold3d's precision, and its union merges them, moving kept
     corners off their faces' planes (1e-13 of the diagonal here; suzanne in ../shared: 9.7e-13). The
     union is then CGAL's, and every kept corner lies on its source face's plane."""
+    from meshfix.extract.exact import sheet_union
+    from meshfix.extract.offset_shell import OffsetShell
+
+    def pieces_only(V, F, thickness, **_):
+        """The direct shell's plan with every face left to the convex pieces."""
+        F = np.asarray(F).reshape(-1, 3)
+        return OffsetShell(V=np.zeros((0, 3)), F=np.zeros((0, 3), np.int64), fallback=np.ones(len(F), bool),
+                           report={"faces": len(F), "direct_faces": 0, "fallback_faces": len(F)})
+
+    monkeypatch.setattr(sheet_union, "offset_shell", pieces_only)
     V, F = _sphere_with_flap()
     r = repair(V, F, method="exact", thickness=0.004)
     assert r.certified, r.report["certificate"]["failed"]
     shell = r.report["thin_sheets"]["shell"]
     assert r.report["thin_sheets"]["action"] == "thickened"
+    assert shell["direct_shell_faces"] == 0 and shell["pieces"] > 0
     assert shell["manifold3d_off_plane"] > 10 * PLANE_TOL and shell["union"] == "cgal"
     s = r.face_source
     assert (s >= 0).sum() == r.report["kept"]["faces"] and np.isin(np.arange(len(F) - 20), s).all()

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import meshfix
+from meshfix import synthetic
 from meshfix.extract.offset_shell import offset_shell, vertex_fans
 from meshfix.extract.shell_lattice import SNAP
 from meshfix.extract.thicken import thicken
@@ -180,3 +181,73 @@ def test_bend_tighter_than_half_thickness_is_thinned_there():
     direct = r.report["thin_sheets"]["shell"]["direct"]
     assert direct["fallback_faces"] == 0 and direct["thinned_vertices"] > 0 and direct["min_scale"] < 1
     _within_half(r, V, F, 0.12, np.random.default_rng(19))
+
+
+def _strip_on(V, row, up):
+    """A strip of 2 (k - 1) triangles standing on the vertices ``row`` (sharing them), its far side
+    ``row`` moved by ``up`` (k, 3)."""
+    k, n = len(row), len(V)
+    ring = np.r_[row, n + np.arange(k)]
+    strip = [f for i in range(k - 1) for f in ([i, i + 1, k + i + 1], [i, k + i + 1, k + i])]
+    return np.vstack([V, V[row] + up]), ring[np.array(strip)]
+
+
+def box_with_ridge_fin():
+    """A subdivided box (192 faces) with a fin on its ridge y = z = 0.5 (8 faces on its 5 vertices
+    there), bisecting the ridge's outer angle: the flat wall through the ridge, perpendicular to the
+    fin, met the box along the ridge alone (manifold3d's union fused them all the same)."""
+    V, F = synthetic.subdivided_box()
+    row = np.flatnonzero((np.abs(V[:, 2] - 0.5) < 1e-12) & (np.abs(V[:, 1] - 0.5) < 1e-12))
+    row = row[np.argsort(V[row, 0])]
+    V2, S = _strip_on(V, row, np.tile([0.0, 0.2, 0.2], (len(row), 1)))
+    return V2, np.vstack([F, S]), S
+
+
+def sphere_with_fin():
+    """An icosphere (320 faces) with one triangle on one of its edges, standing straight out (its apex
+    1.3 times the edge's midpoint): the flat wall was tangent to the sphere along that edge."""
+    V, F = synthetic.icosphere(2)
+    a, b = F[0, :2]
+    V2 = np.vstack([V, 1.3 * (V[a] + V[b]) / 2])
+    S = np.array([[b, a, len(V)]])
+    return V2, np.vstack([F, S]), S
+
+
+@pytest.mark.parametrize("case", [box_with_ridge_fin, sphere_with_fin], ids=["box_ridge", "sphere"])
+def test_sheet_attached_along_edges_is_fused_to_the_solid(case):
+    """A sheet standing on a solid along a row of the solid's edges: the walls of its shell on those
+    edges bulge T/2 into the solid, so the union is one shell (with a flat wall through the edges,
+    which only touched the solid along them, the sphere's union kept two); certified, within T/2 of
+    the input."""
+    V, F, S = case()
+    r = meshfix.repair(V, F, method="exact", thickness="2%")
+    assert r.certified, r.report["certificate"]["failed"]
+    assert r.report["certificate"]["checks"]["components"]["shells"] == 1
+    note = r.report["thin_sheets"]
+    assert note["action"] == "thickened" and note["shell"]["direct"]["attached_edges"] == max(1, len(S) // 2)
+    T = note["thickness"]
+    Q = np.concatenate([r.V, _samples(r.V, r.F, 4000, np.random.default_rng(21))])
+    assert _distance(V, F, Q).max() <= T / 2 * (1 + 2 * SNAP)
+
+
+def test_attached_edges_bulge_and_free_edges_stay_flat():
+    """On a square sheet with one edge attached: the wall's middle vertices there move T/2 along the
+    outward co-normal, the free edges keep the sheet's own vertices on their walls, and two triangles
+    at each end close the shell: closed, oriented, without crossings, its vertices within T/2."""
+    from meshfix.extract.intersections import crossing_pairs
+
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    F = np.array([[0, 1, 2], [0, 2, 3]])
+    T = 0.1
+    flat = offset_shell(V, F, T)
+    bulged = offset_shell(V, F, T, attached=np.array([[1, 0]]))
+    assert bulged.report["attached_edges"] == 1 and not bulged.fallback.any()
+    assert len(bulged.F) == len(flat.F) + 4
+    new = sorted({tuple(x) for x in bulged.V.tolist()} - {tuple(x) for x in flat.V.tolist()})
+    assert np.abs(np.array(new) - [[0.0, -T / 2, 0.0], [1.0, -T / 2, 0.0]]).max() <= T / 2 * 2 * SNAP
+    assert {tuple(x) for x in V.tolist()} <= {tuple(x) for x in bulged.V.tolist()}
+    assert _distance(V, F, bulged.V).max() <= T / 2 * (1 + 2 * SNAP)
+    H = np.stack([bulged.F, np.roll(bulged.F, -1, axis=1)], axis=2).reshape(-1, 2)
+    keys = {tuple(h) for h in H.tolist()}
+    assert len(keys) == len(H) and all((b, a) in keys for a, b in keys)
+    assert len(crossing_pairs(bulged.V, bulged.F)) == 0

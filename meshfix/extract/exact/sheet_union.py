@@ -17,7 +17,7 @@ from meshfix.defaults import DEFAULT_SHEETS
 from meshfix.errors import MeshError
 from meshfix.extract.exact.budget import Deadline, ExactTimeout, run_native
 from meshfix.extract.exact.thin_sheets import double_sided_faces
-from meshfix.extract.offset_shell import offset_shell
+from meshfix.extract.offset_shell import attached_edges, offset_shell
 from meshfix.extract.thicken import resolve_thickness, union_with_sheets
 from meshfix.geometry import face_areas as _areas
 
@@ -90,7 +90,8 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
     n_kept = int(res.report["kept"]["faces"])
     deadline = deadline or Deadline()
     try:  # the direct shell first (seconds: 5 s on face_scan_open's 51,712 faces), to estimate the union
-        plan = run_native(offset_shell, thin.V, thin.F, T, deadline=deadline, stage="thin sheets")
+        plan = run_native(offset_shell, thin.V, thin.F, T, attached=attached_edges(thin.V, thin.F, res.V, res.F),
+                          deadline=deadline, stage="thin sheets")
     except MeshError as exc:
         note.update(action="failed", reason=str(exc))
         return res, None, note
