@@ -12,18 +12,8 @@ import os
 import sys
 import warnings
 
+from meshfix.cli.commands import SUBCOMMANDS, SUMMARY
 from meshfix.errors import MeshError, OptionError
-
-# (name, module): each module defines add_parser(subparsers) that sets a `run` default.
-SUBCOMMANDS = (
-    ("info", "meshfix.cli.info"),
-    ("winding", "meshfix.cli.winding"),
-    ("render", "meshfix.cli.render"),
-    ("repair", "meshfix.cli.repair"),
-    ("compare", "meshfix.cli.compare"),
-    ("batch", "meshfix.cli.batch"),
-    ("warmup", "meshfix.cli.warmup"),
-)
 
 EXIT_ERROR = 1
 """Exit code of every expected error: bad input, an unreadable or unwritable file, a bad option value."""
@@ -47,10 +37,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"meshfix: error: {message} (see '{self.prog} --help')\n")
 
 
-def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+def build_parser(command: str | None = None, *, summaries: bool = False) -> argparse.ArgumentParser:
     """The command-line parser; with ``command`` (a name from :data:`SUBCOMMANDS`) only that
     subcommand's, which spares a run the other subcommands' imports (``meshfix batch``'s pool and
-    signal handling: about 0.1 s of every warm repair)."""
+    signal handling: about 0.1 s of every warm repair). With ``summaries``, every subcommand by its
+    summary alone (:data:`~meshfix.cli.commands.SUMMARY`), importing none: enough for
+    ``meshfix --help``, ``--version`` and a mistyped command, and no numpy is loaded for them."""
     parser = _Parser(
         prog="meshfix",
         description=(
@@ -64,6 +56,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, module in SUBCOMMANDS:
         if command is not None and name != command:
+            continue
+        if summaries:
+            sub.add_parser(name, help=SUMMARY[name])
             continue
         try:
             mod = importlib.import_module(module)
@@ -82,7 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     warnings.filterwarnings("ignore", message="The TBB threading layer requires")
     words = sys.argv[1:] if argv is None else argv
     command = next((w for w in words if not w.startswith("-")), None)
-    parser = build_parser(command if command in dict(SUBCOMMANDS) else None)
+    known = command in dict(SUBCOMMANDS)
+    parser = build_parser(command if known else None, summaries=not known)
     args = parser.parse_args(argv)
     if not getattr(args, "run", None):
         parser.print_help(sys.stderr)

@@ -28,6 +28,7 @@ from meshfix.cli._common import (
     stdout,
     thickness_option,
 )
+from meshfix.cli.commands import SUMMARY
 from meshfix.errors import MeshError
 from meshfix.io import WRITE_FORMATS
 
@@ -40,7 +41,7 @@ FAILURES_SHOWN = 20
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "batch",
-        help="repair many files, on a local process pool or a Dask cluster",
+        help=SUMMARY["batch"],
         description=(
             "Repair every input into the folder OUTDIR (-o). Each file runs isolated in a child process, so "
             "a file that cannot be read, crashes, runs past --timeout or exhausts --max-memory "

@@ -16,6 +16,7 @@ from meshfix.cli._common import (
     read_input,
     stdout,
 )
+from meshfix.cli.commands import SUMMARY
 from meshfix.errors import MeshError
 from meshfix.defaults import DEFAULT_RESOLUTION
 from meshfix.io import atomic_write_bytes
@@ -31,7 +32,7 @@ DEFAULT_METHODS = "exact,harnack,mc"
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "compare",
-        help="compare the exact method, the sparse extraction and dense marching cubes",
+        help=SUMMARY["compare"],
         description=(
             "Repair IN with each method (exact: the input's own triangles plus hole fills, run "
             "once; harnack: sparse grid extraction with exact crossings; mc: dense libigl "

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from meshfix.cli._common import add_read_options, read_input, stderr, stdout
+from meshfix.cli.commands import SUMMARY
 
 # (key, label, is a defect when nonzero / false)
 ROWS = (
@@ -33,7 +34,7 @@ ROWS = (
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "info",
-        help="count the defects of a mesh",
+        help=SUMMARY["info"],
         description=(
             "Read a mesh and count what is broken: holes, non-manifold edges and vertices, "
             "duplicate and degenerate faces, misoriented edges, self-intersections; and list what "

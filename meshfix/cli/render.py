@@ -18,6 +18,7 @@ from meshfix.cli._common import (
     stderr,
     stdout,
 )
+from meshfix.cli.commands import SUMMARY
 from meshfix.defaults import (
     DEFAULT_EPSILON,
     DEFAULT_FOV,
@@ -52,7 +53,7 @@ RENDER_MAX_STEPS = 2000
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "render",
-        help="ray-trace the repaired surface (faces + hole fills) to a PNG",
+        help=SUMMARY["render"],
         description=(
             "Render the w > 1/2 surface of MESH, the surface that 'meshfix repair' produces: "
             "Embree finds the input faces, Harnack tracing (Gillespie et al. 2024) finds the "

@@ -25,6 +25,7 @@ from meshfix.cli._common import (
     thickness_option,
     stdout,
 )
+from meshfix.cli.commands import SUMMARY
 from meshfix.errors import MeshError
 from meshfix.face_source import check_face_map_path, write_face_map
 from meshfix.io import FLOAT32_FORMATS, WRITE_FORMATS, TopologyLostWarning, atomic_write_bytes, check_write_format, mesh_bytes
@@ -37,7 +38,7 @@ EXIT_UNCERTIFIED = 3
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "repair",
-        help="repair a mesh into a certified watertight manifold",
+        help=SUMMARY["repair"],
         description=(
             "Orient the faces, then either keep the input's own triangles where they bound "
             "the solid w > 1/2 of the generalized winding number and fill the holes on its "

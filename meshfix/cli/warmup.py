@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 
 from meshfix.cli._common import add_quiet, progress_bar, stdout
+from meshfix.cli.commands import SUMMARY
 
 
 def add_parser(subparsers) -> None:
@@ -12,7 +13,7 @@ def add_parser(subparsers) -> None:
 
     p = subparsers.add_parser(
         "warmup",
-        help="compile the numba kernels ahead of time (first run after install)",
+        help=SUMMARY["warmup"],
         description=(
             "Compile, or load from numba's on-disk cache, the kernels of each group: "
             + "; ".join(f"{g.name}: {g.what} (about {g.estimate:.0f} s to compile)" for g in GROUPS)

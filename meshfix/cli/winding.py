@@ -7,6 +7,7 @@ import io
 from pathlib import Path
 
 from meshfix.cli._common import add_read_options, check_distinct, check_writable, read_input, stdout
+from meshfix.cli.commands import SUMMARY
 from meshfix.errors import MeshError
 from meshfix.io import atomic_write_bytes
 from meshfix.points import read_points
@@ -16,7 +17,7 @@ from meshfix.defaults import WINDING_METHODS as METHODS
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "winding",
-        help="winding numbers of a mesh at query points",
+        help=SUMMARY["winding"],
         description=(
             "Evaluate the generalized winding number w of MESH (Jacobson et al. 2013) at the "
             "points of Q (one x y z per row) and save w as a (k,) float64 .npy file. w is about "

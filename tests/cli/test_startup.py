@@ -58,6 +58,30 @@ def test_usage_imports_no_heavy_module(argv):
     assert got["code"] in (0, 2)
 
 
+@pytest.mark.parametrize("argv", [["--help"], ["--version"], [], ["--no-such-flag"], ["no-such-command"]])
+def test_top_level_usage_imports_no_numpy(argv):
+    """``meshfix --help`` lists the subcommands by their summaries alone: no subcommand module, and so
+    no numpy, is imported for it."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    probe = _PROBE.replace("json.loads(sys.argv[2])", '["numpy", "meshfix.io", "meshfix.cli.repair"]')
+    probe = probe.replace("m.split('.')[0] for m in sys.modules", "m for m in sys.modules")
+    out = subprocess.run([sys.executable, "-c", probe, json.dumps(argv), "[]"],
+                         capture_output=True, text=True, env=env, timeout=120, check=True)
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["heavy"] == [] and got["code"] in (0, 2)
+
+
+def test_summaries_parser_matches_the_full_one():
+    """The summaries-only parser offers the same subcommands with the same help lines as the full one."""
+    from meshfix.cli import build_parser
+
+    def lines(parser):
+        sub = next(a for a in parser._actions if a.dest == "command")
+        return [(c.dest, c.help) for c in sub._choices_actions]
+
+    assert lines(build_parser(summaries=True)) == lines(build_parser())
+
+
 def test_every_subcommand_is_offered():
     """Invariant: the light parser still offers every subcommand (none is dropped because its
     module failed to import)."""
