@@ -27,14 +27,17 @@ try:
     code = main(json.loads(sys.argv[1]))
 except SystemExit as exc:
     code = exc.code
-heavy = sorted({m.split('.')[0] for m in sys.modules} & set(json.loads(sys.argv[2])))
+loaded = set(sys.modules) | {m.split('.')[0] for m in sys.modules}
+heavy = sorted(loaded & set(json.loads(sys.argv[2])))
 print(json.dumps({"code": code, "heavy": heavy}))
 """
 
 
-def _loaded(argv: list[str]) -> dict:
+def _loaded(argv: list[str], watch=HEAVY) -> dict:
+    """Exit code of ``main(argv)`` in a fresh interpreter, and which of the modules ``watch`` (full
+    names, or top-level packages) it imported."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    out = subprocess.run([sys.executable, "-c", _PROBE, json.dumps(argv), json.dumps(HEAVY)],
+    out = subprocess.run([sys.executable, "-c", _PROBE, json.dumps(argv), json.dumps(list(watch))],
                          capture_output=True, text=True, env=env, timeout=120, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -62,12 +65,7 @@ def test_usage_imports_no_heavy_module(argv):
 def test_top_level_usage_imports_no_numpy(argv):
     """``meshfix --help`` lists the subcommands by their summaries alone: no subcommand module, and so
     no numpy, is imported for it."""
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    probe = _PROBE.replace("json.loads(sys.argv[2])", '["numpy", "meshfix.io", "meshfix.cli.repair"]')
-    probe = probe.replace("m.split('.')[0] for m in sys.modules", "m for m in sys.modules")
-    out = subprocess.run([sys.executable, "-c", probe, json.dumps(argv), "[]"],
-                         capture_output=True, text=True, env=env, timeout=120, check=True)
-    got = json.loads(out.stdout.strip().splitlines()[-1])
+    got = _loaded(argv, watch=("numpy", "meshfix.io", "meshfix.cli.repair"))
     assert got["heavy"] == [] and got["code"] in (0, 2)
 
 
@@ -92,31 +90,19 @@ def test_every_subcommand_is_offered():
     assert set(sub.choices) == {name for name, _ in SUBCOMMANDS}
 
 
-def test_small_info_imports_no_numba_or_scipy(tmp_path):
-    """``meshfix info`` of a small mesh (below the compiled paths' thresholds) runs in numpy: its
-    components, loops and fans without scipy, its crossing filter without numba (issue 19)."""
+@pytest.mark.parametrize("subdivisions,unloaded", [(2, {"numba", "scipy"}), (6, {"numba", "scipy", "igl"})])
+def test_info_imports_no_numba_scipy_or_libigl(tmp_path, subdivisions, unloaded):
+    """``meshfix info`` of a small mesh (317 faces, below the compiled paths' thresholds) runs in
+    numpy: its components, loops and fans without scipy, its crossing filter without numba. Of an
+    82k-face mesh too (above the compiled paths' 10k-face threshold, below the 200k faces from which
+    the crossing filter loads numba when it is not loaded yet), and it needs no CGAL: none of numba,
+    scipy or libigl is imported (issue 19: the holey stanford bunny's info in 1 s)."""
     from meshfix import synthetic
 
-    V, F = synthetic.icosphere(2)
+    V, F = synthetic.icosphere(subdivisions)
     path = tmp_path / "holey.obj"
     path.write_text("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in V.tolist())
                     + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in F[3:].tolist()))
     got = _loaded(["info", "--json", str(path)])
     assert got["code"] == 0
-    assert not {"numba", "scipy"} & set(got["heavy"]), got["heavy"]
-
-
-def test_info_of_an_80k_face_mesh_imports_no_numba_scipy_or_libigl(tmp_path):
-    """``meshfix info`` of an 82k-face mesh (above the compiled paths' 10k-face threshold, below the
-    200k faces from which the crossing filter loads numba when it is not loaded yet) runs its
-    crossing filter in numpy and needs no CGAL: none of numba, scipy or libigl is imported (issue 19:
-    the holey stanford bunny's info in 1 s)."""
-    from meshfix import synthetic
-
-    V, F = synthetic.icosphere(6)
-    path = tmp_path / "holey.obj"
-    path.write_text("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in V.tolist())
-                    + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in F[3:].tolist()))
-    got = _loaded(["info", "--json", str(path)])
-    assert got["code"] == 0
-    assert not {"numba", "scipy", "igl"} & set(got["heavy"]), got["heavy"]
+    assert not unloaded & set(got["heavy"]), got["heavy"]

@@ -305,7 +305,6 @@ def _crossed_dropped(fills, F_kept, F_arr, lab) -> np.ndarray:
     faces : (k,) int64
         Indices into ``F_arr``.
     """
-
     dropped = np.flatnonzero(~lab.keep)
     none = np.zeros(0, np.int64)
     if len(fills.F) == 0 or len(dropped) == 0:
