@@ -2,7 +2,7 @@
 
 Cases: every mesh of ../shared/meshes/broken and wild, and the generated defects. Tools: meshfix ``exact`` (fill ``sheet``, and ``fair``), meshfix ``harnack`` at N=256, libigl
 marching cubes (``mc``) at N=128 (dense N=256 costs ~15 s a mesh), pymeshfix, MeshLab's close-holes
-(pymeshlab), CGAL's alpha wrap (alpha = diag/100, offset = diag/2000) and point-cloud-utils'
+(pymeshlab), MeshLib (degeneracies, self-intersections, then holes), CGAL's alpha wrap (alpha = diag/100, offset = diag/2000) and point-cloud-utils'
 ``make_mesh_watertight`` (its default resolution 20000). Per case and tool:
 
 - time (s), end to end (the median of ``--repeat`` runs for the tools in ``TIMED``);
@@ -32,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _cases import PAIRS, generated, shared
-from _results import stamp, stamp_line
+from _results import commit, stamp, stamp_line
 
 from meshfix.extract.certify import certify
 from meshfix.extract.intersections import crossing_pairs
@@ -102,6 +102,25 @@ def run_alpha_wrap(V, F, args):
     return m.V, m.F, {}
 
 
+def run_meshlib(V, F, args):
+    """MeshLib's repair as its users chain it: degeneracies fixed (deviation <= 1e-5 of the diagonal),
+    self-intersections fixed (``SelfIntersections.fix``, its defaults), then every hole filled
+    (``fillHole``, its default metric)."""
+    import meshlib.mrmeshnumpy as mn
+    import meshlib.mrmeshpy as mr
+
+    mesh = mn.meshFromFacesVerts(np.ascontiguousarray(F, np.int32), np.ascontiguousarray(V, np.float64))
+    params = mr.FixMeshDegeneraciesParams()
+    params.maxDeviation = 1e-5 * float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    mr.fixMeshDegeneracies(mesh, params)
+    mr.SelfIntersections.fix(mesh, mr.SelfIntersections.Settings())
+    for edge in mesh.topology.findHoleRepresentiveEdges():
+        mr.fillHole(mesh, edge)
+    mesh.pack()
+    return (np.asarray(mn.getNumpyVerts(mesh), np.float64), np.asarray(mn.getNumpyFaces(mesh.topology), np.int64),
+            {})
+
+
 def run_pcu(V, F, args):
     import point_cloud_utils as pcu
 
@@ -117,6 +136,7 @@ TOOLS = {
     "mc": lambda V, F, args: _meshfix("mc", n=args.mc_resolution)(V, F, args),
     "pymeshfix": run_pymeshfix,
     "meshlab_close_holes": run_pymeshlab,
+    "meshlib": run_meshlib,
     "cgal_alpha_wrap": run_alpha_wrap,
     "pcu_watertight": run_pcu,
 }
@@ -135,7 +155,7 @@ def kept_share(V, F, VO, FO, rng) -> float:
 REAL = ("broken/", "wild/")
 """The real broken meshes of ../shared/meshes (issue 16 runs bench_exact over both folders)."""
 
-TIMED = ("exact", "exact_fair", "auto", "harnack", "pymeshfix")
+TIMED = ("exact", "exact_fair", "auto", "harnack", "pymeshfix", "meshlib")
 """Tools whose times the acceptance compares: each runs ``--repeat`` times and the median counts (the
 first call in a process also loads numba's cached kernels)."""
 
@@ -180,7 +200,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3,
                     help=f"runs of each of {', '.join(TIMED)} per case; the median time counts (default 3)")
     ap.add_argument("--update", action="store_true",
-                    help="replace only the rows of the cases run in an existing bench_exact.json")
+                    help="in an existing bench_exact.json, replace only the cells (case and tool) run now")
     args = ap.parse_args(argv)
     tools = [t for t in args.tools.split(",") if t]
     cases = shared(kinds=("broken", "wild")) + generated()
@@ -193,26 +213,37 @@ def main(argv=None) -> int:
         case = {"case": name, "faces_in": len(F), "reference": "clean" if ref is not None else "input",
                 "load": os.getloadavg()[0], "tools": {}}
         for tool in tools:
-            case["tools"][tool] = measure(tool, V, F, ref, args)
-            r = case["tools"][tool]
+            case["tools"][tool] = r = {**measure(tool, V, F, ref, args), "commit": commit()}
             print(json.dumps({"case": name, "tool": tool, **{k: r.get(k) for k in
                   ("seconds", "certified", "faces", "kept", "chamfer", "crossings", "error")}}), flush=True)
         rows.append(case)
     if args.update and (RESULTS / "bench_exact.json").exists():
-        for c in rows:
-            c["rerun"] = True  # measured in a later run than the rest of the table
         old = json.loads((RESULTS / "bench_exact.json").read_text())
-        fresh = {c["case"]: c for c in rows}
-        rows = [fresh.pop(c["case"], c) for c in old["rows"]] + list(fresh.values())
+        rows = merge_rows(old["rows"], rows)
+        tools = list(dict.fromkeys([*old.get("tools", TOOLS), *tools]))
     result = stamp({"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                                 "note": "2 shared cores, other jobs running; 1-minute load average per case"},
                     "resolution": args.resolution, "mc_resolution": args.mc_resolution, "repeat": args.repeat,
-                    "pairs": PAIRS, "rows": rows})
+                    "pairs": PAIRS, "tools": tools, "rows": rows})
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "bench_exact.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     (RESULTS / "bench_exact.md").write_text(markdown(result, tools))
     print(f"wrote {RESULTS / 'bench_exact.json'} and {RESULTS / 'bench_exact.md'}")
     return 0
+
+
+def merge_rows(old: list[dict], new: list[dict]) -> list[dict]:
+    """``old``'s rows with the cells measured in ``new`` replacing theirs (tool by tool), new cases appended.
+
+    Each cell keeps the commit it was measured at, so a table of several runs says which is which.
+    """
+    fresh = {c["case"]: c for c in new}
+    rows = []
+    for c in old:
+        n = fresh.pop(c["case"], None)
+        rows.append(c if n is None else {**c, "faces_in": n["faces_in"], "load": n["load"],
+                                         "tools": {**c["tools"], **n["tools"]}})
+    return rows + list(fresh.values())
 
 
 def _cell(r: dict) -> str:
@@ -239,8 +270,15 @@ def markdown(result: dict, tools) -> str:
              "face cap).", "",
              "| case | faces in | " + " | ".join(tools) + " |", "|---|---:|" + "---|" * len(tools)]
     for c in result["rows"]:
-        name = c["case"] + (" (rerun)" if c.get("rerun") else "")
-        lines.append(f"| {name} | {c['faces_in']} | " + " | ".join(_cell(c["tools"][t]) for t in tools) + " |")
+        lines.append(f"| {c['case']} | {c['faces_in']} | "
+                     + " | ".join(_cell(c["tools"][t]) if t in c["tools"] else "–" for t in tools) + " |")
+    commits = {}
+    for c in result["rows"]:
+        for t, r in c["tools"].items():
+            commits.setdefault(r.get("commit", "before cells were stamped"), set()).add(t)
+    if len(commits) > 1:
+        lines += ["", "Cells come from more than one run (`--update`): " + "; ".join(
+            f"{', '.join(sorted(ts))} at `{k[:12]}`" for k, ts in commits.items()) + "."]
     lines += ["", "## Acceptance figures (issue 10)", ""]
     broken = [c for c in result["rows"] if c["case"].startswith(REAL)]
     ok_exact = [c["case"] for c in broken if c["tools"].get("exact", {}).get("certified")]
