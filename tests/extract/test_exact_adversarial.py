@@ -149,8 +149,6 @@ def test_large_concave_nonplanar_hole(subdivisions):
     assert len(r.F) <= 1.3 * len(F) + 2 * len(singular_edges(F)[0])
 
 
-@pytest.mark.xfail(strict=True, reason="issue 16.2 partly done: spot's cut loop projects with 2.8° corners "
-                                       "(3D corners >= 30°), and its fill keeps a 0.09° angle")
 def test_spot_cut_below_a_wavy_surface():
     """spot (../shared) cut below a wavy surface: one concave, non-planar 86-edge hole. Exact, certified
     (no crossing), faces <= 1.3 in + 2 boundary edges, smallest fill angle >= 15°."""

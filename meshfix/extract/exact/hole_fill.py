@@ -51,6 +51,7 @@ import numpy as np
 
 from meshfix.errors import MeshError
 from meshfix.extract.exact.annulus import annulus_triangulation, mutual_nearest
+from meshfix.extract.exact.conformal import surface_triangulation
 from meshfix.extract.exact.fairing import fair
 from meshfix.extract.exact.refine import refine_patch
 from meshfix.extract.exact.sheet_projection import (
@@ -84,6 +85,10 @@ MAX_FACES_PER_EDGE = 2.0
 the fills in all have more than ``FACE_SLACK`` × the kept faces + this × the loop edges."""
 
 FACE_SLACK = 0.3
+
+SURFACE_ROUNDS = 3
+"""Rounds of re-meshing a poor loop's fill in its own conformal map (each round starts from the last
+one's fill, on the sheet), while the fills get better by :func:`_badness`."""
 
 FAIR_VOLUME_SHARE = 2.5e-4
 """Faired fills may change the solid, against their fills on the sheet, by this share of the bounding
@@ -162,15 +167,55 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
     poor = _poor_loops(first, F, loops, n)
     if not poor:
         return first
+    best, planar = first, frozenset()
     try:
         second = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(poor), kept_w, disks)
     except MeshError:
-        return first
-    if _badness(second, F, loops, n) < _badness(first, F, loops, n):
-        second.report.update(planar_fills=len(poor), poor_loops=len(_poor_loops(second, F, loops, n)))
-        return second
-    first.report.update(planar_fills=0, poor_loops=len(poor))
-    return first
+        second = None
+    if second is not None and _badness(second, F, loops, n) < _badness(first, F, loops, n):
+        best, planar = second, frozenset(poor)
+    best.report.update(planar_fills=len(planar), surface_fills=0)
+    # the loops still poor: their fill re-meshed in its own conformal map (a loop whose projection
+    # squeezes its corners, or folds, is simple and keeps its angles on a surface it bounds)
+    still, surfaces = _poor_loops(best, F, loops, n), {}
+    for _ in range(SURFACE_ROUNDS):  # each round re-meshes the last round's fill, which is smoother
+        new = {li: d for li in sorted(still) if (d := _fill_disk(best, li, loops[li])) is not None}
+        if not new:
+            break
+        try:
+            third = _fill_all(V, F, loops, sheet, mode, n, edges, planar - set(surfaces) - set(new), kept_w,
+                              disks, {**surfaces, **new})
+        except MeshError:
+            break
+        if _badness(third, F, loops, n) >= _badness(best, F, loops, n):
+            break
+        surfaces.update(new)
+        third.report.update(planar_fills=len(planar - set(surfaces)), surface_fills=len(surfaces))
+        best, still = third, _poor_loops(third, F, loops, n)
+    best.report.update(poor_loops=len(still))
+    return best
+
+
+def _fill_disk(fills: Fills, li, loop):
+    """The fill of one loop as its own disk (X, T), the loop's vertices first in its order; None
+    where that fill is not a disk bounded by the loop alone (an annulus strip)."""
+    T = fills.F[fills.loop_of_face == li]
+    if len(T) == 0:
+        return None
+    used = np.unique(T)
+    if not np.isin(loop, used).all():
+        return None
+    order = np.concatenate([loop, np.setdiff1d(used, loop)])
+    if len(np.unique(order)) != len(order):
+        return None
+    local = np.full(len(fills.V), -1, np.int64)
+    local[order] = np.arange(len(order))
+    T = local[T]
+    E = np.sort(T[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, count = np.unique(E, axis=0, return_counts=True)
+    if len(order) - len(count) + len(T) != 1 or (count == 1).sum() != len(loop) or (count > 2).any():
+        return None
+    return fills.V[order], T
 
 
 def _badness(fills: Fills, F_kept, loops, n) -> tuple:
@@ -220,15 +265,18 @@ def _crossing_faces(V, F_kept, F_fill, n) -> np.ndarray:
     return np.unique(P[P < len(F_fill)])
 
 
-def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks) -> Fills:
-    """:func:`fill_loops` with one construction: loops in ``planar_loops`` by
-    :func:`~meshfix.extract.exact.triangulate.planar_triangulation` where it applies, the rest by the
-    least-area triangulation refined. ``kept_w()`` is :func:`_fast_winding` of the kept faces (V, F);
-    ``disks`` keeps, by loop, the refined disks already made (a copy of each is used)."""
+def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks, surfaces=None) -> Fills:
+    """:func:`fill_loops` with one construction: loops in ``surfaces`` (by loop, a disk (X, T) it bounds)
+    by :func:`~meshfix.extract.exact.conformal.surface_triangulation` over that disk, loops in
+    ``planar_loops`` by :func:`~meshfix.extract.exact.triangulate.planar_triangulation` where it applies,
+    the rest by the least-area triangulation refined. ``kept_w()`` is :func:`_fast_winding` of the kept
+    faces (V, F); ``disks`` keeps, by loop, the refined disks already made (a copy of each is used)."""
     patches, chords = [], np.zeros(0, np.int64)
+    surfaces = surfaces or {}
     for li, loop in enumerate(loops):  # loops that share vertices: no chord of one fill is used by another
-        if li in planar_loops:
-            patches.append(_patch(V, n, edges, [loop], [li], planar=True, taken=chords))
+        if li in planar_loops or li in surfaces:
+            patches.append(_patch(V, n, edges, [loop], [li], planar=li in planar_loops, taken=chords,
+                                  surface=surfaces.get(li)))
         else:  # ``taken`` applies to planar disks only
             if li not in disks:
                 disks[li] = _patch(V, n, edges, [loop], [li])
@@ -239,7 +287,7 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks) -
     face_patch = np.repeat(np.arange(len(patches)), [len(p["T"]) for p in patches])
     if len(interior):
         X, st, ok = project_to_sheet(VV, FF, interior, sheet, radius, strict=False,
-                                     normals=lift_directions(VV, FF, interior, group, patches))
+                                     normals=_directions(VV, FF, interior, group, patches, sheet))
         # Ω ≡ 2π (mod 4π) also holds where w = −1/2 or 3/2: check the real w of the kept faces
         # (libigl's fast winding number is within ~3e-3, far below the 1/2 that tells the branches apart)
         w_kept = kept_w()
@@ -262,7 +310,7 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks) -
         stats["fills_through_other_parts"] = sum(bool(p.get("through")) for p in patches)
         if on_v.any():
             X, st = project_to_sheet(VV, FF[on_f], interior[on_v], sheet, radius[on_v],
-                                     normals=lift_directions(VV, FF[on_f], interior[on_v], group[on_v], patches))
+                                     normals=_directions(VV, FF[on_f], interior[on_v], group[on_v], patches, sheet))
             VV[interior[on_v]] = X
             stats.update(st)
             through = np.array([bool(p.get("through")) for p in patches])[face_patch]
@@ -316,6 +364,23 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks) -
     return Fills(V=VV, F=FF, loop_of_face=owner, interior=interior, report=report, provisional=prov)
 
 
+def _directions(V, T, interior, group, patches, sheet) -> np.ndarray:
+    """(k, 3) :func:`~meshfix.extract.exact.sheet_projection.lift_directions`, but ∇Ω for the vertices
+    of a fill re-meshed on its own surface (:func:`~meshfix.extract.exact.conformal.surface_triangulation`):
+    they lie on a fill already on the sheet, where ∇Ω is the sheet's normal; the new mesh's vertex
+    normals next to a loop that turns fast can run nearly along the sheet, and the search along one
+    finds the sheet far from where the point was."""
+    N = lift_directions(V, T, interior, group, patches)
+    on = np.isin(group, [g for g, p in enumerate(patches) if p.get("construction") == "surface"])
+    if on.any():
+        G = sheet.gradient(V[interior[on]])
+        norm = np.linalg.norm(G, axis=1, keepdims=True)
+        ok = (norm[:, 0] > 0) & np.isfinite(norm[:, 0])
+        G = np.where(ok[:, None], G / np.where(ok, norm[:, 0], 1.0)[:, None], N[on])
+        N[on] = np.where(((G * N[on]).sum(axis=1) < 0)[:, None], -G, G)
+    return N
+
+
 def _chords(patch, n) -> np.ndarray:
     """Sorted keys (min · n + max) of a disk's edges between two of its loop vertices that are not loop edges."""
     k = len(patch["fixed"])
@@ -326,8 +391,10 @@ def _chords(patch, n) -> np.ndarray:
     return np.unique(np.minimum(ga, gb) * n + np.maximum(ga, gb))
 
 
-def _patch(V, n, edges, group, ids, *, planar: bool = False, taken=None) -> dict:
+def _patch(V, n, edges, group, ids, *, planar: bool = False, taken=None, surface=None) -> dict:
     """Triangulate and refine the fill of one loop (a disk) or of two loops (an annulus strip); with
+    ``surface`` (a disk (X, T) the loop bounds, the loop first), a disk is Triangle's quality mesh in
+    that disk's conformal map, its points on the disk; else (or where that fails) with
     ``planar``, a disk whose loop projects simply on its plane is Triangle's quality mesh there.
     A disk uses no chord that is a kept edge (``edges``); a planar one none in ``taken`` either (sorted
     keys, the chords of fills already made: two loops that share two vertices must not both join them;
@@ -343,6 +410,13 @@ def _patch(V, n, edges, group, ids, *, planar: bool = False, taken=None) -> dict
         fixed = loop
         L = np.linalg.norm(P - np.roll(P, -1, axis=0), axis=1)
         X, T = None, None
+        if surface is not None:
+            X, T = surface_triangulation(P, *surface, forbidden if taken is None else forbidden | np.isin(key, taken))
+        if X is not None:  # the disk's own surface: no lift along a normal (its points are near the sheet)
+            sv = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
+            return {"X": X, "T": T[:, ::-1], "fixed": fixed, "ids": ids, "target": float(L.mean()),
+                    "radius": 0.5 * float(np.linalg.norm(P.max(axis=0) - P.min(axis=0))),
+                    "planar": bool(sv[2] <= PLANAR_TOLERANCE * sv[0]), "construction": "surface"}
         if planar:
             X, T = planar_triangulation(P, forbidden if taken is None else forbidden | np.isin(key, taken))
         if X is not None:  # a simple projection: Triangle's quality mesh, graded, lifted later

@@ -224,14 +224,41 @@ def planar_triangulation(P, forbidden=None):
     T : (t, 3) int64 or None
         Triangles running the same way round as the loop.
     """
-    import igl.triangle
-
     P = np.ascontiguousarray(P, np.float64)
-    k = len(P)
     mid = P.mean(axis=0)
     _, _, vt = np.linalg.svd(P - mid, full_matrices=False)
     scale = max(float(np.linalg.norm(P - mid, axis=1).max()), 1e-300)
     Q = (P - mid) @ vt[:2].T / scale  # (k, 2), of unit size: Triangle reads its area bound in fixed point
+    V2, T = quality_triangulation(Q, forbidden)
+    if V2 is None:
+        return None, None
+    return np.concatenate([P, mid + scale * V2[len(P):] @ vt[:2]]), T
+
+
+def quality_triangulation(Q, forbidden=None, *, min_angle: float = PLANAR_MIN_ANGLE):
+    """Triangle's quality mesh of the simple 2D polygon Q, with no new point on its edges.
+
+    Parameters
+    ----------
+    Q : (k, 2) float64
+        The polygon's corners, in order, of about unit size (Triangle reads its area bound in fixed point).
+    forbidden : (k, k) bool, optional
+        Chords (i, j) that must not be used: one that the mesh uses gets a point at its middle, and the
+        polygon is meshed again (up to :data:`CHORD_ROUNDS` times).
+    min_angle : float
+        Triangle's bound on the smallest angle (degrees), kept except at the polygon's sharper corners.
+
+    Returns
+    -------
+    V2 : (k + s, 2) float64 or None
+        Q, then the interior points; None when Q is not simple or no mesh without a forbidden chord was found.
+    T : (t, 3) int64 or None
+        Triangles running the same way round as the polygon.
+    """
+    import igl.triangle
+
+    Q = np.ascontiguousarray(Q, np.float64)
+    k = len(Q)
     if not _simple_polygon(Q):
         return None, None
     E = np.stack([np.arange(k), (np.arange(k) + 1) % k], axis=1)
@@ -242,7 +269,7 @@ def planar_triangulation(P, forbidden=None):
     max_area = max(0.25 * np.sqrt(3.0) * (AREA_EDGE_RATIO * edge) ** 2, abs(_signed_area(Q)) / k)
     for _ in range(CHORD_ROUNDS):
         V2, T, *_ = igl.triangle.triangulate(np.concatenate([Q, extra]), E,
-                                             flags=f"pq{PLANAR_MIN_ANGLE:g}a{max_area:.12f}YQ")
+                                             flags=f"pq{min_angle:g}a{max_area:.12f}YQ")
         V2, T = np.asarray(V2, np.float64), np.asarray(T, np.int64)
         if len(T) == 0 or len(V2) < k or np.abs(V2[:k] - Q).max() > 0:
             return None, None  # Triangle merged or moved a loop corner
@@ -271,9 +298,7 @@ def planar_triangulation(P, forbidden=None):
     d = V2[T]
     u, v = d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]
     area = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    T = np.where(((area > 0) == ccw)[:, None], T, T[:, ::-1])
-    X = np.concatenate([P, mid + scale * V2[k:] @ vt[:2]])
-    return X, T
+    return V2, np.where(((area > 0) == ccw)[:, None], T, T[:, ::-1])
 
 
 def _signed_area(Q) -> float:
