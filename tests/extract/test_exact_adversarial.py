@@ -124,13 +124,13 @@ def test_open_hemisphere_is_filled_on_the_sheet():
         assert r.V[:, 2].min() > -0.05
 
 
-def _bumpy_sphere_cut(subdivisions: int):
+def _bumpy_sphere_cut(subdivisions: int, amplitude: float = 0.25):
     """A bumpy sphere cut below a wavy surface: one large, concave, non-planar hole."""
     V, F = synthetic.icosphere(subdivisions)
     d = V / np.linalg.norm(V, axis=1, keepdims=True)
     V = d * (1 + 0.12 * np.sin(5 * d[:, 0]) * np.sin(4 * d[:, 1]) * np.cos(3 * d[:, 2]))[:, None]
     C = V[F].mean(axis=1)
-    return V, F[C[:, 2] > -0.45 + 0.25 * np.sin(3 * C[:, 0]) * np.cos(2.5 * C[:, 1])]
+    return V, F[C[:, 2] > -0.45 + amplitude * np.sin(3 * C[:, 0]) * np.cos(2.5 * C[:, 1])]
 
 
 @pytest.mark.parametrize("subdivisions", [4, 5])
@@ -146,6 +146,22 @@ def test_large_concave_nonplanar_hole(subdivisions):
     assert len(crossing_pairs(r.V, r.F)) == 0
     assert r.report["added"]["min_angle_deg"] >= 15.0
     assert r.report["added"]["min_loop_corner_deg"] > 0
+    assert len(r.F) <= 1.3 * len(F) + 2 * len(singular_edges(F)[0])
+
+
+def test_hole_whose_projection_squeezes_its_corners_is_meshed_on_its_fill():
+    """The bumpy sphere cut below a wavier surface (amplitude 0.6): the loop's corners are >= 54° in
+    3D, and the refined least-area fill keeps a 5° angle (the planar build is no better);
+    the fill re-meshed in its own conformal map does: exact, certified, no crossing, smallest fill
+    angle >= 15°, within the face budget."""
+    from meshfix.extract.intersections import crossing_pairs
+
+    V, F = _bumpy_sphere_cut(4, amplitude=0.6)
+    r = repair(V, F, method="exact")
+    assert r.certified, r.report["certificate"]["failed"]
+    assert r.report["added"]["surface_fills"] >= 1 and r.report["added"]["poor_loops"] == 0
+    assert len(crossing_pairs(r.V, r.F)) == 0
+    assert r.report["added"]["min_angle_deg"] >= 15.0
     assert len(r.F) <= 1.3 * len(F) + 2 * len(singular_edges(F)[0])
 
 

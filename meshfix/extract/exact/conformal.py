@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from meshfix.extract.exact.triangulate import quality_triangulation
+from meshfix.extract.exact.triangulate import CHORD_ROUNDS, FLAT_SINE, quality_triangulation
 
 SURFACE_MIN_ANGLE = 25.0
 """Smallest angle (degrees) Triangle is asked for in the mapped plane: the way back onto the disk
@@ -68,11 +68,26 @@ def surface_triangulation(P, X, T, forbidden=None, *, min_angle: float = SURFACE
         mid = U[:k].mean(axis=0)
         scale = max(float(np.linalg.norm(U[:k] - mid, axis=1).max()), 1e-300)
         U = (U - mid) / scale  # of unit size: Triangle reads its area bound in fixed point
-        V2, T2 = quality_triangulation(U[:k], forbidden, min_angle=min_angle)
-        if V2 is None:
-            continue
-        return np.concatenate([P, _map_back(U, X, T, V2[k:])]), T2
+        extra = None
+        for _ in range(CHORD_ROUNDS):
+            V2, T2 = quality_triangulation(U[:k], forbidden, min_angle=min_angle, extra=extra)
+            if V2 is None:
+                break
+            X2 = np.concatenate([P, _map_back(U, X, T, V2[k:])])
+            flat = _flat(X2, T2)
+            if not flat.any():
+                return X2, T2
+            # three loop corners in a line in 3D (a flat corner) that the map bent: a point inside
+            extra = np.concatenate([V2[k:], V2[T2[flat]].mean(axis=1)])
     return None, None
+
+
+def _flat(X, T) -> np.ndarray:
+    """(t,) triangles of (X, T) that are flat by :data:`~meshfix.extract.exact.triangulate.FLAT_SINE`."""
+    a, b, c = X[T[:, 0]], X[T[:, 1]], X[T[:, 2]]
+    twice = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    longest = np.max([((b - a) ** 2).sum(1), ((c - b) ** 2).sum(1), ((a - c) ** 2).sum(1)], axis=0)
+    return twice <= FLAT_SINE * longest
 
 
 def _lscm(X, T, k):

@@ -179,7 +179,9 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
     # squeezes its corners, or folds, is simple and keeps its angles on a surface it bounds)
     still, surfaces = _poor_loops(best, F, loops, n), {}
     for _ in range(SURFACE_ROUNDS):  # each round re-meshes the last round's fill, which is smoother
-        new = {li: d for li in sorted(still) if (d := _fill_disk(best, li, loops[li])) is not None}
+        # (not a provisional fill: it may cross, and the second arrangement pass trims it)
+        settled = set(still) - set(best.loop_of_face[best.provisional].tolist())
+        new = {li: d for li in sorted(settled) if (d := _fill_disk(best, li, loops[li])) is not None}
         if not new:
             break
         try:

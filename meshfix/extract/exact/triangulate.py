@@ -235,7 +235,7 @@ def planar_triangulation(P, forbidden=None):
     return np.concatenate([P, mid + scale * V2[len(P):] @ vt[:2]]), T
 
 
-def quality_triangulation(Q, forbidden=None, *, min_angle: float = PLANAR_MIN_ANGLE):
+def quality_triangulation(Q, forbidden=None, *, min_angle: float = PLANAR_MIN_ANGLE, extra=None):
     """Triangle's quality mesh of the simple 2D polygon Q, with no new point on its edges.
 
     Parameters
@@ -247,6 +247,8 @@ def quality_triangulation(Q, forbidden=None, *, min_angle: float = PLANAR_MIN_AN
         polygon is meshed again (up to :data:`CHORD_ROUNDS` times).
     min_angle : float
         Triangle's bound on the smallest angle (degrees), kept except at the polygon's sharper corners.
+    extra : (e, 2) float64, optional
+        Points inside the polygon that the mesh must have.
 
     Returns
     -------
@@ -262,7 +264,7 @@ def quality_triangulation(Q, forbidden=None, *, min_angle: float = PLANAR_MIN_AN
     if not _simple_polygon(Q):
         return None, None
     E = np.stack([np.arange(k), (np.arange(k) + 1) % k], axis=1)
-    extra = np.zeros((0, 2))
+    extra = np.zeros((0, 2)) if extra is None else np.asarray(extra, np.float64).reshape(-1, 2)
     # triangles as large as an equilateral one on the loop's mean edge, or as the hole's area over k
     # where that is larger (a large hole: then about 2k triangles in all, as a graded mesh needs)
     edge = float(np.linalg.norm(Q - np.roll(Q, -1, axis=0), axis=1).mean())
