@@ -88,7 +88,12 @@ FACE_SLACK = 0.3
 
 SURFACE_ROUNDS = 3
 """Rounds of re-meshing a poor loop's fill in its own conformal map (each round starts from the last
-one's fill, on the sheet), while the fills get better by :func:`_badness`."""
+one's fill, on the sheet), while the fills get better (:func:`_surface_better`)."""
+
+SURFACE_ANGLES = (25.0, 20.0, 30.0)
+"""The angle bounds (degrees) Triangle is asked for in the map, one build each per round; the best is
+kept. Putting the points back on the sheet costs some loops more than others, so no one bound is best
+(spot's cut: 21° from 20, 8° from 30; a wavier cut of the bumpy sphere: 10° from 20, 22° from 30)."""
 
 FAIR_VOLUME_SHARE = 2.5e-4
 """Faired fills may change the solid, against their fills on the sheet, by this share of the bounding
@@ -181,21 +186,40 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
     for _ in range(SURFACE_ROUNDS):  # each round re-meshes the last round's fill, which is smoother
         # (not a provisional fill: it may cross, and the second arrangement pass trims it)
         settled = set(still) - set(best.loop_of_face[best.provisional].tolist())
-        new = {li: d for li in sorted(settled) if (d := _fill_disk(best, li, loops[li])) is not None}
-        if not new:
+        disks_now = {li: d for li in sorted(settled) if (d := _fill_disk(best, li, loops[li])) is not None}
+        if not disks_now:
             break
-        try:
-            third = _fill_all(V, F, loops, sheet, mode, n, edges, planar - set(surfaces) - set(new), kept_w,
-                              disks, {**surfaces, **new})
-        except MeshError:
+        better = None
+        for bound in SURFACE_ANGLES:  # the lift costs a loop more or less of the bound: the best of a few
+            new = {li: (*d, bound) for li, d in disks_now.items()}
+            try:
+                third = _fill_all(V, F, loops, sheet, mode, n, edges, planar - set(surfaces) - set(new), kept_w,
+                                  disks, {**surfaces, **new})
+            except MeshError:
+                continue
+            if _surface_better(third, best if better is None else better[0], sorted(new), F, n):
+                better = third, new
+        if better is None:
             break
-        if _badness(third, F, loops, n) >= _badness(best, F, loops, n):
-            break
-        surfaces.update(new)
-        third.report.update(planar_fills=len(planar - set(surfaces)), surface_fills=len(surfaces))
-        best, still = third, _poor_loops(third, F, loops, n)
+        surfaces.update(better[1])
+        best = better[0]
+        best.report.update(planar_fills=len(planar - set(surfaces)), surface_fills=len(surfaces))
+        still = _poor_loops(best, F, loops, n)
     best.report.update(poor_loops=len(still))
     return best
+
+
+def _surface_better(fills: Fills, than: Fills, remeshed, F_kept, n) -> bool:
+    """Whether ``fills``, with the loops ``remeshed`` on their own surface, is better than ``than``: no
+    more crossing fill faces, and a larger smallest angle over the re-meshed loops (fewer faces alone,
+    which :func:`_badness` would take, is no reason to re-mesh)."""
+    if _fill_crossings(fills, F_kept, n) > _fill_crossings(than, F_kept, n):
+        return False
+
+    def smallest(f):
+        return _min_angles(f.V, f.F[np.isin(f.loop_of_face, remeshed)]).min()
+
+    return bool(smallest(fills) > smallest(than))
 
 
 def _fill_disk(fills: Fills, li, loop):
@@ -268,7 +292,8 @@ def _crossing_faces(V, F_kept, F_fill, n) -> np.ndarray:
 
 
 def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks, surfaces=None) -> Fills:
-    """:func:`fill_loops` with one construction: loops in ``surfaces`` (by loop, a disk (X, T) it bounds)
+    """:func:`fill_loops` with one construction: loops in ``surfaces`` (by loop, a disk (X, T) it bounds
+    and an angle bound)
     by :func:`~meshfix.extract.exact.conformal.surface_triangulation` over that disk, loops in
     ``planar_loops`` by :func:`~meshfix.extract.exact.triangulate.planar_triangulation` where it applies,
     the rest by the least-area triangulation refined. ``kept_w()`` is :func:`_fast_winding` of the kept
@@ -395,8 +420,8 @@ def _chords(patch, n) -> np.ndarray:
 
 def _patch(V, n, edges, group, ids, *, planar: bool = False, taken=None, surface=None) -> dict:
     """Triangulate and refine the fill of one loop (a disk) or of two loops (an annulus strip); with
-    ``surface`` (a disk (X, T) the loop bounds, the loop first), a disk is Triangle's quality mesh in
-    that disk's conformal map, its points on the disk; else (or where that fails) with
+    ``surface`` (a disk (X, T) the loop bounds, the loop first, and an angle bound), a disk is Triangle's
+    quality mesh in that disk's conformal map, its points on the disk; else (or where that fails) with
     ``planar``, a disk whose loop projects simply on its plane is Triangle's quality mesh there.
     A disk uses no chord that is a kept edge (``edges``); a planar one none in ``taken`` either (sorted
     keys, the chords of fills already made: two loops that share two vertices must not both join them;
@@ -413,7 +438,8 @@ def _patch(V, n, edges, group, ids, *, planar: bool = False, taken=None, surface
         L = np.linalg.norm(P - np.roll(P, -1, axis=0), axis=1)
         X, T = None, None
         if surface is not None:
-            X, T = surface_triangulation(P, *surface, forbidden if taken is None else forbidden | np.isin(key, taken))
+            X, T = surface_triangulation(P, *surface[:2], forbidden if taken is None else forbidden | np.isin(key, taken),
+                                         min_angle=surface[2])
         if X is not None:  # the disk's own surface: no lift along a normal (its points are near the sheet)
             sv = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
             return {"X": X, "T": T[:, ::-1], "fixed": fixed, "ids": ids, "target": float(L.mean()),
