@@ -27,7 +27,13 @@ triangles per loop edge, is built again: the loop projected on its best-fit plan
 projection is a simple polygon, is meshed by Shewchuk's Triangle with a bound on the angles and
 graded inwards (:func:`~meshfix.extract.exact.triangulate.planar_triangulation`), and lifted onto
 the sheet along the plane's normal, as a height field. The second build is kept when it crosses
-less, or as little and with fewer such loops (``planar_fills`` in the report).
+less, or as little and with fewer such loops (``planar_fills`` in the report). A loop still poor
+after that (its projection squeezes its corners: spot's cut loop has 30° corners in 3D and 2.8° on
+its plane; or it folds on every plane) has its fill re-meshed in that fill's own conformal map
+(:func:`~meshfix.extract.exact.conformal.surface_triangulation`): Triangle's quality mesh there, with
+no point on the loop, its points put back on the fill and searched onto the sheet along ∇Ω; a few
+rounds, each from the last one's fill, while the smallest angle of those loops rises and the fills
+cross no more (``surface_fills``).
 
 Where a loop's disk misses the sheet (the sheet there is not a disk on that
 loop), two such loops whose centroids are mutual nearest neighbours get one
