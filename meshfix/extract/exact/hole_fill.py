@@ -205,6 +205,8 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
                 continue
             if _surface_better(third, best if better is None else better[0], sorted(new), F, n):
                 better = third, new
+                if not _poor_loops(third, F, loops, n) & set(new):
+                    break  # these loops are fine now: no other bound is needed
         if better is None:
             break
         surfaces.update(better[1])
