@@ -11,7 +11,10 @@ only the faces of the pairs it cannot decide.
 overlap (closed boxes, compared exactly). Boxes go into a uniform grid of cells
 about twice the median box size; every overlapping pair has a common cell, and
 it is tested once, in the lowest common cell. Boxes that would span more than
-``MAX_CELLS`` cells are tested against every box instead.
+``MAX_CELLS`` cells are tested against every box instead, all of them in one batch (a hole fill's
+faces are often all big against its median face). Up to :data:`ALL_PAIRS_MAX` pairs of the other
+faces (a few hundred faces), the numpy loop compares every pair's boxes at once instead of setting
+up the grid.
 
 **Proofs.** With orient(a, b, c, p) = det[b − a, c − a, p − a], computed in
 float64 from the input's exact coordinates, the sign is certain when the value
@@ -39,7 +42,7 @@ decides it, when:
   face's corners strictly on the other, except corners that are a_i or a_j by
   index: the faces then meet only in those;
 - an axis plane x_u = t with one face on each side, by exact comparisons of the coordinates
-  (:func:`_axis_plane_apart`; tried first, being only comparisons): the faces then meet only
+  (:func:`meshfix.extract.crossing_numpy.axis_plane_apart`; tried first, being only comparisons): the faces then meet only
   where both touch the plane, which settles them when that is one vertex they share (or nothing).
   On the 110,588-face grid output of broken/cube_no_bottom.obj at N = 96 (flat faces: every vertex
   on a grid line, coplanar neighbours) it leaves no face to CGAL instead of 91,210 (8–10 s before),
@@ -168,16 +171,32 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
         N, M = crossing_kernels.face_planes(T)
         starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1], True])
         crossing_kernels.grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
-    for a in np.flatnonzero(big):
-        b = np.flatnonzero(_overlap(lo, hi, a, slice(None)))
-        b = b[b != a]
-        for s in range(0, len(b), CHUNK):
-            bs = b[s:s + CHUNK]
-            ass = np.full(len(bs), a)
-            bad = ~(_axis_plane_apart(T, F, ass, bs) | _apart(T, F, ass, bs))
-            flag[bs[bad]] = True
-            flag[a] |= bad.any()
+    _big_pairs(T, F, lo, hi, np.flatnonzero(big), flag)
     return np.flatnonzero(flag)
+
+
+def _big_pairs(T, F, lo, hi, big, flag):
+    """Flag both faces of every pair (a, b), a in ``big``, b any other face whose box overlaps a's,
+    that the proofs leave undecided (:func:`_undecided_pairs`), all big faces' pairs in one batch:
+    a mesh's hole fills are often all big against its median face (a hundred of them on 350 faces,
+    where one batch per big face took 0.3 s)."""
+    if len(big) == 0:
+        return
+    per = max(1, CHUNK // max(len(lo), 1))  # big faces whose overlaps are found at once
+    A, B = [], []
+    for s in range(0, len(big), per):
+        g = big[s:s + per]
+        i, b = np.nonzero(_overlap(lo, hi, g[:, None], np.arange(len(lo))[None, :]))
+        a = g[i]
+        A.append(a[b != a])
+        B.append(b[b != a])
+    a, b = np.concatenate(A), np.concatenate(B)
+    if len(a):
+        cols = _columns(T, F)
+        for s in range(0, len(a), CHUNK):
+            x, y = _undecided_pairs(T, F, cols, a[s:s + CHUNK], b[s:s + CHUNK])
+            flag[x] = True
+            flag[y] = True
 
 
 def _numba_loaded() -> bool:
@@ -190,23 +209,51 @@ when more than this share of its first candidate pairs is left to the full test 
 and axis proofs: about 15% on a flat grid output (coplanar neighbours), where numpy takes 1.4 s
 for 110k faces against 0.7 s for loading numba and the compiled loop; 0.6% on the bunny."""
 
+ALL_PAIRS_MAX = 1 << 17
+"""Up to this many pairs of small faces (about 510 faces), the numpy loop tests every pair's boxes
+at once instead of going through the grid, whose set-up costs several ms of numpy calls: the
+same pairs (those whose boxes overlap, each once, a < b)."""
+
+
+def _columns(T, F):
+    """The columns :func:`_undecided_pairs` reads: corners, indices, plane minors and permanents."""
+    N, M = _planes(T)
+    return (crossing_numpy.columns(T), crossing_numpy.columns(F), crossing_numpy.columns(N),
+            crossing_numpy.columns(M))
+
+
+def _cheap_undecided(cols, a, b):
+    """The pairs (a, b) that the plane proofs from the face minors (either way round) and the axis
+    planes leave undecided."""
+    TC, FC, NC, MC = cols
+    keep = ~crossing_numpy.plane_apart(TC, NC, MC, a, b, crossing_numpy.shared(FC, a, b))
+    a, b = a[keep], b[keep]
+    keep = ~crossing_numpy.plane_apart(TC, NC, MC, b, a, crossing_numpy.shared(FC, b, a))
+    a, b = a[keep], b[keep]
+    keep = ~crossing_numpy.axis_plane_apart(TC, FC, a, b)
+    return a[keep], b[keep]
+
+
+def _undecided_pairs(T, F, cols, a, b):
+    """The pairs (a, b) that no proof settles: :func:`_cheap_undecided`, then :func:`_apart`."""
+    a, b = _cheap_undecided(cols, a, b)
+    bad = ~_apart(T, F, a, b)
+    return a[bad], b[bad]
+
 
 def _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag, *, hard_stop: bool = False) -> bool:
     """The compiled pair loop's work in numpy (:mod:`meshfix.extract.crossing_numpy`): flag both
     faces of every candidate pair among ``small`` that no proof settles. With ``hard_stop``, give
     up (return False, ``flag`` reset) when the first batch of pairs is hard (:data:`HARD_SHARE`)."""
-    TC, FC = crossing_numpy.columns(T), crossing_numpy.columns(F)
-    N, M = _planes(T)
-    NC, MC = crossing_numpy.columns(N), crossing_numpy.columns(M)
+    cols = _columns(T, F)
     left, first = [], True
-    for a, b in crossing_numpy.candidate_pairs(lo, hi, c0, c1, small, dims):
+    if len(small) * (len(small) - 1) // 2 <= ALL_PAIRS_MAX:
+        batches = [_all_pairs(lo, hi, small)]
+    else:
+        batches = crossing_numpy.candidate_pairs(lo, hi, c0, c1, small, dims)
+    for a, b in batches:
         k = len(a)
-        keep = ~crossing_numpy.plane_apart(TC, NC, MC, a, b, crossing_numpy.shared(FC, a, b))
-        a, b = a[keep], b[keep]
-        keep = ~crossing_numpy.plane_apart(TC, NC, MC, b, a, crossing_numpy.shared(FC, b, a))
-        a, b = a[keep], b[keep]
-        keep = ~crossing_numpy.axis_plane_apart(TC, FC, a, b)
-        a, b = a[keep], b[keep]
+        a, b = _cheap_undecided(cols, a, b)
         if first and hard_stop and len(a) > HARD_SHARE * k:
             flag[:] = False
             return False
@@ -222,6 +269,18 @@ def _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag, *, hard_stop: bool = F
     return True
 
 
+def _all_pairs(lo, hi, small):
+    """(a, b): the pairs of faces in ``small`` (ascending) whose closed boxes overlap, each once,
+    a < b (the box of every pair compared at once, axis by axis)."""
+    L, H = lo[small], hi[small]
+    ok = np.triu(np.ones((len(small), len(small)), np.bool_), 1)
+    for q in range(3):  # as _overlap: a NaN coordinate overlaps, and no proof settles its pairs
+        ok &= ~(L[:, q, None] > H[None, :, q])
+        ok &= ~(L[None, :, q] > H[:, q, None])
+    i, j = np.nonzero(ok)
+    return small[i], small[j]
+
+
 def _overlap(lo, hi, a, b):
     """Whether the closed boxes of faces a and b overlap (broadcast over index arrays)."""
     return ~((lo[a] > hi[b]) | (lo[b] > hi[a])).any(axis=-1)
@@ -229,8 +288,13 @@ def _overlap(lo, hi, a, b):
 
 def _orient(a, b, c, p):
     """Certain sign (-1, 0 = unknown, +1) of orient(a, b, c, p) = det[b − a, c − a, p − a] in
-    float64, for (k, 3) arrays of points (:func:`meshfix.extract.crossing_kernels.orient_det`)."""
-    return certain_sign(*orient_det(*(b - a).T, *(c - a).T, *(p - a).T))
+    float64, for (..., 3) arrays of points (:func:`meshfix.extract.crossing_kernels.orient_det`).
+    The arrays broadcast; many orientations go in one call (numpy's cost here is per call: a pair
+    set of a few hundred takes as long as one of ten thousand)."""
+    def axes(x):
+        return np.moveaxis(x, -1, 0)
+
+    return certain_sign(*orient_det(*axes(b - a), *axes(c - a), *axes(p - a)))
 
 
 def _planes(T):
@@ -274,15 +338,16 @@ def _apart(T, F, a, b):
     shared = sa.sum(axis=1)
     live = shared < 3
     # the unshared corners of one face strictly on one side of the other's plane (for a shared
-    # edge: the fourth corner strictly off the other face's plane)
-    oa = np.stack([_orient(TA[:, 0], TA[:, 1], TA[:, 2], TB[:, i]) for i in range(3)], axis=1)
-    ob = np.stack([_orient(TB[:, 0], TB[:, 1], TB[:, 2], TA[:, i]) for i in range(3)], axis=1)
-    out |= live & (_one_sided(oa, sb) | _one_sided(ob, sa))
+    # edge: the fourth corner strictly off the other face's plane); oa[:, i]: B's corner i against
+    # A's plane, ob[:, i]: A's corner i against B's, in one call
+    X = np.stack([TA, TB])  # (2, k, 3, 3): each face's corners
+    Y = np.stack([TB, TA])  # the other face's
+    o = _orient(X[:, :, None, 0], X[:, :, None, 1], X[:, :, None, 2], Y)  # (2, k, 3)
+    out |= live & (_one_sided(o[0], sb) | _one_sided(o[1], sa))
     # nearly coplanar faces: a plane through an edge of one face, across it
-    todo = live & ~out
-    FA, FB = F[a], F[b]
-    out[todo] = (_edge_planes(TA[todo], TB[todo], FA[todo], FB[todo])
-                 | _edge_planes(TB[todo], TA[todo], FB[todo], FA[todo]))
+    todo = np.flatnonzero(live & ~out)
+    if len(todo):
+        out[todo] = _edge_planes(TA[todo], TB[todo], F[a[todo]], F[b[todo]])
     # one shared vertex v: a plane through v, a_i and b_j with the other corners a_k, b_l strictly on
     # opposite sides leaves A and B meeting only in [v, a_i] ∩ [v, b_j] = {v}
     todo = np.flatnonzero(live & ~out & (shared == 1))
@@ -292,78 +357,38 @@ def _apart(T, F, a, b):
         A, B = TA[todo], TB[todo]
         r = np.arange(len(todo))
         v = A[r, iv]
-        hit = np.zeros(len(todo), np.bool_)
-        for di in (1, 2):
-            i, k = (iv + di) % 3, (iv + 3 - di) % 3
-            for dj in (1, 2):
-                j, q = (jv + dj) % 3, (jv + 3 - dj) % 3
-                o1 = _orient(v, A[r, i], B[r, j], A[r, k])
-                o2 = _orient(v, A[r, i], B[r, j], B[r, q])
-                hit |= (o1 != 0) & (o2 != 0) & (o1 != o2)
-        out[todo] = hit
-    return out
-
-
-def _axis_plane_apart(T, F, a, b):
-    """Whether faces a and b (index arrays) are apart along an axis plane x_u = t, by exact
-    comparisons of their corner coordinates: what ``crossing_kernels._axis_plane_apart`` decides
-    for one pair (its docstring has the proof), for many.
-
-    With A's corners all at x_u ≤ t and B's at x_u ≥ t, A ∩ B lies in the plane, inside the box of
-    A's corners on it intersected with the box of B's: an empty box proves them apart, and so does
-    a box that is one point when that point is a corner of A whose index B shares."""
-    TA, TB = T[a], T[b]  # (k, 3, 3)
-    k = len(a)
-    out = np.zeros(k, np.bool_)
-    shared = (F[a][:, :, None] == F[b][:, None, :]).any(axis=2)  # corner i of A is a corner of B
-    for u in range(3):
-        au, bu = TA[:, :, u], TB[:, :, u]
-        amax, amin, bmax, bmin = au.max(axis=1), au.min(axis=1), bu.max(axis=1), bu.min(axis=1)
-        first = amax <= bmin
-        second = ~first & (bmax <= amin)
-        out |= (first & (amax < bmin)) | (second & (bmax < amin))
-        touch = (first & (amax == bmin)) | (second & (bmax == amin))
-        t = np.where(first, amax, bmax)
-        on_a, on_b = au == t[:, None], bu == t[:, None]
-        empty = np.zeros(k, np.bool_)
-        point = np.ones(k, np.bool_)
-        P = np.empty((k, 3))
-        P[:, u] = t
-        for w in range(3):
-            if w == u:
-                continue
-            lo = np.maximum(np.where(on_a, TA[:, :, w], np.inf).min(axis=1),
-                            np.where(on_b, TB[:, :, w], np.inf).min(axis=1))
-            hi = np.minimum(np.where(on_a, TA[:, :, w], -np.inf).max(axis=1),
-                            np.where(on_b, TB[:, :, w], -np.inf).max(axis=1))
-            empty |= lo > hi
-            point &= ~(lo < hi)
-            P[:, w] = lo
-        at_corner = ((TA == P[:, None, :]).all(axis=2) & shared).any(axis=1)
-        out |= touch & (empty | (point & at_corner))
+        # the four (a_i, b_j) choices, and for each the two orientations (of a_k and of b_l)
+        cases = [((iv + di) % 3, (iv + 3 - di) % 3, (jv + dj) % 3, (jv + 3 - dj) % 3)
+                 for di in (1, 2) for dj in (1, 2)]
+        Ai = np.stack([A[r, i] for i, _, _, _ in cases])  # (4, t, 3)
+        Bj = np.stack([B[r, j] for _, _, j, _ in cases])
+        P = np.stack([np.stack([A[r, k], B[r, q]]) for _, k, _, q in cases], axis=1)  # (2, 4, t, 3)
+        o = _orient(v, Ai, Bj, P)  # (2, 4, t)
+        out[todo] = ((o[0] != 0) & (o[1] != 0) & (o[0] != o[1])).any(axis=0)
     return out
 
 
 def _edge_planes(TA, TB, FA, FB):
-    """Whether some plane through an edge (i, j) of A and the point a_i + n_A (n_A: A's float normal)
-    has A's third corner strictly on one side and every corner of B strictly on the other, except
-    corners that are a_i or a_j by index. Then A touches the plane only along [a_i, a_j], and B only
-    at those shared corners, so the faces meet only in what they share. (k, 3, 3) corners, (k, 3)
-    indices."""
-    ux, uy, uz = (TA[:, 1] - TA[:, 0]).T
-    vx, vy, vz = (TA[:, 2] - TA[:, 0]).T
-    n = np.stack([uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx], axis=1)
-    out = np.zeros(len(TA), np.bool_)
-    for i in range(3):
-        j, k = (i + 1) % 3, (i + 2) % 3
-        r = TA[:, i] + n
-        sa = _orient(TA[:, i], TA[:, j], r, TA[:, k])
-        ok = sa != 0
-        for q in range(3):
-            skip = (FB[:, q] == FA[:, i]) | (FB[:, q] == FA[:, j])
-            ok &= skip | (_orient(TA[:, i], TA[:, j], r, TB[:, q]) == -sa)
-        out |= ok
-    return out
+    """Whether some plane through an edge (i, j) of one face and the point a_i + n (n: that face's
+    float normal) has its third corner strictly on one side and every corner of the other face
+    strictly on the other, except corners that are a_i or a_j by index, either face first. Then
+    the first face touches the plane only along [a_i, a_j], and the other only at those shared
+    corners, so the faces meet only in what they share. (k, 3, 3) corners, (k, 3) indices."""
+    X, Y = np.stack([TA, TB]), np.stack([TB, TA])  # (2, k, 3, 3): the face with the edge, the other
+    FX, FY = np.stack([FA, FB]), np.stack([FB, FA])
+    ux, uy, uz = np.moveaxis(X[:, :, 1] - X[:, :, 0], -1, 0)
+    vx, vy, vz = np.moveaxis(X[:, :, 2] - X[:, :, 0], -1, 0)
+    n = np.stack([uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx], axis=-1)  # (2, k, 3)
+    i, j, k = np.arange(3), (np.arange(3) + 1) % 3, (np.arange(3) + 2) % 3
+    P0, P1 = X[:, :, i], X[:, :, j]  # (2, k, 3 edges, 3)
+    R = P0 + n[:, :, None, :]
+    Q = np.concatenate([X[:, :, k, None], np.broadcast_to(Y[:, :, None], Y.shape[:2] + (3, 3, 3))],
+                       axis=3)  # (2, k, 3 edges, 4 points: the third corner, the other's corners)
+    o = _orient(P0[:, :, :, None], P1[:, :, :, None], R[:, :, :, None], Q)  # (2, k, 3, 4)
+    sa = o[..., 0]
+    skip = (FY[:, :, None, :] == FX[:, :, i, None]) | (FY[:, :, None, :] == FX[:, :, j, None])  # (2, k, 3, 3)
+    ok = (sa != 0) & (skip | (o[..., 1:] == -sa[..., None])).all(axis=-1)  # (2, k, 3)
+    return ok.any(axis=(0, 2))
 
 
 def coplanar_pairs(V, F, pairs) -> np.ndarray:

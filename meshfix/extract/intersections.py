@@ -46,11 +46,12 @@ def crossing_pairs(V, F, *, filtered: bool = True) -> np.ndarray:
         tests every pair exactly. The filter
         runs compiled once its kernels are made in this process, else as
         :func:`~meshfix.extract.crossing_filter.undecided_faces` chooses. Below
-        :data:`~meshfix.extract.crossing_filter.COMPILED_MIN_FACES` faces, once CGAL's module is loaded, the
-        exact test takes every pair: the filter's numpy path cost 5–20 times CGAL's whole test there
-        (1358 faces: 0.13 s against 0.006 s; 6930: 0.24 s against 0.03 s; load 4). Before that the
-        numpy filter runs, which on a mesh with no crossing proves every pair apart without loading
-        CGAL (and scipy with it: a small ``meshfix info``, issue 19).
+        :data:`~meshfix.extract.crossing_filter.COMPILED_MIN_FACES` faces, once libigl is loaded (and
+        scipy with it: CGAL's module is then 1.4 ms away), the exact test takes every pair: the
+        filter's numpy path cost 2–20 times CGAL's whole test there (1358 faces: 0.13 s against
+        0.006 s; 6930: 0.24 s against 0.03 s; load 4; a hole fill's 76–350 faces with its ring: 5 ms
+        against 1 ms). Before that the numpy filter runs, which on a mesh with no crossing proves
+        every pair apart without loading libigl and scipy (a small ``meshfix info``, issue 19).
 
     Returns
     -------
@@ -102,7 +103,7 @@ def _filter(m: int) -> str | None:
 
     if crossing_kernels.loaded():
         return "compiled"
-    if m < COMPILED_MIN_FACES and "igl.copyleft.cgal" in sys.modules:
+    if m < COMPILED_MIN_FACES and "igl" in sys.modules:  # CGAL's module is then 1.4 ms away
         return None
     return "auto"  # numpy or compiled by the mesh's size and whether numba is loaded (undecided_faces)
 

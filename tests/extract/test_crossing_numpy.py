@@ -48,3 +48,34 @@ def test_hard_pairs_hand_over_to_the_compiled_loop(monkeypatch):
     monkeypatch.setattr(crossing_filter, "HARD_SHARE", 1.0)
     assert np.array_equal(undecided_faces(V, F), compiled)
     assert calls == [1]  # numpy to the end
+
+
+def _soup_with_big_faces(rng, n_big):
+    """A small sphere's faces (all small), a welded random soup around it, and ``n_big`` large
+    triangles through it (boxes over many grid cells), some sharing a corner with the sphere."""
+    V, F = synthetic.icosphere(2)
+    P = rng.random((150, 1, 3)) * 2.0 - 1.0 + rng.normal(size=(150, 3, 3)) * 0.1
+    soup = len(V) + np.arange(450).reshape(150, 3)
+    big = rng.normal(size=(n_big, 3, 3)) * 1.5
+    bigF = len(V) + 450 + np.arange(3 * n_big).reshape(n_big, 3)
+    bigF[::3, 0] = rng.integers(0, len(V), len(bigF[::3]))  # a corner on the sphere, by index
+    return (np.concatenate([V, P.reshape(-1, 3), big.reshape(-1, 3)]),
+            np.concatenate([F, soup, bigF]))
+
+
+def test_every_pair_at_once_and_the_grid_flag_the_same_faces(monkeypatch):
+    """Below ALL_PAIRS_MAX pairs the numpy loop compares every pair's boxes at once instead of going
+    through the grid; with many big faces (tested in one batch against every box) both flag the same
+    faces as the compiled loop, and the exact test on them gives every crossing pair."""
+    from meshfix.extract.intersections import crossing_pairs
+
+    V, F = _soup_with_big_faces(np.random.default_rng(3), 30)
+    assert len(F) * (len(F) - 1) // 2 <= crossing_filter.ALL_PAIRS_MAX
+    at_once = undecided_faces(V, F, compiled=False)
+    compiled = undecided_faces(V, F, compiled=True)
+    monkeypatch.setattr(crossing_filter, "ALL_PAIRS_MAX", 0)
+    grid = undecided_faces(V, F, compiled=False)
+    assert np.array_equal(at_once, grid) and np.array_equal(at_once, compiled)
+    exact = crossing_pairs(V, F, filtered=False)
+    assert len(exact) > 50 and (exact >= len(F) - 30).any()  # big faces cross
+    assert np.isin(exact.ravel(), at_once).all()

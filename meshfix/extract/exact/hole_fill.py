@@ -159,31 +159,34 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
     # disk that is not planar depends only on its loop and the kept edges)
     kept_w, disks = _Lazy(lambda: _fast_winding(V, F)), {}
     first = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(), kept_w, disks)
-    poor = _poor_loops(first, F, loops, n)
+    cross_first = _fill_crossings(first, F, n)  # the exact test once per build: both checks read it
+    poor = _poor_loops(first, F, loops, n, cross_first)
     if not poor:
         return first
     try:
         second = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(poor), kept_w, disks)
     except MeshError:
         return first
-    if _badness(second, F, loops, n) < _badness(first, F, loops, n):
-        second.report.update(planar_fills=len(poor), poor_loops=len(_poor_loops(second, F, loops, n)))
+    cross_second = _fill_crossings(second, F, n)
+    if _badness(second, loops, cross_second) < _badness(first, loops, cross_first):
+        second.report.update(planar_fills=len(poor), poor_loops=len(_poor_loops(second, F, loops, n, cross_second)))
         return second
     first.report.update(planar_fills=0, poor_loops=len(poor))
     return first
 
 
-def _badness(fills: Fills, F_kept, loops, n) -> tuple:
+def _badness(fills: Fills, loops, crossing) -> tuple:
     """(crossing fill faces, fill faces with an angle the loop's corners do not force, fill faces):
-    of two builds, the one with the smaller tuple is kept."""
+    of two builds, the one with the smaller tuple is kept. ``crossing``: :func:`_fill_crossings`."""
     owner = fills.loop_of_face
     corner = np.array([_corner_angles(fills.V, loop).min() for loop in loops])
     thin = _min_angles(fills.V, fills.F) < np.minimum(np.radians(MIN_FILL_ANGLE), corner[owner] - 1e-9)
-    return _fill_crossings(fills, F_kept, n), int(thin.sum()), len(fills.F)
+    return len(crossing), int(thin.sum()), len(fills.F)
 
 
-def _poor_loops(fills: Fills, F_kept, loops, n) -> set:
-    """Loops whose fill crosses something (itself, another fill, the kept faces around it), has an
+def _poor_loops(fills: Fills, F_kept, loops, n, crossing) -> set:
+    """Loops whose fill crosses something (itself, another fill, the kept faces around it: the fill
+    faces ``crossing``, :func:`_fill_crossings`), has an
     angle below :data:`MIN_FILL_ANGLE` where the loop's own corners are not that sharp, or, when the
     fills have more than ``FACE_SLACK`` × the kept faces + ``MAX_FACES_PER_EDGE`` × the loop edges
     triangles in all (the output would exceed 1.3 × its faces in + 2 × its boundary edges), more
@@ -191,8 +194,7 @@ def _poor_loops(fills: Fills, F_kept, loops, n) -> set:
     if len(fills.F) == 0:
         return set()
     owner = fills.loop_of_face
-    P = _crossing_faces(fills.V, F_kept, fills.F, n)
-    poor = set(owner[P].tolist())
+    poor = set(owner[crossing].tolist())
     corner = np.array([_corner_angles(fills.V, loop).min() for loop in loops])
     angle = _min_angles(fills.V, fills.F)
     thin = angle < np.minimum(np.radians(MIN_FILL_ANGLE), corner[owner] - 1e-9)
@@ -204,8 +206,9 @@ def _poor_loops(fills: Fills, F_kept, loops, n) -> set:
     return poor
 
 
-def _fill_crossings(fills: Fills, F_kept, n) -> int:
-    return len(_crossing_faces(fills.V, F_kept, fills.F, n)) if len(fills.F) else 0
+def _fill_crossings(fills: Fills, F_kept, n) -> np.ndarray:
+    """The fill faces that cross another fill face or a kept face around the fills (:func:`_crossing_faces`)."""
+    return _crossing_faces(fills.V, F_kept, fills.F, n) if len(fills.F) else np.zeros(0, np.int64)
 
 
 def _crossing_faces(V, F_kept, F_fill, n) -> np.ndarray:
