@@ -264,8 +264,9 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks) -
         on_f = ~off[face_patch]
         stats["fills_through_other_parts"] = sum(bool(p.get("through")) for p in patches)
         if on_v.any():
-            X, st = project_to_sheet(VV, FF[on_f], interior[on_v], sheet, radius[on_v],
-                                     normals=lift_directions(VV, FF[on_f], interior[on_v], group[on_v], patches))
+            if len(failed):  # else the projection above is this one: the same vertices, directions and radii
+                X, st = project_to_sheet(VV, FF[on_f], interior[on_v], sheet, radius[on_v],
+                                         normals=lift_directions(VV, FF[on_f], interior[on_v], group[on_v], patches))
             VV[interior[on_v]] = X
             stats.update(st)
             through = np.array([bool(p.get("through")) for p in patches])[face_patch]
