@@ -45,6 +45,7 @@ the parts are their own modules: :mod:`~meshfix.extract.exact.sheet_projection` 
 from __future__ import annotations
 
 import copy
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -158,16 +159,17 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
     # built once for both builds: the kept faces' w, and the disks of the loops not rebuilt planar (a
     # disk that is not planar depends only on its loop and the kept edges)
     kept_w, disks = _Lazy(lambda: _fast_winding(V, F)), {}
-    first = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(), kept_w, disks)
-    cross_first = _fill_crossings(first, F, n)  # the exact test once per build: both checks read it
+    crossings = _Crossings()
+    first = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(), kept_w, disks, crossings)
+    cross_first = _fill_crossings(first, F, n, crossings)  # once per build: both checks read it
     poor = _poor_loops(first, F, loops, n, cross_first)
     if not poor:
         return first
     try:
-        second = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(poor), kept_w, disks)
+        second = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(poor), kept_w, disks, crossings)
     except MeshError:
         return first
-    cross_second = _fill_crossings(second, F, n)
+    cross_second = _fill_crossings(second, F, n, crossings)
     if _badness(second, loops, cross_second) < _badness(first, loops, cross_first):
         second.report.update(planar_fills=len(poor), poor_loops=len(_poor_loops(second, F, loops, n, cross_second)))
         return second
@@ -206,24 +208,43 @@ def _poor_loops(fills: Fills, F_kept, loops, n, crossing) -> set:
     return poor
 
 
-def _fill_crossings(fills: Fills, F_kept, n) -> np.ndarray:
+def _fill_crossings(fills: Fills, F_kept, n, crossings) -> np.ndarray:
     """The fill faces that cross another fill face or a kept face around the fills (:func:`_crossing_faces`)."""
-    return _crossing_faces(fills.V, F_kept, fills.F, n) if len(fills.F) else np.zeros(0, np.int64)
+    return _crossing_faces(fills.V, F_kept, fills.F, n, crossings) if len(fills.F) else np.zeros(0, np.int64)
 
 
-def _crossing_faces(V, F_kept, F_fill, n) -> np.ndarray:
-    """Fill faces (indices into F_fill) that cross another fill face or a kept face around the fills."""
-    from meshfix.extract.intersections import crossing_pairs
-
+def _crossing_faces(V, F_kept, F_fill, n, crossings) -> np.ndarray:
+    """Fill faces (indices into F_fill) that cross another fill face or a kept face around the fills
+    (``crossings``: :class:`_Crossings`)."""
     sub = np.concatenate([F_fill, _ring(F_kept, F_fill, n)])
     used = np.unique(sub)
     local = np.zeros(len(V), np.int64)
     local[used] = np.arange(len(used))
-    P = crossing_pairs(V[used], local[sub]).ravel()
+    P = crossings(V[used], local[sub]).ravel()
     return np.unique(P[P < len(F_fill)])
 
 
-def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks) -> Fills:
+class _Crossings:
+    """:func:`meshfix.extract.intersections.crossing_pairs` (the exact test), kept by its arrays'
+    content for one :func:`fill_loops`: the last check of :func:`relax_on_sheet` and the checks of
+    the build it ends (:func:`_fill_crossings`, ``fair``'s start in :func:`_crossing_patches`) are
+    often the same fills and ring, the same arrays."""
+
+    def __init__(self):
+        self._seen = {}
+
+    def __call__(self, V, F):
+        from meshfix.extract.intersections import crossing_pairs
+
+        V = np.ascontiguousarray(V, np.float64)
+        F = np.ascontiguousarray(F, np.int64)
+        key = (V.shape, F.shape, hashlib.blake2b(V.tobytes()).digest(), hashlib.blake2b(F.tobytes()).digest())
+        if key not in self._seen:
+            self._seen[key] = crossing_pairs(V, F)
+        return self._seen[key]
+
+
+def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks, crossings) -> Fills:
     """:func:`fill_loops` with one construction: loops in ``planar_loops`` by
     :func:`~meshfix.extract.exact.triangulate.planar_triangulation` where it applies, the rest by the
     least-area triangulation refined. ``kept_w()`` is :func:`_fast_winding` of the kept faces (V, F);
@@ -271,7 +292,8 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks) -
             stats.update(st)
             through = np.array([bool(p.get("through")) for p in patches])[face_patch]
             VV, FF_on, rounds = relax_on_sheet(VV, FF[on_f], interior[on_v], sheet, RELAX_SEARCH * spacing[on_v],
-                                               ring=_ring(F, FF[on_f], n), kept=w_kept, may_cross=through[on_f])
+                                               ring=_ring(F, FF[on_f], n), kept=w_kept, may_cross=through[on_f],
+                                               crossings=crossings)
             FF = FF.copy()
             FF[on_f] = FF_on
             stats["relax_rounds"] = rounds
@@ -286,9 +308,9 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks) -
                 start = VV.copy()
                 VV[curved] = fair(VV, F, FF, curved)
                 # a faired fill that crosses the ring around it, or another fill, goes back to where it started
-                back = _crossing_patches(VV, F, FF, face_patch, n)
+                back = _crossing_patches(VV, F, FF, face_patch, n, crossings)
                 if back:
-                    back -= _crossing_patches(start, F, FF, face_patch, n)
+                    back -= _crossing_patches(start, F, FF, face_patch, n, crossings)
                 if back:
                     undo = interior[np.isin(group, sorted(back))]
                     VV[undo] = start[undo]
@@ -394,9 +416,9 @@ def _assemble(V, patches):
             cat(spacing), cat(planar).astype(bool))
 
 
-def _crossing_patches(V, F_kept, F_fill, face_patch, n) -> set:
+def _crossing_patches(V, F_kept, F_fill, face_patch, n, crossings) -> set:
     """Patches whose fill faces cross another fill or a kept face around the fills (exact test)."""
-    return set(face_patch[_crossing_faces(V, F_kept, F_fill, n)].tolist())
+    return set(face_patch[_crossing_faces(V, F_kept, F_fill, n, crossings)].tolist())
 
 
 def _deviation_volumes(X0, X1, T, face_patch, n_patches) -> np.ndarray:

@@ -204,7 +204,7 @@ def _search_to_sheet(X0, N, sheet: Boundary, R, strict: bool = True, *, along_gr
 
 
 def relax_on_sheet(V, T, interior, sheet: Boundary, R, *, ring=None, kept=None, rounds: int = RELAX_ROUNDS,
-                   max_rounds: int = RELAX_MAX_ROUNDS, may_cross=None):
+                   max_rounds: int = RELAX_MAX_ROUNDS, may_cross=None, crossings=None):
     """Even out the fills on the sheet: Delaunay flips, a smoothing step, and a local re-projection.
 
     The first projection moves each vertex along its own normal, by different
@@ -217,7 +217,8 @@ def relax_on_sheet(V, T, interior, sheet: Boundary, R, *, ring=None, kept=None, 
     on, up to ``max_rounds``, while the fills and the kept faces ``ring`` around
     them cross (the exact test of :mod:`meshfix.extract.intersections`), not counting the
     crossings of the fill triangles marked in ``may_cross`` ((t,) bool: provisional fills, which
-    the second arrangement pass trims).
+    the second arrangement pass trims). ``crossings`` (V, F) → (k, 2) pairs runs that test
+    (:func:`~meshfix.extract.intersections.crossing_pairs` by default; the fill keeps its answers).
 
     Returns
     -------
@@ -230,6 +231,7 @@ def relax_on_sheet(V, T, interior, sheet: Boundary, R, *, ring=None, kept=None, 
     from meshfix.extract.exact.refine import flip_patch, laplacian_smooth
     from meshfix.extract.intersections import crossing_pairs
 
+    crossings = crossing_pairs if crossings is None else crossings
     V = V.copy()
     ring = np.zeros((0, 3), np.int64) if ring is None else ring
     done = 0
@@ -250,7 +252,7 @@ def relax_on_sheet(V, T, interior, sheet: Boundary, R, *, ring=None, kept=None, 
             used = np.unique(sub)
             local = np.zeros(len(V), np.int64)
             local[used] = np.arange(len(used))
-            P = crossing_pairs(V[used], local[sub])
+            P = crossings(V[used], local[sub])
             if may_cross is not None and len(P):
                 P = P[~np.r_[may_cross, np.zeros(len(ring), bool)][P].any(axis=1)]
             if len(P) == 0:
