@@ -51,6 +51,7 @@ the parts are their own modules: :mod:`~meshfix.extract.exact.sheet_projection` 
 from __future__ import annotations
 
 import copy
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -174,21 +175,24 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
     # built once for both builds: the kept faces' w, and the disks of the loops not rebuilt planar (a
     # disk that is not planar depends only on its loop and the kept edges)
     kept_w, disks = _Lazy(lambda: _fast_winding(V, F)), {}
-    first = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(), kept_w, disks)
-    poor = _poor_loops(first, F, loops, n)
+    crossings = _Crossings()
+    first = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(), kept_w, disks, crossings)
+    cross_first = _fill_crossings(first, F, n, crossings)  # once per build: both checks read it
+    poor = _poor_loops(first, F, loops, n, cross_first)
     if not poor:
         return first
     best, planar = first, frozenset()
     try:
-        second = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(poor), kept_w, disks)
+        second = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(poor), kept_w, disks, crossings)
     except MeshError:
         second = None
-    if second is not None and _badness(second, F, loops, n) < _badness(first, F, loops, n):
+    if second is not None and (_badness(second, loops, _fill_crossings(second, F, n, crossings))
+                               < _badness(first, loops, cross_first)):
         best, planar = second, frozenset(poor)
     best.report.update(planar_fills=len(planar), surface_fills=0)
     # the loops still poor: their fill re-meshed in its own conformal map (a loop whose projection
     # squeezes its corners, or folds, is simple and keeps its angles on a surface it bounds)
-    still, surfaces = _poor_loops(best, F, loops, n), {}
+    still, surfaces = _poor_loops(best, F, loops, n, _fill_crossings(best, F, n, crossings)), {}
     for _ in range(SURFACE_ROUNDS):  # each round re-meshes the last round's fill, which is smoother
         # (not a provisional fill: it may cross, and the second arrangement pass trims it)
         settled = set(still) - set(best.loop_of_face[best.provisional].tolist())
@@ -200,28 +204,28 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
             new = {li: (*d, bound) for li, d in disks_now.items()}
             try:
                 third = _fill_all(V, F, loops, sheet, mode, n, edges, planar - set(surfaces) - set(new), kept_w,
-                                  disks, {**surfaces, **new})
+                                  disks, crossings, {**surfaces, **new})
             except MeshError:
                 continue
-            if _surface_better(third, best if better is None else better[0], sorted(new), F, n):
+            if _surface_better(third, best if better is None else better[0], sorted(new), F, n, crossings):
                 better = third, new
-                if not _poor_loops(third, F, loops, n) & set(new):
+                if not _poor_loops(third, F, loops, n, _fill_crossings(third, F, n, crossings)) & set(new):
                     break  # these loops are fine now: no other bound is needed
         if better is None:
             break
         surfaces.update(better[1])
         best = better[0]
         best.report.update(planar_fills=len(planar - set(surfaces)), surface_fills=len(surfaces))
-        still = _poor_loops(best, F, loops, n)
+        still = _poor_loops(best, F, loops, n, _fill_crossings(best, F, n, crossings))
     best.report.update(poor_loops=len(still))
     return best
 
 
-def _surface_better(fills: Fills, than: Fills, remeshed, F_kept, n) -> bool:
+def _surface_better(fills: Fills, than: Fills, remeshed, F_kept, n, crossings) -> bool:
     """Whether ``fills``, with the loops ``remeshed`` on their own surface, is better than ``than``: no
     more crossing fill faces, and a larger smallest angle over the re-meshed loops (fewer faces alone,
     which :func:`_badness` would take, is no reason to re-mesh)."""
-    if _fill_crossings(fills, F_kept, n) > _fill_crossings(than, F_kept, n):
+    if len(_fill_crossings(fills, F_kept, n, crossings)) > len(_fill_crossings(than, F_kept, n, crossings)):
         return False
 
     def smallest(f):
@@ -252,17 +256,18 @@ def _fill_disk(fills: Fills, li, loop):
     return fills.V[order], T
 
 
-def _badness(fills: Fills, F_kept, loops, n) -> tuple:
+def _badness(fills: Fills, loops, crossing) -> tuple:
     """(crossing fill faces, fill faces with an angle the loop's corners do not force, fill faces):
-    of two builds, the one with the smaller tuple is kept."""
+    of two builds, the one with the smaller tuple is kept. ``crossing``: :func:`_fill_crossings`."""
     owner = fills.loop_of_face
     corner = np.array([_corner_angles(fills.V, loop).min() for loop in loops])
     thin = _min_angles(fills.V, fills.F) < np.minimum(np.radians(MIN_FILL_ANGLE), corner[owner] - 1e-9)
-    return _fill_crossings(fills, F_kept, n), int(thin.sum()), len(fills.F)
+    return len(crossing), int(thin.sum()), len(fills.F)
 
 
-def _poor_loops(fills: Fills, F_kept, loops, n) -> set:
-    """Loops whose fill crosses something (itself, another fill, the kept faces around it), has an
+def _poor_loops(fills: Fills, F_kept, loops, n, crossing) -> set:
+    """Loops whose fill crosses something (itself, another fill, the kept faces around it: the fill
+    faces ``crossing``, :func:`_fill_crossings`), has an
     angle below :data:`MIN_FILL_ANGLE` where the loop's own corners are not that sharp, or, when the
     fills have more than ``FACE_SLACK`` × the kept faces + ``MAX_FACES_PER_EDGE`` × the loop edges
     triangles in all (the output would exceed 1.3 × its faces in + 2 × its boundary edges), more
@@ -270,8 +275,7 @@ def _poor_loops(fills: Fills, F_kept, loops, n) -> set:
     if len(fills.F) == 0:
         return set()
     owner = fills.loop_of_face
-    P = _crossing_faces(fills.V, F_kept, fills.F, n)
-    poor = set(owner[P].tolist())
+    poor = set(owner[crossing].tolist())
     corner = np.array([_corner_angles(fills.V, loop).min() for loop in loops])
     angle = _min_angles(fills.V, fills.F)
     thin = angle < np.minimum(np.radians(MIN_FILL_ANGLE), corner[owner] - 1e-9)
@@ -283,29 +287,49 @@ def _poor_loops(fills: Fills, F_kept, loops, n) -> set:
     return poor
 
 
-def _fill_crossings(fills: Fills, F_kept, n) -> int:
-    return len(_crossing_faces(fills.V, F_kept, fills.F, n)) if len(fills.F) else 0
+def _fill_crossings(fills: Fills, F_kept, n, crossings) -> np.ndarray:
+    """The fill faces that cross another fill face or a kept face around the fills (:func:`_crossing_faces`)."""
+    return _crossing_faces(fills.V, F_kept, fills.F, n, crossings) if len(fills.F) else np.zeros(0, np.int64)
 
 
-def _crossing_faces(V, F_kept, F_fill, n) -> np.ndarray:
-    """Fill faces (indices into F_fill) that cross another fill face or a kept face around the fills."""
-    from meshfix.extract.intersections import crossing_pairs
-
+def _crossing_faces(V, F_kept, F_fill, n, crossings) -> np.ndarray:
+    """Fill faces (indices into F_fill) that cross another fill face or a kept face around the fills
+    (``crossings``: :class:`_Crossings`)."""
     sub = np.concatenate([F_fill, _ring(F_kept, F_fill, n)])
     used = np.unique(sub)
     local = np.zeros(len(V), np.int64)
     local[used] = np.arange(len(used))
-    P = crossing_pairs(V[used], local[sub]).ravel()
+    P = crossings(V[used], local[sub]).ravel()
     return np.unique(P[P < len(F_fill)])
 
 
-def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks, surfaces=None) -> Fills:
+class _Crossings:
+    """:func:`meshfix.extract.intersections.crossing_pairs` (the exact test), kept by its arrays'
+    content for one :func:`fill_loops`: the last check of :func:`relax_on_sheet` and the checks of
+    the build it ends (:func:`_fill_crossings`, ``fair``'s start in :func:`_crossing_patches`) are
+    often the same fills and ring, the same arrays."""
+
+    def __init__(self):
+        self._seen = {}
+
+    def __call__(self, V, F):
+        from meshfix.extract.intersections import crossing_pairs
+
+        V = np.ascontiguousarray(V, np.float64)
+        F = np.ascontiguousarray(F, np.int64)
+        key = (V.shape, F.shape, hashlib.blake2b(V.tobytes()).digest(), hashlib.blake2b(F.tobytes()).digest())
+        if key not in self._seen:
+            self._seen[key] = crossing_pairs(V, F)
+        return self._seen[key]
+
+
+def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks, crossings, surfaces=None) -> Fills:
     """:func:`fill_loops` with one construction: loops in ``surfaces`` (by loop, a disk (X, T) it bounds
-    and an angle bound)
-    by :func:`~meshfix.extract.exact.conformal.surface_triangulation` over that disk, loops in
-    ``planar_loops`` by :func:`~meshfix.extract.exact.triangulate.planar_triangulation` where it applies,
-    the rest by the least-area triangulation refined. ``kept_w()`` is :func:`_fast_winding` of the kept
-    faces (V, F); ``disks`` keeps, by loop, the refined disks already made (a copy of each is used)."""
+    and an angle bound) by :func:`~meshfix.extract.exact.conformal.surface_triangulation` over that disk,
+    loops in ``planar_loops`` by :func:`~meshfix.extract.exact.triangulate.planar_triangulation` where it
+    applies, the rest by the least-area triangulation refined. ``kept_w()`` is :func:`_fast_winding` of
+    the kept faces (V, F); ``disks`` keeps, by loop, the refined disks already made (a copy of each is
+    used); ``crossings``: :class:`_Crossings`."""
     patches, chords = [], np.zeros(0, np.int64)
     surfaces = surfaces or {}
     for li, loop in enumerate(loops):  # loops that share vertices: no chord of one fill is used by another
@@ -344,13 +368,16 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks, s
         on_f = ~off[face_patch]
         stats["fills_through_other_parts"] = sum(bool(p.get("through")) for p in patches)
         if on_v.any():
-            X, st = project_to_sheet(VV, FF[on_f], interior[on_v], sheet, radius[on_v],
-                                     normals=_directions(VV, FF[on_f], interior[on_v], group[on_v], patches, sheet))
+            if len(failed):  # else the projection above is this one: the same vertices, directions and radii
+                X, st = project_to_sheet(VV, FF[on_f], interior[on_v], sheet, radius[on_v],
+                                         normals=_directions(VV, FF[on_f], interior[on_v], group[on_v], patches,
+                                                             sheet))
             VV[interior[on_v]] = X
             stats.update(st)
             through = np.array([bool(p.get("through")) for p in patches])[face_patch]
             VV, FF_on, rounds = relax_on_sheet(VV, FF[on_f], interior[on_v], sheet, RELAX_SEARCH * spacing[on_v],
-                                               ring=_ring(F, FF[on_f], n), kept=w_kept, may_cross=through[on_f])
+                                               ring=_ring(F, FF[on_f], n), kept=w_kept, may_cross=through[on_f],
+                                               crossings=crossings)
             FF = FF.copy()
             FF[on_f] = FF_on
             stats["relax_rounds"] = rounds
@@ -365,9 +392,9 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks, s
                 start = VV.copy()
                 VV[curved] = fair(VV, F, FF, curved)
                 # a faired fill that crosses the ring around it, or another fill, goes back to where it started
-                back = _crossing_patches(VV, F, FF, face_patch, n)
+                back = _crossing_patches(VV, F, FF, face_patch, n, crossings)
                 if back:
-                    back -= _crossing_patches(start, F, FF, face_patch, n)
+                    back -= _crossing_patches(start, F, FF, face_patch, n, crossings)
                 if back:
                     undo = interior[np.isin(group, sorted(back))]
                     VV[undo] = start[undo]
@@ -500,9 +527,9 @@ def _assemble(V, patches):
             cat(spacing), cat(planar).astype(bool))
 
 
-def _crossing_patches(V, F_kept, F_fill, face_patch, n) -> set:
+def _crossing_patches(V, F_kept, F_fill, face_patch, n, crossings) -> set:
     """Patches whose fill faces cross another fill or a kept face around the fills (exact test)."""
-    return set(face_patch[_crossing_faces(V, F_kept, F_fill, n)].tolist())
+    return set(face_patch[_crossing_faces(V, F_kept, F_fill, n, crossings)].tolist())
 
 
 def _deviation_volumes(X0, X1, T, face_patch, n_patches) -> np.ndarray:
