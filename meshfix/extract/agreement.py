@@ -32,7 +32,9 @@ disagree. Two screens use this, each with the margin :data:`SCREEN` < 1/2:
 2. at the samples left, w_D exactly (van Oosterom–Strackee over D's faces); those where it
    reaches the margin are classified by w_in (as unscreened) and
    w_out = w_in + w_D. When the samples left times D's faces exceed :data:`DIRECT_PAIRS` per
-   sample, those samples are classified as unscreened instead (both winding numbers).
+   sample, those samples are classified as unscreened instead (both winding numbers). Where the
+   bound proves almost none of a first probe of the samples to agree (D's faces all over the box),
+   it is not computed for the rest: w_D, exact at every sample, drops the same samples.
 
 Unscreened, a sample is classified by libigl's fast winding number, or by its exact sum where the
 faces and the faces times the points are few (:data:`EXACT_MAX_FACES`, :data:`EXACT_PAIRS`):
@@ -85,6 +87,13 @@ COARSE = 4
 
 DESCEND = 0.02
 """A coarse ball whose term exceeds this share of the screen's limit is bounded by its cells."""
+
+SCREEN_PROBE = 1024
+"""Samples the bound is tried on first (:func:`_screened`)."""
+
+SCREEN_SKIP = 0.9
+"""When the bound proves at most 1 − this share of the probe's samples to agree, the exact w_D
+decides every sample without it (:func:`_screened`)."""
 
 NUMPY_MAX_BALLS = 256
 """Up to this many balls (cells of D's faces) the screen's bound runs in numpy, a loop over the balls
@@ -200,7 +209,7 @@ def _disagreement(V, F, V_in, F_in, fills_from, samples, seed, band, screen):
         inside_out[:] = _winding(V, F, Q) > 0.5
         inside_in[:] = _winding(V_in, F_in, Q) > 0.5
     else:
-        look = np.flatnonzero(_screen(*D, Q, SCREEN)) if len(D[1]) else np.zeros(0, np.int64)
+        look = _screened(*D, Q) if len(D[1]) else np.zeros(0, np.int64)
         if len(look) * len(D[1]) > max(DIRECT_PAIRS * samples, EXACT_PAIRS):  # the samples left, as unscreened
             inside_out[look] = _winding(V, F, Q[look]) > 0.5
             inside_in[look] = _winding(V_in, F_in, Q[look]) > 0.5
@@ -234,6 +243,19 @@ def _winding(V, F, Q) -> np.ndarray:
 
     exact = len(F) <= EXACT_MAX_FACES and len(F) * len(Q) <= EXACT_PAIRS
     return winding_number(V, F, Q, method="exact" if exact else "fast")
+
+
+def _screened(P, D, Q) -> np.ndarray:
+    """Indices of the samples Q whose bound on |w_D| reaches :data:`SCREEN` (:func:`_screen`), or of
+    every sample when the bound proves almost none of the first :data:`SCREEN_PROBE` to agree (D's
+    faces all over the box) and the exact w_D at every sample is within :data:`EXACT_PAIRS`: the
+    exact w_D then drops the same samples (each has |w_D| below its bound) for less than the bound
+    costs (on thingi10k_52863, 266 faces in D, the bound took as long as w_D)."""
+    probe = min(len(Q), SCREEN_PROBE)
+    head = _screen(P, D, Q[:probe], SCREEN)
+    if head.mean() >= SCREEN_SKIP and len(D) * len(Q) <= max(DIRECT_PAIRS * len(Q), EXACT_PAIRS):
+        return np.arange(len(Q))
+    return np.flatnonzero(np.concatenate([head, _screen(P, D, Q[probe:], SCREEN)]))
 
 
 def _screen(P, D, Q, limit: float) -> np.ndarray:
@@ -281,7 +303,7 @@ def _screen_numpy(Q, cc, cr, ca, cptr, fc, fr, fa, limit):
     """:func:`_screen_kernel`'s bound, ball by ball over all the samples at once: the same terms
     added in the same order (a sample's sum only grows, so adding past the limit, where the loop
     stops, changes no answer)."""
-    x, y, z = Q[:, 0], Q[:, 1], Q[:, 2]
+    x, y, z = (np.ascontiguousarray(Q[:, k]) for k in range(3))
     tot = np.zeros(len(Q))
     for b in range(len(cr)):
         t = _ball_terms(x, y, z, cc[b], cr[b], ca[b])
@@ -298,11 +320,22 @@ def _screen_numpy(Q, cc, cr, ca, cptr, fc, fr, fa, limit):
 
 def _ball_terms(x, y, z, c, r, a):
     """a / (|q - c| - r)² at the points (x, y, z), inf where that distance is not positive."""
-    d = np.sqrt((x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2) - r
-    out = np.full(len(d), np.inf)
-    away = d > 0.0
-    out[away] = a / (d[away] * d[away])
-    return out
+    # the same operations as sqrt((x - c0)² + (y - c1)² + (z - c2)²) - r, in place
+    d = x - c[0]
+    d *= d
+    t = y - c[1]
+    t *= t
+    d += t
+    np.subtract(z, c[2], out=t)
+    t *= t
+    d += t
+    np.sqrt(d, out=d)
+    d -= r
+    np.multiply(d, d, out=t)
+    with np.errstate(divide="ignore"):
+        np.divide(a, t, out=t)
+    t[d <= 0.0] = np.inf
+    return t
 
 
 @njit(cache=True)

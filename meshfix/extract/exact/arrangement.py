@@ -92,7 +92,13 @@ def arrange(V, F, *, pairs=None, deadline=None) -> Arrangement:
     if len(pairs):
         import igl.copyleft.cgal
 
-        from meshfix.extract.exact.budget import QUICK_SECONDS, Deadline, arrangement_seconds, run_native
+        from meshfix.extract.exact.budget import (
+            QUICK_ARRANGED_FACES,
+            QUICK_SECONDS,
+            Deadline,
+            arrangement_seconds,
+            run_native,
+        )
 
         deadline = deadline or Deadline()
         deadline.check_estimate("arrangement", arrangement_seconds(len(pairs)),
@@ -103,7 +109,8 @@ def arrange(V, F, *, pairs=None, deadline=None) -> Arrangement:
         rest = np.setdiff1d(birth, sub, assume_unique=True)
         VV, FF, _, J, _ = run_native(igl.copyleft.cgal.remesh_self_intersections, V, F[sub], stitch_all=True,
                                      cutoff=MAX_PAIRS, deadline=deadline, stage="arrangement",
-                                     quick=arrangement_seconds(len(pairs)) < QUICK_SECONDS)
+                                     quick=(arrangement_seconds(len(pairs)) < QUICK_SECONDS
+                                            or len(sub) <= QUICK_ARRANGED_FACES))
         # VV does not keep V's indexing; its copies of the input's vertices are bit-identical
         # (double -> exact -> double round-trips), so the weld below joins them back
         F = np.concatenate([F[rest], np.asarray(FF, np.int64) + len(V)])

@@ -44,6 +44,23 @@ POLL_SECONDS = 0.05
 QUICK_SECONDS = 0.1
 """A native call estimated to take less than this runs in this process (:func:`run_native`)."""
 
+QUICK_ARRANGED_FACES = 400
+"""Faces sent to the CGAL arrangement up to which it runs in this process, whatever the crossing
+pairs say: the estimate (:data:`SECONDS_PER_PAIR`, measured on large arrangements) is pessimistic
+here, and the fork and the way back cost 50–300 ms beside it. Measured in this process at load
+6–10 on 2 cores: 28 faces 0.02 s, 42 0.06 s, 128 0.37 s, 220 0.73 s, 352 0.20 s, 399 0.86 s
+(forked: 0.07, 0.14, 0.57, 0.84, 0.33, 1.11 s); so Ctrl-C or the deadline waits at most about a
+second for it, a fifth of that unloaded."""
+
+QUICK_UNION_FACES = 1500
+"""Faces up to which manifold3d's union of closed shells runs in this process: 0.12 s on
+rabbit_parts_overlap's 1,252 faces (forked 0.25 s), 0.05 s on 224, at load 9 on 2 cores. Above it
+the union runs forked, where Ctrl-C ends it (its cost follows the crossings, found only inside it)."""
+
+QUICK_SHEET_FACES = 100
+"""Thin-sheet faces up to which their offset shell and its union with the solid run in this process:
+0.03 s for 27 faces (forked 0.2 s) at load 9; 755 faces took 1.2 s."""
+
 QUICK_FACES = 25_000
 """Faces up to which the exact method's labels and thin-sheet samples (a fast winding number tree and
 a few hundred queries) count as quick: 50 ms on teapot's 6.9k arranged faces, 120 ms on camelhead's

@@ -190,32 +190,35 @@ def _round(V, F, mult, birth, bad, flat, diag):
     subst = np.arange(n, dtype=np.int64)
     remove, split_f, split_j, split_v = [], [], [], []
     stats = {"merged_vertices": 0, "caps_split": 0, "rounding_merges": 0, "longest_rounding_merge": 0.0}
-    for f, is_flat in zip(bad.tolist(), flat.tolist(), strict=True):
+    # what each face's test reads of its own corners, for all of ``bad`` at once
+    P_bad = V[F[bad]]  # (k, 3, 3)
+    same_at = (P_bad == P_bad[:, [1, 2, 0]]).all(axis=2)  # (k, 3) edge j: corner j equals j + 1
+    first_same = np.where(same_at.any(axis=1), np.argmax(same_at, axis=1), -1)
+    shortest = np.argmin(((P_bad[:, [1, 2, 0]] - P_bad) ** 2).sum(axis=2), axis=1)
+    for i, (f, is_flat) in enumerate(zip(bad.tolist(), flat.tolist(), strict=True)):
         if dirty[F[f]].any():
             continue
-        P = V[F[f]]  # (3, 3)
-        same = [bool((P[j] == P[(j + 1) % 3]).all()) for j in range(3)]
-        if any(same):  # bit-identical points: the merge moves nothing
-            j = same.index(True)
+        j = int(first_same[i])
+        if j >= 0:  # bit-identical points: the merge moves nothing
             p, q = int(F[f, j]), int(F[f, (j + 1) % 3])
-            around = np.union1d(faces_of(p), faces_of(q))
-            if dirty[F[around]].any():
+            around = F[np.concatenate([faces_of(p), faces_of(q)])]
+            if dirty[around].any():
                 continue
-            dirty[F[around]] = True
+            dirty[around] = True
             subst[max(p, q)] = min(p, q)
             stats["merged_vertices"] += 1
             continue
-        j = int(np.argmin(((P[[1, 2, 0]] - P) ** 2).sum(axis=1)))
+        j = int(shortest[i])
         p, q = int(F[f, j]), int(F[f, (j + 1) % 3])
         if np.linalg.norm(V[p] - V[q]) <= ROUNDING_MERGE * diag:
             # two positions of one rounded point: the later index goes, unless a face turns over
-            around = np.union1d(faces_of(p), faces_of(q))
-            if dirty[F[around]].any():
+            around = F[np.concatenate([faces_of(p), faces_of(q)])]
+            if dirty[around].any():
                 continue
             merged = False
             for u, w in ((max(p, q), min(p, q)), (min(p, q), max(p, q))):
                 if _merge_keeps_orientation(V, F[faces_of(u)], u, w):
-                    dirty[F[around]] = True
+                    dirty[around] = True
                     subst[u] = w
                     stats["rounding_merges"] += 1
                     stats["longest_rounding_merge"] = max(stats["longest_rounding_merge"],
@@ -224,19 +227,22 @@ def _round(V, F, mult, birth, bad, flat, diag):
                     break
             if merged or not is_flat:
                 continue
-        j = _long_edge(P)
+        j = _long_edge(P_bad[i])
         a, b, v = (int(x) for x in F[f, [j, (j + 1) % 3, (j + 2) % 3]])
-        on_edge = np.intersect1d(faces_of(a), faces_of(b))
+        # faces_of lists a vertex's faces in increasing order, each once (no face repeats a corner)
+        on_edge = np.intersect1d(faces_of(a), faces_of(b), assume_unique=True)
         on_edge = on_edge[on_edge != f]
         if dirty[F[on_edge]].any():
             continue
-        edge_at = [next(i for i in range(3) if {int(F[g, i]), int(F[g, (i + 1) % 3])} == {a, b})
-                   for g in on_edge.tolist()]
-        dirty[F[on_edge]] = True
+        G = F[on_edge]
+        # the corner j of each face on the edge where the edge a-b starts (either way round)
+        H = G[:, [1, 2, 0]]
+        edge_at = np.argmax(((G == a) & (H == b)) | ((G == b) & (H == a)), axis=1)
+        dirty[G] = True
         dirty[F[f]] = True
         remove.append(f)
         split_f.extend(on_edge.tolist())
-        split_j.extend(edge_at)
+        split_j.extend(edge_at.tolist())
         split_v.extend([v] * len(on_edge))
         stats["caps_split"] += 1
     sf, sj = np.asarray(split_f, np.int64), np.asarray(split_j, np.int64)

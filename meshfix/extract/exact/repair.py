@@ -23,6 +23,7 @@ from meshfix.extract.certify import certify
 from meshfix.extract.certify_open import certify_open
 from meshfix.extract.exact.budget import (
     QUICK_SECONDS,
+    QUICK_UNION_FACES,
     Deadline,
     ExactTimeout,
     arrangement_seconds,
@@ -255,8 +256,10 @@ def _shells_first(V, Fo, timings, progress, shells, deadline):
 
     t = time.perf_counter()
     _tick(progress, "union", 0)  # the worker's own ticks do not reach this process
-    # not quick by its faces: manifold3d's union costs by the crossings, found only after it
-    res, why = run_native(shells_union, V, Fo, deadline=deadline, stage="shells union")
+    # quick for few faces (:data:`QUICK_UNION_FACES`), or one shell (the union returns at once);
+    # otherwise not by its faces: manifold3d's union costs by the crossings, found only inside it
+    quick = len(Fo) <= QUICK_UNION_FACES or face_components(Fo, len(V))[0] < 2
+    res, why = run_native(shells_union, V, Fo, deadline=deadline, stage="shells union", quick=quick)
     _tick(progress, "union", 1)
     if res is None:
         shells["reason"] = why

@@ -15,7 +15,7 @@ import numpy as np
 
 from meshfix.defaults import DEFAULT_SHEETS
 from meshfix.errors import MeshError
-from meshfix.extract.exact.budget import Deadline, ExactTimeout, run_native
+from meshfix.extract.exact.budget import QUICK_SHEET_FACES, Deadline, ExactTimeout, run_native
 from meshfix.extract.exact.thin_sheets import double_sided_faces
 from meshfix.extract.offset_shell import attached_edges, offset_shell
 from meshfix.extract.thicken import resolve_thickness, union_with_sheets
@@ -89,9 +89,10 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
     T = resolve_thickness(thickness, float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0))))
     n_kept = int(res.report["kept"]["faces"])
     deadline = deadline or Deadline()
+    quick = len(thin.F) <= QUICK_SHEET_FACES
     try:  # the direct shell first (seconds: 5 s on face_scan_open's 51,712 faces), to estimate the union
         plan = run_native(offset_shell, thin.V, thin.F, T, attached=attached_edges(thin.V, thin.F, res.V, res.F),
-                          deadline=deadline, stage="thin sheets")
+                          deadline=deadline, stage="thin sheets", quick=quick)
     except MeshError as exc:
         note.update(action="failed", reason=str(exc))
         return res, None, note
@@ -100,7 +101,7 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
                             f"the shell union of {len(thin.F)} sheet faces ({n_pieces} of them in convex pieces)")
     try:
         u = run_native(union_with_sheets, res.V, res.F, np.arange(len(res.F)), thin.V, thin.F, T, plan=plan,
-                       keep_planes=True, deadline=deadline, stage="thin sheets")
+                       keep_planes=True, deadline=deadline, stage="thin sheets", quick=quick)
     except ExactTimeout:
         raise
     except MeshError as exc:
