@@ -120,21 +120,23 @@ def resolve_degenerate(V, F, mult=None) -> Cleanup:
     changed = settled = False
     used = np.flatnonzero(np.bincount(F.ravel(), minlength=len(V)))
     diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
+    tests = _face_tests(V, F)  # (zero, short, height) of each face, carried where its corners stay
     for rnd in range(MAX_ROUNDS + 1):
         ok = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])
         if not ok.all():
             report["repeated_corner_faces"] += int((~ok).sum())
             F, mult, birth = F[ok], mult[ok], birth[ok]
+            tests = tuple(t[ok] for t in tests)
             changed = True
-        zero = zero_area_faces(V, F)
-        short, height = _shortest_edges_and_heights(V, F)
+        zero, short, height = tests
         flat = zero | (height <= ROUNDING_MERGE * diag)
         bad = np.flatnonzero(flat | (short <= ROUNDING_MERGE * diag))
         if len(bad) == 0 or rnd == MAX_ROUNDS:
             report["left"] = int(zero.sum())
             settled = len(bad) == 0
             break
-        F, mult, birth, stats = _round(V, F, mult, birth, bad, flat[bad], diag)
+        F, mult, birth, stats, kept, same = _round(V, F, mult, birth, bad, flat[bad], diag)
+        tests = _carried_tests(V, F, tests, kept, same)
         if not stats["merged_vertices"] + stats["rounding_merges"] + stats["caps_split"]:
             report["left"] = int(zero.sum())  # every merge left would turn a face over
             break
@@ -157,6 +159,24 @@ def _small_faces(V, F) -> int:
     used = np.flatnonzero(np.bincount(F.ravel(), minlength=len(V)))
     diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
     return int((face_areas(V, F) <= DEGENERATE_AREA * diag * diag).sum())
+
+
+def _face_tests(V, F):
+    """(m,) bool, (m,), (m,): each face's zero area, shortest edge and height over its longest edge
+    (each read from the face's own corner positions alone)."""
+    return (zero_area_faces(V, F), *_shortest_edges_and_heights(V, F))
+
+
+def _carried_tests(V, F, tests, kept, same):
+    """:func:`_face_tests` of F after a round, whose first ``len(kept)`` faces are the faces ``kept``
+    of the round's input, ``same`` of them with unchanged corners: theirs are carried, the others'
+    computed."""
+    out = tuple(np.empty(len(F), t.dtype) for t in tests)
+    redo = np.concatenate([np.flatnonzero(~same), np.arange(len(kept), len(F))])
+    for o, t, r in zip(out, tests, _face_tests(V, F[redo]), strict=True):
+        o[: len(kept)] = t[kept]
+        o[redo] = r
+    return out
 
 
 def _shortest_edges_and_heights(V, F):
@@ -253,11 +273,13 @@ def _round(V, F, mult, birth, bad, flat, diag):
     gone = np.zeros(len(F), bool)
     gone[remove] = True
     gone[sf] = True
-    F = subst[np.concatenate([F[~gone], new])]
-    mult = np.concatenate([mult[~gone], mult[sf], mult[sf]])
-    birth = np.concatenate([birth[~gone], birth[sf], birth[sf]])
+    kept = np.flatnonzero(~gone)
+    same = (subst[F[kept]] == F[kept]).all(axis=1)
+    F = subst[np.concatenate([F[kept], new])]
+    mult = np.concatenate([mult[kept], mult[sf], mult[sf]])
+    birth = np.concatenate([birth[kept], birth[sf], birth[sf]])
     stats["split_faces"] = len(sf)
-    return F, mult, birth, stats
+    return F, mult, birth, stats, kept, same
 
 
 def _merge_keeps_orientation(V, Fu, u, w) -> bool:
@@ -265,9 +287,15 @@ def _merge_keeps_orientation(V, Fu, u, w) -> bool:
     hold both u and w vanish), by the sign of the float normals where they are certain."""
     Fu = Fu[~(Fu == w).any(axis=1)]
     G = np.where(Fu == u, w, Fu)
-    n0 = np.cross(V[Fu[:, 1]] - V[Fu[:, 0]], V[Fu[:, 2]] - V[Fu[:, 0]])
-    n1 = np.cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])
+    n0 = _cross(V[Fu[:, 1]] - V[Fu[:, 0]], V[Fu[:, 2]] - V[Fu[:, 0]])
+    n1 = _cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])
     return bool(((n0 * n1).sum(axis=1) > 0).all())
+
+
+def _cross(a, b):
+    """np.cross of rows of 3-vectors, its products and differences in its order (the same floats),
+    without its overhead on a few rows."""
+    return a[:, [1, 2, 0]] * b[:, [2, 0, 1]] - a[:, [2, 0, 1]] * b[:, [1, 2, 0]]
 
 
 def _long_edge(P) -> int:
