@@ -98,3 +98,30 @@ def test_numpy_screen_is_the_kernels(monkeypatch, rng, limit):
         answers.append(agreement._screen(P, D, Q, limit))
     assert answers[0].dtype == bool and 0 < answers[0].sum() < len(Q)
     np.testing.assert_array_equal(answers[0], answers[1])
+
+
+def test_bound_skipped_where_it_proves_nothing(monkeypatch):
+    """Every face of a sphere re-triangulated at its centroid (D all over it), with two small
+    tetrahedra, the same in both, stretching the box to ±2.2: the probe finds the bound proving
+    almost no sample (3%), so w_D decides every sample, and the check's figures are those of the
+    bound computed at every sample (it drops samples, and w_D the same ones)."""
+    from meshfix.extract import agreement
+
+    V, F = synthetic.icosphere(1)
+    k = len(V) + np.arange(len(F))
+    VO = np.vstack([V, V[F].mean(axis=1)])
+    FO = np.concatenate([np.stack([F[:, j], F[:, (j + 1) % 3], k], axis=1) for j in range(3)])
+    tet_V = 0.05 * np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
+    tet_F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    for corner in (2.2, -2.2):
+        F, V = np.concatenate([F, tet_F + len(V)]), np.vstack([V, tet_V + corner])
+        FO, VO = np.concatenate([FO, tet_F + len(VO)]), np.vstack([VO, tet_V + corner])
+    P, D = face_difference(VO, FO, V, F)
+    assert len(D) == 4 * 80
+    Q = np.random.default_rng(0).uniform(-2.2, 2.2, (4096, 3))
+    assert len(agreement._screened(P, D, Q)) == len(Q)
+    skipped = winding_agreement(VO, FO, V, F)
+    monkeypatch.setattr(agreement, "SCREEN_SKIP", 2.0)  # never skipped
+    assert len(agreement._screened(P, D, Q)) < 0.99 * len(Q)
+    bounded = winding_agreement(VO, FO, V, F)
+    assert skipped == bounded and skipped["ok"] and skipped["disagreeing"] == 0

@@ -172,3 +172,26 @@ def test_quick_native_call_runs_in_this_process():
     assert run_native(os.getpid, quick=True) == os.getpid()
     with pytest.raises(ExactTimeout):
         run_native(os.getpid, quick=True, deadline=Deadline.after(-1.0))
+
+
+def test_small_native_calls_run_in_this_process(monkeypatch):
+    """Small arrangements (two overlapping icospheres, 160 faces, 300 ms by the pairs' estimate) and
+    shells unions run here: with forks refused, the exact repair still answers, and the
+    arrangement's estimate alone would have sent it to a fork. Above the bounds the calls fork."""
+    import meshfix.extract.exact.budget as budget
+    from meshfix.extract.exact.arrangement import arrange
+    from meshfix.extract.intersections import crossing_pairs
+
+    def no_fork(*a, **k):
+        raise AssertionError("forked")
+
+    V, F = synthetic.overlapping_spheres(subdivisions=1)
+    assert budget.arrangement_seconds(len(crossing_pairs(V, F))) >= budget.QUICK_SECONDS
+    monkeypatch.setattr(budget.multiprocessing, "get_context", no_fork)
+    assert len(arrange(V, F).F) > len(F)
+    r = repair(V, F, method="exact")
+    assert r.certified
+    monkeypatch.setattr(budget, "QUICK_ARRANGED_FACES", 10)
+    monkeypatch.setattr(budget, "QUICK_UNION_FACES", 10)
+    with pytest.raises(AssertionError, match="forked"):
+        arrange(V, F)
