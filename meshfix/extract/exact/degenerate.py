@@ -197,6 +197,9 @@ def _round(V, F, mult, birth, bad, flat, diag):
 
     Operations in one round touch disjoint faces (no vertex of a face one of them changes is a
     vertex of a face another changes), so each sees the faces as they were at the start of the round.
+
+    Returns F, mult, birth, the round's stats, ``kept`` (the faces of F that stay: the new F's first
+    ``len(kept)``) and ``same`` (which of them keep their corners).
     """
     n = len(V)
     corner_vertex = F.ravel()
