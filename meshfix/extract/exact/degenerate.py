@@ -120,21 +120,23 @@ def resolve_degenerate(V, F, mult=None) -> Cleanup:
     changed = settled = False
     used = np.flatnonzero(np.bincount(F.ravel(), minlength=len(V)))
     diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
+    tests = _face_tests(V, F)  # (zero, short, height) of each face, carried where its corners stay
     for rnd in range(MAX_ROUNDS + 1):
         ok = (F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])
         if not ok.all():
             report["repeated_corner_faces"] += int((~ok).sum())
             F, mult, birth = F[ok], mult[ok], birth[ok]
+            tests = tuple(t[ok] for t in tests)
             changed = True
-        zero = zero_area_faces(V, F)
-        short, height = _shortest_edges_and_heights(V, F)
+        zero, short, height = tests
         flat = zero | (height <= ROUNDING_MERGE * diag)
         bad = np.flatnonzero(flat | (short <= ROUNDING_MERGE * diag))
         if len(bad) == 0 or rnd == MAX_ROUNDS:
             report["left"] = int(zero.sum())
             settled = len(bad) == 0
             break
-        F, mult, birth, stats = _round(V, F, mult, birth, bad, flat[bad], diag)
+        F, mult, birth, stats, kept, same = _round(V, F, mult, birth, bad, flat[bad], diag)
+        tests = _carried_tests(V, F, tests, kept, same)
         if not stats["merged_vertices"] + stats["rounding_merges"] + stats["caps_split"]:
             report["left"] = int(zero.sum())  # every merge left would turn a face over
             break
@@ -159,6 +161,24 @@ def _small_faces(V, F) -> int:
     return int((face_areas(V, F) <= DEGENERATE_AREA * diag * diag).sum())
 
 
+def _face_tests(V, F):
+    """(m,) bool, (m,), (m,): each face's zero area, shortest edge and height over its longest edge
+    (each read from the face's own corner positions alone)."""
+    return (zero_area_faces(V, F), *_shortest_edges_and_heights(V, F))
+
+
+def _carried_tests(V, F, tests, kept, same):
+    """:func:`_face_tests` of F after a round, whose first ``len(kept)`` faces are the faces ``kept``
+    of the round's input, ``same`` of them with unchanged corners: theirs are carried, the others'
+    computed."""
+    out = tuple(np.empty(len(F), t.dtype) for t in tests)
+    redo = np.concatenate([np.flatnonzero(~same), np.arange(len(kept), len(F))])
+    for o, t, r in zip(out, tests, _face_tests(V, F[redo]), strict=True):
+        o[: len(kept)] = t[kept]
+        o[redo] = r
+    return out
+
+
 def _shortest_edges_and_heights(V, F):
     """(m,) the length of each face's shortest edge, and (m,) its height over its longest edge."""
     P = V[F]  # (m, 3, 3)
@@ -177,6 +197,9 @@ def _round(V, F, mult, birth, bad, flat, diag):
 
     Operations in one round touch disjoint faces (no vertex of a face one of them changes is a
     vertex of a face another changes), so each sees the faces as they were at the start of the round.
+
+    Returns F, mult, birth, the round's stats, ``kept`` (the faces of F that stay: the new F's first
+    ``len(kept)``) and ``same`` (which of them keep their corners).
     """
     n = len(V)
     corner_vertex = F.ravel()
@@ -190,32 +213,35 @@ def _round(V, F, mult, birth, bad, flat, diag):
     subst = np.arange(n, dtype=np.int64)
     remove, split_f, split_j, split_v = [], [], [], []
     stats = {"merged_vertices": 0, "caps_split": 0, "rounding_merges": 0, "longest_rounding_merge": 0.0}
-    for f, is_flat in zip(bad.tolist(), flat.tolist(), strict=True):
+    # what each face's test reads of its own corners, for all of ``bad`` at once
+    P_bad = V[F[bad]]  # (k, 3, 3)
+    same_at = (P_bad == P_bad[:, [1, 2, 0]]).all(axis=2)  # (k, 3) edge j: corner j equals j + 1
+    first_same = np.where(same_at.any(axis=1), np.argmax(same_at, axis=1), -1)
+    shortest = np.argmin(((P_bad[:, [1, 2, 0]] - P_bad) ** 2).sum(axis=2), axis=1)
+    for i, (f, is_flat) in enumerate(zip(bad.tolist(), flat.tolist(), strict=True)):
         if dirty[F[f]].any():
             continue
-        P = V[F[f]]  # (3, 3)
-        same = [bool((P[j] == P[(j + 1) % 3]).all()) for j in range(3)]
-        if any(same):  # bit-identical points: the merge moves nothing
-            j = same.index(True)
+        j = int(first_same[i])
+        if j >= 0:  # bit-identical points: the merge moves nothing
             p, q = int(F[f, j]), int(F[f, (j + 1) % 3])
-            around = np.union1d(faces_of(p), faces_of(q))
-            if dirty[F[around]].any():
+            around = F[np.concatenate([faces_of(p), faces_of(q)])]
+            if dirty[around].any():
                 continue
-            dirty[F[around]] = True
+            dirty[around] = True
             subst[max(p, q)] = min(p, q)
             stats["merged_vertices"] += 1
             continue
-        j = int(np.argmin(((P[[1, 2, 0]] - P) ** 2).sum(axis=1)))
+        j = int(shortest[i])
         p, q = int(F[f, j]), int(F[f, (j + 1) % 3])
         if np.linalg.norm(V[p] - V[q]) <= ROUNDING_MERGE * diag:
             # two positions of one rounded point: the later index goes, unless a face turns over
-            around = np.union1d(faces_of(p), faces_of(q))
-            if dirty[F[around]].any():
+            around = F[np.concatenate([faces_of(p), faces_of(q)])]
+            if dirty[around].any():
                 continue
             merged = False
             for u, w in ((max(p, q), min(p, q)), (min(p, q), max(p, q))):
                 if _merge_keeps_orientation(V, F[faces_of(u)], u, w):
-                    dirty[F[around]] = True
+                    dirty[around] = True
                     subst[u] = w
                     stats["rounding_merges"] += 1
                     stats["longest_rounding_merge"] = max(stats["longest_rounding_merge"],
@@ -224,19 +250,22 @@ def _round(V, F, mult, birth, bad, flat, diag):
                     break
             if merged or not is_flat:
                 continue
-        j = _long_edge(P)
+        j = _long_edge(P_bad[i])
         a, b, v = (int(x) for x in F[f, [j, (j + 1) % 3, (j + 2) % 3]])
-        on_edge = np.intersect1d(faces_of(a), faces_of(b))
+        # faces_of lists a vertex's faces in increasing order, each once (no face repeats a corner)
+        on_edge = np.intersect1d(faces_of(a), faces_of(b), assume_unique=True)
         on_edge = on_edge[on_edge != f]
         if dirty[F[on_edge]].any():
             continue
-        edge_at = [next(i for i in range(3) if {int(F[g, i]), int(F[g, (i + 1) % 3])} == {a, b})
-                   for g in on_edge.tolist()]
-        dirty[F[on_edge]] = True
+        G = F[on_edge]
+        # the corner j of each face on the edge where the edge a-b starts (either way round)
+        H = G[:, [1, 2, 0]]
+        edge_at = np.argmax(((G == a) & (H == b)) | ((G == b) & (H == a)), axis=1)
+        dirty[G] = True
         dirty[F[f]] = True
         remove.append(f)
         split_f.extend(on_edge.tolist())
-        split_j.extend(edge_at)
+        split_j.extend(edge_at.tolist())
         split_v.extend([v] * len(on_edge))
         stats["caps_split"] += 1
     sf, sj = np.asarray(split_f, np.int64), np.asarray(split_j, np.int64)
@@ -247,11 +276,13 @@ def _round(V, F, mult, birth, bad, flat, diag):
     gone = np.zeros(len(F), bool)
     gone[remove] = True
     gone[sf] = True
-    F = subst[np.concatenate([F[~gone], new])]
-    mult = np.concatenate([mult[~gone], mult[sf], mult[sf]])
-    birth = np.concatenate([birth[~gone], birth[sf], birth[sf]])
+    kept = np.flatnonzero(~gone)
+    same = (subst[F[kept]] == F[kept]).all(axis=1)
+    F = subst[np.concatenate([F[kept], new])]
+    mult = np.concatenate([mult[kept], mult[sf], mult[sf]])
+    birth = np.concatenate([birth[kept], birth[sf], birth[sf]])
     stats["split_faces"] = len(sf)
-    return F, mult, birth, stats
+    return F, mult, birth, stats, kept, same
 
 
 def _merge_keeps_orientation(V, Fu, u, w) -> bool:
@@ -259,9 +290,15 @@ def _merge_keeps_orientation(V, Fu, u, w) -> bool:
     hold both u and w vanish), by the sign of the float normals where they are certain."""
     Fu = Fu[~(Fu == w).any(axis=1)]
     G = np.where(Fu == u, w, Fu)
-    n0 = np.cross(V[Fu[:, 1]] - V[Fu[:, 0]], V[Fu[:, 2]] - V[Fu[:, 0]])
-    n1 = np.cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])
+    n0 = _cross(V[Fu[:, 1]] - V[Fu[:, 0]], V[Fu[:, 2]] - V[Fu[:, 0]])
+    n1 = _cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])
     return bool(((n0 * n1).sum(axis=1) > 0).all())
+
+
+def _cross(a, b):
+    """np.cross of rows of 3-vectors, its products and differences in its order (the same floats),
+    without its overhead on a few rows."""
+    return a[:, [1, 2, 0]] * b[:, [2, 0, 1]] - a[:, [2, 0, 1]] * b[:, [1, 2, 0]]
 
 
 def _long_edge(P) -> int:
