@@ -463,6 +463,8 @@ def _refill(V, n, edges, loops, patches, failed, sheet, w_kept, mode):
     annuli = 0
     for a, b in mutual_nearest([loops[g] for g in failed], V):
         ga, gb = failed[a], failed[b]
+        if not _facing(V[loops[ga]], V[loops[gb]]):
+            continue  # two holes side by side (in one wall): a strip between them would cover the wall
         strip = _patch(V, n, edges, [loops[ga], loops[gb]], [ga, gb])
         VV, FF, interior, _, _, radius, _, _ = _assemble(V, [strip])
         if len(interior):
@@ -480,6 +482,25 @@ def _refill(V, n, edges, loops, patches, failed, sheet, w_kept, mode):
     for g in sorted(left):
         keep.append(dict(patches[g], off_sheet=True))
     return keep, annuli
+
+
+def _facing(PA, PB) -> bool:
+    """Whether two loops face each other, as the two rims of one annulus-shaped hole do (a lid's gap,
+    a tube's two ends): seen along the normal of PA's best-fit plane, the centroid of one lies inside
+    the other."""
+    mid = PA.mean(axis=0)
+    _, _, vt = np.linalg.svd(PA - mid, full_matrices=False)
+    QA, QB = (PA - mid) @ vt[:2].T, (PB - mid) @ vt[:2].T
+    return _inside(QA, QB.mean(axis=0)) or _inside(QB, QA.mean(axis=0))
+
+
+def _inside(Q, q) -> bool:
+    """Whether the 2D point q is inside the closed polygon Q (crossings of a ray along +x)."""
+    A, B = Q, np.roll(Q, -1, axis=0)
+    up = (A[:, 1] > q[1]) != (B[:, 1] > q[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = A[:, 0] + (q[1] - A[:, 1]) * (B[:, 0] - A[:, 0]) / (B[:, 1] - A[:, 1])
+    return bool(np.count_nonzero(up & (x > q[0])) % 2)
 
 
 class _Lazy:

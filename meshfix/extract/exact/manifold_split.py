@@ -8,6 +8,12 @@ direction a→b) of a face that uses a→b and on the counter-clockwise side of
 one that uses b→a, so the faces alternate and each pairs with the neighbour
 that bounds the same solid wedge (DESIGN.md §7). Then every vertex gets one
 copy per fan of faces joined across its (manifold or paired) edges.
+
+Pairing by solid wedges keeps solids that touch along the edge apart; it fails where an empty pocket
+touches the solid along the edge (a thin lens between a fill and a wall, closed at its sides): its
+faces then join the two sheets around the edge's vertices, which no vertex copy separates, and the
+edge keeps its faces. There the faces are paired by the empty wedges instead (the pocket becomes its
+own sheet); both pairings bound the same solid.
 """
 
 from __future__ import annotations
@@ -47,12 +53,42 @@ def split_sheets(V, F) -> tuple[np.ndarray, np.ndarray, dict]:
     key = lo * n + hi
     order = np.argsort(key, kind="stable")
     _, start, count = np.unique(key[order], return_index=True, return_counts=True)
+    many = np.flatnonzero(count > 2)
+    V2, F2, split = _split(V, F, D, order, start, count, np.zeros(len(many), bool))
+    stuck = _stuck(F2, many, order, start, lo, hi)
+    if stuck.any():  # an empty pocket against the solid: those edges paired by the empty wedges
+        W2, G2, again = _split(V, F, D, order, start, count, stuck)
+        if _stuck(G2, many, order, start, lo, hi).sum() < stuck.sum():
+            V2, F2, split = W2, G2, again
+    report = {"nonmanifold_edges": len(many), "split_vertices": split}
+    return V2, F2, report
+
+
+def _stuck(F2, many, order, start, lo, hi) -> np.ndarray:
+    """(len(many),) bool: the edges ``many`` (by their first half-edge) still used by more than two
+    faces of the split faces F2."""
+    if not len(many):
+        return np.zeros(0, bool)
+    h = order[start[many]]
+    f = h // 3
+    a, b = F2[f, h % 3], F2[f, (h % 3 + 1) % 3]  # the edge's ends on the split vertices
+    E = np.sort(F2[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    n2 = int(F2.max()) + 1
+    k, c = np.unique(E[:, 0] * n2 + E[:, 1], return_counts=True)
+    q = np.minimum(a, b) * n2 + np.maximum(a, b)
+    return c[np.searchsorted(k, q)] > 2
+
+
+def _split(V, F, D, order, start, count, empty):
+    """:func:`split_sheets` with the edges used by more than two faces paired by their solid wedges, or
+    by their empty ones where ``empty`` (one flag per such edge); (V2, F2, split vertices)."""
+    m, n = len(F), len(V)
     two = start[count == 2]
     ha, hb = [order[two]], [order[two + 1]]
     many = np.flatnonzero(count > 2)
-    for e in many:
+    for e, flip in zip(many, empty):
         hs = order[start[e] : start[e] + count[e]]
-        pa, pb = _pair_around_edge(V, F, D, hs)
+        pa, pb = _pair_around_edge(V, F, D, hs, empty=bool(flip))
         ha.append(pa)
         hb.append(pb)
     ha, hb = np.concatenate(ha), np.concatenate(hb)
@@ -85,8 +121,7 @@ def split_sheets(V, F) -> tuple[np.ndarray, np.ndarray, dict]:
     new_index[extra] = n + np.arange(len(extra))
     V2 = np.concatenate([V, V[cls_vertex[extra]]]) if len(extra) else V
     F2 = new_index[cls].reshape(m, 3)
-    report = {"nonmanifold_edges": len(many), "split_vertices": len(extra)}
-    return V2, F2, report
+    return V2, F2, len(extra)
 
 
 def nonmanifold_edge_count(F) -> int:
@@ -153,8 +188,9 @@ def cancelling_faces(F) -> np.ndarray:
     return (net[inv] == 0) & (size[inv] > 1)
 
 
-def _pair_around_edge(V, F, D, hs) -> tuple[np.ndarray, np.ndarray]:
-    """Pair the half-edges ``hs`` on one edge by the solid wedges between their faces."""
+def _pair_around_edge(V, F, D, hs, *, empty: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Pair the half-edges ``hs`` on one edge by the solid wedges between their faces (or, with
+    ``empty``, by the empty wedges)."""
     a = min(D[hs[0], 0], D[hs[0], 1])
     b = max(D[hs[0], 0], D[hs[0], 1])
     d = V[b] - V[a]
@@ -172,8 +208,9 @@ def _pair_around_edge(V, F, D, hs) -> tuple[np.ndarray, np.ndarray]:
     fwd = D[hs[o], 0] == a  # uses a→b: its solid wedge is towards the previous face (clockwise)
     pa, pb = [], []
     paired = np.zeros(k, bool)
+    step = 1 if empty else -1  # the solid wedge of an a→b face is towards the previous face
     for i in range(k):
-        p = (i - 1) % k
+        p = (i + step) % k
         if fwd[i] and not fwd[p] and not paired[p] and not paired[i]:
             pa.append(hs[o[i]])
             pb.append(hs[o[p]])

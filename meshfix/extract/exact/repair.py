@@ -297,7 +297,10 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_
     if res.report.get("left_open") or len(res.F) == 0:
         return res, None, None  # open on purpose: repair_exact certifies it open; or sheets alone
     tc = time.perf_counter()
-    cert = _certify_compact(res, (V, Fo))
+    # the labelled solid leaves the thin sheets out (they are thickened or dropped after it): it is
+    # compared with the input's w with their faces taken out, as the dropped result is
+    reference = _without_sheets(V, Fo, res.thin_sheets)
+    cert = _certify_compact(res, reference)
     timings["certify"] = time.perf_counter() - tc
     if not cert["ok"] and closed:
         timings["exact.first_attempt"] = time.perf_counter() - t
@@ -314,11 +317,19 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_
         # fills taken for provisional because they cross kept faces or one another: the pass is kept
         # where it certifies
         tc = time.perf_counter()
-        cert2 = _certify_compact(again, (V, Fo))
+        cert2 = _certify_compact(again, reference)
         timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - tc
         if cert2["ok"]:
             return again, None, cert2
     return res, None, cert
+
+
+def _without_sheets(V, Fo, thin):
+    """The oriented input (V, Fo) with the thin sheets ``thin`` taken out of its w
+    (:func:`~meshfix.extract.exact.sheet_union.sheet_reference` with no shell); (V, Fo) when there are none."""
+    if thin is None or not len(thin.F):
+        return V, Fo
+    return sheet_reference(V, Fo, np.zeros((0, 3)), np.zeros((0, 3), np.int64), sheet=thin)
 
 
 def _second_pass_applies(res, cert) -> tuple[bool, int, int]:

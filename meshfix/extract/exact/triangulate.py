@@ -298,6 +298,14 @@ def _simple_polygon(Q, block: int = 512) -> bool:
         o1, o2 = orient(a, b, c), orient(a, b, d)
         o3, o4 = orient(c, d, a), orient(c, d, b)
         hit = (o1 * o2 <= 0) & (o3 * o4 <= 0)
+        # two edges on one line (a straight side split into three or more) touch only where their
+        # extents overlap on it
+        line = (o1 == 0) & (o2 == 0)
+        if line.any():
+            lo_ab, hi_ab = np.minimum(a, b), np.maximum(a, b)
+            lo_cd, hi_cd = np.minimum(c, d), np.maximum(c, d)
+            overlap = ((lo_ab <= hi_cd) & (lo_cd <= hi_ab)).all(axis=-1)
+            hit &= ~line | overlap
         adjacent = (i == idx[None]) | ((i + 1) % k == idx[None]) | ((idx[None] + 1) % k == i)
         if (hit & ~adjacent).any():
             return False
