@@ -169,6 +169,30 @@ def test_shell_union_over_the_budget_does_not_start():
     assert r is not None and r.report["thin_sheets"]["shell"]["direct"]["fallback_faces"] == 0, why
 
 
+def test_shell_union_over_the_budget_drops_the_sheets_of_a_certified_solid():
+    """A closed box beside a sheet whose shell union is estimated over the time left: the attempt does
+    not end (``auto`` would remesh everything on the grid); the box comes out exact and certified with
+    the sheet dropped, and the report says why."""
+    from meshfix.extract.exact.budget import Deadline
+    from meshfix.extract.exact.repair import repair_exact
+    from meshfix.extract.exact.sheet_union import SHELL_SECONDS_PER_FACE
+
+    k = 20  # the checkerboard of pinched quads above: every face needs convex pieces
+    X, Y = np.meshgrid(np.linspace(0, 1, k + 1), np.linspace(0, 0.5, k // 2 + 1), indexing="ij")
+    VS = np.c_[X.ravel(), Y.ravel(), np.zeros(X.size)]
+    i, j = [a.ravel() for a in np.meshgrid(np.arange(k), np.arange(k // 2), indexing="ij")]
+    on = (i + j) % 2 == 0
+    a = (i * (k // 2 + 1) + j)[on]
+    FS = np.r_[np.c_[a, a + k // 2 + 1, a + k // 2 + 2], np.c_[a, a + k // 2 + 2, a + 1]]
+    VB, FB = synthetic.cube(size=0.5, center=(0.5, 0.25, 1.0))
+    V, F = synthetic.concatenate((VB, FB), (VS, FS))
+    r, why = repair_exact(V, F, deadline=Deadline.after(0.75 * SHELL_SECONDS_PER_FACE * len(FS)))
+    assert r is not None and why is None, why
+    note = r.report["thin_sheets"]
+    assert note["action"] == "dropped" and note["reason"].startswith("not thickened: thin sheets: estimated")
+    assert r.report["certificate"]["ok"] and len(r.F) == len(FB)
+
+
 def test_grid_method_adds_the_shell():
     """harnack with thicken: certified, and the wing's samples are inside the output or within T/2 of it."""
     V, F, (VW, FW) = synthetic.box_with_wing(0.0)

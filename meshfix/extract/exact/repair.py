@@ -107,11 +107,19 @@ def _repair_exact(V, F, fill, target_faces, progress, oriented, leave_open, dead
     try:
         res, sheet_ref, sheet_note = apply_sheets(res, V, F, Fo, sheets=sheets, thickness=thickness,
                                                   deadline=deadline)
+        if sheet_ref is not None:
+            cert = None  # certified again, against the input with its sheets thickened or taken out
     except ExactTimeout as exc:
-        return None, str(exc)
+        # the shells' union would run over the budget: the solid without them, where it certifies, as
+        # where their union does not certify (below), rather than the grid's remesh of everything
+        if res.report.get("left_open") or not len(res.F):
+            return None, str(exc)
+        res, sheet_ref, sheet_note = apply_sheets(res, V, F, Fo, sheets="drop")
+        cert = _certify_compact(res, sheet_ref)
+        if not cert["ok"]:
+            return None, str(exc)
+        sheet_note = dict(sheet_note, reason=f"not thickened: {exc}")
     timings["thin_sheets"] = time.perf_counter() - t
-    if sheet_ref is not None:
-        cert = None  # certified again, against the input with its sheets thickened or taken out
     if sheet_note["action"] == "thickened" and not res.report.get("left_open"):
         # where the union with the shells does not certify (manifold3d's union of many shells with the
         # solid can leave slivers and crossings) and the result without them does, the sheets are
