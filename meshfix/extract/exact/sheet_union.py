@@ -67,7 +67,8 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
         Unchanged unless sheets were thickened.
     reference : tuple or None
         ``(V_ref, F_ref)`` to compare the result's inside with (the input with its sheets replaced by
-        the shells, or taken out when dropped), or None for the input alone.
+        the shells, or taken out when dropped or when thickening them failed), or None for the input
+        alone (no sheet).
     report : dict
         ``report["thin_sheets"]``: ``found`` (patches, faces, area, double-sided faces, sheets inside
         the solid), ``action`` ("thickened", "dropped" or None) and, when thickened, the shell's
@@ -82,9 +83,11 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
     note = {"found": found, "action": None}
     if not len(thin.F):
         return res, None, note
+    # the result has no sheet unless thickened: it is {w > 1/2} of the input with their faces taken out
+    without = sheet_reference(V, Fo, np.zeros((0, 3)), np.zeros((0, 3), np.int64), sheet=thin)
     if sheets == "drop":
         note["action"] = "dropped"
-        return res, sheet_reference(V, Fo, np.zeros((0, 3)), np.zeros((0, 3), np.int64), sheet=thin), note
+        return res, without, note
     used = np.unique(Fo)
     T = resolve_thickness(thickness, float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0))))
     n_kept = int(res.report["kept"]["faces"])
@@ -92,9 +95,11 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
     try:  # the direct shell first (seconds: 5 s on face_scan_open's 51,712 faces), to estimate the union
         plan = run_native(offset_shell, thin.V, thin.F, T, attached=attached_edges(thin.V, thin.F, res.V, res.F),
                           deadline=deadline, stage="thin sheets")
+    except ExactTimeout:
+        raise
     except MeshError as exc:
         note.update(action="failed", reason=str(exc))
-        return res, None, note
+        return res, without, note
     n_pieces = int(plan.fallback.sum())
     deadline.check_estimate("thin sheets", union_seconds(len(thin.F), n_pieces),
                             f"the shell union of {len(thin.F)} sheet faces ({n_pieces} of them in convex pieces)")
@@ -105,7 +110,7 @@ def apply_sheets(res, V, F_raw, Fo, *, sheets: str = DEFAULT_SHEETS, thickness=N
         raise
     except MeshError as exc:
         note.update(action="failed", reason=str(exc))
-        return res, None, note
+        return res, without, note
     src = u.birth  # (q,) face of res.F each output face is part of, or -1 (the shell)
     kind = np.where(src < 0, 2, np.where(src < n_kept, 0, 1))  # kept, fill, shell
     order = np.argsort(kind, kind="stable")
