@@ -169,15 +169,9 @@ def test_shell_union_over_the_budget_does_not_start():
     assert r is not None and r.report["thin_sheets"]["shell"]["direct"]["fallback_faces"] == 0, why
 
 
-def test_shell_union_over_the_budget_drops_the_sheets_of_a_certified_solid():
-    """A closed box beside a sheet whose shell union is estimated over the time left: the attempt does
-    not end (``auto`` would remesh everything on the grid); the box comes out exact and certified with
-    the sheet dropped, and the report says why."""
-    from meshfix.extract.exact.budget import Deadline
-    from meshfix.extract.exact.repair import repair_exact
-    from meshfix.extract.exact.sheet_union import SHELL_SECONDS_PER_FACE
-
-    k = 20  # the checkerboard of pinched quads above: every face needs convex pieces
+def _box_beside_checkerboard():
+    """A closed box above the checkerboard of pinched quads above (every face needs convex pieces)."""
+    k = 20
     X, Y = np.meshgrid(np.linspace(0, 1, k + 1), np.linspace(0, 0.5, k // 2 + 1), indexing="ij")
     VS = np.c_[X.ravel(), Y.ravel(), np.zeros(X.size)]
     i, j = [a.ravel() for a in np.meshgrid(np.arange(k), np.arange(k // 2), indexing="ij")]
@@ -186,11 +180,51 @@ def test_shell_union_over_the_budget_drops_the_sheets_of_a_certified_solid():
     FS = np.r_[np.c_[a, a + k // 2 + 1, a + k // 2 + 2], np.c_[a, a + k // 2 + 2, a + 1]]
     VB, FB = synthetic.cube(size=0.5, center=(0.5, 0.25, 1.0))
     V, F = synthetic.concatenate((VB, FB), (VS, FS))
-    r, why = repair_exact(V, F, deadline=Deadline.after(0.75 * SHELL_SECONDS_PER_FACE * len(FS)))
+    return V, F, len(FB), len(FS)
+
+
+def test_shell_union_over_the_budget_drops_the_sheets_of_a_certified_solid():
+    """A closed box beside a sheet whose shell union is estimated over the time left: the attempt does
+    not end (``auto`` would remesh everything on the grid); the box comes out exact and certified with
+    the sheet dropped, and the report says why."""
+    from meshfix.extract.exact.budget import Deadline
+    from meshfix.extract.exact.repair import repair_exact
+    from meshfix.extract.exact.sheet_union import SHELL_SECONDS_PER_FACE
+
+    V, F, n_box, n_sheet = _box_beside_checkerboard()
+    r, why = repair_exact(V, F, deadline=Deadline.after(0.75 * SHELL_SECONDS_PER_FACE * n_sheet))
     assert r is not None and why is None, why
     note = r.report["thin_sheets"]
     assert note["action"] == "dropped" and note["reason"].startswith("not thickened: thin sheets: estimated")
-    assert r.report["certificate"]["ok"] and len(r.F) == len(FB)
+    assert r.report["certificate"]["ok"] and len(r.F) == n_box
+
+
+@pytest.mark.parametrize("error", ["timeout", "failure"])
+def test_shell_that_cannot_be_built_leaves_a_solid_certified_without_the_sheets(monkeypatch, error):
+    """The direct shell's native call runs out of time (a timeout, not a failed thickening: the sheets
+    are dropped as over the budget) or fails: either way the result has no sheet, and it is compared
+    with the input's w with the sheets taken out (a cupped sheet has w above 1/2 under it)."""
+    from meshfix.errors import MeshError
+    from meshfix.extract.exact import sheet_union
+    from meshfix.extract.exact.budget import ExactTimeout
+    from meshfix.extract.exact.repair import repair_exact
+
+    def broken(*args, **kwargs):
+        raise ExactTimeout("thin sheets: ran over") if error == "timeout" else MeshError("no shell")
+
+    monkeypatch.setattr(sheet_union, "offset_shell", broken)
+    monkeypatch.setattr(sheet_union, "run_native", lambda fn, *a, deadline=None, stage="", **k: fn(*a, **k))
+    V, F, n_box, n_sheet = _box_beside_checkerboard()
+    r, why = repair_exact(V, F)
+    assert r is not None and why is None, why
+    note = r.report["thin_sheets"]
+    assert note["action"] == ("dropped" if error == "timeout" else "failed"), note
+    assert r.report["certificate"]["ok"] and len(r.F) == n_box
+    if error == "failure":  # the reference has the sheet's faces taken out (added reversed)
+        from meshfix.extract.exact.surface import exact_surface
+
+        _, reference, _ = sheet_union.apply_sheets(exact_surface(V, F), V, F, F)
+        assert reference is not None and len(reference[1]) == len(F) + n_sheet
 
 
 def test_grid_method_adds_the_shell():
