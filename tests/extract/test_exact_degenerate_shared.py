@@ -57,3 +57,16 @@ def test_real_meshes_made_exact(rel):
     kept = r.report["kept"]["area"]
     added = r.report["added"].get("area", 0.0)  # no "area" when there was no loop
     assert kept >= 0.9 * (kept + added)
+
+
+def test_bathtub_is_exact_and_certified():
+    """The ModelNet bathtub (276 non-manifold edges, 19 zero-area faces, 1,834 faces of thin sheets)
+    fell back to the grid: a planar hole whose straight sides are split into collinear edges was not
+    taken for a simple polygon, two holes side by side in one wall were filled as one strip, an empty
+    pocket against the solid kept its edges non-manifold, and the labelled solid was compared with w
+    of the input with its sheets left in. Now exact (sheets dropped, as their union does not certify)."""
+    m = _read("wild/bathtub_modelnet_nonmanifold_degen.obj")
+    r = repair(m.V, m.F, method="exact", sheets="drop")
+    assert r.certified, r.report["certificate"]["failed"]
+    assert r.report["thin_sheets"]["action"] == "dropped"
+    assert r.report["output"]["face_source"]["max_off_plane"] <= 1e-15
