@@ -89,7 +89,9 @@ def test_drop_keeps_the_box_alone():
 
 def test_thin_solid_is_not_a_sheet():
     """Two parallel sheets 1e-3 apart facing outward bound a thin solid (mid value 1/2): no sheet is
-    found, and thicken gives exactly the result of drop."""
+    found, and thicken gives exactly the result of drop. (Each loop's disk lies on its own sheet and
+    cancels it, so the second pass's union is empty: the result is not certified, where a zero-volume
+    union of slivers was before; a certified result must have the thin solid's volume.)"""
     VA, FA = synthetic.wing(0.0, n=6)  # n=4 does not certify, with or without this issue (crossing fills)
     VB = VA + [0.0, 0.0, -1e-3]
     V, F = synthetic.concatenate((VA, FA), (VB, FB := FA[:, ::-1].copy()))
@@ -97,7 +99,8 @@ def test_thin_solid_is_not_a_sheet():
     a = meshfix.repair(V, F, method="exact")
     b = meshfix.repair(V, F, method="exact", sheets="drop")
     assert a.report["thin_sheets"]["found"]["faces"] == 0
-    assert a.certified and np.array_equal(a.V, b.V) and np.array_equal(a.F, b.F)
+    assert np.array_equal(a.V, b.V) and np.array_equal(a.F, b.F)
+    assert not a.certified or _volume(a.V, a.F) > 0.5 * face_areas(VA, FA).sum() * 1e-3
 
 
 def test_sheet_alone_is_its_shell():

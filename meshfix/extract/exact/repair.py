@@ -319,7 +319,10 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_
         why = (f"crossing faces, each pair with a provisional face ({int(res.provisional.sum())} provisional, "
                f"{marked} fills crossing kept faces")
         why += f", {crossing_fills} crossing only other fills)" if crossing_fills else ")"
-        again = second_pass(res, V, Fo, why, progress=progress, deadline=deadline)
+        try:
+            again = second_pass(res, V, Fo, why, progress=progress, deadline=deadline)
+        except ExactError:
+            return res, None, cert  # nothing the pass could mend: the certificate says what failed
         if not marked and not crossing_fills:
             return again, None, None
         # fills taken for provisional because they cross kept faces or one another: the pass is kept

@@ -462,6 +462,8 @@ def second_pass(res: ExactResult, V_in, F_in, reason: str, *, progress=None, dea
     """
     t = time.perf_counter()
     u = exact_union(res.V, res.F, progress=progress, deadline=deadline)
+    if len(u.F) == 0:  # fills that cancel the kept faces they lie on (a sheet and its own loop's disk)
+        raise ExactError("second pass", "the union of the kept faces and their fills is empty")
     src = np.where(u.birth >= 0, u.birth, len(res.F))  # faces of res.F, or new
     rounds = 1
     # CGAL's new vertices are rounded to float64, which can make slivers of the union cross (a few
