@@ -27,7 +27,13 @@ triangles per loop edge, is built again: the loop projected on its best-fit plan
 projection is a simple polygon, is meshed by Shewchuk's Triangle with a bound on the angles and
 graded inwards (:func:`~meshfix.extract.exact.triangulate.planar_triangulation`), and lifted onto
 the sheet along the plane's normal, as a height field. The second build is kept when it crosses
-less, or as little and with fewer such loops (``planar_fills`` in the report).
+less, or as little and with fewer such loops (``planar_fills`` in the report). A loop still poor
+after that (its projection squeezes its corners: spot's cut loop has 30° corners in 3D and 2.8° on
+its plane; or it folds on every plane) has its fill re-meshed in that fill's own conformal map
+(:func:`~meshfix.extract.exact.conformal.surface_triangulation`): Triangle's quality mesh there, with
+no point on the loop, its points put back on the fill and searched onto the sheet along ∇Ω; a few
+rounds, each from the last one's fill, while the smallest angle of those loops rises and the fills
+cross no more (``surface_fills``).
 
 Where a loop's disk misses the sheet (the sheet there is not a disk on that
 loop), two such loops whose centroids are mutual nearest neighbours get one
@@ -51,6 +57,7 @@ import numpy as np
 
 from meshfix.errors import MeshError
 from meshfix.extract.exact.annulus import annulus_triangulation, mutual_nearest
+from meshfix.extract.exact.conformal import surface_triangulation
 from meshfix.extract.exact.fairing import fair
 from meshfix.extract.exact.refine import refine_patch
 from meshfix.extract.exact.sheet_projection import (
@@ -84,6 +91,15 @@ MAX_FACES_PER_EDGE = 2.0
 the fills in all have more than ``FACE_SLACK`` × the kept faces + this × the loop edges."""
 
 FACE_SLACK = 0.3
+
+SURFACE_ROUNDS = 3
+"""Rounds of re-meshing a poor loop's fill in its own conformal map (each round starts from the last
+one's fill, on the sheet), while the fills get better (:func:`_surface_better`)."""
+
+SURFACE_ANGLES = (25.0, 20.0, 30.0)
+"""The angle bounds (degrees) Triangle is asked for in the map, one build each per round; the best is
+kept. Putting the points back on the sheet costs some loops more than others, so no one bound is best
+(spot's cut: 21° from 20, 8° from 30; a wavier cut of the bumpy sphere: 10° from 20, 22° from 30)."""
 
 FAIR_VOLUME_SHARE = 2.5e-4
 """Faired fills may change the solid, against their fills on the sheet, by this share of the bounding
@@ -162,15 +178,78 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
     poor = _poor_loops(first, F, loops, n)
     if not poor:
         return first
+    best, planar = first, frozenset()
     try:
         second = _fill_all(V, F, loops, sheet, mode, n, edges, frozenset(poor), kept_w, disks)
     except MeshError:
-        return first
-    if _badness(second, F, loops, n) < _badness(first, F, loops, n):
-        second.report.update(planar_fills=len(poor), poor_loops=len(_poor_loops(second, F, loops, n)))
-        return second
-    first.report.update(planar_fills=0, poor_loops=len(poor))
-    return first
+        second = None
+    if second is not None and _badness(second, F, loops, n) < _badness(first, F, loops, n):
+        best, planar = second, frozenset(poor)
+    best.report.update(planar_fills=len(planar), surface_fills=0)
+    # the loops still poor: their fill re-meshed in its own conformal map (a loop whose projection
+    # squeezes its corners, or folds, is simple and keeps its angles on a surface it bounds)
+    still, surfaces = _poor_loops(best, F, loops, n), {}
+    for _ in range(SURFACE_ROUNDS):  # each round re-meshes the last round's fill, which is smoother
+        # (not a provisional fill: it may cross, and the second arrangement pass trims it)
+        settled = set(still) - set(best.loop_of_face[best.provisional].tolist())
+        disks_now = {li: d for li in sorted(settled) if (d := _fill_disk(best, li, loops[li])) is not None}
+        if not disks_now:
+            break
+        better = None
+        for bound in SURFACE_ANGLES:  # the lift costs a loop more or less of the bound: the best of a few
+            new = {li: (*d, bound) for li, d in disks_now.items()}
+            try:
+                third = _fill_all(V, F, loops, sheet, mode, n, edges, planar - set(surfaces) - set(new), kept_w,
+                                  disks, {**surfaces, **new})
+            except MeshError:
+                continue
+            if _surface_better(third, best if better is None else better[0], sorted(new), F, n):
+                better = third, new
+                if not _poor_loops(third, F, loops, n) & set(new):
+                    break  # these loops are fine now: no other bound is needed
+        if better is None:
+            break
+        surfaces.update(better[1])
+        best = better[0]
+        best.report.update(planar_fills=len(planar - set(surfaces)), surface_fills=len(surfaces))
+        still = _poor_loops(best, F, loops, n)
+    best.report.update(poor_loops=len(still))
+    return best
+
+
+def _surface_better(fills: Fills, than: Fills, remeshed, F_kept, n) -> bool:
+    """Whether ``fills``, with the loops ``remeshed`` on their own surface, is better than ``than``: no
+    more crossing fill faces, and a larger smallest angle over the re-meshed loops (fewer faces alone,
+    which :func:`_badness` would take, is no reason to re-mesh)."""
+    if _fill_crossings(fills, F_kept, n) > _fill_crossings(than, F_kept, n):
+        return False
+
+    def smallest(f):
+        return _min_angles(f.V, f.F[np.isin(f.loop_of_face, remeshed)]).min()
+
+    return bool(smallest(fills) > smallest(than))
+
+
+def _fill_disk(fills: Fills, li, loop):
+    """The fill of one loop as its own disk (X, T), the loop's vertices first in its order; None
+    where that fill is not a disk bounded by the loop alone (an annulus strip)."""
+    T = fills.F[fills.loop_of_face == li]
+    if len(T) == 0:
+        return None
+    used = np.unique(T)
+    if not np.isin(loop, used).all():
+        return None
+    order = np.concatenate([loop, np.setdiff1d(used, loop)])
+    if len(np.unique(order)) != len(order):
+        return None
+    local = np.full(len(fills.V), -1, np.int64)
+    local[order] = np.arange(len(order))
+    T = local[T]
+    E = np.sort(T[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, count = np.unique(E, axis=0, return_counts=True)
+    if len(order) - len(count) + len(T) != 1 or (count == 1).sum() != len(loop) or (count > 2).any():
+        return None
+    return fills.V[order], T
 
 
 def _badness(fills: Fills, F_kept, loops, n) -> tuple:
@@ -220,15 +299,19 @@ def _crossing_faces(V, F_kept, F_fill, n) -> np.ndarray:
     return np.unique(P[P < len(F_fill)])
 
 
-def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks) -> Fills:
-    """:func:`fill_loops` with one construction: loops in ``planar_loops`` by
-    :func:`~meshfix.extract.exact.triangulate.planar_triangulation` where it applies, the rest by the
-    least-area triangulation refined. ``kept_w()`` is :func:`_fast_winding` of the kept faces (V, F);
-    ``disks`` keeps, by loop, the refined disks already made (a copy of each is used)."""
+def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks, surfaces=None) -> Fills:
+    """:func:`fill_loops` with one construction: loops in ``surfaces`` (by loop, a disk (X, T) it bounds
+    and an angle bound)
+    by :func:`~meshfix.extract.exact.conformal.surface_triangulation` over that disk, loops in
+    ``planar_loops`` by :func:`~meshfix.extract.exact.triangulate.planar_triangulation` where it applies,
+    the rest by the least-area triangulation refined. ``kept_w()`` is :func:`_fast_winding` of the kept
+    faces (V, F); ``disks`` keeps, by loop, the refined disks already made (a copy of each is used)."""
     patches, chords = [], np.zeros(0, np.int64)
+    surfaces = surfaces or {}
     for li, loop in enumerate(loops):  # loops that share vertices: no chord of one fill is used by another
-        if li in planar_loops:
-            patches.append(_patch(V, n, edges, [loop], [li], planar=True, taken=chords))
+        if li in planar_loops or li in surfaces:
+            patches.append(_patch(V, n, edges, [loop], [li], planar=li in planar_loops, taken=chords,
+                                  surface=surfaces.get(li)))
         else:  # ``taken`` applies to planar disks only
             if li not in disks:
                 disks[li] = _patch(V, n, edges, [loop], [li])
@@ -239,7 +322,7 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks) -
     face_patch = np.repeat(np.arange(len(patches)), [len(p["T"]) for p in patches])
     if len(interior):
         X, st, ok = project_to_sheet(VV, FF, interior, sheet, radius, strict=False,
-                                     normals=lift_directions(VV, FF, interior, group, patches))
+                                     normals=_directions(VV, FF, interior, group, patches, sheet))
         # Ω ≡ 2π (mod 4π) also holds where w = −1/2 or 3/2: check the real w of the kept faces
         # (libigl's fast winding number is within ~3e-3, far below the 1/2 that tells the branches apart)
         w_kept = kept_w()
@@ -262,7 +345,7 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks) -
         stats["fills_through_other_parts"] = sum(bool(p.get("through")) for p in patches)
         if on_v.any():
             X, st = project_to_sheet(VV, FF[on_f], interior[on_v], sheet, radius[on_v],
-                                     normals=lift_directions(VV, FF[on_f], interior[on_v], group[on_v], patches))
+                                     normals=_directions(VV, FF[on_f], interior[on_v], group[on_v], patches, sheet))
             VV[interior[on_v]] = X
             stats.update(st)
             through = np.array([bool(p.get("through")) for p in patches])[face_patch]
@@ -316,6 +399,23 @@ def _fill_all(V, F, loops, sheet, mode, n, edges, planar_loops, kept_w, disks) -
     return Fills(V=VV, F=FF, loop_of_face=owner, interior=interior, report=report, provisional=prov)
 
 
+def _directions(V, T, interior, group, patches, sheet) -> np.ndarray:
+    """(k, 3) :func:`~meshfix.extract.exact.sheet_projection.lift_directions`, but ∇Ω for the vertices
+    of a fill re-meshed on its own surface (:func:`~meshfix.extract.exact.conformal.surface_triangulation`):
+    they lie on a fill already on the sheet, where ∇Ω is the sheet's normal; the new mesh's vertex
+    normals next to a loop that turns fast can run nearly along the sheet, and the search along one
+    finds the sheet far from where the point was."""
+    N = lift_directions(V, T, interior, group, patches)
+    on = np.isin(group, [g for g, p in enumerate(patches) if p.get("construction") == "surface"])
+    if on.any():
+        G = sheet.gradient(V[interior[on]])
+        norm = np.linalg.norm(G, axis=1, keepdims=True)
+        ok = (norm[:, 0] > 0) & np.isfinite(norm[:, 0])
+        G = np.where(ok[:, None], G / np.where(ok, norm[:, 0], 1.0)[:, None], N[on])
+        N[on] = np.where(((G * N[on]).sum(axis=1) < 0)[:, None], -G, G)
+    return N
+
+
 def _chords(patch, n) -> np.ndarray:
     """Sorted keys (min · n + max) of a disk's edges between two of its loop vertices that are not loop edges."""
     k = len(patch["fixed"])
@@ -326,8 +426,10 @@ def _chords(patch, n) -> np.ndarray:
     return np.unique(np.minimum(ga, gb) * n + np.maximum(ga, gb))
 
 
-def _patch(V, n, edges, group, ids, *, planar: bool = False, taken=None) -> dict:
+def _patch(V, n, edges, group, ids, *, planar: bool = False, taken=None, surface=None) -> dict:
     """Triangulate and refine the fill of one loop (a disk) or of two loops (an annulus strip); with
+    ``surface`` (a disk (X, T) the loop bounds, the loop first, and an angle bound), a disk is Triangle's
+    quality mesh in that disk's conformal map, its points on the disk; else (or where that fails) with
     ``planar``, a disk whose loop projects simply on its plane is Triangle's quality mesh there.
     A disk uses no chord that is a kept edge (``edges``); a planar one none in ``taken`` either (sorted
     keys, the chords of fills already made: two loops that share two vertices must not both join them;
@@ -343,6 +445,14 @@ def _patch(V, n, edges, group, ids, *, planar: bool = False, taken=None) -> dict
         fixed = loop
         L = np.linalg.norm(P - np.roll(P, -1, axis=0), axis=1)
         X, T = None, None
+        if surface is not None:
+            X, T = surface_triangulation(P, *surface[:2], forbidden if taken is None else forbidden | np.isin(key, taken),
+                                         min_angle=surface[2])
+        if X is not None:  # the disk's own surface: no lift along a normal (its points are near the sheet)
+            sv = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
+            return {"X": X, "T": T[:, ::-1], "fixed": fixed, "ids": ids, "target": float(L.mean()),
+                    "radius": 0.5 * float(np.linalg.norm(P.max(axis=0) - P.min(axis=0))),
+                    "planar": bool(sv[2] <= PLANAR_TOLERANCE * sv[0]), "construction": "surface"}
         if planar:
             X, T = planar_triangulation(P, forbidden if taken is None else forbidden | np.isin(key, taken))
         if X is not None:  # a simple projection: Triangle's quality mesh, graded, lifted later
