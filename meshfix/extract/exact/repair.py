@@ -108,11 +108,19 @@ def _repair_exact(V, F, fill, target_faces, progress, oriented, leave_open, dead
     try:
         res, sheet_ref, sheet_note = apply_sheets(res, V, F, Fo, sheets=sheets, thickness=thickness,
                                                   deadline=deadline)
+        if sheet_ref is not None:
+            cert = None  # certified again, against the input with its sheets thickened or taken out
     except ExactTimeout as exc:
-        return None, str(exc)
+        # the shells' union would run over the budget: the solid without them, where it certifies, as
+        # where their union does not certify (below), rather than the grid's remesh of everything
+        if res.report.get("left_open") or not len(res.F):
+            return None, str(exc)
+        res, sheet_ref, sheet_note = apply_sheets(res, V, F, Fo, sheets="drop")
+        cert = _certify_compact(res, sheet_ref)
+        if not cert["ok"]:
+            return None, str(exc)
+        sheet_note = dict(sheet_note, reason=f"not thickened: {exc}")
     timings["thin_sheets"] = time.perf_counter() - t
-    if sheet_ref is not None:
-        cert = None  # certified again, against the input with its sheets thickened or taken out
     if sheet_note["action"] == "thickened" and not res.report.get("left_open"):
         # where the union with the shells does not certify (manifold3d's union of many shells with the
         # solid can leave slivers and crossings) and the result without them does, the sheets are
@@ -300,7 +308,10 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_
     if res.report.get("left_open") or len(res.F) == 0:
         return res, None, None  # open on purpose: repair_exact certifies it open; or sheets alone
     tc = time.perf_counter()
-    cert = _certify_compact(res, (V, Fo))
+    # the labelled solid leaves the thin sheets out (they are thickened or dropped after it): it is
+    # compared with the input's w with their faces taken out, as the dropped result is
+    reference = _without_sheets(V, Fo, res.thin_sheets)
+    cert = _certify_compact(res, reference)
     timings["certify"] = time.perf_counter() - tc
     if not cert["ok"] and closed:
         timings["exact.first_attempt"] = time.perf_counter() - t
@@ -311,17 +322,28 @@ def _labelled(V, Fo, closed, fill, timings, progress, t, pairs, deadline, leave_
         why = (f"crossing faces, each pair with a provisional face ({int(res.provisional.sum())} provisional, "
                f"{marked} fills crossing kept faces")
         why += f", {crossing_fills} crossing only other fills)" if crossing_fills else ")"
-        again = second_pass(res, V, Fo, why, progress=progress, deadline=deadline)
+        try:
+            again = second_pass(res, V, Fo, why, progress=progress, deadline=deadline)
+        except ExactError:
+            return res, None, cert  # nothing the pass could mend: the certificate says what failed
         if not marked and not crossing_fills:
             return again, None, None
         # fills taken for provisional because they cross kept faces or one another: the pass is kept
         # where it certifies
         tc = time.perf_counter()
-        cert2 = _certify_compact(again, (V, Fo))
+        cert2 = _certify_compact(again, reference)
         timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - tc
         if cert2["ok"]:
             return again, None, cert2
     return res, None, cert
+
+
+def _without_sheets(V, Fo, thin):
+    """The oriented input (V, Fo) with the thin sheets ``thin`` taken out of its w
+    (:func:`~meshfix.extract.exact.sheet_union.sheet_reference` with no shell); (V, Fo) when there are none."""
+    if thin is None or not len(thin.F):
+        return V, Fo
+    return sheet_reference(V, Fo, np.zeros((0, 3)), np.zeros((0, 3), np.int64), sheet=thin)
 
 
 def _second_pass_applies(res, cert) -> tuple[bool, int, int]:
