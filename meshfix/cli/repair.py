@@ -242,8 +242,8 @@ def _sheets(note: dict | None) -> str:
     what = f"{plural(found['patches'], 'thin sheet')} {note['action'] or 'found'} ({found['faces']} faces"
     if note.get("action") == "thickened":
         what += f", T = {note['thickness']:.3g}"
-    elif note.get("action") == "failed":
-        what += f": {note.get('reason')}"
+    elif note.get("action") == "failed" or (note.get("action") == "dropped" and note.get("reason")):
+        what += f": {note.get('reason')}"  # dropped by the user's --sheets drop has no reason to give
     return what + "), "
 
 

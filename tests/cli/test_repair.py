@@ -124,3 +124,16 @@ def test_a_check_not_run_is_named_with_its_reason(monkeypatch):
     V, F = synthetic.icosphere(1)
     assert failed_checks(certify(V, F)) == "no_crossings (not run: 80 faces > 10)"
     assert failed_checks(certify(V, F[1:])).startswith("edges_two_faces_opposite, manifold3d")
+
+
+def test_sheets_left_out_unasked_say_why():
+    """The summary names why thin sheets were left out when the user did not ask for it (the shells'
+    union over the budget, or not certifying), and gives no reason where ``--sheets drop`` asked."""
+    from meshfix.cli.repair import _sheets
+
+    found = {"patches": 2, "faces": 40}
+    why = "not thickened: the shell union of 40 sheet faces would take 30 s, 5 s left"
+    assert _sheets({"found": found, "action": "dropped", "reason": why}) == f"2 thin sheets dropped (40 faces: {why}), "
+    assert _sheets({"found": found, "action": "dropped"}) == "2 thin sheets dropped (40 faces), "
+    assert _sheets({"found": found, "action": "thickened", "thickness": 0.005}) == \
+        "2 thin sheets thickened (40 faces, T = 0.005), "
