@@ -279,25 +279,33 @@ def markdown(result: dict, tools) -> str:
     if len(commits) > 1:
         lines += ["", "Cells come from more than one run (`--update`): " + "; ".join(
             f"{', '.join(sorted(ts))} at `{k[:12]}`" for k, ts in commits.items()) + "."]
-    lines += ["", "## Acceptance figures (issue 10)", ""]
+    lines += ["", "## Acceptance figures (issues 10 and 16; real meshes: ../shared/meshes/broken and wild)", ""]
     broken = [c for c in result["rows"] if c["case"].startswith(REAL)]
     ok_exact = [c["case"] for c in broken if c["tools"].get("exact", {}).get("certified")]
     ok_auto = [c["case"] for c in broken if c["tools"].get("auto", {}).get("certified")]
-    lines.append(f"- exact certifies {len(ok_exact)} of {len(broken)} broken meshes; auto certifies "
+    lines.append(f"- exact certifies {len(ok_exact)} of {len(broken)} real meshes; auto certifies "
                  f"{len(ok_auto)} of {len(broken)}.")
     chosen = [c["tools"]["auto"].get("fallback_to") or c["tools"]["auto"].get("chosen") for c in broken
               if "seconds" in c["tools"].get("auto", {})]
     chosen = [k for k in chosen if k is not None]  # rows from before the method was recorded
     if chosen:
         counts = {k: chosen.count(k) for k in sorted(set(map(str, chosen)))}
-        lines.append(f"- auto on the {len(broken)} real broken meshes (issue 16: exact on >= 95%, no whole-mesh "
+        lines.append(f"- auto on the {len(broken)} real meshes (issue 16: exact on >= 95%, no whole-mesh "
                      "fallback): " + ", ".join(f"{k} {v}" for k, v in counts.items()))
-    timed = [(c["tools"]["exact"]["seconds"], c["tools"]["pymeshfix"]["seconds"]) for c in broken
-             if "seconds" in c["tools"].get("exact", {}) and "seconds" in c["tools"].get("pymeshfix", {})]
-    if timed:
-        me, mp = np.median([a for a, _ in timed]), np.median([b for _, b in timed])
-        lines.append(f"- median time over the {len(timed)} real meshes both finished: exact {me:.2f} s, pymeshfix "
-                     f"{mp:.2f} s, ratio {me / mp:.2f} (issue 16: within 2x)")
+    for tool in ("exact", "exact_fair", "auto"):
+        timed = [(c["tools"][tool]["seconds"], c["tools"]["pymeshfix"]["seconds"]) for c in broken
+                 if all("seconds" in c["tools"].get(t, {}) and "error" not in c["tools"][t]
+                        for t in (tool, "pymeshfix"))]
+        if timed:
+            me, mp = np.median([a for a, _ in timed]), np.median([b for _, b in timed])
+            lines.append(f"- median time over the {len(timed)} real meshes both finished: {tool} {me:.3f} s, "
+                         f"pymeshfix {mp:.3f} s, ratio {me / mp:.2f} (issue 16: within 2x)")
+    for tool in tools:
+        cells = [c["tools"][tool] for c in broken if tool in c["tools"]]
+        if cells:
+            lines.append(f"- {tool}: certified on {sum(bool(r.get('certified')) for r in cells)} of {len(cells)} real "
+                         f"meshes, {sum('error' in r for r in cells)} errors, crossings in "
+                         f"{sum(bool(r.get('crossings')) for r in cells)} outputs")
     for tool in ("exact", "exact_fair"):
         slower = [(c["case"], c["tools"][tool]["seconds"], c["tools"]["harnack"]["seconds"]) for c in broken
                   if "harnack" in c["tools"] and c["tools"].get(tool, {}).get("certified")

@@ -154,15 +154,7 @@ def test_shell_union_over_the_budget_does_not_start():
     from meshfix.extract.exact.repair import repair_exact
     from meshfix.extract.exact.sheet_union import SHELL_SECONDS_PER_FACE
 
-    # a checkerboard of quads that touch only at their corners: every vertex a pinch (two fans), so
-    # no face can have the direct shell and every one needs convex pieces
-    k = 20
-    X, Y = np.meshgrid(np.linspace(0, 1, k + 1), np.linspace(0, 0.5, k // 2 + 1), indexing="ij")
-    V = np.c_[X.ravel(), Y.ravel(), np.zeros(X.size)]
-    i, j = [a.ravel() for a in np.meshgrid(np.arange(k), np.arange(k // 2), indexing="ij")]
-    on = (i + j) % 2 == 0
-    a = (i * (k // 2 + 1) + j)[on]
-    F = np.r_[np.c_[a, a + k // 2 + 1, a + k // 2 + 2], np.c_[a, a + k // 2 + 2, a + 1]]
+    V, F = _pinched_checkerboard()
     budget = 0.75 * SHELL_SECONDS_PER_FACE * len(F)  # 3 s: the stages before it take about 1 s
     r, why = repair_exact(V, F, deadline=Deadline.after(budget))
     assert r is None and why.startswith("thin sheets: estimated"), why
@@ -172,15 +164,19 @@ def test_shell_union_over_the_budget_does_not_start():
     assert r is not None and r.report["thin_sheets"]["shell"]["direct"]["fallback_faces"] == 0, why
 
 
-def _box_beside_checkerboard():
-    """A closed box above the checkerboard of pinched quads above (every face needs convex pieces)."""
-    k = 20
+def _pinched_checkerboard(k: int = 20):
+    """A k × k/2 checkerboard of quads that touch only at their corners: every vertex a pinch (two
+    fans), so no face can have the direct shell and every one needs convex pieces."""
     X, Y = np.meshgrid(np.linspace(0, 1, k + 1), np.linspace(0, 0.5, k // 2 + 1), indexing="ij")
-    VS = np.c_[X.ravel(), Y.ravel(), np.zeros(X.size)]
+    V = np.c_[X.ravel(), Y.ravel(), np.zeros(X.size)]
     i, j = [a.ravel() for a in np.meshgrid(np.arange(k), np.arange(k // 2), indexing="ij")]
-    on = (i + j) % 2 == 0
-    a = (i * (k // 2 + 1) + j)[on]
-    FS = np.r_[np.c_[a, a + k // 2 + 1, a + k // 2 + 2], np.c_[a, a + k // 2 + 2, a + 1]]
+    a = (i * (k // 2 + 1) + j)[(i + j) % 2 == 0]
+    return V, np.r_[np.c_[a, a + k // 2 + 1, a + k // 2 + 2], np.c_[a, a + k // 2 + 2, a + 1]]
+
+
+def _box_beside_checkerboard():
+    """A closed box above the checkerboard of pinched quads (every face needs convex pieces)."""
+    VS, FS = _pinched_checkerboard()
     VB, FB = synthetic.cube(size=0.5, center=(0.5, 0.25, 1.0))
     V, F = synthetic.concatenate((VB, FB), (VS, FS))
     return V, F, len(FB), len(FS)
