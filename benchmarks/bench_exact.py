@@ -207,13 +207,13 @@ def main(argv=None) -> int:
     if args.cases:
         keys = args.cases.split(",")
         cases = [c for c in cases if any(k in c[0] for k in keys)]
-    rows = []
+    rows, measured_at = [], commit()  # one checkout for the whole run: each cell names it
     for name, V, F, ref in cases:
         V, F = np.ascontiguousarray(V, np.float64), np.ascontiguousarray(F, np.int64)
         case = {"case": name, "faces_in": len(F), "reference": "clean" if ref is not None else "input",
                 "load": os.getloadavg()[0], "tools": {}}
         for tool in tools:
-            case["tools"][tool] = r = {**measure(tool, V, F, ref, args), "commit": commit()}
+            case["tools"][tool] = r = {**measure(tool, V, F, ref, args), "commit": measured_at}
             print(json.dumps({"case": name, "tool": tool, **{k: r.get(k) for k in
                   ("seconds", "certified", "faces", "kept", "chamfer", "crossings", "error")}}), flush=True)
         rows.append(case)
