@@ -107,6 +107,9 @@ def _exact() -> None:
     from meshfix.winding.angle_valued import NUMPY_MAX_WORK, PARALLEL_MIN_WORK, boundary
 
     undecided_faces(*synthetic.icosphere(2), compiled=True)  # the pair loop of large inputs
+    from meshfix.winding.direct import direct_winding_number
+
+    direct_winding_number(*synthetic.icosphere(4), np.zeros((32, 3)))  # the exact w of a few points, compiled
     b = boundary(V, *singular_edges(F))
     rng = np.random.default_rng(0)
     for work in (NUMPY_MAX_WORK, PARALLEL_MIN_WORK):  # the serial kernels, then the parallel ones

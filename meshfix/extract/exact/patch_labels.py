@@ -78,19 +78,32 @@ def manifold_patches(F, n_vertices: int) -> tuple[int, np.ndarray]:
     count : int
     patch : (m,) int64
     """
+    n, patch, _ = _patches_and_balance(F, n_vertices, None)
+    return n, patch
+
+
+def _patches_and_balance(F, n_vertices: int, mult) -> tuple[int, np.ndarray, bool]:
+    """:func:`manifold_patches`, and whether every edge's net directed multiplicity (faces counted
+    ``mult`` times) is zero, from one sort of the half-edges; the balance is False when ``mult`` is None."""
     m = len(F)
     if m == 0:
-        return 0, np.zeros(0, np.int64)
+        return 0, np.zeros(0, np.int64), mult is not None
     D = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2) half-edges
     key = np.minimum(D[:, 0], D[:, 1]) * n_vertices + np.maximum(D[:, 0], D[:, 1])
     order = np.argsort(key, kind="stable")
     ks = key[order]
-    _, start, count = np.unique(ks, return_index=True, return_counts=True)
+    first = np.r_[True, ks[1:] != ks[:-1]]  # (3m,) a new edge starts
+    start = np.flatnonzero(first)
+    count = np.diff(np.r_[start, len(ks)])
+    balanced = False
+    if mult is not None:
+        sign = np.where(D[order, 0] < D[order, 1], 1, -1) * np.repeat(mult, 3)[order]  # (3m,) signed uses
+        balanced = not np.add.reduceat(sign, start).any()
     two = start[count == 2]
     fa, fb = order[two] // 3, order[two + 1] // 3
     A = scipy.sparse.coo_matrix((np.ones(len(fa)), (fa, fb)), shape=(m, m))
     n, patch = scipy.sparse.csgraph.connected_components(A, directed=False)
-    return int(n), patch.astype(np.int64)
+    return int(n), patch.astype(np.int64), balanced
 
 
 def label_faces(V, F, mult, *, samples: int = SAMPLES_PER_PATCH, offset: float = OFFSET) -> Labels:
@@ -174,3 +187,107 @@ def label_faces(V, F, mult, *, samples: int = SAMPLES_PER_PATCH, offset: float =
               "winding_method": method}
     return Labels(keep=keep, flip=flip, patch=patch, n_patches=n_p, mixed=mixed, report=report)
 
+
+
+CLOSED_MAX_OFFSET = 1e-6
+"""The one sample per patch of :func:`closed_labels` sits at most this fraction of the diagonal off its face."""
+
+
+@dataclass(frozen=True)
+class ClosedLabels:
+    """Result of :func:`closed_labels`.
+
+    Attributes
+    ----------
+    labels : Labels
+    front, back : (p,) float64
+        w just in front of and just behind each patch (integers, to rounding).
+    """
+
+    labels: Labels
+    front: np.ndarray
+    back: np.ndarray
+
+
+def closed_labels(V, F, mult, *, offset: float = OFFSET, max_offset: float = CLOSED_MAX_OFFSET) -> ClosedLabels | None:
+    """Straddle labels of an arrangement with no singular edge, from one pair of samples per patch.
+
+    When every edge's net directed multiplicity is zero (each edge used as often one way as the
+    other, faces counted ``mult`` times), w is an integer everywhere off the faces, constant on each
+    cell of their complement. Arrangement faces meet only along shared edges and at shared
+    vertices, and the two faces of a patch edge (an edge with exactly two faces) are then oriented
+    alike with equal multiplicity, so the space just in front of a patch is one connected region off
+    every other face (other faces touch it at vertices at most), and so is the space behind it: w is
+    one integer in front of all of a patch's faces and that plus their multiplicity behind them.
+    Whatever encloses the patch (an outer shell, a cavity's solid, a coincident copy) is in those two
+    integers, which are taken from the whole mesh, exactly (:func:`meshfix.winding.gwn.winding_number`,
+    "exact": for a few points, the direct sum of solid angles). So the centroid of each patch's largest
+    face, offset both ways, labels all its faces, as :func:`label_faces`'s vote of seven faces would,
+    and no patch is mixed.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        Merged faces (no two on the same vertex set), conforming (no two cross or touch beyond what
+        they share).
+    mult : (m,) int64
+        Their multiplicities (>= 1).
+    offset : float
+        Sample offset relative to the face's size ...
+    max_offset : float
+        ... and at most this fraction of the faces' bounding-box diagonal.
+
+    Returns
+    -------
+    ClosedLabels or None
+        None when some edge's net multiplicity is not zero, or a patch has no face of positive area,
+        or a sample pair is not valid (the jump across the face is not its multiplicity, or w is not
+        near an integer: another face within the offset); :func:`label_faces` then decides.
+
+    Example
+    -------
+    >>> from meshfix import synthetic
+    >>> V, F = synthetic.icosphere(2)
+    >>> c = closed_labels(V, F, np.ones(len(F), np.int64))
+    >>> bool(c.labels.keep.all()), c.front.round(6).tolist(), c.back.round(6).tolist()
+    (True, [0.0], [1.0])
+    """
+    m = len(F)
+    mult = np.asarray(mult, np.int64)
+    n_p, patch, balanced = _patches_and_balance(F, len(V), mult)
+    if not balanced or m == 0:
+        return None
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    N = np.cross(b - a, c - a)  # (m, 3)
+    area2 = np.linalg.norm(N, axis=1)
+    if n_p == 1:
+        pick = np.array([np.argmax(area2)])
+    else:
+        order = np.lexsort((-area2, patch))
+        pick = order[np.searchsorted(patch[order], np.arange(n_p))]  # (p,) the largest face of each patch
+    if not (area2[pick] > 0).all():
+        return None
+    used = np.zeros(len(V), bool)
+    used[F.ravel()] = True
+    diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
+    unit = N[pick] / area2[pick, None]
+    eps = np.minimum(offset * np.sqrt(area2[pick]), max_offset * diag)[:, None]
+    X = (a[pick] + b[pick] + c[pick]) / 3.0
+    Q = np.concatenate([X + eps * unit, X - eps * unit])  # front, then behind
+    Fm = np.repeat(F, mult, axis=0) if int(mult.max(initial=1)) > 1 else F
+    w = winding_number(V, Fm, Q, method="exact")
+    front, back = w[:n_p], w[n_p:]
+    whole = (np.abs(front - np.round(front)) < JUMP_TOLERANCE) & (np.abs(back - np.round(back)) < JUMP_TOLERANCE)
+    if not (whole & (np.abs(back - front - mult[pick]) < JUMP_TOLERANCE)).all():
+        return None
+    fwd = (back > 0.5) & (front < 0.5)
+    rev = (front > 0.5) & (back < 0.5)
+    winner = np.where(fwd, 1, np.where(rev, 2, 0))  # (p,)
+    report = {"patches": int(n_p), "sampled_faces": int(n_p), "invalid_samples": 0,
+              "kept_patches": int((winner > 0).sum()), "flipped_patches": int((winner == 2).sum()),
+              "mixed_patches": 0, "mixed_kept_against_vote": 0, "unsampled_patches": 0,
+              "winding_method": "exact", "via": "one sample per patch (no singular edge: w is an integer)"}
+    labels = Labels(keep=winner[patch] > 0, flip=winner[patch] == 2, patch=patch, n_patches=n_p,
+                    mixed=np.zeros(0, np.int64), report=report)
+    return ClosedLabels(labels=labels, front=front, back=back)

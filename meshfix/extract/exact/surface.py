@@ -34,9 +34,9 @@ from meshfix.extract.exact.manifold_split import (
     split_sheets,
     unpaired_edge_count,
 )
-from meshfix.extract.exact.patch_labels import label_faces
+from meshfix.extract.exact.patch_labels import closed_labels, label_faces
 from meshfix.extract.exact.sheet_projection import sheet_boundary
-from meshfix.extract.exact.thin_sheets import SheetFaces, find_sheets
+from meshfix.extract.exact.thin_sheets import SheetFaces, find_sheets, patch_sheets
 from meshfix.extract.intersections import Disjoint, crossing_pairs
 from meshfix.geometry import face_areas as _areas
 from meshfix.progress import tick as _tick
@@ -273,7 +273,15 @@ def exact_surface(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=No
 
 def _labels_and_sheets(V, F, mult, cancelled):
     """:func:`~meshfix.extract.exact.patch_labels.label_faces` and
-    :func:`~meshfix.extract.exact.thin_sheets.find_sheets` of the arrangement (V, F, mult)."""
+    :func:`~meshfix.extract.exact.thin_sheets.find_sheets` of the arrangement (V, F, mult).
+
+    With no singular edge (a closed input, or closed parts that touch) and no cancelled face, w is
+    an integer on each side of each patch, and one pair of samples per patch gives both its label and
+    its mid value (:func:`~meshfix.extract.exact.patch_labels.closed_labels`)."""
+    closed = closed_labels(V, F, mult) if len(cancelled) == 0 else None
+    if closed is not None:
+        lab = closed.labels
+        return lab, patch_sheets(V, F, lab.patch, (closed.front + closed.back) / 2)
     lab = label_faces(V, F, mult)
     return lab, find_sheets(V, F, mult, lab.patch, lab.n_patches, cancelled=cancelled)
 

@@ -186,14 +186,39 @@ def find_sheets(V, F, mult, patch, n_patches: int, *, cancelled=None) -> ThinShe
         num = np.bincount(pp, weights=(wt * (front + back) / 2).ravel(), minlength=n_patches)
         den = np.bincount(pp, weights=wt.ravel(), minlength=n_patches)
         mid = np.where(den > 0, num / np.maximum(den, 1e-300), np.nan)
-    with np.errstate(invalid="ignore"):
-        out_p, in_p = mid < OUTSIDE_MID, mid > INSIDE_MID
-    outside, inside = out_p[patch], in_p[patch]
     double = np.zeros((0, 3), np.int64)
     if len(cancelled):
         # w is the same on both sides of a cancelled face: its front sample alone says where it is
         front, _ = face_sides(V, cancelled, np.zeros(len(cancelled), np.int64), np.arange(len(cancelled)), Fw)
         double = cancelled[np.median(front, axis=1) < 0.5]
+    return patch_sheets(V, F, patch, mid, double)
+
+
+def patch_sheets(V, F, patch, mid, double=None) -> ThinSheets:
+    """The sheets among the faces (V, F) given each patch's mid value (w⁺ + w⁻)/2.
+
+    :func:`find_sheets` samples the mid values; an arrangement with no singular edge has them from
+    its labels (:func:`~meshfix.extract.exact.patch_labels.closed_labels`: w is an integer on each
+    side of a patch, so one pair of samples gives the patch's value).
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    patch : (m,) int64
+    mid : (p,) float64
+        NaN where no sample was valid (neither sheet).
+    double : (j, 3) int64, optional
+        Cancelled faces outside the solid (:attr:`ThinSheets.double`).
+
+    Returns
+    -------
+    ThinSheets
+    """
+    double = np.zeros((0, 3), np.int64) if double is None else double
+    with np.errstate(invalid="ignore"):
+        out_p, in_p = mid < OUTSIDE_MID, mid > INSIDE_MID
+    outside, inside = out_p[patch], in_p[patch]
     report = sheet_report(V, F, outside, double, n_out=int(out_p.sum()))
     report.update(inside_patches=int(in_p.sum()), inside_faces=int(inside.sum()),
                   mid_values=[round(float(x), 4) for x in np.sort(mid[out_p])[:20]])
