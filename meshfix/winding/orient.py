@@ -35,6 +35,7 @@ from meshfix.errors import MeshError
 from meshfix.geometry import cross, cross_jit, face_normal, half_norm, half_norm_jit
 from meshfix.jit import njit
 from meshfix.progress import tick
+from meshfix.topology import vertex_components
 from meshfix.winding.gwn import winding_number
 from meshfix.winding.singular import edge_components, singular_edges
 from meshfix.winding.nesting import nested_flips
@@ -253,8 +254,15 @@ def _first_of_equal_rows(K):
         return np.zeros(0, np.int64), 0
     K = np.ascontiguousarray(K).view(np.uint64).reshape(len(K), -1)
     if len(K) <= NUMPY_MAX_ROWS:  # one numpy sort: as fast here, and nothing to compile on a first run
-        _, first, inv = np.unique(K, axis=0, return_index=True, return_inverse=True)
-        return first[inv.ravel()].astype(np.int64), len(first)
+        # a stable lexsort puts each value's first row first in its run (np.unique(axis=0), the
+        # same answer, sorts a structured view: 3x slower)
+        order = np.lexsort(K.T[::-1])  # (k,)
+        Ks = K[order]
+        new = np.r_[True, (Ks[1:] != Ks[:-1]).any(axis=1)]
+        firsts = order[new]
+        rep = np.empty(len(K), np.int64)
+        rep[order] = firsts[np.cumsum(new) - 1]
+        return rep, len(firsts)
     rep, n = _first_equal_kernel(K)
     return rep, int(n)
 
@@ -549,6 +557,14 @@ def _pair_and_walk_small(G, n):
     nbr[b], rel[b] = a // 3, r
     nbr, rel = nbr.reshape(m, 3), rel.reshape(m, 3)
     open_face = (nbr < 0).any(axis=1)
+    if not r.any():
+        # every manifold edge already consistent (a clean input): nothing flips and no patch conflicts,
+        # and the walk's patches are the components of the manifold-edge adjacency, numbered by their
+        # first face as its seeds are (a Python walk over every face costs 0.05-0.1 s at 5-10k faces)
+        root = vertex_components(np.stack([a // 3, b // 3], axis=1), m)  # (m,) smallest face of its patch
+        seeds = np.flatnonzero(root == np.arange(m))
+        patch = np.searchsorted(seeds, root)
+        return np.zeros(m, np.int8), patch.astype(np.int64), np.zeros(len(seeds), np.int8), open_face
     # each face's neighbours in increasing face order (missing ones, -1, first: skipped)
     by = np.argsort(nbr, axis=1, kind="stable")
     nbrs = np.take_along_axis(nbr, by, axis=1).tolist()

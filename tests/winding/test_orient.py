@@ -225,13 +225,16 @@ def _reference_patches(G, n):
 
 
 @pytest.mark.parametrize("compiled", [True, False])
-@pytest.mark.parametrize("case", ["flipped_patch", "inverted_part", "open_random_flips", "non_manifold", "moebius"])
+@pytest.mark.parametrize("case", ["flipped_patch", "inverted_part", "open_random_flips", "non_manifold", "moebius",
+                                  "shuffled_shells"])
 def test_compiled_walk_matches_reference(case, compiled):
     """The compiled pairing and walk (large inputs), and the numpy pairing with a Python walk
     (small ones), give the same flips, patch labels, conflicts, closed patches
     and open faces as the sparse-matrix walk it replaced, on flipped patches, an inverted part,
     open patches with random face flips, non-manifold edges (three faces on one edge, a fin) and
-    a non-orientable strip; and orient() then reports the same dedup counts as np.unique."""
+    a non-orientable strip, and consistent shells in shuffled face order (where no face flips, the
+    small path's patches are components, numbered by first face as the walk's seeds are); and orient()
+    then reports the same dedup counts as np.unique."""
     from meshfix.winding.orient import _area_and_det, _area_and_det_numpy, _orient_patches
 
     rng = np.random.default_rng(11)
@@ -250,6 +253,10 @@ def test_compiled_walk_matches_reference(case, compiled):
         V = np.concatenate([V, [[2.0, 0, 0], [0, 2.0, 0], [0, 0, 2.0]]])
         n = len(V)
         F = np.concatenate([F, [[a, b, n - 3], [b, a, n - 2], [a, n - 1, F[5, 2]]]])  # 4 faces on ab, a fin
+    elif case == "shuffled_shells":
+        V, F = synthetic.concatenate(synthetic.icosphere(1), synthetic.invert(*synthetic.icosphere(1, center=(3, 0, 0))),
+                                     synthetic.cube(center=(0, 3, 0)), synthetic.with_holes(*synthetic.icosphere(2, center=(0, 0, 3)), rng=rng))
+        F = F[rng.permutation(len(F))]
     else:
         k = 30
         t = np.linspace(0, 2 * np.pi, k, endpoint=False)
