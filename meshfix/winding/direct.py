@@ -5,7 +5,7 @@ hierarchy of the faces on every call, about 3 µs per face (60 ms at 20k faces),
 point fast. The straddle labels of a closed input ask it for two or a few dozen points
 (:mod:`meshfix.extract.exact.patch_labels`), where summing the van Oosterom–Strackee solid angle of
 every face at every point costs far less: 0.1-0.3 µs per point and face in numpy, about 0.01 µs
-compiled. Both are the exact sum (no far-field expansion); the figures agree with libigl's to
+compiled (:func:`cheaper` says which costs less). Both are the exact sum (no far-field expansion); the figures agree with libigl's to
 rounding (1e-12).
 
 Van Oosterom and Strackee 1983: with a, b, c the corners relative to the point,
@@ -18,18 +18,32 @@ import numpy as np
 
 from meshfix.jit import made, njit, prange
 
-NUMPY_MAX_WORK = 100_000
-"""Points times faces below which the sum runs in numpy (no compile on a first run, at most about
-15 ms), unless the kernel is already made in this process or the mesh has
-:data:`COMPILED_MIN_FACES` faces."""
+NUMPY_MAX_POINTS = 8
+"""Points up to which the numpy sum (0.15-0.25 µs per point and face) costs less than libigl's
+hierarchy (about 3 µs per face), on a mesh that does not run compiled."""
+
+COMPILED_MAX_POINTS = 64
+"""Points up to which the compiled sum (0.01-0.03 µs per point and face) costs less than libigl's
+hierarchy."""
 
 COMPILED_MIN_FACES = 10_000
 """From this many faces up the sum runs compiled (the exact repair of such an input compiles its
-kernels anyway: :data:`meshfix.extract.crossing_filter.COMPILED_MIN_FACES`)."""
+kernels anyway: :data:`meshfix.extract.crossing_filter.COMPILED_MIN_FACES`); below it, only once the
+kernel is made in this process."""
 
 BLOCK = 4096
 """Faces per task of the compiled sum; the partial sums are added in block order, so the figures do
 not depend on the number of threads."""
+
+
+def cheaper(n_faces: int, n_points: int) -> bool:
+    """Whether :func:`direct_winding_number` costs less than ``igl.winding_number`` for this many
+    faces and points."""
+    return n_points <= (COMPILED_MAX_POINTS if _compiled(n_faces) else NUMPY_MAX_POINTS)
+
+
+def _compiled(n_faces: int) -> bool:
+    return n_faces >= COMPILED_MIN_FACES or made(_solid_angle_sums)
 
 
 def direct_winding_number(V, F, Q) -> np.ndarray:
@@ -57,7 +71,7 @@ def direct_winding_number(V, F, Q) -> np.ndarray:
     Q = np.ascontiguousarray(Q, np.float64).reshape(-1, 3)
     if len(Q) == 0 or len(F) == 0:
         return np.zeros(len(Q))
-    if len(Q) * len(F) < NUMPY_MAX_WORK and len(F) < COMPILED_MIN_FACES and not made(_solid_angle_sums):
+    if not _compiled(len(F)):
         return _sums_numpy(V, F, Q)
     partial = _solid_angle_sums(V, F, Q, BLOCK)  # (blocks, k)
     return partial.sum(axis=0) / (4.0 * np.pi)

@@ -28,7 +28,7 @@ def winding_number(V, F, Q, *, method: str = "fast") -> np.ndarray:
     method : {"fast", "exact"}
         ``"fast"`` is ``igl.fast_winding_number`` (Barill et al. 2018, error
         about 1e-3); ``"exact"`` sums van Oosterom–Strackee solid angles
-        (``igl.winding_number``; for up to :data:`DIRECT_MAX_POINTS` points, face by face:
+        (``igl.winding_number``; for a few points, face by face:
         :mod:`meshfix.winding.direct`).
 
     Returns
@@ -63,20 +63,13 @@ def winding_number(V, F, Q, *, method: str = "fast") -> np.ndarray:
             return np.asarray(igl.fast_winding_number((V - center) / size, F, (Q - center) / size), dtype=np.float64)
         tree = _tree(np.ascontiguousarray((V - center) / size), np.ascontiguousarray(F))
         return np.asarray(tree.winding_number(np.ascontiguousarray((Q - center) / size)), dtype=np.float64)
-    if len(Q) <= DIRECT_MAX_POINTS:
-        from meshfix.winding.direct import direct_winding_number
+    from meshfix.winding import direct
 
-        return direct_winding_number(V, F, Q)
+    if direct.cheaper(len(F), len(Q)):  # a few points: igl builds a hierarchy of the faces on every call
+        return direct.direct_winding_number(V, F, Q)
     import igl
 
     return np.asarray(igl.winding_number(V, F, Q), dtype=np.float64)
-
-
-DIRECT_MAX_POINTS = 32
-"""The exact method sums every face's solid angle directly (:mod:`meshfix.winding.direct`) for at most
-this many points: ``igl.winding_number`` builds a hierarchy of the faces on every call (about 3 µs a
-face), which costs more than the direct sum of that many points (0.01-0.03 µs per point and face
-compiled, 0.15 in numpy for small batches)."""
 
 
 TREES_KEPT = 2

@@ -116,8 +116,7 @@ def test_exact_surface_of_a_closed_input_uses_one_sample_per_patch():
 def test_direct_winding_number_is_libigl_exact(compiled, monkeypatch):
     """The direct sum equals igl.winding_number to rounding on an open mesh, near and far from it, in
     numpy and compiled."""
-    if compiled:
-        monkeypatch.setattr(direct, "NUMPY_MAX_WORK", 0)
+    monkeypatch.setattr(direct, "_compiled", lambda n_faces: compiled)
     V, F = synthetic.remove_faces(*synthetic.icosphere(3), [[0.0, 0.0, 1.0]], 0.5)
     rng = np.random.default_rng(1)
     Q = np.concatenate([rng.normal(size=(20, 3)), V[F[:12]].mean(axis=1) * (1 + 1e-7)])

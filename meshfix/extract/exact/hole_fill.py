@@ -163,11 +163,11 @@ def fill_loops(V, F, loops, sheet: Boundary, *, mode: str = "sheet") -> Fills:
     """
     V = np.ascontiguousarray(V, np.float64)
     n = len(V)
-    edges = _edge_set(F, n)
     if not loops:
         z = np.zeros((0, 3), np.int64)
         return Fills(V=V, F=z, loop_of_face=np.zeros(0, np.int64), interior=np.zeros(0, np.int64),
                      report={"loops": 0, "faces": 0, "interior_vertices": 0})
+    edges = _edge_set(F, n)
     slits = sum(bool(_loop_edges(V, loop).min() <= SLIT_TOLERANCE * _loop_edges(V, loop).max()) for loop in loops)
     if slits:  # two copies of one point (sheets, CGAL's rounding) next to each other: a fill has zero area
         raise MeshError(f"{slits} of {len(loops)} loops have an edge of zero length (a slit between "

@@ -20,6 +20,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.csgraph
 
+from meshfix.geometry import cross, half_norm
 from meshfix.winding.gwn import winding_number
 
 SAMPLES_PER_PATCH = 7
@@ -89,16 +90,18 @@ def _patches_and_balance(F, n_vertices: int, mult) -> tuple[int, np.ndarray, boo
     if m == 0:
         return 0, np.zeros(0, np.int64), mult is not None
     D = F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)  # (3m, 2) half-edges
-    key = np.minimum(D[:, 0], D[:, 1]) * n_vertices + np.maximum(D[:, 0], D[:, 1])
-    order = np.argsort(key, kind="stable")
+    up = D[:, 0] < D[:, 1]  # (3m,)
+    key = np.where(up, D[:, 0], D[:, 1]) * n_vertices + np.where(up, D[:, 1], D[:, 0])
+    order = np.argsort(key)  # the order within an edge's run does not matter: unstable is faster
     ks = key[order]
-    first = np.r_[True, ks[1:] != ks[:-1]]  # (3m,) a new edge starts
-    start = np.flatnonzero(first)
+    start = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])  # where each edge's run starts
     count = np.diff(np.r_[start, len(ks)])
     balanced = False
     if mult is not None:
-        sign = np.where(D[order, 0] < D[order, 1], 1, -1) * np.repeat(mult, 3)[order]  # (3m,) signed uses
-        balanced = not np.add.reduceat(sign, start).any()
+        sign = 2 * up.astype(np.int64) - 1  # (3m,) +1 for lo -> hi
+        if int(mult.max(initial=1)) > 1:
+            sign *= np.repeat(mult, 3)
+        balanced = not np.add.reduceat(sign[order], start).any()
     two = start[count == 2]
     fa, fb = order[two] // 3, order[two + 1] // 3
     A = scipy.sparse.coo_matrix((np.ones(len(fa)), (fa, fb)), shape=(m, m))
@@ -259,8 +262,8 @@ def closed_labels(V, F, mult, *, offset: float = OFFSET, max_offset: float = CLO
     if not balanced or m == 0:
         return None
     a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    N = np.cross(b - a, c - a)  # (m, 3)
-    area2 = np.linalg.norm(N, axis=1)
+    N = np.stack(cross(*(b - a).T, *(c - a).T), axis=1)  # (m, 3)
+    area2 = 2.0 * half_norm(*N.T)
     if n_p == 1:
         pick = np.array([np.argmax(area2)])
     else:
