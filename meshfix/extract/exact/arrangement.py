@@ -129,7 +129,9 @@ def arrange(V, F, *, pairs=None, deadline=None) -> Arrangement:
         "merged_faces": int(len(Fw) - n_groups),
         "cancelled_faces": int(n_groups - len(Fu)),
     }
-    return Arrangement(V=Vw, F=Fu, mult=mult, birth=birth[first], report=report, cancelled=_cancelled(Fw))
+    # a vertex set whose copies cancel is a group the merge dropped (a single face has net ±1)
+    cancelled = _cancelled(Fw) if n_groups > len(Fu) else np.zeros((0, 3), np.int64)
+    return Arrangement(V=Vw, F=Fu, mult=mult, birth=birth[first], report=report, cancelled=cancelled)
 
 
 def _cancelled(F) -> np.ndarray:
