@@ -123,3 +123,18 @@ def test_direct_winding_number_is_libigl_exact(compiled, monkeypatch):
     w = direct_winding_number(V, F, Q)
     assert np.abs(w - igl.winding_number(V, F, Q)).max() < 1e-12
     assert 0.05 < np.abs(w).max() and np.abs(w - np.round(w)).max() > 0.05  # open: not integers
+
+
+def test_split_sheets_splits_a_pinch_and_returns_a_manifold_input_as_it_is():
+    """Two cubes touching at a corner: that vertex gets a second copy; one cube alone, or two apart,
+    come back with the same vertices and faces (the shortcut when every vertex has one sheet)."""
+    from meshfix.extract.exact.manifold_split import split_sheets
+
+    V, F = synthetic.concatenate(synthetic.cube(), synthetic.cube(center=(1.0, 1.0, 1.0)))
+    arr = arrange(V, F)
+    V2, F2, rep = split_sheets(arr.V, arr.F)
+    assert rep == {"nonmanifold_edges": 0, "split_vertices": 1} and len(V2) == len(arr.V) + 1
+    for parts in ([synthetic.cube()], [synthetic.cube(), synthetic.cube(center=(3.0, 0.0, 0.0))]):
+        V, F = synthetic.concatenate(*parts)
+        V2, F2, rep = split_sheets(V, F)
+        assert rep["split_vertices"] == 0 and V2 is V and np.array_equal(F2, F)

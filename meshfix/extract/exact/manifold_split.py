@@ -52,7 +52,9 @@ def split_sheets(V, F) -> tuple[np.ndarray, np.ndarray, dict]:
     lo, hi = np.minimum(D[:, 0], D[:, 1]), np.maximum(D[:, 0], D[:, 1])
     key = lo * n + hi
     order = np.argsort(key, kind="stable")
-    _, start, count = np.unique(key[order], return_index=True, return_counts=True)
+    ks = key[order]
+    start = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])  # each edge's run (np.unique would sort again)
+    count = np.diff(np.r_[start, len(ks)])
     many = np.flatnonzero(count > 2)
     V2, F2, split = _split(V, F, D, order, start, count, np.zeros(len(many), bool))
     stuck = _stuck(F2, many, order, start, lo, hi)
@@ -106,6 +108,8 @@ def _split(V, F, D, order, start, count, empty):
     G = scipy.sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(3 * m, 3 * m))
     n_cls, cls = scipy.sparse.csgraph.connected_components(G, directed=False)
     vert = F.ravel()  # (3m,) the vertex of each corner
+    if n_cls == np.count_nonzero(np.bincount(vert, minlength=n)):  # one sheet at every vertex: nothing splits
+        return V, np.array(F, np.int64), 0
     # each corner class is one sheet of its vertex; the first class met per vertex keeps its index
     first_corner = np.full(n_cls, -1, np.int64)
     seen_order = np.argsort(cls, kind="stable")
