@@ -109,7 +109,8 @@ def _exact() -> None:
     undecided_faces(*synthetic.icosphere(2), compiled=True)  # the pair loop of large inputs
     from meshfix.winding.direct import direct_winding_number
 
-    direct_winding_number(*synthetic.icosphere(4), np.zeros((32, 3)))  # the exact w of a few points, compiled
+    for k in (32, 256):  # the exact w of a few points, compiled: one thread, then the parallel kernel
+        direct_winding_number(*synthetic.icosphere(4), np.zeros((k, 3)))
     b = boundary(V, *singular_edges(F))
     rng = np.random.default_rng(0)
     for work in (NUMPY_MAX_WORK, PARALLEL_MIN_WORK):  # the serial kernels, then the parallel ones

@@ -36,6 +36,11 @@ BLOCK = 4096
 not depend on the number of threads."""
 
 
+PARALLEL_MIN_WORK = 1_000_000
+"""Points times faces below which the compiled sum runs on one thread (waking the thread team costs
+more than the sum there); both give the same figures bit for bit."""
+
+
 def cheaper(n_faces: int, n_points: int) -> bool:
     """Whether :func:`direct_winding_number` costs less than ``igl.winding_number`` for this many
     faces and points."""
@@ -43,7 +48,7 @@ def cheaper(n_faces: int, n_points: int) -> bool:
 
 
 def _compiled(n_faces: int) -> bool:
-    return n_faces >= COMPILED_MIN_FACES or made(_solid_angle_sums)
+    return n_faces >= COMPILED_MIN_FACES or made(_solid_angle_sums_serial)
 
 
 def direct_winding_number(V, F, Q) -> np.ndarray:
@@ -73,7 +78,8 @@ def direct_winding_number(V, F, Q) -> np.ndarray:
         return np.zeros(len(Q))
     if not _compiled(len(F)):
         return _sums_numpy(V, F, Q)
-    partial = _solid_angle_sums(V, F, Q, BLOCK)  # (blocks, k)
+    kernel = _solid_angle_sums if len(Q) * len(F) >= PARALLEL_MIN_WORK else _solid_angle_sums_serial
+    partial = kernel(V, F, Q, BLOCK)  # (blocks, k)
     return partial.sum(axis=0) / (4.0 * np.pi)
 
 
@@ -100,20 +106,37 @@ def _solid_angle_sums(V, F, Q, block):  # pragma: no cover - compiled
     nb = (m + block - 1) // block
     out = np.zeros((nb, k))
     for t in prange(nb * k):
-        i, j = t // k, t % k
-        qx, qy, qz = Q[j, 0], Q[j, 1], Q[j, 2]
-        s = 0.0
-        for f in range(i * block, min(m, (i + 1) * block)):
-            ia, ib, ic = F[f, 0], F[f, 1], F[f, 2]
-            ax, ay, az = V[ia, 0] - qx, V[ia, 1] - qy, V[ia, 2] - qz
-            bx, by, bz = V[ib, 0] - qx, V[ib, 1] - qy, V[ib, 2] - qz
-            cx, cy, cz = V[ic, 0] - qx, V[ic, 1] - qy, V[ic, 2] - qz
-            la = np.sqrt(ax * ax + ay * ay + az * az)
-            lb = np.sqrt(bx * bx + by * by + bz * bz)
-            lc = np.sqrt(cx * cx + cy * cy + cz * cz)
-            det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
-            div = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc + (bx * cx + by * cy + bz * cz) * la
-                   + (cx * ax + cy * ay + cz * az) * lb)
-            s += 2.0 * np.arctan2(det, div)
-        out[i, j] = s
+        out[t // k, t % k] = _block_sum(V, F, Q, block, t // k, t % k)
     return out
+
+
+@njit(cache=True)
+def _solid_angle_sums_serial(V, F, Q, block):  # pragma: no cover - compiled
+    """:func:`_solid_angle_sums` on one thread."""
+    m, k = F.shape[0], Q.shape[0]
+    nb = (m + block - 1) // block
+    out = np.zeros((nb, k))
+    for t in range(nb * k):
+        out[t // k, t % k] = _block_sum(V, F, Q, block, t // k, t % k)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _block_sum(V, F, Q, block, i, j):  # pragma: no cover - compiled
+    """The sum of the solid angles of faces ``block*i : block*(i+1)`` at point j."""
+    m = F.shape[0]
+    qx, qy, qz = Q[j, 0], Q[j, 1], Q[j, 2]
+    s = 0.0
+    for f in range(i * block, min(m, (i + 1) * block)):
+        ia, ib, ic = F[f, 0], F[f, 1], F[f, 2]
+        ax, ay, az = V[ia, 0] - qx, V[ia, 1] - qy, V[ia, 2] - qz
+        bx, by, bz = V[ib, 0] - qx, V[ib, 1] - qy, V[ib, 2] - qz
+        cx, cy, cz = V[ic, 0] - qx, V[ic, 1] - qy, V[ic, 2] - qz
+        la = np.sqrt(ax * ax + ay * ay + az * az)
+        lb = np.sqrt(bx * bx + by * by + bz * bz)
+        lc = np.sqrt(cx * cx + cy * cy + cz * cz)
+        det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+        div = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc + (bx * cx + by * cy + bz * cz) * la
+               + (cx * ax + cy * ay + cz * az) * lb)
+        s += 2.0 * np.arctan2(det, div)
+    return s

@@ -112,11 +112,13 @@ def test_exact_surface_of_a_closed_input_uses_one_sample_per_patch():
     assert meshfix.repair(V, F, method="exact").certified
 
 
-@pytest.mark.parametrize("compiled", [False, True])
-def test_direct_winding_number_is_libigl_exact(compiled, monkeypatch):
+@pytest.mark.parametrize("how", ["numpy", "serial", "parallel"])
+def test_direct_winding_number_is_libigl_exact(how, monkeypatch):
     """The direct sum equals igl.winding_number to rounding on an open mesh, near and far from it, in
-    numpy and compiled."""
-    monkeypatch.setattr(direct, "_compiled", lambda n_faces: compiled)
+    numpy and compiled (one thread, and the parallel kernel)."""
+    monkeypatch.setattr(direct, "_compiled", lambda n_faces: how != "numpy")
+    if how == "parallel":
+        monkeypatch.setattr(direct, "PARALLEL_MIN_WORK", 0)
     V, F = synthetic.remove_faces(*synthetic.icosphere(3), [[0.0, 0.0, 1.0]], 0.5)
     rng = np.random.default_rng(1)
     Q = np.concatenate([rng.normal(size=(20, 3)), V[F[:12]].mean(axis=1) * (1 + 1e-7)])

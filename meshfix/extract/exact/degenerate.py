@@ -345,7 +345,7 @@ def clean_merged(V, F, mult, birth):
     return Fu, mult, np.asarray(birth)[c.birth[copies[first]]], c.report
 
 
-def clean_arrangement(arr, birth_in=None, *, settled: bool = False):
+def clean_arrangement(arr, birth_in=None, *, settled: bool = False, small_faces: int | None = None):
     """:func:`clean_merged` on an arrangement's faces (those CGAL's rounding makes collinear).
 
     Parameters
@@ -360,6 +360,9 @@ def clean_arrangement(arr, birth_in=None, *, settled: bool = False):
         positions) and merged: each has the corner positions of one of them, and every test of
         :func:`resolve_degenerate` reads only a face's corner positions, so it would find nothing to do;
         it is not run again (its report is the one it would give).
+    small_faces : int, optional
+        ``report["small_faces"]`` of that cleanup: the count, when the arrangement also merged and
+        cancelled none of the faces (then its faces are those faces, on the same positions).
 
     Returns
     -------
@@ -370,7 +373,8 @@ def clean_arrangement(arr, birth_in=None, *, settled: bool = False):
 
     birth = arr.birth if birth_in is None else np.asarray(birth_in, np.int64)[arr.birth]
     if settled and arr.report["faces_remeshed"] == 0:
-        rep = dict(_NOTHING_DONE, small_faces=_small_faces(arr.V, arr.F))
+        same = small_faces is not None and arr.report["merged_faces"] == 0 and arr.report["cancelled_faces"] == 0
+        rep = dict(_NOTHING_DONE, small_faces=small_faces if same else _small_faces(arr.V, arr.F))
         return replace(arr, birth=birth, report=dict(arr.report, faces_out=len(arr.F), degenerate=rep))
     F, mult, birth, rep = clean_merged(arr.V, arr.F, arr.mult, birth)
     return replace(arr, F=F, mult=mult, birth=birth, report=dict(arr.report, faces_out=len(F), degenerate=rep))

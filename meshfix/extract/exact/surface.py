@@ -155,7 +155,7 @@ def exact_surface(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=No
     if len(clean.F) == 0:
         raise ExactError("cleanup", f"all {len(F)} faces have zero area: the input bounds no solid")
     arr = arrange(V, clean.F, pairs=None if clean.changed else crossings, deadline=deadline)
-    arr = clean_arrangement(arr, clean.birth, settled=clean.settled)
+    arr = clean_arrangement(arr, clean.birth, settled=clean.settled, small_faces=clean.report["small_faces"])
     cleanup = {"input": clean.report, "arrangement": arr.report["degenerate"]}
     _tick(progress, "arrangement", 1)
     timings["arrangement"] = time.perf_counter() - t
