@@ -140,3 +140,18 @@ def test_split_sheets_splits_a_pinch_and_returns_a_manifold_input_as_it_is():
         V, F = synthetic.concatenate(*parts)
         V2, F2, rep = split_sheets(V, F)
         assert rep["split_vertices"] == 0 and V2 is V and np.array_equal(F2, F)
+
+
+def test_many_patches_on_many_faces_take_the_fast_winding_number(monkeypatch):
+    """Over the exact budget, and where the direct sum is not the cheapest, the sides come from the
+    fast winding number (error ~3e-3), and the labels are the same."""
+    from meshfix.extract.exact import patch_labels
+
+    arr = _arranged(CLOSED["crossing spheres, one nested"])
+    exact = closed_labels(arr.V, arr.F, arr.mult)
+    monkeypatch.setattr(patch_labels, "EXACT_BUDGET", 0)
+    monkeypatch.setattr(direct, "cheaper", lambda n_faces, n_points: False)
+    fast = closed_labels(arr.V, arr.F, arr.mult)
+    assert exact.labels.report["winding_method"] == "exact" and fast.labels.report["winding_method"] == "fast"
+    assert np.array_equal(fast.labels.keep, exact.labels.keep) and np.array_equal(fast.labels.flip, exact.labels.flip)
+    assert np.abs(fast.front - exact.front).max() < 0.01

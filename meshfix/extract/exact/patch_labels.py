@@ -21,6 +21,7 @@ import scipy.sparse
 import scipy.sparse.csgraph
 
 from meshfix.geometry import cross, half_norm
+from meshfix.winding import direct
 from meshfix.winding.gwn import winding_number
 
 SAMPLES_PER_PATCH = 7
@@ -223,10 +224,13 @@ def closed_labels(V, F, mult, *, offset: float = OFFSET, max_offset: float = CLO
     every other face (other faces touch it at vertices at most), and so is the space behind it: w is
     one integer in front of all of a patch's faces and that plus their multiplicity behind them.
     Whatever encloses the patch (an outer shell, a cavity's solid, a coincident copy) is in those two
-    integers, which are taken from the whole mesh, exactly (:func:`meshfix.winding.gwn.winding_number`,
-    "exact": for a few points, the direct sum of solid angles). So the centroid of each patch's largest
+    integers, which are taken from the whole mesh (:func:`meshfix.winding.gwn.winding_number`: exact,
+    for a few points the direct sum of solid angles; the fast method, error ~3e-3, for many patches
+    on many faces, as :func:`label_faces` does). So the centroid of each patch's largest
     face, offset both ways, labels all its faces, as :func:`label_faces`'s vote of seven faces would,
-    and no patch is mixed.
+    and no patch is mixed. The same two values give the patch's mid value (w⁺ + w⁻)/2 for the
+    thin-sheet search (:func:`~meshfix.extract.exact.thin_sheets.patch_sheets`): the integer in front
+    plus half the multiplicity, which the search's own samples would only approximate.
 
     Parameters
     ----------
@@ -279,7 +283,9 @@ def closed_labels(V, F, mult, *, offset: float = OFFSET, max_offset: float = CLO
     X = (a[pick] + b[pick] + c[pick]) / 3.0
     Q = np.concatenate([X + eps * unit, X - eps * unit])  # front, then behind
     Fm = np.repeat(F, mult, axis=0) if int(mult.max(initial=1)) > 1 else F
-    w = winding_number(V, Fm, Q, method="exact")
+    # exact where label_faces would be, and wherever the direct sum is the cheapest (a few patches)
+    method = "exact" if len(Fm) * len(Q) < EXACT_BUDGET or direct.cheaper(len(Fm), len(Q)) else "fast"
+    w = winding_number(V, Fm, Q, method=method)
     front, back = w[:n_p], w[n_p:]
     whole = (np.abs(front - np.round(front)) < JUMP_TOLERANCE) & (np.abs(back - np.round(back)) < JUMP_TOLERANCE)
     if not (whole & (np.abs(back - front - mult[pick]) < JUMP_TOLERANCE)).all():
@@ -290,7 +296,7 @@ def closed_labels(V, F, mult, *, offset: float = OFFSET, max_offset: float = CLO
     report = {"patches": int(n_p), "sampled_faces": int(n_p), "invalid_samples": 0,
               "kept_patches": int((winner > 0).sum()), "flipped_patches": int((winner == 2).sum()),
               "mixed_patches": 0, "mixed_kept_against_vote": 0, "unsampled_patches": 0,
-              "winding_method": "exact", "via": "one sample per patch (no singular edge: w is an integer)"}
+              "winding_method": method, "via": "one sample per patch (no singular edge: w is an integer)"}
     labels = Labels(keep=winner[patch] > 0, flip=winner[patch] == 2, patch=patch, n_patches=n_p,
                     mixed=np.zeros(0, np.int64), report=report)
     return ClosedLabels(labels=labels, front=front, back=back)
