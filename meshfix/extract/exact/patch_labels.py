@@ -219,7 +219,8 @@ def closed_labels(V, F, mult, *, offset: float = OFFSET, max_offset: float = CLO
     When every edge's net directed multiplicity is zero (each edge used as often one way as the
     other, faces counted ``mult`` times), w is an integer everywhere off the faces, constant on each
     cell of their complement. Arrangement faces meet only along shared edges and at shared
-    vertices, and the two faces of a patch edge (an edge with exactly two faces) are then oriented
+    vertices (up to the rounding of CGAL's new vertices, which the certificate's exact crossing test
+    on the output covers), and the two faces of a patch edge (an edge with exactly two faces) are then oriented
     alike with equal multiplicity, so the space just in front of a patch is one connected region off
     every other face (other faces touch it at vertices at most), and so is the space behind it: w is
     one integer in front of all of a patch's faces and that plus their multiplicity behind them.
