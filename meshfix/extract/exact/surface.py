@@ -184,7 +184,10 @@ def exact_surface(V, F, *, fill: str = DEFAULT_FILL, progress=None, crossings=No
         return _sheets_only(V, F, thin, lab.report, arr.report, timings)
     if len(Fk) == 0:
         raise ExactError("labels", "no input face bounds the solid w > 1/2")
-    _check_kept_areas(arr.V, Fk)
+    if not (clean.settled and arr.report["faces_remeshed"] == 0):
+        # else every face is one of a settled cleanup's faces, which the same exact test found of
+        # nonzero area (geometry.zero_area_faces), on the same corner positions
+        _check_kept_areas(arr.V, Fk)
 
     t = time.perf_counter()
     try:
