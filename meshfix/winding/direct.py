@@ -2,11 +2,11 @@
 
 ``igl.winding_number`` (the exact method of :func:`meshfix.winding.gwn.winding_number`) builds a
 hierarchy of the faces on every call, about 3 µs per face (60 ms at 20k faces), and then answers each
-point fast. The straddle labels of a closed input ask it for two or a few dozen points
+point fast. The straddle labels of a closed input ask it for two points a patch
 (:mod:`meshfix.extract.exact.patch_labels`), where summing the van Oosterom–Strackee solid angle of
 every face at every point costs far less: 0.1-0.3 µs per point and face in numpy, about 0.01 µs
-compiled (:func:`cheaper` says which costs less). Both are the exact sum (no far-field expansion); the figures agree with libigl's to
-rounding (1e-12).
+compiled (:func:`cheaper` says which costs less). Both are the exact sum (no far-field
+expansion); the figures agree with libigl's to rounding (1e-12).
 
 Van Oosterom and Strackee 1983: with a, b, c the corners relative to the point,
 Ω = 2 atan2(a·(b×c), |a||b||c| + (a·b)|c| + (b·c)|a| + (c·a)|b|), and w = ΣΩ / 4π.

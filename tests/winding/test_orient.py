@@ -254,8 +254,9 @@ def test_compiled_walk_matches_reference(case, compiled):
         n = len(V)
         F = np.concatenate([F, [[a, b, n - 3], [b, a, n - 2], [a, n - 1, F[5, 2]]]])  # 4 faces on ab, a fin
     elif case == "shuffled_shells":
-        V, F = synthetic.concatenate(synthetic.icosphere(1), synthetic.invert(*synthetic.icosphere(1, center=(3, 0, 0))),
-                                     synthetic.cube(center=(0, 3, 0)), synthetic.with_holes(*synthetic.icosphere(2, center=(0, 0, 3)), rng=rng))
+        V, F = synthetic.concatenate(
+            synthetic.icosphere(1), synthetic.invert(*synthetic.icosphere(1, center=(3, 0, 0))),
+            synthetic.cube(center=(0, 3, 0)), synthetic.with_holes(*synthetic.icosphere(2, center=(0, 0, 3)), rng=rng))
         F = F[rng.permutation(len(F))]
     else:
         k = 30
