@@ -28,7 +28,8 @@ def winding_number(V, F, Q, *, method: str = "fast") -> np.ndarray:
     method : {"fast", "exact"}
         ``"fast"`` is ``igl.fast_winding_number`` (Barill et al. 2018, error
         about 1e-3); ``"exact"`` sums van Oosterom–Strackee solid angles
-        (``igl.winding_number``).
+        (``igl.winding_number``; for a few points, face by face:
+        :mod:`meshfix.winding.direct`).
 
     Returns
     -------
@@ -62,6 +63,10 @@ def winding_number(V, F, Q, *, method: str = "fast") -> np.ndarray:
             return np.asarray(igl.fast_winding_number((V - center) / size, F, (Q - center) / size), dtype=np.float64)
         tree = _tree(np.ascontiguousarray((V - center) / size), np.ascontiguousarray(F))
         return np.asarray(tree.winding_number(np.ascontiguousarray((Q - center) / size)), dtype=np.float64)
+    from meshfix.winding import direct
+
+    if direct.cheaper(len(F), len(Q)):  # a few points: igl builds a hierarchy of the faces on every call
+        return direct.direct_winding_number(V, F, Q)
     import igl
 
     return np.asarray(igl.winding_number(V, F, Q), dtype=np.float64)
