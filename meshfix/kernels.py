@@ -113,6 +113,10 @@ def _exact() -> None:
         Q = rng.normal(size=(work // max(b.n_edges, 1) + 1, 3))
         b.solid_angle(Q)
         b.gradient(Q)
+    # the winding agreement's ray crossings (its path where many faces differ from the input's)
+    from meshfix.winding.ray_count import ray_winding
+
+    ray_winding(*synthetic.icosphere(2), rng.normal(size=(64, 3)), compiled=True)
     # the certificates' ball bounds: all edges, and the clusters' near and far field
     from meshfix.winding.edge_tree import near_far_bounds
 

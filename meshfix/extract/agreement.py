@@ -46,9 +46,24 @@ that only the fast approximation would make disagree (they are proven to agree):
 (a fill on the sheet, a balloon), the counts are equal. The exact method keeps the input's faces,
 so D is its fills and the faces it split (a few hundred faces near the holes): on
 casting_inverted (10k faces, none changed) the check went from 0.22 s to 0.01 s, on camelhead
-from 0.25 s to 0.18 s (load 4–7). Above :data:`SCREEN_MAX_FACES` faces in D (the union of
-overlapping shells splits most faces) every sample is classified directly (``screen=False``: both
-winding numbers at every sample).
+from 0.25 s to 0.18 s (load 4–7).
+
+**Ray crossings and cones, where many faces differ** (above :data:`RAY_MIN_DIFFER`: a union of
+overlapping shells splits most faces, a flipped or sheet-thickened input changes many, and the
+bound then proves little). The output is closed, so w_out is the signed count of its faces crossed
+by the ray from q upward, an integer decided by consistent float predicates
+(:mod:`meshfix.winding.ray_count`), with no sum over faces. The input is closed the same way by
+cones over its singular edges (:func:`capped_chain`): w_in = n − w_C, n that chain's crossing
+count and w_C the winding number of the cones alone, summed exactly (a face per singular edge, far
+fewer than the faces: none at all for a closed input, whose w_in is n). Both sides are then those
+of the exact sums, not of the fast approximation, at every sample; where a ray test is exactly 0 (a
+point over an edge's line) both winding numbers are summed there instead. On the ten meshes of
+../shared that issue 16 lists as slow (twelve checks) the counts are those of the screen, and
+tests/extract/test_agreement.py compares them with the unscreened check on a fill, a balloon and a
+lost shell; on boolean_parts_overlap (3.9k
+faces in, 4.6k differing) the check went from 0.84 s to 0.02 s, on t10k_74450's thickened sheets
+from 0.35 s to 0.04 s, on face_scan_open (207k faces, before unscreened and by the fast
+approximation) from 0.40 s to 0.32 s (load 3–4).
 """
 
 from __future__ import annotations
@@ -74,9 +89,6 @@ SEED = 20240616
 SCREEN = 0.25
 """A sample is classified only where the bound on |w_D| (the faces that differ), then |w_D| itself,
 reaches this; below 1/2 it cannot disagree (module docstring)."""
-
-SCREEN_MAX_FACES = 20_000
-"""Above this many faces that differ, every sample is classified directly."""
 
 BALL_CELLS = 32
 """D's faces are grouped into balls by the cell of their centroid, on a grid of this many cells
@@ -110,6 +122,10 @@ EXACT_PAIRS = 3e7
 libigl's exact sum, not its fast one: 1–8 ns a pair (0.01–0.25 s), where the fast one cost more on
 small meshes of large triangles (0.36 s on 620 faces at 16384 points, 0.84 s on 1358: few of its
 tree's expansions apply), at load 7–9 on 2 cores. Exact is also the better answer."""
+
+RAY_MIN_DIFFER = 100
+"""Above this many faces that differ, both insides come from ray crossings (:func:`_by_rays`)
+instead of the screen."""
 
 EXACT_MAX_FACES = 2500
 """libigl's exact sum also costs per face, whatever the points: 1 µs a face at 620 faces, 7 at 6320,
@@ -147,8 +163,9 @@ def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, sample
         "output_inside_input_outside", "output_outside_input_inside", "band", "fill_band"}``:
         ``share`` is the disagreeing points off the bands over all the points (the share of the
         bounding box's volume that is wrong, estimated); ``faces_differing`` (the faces of D, or
-        None unscreened) and ``classified`` (samples whose inside was computed; the others are
-        proven to agree).
+        None unscreened), ``classified`` (samples whose inside was computed by a winding sum; the
+        others are proven to agree, or counted along rays) and ``inside_by`` (``"screen"``,
+        ``"rays"`` or, unscreened, ``"sums"``).
 
     Example
     -------
@@ -157,8 +174,8 @@ def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, sample
     >>> winding_agreement(V, F, V, F)["disagreeing"]
     0
     """
-    Q, inside_out, inside_in, differ, D, look = _disagreement(V, F, V_in, F_in, fills_from, samples, seed,
-                                                              band, screen)
+    Q, inside_out, inside_in, differ, D, look, how = _disagreement(V, F, V_in, F_in, fills_from, samples,
+                                                                   seed, band, screen)
     a = int((inside_out[differ] & ~inside_in[differ]).sum())
     b = len(differ) - a
     share = (a + b) / samples
@@ -166,7 +183,7 @@ def winding_agreement(V, F, V_in, F_in, fills_from: int | None = None, *, sample
             "disagreeing": a + b, "share": float(share), "max_share": float(max_share),
             "output_inside_input_outside": a, "output_outside_input_inside": b, "band": float(band),
             "fill_band": FILL_BAND if fills_from is not None and fills_from < len(F) else None,
-            "faces_differing": None if D is None else len(D[1]), "classified": len(look)}
+            "faces_differing": None if D is None else len(D[1]), "classified": len(look), "inside_by": how}
 
 
 def disagreeing_points(V, F, V_in, F_in, fills_from: int | None = None, *, samples: int = SAMPLES,
@@ -178,13 +195,14 @@ def disagreeing_points(V, F, V_in, F_in, fills_from: int | None = None, *, sampl
     Q : (k, 3) float64
         Points off the bands where the closed output's inside and the input's w > 1/2 differ.
     """
-    Q, _, _, differ, _, _ = _disagreement(V, F, V_in, F_in, fills_from, samples, seed, band, screen)
+    Q, _, _, differ, _, _, _ = _disagreement(V, F, V_in, F_in, fills_from, samples, seed, band, screen)
     return Q[differ]
 
 
 def _disagreement(V, F, V_in, F_in, fills_from, samples, seed, band, screen):
     """The samples Q, the two insides, the indices of the disagreeing points off the bands, the
-    faces that differ (P, D) or None, and the indices of the samples classified."""
+    faces that differ (P, D) or None, the indices of the samples classified, and how the insides were
+    found (``"rays"``, ``"screen"`` or ``"sums"``)."""
     import igl
 
     from meshfix.winding import winding_number
@@ -200,11 +218,12 @@ def _disagreement(V, F, V_in, F_in, fills_from, samples, seed, band, screen):
     rng = np.random.default_rng(seed)
     Q = lo + rng.random((samples, 3)) * (hi - lo)
     D = face_difference(V, F, V_in, F_in) if screen else None
-    if D is not None and len(D[1]) > SCREEN_MAX_FACES:
-        D = None
     inside_out = np.zeros(samples, bool)
     inside_in = np.zeros(samples, bool)
-    if D is None:
+    how = "rays" if D is not None and len(D[1]) > RAY_MIN_DIFFER else "screen" if D is not None else "sums"
+    if how == "rays":
+        look = _by_rays(V, F, V_in, F_in, Q, inside_out, inside_in)
+    elif D is None:
         look = np.arange(samples)
         inside_out[:] = _winding(V, F, Q) > 0.5
         inside_in[:] = _winding(V_in, F_in, Q) > 0.5
@@ -233,7 +252,65 @@ def _disagreement(V, F, V_in, F_in, fills_from, samples, seed, band, screen):
         P = V[fills]
         size = np.sqrt(0.5 * np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1))
         differ = differ[np.sqrt(np.asarray(d_fill).ravel()) > FILL_BAND * size[np.asarray(nearest).ravel()]]
-    return Q, inside_out, inside_in, differ, D, look
+    return Q, inside_out, inside_in, differ, D, look, how
+
+
+def _by_rays(V, F, V_in, F_in, Q, inside_out, inside_in) -> np.ndarray:
+    """Fill both insides at the samples Q by ray crossings and the input's cones (module docstring);
+    the indices of the samples where a winding sum was computed (the cones', or where a ray test was
+    exactly 0, both meshes')."""
+    from meshfix.winding import winding_number
+    from meshfix.winding.ray_count import ray_winding
+
+    k_out, unsure = ray_winding(V, F, Q)
+    P, G, weight, C = capped_chain(V_in, F_in)
+    n_in, unsure_in = ray_winding(P, G, Q, weight=weight)
+    inside_out[:] = k_out > 0
+    sure = np.flatnonzero(~(unsure | unsure_in))
+    if len(C):  # w_in = n − w_C
+        inside_in[sure] = n_in[sure] - winding_number(P, C, Q[sure], method="exact") > 0.5
+    else:  # a closed input: w_in = n
+        inside_in[:] = n_in > 0
+    odd = np.flatnonzero(unsure | unsure_in)  # a ray test was exactly 0: both winding sums decide
+    if len(odd):
+        inside_out[odd] = _winding(V, F, Q[odd]) > 0.5
+        inside_in[odd] = _winding(V_in, F_in, Q[odd]) > 0.5
+    return sure if len(C) else odd
+
+
+def capped_chain(V, F):
+    """(V, F) closed by cones over its singular edges: the chain, and the cones alone.
+
+    Each component of the singular edges (:func:`meshfix.winding.singular_edges`, a→b of net
+    multiplicity m ≥ 1) gets an apex z at the mean of its edges' corners, and each edge the cone
+    face (b, a, z), m times; their boundaries cancel the faces' (the spokes cancel in a component,
+    which is a cycle), so w_F = w_(F ∪ C) − w_C, and w_(F ∪ C) is an integer off its faces.
+
+    Returns
+    -------
+    P : (n + c, 3) float64
+        V and the c apexes.
+    G : (m + k, 3) int64
+        F, then the k cone faces.
+    weight : (m + k,) int64
+        1 for F's faces, each cone face's multiplicity.
+    C : (j, 3) int64
+        The cone faces, each repeated by its multiplicity (a soup on P whose winding number is w_C).
+    """
+    from meshfix.winding import singular_edges
+    from meshfix.winding.singular import edge_components
+
+    E, mult = singular_edges(F) if len(F) else (np.zeros((0, 2), np.int64), np.zeros(0, np.int64))
+    count, comp = edge_components(E, len(V))
+    ends = np.concatenate([comp, comp])
+    pts = np.concatenate([V[E[:, 0]], V[E[:, 1]]])
+    Z = np.stack([np.bincount(ends, weights=pts[:, k], minlength=count) for k in range(3)], axis=1)
+    Z = Z / np.maximum(np.bincount(ends, minlength=count), 1)[:, None] if count else np.zeros((0, 3))
+    cones = np.column_stack([E[:, 1], E[:, 0], len(V) + comp]).astype(np.int64)
+    P = np.vstack([V, Z])
+    G = np.vstack([F, cones])
+    weight = np.concatenate([np.ones(len(F), np.int64), mult.astype(np.int64)])
+    return P, G, weight, np.repeat(cones, mult, axis=0)
 
 
 def _winding(V, F, Q) -> np.ndarray:

@@ -43,6 +43,7 @@ def test_screened_agreement_counts_as_unscreened(offset, ok):
     keys = ("ok", "disagreeing", "output_inside_input_outside", "output_outside_input_inside")
     assert [fast[k] for k in keys] == [full[k] for k in keys]
     assert fast["ok"] is ok and full["ok"] is ok
+    assert fast["inside_by"] == "screen" and full["inside_by"] == "sums"
     assert fast["faces_differing"] == len(FO) - len(F)
     assert fast["classified"] < full["classified"] == full["samples"]
     if not ok:
@@ -120,8 +121,66 @@ def test_bound_skipped_where_it_proves_nothing(monkeypatch):
     assert len(D) == 4 * 80
     Q = np.random.default_rng(0).uniform(-2.2, 2.2, (4096, 3))
     assert len(agreement._screened(P, D, Q)) == len(Q)
+    monkeypatch.setattr(agreement, "RAY_MIN_DIFFER", 10**9)  # the screen's path, not the rays'
     skipped = winding_agreement(VO, FO, V, F)
     monkeypatch.setattr(agreement, "SCREEN_SKIP", 2.0)  # never skipped
     assert len(agreement._screened(P, D, Q)) < 0.99 * len(Q)
     bounded = winding_agreement(VO, FO, V, F)
     assert skipped == bounded and skipped["ok"] and skipped["disagreeing"] == 0
+    assert skipped["inside_by"] == "screen"
+    monkeypatch.setattr(agreement, "RAY_MIN_DIFFER", 0)
+    rays = winding_agreement(VO, FO, V, F)
+    assert rays["inside_by"] == "rays" and rays["ok"] and rays["disagreeing"] == 0
+
+
+@pytest.mark.parametrize("offset, ok", [(0.0, True), (1.5, False)])
+def test_rays_and_cones_count_as_unscreened(monkeypatch, offset, ok):
+    """Invariant: the insides by ray crossings and the input's cones (the path of many faces that
+    differ) give the unscreened check's counts: the balloon still fails, the fill on the sheet passes."""
+    from meshfix.extract import agreement
+
+    VO, FO, V, F = _filled(offset)
+    monkeypatch.setattr(agreement, "RAY_MIN_DIFFER", 0)
+    rays = winding_agreement(VO, FO, V, F, len(F))
+    full = winding_agreement(VO, FO, V, F, len(F), screen=False)
+    keys = ("ok", "disagreeing", "output_inside_input_outside", "output_outside_input_inside")
+    assert [rays[k] for k in keys] == [full[k] for k in keys]
+    assert rays["ok"] is ok and rays["inside_by"] == "rays"
+    if not ok:
+        assert rays["output_inside_input_outside"] > 0.01 * rays["samples"]
+
+
+def test_rays_on_a_closed_input_sum_nothing(monkeypatch):
+    """A closed input (no singular edge: no cones) and an output missing one of its two shells: the
+    ray counts alone decide every sample, and the lost shell's volume disagrees."""
+    from meshfix.extract import agreement
+
+    V1, F1 = synthetic.icosphere(2)
+    V = np.vstack([V1, V1 * 0.5 + [3.0, 0, 0]])
+    F = np.vstack([F1, F1 + len(V1)])
+    monkeypatch.setattr(agreement, "RAY_MIN_DIFFER", 0)
+    same = winding_agreement(V, F, V, F[::-1])
+    lost = winding_agreement(V1, F1, V, F)
+    full = winding_agreement(V1, F1, V, F, screen=False)
+    assert same["ok"] and same["disagreeing"] == 0
+    assert lost["classified"] == 0 and lost["inside_by"] == "rays" and not lost["ok"]
+    assert lost["disagreeing"] == full["disagreeing"] == lost["output_outside_input_inside"] > 0
+
+
+def test_capped_chain_is_closed_and_its_cones_give_w(rng):
+    """The input closed by its cones has every edge's net multiplicity zero, and w_F = w_(F ∪ C) − w_C,
+    on a mesh with two holes, a reversed face and a duplicated one."""
+    from meshfix.extract.agreement import capped_chain
+    from meshfix.winding import singular_edges
+
+    V, F = synthetic.remove_faces(*synthetic.icosphere(2), [[1, 0, 0], [0, 0, 1]], 0.5)
+    F = np.vstack([F, F[:1]])
+    F[5] = F[5, ::-1]
+    P, G, weight, C = capped_chain(V, F)
+    E, m = singular_edges(np.repeat(G, weight, axis=0))
+    assert len(E) == 0
+    Q = rng.uniform(-1.5, 1.5, (300, 3))
+    w = winding_number(P, np.repeat(G, weight, axis=0), Q, method="exact")
+    assert np.allclose(w, np.rint(w), atol=1e-9)
+    assert np.allclose(w - winding_number(P, C, Q, method="exact"), winding_number(V, F, Q, method="exact"),
+                       atol=1e-9)
