@@ -153,8 +153,11 @@ def _dot(u, v) -> float:
 
 def _angle(p, a, b) -> float:
     """The angle at p of the triangle (p, a, b)."""
-    u, v = _sub(a, p), _sub(b, p)
-    return math.atan2(math.sqrt(_dot(_cross(u, v), _cross(u, v))), _dot(u, v))
+    ux, uy, uz = a[0] - p[0], a[1] - p[1], a[2] - p[2]
+    vx, vy, vz = b[0] - p[0], b[1] - p[1], b[2] - p[2]
+    # the same operations as atan2(|u × v|, u · v) through _sub, _cross and _dot, inlined
+    cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ux * vx + uy * vy + uz * vz)
 
 
 def refine_patch(X, T, n_loop: int, target: float, *, smooth: int = SMOOTH_ITERATIONS):
