@@ -56,14 +56,19 @@ by the ray from q upward, an integer decided by consistent float predicates
 cones over its singular edges (:func:`capped_chain`): w_in = n − w_C, n that chain's crossing
 count and w_C the winding number of the cones alone, summed exactly (a face per singular edge, far
 fewer than the faces: none at all for a closed input, whose w_in is n). Both sides are then those
-of the exact sums, not of the fast approximation, at every sample; where a ray test is exactly 0 (a
-point over an edge's line) both winding numbers are summed there instead. On the ten meshes of
-../shared that issue 16 lists as slow (twelve checks) the counts are those of the screen, and
-tests/extract/test_agreement.py compares them with the unscreened check on a fill, a balloon and a
-lost shell; on boolean_parts_overlap (3.9k
-faces in, 4.6k differing) the check went from 0.84 s to 0.02 s, on t10k_74450's thickened sheets
-from 0.35 s to 0.04 s, on face_scan_open (207k faces, before unscreened and by the fast
-approximation) from 0.40 s to 0.32 s (load 3–4).
+of exact sums at every sample (where, unscreened, large meshes took the fast approximation); where a
+ray test is exactly 0 (a point over an edge's line) both winding numbers are computed there as
+unscreened. On the ten meshes of ../shared that issue 16 lists as slow (twelve checks) the counts
+are those of the check before (the screen; unscreened above 20k faces that differ), as on all 33
+checks that take this path over the 42 real meshes (broken, wild; suzanne_open_selfint's 11
+disagreeing samples included), and tests/extract/test_agreement.py compares them with the
+unscreened check on a fill, a balloon and a lost shell. Timed against the screen alone in the same
+run (best of 5, load 4–5): boolean_parts_overlap (3.9k faces in, 4.6k differing, a closed input: no
+sum at all) 0.74 s to 0.016 s, thingi10k_1004825 0.096 s to 0.012 s, t10k_74450's thickened sheets
+0.33 s to 0.05 s, many_small_holes_tiny 0.12 s to 0.07 s, face_scan_open (207k faces, before
+unscreened and by the fast approximation) 0.50 s to 0.31 s; slower on two, where libigl's exact sum
+over D was cheaper than the one over the cones: alphablend_planes_sheets' first check 0.10 s to
+0.14 s, nonmanifold_hole_tiny 0.025 s to 0.039 s.
 """
 
 from __future__ import annotations
