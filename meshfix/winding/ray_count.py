@@ -108,13 +108,16 @@ def ray_winding(V, F, Q, *, weight=None, compiled: bool | None = None) -> tuple[
     local = np.arange(int(ncell.sum())) - np.repeat(np.cumsum(ncell) - ncell, ncell)
     cell = (c0[f_of, 0] + local // ny[f_of]) * g + c0[f_of, 1] + local % ny[f_of]
     npts = cptr[cell + 1] - cptr[cell]
-    # per face: each edge's corners in index order, and whether the face runs it that way
+    # per face, one row: each edge's first corner (in index order), its direction, and whether the
+    # face runs it that way (the same differences the kernel takes), then its normal and first corner
     E0, E1 = F, np.roll(F, -1, axis=1)
     fwd = E0 < E1
-    A = V[np.where(fwd, E0, E1)]  # (m, 3, 3): edge j's first corner
-    B = V[np.where(fwd, E1, E0)]
-    sgn = np.where(fwd, 1.0, -1.0)
+    A = V[np.where(fwd, E0, E1)][:, :, :2]  # (m, 3, 2)
+    B = V[np.where(fwd, E1, E0)][:, :, :2]
+    sgn = np.where(fwd, 1.0, -1.0)[:, :, None]
     normal = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+    K = np.ascontiguousarray(np.concatenate([np.concatenate([A, B - A, sgn], axis=2).reshape(-1, 15), normal,
+                                             T[:, 0]], axis=1))  # (m, 21)
     starts = np.cumsum(npts) - npts
     cuts = np.unique(np.append(np.searchsorted(starts, np.arange(0, int(npts.sum()), CHUNK)), len(npts)))
     for k0, k1 in zip(cuts[:-1], cuts[1:]):  # blocks of whole (face, cell) entries, about CHUNK pairs each
@@ -124,24 +127,26 @@ def ray_winding(V, F, Q, *, weight=None, compiled: bool | None = None) -> tuple[
         pos = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)
         pt = order[cptr[cell[pair_ent]] + pos]
         f = f_of[pair_ent]
-        _count(w, unsure, Q, pt, f, A, B, sgn, T, normal, weight)
+        _count(w, unsure, Q, pt, f, K, weight)
     return w, unsure
 
 
-def _count(w, unsure, Q, pt, f, A, B, sgn, T, normal, weight):
-    """Add the signed crossings of the pairs (points pt, faces f) to w; mark the unsure points."""
-    qx, qy = Q[pt, 0], Q[pt, 1]
+def _count(w, unsure, Q, pt, f, K, weight):
+    """Add the signed crossings of the pairs (points pt, faces f, rows K of :func:`ray_winding`) to w;
+    mark the unsure points."""
+    qx, qy, qz = Q[pt, 0], Q[pt, 1], Q[pt, 2]
+    R = K[f]
     side = np.empty((len(pt), 3))
     for j in range(3):
-        a, b = A[f, j], B[f, j]
-        side[:, j] = ((b[:, 0] - a[:, 0]) * (qy - a[:, 1]) - (b[:, 1] - a[:, 1]) * (qx - a[:, 0])) * sgn[f, j]
+        ax, ay, dx, dy, sg = (R[:, 5 * j + k] for k in range(5))
+        side[:, j] = (dx * (qy - ay) - dy * (qx - ax)) * sg
     pos = (side > 0.0).all(axis=1)
     neg = (side < 0.0).all(axis=1)
     zero = (side == 0.0).any(axis=1)
-    n = normal[f]
-    h = np.einsum("ij,ij->i", n, Q[pt] - T[f, 0])
+    nz = R[:, 17]
+    h = R[:, 15] * (qx - R[:, 18]) + R[:, 16] * (qy - R[:, 19]) + nz * (qz - R[:, 20])
     inside = pos | neg
-    above = h * n[:, 2] < 0.0  # the face's plane is above q along +z
+    above = h * nz < 0.0  # the face's plane is above q along +z
     # q on the closure of the face's projection, on an edge's line: a face projected to a segment (a
     # vertical edge gives it a side that is 0 everywhere) is not crossed, and leaves no point unsure
     edge = zero & ((side >= 0.0).all(axis=1) | (side <= 0.0).all(axis=1))
