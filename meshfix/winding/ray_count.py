@@ -136,20 +136,19 @@ def _count(w, unsure, Q, pt, f, K, weight):
     mark the unsure points."""
     qx, qy, qz = Q[pt, 0], Q[pt, 1], Q[pt, 2]
     R = K[f]
-    side = np.empty((len(pt), 3))
-    for j in range(3):
-        ax, ay, dx, dy, sg = (R[:, 5 * j + k] for k in range(5))
-        side[:, j] = (dx * (qy - ay) - dy * (qx - ax)) * sg
-    pos = (side > 0.0).all(axis=1)
-    neg = (side < 0.0).all(axis=1)
-    zero = (side == 0.0).any(axis=1)
+    s0, s1, s2 = ((R[:, 5 * j + 2] * (qy - R[:, 5 * j + 1]) - R[:, 5 * j + 3] * (qx - R[:, 5 * j])) * R[:, 5 * j + 4]
+                  for j in range(3))
+    # (column by column: numpy's reductions along a short axis cost more than the tests)
+    pos = (s0 > 0.0) & (s1 > 0.0) & (s2 > 0.0)
+    neg = (s0 < 0.0) & (s1 < 0.0) & (s2 < 0.0)
+    zero = (s0 == 0.0) | (s1 == 0.0) | (s2 == 0.0)
     nz = R[:, 17]
     h = R[:, 15] * (qx - R[:, 18]) + R[:, 16] * (qy - R[:, 19]) + nz * (qz - R[:, 20])
     inside = pos | neg
     above = h * nz < 0.0  # the face's plane is above q along +z
     # q on the closure of the face's projection, on an edge's line: a face projected to a segment (a
     # vertical edge gives it a side that is 0 everywhere) is not crossed, and leaves no point unsure
-    edge = zero & ((side >= 0.0).all(axis=1) | (side <= 0.0).all(axis=1))
+    edge = zero & (((s0 >= 0.0) & (s1 >= 0.0) & (s2 >= 0.0)) | ((s0 <= 0.0) & (s1 <= 0.0) & (s2 <= 0.0)))
     unsure[pt[edge | (inside & (h == 0.0))]] = True
     hit = inside & above
     w += np.rint(np.bincount(pt[hit], weights=np.where(pos[hit], 1, -1) * weight[f[hit]],

@@ -52,3 +52,15 @@ def test_weights_count_multiplicity(rng):
     w2, _ = ray_winding(V, F, Q, weight=np.full(len(F), 2))
     w1, _ = ray_winding(V, np.vstack([F, F]), Q)
     assert np.array_equal(w1, w2) and np.array_equal(w1 // 2, ray_winding(V, F, Q)[0])
+
+
+def test_numpy_and_compiled_agree_point_for_point(rng):
+    """The numpy path and the compiled loop give the same counts and the same unsure points, with
+    points over edges and corners of a box among them."""
+    V, F = _chain()
+    VB, FB = synthetic.cube()
+    V, F = np.vstack([V, VB * 3.0]), np.vstack([F, FB + len(V)])
+    Q = rng.uniform(-1.6, 1.6, (4000, 3))
+    Q[:40, :2] = rng.choice([-1.5, 1.5], (40, 2))
+    a, b = ray_winding(V, F, Q, compiled=False), ray_winding(V, F, Q, compiled=True)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and a[1][:40].any()
