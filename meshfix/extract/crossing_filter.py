@@ -142,18 +142,11 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     if not np.isfinite(size) or size <= 0:
         size = float(max(ext.max(), 1e-300))
     origin = np.array([lo[:, k].min() for k in range(3)])  # per column: min(axis=0) is slow on (m, 3)
-    while True:  # linear cell ids must fit in int64
-        if compiled:
-            c0, c1, span, top = crossing_kernels.box_cells(lo, hi, origin, size)
-        else:
-            c0 = np.floor((lo - origin) / size).astype(np.int64)
-            c1 = np.floor((hi - origin) / size).astype(np.int64)
-            span, top = None, c1.max(axis=0)
-        if float(np.prod(top + 1.0)) < 2.0**60:
-            break
-        size *= 2.0
-    if span is None:
-        span = (c1 - c0 + 1).prod(axis=1)
+    axis = crossing_kernels.sweep_axis(lo, hi)
+    if compiled:
+        c0, c1, span, top = _compiled_grid(lo, hi, origin, size, axis)
+    else:
+        c0, c1, span, top = _grid(lo, hi, origin, size)
     big = span > MAX_CELLS
     small = np.flatnonzero(~big)
     dims = top + 1
@@ -170,9 +163,70 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
             cell, face = cell[order], face[order]
         N, M = crossing_kernels.face_planes(T)
         starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1], True])
-        crossing_kernels.grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
-    _big_pairs(T, F, lo, hi, np.flatnonzero(big), flag)
+        crossing_kernels.grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, axis)
+        crossing_kernels.big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, np.flatnonzero(big), flag)
+    else:
+        _big_pairs(T, F, lo, hi, np.flatnonzero(big), flag)
     return np.flatnonzero(flag)
+
+
+def _grid(lo, hi, origin, size):
+    """Each box's lowest and highest cell c0, c1 (m, 3) int64, the cells it covers (m,) and the
+    highest cell per axis (3,), on a grid of cells of ``size`` from ``origin`` (doubled until the
+    linear cell ids fit in int64)."""
+    while True:
+        c0 = np.floor((lo - origin) / size).astype(np.int64)
+        c1 = np.floor((hi - origin) / size).astype(np.int64)
+        top = c1.max(axis=0)
+        if float(np.prod(top + 1.0)) < 2.0**60:
+            return c0, c1, (c1 - c0 + 1).prod(axis=1), top
+        size *= 2.0
+
+
+def _compiled_grid(lo, hi, origin, size, axis):
+    """:func:`_grid` in compiled passes, with the cell size chosen by the pair loops' work.
+
+    Cells of twice the median box are right for a mesh whose faces are alike (a scan, a grid
+    output: about 16 entries per cell). Where the boxes' sizes spread widely (long slivers of a
+    triangulated outline next to short walls: the 14.7k-face butterfly of thingi10k 79741), such
+    cells hold a thousand faces each and the pair loop met 15M pairs of entries for 0.29M pairs of
+    overlapping boxes. Then the cells are halved while the work estimate
+    (:func:`meshfix.extract.crossing_kernels.grid_cost`: pairs of entries per cell, and the big
+    faces' lookups) falls, up to :data:`HALVINGS` times, and the cheapest grid is kept. Any grid
+    gives the same flagged faces (every pair of overlapping boxes is tested once, whatever the cells).
+    """
+    best, best_work = None, np.inf
+    mean = float(np.nanmean(hi[:, axis] - lo[:, axis]))  # the boxes' mean length along the sweep
+    for _ in range(HALVINGS + 1):
+        while True:  # linear cell ids must fit in int64
+            c0, c1, span, top = crossing_kernels.box_cells(lo, hi, origin, size)
+            if float(np.prod(top + 1.0)) < 2.0**60:
+                break
+            size *= 2.0
+        big = span > MAX_CELLS
+        small = np.flatnonzero(~big)
+        entries = int(span[small].sum())
+        if float(np.prod(top + 1.0)) > crossing_kernels.DENSE_INDEX * entries + 1024:
+            break  # a sparse grid: no dense count per cell; finer cells would be sparser still
+        limit = best_work if np.isfinite(best_work) else np.iinfo(np.int64).max // 2
+        # a cell's entries spread over about size + mean along the sweep; two of them overlap there
+        # when their starts are closer than about twice the mean
+        swept = min(1.0, 2.0 * mean / (size + mean)) if np.isfinite(mean) else 1.0
+        work = entries + crossing_kernels.grid_cost(c0, c1, small, np.flatnonzero(big), top + 1, swept, int(limit))
+        if work >= best_work:
+            break
+        best, best_work = (c0, c1, span, top), work
+        if work <= GOOD_WORK * len(lo):
+            break
+        size /= 2.0
+    return best if best is not None else (c0, c1, span, top)
+
+
+HALVINGS = 6
+"""At most this many halvings of the cell size, by :func:`_compiled_grid`."""
+
+GOOD_WORK = 32
+"""A grid whose work estimate is at most this many box tests per face is kept as it is."""
 
 
 def _big_pairs(T, F, lo, hi, big, flag):

@@ -31,7 +31,7 @@ ERR_BOUND = 2.0 * (7.0 + 56.0 * EPS) * EPS
 """Twice Shewchuk's orient3d error bound A, relative to the permanent."""
 
 
-def grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):
+def grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, axis=0):
     """Flag both faces of every candidate pair in a common grid cell that the proofs leave undecided.
 
     Parameters
@@ -52,15 +52,28 @@ def grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag):
         Where each cell's entries start, and the end.
     flag : (m,) bool
         Set to True for the undecided faces (in place).
+    axis : int
+        The axis each cell's faces are swept along (:func:`sweep_axis`).
     """
     from meshfix.extract.threads import threads_for
 
-    sweep = not np.isnan(lo[:, 0]).any()  # a NaN key would leave a cell unsorted
+    sweep = not np.isnan(lo[:, axis]).any()  # a NaN key would leave a cell unsorted
     if sweep:
         face = face.copy()
-        _sort_by_low(face, starts, lo)
+        _sort_by_low(face, starts, lo, axis)
     with threads_for(PAIR_WORK * len(cell)):
-        _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, sweep)
+        _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, sweep, axis)
+
+
+def sweep_axis(lo, hi) -> int:
+    """The axis along which the boxes (m, 3) are shortest on average: each cell's pair loop sweeps
+    along it. Faces of a triangulated outline's caps are long slivers along one axis and thin
+    across it; on the butterfly (14.7k faces, caps long in x) sweeping along y instead of x met
+    ... pairs of entries instead of 15M."""
+    ext = np.zeros(3)
+    for k in range(3):
+        ext[k] = float(np.nanmean(hi[:, k] - lo[:, k])) if len(lo) else 0.0
+    return int(np.argmin(np.where(np.isnan(ext), np.inf, ext)))
 
 
 def loaded() -> bool:
@@ -259,6 +272,72 @@ def _axis_plane_apart(T, F, lo, hi, a, b):  # pragma: no cover - compiled
                     for j in range(3):
                         if F[b, j] == F[a, i]:
                             return True
+        if _hulls_apart(T, F, a, b, u, t):
+            return True
+    return False
+
+
+ERR_BOUND_2D = 2.0 * (3.0 + 16.0 * EPS) * EPS
+"""Twice Shewchuk's orient2d error bound A, relative to the permanent."""
+
+
+def orient2_det(ax, ay, bx, by, cx, cy):
+    """orient2d(a, b, c) = (b − a) × (c − a) in float64 and its error bound, ERR_BOUND_2D times its
+    permanent (Shewchuk's orient2d filter; elementwise, as :func:`orient_det`)."""
+    left = (bx - ax) * (cy - ay)
+    right = (by - ay) * (cx - ax)
+    return left - right, ERR_BOUND_2D * (abs(left) + abs(right))
+
+
+_orient2_det = njit(cache=True, inline="always")(orient2_det)
+
+
+@njit(cache=True, inline="always")
+def _orient2(T, f, i, j, g, q, v, w):  # pragma: no cover - compiled
+    """Certain sign (-1, 0 = unknown, +1) of orient2d(corner i of face f, its corner j, corner q of
+    face g) in the coordinates (v, w)."""
+    d, bound = _orient2_det(T[f, i, v], T[f, i, w], T[f, j, v], T[f, j, w], T[g, q, v], T[g, q, w])
+    return _certain_sign(d, bound)
+
+
+@njit(cache=True)
+def _hulls_apart(T, F, a, b, u, t):  # pragma: no cover - compiled
+    """Whether faces a and b, one on each side of the axis plane x_u = t, meet only in what their
+    indices share, by a line in that plane.
+
+    A ∩ B lies in the plane, in the hull of A's corners on it and in that of B's (a corner, an
+    edge or the face). For a line through two corners x_i, x_j of one face X that are on the plane
+    (an edge of X's hull there), with X's third corner strictly on one side when it is on the plane
+    too: if the other face's corners on the plane, but for those that are x_i or x_j by index, are
+    strictly on the other side (on one side, for an edge hull), the hulls meet only in those shared
+    corners. In 2D, with Shewchuk's orient2d filter: it settles coplanar faces in an axis plane
+    (the caps of an extruded outline, a CAD part's flat sides), and a face touching such a face with
+    one corner (a wall's top corner on a cap: the 14.7k-face butterfly left 595 such pairs, and
+    1020 faces, to the exact test).
+    """
+    v, w = (u + 1) % 3, (u + 2) % 3
+    for side in range(2):
+        X, Y = (a, b) if side == 0 else (b, a)
+        for i in range(3):
+            j, k = (i + 1) % 3, (i + 2) % 3
+            if T[X, i, u] != t or T[X, j, u] != t:
+                continue
+            s = 0
+            if T[X, k, u] == t:
+                s = -_orient2(T, X, i, j, X, k, v, w)
+                if s == 0:
+                    continue
+            ok = True
+            for q in range(3):
+                if T[Y, q, u] != t or F[Y, q] == F[X, i] or F[Y, q] == F[X, j]:
+                    continue
+                o = _orient2(T, X, i, j, Y, q, v, w)
+                if o == 0 or (s != 0 and o != s):
+                    ok = False
+                    break
+                s = o
+            if ok:
+                return True
     return False
 
 
@@ -299,8 +378,20 @@ def _overlap(lo, hi, a, b):  # pragma: no cover - compiled
     return True
 
 
+@njit(cache=True, inline="always")
+def _undecided(T, F, N, M, lo, hi, a, b):  # pragma: no cover - compiled
+    """Whether no proof settles the pair (a, b): the axis planes first, being comparisons only (on
+    a grid output's flat parts the pairs are coplanar and every orientation proof would be tried
+    in vain), then the face planes from the minors, then the rest (:func:`_apart`)."""
+    if _axis_plane_apart(T, F, lo, hi, a, b):
+        return False
+    if _plane_apart(T, F, N, M, a, b) or _plane_apart(T, F, N, M, b, a):
+        return False
+    return not _apart(T[a], T[b], F[a], F[b])
+
+
 @njit(cache=True, parallel=True)
-def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, sweep):  # pragma: no cover - compiled
+def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, sweep, axis):  # pragma: no cover - compiled
     # cells in parallel: threads only ever set flags to True, and a pair is skipped only when both
     # of its faces are flagged already, so the flagged set does not depend on the schedule
     for r in prange(len(starts) - 1):
@@ -311,8 +402,8 @@ def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, sweep): 
             a = face[x]
             for y in range(x + 1, e):
                 b = face[y]
-                if sweep and lo[b, 0] > hi[a, 0]:
-                    break  # the cell's faces come by their lowest x (_sort_by_low): no later one overlaps a
+                if sweep and lo[b, axis] > hi[a, axis]:
+                    break  # the cell's faces come by their lowest coordinate (_sort_by_low): no later one overlaps a
                 if flag[a] and flag[b]:
                     continue
                 if not _overlap(lo, hi, a, b):
@@ -321,21 +412,122 @@ def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, sweep): 
                 if (max(c0[a, 0], c0[b, 0]) != here[0] or max(c0[a, 1], c0[b, 1]) != here[1]
                         or max(c0[a, 2], c0[b, 2]) != here[2]):
                     continue
-                # an axis plane between them: comparisons only, so first (on a grid output's flat
-                # parts the pairs are coplanar and every orientation proof would be tried in vain)
-                if _axis_plane_apart(T, F, lo, hi, a, b):
-                    continue
-                if _plane_apart(T, F, N, M, a, b) or _plane_apart(T, F, N, M, b, a):
-                    continue
-                if not _apart(T[a], T[b], F[a], F[b]):
+                if _undecided(T, F, N, M, lo, hi, a, b):
                     flag[a] = True
                     flag[b] = True
 
 
+def big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, big, flag):
+    """Flag both faces of every pair with a big face (one left out of the grid, its box over more
+    than ``crossing_filter.MAX_CELLS`` cells) whose boxes overlap and that the proofs leave undecided.
+
+    Each big face looks up the grid's entries in the cells its box covers: a pair (big, small) is
+    tested in the lowest cell the two boxes share, once; the pairs of two big faces are tested
+    every one against every other. ``cell``, ``face``: the grid's (cell, face) entries, sorted by
+    cell (the order within a cell does not matter here). The other arrays as in :func:`grid_pairs`;
+    c1 (m, 3) int64 is each box's highest cell.
+    """
+    from meshfix.extract.threads import threads_for
+
+    if len(big) == 0:
+        return
+    n = int(np.prod(dims))
+    dense = n <= DENSE_INDEX * len(cell) + 1024
+    index = cell_index(cell, n) if dense else np.zeros(0, np.int64)
+    with threads_for(PAIR_WORK * (int((c1[big] - c0[big] + 1).prod(axis=1).sum()) + len(big) ** 2 // 2)):
+        _big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, index, dense, big, flag)
+
+
+DENSE_INDEX = 4
+"""A grid of at most this many cells per (cell, face) entry (plus 1024) is looked up through a
+dense table of each cell's first entry; a larger one by binary search in the entries."""
+
+
 @njit(cache=True)
-def _sort_by_low(face, starts, lo):  # pragma: no cover - compiled
-    """Each cell's entries of ``face`` sorted in place by their box's lowest x (insertion sort: a
-    cell holds about 16 entries).
+def cell_index(cell, n):  # pragma: no cover - compiled
+    """(n + 1,) int64: where each cell id's entries start in ``cell`` (sorted, ids in [0, n)), and
+    the end: the entries of cell c are ``index[c]:index[c + 1]``."""
+    index = np.empty(n + 1, np.int64)
+    k = 0
+    for c in range(n + 1):
+        while k < len(cell) and cell[k] < c:
+            k += 1
+        index[c] = k
+    return index
+
+
+@njit(cache=True, parallel=True)
+def _big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, index, dense, big, flag):  # pragma: no cover - compiled
+    # big faces in parallel; as in _grid_pairs, threads only set flags to True
+    nb = len(big)
+    for t in prange(nb):
+        a = big[t]
+        for i in range(c0[a, 0], c1[a, 0] + 1):
+            for j in range(c0[a, 1], c1[a, 1] + 1):
+                for q in range(c0[a, 2], c1[a, 2] + 1):
+                    cid = (i * dims[1] + j) * dims[2] + q
+                    if dense:
+                        s, e = index[cid], index[cid + 1]
+                    else:
+                        s = np.searchsorted(cell, cid)
+                        e = np.searchsorted(cell, cid + 1)
+                    for x in range(s, e):
+                        b = face[x]
+                        if flag[a] and flag[b]:
+                            continue
+                        if not _overlap(lo, hi, a, b):
+                            continue
+                        # once: in the lowest cell both boxes cover, which is in a's range
+                        if max(c0[a, 0], c0[b, 0]) != i or max(c0[a, 1], c0[b, 1]) != j or max(c0[a, 2], c0[b, 2]) != q:
+                            continue
+                        if _undecided(T, F, N, M, lo, hi, a, b):
+                            flag[a] = True
+                            flag[b] = True
+        for u in range(t + 1, nb):
+            b = big[u]
+            if flag[a] and flag[b]:
+                continue
+            if _overlap(lo, hi, a, b) and _undecided(T, F, N, M, lo, hi, a, b):
+                flag[a] = True
+                flag[b] = True
+
+
+@njit(cache=True)
+def grid_cost(c0, c1, small, big, dims, swept, limit):  # pragma: no cover - compiled
+    """The work of the pair loops on a grid, in box tests: the pairs of entries in a common cell
+    (:func:`_grid_pairs`) times ``swept``, the share of them its sweep is estimated to meet, the
+    cells the big faces' boxes cover and the entries in them (:func:`_big_pairs`), and the pairs
+    of big faces. Counting stops above ``limit`` (what is returned is then more than ``limit``).
+    A dense count per cell: the grid must have few cells (:data:`DENSE_INDEX`)."""
+    cnt = np.zeros(dims[0] * dims[1] * dims[2], np.int64)
+    for f in small:
+        for i in range(c0[f, 0], c1[f, 0] + 1):
+            for j in range(c0[f, 1], c1[f, 1] + 1):
+                for q in range(c0[f, 2], c1[f, 2] + 1):
+                    cnt[(i * dims[1] + j) * dims[2] + q] += 1
+    pairs = 0
+    for c in cnt:
+        pairs += c * (c - 1) // 2
+    work = len(big) * (len(big) - 1) // 2 + np.int64(swept * pairs)
+    for a in big:
+        if work > limit:
+            return work
+        for i in range(c0[a, 0], c1[a, 0] + 1):
+            for j in range(c0[a, 1], c1[a, 1] + 1):
+                for q in range(c0[a, 2], c1[a, 2] + 1):
+                    work += 1 + cnt[(i * dims[1] + j) * dims[2] + q]
+    return work
+
+
+CROWDED = 48
+"""Cells with more entries than this are sorted by a library sort rather than by insertion."""
+
+
+@njit(cache=True)
+def _sort_by_low(face, starts, lo, axis):  # pragma: no cover - compiled
+    """Each cell's entries of ``face`` sorted in place by their box's lowest x (insertion sort for
+    the usual cell of about 16 entries; a crowded cell, where that is quadratic, by a library sort:
+    a 14.7k-face butterfly whose cells held 1300 faces each took 0.03 s here).
 
     Then the pair loop sweeps: for the entry a at x, the later entries b have lo_x(b) ≥ lo_x(a),
     so once lo_x(b) > hi_x(a) none after b overlaps a's box either, and every pair of overlapping
@@ -344,11 +536,17 @@ def _sort_by_low(face, starts, lo):  # pragma: no cover - compiled
     """
     for r in range(len(starts) - 1):
         s, e = starts[r], starts[r + 1]
+        if e - s > CROWDED:
+            keys = np.empty(e - s)
+            for i in range(s, e):
+                keys[i - s] = lo[face[i], axis]
+            face[s:e] = face[s:e][np.argsort(keys)]
+            continue
         for i in range(s + 1, e):
             f = face[i]
-            key = lo[f, 0]
+            key = lo[f, axis]
             k = i - 1
-            while k >= s and lo[face[k], 0] > key:
+            while k >= s and lo[face[k], axis] > key:
                 face[k + 1] = face[k]
                 k -= 1
             face[k + 1] = f

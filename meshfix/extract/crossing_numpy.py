@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from meshfix.extract.crossing_kernels import ERR_BOUND
+from meshfix.extract.crossing_kernels import ERR_BOUND, certain_sign, orient2_det
 
 PAIRS = 1 << 16
 """Candidate pairs per batch of proofs (their temporaries stay in cache)."""
@@ -196,7 +196,36 @@ def axis_plane_apart(TC, FC, a, b) -> np.ndarray:
         at = np.zeros(len(r), np.bool_)
         for i in range(3):
             at |= (A[i][0][r] == P[0]) & (A[i][1][r] == P[1]) & (A[i][2][r] == P[2]) & at_b[i][r]
-        out[r] |= empty | (point & at)
+        done = empty | (point & at)
+        rest = np.flatnonzero(~done)
+        if len(rest):
+            done[rest] = _hulls_apart(A, B, Fa, Fb, r[rest], t[rest], u)
+        out[r] |= done
+    return out
+
+
+def _hulls_apart(A, B, Fa, Fb, r, t, u) -> np.ndarray:
+    """(k,) bool: ``crossing_kernels._hulls_apart`` (its docstring has the proof) for the pairs r,
+    each touching its axis plane x_u = t (A, B: the corners' columns, ``A[i][u]``; Fa, Fb: the
+    indices' columns), in columns, with the same float operations."""
+    v, w = (u + 1) % 3, (u + 2) % 3
+    out = np.zeros(len(r), np.bool_)
+    for X, Y, FX, FY in ((A, B, Fa, Fb), (B, A, Fb, Fa)):
+        Xv, Xw = [X[i][v][r] for i in range(3)], [X[i][w][r] for i in range(3)]
+        Yv, Yw = [Y[i][v][r] for i in range(3)], [Y[i][w][r] for i in range(3)]
+        Xon, Yon = [X[i][u][r] == t for i in range(3)], [Y[i][u][r] == t for i in range(3)]
+        FXr, FYr = [FX[i][r] for i in range(3)], [FY[i][r] for i in range(3)]
+        for i in range(3):
+            j, k = (i + 1) % 3, (i + 2) % 3
+            third = certain_sign(*orient2_det(Xv[i], Xw[i], Xv[j], Xw[j], Xv[k], Xw[k]))
+            ok = Xon[i] & Xon[j] & ~(Xon[k] & (third == 0))
+            s = np.where(Xon[k], -third, 0)  # the side the other face must be on; 0: either, as one
+            for q in range(3):
+                check = Yon[q] & (FYr[q] != FXr[i]) & (FYr[q] != FXr[j])
+                o = certain_sign(*orient2_det(Xv[i], Xw[i], Xv[j], Xw[j], Yv[q], Yw[q]))
+                ok &= ~(check & ((o == 0) | ((s != 0) & (o != s))))
+                s = np.where(check, o, s)
+            out |= ok
     return out
 
 

@@ -21,14 +21,15 @@ def test_numpy_and_compiled_filters_agree_on_a_large_noisy_mesh():
 
 
 def test_hard_pairs_hand_over_to_the_compiled_loop(monkeypatch):
-    """With numba not loaded, a flat lattice sheet (coplanar neighbours, corners on grid
-    lines: few orientation signs certain) with lattice triangles around it starts in numpy, finds its
-    first candidate pairs hard and hands over to the compiled loop; with a hand-over share of 1 numpy
-    decides it all. The same faces either way."""
+    """With numba not loaded, a flat lattice sheet in the plane z = x (coplanar neighbours, corners on
+    grid lines: few orientation signs certain, and no axis plane holds the sheet, where the lines of
+    :func:`crossing_numpy.axis_plane_apart` would settle them) with lattice triangles around it starts
+    in numpy, finds its first candidate pairs hard and hands over to the compiled loop; with a
+    hand-over share of 1 numpy decides it all. The same faces either way."""
     rng = np.random.default_rng(4)
     k = 24
     ii, jj = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
-    V = np.stack([ii.ravel(), jj.ravel(), np.zeros(ii.size)], axis=1).astype(float)
+    V = np.stack([ii.ravel(), jj.ravel(), ii.ravel()], axis=1).astype(float)
     q = (ii[:-1, :-1] * (k + 1) + jj[:-1, :-1]).ravel()  # each square's lowest corner
     F = np.concatenate([np.stack([q, q + k + 1, q + k + 2], 1), np.stack([q, q + k + 2, q + 1], 1)])
     extra = rng.integers(0, k, (20, 3, 3)).astype(float)

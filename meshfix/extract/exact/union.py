@@ -12,6 +12,13 @@ there is minutes, and issue 16's 100-shell assembly got no answer from it in 600
 (benchmarks/results/bench_assembly.md). The caller certifies the result, crossings
 included, and takes the CGAL path when it does not certify.
 
+A shell that crosses itself is not a manifold3d input. When few of the crossing pairs are its own
+(:data:`OWN_SHARE`, :data:`OWN_PAIRS_MAX`), libigl's exact union of that shell alone resolves it
+first (the boundary of where its winding number is positive, its faces split along its own
+crossing curves), provided its winding number is nowhere negative (then the union of the shells is
+w > 1/2 still): on thingi10k 49884 (9 shells, 613 crossing pairs, 18 of them one shell's own) the
+CGAL union of the whole took 0.42 s, this 0.0x s.
+
 manifold3d 3.x returns an error status where 4.x raises ``ManifoldError``; both are handled.
 Each output face must lie on the input face it names, or the union is declined: manifold3d 3.0
 names one triangle of a coplanar pair (a torus's planar quads) for both, 3.5 and 4.0 do not.
@@ -72,6 +79,13 @@ def shells_union(V, F, *, progress=None) -> tuple[ExactResult | None, str]:
         return None, "manifold3d not installed (pip install manifold3d)"
 
     _tick(progress, "union", 0)
+    # a shell that crosses itself is not a manifold3d input: the exact test, once on the whole input
+    P = crossing_pairs(V, F)
+    own = np.bincount(label[P[:, 0]][label[P[:, 0]] == label[P[:, 1]]], minlength=count)  # (count,)
+    crossed = np.flatnonzero(own)
+    if len(crossed) and (own.sum() > OWN_SHARE * len(P) or own.sum() > OWN_PAIRS_MAX):
+        c = int(crossed[0])
+        return None, f"shell {c} crosses itself ({int(own[c])} crossing pairs)"
     shells, owner = [], {}
     first_id = int(manifold3d.Manifold.reserve_ids(count))
     order = np.argsort(label, kind="stable")
@@ -79,13 +93,17 @@ def shells_union(V, F, *, progress=None) -> tuple[ExactResult | None, str]:
     for c in range(count):
         faces = order[starts[c]:starts[c + 1]]
         used, local = np.unique(F[faces], return_inverse=True)
-        # a shell that crosses itself is not a manifold3d input: the exact test, shell by shell
-        own = len(crossing_pairs(V[used], local.reshape(-1, 3)))
-        if own:
-            return None, f"shell {c} crosses itself ({own} crossing pairs)"
+        Vs, Fs = np.ascontiguousarray(V[used]), local.reshape(-1, 3)
+        if own[c]:
+            resolved = own_union(Vs, Fs)
+            if resolved is None:
+                return None, (f"shell {c} crosses itself ({int(own[c])} crossing pairs) and its winding number "
+                              "is negative somewhere")
+            Vs, Fs, J = resolved
+            faces = faces[J]  # each resolved face's input face
         # one run per shell with its own original id, and face ids 0..k-1: each output run then names
         # its shell, and its face ids index the shell's faces (manifold3d 3.0 to 4.x alike)
-        mesh = manifold3d.Mesh64(np.ascontiguousarray(V[used]), np.ascontiguousarray(local.reshape(-1, 3), np.uint64),
+        mesh = manifold3d.Mesh64(Vs, np.ascontiguousarray(Fs, np.uint64),
                                  run_index=np.array([0, 3 * len(faces)], np.uint64),
                                  run_original_id=np.array([first_id + c], np.uint32),
                                  face_id=np.arange(len(faces), dtype=np.uint64))
@@ -120,6 +138,53 @@ def shells_union(V, F, *, progress=None) -> tuple[ExactResult | None, str]:
                    "faces_out": len(FO), "new_vertices": _new_points(V[np.unique(F)], VO)}
     return union_result(V, F, VO, FO, birth, arrangement, "union of closed shells", time.perf_counter() - t,
                         cleanup=cleanup), ""
+
+
+OWN_SHARE = 0.25
+"""Shells that cross themselves are resolved one by one (:func:`own_union`, two CGAL unions each)
+only when their own crossing pairs are at most this share of all crossing pairs: otherwise the one
+CGAL union of the whole input costs about as much."""
+
+OWN_PAIRS_MAX = 500
+"""... and at most this many (about 0.5 s of CGAL): a larger arrangement is left to the caller's
+path, which estimates its cost before it starts."""
+
+
+def own_union(V, F) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """A closed shell that crosses itself as the boundary of where its winding number w is positive,
+    or None where w < 0 somewhere.
+
+    libigl's exact union of the shell alone (``igl.copyleft.cgal.mesh_boolean``, w > 0: the shell's
+    own faces split along its crossing curves, new points rounded to float64 once); and the union of
+    the reversed shell, which is where w < 0: it must be empty. Then w ≥ 0 everywhere, and with the
+    other shells (w ∈ {0, 1}) a point has total winding number ≥ 1 exactly where some shell's w is
+    ≥ 1: the union of the resolved shells is w > 1/2 of the input.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int64
+        Closed and oriented.
+
+    Returns
+    -------
+    VO : (p, 3) float64
+    FO : (q, 3) int64
+    J : (q,) int64
+        The face of F each face of FO is part of.
+    """
+    import igl.copyleft.cgal
+
+    none_V, none_F = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    F = np.ascontiguousarray(F, np.int64)
+    _, FN, _ = igl.copyleft.cgal.mesh_boolean(V, np.ascontiguousarray(F[:, ::-1]), none_V, none_F, "union")
+    if len(FN):
+        return None
+    VO, FO, J = igl.copyleft.cgal.mesh_boolean(V, F, none_V, none_F, "union")
+    J = np.asarray(J, np.int64)
+    if len(FO) == 0 or (J < 0).any() or (J >= len(F)).any():
+        return None
+    return np.ascontiguousarray(VO, np.float64), np.asarray(FO, np.int64), J
 
 
 def _births(out, owner: dict, m: int) -> np.ndarray | None:
