@@ -107,6 +107,8 @@ def _exact() -> None:
     from meshfix.winding.angle_valued import NUMPY_MAX_WORK, PARALLEL_MIN_WORK, boundary
 
     undecided_faces(*synthetic.icosphere(2), compiled=True)  # the pair loop of large inputs
+    big = (np.array([[-2.0, -2.0, 0.0], [2.0, -2.0, 0.1], [0.0, 2.0, -0.1]]), np.array([[0, 1, 2]]))
+    undecided_faces(*synthetic.concatenate(synthetic.icosphere(2), big), compiled=True)  # and its big faces
     b = boundary(V, *singular_edges(F))
     rng = np.random.default_rng(0)
     for work in (NUMPY_MAX_WORK, PARALLEL_MIN_WORK):  # the serial kernels, then the parallel ones

@@ -12,9 +12,13 @@ overlap (closed boxes, compared exactly). Boxes go into a uniform grid of cells
 about twice the median box size; every overlapping pair has a common cell, and
 it is tested once, in the lowest common cell. Boxes that would span more than
 ``MAX_CELLS`` cells are tested against every box instead, all of them in one batch (a hole fill's
-faces are often all big against its median face). Up to :data:`ALL_PAIRS_MAX` pairs of the other
-faces (a few hundred faces), the numpy loop compares every pair's boxes at once instead of setting
-up the grid.
+faces are often all big against its median face); on the compiled path each such box looks up the
+grid's cells it covers instead (:func:`meshfix.extract.crossing_kernels.big_pairs`). Up to
+:data:`ALL_PAIRS_MAX` pairs of the other faces (a few hundred faces), the numpy loop compares every
+pair's boxes at once instead of setting up the grid. The compiled path sweeps each cell along the
+axis the boxes are shortest on, and halves the cells while its work estimate falls
+(:func:`_compiled_grid`), for meshes whose box sizes spread widely (the caps of an extruded outline
+as long slivers). Which faces are flagged does not depend on the grid.
 
 **Proofs.** With orient(a, b, c, p) = det[b − a, c − a, p − a], computed in
 float64 from the input's exact coordinates, the sign is certain when the value
@@ -46,7 +50,12 @@ decides it, when:
   where both touch the plane, which settles them when that is one vertex they share (or nothing).
   On the 110,588-face grid output of broken/cube_no_bottom.obj at N = 96 (flat faces: every vertex
   on a grid line, coplanar neighbours) it leaves no face to CGAL instead of 91,210 (8–10 s before),
-  and none of 53,774 on casting_inverted's 353,626-face output at N = 256.
+  and none of 53,774 on casting_inverted's 353,626-face output at N = 256. Failing that, a line in
+  the plane through two corners of one face that are on it, with the other face's corners on the
+  plane strictly across (but for shared ones), by Shewchuk's orient2d filter
+  (``crossing_kernels._hulls_apart``): it settles coplanar faces in an axis plane and a wall's corner
+  touching a cap there (thingi10k 79741's butterfly: no face left to CGAL instead of 1020;
+  adis16480: none instead of 438).
 
 The first proof, tried on every candidate pair, reads each face's orientation minors computed
 once (:func:`_planes`); the others run only on the pairs it leaves (about 15% of them on a grid

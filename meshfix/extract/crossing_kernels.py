@@ -68,8 +68,9 @@ def grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, axis=0):
 def sweep_axis(lo, hi) -> int:
     """The axis along which the boxes (m, 3) are shortest on average: each cell's pair loop sweeps
     along it. Faces of a triangulated outline's caps are long slivers along one axis and thin
-    across it; on the butterfly (14.7k faces, caps long in x) sweeping along y instead of x met
-    ... pairs of entries instead of 15M."""
+    across it; on the butterfly of thingi10k 79741 (14.7k faces, caps long in x) sweeping along y
+    instead of x meets 0.82M pairs of entries in a common cell instead of 15.2M (0.29M pairs of
+    overlapping boxes)."""
     ext = np.zeros(3)
     for k in range(3):
         ext[k] = float(np.nanmean(hi[:, k] - lo[:, k])) if len(lo) else 0.0

@@ -109,3 +109,49 @@ def test_union_that_moves_points_off_their_planes_is_declined(dz):
     assert r.certified, r.report["certificate"]["failed"]
     assert r.report["extraction"]["shells_union"] == {"applied": False, "reason": why}
     assert r.report["output"]["face_source"]["max_off_plane"] <= 1e-15
+
+
+def _joined_spheres(second_radius=1.0, flip=False):
+    """Two overlapping spheres, the second's nearest vertex moved onto the first's (one shell, by
+    that shared vertex, that crosses itself), the second reversed when ``flip`` (then its winding
+    number is -1 where it pokes out of the first), and a third sphere crossing them."""
+    A = synthetic.icosphere(2)
+    VB, FB = synthetic.icosphere(2, radius=second_radius, center=(0.8, 0, 0))
+    FB = FB[:, ::-1] if flip else FB
+    d = np.linalg.norm(A[0][:, None] - VB[None], axis=2)
+    i, j = np.unravel_index(np.argmin(d), d.shape)
+    FB = FB + len(A[0])
+    FB[FB == j + len(A[0])] = i
+    shell = (np.concatenate([A[0], VB]), np.concatenate([A[1], FB]))
+    return synthetic.concatenate(shell, synthetic.icosphere(2, center=(0.4, 0.9, 0)))
+
+
+def test_a_shell_that_crosses_itself_is_resolved_by_its_own_union(monkeypatch):
+    """A shell that crosses itself, with w >= 0, beside another shell: libigl's union of that shell
+    alone resolves it, then manifold3d unites the shells: the volume is CGAL's union of the whole to
+    1e-9, it certifies against the input, and every output face names an input face it lies on.
+    (The share rule, :data:`OWN_SHARE`, is about cost only: set to 1 here, where the shell's own
+    pairs are about half.) Reversed, the second sphere makes w = -1 where it pokes out: declined."""
+    from meshfix.extract.exact import union
+
+    monkeypatch.setattr(union, "OWN_SHARE", 1.0)
+    V, F = _joined_spheres()
+    res, why = shells_union(V, F)
+    assert why == "", why
+    assert res.report["arrangement"]["shells"] == 2
+    cert = certify(res.V, res.F, reference=(V, F, len(res.F)))
+    assert cert["ok"], cert["failed"]
+    assert cert["checks"]["outward_positive_volume"]["volume"] == pytest.approx(_cgal_union_volume(V, F), rel=1e-9)
+    assert (res.birth >= 0).all() and res.birth.max() < len(F)
+
+    V, F = _joined_spheres(0.5, flip=True)
+    res, why = shells_union(V, F)
+    assert res is None and "negative somewhere" in why
+
+
+def test_a_shell_with_many_own_crossings_is_left_to_the_whole_union():
+    """When a shell's own crossing pairs are a large share of all (here about half), resolving it
+    alone would cost about what the one CGAL union of the whole does: declined, as before."""
+    V, F = _joined_spheres()
+    res, why = shells_union(V, F)
+    assert res is None and "crosses itself" in why
