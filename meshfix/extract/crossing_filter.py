@@ -15,10 +15,11 @@ it is tested once, in the lowest common cell. Boxes that would span more than
 faces are often all big against its median face); on the compiled path each such box looks up the
 grid's cells it covers instead (:func:`meshfix.extract.crossing_kernels.big_pairs`). Up to
 :data:`ALL_PAIRS_MAX` pairs of the other faces (a few hundred faces), the numpy loop compares every
-pair's boxes at once instead of setting up the grid. The compiled path sweeps each cell along the
-axis the boxes are shortest on, and halves the cells while its work estimate falls
-(:func:`_compiled_grid`), for meshes whose box sizes spread widely (the caps of an extruded outline
-as long slivers). Which faces are flagged does not depend on the grid.
+pair's boxes at once instead of setting up the grid. Each cell is swept along the axis the boxes
+are shortest on (:func:`meshfix.extract.crossing_kernels.sweep_axis`), and the compiled path halves
+the cells while its work estimate falls (:func:`_compiled_grid`), for meshes whose box sizes spread
+widely (the caps of an extruded outline as long slivers). Which faces are flagged does not depend
+on the grid or the sweep.
 
 **Proofs.** With orient(a, b, c, p) = det[b − a, c − a, p − a], computed in
 float64 from the input's exact coordinates, the sign is certain when the value
@@ -160,7 +161,7 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     small = np.flatnonzero(~big)
     dims = top + 1
     flag = np.zeros(m, np.bool_)
-    if not compiled and not _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag,
+    if not compiled and not _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag, axis=axis,
                                          hard_stop=auto and m >= COMPILED_MIN_FACES):
         compiled = True  # hard pairs (a grid output's coplanar faces): numba is worth loading
     if compiled:
@@ -198,8 +199,8 @@ def _compiled_grid(lo, hi, origin, size, axis):
     Cells of twice the median box are right for a mesh whose faces are alike (a scan, a grid
     output: about 16 entries per cell). Where the boxes' sizes spread widely (long slivers of a
     triangulated outline next to short walls: the 14.7k-face butterfly of thingi10k 79741), such
-    cells hold a thousand faces each and the pair loop met 15M pairs of entries for 0.29M pairs of
-    overlapping boxes. Then the cells are halved while the work estimate
+    cells hold a thousand faces each (there the sweep along the short axis leaves 0.82M pairs of
+    entries for 0.29M pairs of overlapping boxes). Then the cells are halved while the work estimate
     (:func:`meshfix.extract.crossing_kernels.grid_cost`: pairs of entries per cell, and the big
     faces' lookups) falls, up to :data:`HALVINGS` times, and the cheapest grid is kept. Any grid
     gives the same flagged faces (every pair of overlapping boxes is tested once, whatever the cells).
@@ -221,7 +222,8 @@ def _compiled_grid(lo, hi, origin, size, axis):
         # a cell's entries spread over about size + mean along the sweep; two of them overlap there
         # when their starts are closer than about twice the mean
         swept = min(1.0, 2.0 * mean / (size + mean)) if np.isfinite(mean) else 1.0
-        work = entries + crossing_kernels.grid_cost(c0, c1, small, np.flatnonzero(big), top + 1, swept, int(limit))
+        work = entries + crossing_kernels.grid_cost(c0, c1, small, np.flatnonzero(big), top + 1, swept,
+                                                    int(limit))
         if work >= best_work:
             break
         best, best_work = (c0, c1, span, top), work
@@ -304,7 +306,7 @@ def _undecided_pairs(T, F, cols, a, b):
     return a[bad], b[bad]
 
 
-def _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag, *, hard_stop: bool = False) -> bool:
+def _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag, *, axis: int = 0, hard_stop: bool = False) -> bool:
     """The compiled pair loop's work in numpy (:mod:`meshfix.extract.crossing_numpy`): flag both
     faces of every candidate pair among ``small`` that no proof settles. With ``hard_stop``, give
     up (return False, ``flag`` reset) when the first batch of pairs is hard (:data:`HARD_SHARE`)."""
@@ -313,7 +315,7 @@ def _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag, *, hard_stop: bool = F
     if len(small) * (len(small) - 1) // 2 <= ALL_PAIRS_MAX:
         batches = [_all_pairs(lo, hi, small)]
     else:
-        batches = crossing_numpy.candidate_pairs(lo, hi, c0, c1, small, dims)
+        batches = crossing_numpy.candidate_pairs(lo, hi, c0, c1, small, dims, axis)
     for a, b in batches:
         k = len(a)
         a, b = _cheap_undecided(cols, a, b)

@@ -404,7 +404,7 @@ def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, sweep, a
             for y in range(x + 1, e):
                 b = face[y]
                 if sweep and lo[b, axis] > hi[a, axis]:
-                    break  # the cell's faces come by their lowest coordinate (_sort_by_low): no later one overlaps a
+                    break  # the cell's faces come by their lowest coordinate (_sort_by_low): none later overlaps a
                 if flag[a] and flag[b]:
                     continue
                 if not _overlap(lo, hi, a, b):
@@ -479,7 +479,8 @@ def _big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, index, dense, big, 
                         if not _overlap(lo, hi, a, b):
                             continue
                         # once: in the lowest cell both boxes cover, which is in a's range
-                        if max(c0[a, 0], c0[b, 0]) != i or max(c0[a, 1], c0[b, 1]) != j or max(c0[a, 2], c0[b, 2]) != q:
+                        if (max(c0[a, 0], c0[b, 0]) != i or max(c0[a, 1], c0[b, 1]) != j
+                                or max(c0[a, 2], c0[b, 2]) != q):
                             continue
                         if _undecided(T, F, N, M, lo, hi, a, b):
                             flag[a] = True

@@ -8,16 +8,18 @@ that tested every pair with every proof). ``meshfix info`` of such a mesh then n
 compare them); only the order of the work differs:
 
 **Candidate pairs** (:func:`candidate_pairs`). The grid of the filter (the same cells, the same
-boxes left to the every-box test) with each cell's entries ordered by the boxes' lowest x: the
-pairs (x, x + d) of entries d apart in a cell, for d = 1, 2, ... as long as any entry has a partner
-that far whose box starts, along x, before its own ends (a sweep: once one does not, no later one
-does). A pair counts once, in the lowest cell the two boxes share: there, along each axis, one of
-the two boxes has its lowest cell (a bit per axis and entry, :func:`candidate_pairs`).
+boxes left to the every-box test) with each cell's entries ordered by the boxes' lowest
+coordinate along the sweep axis (the compiled loop's): the pairs (x, x + d) of entries d apart in a
+cell, for d = 1, 2, ... as long as any entry has a partner that far whose box starts, along that
+axis, before its own ends (a sweep: once one does not, no later one does). A pair counts once, in
+the lowest cell the two boxes share: there, along each axis, one of the two boxes has its lowest
+cell (a bit per axis and entry, :func:`candidate_pairs`).
 
 **Proofs**, cheapest first, each only on the pairs the ones before left: a face's unshared corners
 strictly on one side of the other's plane, from the minors computed once per face (
 :func:`plane_apart`, either way round); an axis plane between them (:func:`axis_plane_apart`,
-comparisons only). What they leave (1 pair in 170 on the bunny) goes back to the filter's full test.
+comparisons, then lines in that plane by orient2d). What they leave (1 pair in 170 on the bunny)
+goes back to the filter's full test.
 
 The arrays are kept as contiguous columns (one per coordinate), gathered per pair: a (k, 3) row
 gather and a reduction over an axis of length 3 cost several times more in numpy.
@@ -41,7 +43,7 @@ def columns(a: np.ndarray) -> list:
     return [columns(a[:, i]) for i in range(a.shape[1])]
 
 
-def candidate_pairs(lo, hi, c0, c1, small, dims):
+def candidate_pairs(lo, hi, c0, c1, small, dims, axis=0):
     """Batches (a, b) of the pairs of faces in ``small`` whose closed boxes overlap, each pair once,
     a < b.
 
@@ -55,6 +57,8 @@ def candidate_pairs(lo, hi, c0, c1, small, dims):
         The faces to pair (their boxes span few cells).
     dims : (3,) int64
         Cells per axis.
+    axis : int
+        The axis each cell is swept along (``crossing_kernels.sweep_axis``).
 
     Yields
     ------
@@ -62,7 +66,7 @@ def candidate_pairs(lo, hi, c0, c1, small, dims):
         At least :data:`PAIRS` pairs per batch, but for the last.
     """
     batch, count = [], 0
-    for a, b in _cell_pairs(lo, hi, c0, c1, small, dims):
+    for a, b in _cell_pairs(lo, hi, c0, c1, small, dims, axis):
         batch.append((a, b))
         count += len(a)
         if count >= PAIRS:
@@ -76,9 +80,9 @@ def _joined(batch):
     return np.concatenate([a for a, _ in batch]), np.concatenate([b for _, b in batch])
 
 
-def _cell_pairs(lo, hi, c0, c1, small, dims):
+def _cell_pairs(lo, hi, c0, c1, small, dims, axis):
     """(a, b) pairs (:func:`candidate_pairs`) as found, for one offset d after another."""
-    byx = small[np.argsort(lo[small, 0], kind="stable")]
+    byx = small[np.argsort(lo[small, axis], kind="stable")]
     n = (c1 - c0 + 1)[byx]  # (s, 3) cells per axis
     count = n.prod(axis=1)
     face = np.repeat(byx, count)  # (e,) one entry per cell a box covers
@@ -87,7 +91,7 @@ def _cell_pairs(lo, hi, c0, c1, small, dims):
     here = [c0[face, 0] + k // (n[:, 1] * n[:, 2]), c0[face, 1] + (k // n[:, 2]) % n[:, 1],
             c0[face, 2] + k % n[:, 2]]
     cell = (here[0] * dims[1] + here[1]) * dims[2] + here[2]
-    order = np.argsort(cell, kind="stable")  # by cell, and by lowest x within a cell
+    order = np.argsort(cell, kind="stable")  # by cell, and by lowest coordinate along the sweep within a cell
     cell, face = cell[order], face[order]
     e = len(cell)
     start = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1]])
@@ -102,10 +106,11 @@ def _cell_pairs(lo, hi, c0, c1, small, dims):
     x = np.flatnonzero(last > np.arange(e))
     d = 1
     while len(x):
-        x = x[Elo[0][x + d] <= Ehi[0][x]]  # lowest x ascends in a cell: the later boxes start later
+        # the lowest coordinate ascends in a cell: the later boxes start later
+        x = x[Elo[axis][x + d] <= Ehi[axis][x]]
         y = x + d
         ok = (low[x] | low[y]) == 7
-        for q in (1, 2):
+        for q in ((axis + 1) % 3, (axis + 2) % 3):
             ok &= (Elo[q][x] <= Ehi[q][y]) & (Elo[q][y] <= Ehi[q][x])
         if ok.any():
             a, b = face[x[ok]], face[y[ok]]
