@@ -13,11 +13,11 @@ there is minutes, and issue 16's 100-shell assembly got no answer from it in 600
 included, and takes the CGAL path when it does not certify.
 
 A shell that crosses itself is not a manifold3d input. When few of the crossing pairs are its own
-(:data:`OWN_SHARE`, :data:`OWN_PAIRS_MAX`), libigl's exact union of that shell alone resolves it
+(:data:`OWN_SHARE`, :data:`OWN_PAIRS_MAX`) and it has no zero-area face, libigl's exact union of that shell alone resolves it
 first (the boundary of where its winding number is positive, its faces split along its own
 crossing curves), provided its winding number is nowhere negative (then the union of the shells is
 w > 1/2 still): on thingi10k 49884 (9 shells, 613 crossing pairs, 18 of them one shell's own) the
-CGAL union of the whole took 0.42 s, this 0.0x s.
+CGAL union of the whole took 0.42 s, this 0.04 s (load 3, 2 cores), the same volume to 1e-15.
 
 manifold3d 3.x returns an error status where 4.x raises ``ManifoldError``; both are handled.
 Each output face must lie on the input face it names, or the union is declined: manifold3d 3.0
@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from meshfix.extract.certify import signed_volumes
+from meshfix.extract.certify import degenerate_faces, signed_volumes
 from meshfix.extract.exact.degenerate import clean_merged
 from meshfix.extract.exact.surface import ExactResult, union_result
 from meshfix.extract.intersections import crossing_pairs
@@ -79,21 +79,26 @@ def shells_union(V, F, *, progress=None) -> tuple[ExactResult | None, str]:
         return None, "manifold3d not installed (pip install manifold3d)"
 
     _tick(progress, "union", 0)
-    # a shell that crosses itself is not a manifold3d input: the exact test, once on the whole input
-    P = crossing_pairs(V, F)
-    own = np.bincount(label[P[:, 0]][label[P[:, 0]] == label[P[:, 1]]], minlength=count)  # (count,)
-    crossed = np.flatnonzero(own)
-    if len(crossed) and (own.sum() > OWN_SHARE * len(P) or own.sum() > OWN_PAIRS_MAX):
-        c = int(crossed[0])
-        return None, f"shell {c} crosses itself ({int(own[c])} crossing pairs)"
-    shells, owner = [], {}
-    first_id = int(manifold3d.Manifold.reserve_ids(count))
     order = np.argsort(label, kind="stable")
     starts = np.searchsorted(label[order], np.arange(count + 1))
+    pieces, own = [], np.zeros(count, np.int64)
     for c in range(count):
         faces = order[starts[c]:starts[c + 1]]
         used, local = np.unique(F[faces], return_inverse=True)
-        Vs, Fs = np.ascontiguousarray(V[used]), local.reshape(-1, 3)
+        pieces.append((faces, np.ascontiguousarray(V[used]), local.reshape(-1, 3)))
+        # a shell that crosses itself is not a manifold3d input: the exact test, shell by shell
+        own[c] = len(crossing_pairs(pieces[c][1], pieces[c][2]))
+    if own.any():
+        # zero-area faces are not crossings to resolve: the degenerate-face step does them, on the
+        # labelled path, and counts what it did
+        crossed = int(np.flatnonzero(own)[0])
+        if (own.sum() > OWN_PAIRS_MAX or any(degenerate_faces(pieces[c][1], pieces[c][2]).any()
+                                             for c in np.flatnonzero(own))
+                or own.sum() > OWN_SHARE * len(crossing_pairs(V, F))):
+            return None, f"shell {crossed} crosses itself ({int(own[crossed])} crossing pairs)"
+    shells, owner = [], {}
+    first_id = int(manifold3d.Manifold.reserve_ids(count))
+    for c, (faces, Vs, Fs) in enumerate(pieces):
         if own[c]:
             resolved = own_union(Vs, Fs)
             if resolved is None:
@@ -142,8 +147,9 @@ def shells_union(V, F, *, progress=None) -> tuple[ExactResult | None, str]:
 
 OWN_SHARE = 0.25
 """Shells that cross themselves are resolved one by one (:func:`own_union`, two CGAL unions each)
-only when their own crossing pairs are at most this share of all crossing pairs: otherwise the one
-CGAL union of the whole input costs about as much."""
+only when their own crossing pairs are at most this share of all crossing pairs (the exact test of
+the whole input runs only then): otherwise the one CGAL union of the whole input costs about as
+much."""
 
 OWN_PAIRS_MAX = 500
 """... and at most this many (about 0.5 s of CGAL): a larger arrangement is left to the caller's
