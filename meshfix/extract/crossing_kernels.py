@@ -423,8 +423,9 @@ def big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, big, flag):
     than ``crossing_filter.MAX_CELLS`` cells) whose boxes overlap and that the proofs leave undecided.
 
     Each big face looks up the grid's entries in the cells its box covers: a pair (big, small) is
-    tested in the lowest cell the two boxes share, once; the pairs of two big faces are tested
-    every one against every other. ``cell``, ``face``: the grid's (cell, face) entries, sorted by
+    tested in the lowest cell the two boxes share, once (a box over more cells than the grid has
+    entries, in a sparse grid, is compared with every small face instead); the pairs of two big
+    faces are tested every one against every other. ``cell``, ``face``: the grid's (cell, face) entries, sorted by
     cell (the order within a cell does not matter here). The other arrays as in :func:`grid_pairs`;
     c1 (m, 3) int64 is each box's highest cell.
     """
@@ -435,8 +436,11 @@ def big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, big, flag):
     n = int(np.prod(dims))
     dense = n <= DENSE_INDEX * len(cell) + 1024
     index = cell_index(cell, n) if dense else np.zeros(0, np.int64)
-    with threads_for(PAIR_WORK * (int((c1[big] - c0[big] + 1).prod(axis=1).sum()) + len(big) ** 2 // 2)):
-        _big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, index, dense, big, flag)
+    isbig = np.zeros(len(lo), np.bool_)
+    isbig[big] = True
+    looked = np.minimum((c1[big] - c0[big] + 1).prod(axis=1), len(lo))  # (k,) cells or faces each reads
+    with threads_for(PAIR_WORK * (int(looked.sum()) + len(big) ** 2 // 2)):
+        _big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, index, dense, big, isbig, flag)
 
 
 DENSE_INDEX = 4
@@ -458,33 +462,43 @@ def cell_index(cell, n):  # pragma: no cover - compiled
 
 
 @njit(cache=True, parallel=True)
-def _big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, index, dense, big, flag):  # pragma: no cover - compiled
+def _big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, index, dense, big, isbig,
+               flag):  # pragma: no cover - compiled
     # big faces in parallel; as in _grid_pairs, threads only set flags to True
     nb = len(big)
     for t in prange(nb):
         a = big[t]
-        for i in range(c0[a, 0], c1[a, 0] + 1):
-            for j in range(c0[a, 1], c1[a, 1] + 1):
-                for q in range(c0[a, 2], c1[a, 2] + 1):
-                    cid = (i * dims[1] + j) * dims[2] + q
-                    if dense:
-                        s, e = index[cid], index[cid + 1]
-                    else:
-                        s = np.searchsorted(cell, cid)
-                        e = np.searchsorted(cell, cid + 1)
-                    for x in range(s, e):
-                        b = face[x]
-                        if flag[a] and flag[b]:
-                            continue
-                        if not _overlap(lo, hi, a, b):
-                            continue
-                        # once: in the lowest cell both boxes cover, which is in a's range
-                        if (max(c0[a, 0], c0[b, 0]) != i or max(c0[a, 1], c0[b, 1]) != j
-                                or max(c0[a, 2], c0[b, 2]) != q):
-                            continue
-                        if _undecided(T, F, N, M, lo, hi, a, b):
-                            flag[a] = True
-                            flag[b] = True
+        cells = (c1[a, 0] - c0[a, 0] + 1) * (c1[a, 1] - c0[a, 1] + 1) * (c1[a, 2] - c0[a, 2] + 1)
+        if cells > len(cell):  # a sparse grid: fewer entries than cells to look up
+            for b in range(len(lo)):
+                if isbig[b] or (flag[a] and flag[b]):
+                    continue
+                if _overlap(lo, hi, a, b) and _undecided(T, F, N, M, lo, hi, a, b):
+                    flag[a] = True
+                    flag[b] = True
+        else:
+            for i in range(c0[a, 0], c1[a, 0] + 1):
+                for j in range(c0[a, 1], c1[a, 1] + 1):
+                    for q in range(c0[a, 2], c1[a, 2] + 1):
+                        cid = (i * dims[1] + j) * dims[2] + q
+                        if dense:
+                            s, e = index[cid], index[cid + 1]
+                        else:
+                            s = np.searchsorted(cell, cid)
+                            e = np.searchsorted(cell, cid + 1)
+                        for x in range(s, e):
+                            b = face[x]
+                            if flag[a] and flag[b]:
+                                continue
+                            if not _overlap(lo, hi, a, b):
+                                continue
+                            # once: in the lowest cell both boxes cover, which is in a's range
+                            if (max(c0[a, 0], c0[b, 0]) != i or max(c0[a, 1], c0[b, 1]) != j
+                                    or max(c0[a, 2], c0[b, 2]) != q):
+                                continue
+                            if _undecided(T, F, N, M, lo, hi, a, b):
+                                flag[a] = True
+                                flag[b] = True
         for u in range(t + 1, nb):
             b = big[u]
             if flag[a] and flag[b]:

@@ -237,3 +237,16 @@ def test_extruded_outline_with_sliver_caps_needs_no_exact_test():
     V2 = np.concatenate([V, big.reshape(-1, 3)])
     F2 = np.concatenate([F, len(V) + np.arange(18).reshape(6, 3)])
     assert len(_same(V2, F2)) > 6
+
+
+def test_a_big_face_over_a_sparse_grid():
+    """Tiny faces scattered far apart (a grid of far more cells than entries, looked up by binary
+    search) and a few big triangles over all of them: each big face is compared with every small one
+    instead of looking up the 1e12 cells its box covers; filtered = exact, both paths alike."""
+    rng = np.random.default_rng(7)
+    P = rng.uniform(-500, 500, (60, 1, 3)) * [1, 1, 0.001] + rng.normal(size=(60, 3, 3)) * 0.3
+    big = np.array([[[-600.0, -600.0, -1.0], [600.0, -600.0, 1.0], [0.0, 600.0, 0.0]],
+                    [[-600.0, 600.0, 1.0], [600.0, 600.0, -1.0], [0.0, -600.0, 0.5]]])
+    V = np.concatenate([P, big]).reshape(-1, 3)
+    F = np.arange(len(V)).reshape(-1, 3)
+    assert len(_same(V, F)) > 5
