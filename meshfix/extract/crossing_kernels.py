@@ -391,6 +391,13 @@ def _undecided(T, F, N, M, lo, hi, a, b):  # pragma: no cover - compiled
     return not _apart(T[a], T[b], F[a], F[b])
 
 
+@njit(cache=True)
+def _undecided_call(T, F, N, M, lo, hi, a, b):  # pragma: no cover - compiled
+    """:func:`_undecided` as a call, for the big faces' loop: inlined there three times over, the
+    proofs cost 30 s of compile on a cold cache."""
+    return _undecided(T, F, N, M, lo, hi, a, b)
+
+
 @njit(cache=True, parallel=True)
 def _grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, sweep, axis):  # pragma: no cover - compiled
     # cells in parallel: threads only ever set flags to True, and a pair is skipped only when both
@@ -429,8 +436,6 @@ def big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, big, flag):
     cell (the order within a cell does not matter here). The other arrays as in :func:`grid_pairs`;
     c1 (m, 3) int64 is each box's highest cell.
     """
-    from meshfix.extract.threads import threads_for
-
     if len(big) == 0:
         return
     n = int(np.prod(dims))
@@ -438,9 +443,7 @@ def big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, big, flag):
     index = cell_index(cell, n) if dense else np.zeros(0, np.int64)
     isbig = np.zeros(len(lo), np.bool_)
     isbig[big] = True
-    looked = np.minimum((c1[big] - c0[big] + 1).prod(axis=1), len(lo))  # (k,) cells or faces each reads
-    with threads_for(PAIR_WORK * (int(looked.sum()) + len(big) ** 2 // 2)):
-        _big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, index, dense, big, isbig, flag)
+    _big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, index, dense, big, isbig, flag)
 
 
 DENSE_INDEX = 4
@@ -461,19 +464,19 @@ def cell_index(cell, n):  # pragma: no cover - compiled
     return index
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, index, dense, big, isbig,
                flag):  # pragma: no cover - compiled
-    # big faces in parallel; as in _grid_pairs, threads only set flags to True
+    # one thread: a parallel loop here cost seconds more of compile, for a few big faces
     nb = len(big)
-    for t in prange(nb):
+    for t in range(nb):
         a = big[t]
         cells = (c1[a, 0] - c0[a, 0] + 1) * (c1[a, 1] - c0[a, 1] + 1) * (c1[a, 2] - c0[a, 2] + 1)
         if cells > len(cell):  # a sparse grid: fewer entries than cells to look up
             for b in range(len(lo)):
                 if isbig[b] or (flag[a] and flag[b]):
                     continue
-                if _overlap(lo, hi, a, b) and _undecided(T, F, N, M, lo, hi, a, b):
+                if _overlap(lo, hi, a, b) and _undecided_call(T, F, N, M, lo, hi, a, b):
                     flag[a] = True
                     flag[b] = True
         else:
@@ -496,14 +499,14 @@ def _big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, index, dense, big, 
                             if (max(c0[a, 0], c0[b, 0]) != i or max(c0[a, 1], c0[b, 1]) != j
                                     or max(c0[a, 2], c0[b, 2]) != q):
                                 continue
-                            if _undecided(T, F, N, M, lo, hi, a, b):
+                            if _undecided_call(T, F, N, M, lo, hi, a, b):
                                 flag[a] = True
                                 flag[b] = True
         for u in range(t + 1, nb):
             b = big[u]
             if flag[a] and flag[b]:
                 continue
-            if _overlap(lo, hi, a, b) and _undecided(T, F, N, M, lo, hi, a, b):
+            if _overlap(lo, hi, a, b) and _undecided_call(T, F, N, M, lo, hi, a, b):
                 flag[a] = True
                 flag[b] = True
 
@@ -535,37 +538,33 @@ def grid_cost(c0, c1, small, big, dims, swept, limit):  # pragma: no cover - com
     return work
 
 
-CROWDED = 48
-"""Cells with more entries than this are sorted by a library sort rather than by insertion."""
-
-
 @njit(cache=True)
 def _sort_by_low(face, starts, lo, axis):  # pragma: no cover - compiled
-    """Each cell's entries of ``face`` sorted in place by their box's lowest x (insertion sort for
-    the usual cell of about 16 entries; a crowded cell, where that is quadratic, by a library sort:
-    a 14.7k-face butterfly whose cells held 1300 faces each took 0.03 s here).
+    """Each cell's entries of ``face`` sorted in place by their box's lowest coordinate along
+    ``axis`` (Shell sort, gaps 1, 4, 13, ...: insertion sort for the usual cell of about 16 entries,
+    and not quadratic in a crowded one: the 14.7k-face butterfly's cells held 1300 faces each,
+    where insertion sort took 0.03 s; numba's argsort would cost seconds of compile).
 
-    Then the pair loop sweeps: for the entry a at x, the later entries b have lo_x(b) ≥ lo_x(a),
-    so once lo_x(b) > hi_x(a) none after b overlaps a's box either, and every pair of overlapping
-    boxes in the cell is still met once (at its entry of lower lo_x). On the 348k-face grid output
-    of spot it leaves 5.4M of the 8.2M pairs of entries in a common cell to look at.
+    Then the pair loop sweeps: for the entry a at x, the later entries b have lo(b) ≥ lo(a) along
+    the axis, so once lo(b) > hi(a) none after b overlaps a's box either, and every pair of
+    overlapping boxes in the cell is still met once (at its entry of lower lo). On the 348k-face
+    grid output of spot it leaves 5.4M of the 8.2M pairs of entries in a common cell to look at.
     """
     for r in range(len(starts) - 1):
         s, e = starts[r], starts[r + 1]
-        if e - s > CROWDED:
-            keys = np.empty(e - s)
-            for i in range(s, e):
-                keys[i - s] = lo[face[i], axis]
-            face[s:e] = face[s:e][np.argsort(keys)]
-            continue
-        for i in range(s + 1, e):
-            f = face[i]
-            key = lo[f, axis]
-            k = i - 1
-            while k >= s and lo[face[k], axis] > key:
-                face[k + 1] = face[k]
-                k -= 1
-            face[k + 1] = f
+        gap = 1
+        while gap < (e - s) // 3:
+            gap = 3 * gap + 1
+        while gap >= 1:
+            for i in range(s + gap, e):
+                f = face[i]
+                key = lo[f, axis]
+                k = i - gap
+                while k >= s and lo[face[k], axis] > key:
+                    face[k + gap] = face[k]
+                    k -= gap
+                face[k + gap] = f
+            gap //= 3
 
 
 @njit(cache=True)
