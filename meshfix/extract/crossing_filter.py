@@ -12,9 +12,14 @@ overlap (closed boxes, compared exactly). Boxes go into a uniform grid of cells
 about twice the median box size; every overlapping pair has a common cell, and
 it is tested once, in the lowest common cell. Boxes that would span more than
 ``MAX_CELLS`` cells are tested against every box instead, all of them in one batch (a hole fill's
-faces are often all big against its median face). Up to :data:`ALL_PAIRS_MAX` pairs of the other
-faces (a few hundred faces), the numpy loop compares every pair's boxes at once instead of setting
-up the grid.
+faces are often all big against its median face); on the compiled path each such box looks up the
+grid's cells it covers instead (:func:`meshfix.extract.crossing_kernels.big_pairs`). Up to
+:data:`ALL_PAIRS_MAX` pairs of the other faces (a few hundred faces), the numpy loop compares every
+pair's boxes at once instead of setting up the grid. Each cell is swept along the axis the boxes
+are shortest on (:func:`meshfix.extract.crossing_kernels.sweep_axis`), and the compiled path halves
+the cells while its work estimate falls (:func:`_compiled_grid`), for meshes whose box sizes spread
+widely (the caps of an extruded outline as long slivers). Which faces are flagged does not depend
+on the grid or the sweep.
 
 **Proofs.** With orient(a, b, c, p) = det[b − a, c − a, p − a], computed in
 float64 from the input's exact coordinates, the sign is certain when the value
@@ -46,7 +51,12 @@ decides it, when:
   where both touch the plane, which settles them when that is one vertex they share (or nothing).
   On the 110,588-face grid output of broken/cube_no_bottom.obj at N = 96 (flat faces: every vertex
   on a grid line, coplanar neighbours) it leaves no face to CGAL instead of 91,210 (8–10 s before),
-  and none of 53,774 on casting_inverted's 353,626-face output at N = 256.
+  and none of 53,774 on casting_inverted's 353,626-face output at N = 256. Failing that, a line in
+  the plane through two corners of one face that are on it, with the other face's corners on the
+  plane strictly across (but for shared ones), by Shewchuk's orient2d filter
+  (``crossing_kernels._hulls_apart``): it settles coplanar faces in an axis plane and a wall's corner
+  touching a cap there (thingi10k 79741's butterfly: no face left to CGAL instead of 1020;
+  adis16480: none instead of 438).
 
 The first proof, tried on every candidate pair, reads each face's orientation minors computed
 once (:func:`_planes`); the others run only on the pairs it leaves (about 15% of them on a grid
@@ -142,23 +152,16 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
     if not np.isfinite(size) or size <= 0:
         size = float(max(ext.max(), 1e-300))
     origin = np.array([lo[:, k].min() for k in range(3)])  # per column: min(axis=0) is slow on (m, 3)
-    while True:  # linear cell ids must fit in int64
-        if compiled:
-            c0, c1, span, top = crossing_kernels.box_cells(lo, hi, origin, size)
-        else:
-            c0 = np.floor((lo - origin) / size).astype(np.int64)
-            c1 = np.floor((hi - origin) / size).astype(np.int64)
-            span, top = None, c1.max(axis=0)
-        if float(np.prod(top + 1.0)) < 2.0**60:
-            break
-        size *= 2.0
-    if span is None:
-        span = (c1 - c0 + 1).prod(axis=1)
+    axis = crossing_kernels.sweep_axis(lo, hi)
+    if compiled:
+        c0, c1, span, top = _compiled_grid(lo, hi, origin, size, axis)
+    else:
+        c0, c1, span, top = _grid(lo, hi, origin, size)
     big = span > MAX_CELLS
     small = np.flatnonzero(~big)
     dims = top + 1
     flag = np.zeros(m, np.bool_)
-    if not compiled and not _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag,
+    if not compiled and not _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag, axis=axis,
                                          hard_stop=auto and m >= COMPILED_MIN_FACES):
         compiled = True  # hard pairs (a grid output's coplanar faces): numba is worth loading
     if compiled:
@@ -170,9 +173,71 @@ def undecided_faces(V, F, *, compiled: bool | None = None) -> np.ndarray:
             cell, face = cell[order], face[order]
         N, M = crossing_kernels.face_planes(T)
         starts = np.flatnonzero(np.r_[True, cell[1:] != cell[:-1], True])
-        crossing_kernels.grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag)
-    _big_pairs(T, F, lo, hi, np.flatnonzero(big), flag)
+        crossing_kernels.grid_pairs(T, F, N, M, lo, hi, c0, cell, dims, face, starts, flag, axis)
+        crossing_kernels.big_pairs(T, F, N, M, lo, hi, c0, c1, cell, dims, face, np.flatnonzero(big), flag)
+    else:
+        _big_pairs(T, F, lo, hi, np.flatnonzero(big), flag)
     return np.flatnonzero(flag)
+
+
+def _grid(lo, hi, origin, size):
+    """Each box's lowest and highest cell c0, c1 (m, 3) int64, the cells it covers (m,) and the
+    highest cell per axis (3,), on a grid of cells of ``size`` from ``origin`` (doubled until the
+    linear cell ids fit in int64)."""
+    while True:
+        c0 = np.floor((lo - origin) / size).astype(np.int64)
+        c1 = np.floor((hi - origin) / size).astype(np.int64)
+        top = c1.max(axis=0)
+        if float(np.prod(top + 1.0)) < 2.0**60:
+            return c0, c1, (c1 - c0 + 1).prod(axis=1), top
+        size *= 2.0
+
+
+def _compiled_grid(lo, hi, origin, size, axis):
+    """:func:`_grid` in compiled passes, with the cell size chosen by the pair loops' work.
+
+    Cells of twice the median box are right for a mesh whose faces are alike (a scan, a grid
+    output: about 16 entries per cell). Where the boxes' sizes spread widely (long slivers of a
+    triangulated outline next to short walls: the 14.7k-face butterfly of thingi10k 79741), such
+    cells hold a thousand faces each (there the sweep along the short axis leaves 0.82M pairs of
+    entries for 0.29M pairs of overlapping boxes). Then the cells are halved while the work estimate
+    (:func:`meshfix.extract.crossing_kernels.grid_cost`: pairs of entries per cell, and the big
+    faces' lookups) falls, up to :data:`HALVINGS` times, and the cheapest grid is kept. Any grid
+    gives the same flagged faces (every pair of overlapping boxes is tested once, whatever the cells).
+    """
+    best, best_work = None, np.inf
+    mean = float(np.nanmean(hi[:, axis] - lo[:, axis]))  # the boxes' mean length along the sweep
+    for _ in range(HALVINGS + 1):
+        while True:  # linear cell ids must fit in int64
+            c0, c1, span, top = crossing_kernels.box_cells(lo, hi, origin, size)
+            if float(np.prod(top + 1.0)) < 2.0**60:
+                break
+            size *= 2.0
+        big = span > MAX_CELLS
+        small = np.flatnonzero(~big)
+        entries = int(span[small].sum())
+        if float(np.prod(top + 1.0)) > crossing_kernels.DENSE_INDEX * entries + 1024:
+            break  # a sparse grid: no dense count per cell; finer cells would be sparser still
+        limit = best_work if np.isfinite(best_work) else np.iinfo(np.int64).max // 2
+        # a cell's entries spread over about size + mean along the sweep; two of them overlap there
+        # when their starts are closer than about twice the mean
+        swept = min(1.0, 2.0 * mean / (size + mean)) if np.isfinite(mean) else 1.0
+        work = entries + crossing_kernels.grid_cost(c0, c1, small, np.flatnonzero(big), top + 1, swept,
+                                                    int(limit))
+        if work >= best_work:
+            break
+        best, best_work = (c0, c1, span, top), work
+        if work <= GOOD_WORK * len(lo):
+            break
+        size /= 2.0
+    return best if best is not None else (c0, c1, span, top)
+
+
+HALVINGS = 6
+"""At most this many halvings of the cell size, by :func:`_compiled_grid`."""
+
+GOOD_WORK = 32
+"""A grid whose work estimate is at most this many box tests per face is kept as it is."""
 
 
 def _big_pairs(T, F, lo, hi, big, flag):
@@ -241,7 +306,7 @@ def _undecided_pairs(T, F, cols, a, b):
     return a[bad], b[bad]
 
 
-def _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag, *, hard_stop: bool = False) -> bool:
+def _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag, *, axis: int = 0, hard_stop: bool = False) -> bool:
     """The compiled pair loop's work in numpy (:mod:`meshfix.extract.crossing_numpy`): flag both
     faces of every candidate pair among ``small`` that no proof settles. With ``hard_stop``, give
     up (return False, ``flag`` reset) when the first batch of pairs is hard (:data:`HARD_SHARE`)."""
@@ -250,7 +315,7 @@ def _numpy_pairs(T, F, lo, hi, c0, c1, small, dims, flag, *, hard_stop: bool = F
     if len(small) * (len(small) - 1) // 2 <= ALL_PAIRS_MAX:
         batches = [_all_pairs(lo, hi, small)]
     else:
-        batches = crossing_numpy.candidate_pairs(lo, hi, c0, c1, small, dims)
+        batches = crossing_numpy.candidate_pairs(lo, hi, c0, c1, small, dims, axis)
     for a, b in batches:
         k = len(a)
         a, b = _cheap_undecided(cols, a, b)
