@@ -68,8 +68,8 @@ def ray_winding(V, F, Q, *, weight=None, compiled: bool | None = None) -> tuple[
     Example
     -------
     >>> from meshfix import synthetic
-    >>> w, unsure = ray_winding(*synthetic.icosphere(2), [[0, 0, 0], [0.1, 0.2, 3.0], [2, 0, 0]])
-    >>> w.tolist(), unsure.any()
+    >>> w, unsure = ray_winding(*synthetic.icosphere(2), [[0.01, 0.02, 0], [0.1, 0.2, 3.0], [2, 0, 0]])
+    >>> w.tolist(), bool(unsure.any())
     ([1, 0, 0], False)
     """
     V = np.asarray(V, np.float64)
@@ -91,7 +91,7 @@ def ray_winding(V, F, Q, *, weight=None, compiled: bool | None = None) -> tuple[
     # the cells each face's xy box covers (clipped to the points' box; faces outside it meet no point)
     c0 = np.floor((T[:, :, :2].min(axis=1) - lo) / size).astype(np.int64)
     c1 = np.floor((T[:, :, :2].max(axis=1) - lo) / size).astype(np.int64)
-    c0, c1 = np.maximum(c0, 0), np.minimum(c1, g - 1)
+    c0, c1 = np.clip(c0, 0, g), np.clip(c1, -1, g - 1)  # a face beyond the points' box covers no cell
     # the pairs, from a table of points per cell summed over the cells' lower-left rectangles
     S = np.zeros((g + 1, g + 1), np.int64)
     S[1:, 1:] = np.diff(cptr).reshape(g, g).cumsum(axis=0).cumsum(axis=1)

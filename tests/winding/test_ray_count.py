@@ -64,3 +64,14 @@ def test_numpy_and_compiled_agree_point_for_point(rng):
     Q[:40, :2] = rng.choice([-1.5, 1.5], (40, 2))
     a, b = ray_winding(V, F, Q, compiled=False), ray_winding(V, F, Q, compiled=True)
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and a[1][:40].any()
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_points_in_a_small_box_among_faces_beyond_it(rng, compiled):
+    """Faces wholly beyond the points' box on every side (right, left, above, below in xy) cover no
+    cell, and the count is still the winding number: a few points near the chain's centre."""
+    V, F = _chain()
+    Q = rng.uniform(-0.05, 0.05, (40, 3)) + [0.3, 0.1, 0.0]
+    w, unsure = ray_winding(V, F, Q, compiled=compiled)
+    exact = np.rint(winding_number(V, F, Q, method="exact")).astype(int)
+    assert not unsure.any() and np.array_equal(w, exact)

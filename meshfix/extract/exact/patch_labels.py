@@ -258,7 +258,7 @@ def closed_labels(V, F, mult, *, offset: float = OFFSET, max_offset: float = CLO
     >>> from meshfix import synthetic
     >>> V, F = synthetic.icosphere(2)
     >>> c = closed_labels(V, F, np.ones(len(F), np.int64))
-    >>> bool(c.labels.keep.all()), c.front.round(6).tolist(), c.back.round(6).tolist()
+    >>> bool(c.labels.keep.all()), (c.front.round(6) + 0.0).tolist(), (c.back.round(6) + 0.0).tolist()
     (True, [0.0], [1.0])
     """
     m = len(F)
