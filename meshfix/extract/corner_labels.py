@@ -153,13 +153,18 @@ def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, bnd, edge_cells) -> 
 
 
 def _lift_change(bnd, P0, h, om_a, om_b):
-    """ΔL of Ω mod 4π along +x edges whose end values are known, sampled finer where it turns fast.
+    """ΔL of Ω mod 4π along +x edges whose end values are known, certified by a slope bound.
 
-    Each edge starts as one interval; an interval whose wrapped change exceeds half of
-    :data:`meshfix.extract.level_crossings.MAX_LIFT_STEP` is halved at its midpoint, down to
-    1/(FILL_SAMPLES_RETRY − 1) of the edge (the finest spacing of the uniform retries this replaced,
-    which sampled all 127 interior points of every edge that passes near ∂M; halving only where Ω
-    turns fast takes a few per level). An edge with an interval still too steep there is not ``ok``.
+    Each edge starts as one interval. Its midpoint's ball covering the interval gives Ω there and
+    a bound G on |∇Ω| over the ball (:meth:`meshfix.winding.angle_valued.Boundary.ball_bounds`), so
+    each half of length ℓ changes by at most G·ℓ; where that is at most
+    :data:`meshfix.extract.level_crossings.MAX_LIFT_STEP` (< 2π) the half's wrapped change is its
+    true change, otherwise the half is halved again, down to 1/(FILL_SAMPLES_RETRY − 1) of the
+    edge. An edge with a half still uncertified there is not ``ok``.
+
+    A small wrapped change alone certifies nothing: an edge passing a hair from ∂M turns Ω by
+    nearly 4π over a length shorter than any sample spacing, which wraps to a small step (a
+    Thingi10K golf ball at N = 256 lost a face jump that way on two lines, 42 corners off by 1).
     """
     n = len(P0)
     dL = np.zeros(n)
@@ -174,17 +179,20 @@ def _lift_change(bnd, P0, h, om_a, om_b):
         tm = 0.5 * (t0 + t1)
         Q = P0[edge].copy()
         Q[:, 0] += h * tm
-        om = solid_angle(bnd, Q)
+        half = 0.5 * h * (t1 - t0)  # the ball around tm of this radius holds both halves
+        bb = bnd.ball_bounds(Q, half)
+        om = bb.omega
         # the two halves of every interval, left then right
         e2 = np.concatenate([edge, edge])
         a, b = np.concatenate([t0, tm]), np.concatenate([tm, t1])
         oa, ob = np.concatenate([o0, om]), np.concatenate([om, o1])
         d = ob - oa
         d -= FOUR_PI * np.floor((d + TWO_PI) / FOUR_PI)
-        done = np.abs(d) <= xing.MAX_LIFT_STEP / 2
+        turn = np.tile(bb.slope * half, 2)  # a bound on |ΔΩ| over each half
+        done = turn <= xing.MAX_LIFT_STEP
         if level == levels - 1:
             done[:] = True
-            ok[e2[np.abs(d) > xing.MAX_LIFT_STEP / 2]] = False
+            ok[e2[turn > xing.MAX_LIFT_STEP]] = False
         dL += np.bincount(e2[done], weights=d[done], minlength=n)
         keep = ~done
         edge, t0, t1, o0, o1 = e2[keep], a[keep], b[keep], oa[keep], ob[keep]

@@ -161,9 +161,9 @@ def test_stray_crossing_falls_back_to_exact():
 
 
 def test_adaptive_lift_equals_uniform_fine_lift():
-    """Halving only the steep intervals gives the lift of Ω along an edge that 129 uniform samples
-    give (to rounding), on edges that pass within a fraction of their length of the boundary curve,
-    and trusts every edge whose 129 samples step by at most MAX_LIFT_STEP / 2."""
+    """The certified lift of Ω along an edge is the lift 129 uniform samples give (to rounding), on
+    edges that pass within a fraction of their length of the boundary curve; its slope bound
+    rejects only a few of the edges whose 129 samples look smooth (those then fall back to exact)."""
     from meshfix.extract import corner_labels as lab
     from meshfix.winding import boundary, singular_edges
 
@@ -187,7 +187,40 @@ def test_adaptive_lift_equals_uniform_fine_lift():
     fine_ok = np.abs(d).max(axis=1) <= xing.MAX_LIFT_STEP / 2
     assert fine_ok.sum() > 300 and (np.abs(d).max(axis=1) > np.pi / 2).sum() > 0  # some steep edges
     both = ok & fine_ok
-    assert not (fine_ok & ~ok).any()
+    assert not (ok & ~fine_ok).any()  # a certified edge never steps by more than the samples allow
+    assert (fine_ok & ~ok).sum() <= 0.03 * fine_ok.sum()
     assert np.allclose(dL[both], d[both].sum(axis=1), atol=1e-9)
     steep = np.abs(d).max(axis=1) > np.pi / 8  # the edges where refining mattered
     assert (steep & both).sum() > 20
+
+
+@pytest.mark.parametrize("flip", [1, -1])
+def test_lift_does_not_alias_across_a_tiny_face(flip):
+    """A fill edge that crosses a face a hair from its boundary (here a face 1/1000 of a cell)
+    turns Ω by 4π over a stretch far shorter than any sample spacing; the wrapped samples then
+    step by almost nothing. Trusting them lost the turn (two such edges on one x-line cancelled,
+    so the line still closed and 2 corners between them were labelled inside: a spurious 8-face
+    blob). The slope bound does not trust them: every label is libigl's exact one."""
+    h = 0.125
+    g = Grid(origin=np.zeros(3), h=h, shape=np.full(3, 8, np.int64), resolution=8)
+    tri = np.array([[0.0, -1, -1], [0, 1, -1], [0, 0, 1]]) * 1e-3 * h
+    V = np.concatenate([tri + [2.3 * h, 4 * h, 4 * h], tri + [5.3 * h, 4 * h, 4 * h]])
+    F = np.array([[0, 1, 2], [5, 4, 3]])[:, :: flip]  # the two faces on one x-line, opposite ways
+    got = {}
+    real = sparse.scanline_labels
+
+    def spy(*args):
+        W, st = real(*args)
+        got.update(corners=args[3], W=W, stats=st)
+        return W, st
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(sparse, "scanline_labels", spy)
+    try:
+        VO, FO, _ = sparse.extract_sparse(V, F, g, needles=False)
+    finally:
+        mp.undo()
+    assert got["stats"]["fill_edges_lifted"] == 2  # both crossings are on lifted fill edges
+    exact = winding_number(V, F, g.corner_points(got["corners"]), method="exact")
+    assert np.array_equal(got["W"] > 0.5, exact > 0.5)
+    assert len(FO) == 0  # no corner is inside
