@@ -152,15 +152,23 @@ def scanline_labels(V, F, grid: Grid, corners, GI, is_fill, bnd, edge_cells) -> 
     return W, stats
 
 
+LIFT_BLOCK = 4
+"""Consecutive fill edges of an x-line whose lift one slope bound tries to certify at once."""
+
+LIFT_MARGIN = 1e-6
+"""Radians kept between a certified turn and the nearest other lift, for rounding."""
+
+
 def _lift_change(bnd, P0, h, om_a, om_b):
     """ΔL of Ω mod 4π along +x edges whose end values are known, certified by a slope bound.
 
-    Each edge starts as one interval. Its midpoint's ball covering the interval gives Ω there and
-    a bound G on |∇Ω| over the ball (:meth:`meshfix.winding.angle_valued.Boundary.ball_bounds`), so
-    each half of length ℓ changes by at most G·ℓ; where that is at most
-    :data:`meshfix.extract.level_crossings.MAX_LIFT_STEP` (< 2π) the half's wrapped change is its
-    true change, otherwise the half is halved again, down to 1/(FILL_SAMPLES_RETRY − 1) of the
-    edge. An edge with a half still uncertified there is not ``ok``.
+    A stretch of length ℓ whose wrapped change is d has the true change d + 4πk for some integer
+    k; where a bound G on |∇Ω| over a ball holding it (:meth:`meshfix.winding.angle_valued.Boundary.ball_bounds`)
+    gives G·ℓ < 4π − |d|, every k ≠ 0 is too far and the change is d. First one ball per
+    :data:`LIFT_BLOCK` consecutive edges of a line tries each whole edge (no sample inside it);
+    the others are halved at their midpoints, whose balls hold both halves, down to
+    1/(FILL_SAMPLES_RETRY − 1) of the edge. An edge with a piece still uncertified there is not
+    ``ok``.
 
     A small wrapped change alone certifies nothing: an edge passing a hair from ∂M turns Ω by
     nearly 4π over a length shorter than any sample spacing, which wraps to a small step (a
@@ -169,10 +177,34 @@ def _lift_change(bnd, P0, h, om_a, om_b):
     n = len(P0)
     dL = np.zeros(n)
     ok = np.ones(n, bool)
-    levels = int(np.log2(xing.FILL_SAMPLES_RETRY - 1))
-    edge = np.arange(n)  # (k,) the open intervals: their edge, ends and Ω at the ends
-    t0, t1 = np.zeros(n), np.ones(n)
+    if n == 0:
+        return dL, ok
     o0, o1 = np.asarray(om_a, dtype=np.float64), np.asarray(om_b, dtype=np.float64)
+    d = _wrap(o1 - o0)
+    # whole edges, a ball per block of consecutive edges on one line (the edges come sorted)
+    new_line = np.ones(n, bool)
+    new_line[1:] = (P0[1:, 1] != P0[:-1, 1]) | (P0[1:, 2] != P0[:-1, 2]) | (P0[1:, 0] < P0[:-1, 0])
+    first = np.maximum.accumulate(np.where(new_line, np.arange(n), 0))
+    block = np.floor((P0[:, 0] - P0[first, 0]) / (LIFT_BLOCK * h) + 1e-9).astype(np.int64)
+    key = np.cumsum(new_line) * (n + 1) + block
+    _, bid = np.unique(key, return_inverse=True)
+    bid = bid.ravel()
+    nb = int(bid.max()) + 1
+    lo = np.full(nb, np.inf)
+    hi = np.full(nb, -np.inf)
+    np.minimum.at(lo, bid, P0[:, 0])
+    np.maximum.at(hi, bid, P0[:, 0] + h)
+    C = np.zeros((nb, 3))
+    C[bid] = P0
+    C[:, 0] = 0.5 * (lo + hi)
+    # the edges lie on the ball's diameter: its radius is half the span, slightly more for rounding
+    slope = bnd.ball_bounds(C, 0.5 * (hi - lo) * (1 + 1e-9)).slope
+    whole = slope[bid] * h < FOUR_PI - np.abs(d) - LIFT_MARGIN
+    dL[whole] = d[whole]
+    edge = np.flatnonzero(~whole)  # (k,) the open intervals: their edge, ends and Ω at the ends
+    levels = int(np.log2(xing.FILL_SAMPLES_RETRY - 1))
+    t0, t1 = np.zeros(len(edge)), np.ones(len(edge))
+    o0, o1 = o0[edge], o1[edge]
     for level in range(levels):
         if not len(edge):
             break
@@ -180,20 +212,23 @@ def _lift_change(bnd, P0, h, om_a, om_b):
         Q = P0[edge].copy()
         Q[:, 0] += h * tm
         half = 0.5 * h * (t1 - t0)  # the ball around tm of this radius holds both halves
-        bb = bnd.ball_bounds(Q, half)
+        bb = bnd.ball_bounds(Q, half * (1 + 1e-9))
         om = bb.omega
         # the two halves of every interval, left then right
         e2 = np.concatenate([edge, edge])
         a, b = np.concatenate([t0, tm]), np.concatenate([tm, t1])
         oa, ob = np.concatenate([o0, om]), np.concatenate([om, o1])
-        d = ob - oa
-        d -= FOUR_PI * np.floor((d + TWO_PI) / FOUR_PI)
-        turn = np.tile(bb.slope * half, 2)  # a bound on |ΔΩ| over each half
-        done = turn <= xing.MAX_LIFT_STEP
+        dd = _wrap(ob - oa)
+        done = np.tile(bb.slope * half, 2) < FOUR_PI - np.abs(dd) - LIFT_MARGIN
         if level == levels - 1:
+            ok[e2[~done]] = False
             done[:] = True
-            ok[e2[turn > xing.MAX_LIFT_STEP]] = False
-        dL += np.bincount(e2[done], weights=d[done], minlength=n)
+        dL += np.bincount(e2[done], weights=dd[done], minlength=n)
         keep = ~done
         edge, t0, t1, o0, o1 = e2[keep], a[keep], b[keep], oa[keep], ob[keep]
     return dL, ok
+
+
+def _wrap(d):
+    """Angle differences wrapped to [−2π, 2π)."""
+    return d - FOUR_PI * np.floor((d + TWO_PI) / FOUR_PI)

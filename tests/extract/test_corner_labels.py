@@ -161,7 +161,7 @@ def test_stray_crossing_falls_back_to_exact():
 
 
 def test_adaptive_lift_equals_uniform_fine_lift():
-    """The certified lift of Ω along an edge is the lift 129 uniform samples give (to rounding), on
+    """The certified lift of Ω along an edge is the lift 2049 uniform samples give (to rounding), on
     edges that pass within a fraction of their length of the boundary curve; its slope bound
     rejects only a few of the edges whose 129 samples look smooth (those then fall back to exact)."""
     from meshfix.extract import corner_labels as lab
@@ -177,21 +177,26 @@ def test_adaptive_lift_equals_uniform_fine_lift():
     P0[:, 0] -= 0.5 * h
     om_a, om_b = b.solid_angle(P0), b.solid_angle(P0 + np.array([h, 0.0, 0.0]))
     dL, ok = lab._lift_change(b, P0, h, om_a, om_b)
-    t = np.linspace(0.0, 1.0, xing.FILL_SAMPLES_RETRY)
-    Q = np.repeat(P0, len(t), axis=0)
-    Q[:, 0] += h * np.tile(t, len(P0))
-    om = b.solid_angle(Q).reshape(len(P0), len(t))
-    om[:, 0], om[:, -1] = om_a, om_b
-    d = np.diff(om, axis=1)
-    d -= 4 * np.pi * np.floor((d + 2 * np.pi) / (4 * np.pi))
-    fine_ok = np.abs(d).max(axis=1) <= xing.MAX_LIFT_STEP / 2
-    assert fine_ok.sum() > 300 and (np.abs(d).max(axis=1) > np.pi / 2).sum() > 0  # some steep edges
-    both = ok & fine_ok
-    assert not (ok & ~fine_ok).any()  # a certified edge never steps by more than the samples allow
+
+    def sampled(ns):
+        t = np.linspace(0.0, 1.0, ns)
+        Q = np.repeat(P0, len(t), axis=0)
+        Q[:, 0] += h * np.tile(t, len(P0))
+        om = b.solid_angle(Q).reshape(len(P0), len(t))
+        om[:, 0], om[:, -1] = om_a, om_b
+        d = np.diff(om, axis=1)
+        d -= 4 * np.pi * np.floor((d + 2 * np.pi) / (4 * np.pi))
+        return d.sum(axis=1), np.abs(d).max(axis=1)
+
+    _, coarse = sampled(xing.FILL_SAMPLES_RETRY)
+    fine_ok = coarse <= xing.MAX_LIFT_STEP / 2
+    assert fine_ok.sum() > 300 and (coarse > np.pi / 2).sum() > 0  # some steep edges
     assert (fine_ok & ~ok).sum() <= 0.03 * fine_ok.sum()
-    assert np.allclose(dL[both], d[both].sum(axis=1), atol=1e-9)
-    steep = np.abs(d).max(axis=1) > np.pi / 8  # the edges where refining mattered
-    assert (steep & both).sum() > 20
+    lift, step = sampled(2049)
+    both = ok & (step <= np.pi / 8)
+    assert both.sum() >= 0.95 * ok.sum()
+    assert np.allclose(dL[both], lift[both], atol=1e-9)
+    assert ((coarse > np.pi / 8) & both).sum() > 20  # edges that pass close to the boundary curve
 
 
 @pytest.mark.parametrize("flip", [1, -1])
