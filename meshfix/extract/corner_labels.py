@@ -186,16 +186,13 @@ def _lift_change(bnd, P0, h, om_a, om_b):
     new_line[1:] = (P0[1:, 1] != P0[:-1, 1]) | (P0[1:, 2] != P0[:-1, 2]) | (P0[1:, 0] < P0[:-1, 0])
     first = np.maximum.accumulate(np.where(new_line, np.arange(n), 0))
     block = np.floor((P0[:, 0] - P0[first, 0]) / (LIFT_BLOCK * h) + 1e-9).astype(np.int64)
-    key = np.cumsum(new_line) * (n + 1) + block
-    _, bid = np.unique(key, return_inverse=True)
-    bid = bid.ravel()
-    nb = int(bid.max()) + 1
-    lo = np.full(nb, np.inf)
-    hi = np.full(nb, -np.inf)
-    np.minimum.at(lo, bid, P0[:, 0])
-    np.maximum.at(hi, bid, P0[:, 0] + h)
-    C = np.zeros((nb, 3))
-    C[bid] = P0
+    new_block = new_line.copy()
+    new_block[1:] |= block[1:] != block[:-1]  # x increases along a line: a block's edges are contiguous
+    bid = np.cumsum(new_block) - 1
+    starts = np.flatnonzero(new_block)
+    lo = P0[starts, 0]
+    hi = P0[np.append(starts[1:], n) - 1, 0] + h
+    C = P0[starts].copy()
     C[:, 0] = 0.5 * (lo + hi)
     # the edges lie on the ball's diameter: its radius is half the span, slightly more for rounding
     slope = bnd.ball_bounds(C, 0.5 * (hi - lo) * (1 + 1e-9)).slope
