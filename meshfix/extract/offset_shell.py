@@ -147,7 +147,7 @@ def offset_shell(V, F, thickness: float, *, rounds: int = ROUNDS, attached=None)
         # the sheet's good faces go into the test with the shell: one crossing it is not inside it
         FX = np.concatenate([FT, GT])  # (q + k, 3)
         if last is not None and np.array_equal(last[0], good):
-            P = _crossings_near(VT, FX, np.flatnonzero((VT != last[1]).any(axis=1)))
+            P = crossings_near(VT, FX, np.flatnonzero((VT != last[1]).any(axis=1)))
         else:
             P = crossing_pairs(VT, FX)
         last = (good, VT)
@@ -386,7 +386,7 @@ def attached_edges(VS, FS, V, F) -> np.ndarray:
     return E[hit]
 
 
-def _crossings_near(V, F, moved) -> np.ndarray:
+def crossings_near(V, F, moved) -> np.ndarray:
     """The crossing pairs of (V, F) that involve a face with a vertex in ``moved``, when the others
     are known not to cross one another.
 

@@ -57,7 +57,7 @@ import numpy as np
 
 from meshfix.defaults import DEFAULT_THICKNESS
 from meshfix.errors import MeshError, OptionError
-from meshfix.extract.offset_shell import attached_edges, offset_shell, vertex_fans
+from meshfix.extract.offset_shell import attached_edges, crossings_near, offset_shell, vertex_fans
 from meshfix.extract.shell_lattice import snap_points, snap_step
 from meshfix.face_source import ON_PLANE, off_plane
 from meshfix.geometry import face_areas as _areas
@@ -414,9 +414,14 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float, *, direct: bool = T
     moved = _off_planes(V, F, VO, FO, src) if len(F) and shell is not None else 0.0
     if keep_planes and moved > ON_PLANE:
         # manifold3d merged points within its precision and moved a solid face's corner off its plane
-        # (issue 21): CGAL's arrangement does the union, its new points rounded once
-        VO, FO, src = _cgal_union(V, F, *shell_mesh)
-        via = "cgal"
+        # (issue 21): the new points put back on their faces' planes where that moves no face across
+        # another, else CGAL's arrangement does the union, its new points rounded once
+        placed = _onto_planes(V, F, VO, FO, src)
+        if placed is not None:
+            VO, via = placed, "manifold3d, new points onto their planes"
+        else:
+            VO, FO, src = _cgal_union(V, F, *shell_mesh)
+            via = "cgal"
     # the slivers where the shell meets the solid's faces: moved by no vertex, merged again
     tag = np.where(src >= 0, src, len(F))  # carry which face of (V, F), or the shell
     FO, mult, tag, cleanup = clean_merged(VO, FO, np.ones(len(FO), np.int64), tag)
@@ -446,6 +451,72 @@ def _off_planes(V, F, VO, FO, src) -> float:
     diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
     off = float(np.nanmax(off_plane(V, F, VO, FO[mine], src[mine]), initial=0.0))
     return off / diag if diag > 0 else 0.0
+
+
+def _onto_planes(V, F, VO, FO, src, *, rounds: int = 3, reach: float = 1e-9):
+    """VO with the union's new points that lie off the planes of the solid's faces they are on moved
+    onto them (onto the line or point where they are on several), or None where that does not hold.
+
+    Only points that are no input vertex move (a corner bit-identical to its source face's is on it),
+    onto its face's plane, or, on an edge of the solid, onto the line through the edge's input vertices;
+    None when a move is over ``reach`` of the diagonal, when a face on a moved point flips or becomes a
+    crossing (the exact test, on the faces near them), or when, after ``rounds``, a corner is still
+    more than :data:`~meshfix.face_source.ON_PLANE` off its plane.
+    """
+    mine = np.flatnonzero(src >= 0)
+    used = np.unique(F)
+    diag = float(np.linalg.norm(V[used].max(axis=0) - V[used].min(axis=0)))
+    if not len(mine) or diag <= 0:
+        return None
+    X = V[F[src[mine]]]  # (k, 3, 3) each face's source triangle
+    n = np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+    offset = np.einsum("kx,kx->k", n, X[:, 0])  # (k,) the plane n·x = offset
+    corner = FO[mine].ravel()  # (3k,) output vertex of each corner
+    plane = np.repeat(np.arange(len(mine)), 3)
+    inputs = {tuple(x) for x in V[used].tolist()}
+    W = VO.copy()
+    touched = np.zeros(len(VO), bool)
+    for _ in range(rounds):
+        off = off_plane(V, F, W, FO[mine], src[mine])
+        if float(np.nanmax(off, initial=0.0)) <= ON_PLANE * diag:
+            break
+        far = np.unique(FO[mine[off > ON_PLANE * diag]].ravel())
+        far = far[[tuple(x) not in inputs for x in W[far].tolist()]]
+        if not len(far):
+            return None
+        for v in far.tolist():
+            rows = plane[corner == v]
+            faces, first = np.unique(src[mine[rows]], return_index=True)
+            if len(faces) == 1:  # inside one face: onto its plane
+                k = rows[first[0]]
+                to = W[v] + (offset[k] - n[k] @ W[v]) * n[k]
+            else:  # on an edge of the solid: onto the line through its two input vertices
+                common = np.intersect1d(F[faces[0]], F[faces[1]])
+                for f in faces[2:]:
+                    common = np.intersect1d(common, F[f])
+                if len(common) != 2:
+                    return None
+                A, B = V[common[0]], V[common[1]]
+                D = B - A
+                to = A + ((W[v] - A) @ D) / (D @ D) * D
+            if float(np.linalg.norm(to - W[v])) > reach * diag:
+                return None
+            W[v] = to
+        touched[far] = True
+    else:
+        off = off_plane(V, F, W, FO[mine], src[mine])
+        if float(np.nanmax(off, initial=0.0)) > ON_PLANE * diag:
+            return None
+    moved = np.flatnonzero(touched & (W != VO).any(axis=1))
+    if not len(moved):
+        return W
+    near = np.flatnonzero(np.isin(FO, moved).any(axis=1))
+    before = np.cross(VO[FO[near, 1]] - VO[FO[near, 0]], VO[FO[near, 2]] - VO[FO[near, 0]])
+    after = np.cross(W[FO[near, 1]] - W[FO[near, 0]], W[FO[near, 2]] - W[FO[near, 0]])
+    if (np.einsum("kx,kx->k", before, after) <= 0).any():
+        return None
+    return None if len(crossings_near(W, FO, moved)) else W
 
 
 def _cgal_union(V, F, VS, FS):
