@@ -43,8 +43,11 @@ merges points within its precision (1e-12 of the box at the finest): where a she
 curved solid, the shell's pieces meet the solid's faces in clusters of points that close, and the
 merge moves a solid face's corner off its plane (suzanne in ../shared: 9.7e-13 of the diagonal).
 Where it moves one more than :data:`meshfix.face_source.ON_PLANE` (and the caller keeps planes: the
-exact method), CGAL's exact boolean (``igl.copyleft.cgal.mesh_boolean``) does the union instead: its
-new points are rounded once.
+exact method), the moved points go back onto the solid's face, edge or vertex they are on
+(:func:`_onto_planes`: a point on faces that meet at one vertex is that vertex), where that moves
+them less than 1e-9 of the diagonal and flips or crosses no face (golf in ../shared: 7.4e-13 off,
+its union 1 s faster); else CGAL's exact boolean (``igl.copyleft.cgal.mesh_boolean``) does the union
+instead: its new points are rounded once.
 """
 
 from __future__ import annotations
@@ -92,8 +95,8 @@ class Thickened:
         The face of the rest each face is part of; -1 for shell faces.
     report : dict
         ``thickness``, ``pieces``, ``shell_faces``, ``faces_from_solid``, ``added_volume``,
-        ``cleanup``, ``union`` (``"manifold3d"``, or ``"cgal"`` where manifold3d's moved a solid
-        face's corner off its plane), ``manifold3d_off_plane`` (how far, over the solid's diagonal),
+        ``cleanup``, ``union`` (``"manifold3d"``; where manifold3d's moved a solid face's corner off
+        its plane, ``"manifold3d, new points onto their planes"``, or ``"cgal"`` where that was refused), ``manifold3d_off_plane`` (how far, over the solid's diagonal),
         ``seconds``.
     shell : tuple of (p, 3) float64 and (q, 3) int64
         The shell alone, closed (the certificate's reference adds it to the input).
@@ -353,8 +356,9 @@ def union_with_sheets(V, F, birth, VS, FS, thickness: float, *, direct: bool = T
         that are edges of (V, F) bulge into it, so that the union fuses them).
     keep_planes : bool
         Where manifold3d's union moves a corner of a face of (V, F) more than
-        :data:`meshfix.face_source.ON_PLANE` of the diagonal off that face's plane, CGAL's boolean does
-        the union instead (the exact method, whose faces are the input's and carry its attributes).
+        :data:`meshfix.face_source.ON_PLANE` of the diagonal off that face's plane, the moved points go
+        back onto it (:func:`_onto_planes`), or CGAL's boolean does the union instead (the exact
+        method, whose faces are the input's and carry its attributes).
 
     Returns
     -------
@@ -458,8 +462,9 @@ def _onto_planes(V, F, VO, FO, src, *, rounds: int = 3, reach: float = 1e-9):
     onto them (onto the line or point where they are on several), or None where that does not hold.
 
     Only points that are no input vertex move (a corner bit-identical to its source face's is on it),
-    onto its face's plane, or, on an edge of the solid, onto the line through the edge's input vertices;
-    None when a move is over ``reach`` of the diagonal, when a face on a moved point flips or becomes a
+    onto its face's plane, or, on an edge of the solid, onto the line through the edge's input vertices,
+    or, on faces that share one vertex only, onto that vertex;
+    None when a move is over ``reach`` of the diagonal or onto another point, when a face on a moved point flips or becomes a
     crossing (the exact test, on the faces near them), or when, after ``rounds``, a corner is still
     more than :data:`~meshfix.face_source.ON_PLANE` off its plane.
     """
@@ -491,15 +496,20 @@ def _onto_planes(V, F, VO, FO, src, *, rounds: int = 3, reach: float = 1e-9):
             if len(faces) == 1:  # inside one face: onto its plane
                 k = rows[first[0]]
                 to = W[v] + (offset[k] - n[k] @ W[v]) * n[k]
-            else:  # on an edge of the solid: onto the line through its two input vertices
+            else:  # on an edge of the solid: onto the line through its two input vertices; on faces
+                # that share one vertex only, that vertex (closed faces of an embedded solid meet in
+                # their common vertices and edges alone)
                 common = np.intersect1d(F[faces[0]], F[faces[1]])
                 for f in faces[2:]:
                     common = np.intersect1d(common, F[f])
-                if len(common) != 2:
+                if len(common) == 1:  # faces that meet at one vertex only: that vertex
+                    to = V[common[0]]
+                elif len(common) == 2:
+                    A, B = V[common[0]], V[common[1]]
+                    D = B - A
+                    to = A + ((W[v] - A) @ D) / (D @ D) * D
+                else:
                     return None
-                A, B = V[common[0]], V[common[1]]
-                D = B - A
-                to = A + ((W[v] - A) @ D) / (D @ D) * D
             if float(np.linalg.norm(to - W[v])) > reach * diag:
                 return None
             W[v] = to
@@ -511,6 +521,8 @@ def _onto_planes(V, F, VO, FO, src, *, rounds: int = 3, reach: float = 1e-9):
     moved = np.flatnonzero(touched & (W != VO).any(axis=1))
     if not len(moved):
         return W
+    if len(np.unique(W, axis=0)) < len(W):  # a point moved onto another one
+        return None
     near = np.flatnonzero(np.isin(FO, moved).any(axis=1))
     before = np.cross(VO[FO[near, 1]] - VO[FO[near, 0]], VO[FO[near, 2]] - VO[FO[near, 0]])
     after = np.cross(W[FO[near, 1]] - W[FO[near, 0]], W[FO[near, 2]] - W[FO[near, 0]])

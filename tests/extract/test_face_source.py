@@ -315,12 +315,16 @@ def _sphere_with_flap():
     return np.vstack([V, top]), np.vstack([F, ring[np.array(strip)]])
 
 
-def test_a_sheet_attached_to_a_curved_solid_keeps_its_corners_on_their_planes(monkeypatch):
+@pytest.mark.parametrize("projected", [True, False])
+def test_a_sheet_attached_to_a_curved_solid_keeps_its_corners_on_their_planes(monkeypatch, projected):
     """A flap attached to a sphere, thickened from convex pieces (the shell of faces the direct offset
     shell leaves; forced here for all its faces) and unioned: the pieces meet the sphere's faces in
     clusters of points closer than manifold3d's precision, and its union merges them, moving kept
     corners off their faces' planes (1e-13 of the diagonal here; suzanne in ../shared: 9.7e-13). The
-    union is then CGAL's, and every kept corner lies on its source face's plane."""
+    moved points are put back onto their faces' planes, edges or vertices, or, where that is refused
+    (forced here with ``projected=False``), the union is CGAL's; either way every kept corner lies on
+    its source face's plane."""
+    from meshfix.extract import thicken
     from meshfix.extract.exact import sheet_union
     from meshfix.extract.offset_shell import OffsetShell
 
@@ -331,13 +335,16 @@ def test_a_sheet_attached_to_a_curved_solid_keeps_its_corners_on_their_planes(mo
                            report={"faces": len(F), "direct_faces": 0, "fallback_faces": len(F)})
 
     monkeypatch.setattr(sheet_union, "offset_shell", pieces_only)
+    if not projected:
+        monkeypatch.setattr(thicken, "_onto_planes", lambda *a, **k: None)
     V, F = _sphere_with_flap()
     r = repair(V, F, method="exact", thickness=0.004)
     assert r.certified, r.report["certificate"]["failed"]
     shell = r.report["thin_sheets"]["shell"]
     assert r.report["thin_sheets"]["action"] == "thickened"
     assert shell["direct_shell_faces"] == 0 and shell["pieces"] > 0
-    assert shell["manifold3d_off_plane"] > 10 * PLANE_TOL and shell["union"] == "cgal"
+    assert shell["manifold3d_off_plane"] > 10 * PLANE_TOL
+    assert shell["union"] == ("manifold3d, new points onto their planes" if projected else "cgal")
     s = r.face_source
     assert (s >= 0).sum() == r.report["kept"]["faces"] and np.isin(np.arange(len(F) - 20), s).all()
     assert r.report["output"]["face_source"]["max_off_plane"] <= PLANE_TOL
