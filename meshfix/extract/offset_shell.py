@@ -390,8 +390,9 @@ def crossings_near(V, F, moved) -> np.ndarray:
     """The crossing pairs of (V, F) that involve a face with a vertex in ``moved``, when the others
     are known not to cross one another.
 
-    Two faces that meet have vertices within the sum of their diameters, so only the faces with a
-    vertex that close to a moved one are tested.
+    Two faces that meet have overlapping bounding boxes, and two boxes that overlap have centres
+    within the sum of their half-diagonals: the faces on a moved vertex are tested with those whose
+    box's centre is that close to one of theirs (a superset of the faces that can meet them).
     """
     from scipy.spatial import cKDTree
 
@@ -399,11 +400,15 @@ def crossings_near(V, F, moved) -> np.ndarray:
 
     if not len(moved):
         return np.zeros((0, 2), np.int64)
-    P = V[F]  # (q, 3, 3)
-    reach = 2.0 * float(np.linalg.norm(P - np.roll(P, 1, axis=1), axis=2).max())
-    near = np.zeros(len(V), bool)
-    near[np.concatenate(cKDTree(V).query_ball_point(V[moved], reach)).astype(np.int64)] = True
-    sub = np.flatnonzero(near[F].any(axis=1))
+    on = np.zeros(len(V), bool)
+    on[moved] = True
+    mine = np.flatnonzero(on[F[:, 0]] | on[F[:, 1]] | on[F[:, 2]])  # the faces on a moved vertex
+    A, B, C = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]  # (q, 3) each
+    lo, hi = np.minimum(np.minimum(A, B), C), np.maximum(np.maximum(A, B), C)
+    centre, radius = (lo + hi) / 2, np.linalg.norm(hi - lo, axis=1) / 2
+    widest = float(radius[mine].max())
+    gap, _ = cKDTree(centre[mine]).query(centre, distance_upper_bound=float(radius.max()) + widest)
+    sub = np.union1d(mine, np.flatnonzero(gap <= radius + widest))
     pairs = crossing_pairs(V, F[sub])
     return sub[pairs] if len(pairs) else pairs
 
