@@ -507,7 +507,8 @@ def _onto_planes(V, F, VO, FO, src, *, rounds: int = 3, reach: float = 1e-9):
                 elif len(common) == 2:
                     A, B = V[common[0]], V[common[1]]
                     D = B - A
-                    to = A + ((W[v] - A) @ D) / (D @ D) * D
+                    t = ((W[v] - A) @ D) / (D @ D)
+                    to = A + t * D if t <= 0.5 else B - (1.0 - t) * D  # from the nearer end
                 else:
                     return None
             if float(np.linalg.norm(to - W[v])) > reach * diag:
