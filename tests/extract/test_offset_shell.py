@@ -251,3 +251,22 @@ def test_attached_edges_bulge_and_free_edges_stay_flat():
     keys = {tuple(h) for h in H.tolist()}
     assert len(keys) == len(H) and all((b, a) in keys for a, b in keys)
     assert len(crossing_pairs(bulged.V, bulged.F)) == 0
+
+
+def test_crossings_near_finds_every_crossing_on_the_moved_vertices():
+    """The retest after a move (crossings_near) finds every crossing pair of the faces on a moved
+    vertex, and only crossing pairs, whatever the faces' sizes (a few small faces moved among
+    large ones)."""
+    from meshfix.extract.intersections import crossing_pairs
+    from meshfix.extract.offset_shell import crossings_near
+
+    V, F = synthetic.overlapping_spheres(offset=0.8, subdivisions=3)
+    full = {tuple(sorted(p)) for p in crossing_pairs(V, F).tolist()}
+    assert full
+    second = np.unique(F[len(F) // 2:])
+    for moved in (second, second[::7], second[:1]):
+        on = np.isin(F, moved).any(axis=1)
+        expected = {p for p in full if on[p[0]] or on[p[1]]}
+        got = {tuple(sorted(p)) for p in crossings_near(V, F, moved).tolist()}
+        assert expected <= got <= full
+    assert not len(crossings_near(V, F, np.zeros(0, np.int64)))
