@@ -461,10 +461,10 @@ def _onto_planes(V, F, VO, FO, src, *, rounds: int = 3, reach: float = 1e-9):
     """VO with the union's new points that lie off the planes of the solid's faces they are on moved
     onto them (onto the line or point where they are on several), or None where that does not hold.
 
-    Only points that are no input vertex move (a corner bit-identical to its source face's is on it),
-    onto its face's plane, or, on an edge of the solid, onto the line through the edge's input vertices,
-    or, on faces that share one vertex only, onto that vertex;
-    None when a move is over ``reach`` of the diagonal or onto another point, when a face on a moved point flips or becomes a
+    Only points that are no input vertex move (a corner bit-identical to its source face's is on it):
+    onto its face's plane, or, on an edge of the solid, onto the line through the edge's input
+    vertices, or, on faces that share one vertex only, onto that vertex. None when a move is over
+    ``reach`` of the diagonal or onto another point, when a face on a moved point flips or becomes a
     crossing (the exact test, on the faces near them), or when, after ``rounds``, a corner is still
     more than :data:`~meshfix.face_source.ON_PLANE` off its plane.
     """
@@ -478,7 +478,8 @@ def _onto_planes(V, F, VO, FO, src, *, rounds: int = 3, reach: float = 1e-9):
     n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
     offset = np.einsum("kx,kx->k", n, X[:, 0])  # (k,) the plane n·x = offset
     corner = FO[mine].ravel()  # (3k,) output vertex of each corner
-    plane = np.repeat(np.arange(len(mine)), 3)
+    by_vertex = np.argsort(corner, kind="stable")  # the corners, grouped by output vertex
+    start = np.searchsorted(corner[by_vertex], np.arange(len(VO) + 1))
     inputs = {tuple(x) for x in V[used].tolist()}
     W = VO.copy()
     touched = np.zeros(len(VO), bool)
@@ -491,7 +492,7 @@ def _onto_planes(V, F, VO, FO, src, *, rounds: int = 3, reach: float = 1e-9):
         if not len(far):
             return None
         for v in far.tolist():
-            rows = plane[corner == v]
+            rows = by_vertex[start[v]:start[v + 1]] // 3  # the faces (into mine) on v
             faces, first = np.unique(src[mine[rows]], return_index=True)
             if len(faces) == 1:  # inside one face: onto its plane
                 k = rows[first[0]]
