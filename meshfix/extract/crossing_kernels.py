@@ -10,7 +10,8 @@ loop the larger ones, where it is about 3 times faster (on the 69k-face stanford
 against 0.2 s, 2 cores) and much faster on hard pairs (a flat grid output: 0.12 s against 1.4 s).
 Its first call compiles for about 4 s (CPU, then cached).
 
-Each cell's faces are swept by their lowest x (:func:`_sort_by_low`), and the axis-plane proof, which
+Each cell's faces are swept by their lowest coordinate along the axis where the boxes are
+shortest (:func:`sweep_axis`, :func:`_sort_by_low`), and the axis-plane proof, which
 settles most pairs of a grid output, reads the faces' boxes and is inlined: on the 348k-face grid
 output of spot (N = 256) the loop went from 0.29 to 0.21 CPU s on one thread, the same faces flagged.
 
